@@ -1,0 +1,194 @@
+"""Configuration of one camera daemon, ``acn-node --config camN.toml`` (DESIGN.md §7, §10).
+
+Units are the human ones (m, s, degrees); the wire converts to mm and centidegrees.
+Defaults are the thesis's (DESIGN.md §7); the grid generator fills in per-camera values.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from acn_mw.config.base import Strict
+from acn_mw.layer2_positioning.geometry import max_distance
+
+NAME_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
+"""Network names become one Zenoh key chunk: no ``/``, ``*``, ``$``, ``?`` or ``#``."""
+
+ENDPOINT = re.compile(r"^(tcp|udp|tls|quic|unixsock-stream|ws)/.+$")
+
+LN_075 = math.log(0.75)
+
+
+class ZenohSection(Strict):
+    """How the node's Zenoh session reaches the others (DESIGN.md §2)."""
+
+    mode: Literal["client", "peer"] = Field("client", description="client of a router, or peer")
+    connect: list[str] = Field(
+        default_factory=lambda: ["tcp/127.0.0.1:7447"],
+        description="endpoints to connect to, e.g. tcp/127.0.0.1:7447 (the router)",
+        max_length=64,
+    )
+    listen: list[str] = Field(default_factory=list, description="endpoints to listen on (peer mode)", max_length=64)
+    multicast_scouting: bool = Field(False, description="UDP multicast discovery; off on loopback")
+
+    @field_validator("connect", "listen")
+    @classmethod
+    def _endpoints(cls, value: list[str]) -> list[str]:
+        for endpoint in value:
+            if not ENDPOINT.match(endpoint):
+                raise ValueError(f"{endpoint!r} is not a Zenoh endpoint like tcp/127.0.0.1:7447")
+        return value
+
+
+class ActuationSection(Strict):
+    """The camera's actuation range and motion capabilities (thesis §3.1.2, §4.2.4)."""
+
+    kind: Literal["mobile", "ptz"] = Field(
+        "mobile", description="mobile: moves in its actuation range; ptz: fixed at its center, pans only"
+    )
+    center: tuple[float, float] = Field(description="center of movement d (x, y), m")
+    actuation_radius_m: float = Field(gt=0, le=1e5, description="actuation radius a_r, m")
+    v_max_m_s: float = Field(5.0, gt=0, le=100, description="maximum speed, m/s (thesis §6.2.5)")
+    acceleration_m_s2: float = Field(2.5, gt=0, le=100, description="acceleration, m/s² (our choice)")
+    pan_rate_deg_s: float = Field(90.0, gt=0, le=3600, description="pan speed of the head, °/s (our choice)")
+
+
+class CameraSection(Strict):
+    """Optics; the maximum distance follows from Eq. 4.1."""
+
+    span_angle_deg: float = Field(48.0, gt=0, lt=180, description="horizontal angular field of view α, °")
+    image_width_px: int = Field(704, ge=16, le=65536, description="image width w_px (4CIF: 704)")
+    required_resolution_m: float = Field(0.01, gt=0, le=1, description="l_res, m per pixel on the target")
+
+    @property
+    def max_distance_m(self) -> float:
+        """Eq. 4.1: 48°, 704 px, 1 cm/px → 7.9 m."""
+        return float(max_distance(self.span_angle_deg, self.image_width_px, self.required_resolution_m))
+
+
+class QualitySection(Strict):
+    """Imaging quality Q = exp(c1·d²)·exp(c2·β²) (Eq. 5.4) and its threshold (§6.1)."""
+
+    c1: float = Field(LN_075 / 7.9**2, lt=0, description="distance coefficient, 1/m² (ln 0.75 / 7.9²)")
+    c2: float = Field(LN_075 / 15.0**2, lt=0, description="view-angle coefficient, 1/°² (ln 0.75 / 15²)")
+    q_min: float = Field(0.75, gt=0, lt=1, description="minimum imaging quality of a successful capture")
+
+
+class TimersSection(Strict):
+    """The periods of Alg. 1–3 and the observation time of §6.2.2."""
+
+    heartbeat_s: float = Field(2.5, gt=0, le=3600, description="heartbeat period (Alg. 1)")
+    ttl_s: float = Field(10.0, gt=0, le=36000, description="neighbour time to live (Alg. 1)")
+    scheduler_s: float = Field(0.5, gt=0, le=60, description="scheduling timer (Alg. 2 l. 3)")
+    observation_s: float = Field(1.0, gt=0, le=60, description="capture plus image processing (§6.2.2)")
+    bag_flush_s: float = Field(
+        0.0, ge=0, le=1, description="message bag flush period; 0 flushes after every step of the cores"
+    )
+    target_timeout_s: float = Field(
+        5.0, gt=0, le=3600, description="a target not heard of for this long leaves the target cache"
+    )
+
+    @model_validator(mode="after")
+    def _ttl_covers_heartbeats(self) -> "TimersSection":
+        if self.ttl_s <= self.heartbeat_s:
+            raise ValueError(f"ttl_s ({self.ttl_s}) must exceed heartbeat_s ({self.heartbeat_s})")
+        return self
+
+
+class MappingSection(Strict):
+    """The mapping engine's sampling of the actuation range (thesis §4.2.4, Fig. 4.4)."""
+
+    grid_step_m: float = Field(0.5, gt=0, le=100, description="spacing of the candidate points p_j, m")
+
+
+class NetworkSection(Strict):
+    """One-hop reach of a camera's broadcasts (thesis §3.1; DESIGN.md §5)."""
+
+    transmission_range_m: float = Field(gt=0, description="range between centers of movement, m")
+    cell_size_m: float = Field(gt=0, description="side of a key-expression cell, m (≥ transmission range)")
+
+    @model_validator(mode="after")
+    def _cells_cover_range(self) -> "NetworkSection":
+        if self.cell_size_m < self.transmission_range_m:
+            raise ValueError(
+                f"cell_size_m ({self.cell_size_m}) must be at least transmission_range_m "
+                f"({self.transmission_range_m}), or 3×3 cells miss neighbours in range"
+            )
+        return self
+
+
+class EnraSection(Strict):
+    """ENRA, the center-of-movement reconfiguration (Alg. 7; §5.2.6, §6.2.6)."""
+
+    enabled: bool = Field(False, description="run ENRA")
+    ttu_s: float = Field(10.0, gt=0, le=3600, description="time to update TTU")
+    node_distance: float = Field(1.95, ge=0, le=10, description="n_d: the COM moves at most n_d·a_r")
+    weight_redundancy: float = Field(0.9, ge=0, le=1, description="event weight inside a neighbour's range")
+    weight_coverage: float = Field(0.1, ge=0, le=1, description="event weight elsewhere")
+    cell_m: float = Field(1.0, gt=0, le=100, description="resolution of the event matrix E, m")
+
+
+class ActuatorSection(Strict):
+    """Where the node's Layer 0 reaches its position drive (DESIGN.md §10)."""
+
+    driver: Literal["sim", "axis", "none"] = Field("sim", description="which server speaks for the drive")
+    address: str = Field("127.0.0.1:7600", min_length=1, description="HOST:PORT (TCP) or a Unix socket path")
+
+
+class FramesSection(Strict):
+    """The camera's frame source, published through shared memory (thesis §4.2.6)."""
+
+    source: Literal["none", "synthetic", "file", "url", "device"] = Field("none", description="kind of source")
+    uri: str = Field("", description="file path, RTSP/HTTP URL or device index")
+    fps: float = Field(25.0, gt=0, le=1000, description="frame rate (thesis §3.1.3: 25 fps)")
+
+
+class ClockSection(Strict):
+    """The node's local clock: host clock plus offset plus drift (DESIGN.md §6)."""
+
+    offset_s: float = Field(0.0, ge=-86400, le=86400, description="offset added to the host clock, s")
+    drift_ppm: float = Field(0.0, ge=-1000, le=1000, description="rate error ρ, ppm (§3.1.3: ≤ 10)")
+
+
+class FaultSection(Strict):
+    """Fault injection on receive (DESIGN.md §1: the fault-injection harness)."""
+
+    loss_c2c: float = Field(0.0, ge=0, le=1, description="probability of dropping a camera-to-camera message")
+    loss_perceiver: float = Field(0.0, ge=0, le=1, description="probability of dropping a target request")
+    seed: int = Field(0, ge=0, le=2**63 - 1, description="seed of the loss draws")
+
+
+class PerceiverRef(Strict):
+    """A perceiver whose channel ``acn/<net>/tr/<id>`` the camera may listen to (§3.2)."""
+
+    id: int = Field(ge=0, le=0xFFFFFFFE, description="perceiver id")
+    position: tuple[float, float] = Field(description="perceiver position (x, y), m")
+    sensing_radius_m: float = Field(gt=0, description="sensing radius, m")
+
+
+class NodeConfig(Strict):
+    """Everything one ``acn-node`` needs."""
+
+    id: int = Field(ge=0, le=0xFFFFFFFE, description="camera id (0xFFFFFFFF means none on the wire)")
+    network: str = Field("acn", pattern=NAME_PATTERN, description="network name, the <net> of the keys")
+    log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = Field("INFO", description="stdout log level")
+    coordination: Literal["drofacn", "nocoord"] = Field(
+        "drofacn", description="drofacn: cameras exchange TIMs (§5.2); nocoord: no TIMs between cameras"
+    )
+    zenoh: ZenohSection = Field(default_factory=ZenohSection)
+    actuation: ActuationSection
+    camera: CameraSection = Field(default_factory=CameraSection)
+    quality: QualitySection = Field(default_factory=QualitySection)
+    timers: TimersSection = Field(default_factory=TimersSection)
+    mapping: MappingSection = Field(default_factory=MappingSection)
+    network_reach: NetworkSection
+    enra: EnraSection = Field(default_factory=EnraSection)
+    actuator: ActuatorSection = Field(default_factory=ActuatorSection)
+    frames: FramesSection = Field(default_factory=FramesSection)
+    clock: ClockSection = Field(default_factory=ClockSection)
+    faults: FaultSection = Field(default_factory=FaultSection)
+    perceivers: list[PerceiverRef] = Field(default_factory=list, description="perceivers near this camera")

@@ -1,0 +1,181 @@
+"""Fixed-size wire formats: the 40-byte heartbeat and the 30-byte TIM.
+
+Thesis §4.2.3 (heartbeat: "the total length of a heartbeat message is 40 Byte, since all
+parameters contain integer values") and §4.2.5 / Fig. 4.5 (TIM: "seven fields contain integer
+values and the last two ones booleans", 30 bytes). Layouts, units and ranges are fixed by
+DESIGN.md §4: big-endian, integers only, positions in mm, speeds in mm/s, angles in
+centidegrees, timestamps in ms since 00:00 UTC of the sender's clock. The message type is
+given by the Zenoh key expression, so neither message carries a type byte.
+
+Every value is range-checked both ways: constructing (hence encoding) a message with an
+out-of-range field raises :class:`EncodeError`; decoding bytes that are not a valid message
+raises :class:`DecodeError`. Both are ``ValueError`` subclasses and name the field.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import astuple, dataclass, fields
+from typing import ClassVar, Self
+
+MS_PER_DAY = 86_400_000
+"""Timestamps are ms since midnight: 0 … MS_PER_DAY − 1, compared modulo one day."""
+
+NO_CAMERA = 0xFFFFFFFF
+"""TIM camera id meaning "no camera scheduled or observed it" (a perceiver's request)."""
+
+U32 = (0, 0xFFFFFFFF)
+I32 = (-(2**31), 2**31 - 1)
+
+
+class DecodeError(ValueError):
+    """Bytes that are not a valid message; the text names the offending field."""
+
+
+class EncodeError(ValueError):
+    """A field value that cannot be put on the wire; the text names the field."""
+
+
+def _check_ranges(cls: type, values: tuple, error: type[ValueError]) -> None:
+    for f, value in zip(fields(cls), values):
+        lo, hi = cls.RANGES[f.name]
+        if type(value) is not int:
+            raise error(f"{cls.__name__}.{f.name}: expected int, got {type(value).__name__} {value!r}")
+        if not lo <= value <= hi:
+            raise error(f"{cls.__name__}.{f.name}: {value} outside {lo} … {hi}")
+
+
+class _FixedMessage:
+    STRUCT: ClassVar[struct.Struct]
+    RANGES: ClassVar[dict[str, tuple[int, int]]]
+
+    def __post_init__(self) -> None:
+        _check_ranges(type(self), astuple(self), EncodeError)
+
+    def encode(self) -> bytes:
+        return self.STRUCT.pack(*astuple(self))
+
+    @classmethod
+    def decode(cls, data: bytes) -> Self:
+        if not isinstance(data, (bytes, bytearray, memoryview)):
+            raise DecodeError(f"{cls.__name__}: expected bytes, got {type(data).__name__}")
+        if len(data) != cls.STRUCT.size:
+            raise DecodeError(f"{cls.__name__}: length {len(data)} bytes, expected {cls.STRUCT.size}")
+        values = cls.STRUCT.unpack(bytes(data))
+        _check_ranges(cls, values, DecodeError)
+        return cls(*values)
+
+
+# Heartbeat, 40 bytes (thesis §4.2.3, Alg. 1):
+#   sender id u32 | message id u32 | timestamp ms u32 | x, y, z mm i32×3 |
+#   orientation δ cdeg i16 | span angle α cdeg u16 | actuation radius mm u32 |
+#   center of movement x, y mm i32×2
+HEARTBEAT_STRUCT = struct.Struct(">IIIiiihHIii")
+
+
+@dataclass(frozen=True, slots=True)
+class Heartbeat(_FixedMessage):
+    """A camera's liveness and pose, broadcast by the transport manager (Alg. 1)."""
+
+    sender_id: int
+    message_id: int
+    timestamp_ms: int
+    x_mm: int
+    y_mm: int
+    z_mm: int
+    orientation_cdeg: int
+    span_cdeg: int
+    actuation_radius_mm: int
+    com_x_mm: int
+    com_y_mm: int
+
+    STRUCT: ClassVar[struct.Struct] = HEARTBEAT_STRUCT
+    RANGES: ClassVar[dict[str, tuple[int, int]]] = {
+        "sender_id": U32,
+        "message_id": U32,
+        "timestamp_ms": (0, MS_PER_DAY - 1),
+        "x_mm": I32,
+        "y_mm": I32,
+        "z_mm": I32,
+        "orientation_cdeg": (-18000, 18000),
+        "span_cdeg": (0, 36000),
+        "actuation_radius_mm": U32,
+        "com_x_mm": I32,
+        "com_y_mm": I32,
+    }
+
+
+# TIM, 30 bytes (thesis §4.2.5, Fig. 4.5): a target request from a perceiver or a target
+# update from a camera:
+#   target id u32 | camera id u32 (0xFFFFFFFF = none) | x, y mm i32×2 | vx, vy mm/s i32×2 |
+#   t_occ ms u32 | observed u8 (0/1) | scheduled u8 (0/1)
+TIM_STRUCT = struct.Struct(">IIiiiiIBB")
+
+
+@dataclass(frozen=True, slots=True)
+class TIM(_FixedMessage):
+    """Target Information Message: what one sender knows of one target at ``t_occ``."""
+
+    target_id: int
+    camera_id: int
+    x_mm: int
+    y_mm: int
+    vx_mm_s: int
+    vy_mm_s: int
+    t_occ_ms: int
+    observed: int
+    scheduled: int
+
+    STRUCT: ClassVar[struct.Struct] = TIM_STRUCT
+    RANGES: ClassVar[dict[str, tuple[int, int]]] = {
+        "target_id": U32,
+        "camera_id": U32,
+        "x_mm": I32,
+        "y_mm": I32,
+        "vx_mm_s": I32,
+        "vy_mm_s": I32,
+        "t_occ_ms": (0, MS_PER_DAY - 1),
+        "observed": (0, 1),
+        "scheduled": (0, 1),
+    }
+
+
+assert HEARTBEAT_STRUCT.size == 40 and TIM_STRUCT.size == 30
+
+
+# --- unit conversions shared by every sender and receiver -------------------------------
+
+
+def to_mm(metres: float, name: str = "value") -> int:
+    """Metres (or m/s) to the wire's integer mm (mm/s), refusing what an i32 cannot hold."""
+    if not math.isfinite(metres):
+        raise EncodeError(f"{name}: {metres!r} is not a finite number")
+    mm = round(metres * 1000.0)
+    if not I32[0] <= mm <= I32[1]:
+        raise EncodeError(f"{name}: {metres} m does not fit in a 32-bit mm field")
+    return mm
+
+
+def to_cdeg(degrees: float) -> int:
+    """An angle in degrees to centidegrees in −18000 … 18000 (wrapped to (−180°, 180°])."""
+    if not math.isfinite(degrees):
+        raise EncodeError(f"orientation: {degrees!r} is not a finite number")
+    wrapped = -((-degrees + 180.0) % 360.0 - 180.0)
+    return round(wrapped * 100.0)
+
+
+def timestamp_ms(local_seconds: float) -> int:
+    """Local-clock seconds (counted from a midnight) to ms since midnight, 0 … 86,399,999."""
+    return round(local_seconds * 1000.0) % MS_PER_DAY
+
+
+def seconds_from_timestamp(ts_ms: int, now: float) -> float:
+    """The local-clock instant, nearest to ``now``, whose ms-since-midnight is ``ts_ms``.
+
+    Wire timestamps wrap at midnight, so they are compared modulo one day: the result lies
+    within half a day of ``now``.
+    """
+    now_ms = now * 1000.0
+    delta = (ts_ms - now_ms + MS_PER_DAY / 2) % MS_PER_DAY - MS_PER_DAY / 2
+    return (now_ms + delta) / 1000.0
