@@ -1,0 +1,81 @@
+"""What every ``acn sweep`` experiment writes: a CSV, a PNG and a markdown page.
+
+The markdown page puts our measured figure beside the thesis's (figure number and what the
+thesis reports) so a reader can compare without opening the thesis.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One ``acn sweep NAME``: ``run(out_dir, quick, seed)`` returns the files it wrote."""
+
+    help: str
+    run: Callable[[Path, bool, int], list[Path]]
+
+
+def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="", encoding="utf-8") as out:
+        writer = csv.DictWriter(out, fieldnames=list(rows[0].keys()) if rows else [])
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def line_plot(path: Path, series: dict[str, tuple[Sequence[float], Sequence[float]]], xlabel: str,
+              ylabel: str, title: str, logx: bool = False, hlines: dict[str, float] | None = None) -> Path:
+    """One line per series {label: (xs, ys)}; ``hlines`` draws labelled reference levels."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=110)
+    for label, (xs, ys) in series.items():
+        ax.plot(xs, ys, marker="o", markersize=3, label=label)
+    for label, level in (hlines or {}).items():
+        ax.axhline(level, linestyle="--", linewidth=1, color="grey")
+        ax.annotate(label, (ax.get_xlim()[0], level), fontsize=8, color="grey", va="bottom")
+    if logx:
+        ax.set_xscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, alpha=0.3)
+    if series:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def markdown_table(rows: Sequence[dict[str, Any]], digits: int = 3) -> str:
+    if not rows:
+        return "(no rows)\n"
+    keys = list(rows[0].keys())
+
+    def cell(v: Any) -> str:
+        return f"{v:.{digits}f}" if isinstance(v, float) else str(v)
+
+    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    lines += ["| " + " | ".join(cell(r[k]) for k in keys) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def write_markdown(path: Path, title: str, thesis: str, body: str, figures: Sequence[Path] = ()) -> Path:
+    """``thesis``: which figure of the thesis this reproduces and what it reports."""
+    parts = [f"# {title}\n", f"**Thesis:** {thesis}\n", body.rstrip() + "\n"]
+    parts += [f"![{p.stem}]({p.name})\n" for p in figures]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(parts), encoding="utf-8")
+    return path
