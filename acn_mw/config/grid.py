@@ -79,6 +79,7 @@ def node_config(
         quality=scenario.quality,
         timers=scenario.timers,
         mapping=scenario.mapping,
+        drofacn=scenario.drofacn,
         network_reach=NetworkSection(transmission_range_m=reach, cell_size_m=reach),
         enra=scenario.enra,
         actuator=ActuatorSection(

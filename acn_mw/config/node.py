@@ -105,6 +105,14 @@ class MappingSection(Strict):
     grid_step_m: float = Field(0.5, gt=0, le=100, description="spacing of the candidate points p_j, m")
 
 
+class DrofacnSection(Strict):
+    """Options of DRofACN beyond the thesis's Alg. 2–6 (off reproduces the thesis)."""
+
+    replan: bool = Field(
+        False, description="re-plan the pose of the current target on every tick from its newest requests"
+    )
+
+
 class NetworkSection(Strict):
     """One-hop reach of a camera's broadcasts (thesis §3.1; DESIGN.md §5)."""
 
@@ -185,6 +193,7 @@ class NodeConfig(Strict):
     quality: QualitySection = Field(default_factory=QualitySection)
     timers: TimersSection = Field(default_factory=TimersSection)
     mapping: MappingSection = Field(default_factory=MappingSection)
+    drofacn: DrofacnSection = Field(default_factory=DrofacnSection)
     network_reach: NetworkSection
     enra: EnraSection = Field(default_factory=EnraSection)
     actuator: ActuatorSection = Field(default_factory=ActuatorSection)

@@ -17,6 +17,7 @@ from acn_mw.config.base import Strict
 from acn_mw.config.node import (
     NAME_PATTERN,
     CameraSection,
+    DrofacnSection,
     EnraSection,
     MappingSection,
     QualitySection,
@@ -75,6 +76,7 @@ class ScenarioConfig(Strict):
     quality: QualitySection = Field(default_factory=QualitySection)
     timers: TimersSection = Field(default_factory=TimersSection)
     mapping: MappingSection = Field(default_factory=MappingSection)
+    drofacn: DrofacnSection = Field(default_factory=DrofacnSection)
     enra: EnraSection = Field(default_factory=EnraSection)
 
     @field_validator("grid", mode="before")

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import struct
-from dataclasses import astuple, dataclass, fields
+from dataclasses import dataclass, fields
 from typing import ClassVar, Self
 
 MS_PER_DAY = 86_400_000
@@ -38,23 +38,27 @@ class EncodeError(ValueError):
 
 
 def _check_ranges(cls: type, values: tuple, error: type[ValueError]) -> None:
-    for f, value in zip(fields(cls), values):
-        lo, hi = cls.RANGES[f.name]
+    for (name, (lo, hi)), value in zip(cls.RANGES.items(), values):
         if type(value) is not int:
-            raise error(f"{cls.__name__}.{f.name}: expected int, got {type(value).__name__} {value!r}")
+            raise error(f"{cls.__name__}.{name}: expected int, got {type(value).__name__} {value!r}")
         if not lo <= value <= hi:
-            raise error(f"{cls.__name__}.{f.name}: {value} outside {lo} … {hi}")
+            raise error(f"{cls.__name__}.{name}: {value} outside {lo} … {hi}")
 
 
 class _FixedMessage:
+    """Shared behaviour; ``RANGES`` lists every field, in wire order, with its bounds."""
+
     STRUCT: ClassVar[struct.Struct]
     RANGES: ClassVar[dict[str, tuple[int, int]]]
 
     def __post_init__(self) -> None:
-        _check_ranges(type(self), astuple(self), EncodeError)
+        _check_ranges(type(self), self.values(), EncodeError)
+
+    def values(self) -> tuple[int, ...]:
+        return tuple(getattr(self, name) for name in self.RANGES)
 
     def encode(self) -> bytes:
-        return self.STRUCT.pack(*astuple(self))
+        return self.STRUCT.pack(*self.values())
 
     @classmethod
     def decode(cls, data: bytes) -> Self:
@@ -142,6 +146,7 @@ class TIM(_FixedMessage):
 
 
 assert HEARTBEAT_STRUCT.size == 40 and TIM_STRUCT.size == 30
+assert all(list(cls.RANGES) == [f.name for f in fields(cls)] for cls in (Heartbeat, TIM))
 
 
 # --- unit conversions shared by every sender and receiver -------------------------------

@@ -1,0 +1,244 @@
+"""DRofACN (thesis §5.2, Alg. 2–6) for one camera, sans-IO.
+
+Inputs carry ``now`` (local-clock seconds): target information messages
+(:meth:`DRofACN.handle_tim`, Alg. 2), the camera's pose from its drive, the drive's
+``targetDestinationReached`` (Alg. 5 l. 5), the capture's result, and timer expiries
+(:meth:`DRofACN.handle_timer`: the scheduling process of Alg. 3 every 0.5 s and the end of
+image processing of Alg. 6). Outputs are :mod:`~acn_mw.layer3_coordination.actions`, drained
+by the driver, and the next deadline from :meth:`DRofACN.get_timer`.
+
+Beyond the thesis, and each said where it happens: a camera that gives up a scheduled target
+(rescheduling to a better one, a failed capture, a target gone from the cache) *releases* it
+with a TIM ``scheduled = 0`` so its neighbours may take it; image processing reports success
+only when the capture actually succeeded (the simulated plant judges it by ground truth, as a
+face detector would), and a failed capture releases the target instead of marking it observed;
+``drofacn.replan`` re-plans the current target's pose from its newest requests.
+"""
+
+from __future__ import annotations
+
+import math
+
+from acn_mw.config.node import NodeConfig
+from acn_mw.layer1_comm.messages import CaptureReport
+from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, timestamp_ms, to_cdeg
+from acn_mw.layer2_positioning.mapping_engine import MappingEngine
+from acn_mw.layer2_positioning.pose_manager import PoseChoice, PoseManager
+from acn_mw.layer3_coordination.actions import Action, Capture, CaptureDone, MoveTo, Send, Stop
+from acn_mw.layer3_coordination.states import Event, State, next_state
+from acn_mw.layer3_coordination.target_cache import TargetCache, TargetRecord
+
+
+class DRofACN:
+    def __init__(self, cfg: NodeConfig):
+        self.camera_id = cfg.id
+        self.coordinated = cfg.coordination == "drofacn"
+        self.c1, self.c2, self.q_min = cfg.quality.c1, cfg.quality.c2, cfg.quality.q_min
+        self.scheduler_s = cfg.timers.scheduler_s
+        self.observation_s = cfg.timers.observation_s
+        self.replan = cfg.drofacn.replan
+        act = cfg.actuation
+        self.cache = TargetCache(cfg.timers.target_timeout_s)
+        self.mapping = MappingEngine(act.center, act.actuation_radius_m, cfg.mapping.grid_step_m,
+                                     act.v_max_m_s, act.acceleration_m_s2, mobile=act.kind == "mobile")
+        self.poses = PoseManager(self.c1, self.c2, self.q_min, act.pan_rate_deg_s)
+        self.state = State.IDLE
+        self.current: int | None = None  # tr_cur
+        self.q_cur = 0.0
+        self.goal: PoseChoice | None = None
+        self.x, self.y = act.center
+        self.vx = self.vy = 0.0
+        self.orientation_deg = 0.0
+        self._tick_at: float | None = None
+        self._observation_ends: float | None = None
+        self._capture_ok: bool | None = None
+        self._actions: list[Action] = []
+
+    # --- driver interface -----------------------------------------------------------
+
+    def start(self, now: float) -> None:
+        """Alg. 2 l. 3: arm the scheduling timer; the first run is one period from ``now``."""
+        self._tick_at = now + self.scheduler_s
+
+    def get_timer(self) -> float | None:
+        times = [t for t in (self._tick_at, self._observation_ends) if t is not None]
+        return min(times, default=None)
+
+    def drain_actions(self) -> list[Action]:
+        out, self._actions = self._actions, []
+        return out
+
+    def handle_pose(self, now: float, x: float, y: float, vx: float, vy: float, orientation_deg: float) -> None:
+        """The drive's latest state: where the camera is, how it moves, where it looks."""
+        self.x, self.y, self.vx, self.vy, self.orientation_deg = x, y, vx, vy, orientation_deg
+
+    def handle_timer(self, now: float) -> None:
+        if self._observation_ends is not None and now >= self._observation_ends:
+            self._finish_observation(now)
+        if self._tick_at is not None and now >= self._tick_at:
+            self._scheduling_process(now)
+            self._tick_at = now + self.scheduler_s  # Alg. 3 l. 27
+
+    def handle_request(self, now: float, target_id: int, x_mm: int, y_mm: int, t_occ_ms: int) -> TargetRecord | None:
+        """Alg. 2 l. 9–14 for a perceiver's target request, given by its fields."""
+        return self.cache.on_position(now, target_id, x_mm, y_mm, t_occ_ms)
+
+    def handle_tim(self, now: float, tim: TIM, from_perceiver: bool) -> TargetRecord | None:
+        """Alg. 2 l. 9–25: update the target cache; resolve a conflict over tr_cur."""
+        if from_perceiver:
+            return self.cache.on_request(now, tim)
+        rec = self.cache.on_camera_tim(now, tim)
+        if tim.scheduled and not tim.observed:
+            known = self.cache.observed_record(tim.target_id)
+            if known is not None:
+                # Beyond the thesis: the scheduler never heard the target was observed (the
+                # observer is out of its range); tell it, and it yields (Alg. 2 l. 16).
+                self._send(known.as_tim(known.camera_id, True, True))
+        if self.current == tim.target_id and tim.camera_id != self.camera_id:
+            if tim.observed:
+                self._yield(now)  # someone else captured it: the task is obsolete
+            elif tim.scheduled and min(self.camera_id, tim.camera_id) != self.camera_id:
+                self._yield(now)  # Alg. 2 l. 17–21: the lower id wins
+        return rec
+
+    def handle_arrived(self, now: float) -> None:
+        """Alg. 5 l. 5–7: at the pose — capture (Alg. 6 l. 2) and process for observation_s."""
+        if self.state is not State.MOVING:
+            return  # a late arrival of a motion already abandoned
+        self.state = next_state(self.state, Event.ARRIVED)
+        self._observation_ends = now + self.observation_s
+        self._capture_ok = None
+        self._actions.append(Capture(self.current, self.q_cur))
+
+    def handle_capture_result(self, now: float, target_id: int, success: bool) -> None:
+        """What image processing will find: the plant's ground-truth judgement."""
+        if self.state is State.OBSERVATION and target_id == self.current:
+            self._capture_ok = success
+
+    def set_center(self, center: tuple[float, float]) -> None:
+        """ENRA moved the center of movement."""
+        self.mapping.set_center(center)
+
+    # --- Alg. 3: the asynchronous scheduling process ----------------------------------
+
+    def _scheduling_process(self, now: float) -> None:
+        for tid in self.cache.expire(now, self.mapping.center):
+            if tid == self.current:
+                self._abandon(now)
+        candidates: list[TargetRecord] = []
+        scheduling = self.state is not State.OBSERVATION
+        for rec in list(self.cache.records.values()):
+            if rec.observed:
+                if self._about_to_leave(rec, now):  # Alg. 3 l. 4–6
+                    self._send(rec.as_tim(rec.camera_id, True, True))
+                    self.cache.delete(now, rec.target_id)
+                continue
+            if not scheduling or rec.scheduled or not rec.has_velocity:
+                continue  # Alg. 3 l. 8: a scheduled target has q_i = 0
+            x, y = rec.position_at(now)
+            if math.exp(self.c1 * ((x - self.x) ** 2 + (y - self.y) ** 2)) > self.q_cur:  # l. 9
+                candidates.append(rec)
+        if not scheduling:
+            return
+        if self.replan and self.current is not None:
+            self._replan_current(now)
+        if not candidates:
+            return
+        choices = self._evaluate(now, candidates)
+        if not choices:
+            return
+        best = max(choices, key=lambda c: (c.quality, -c.capture_time))
+        rec = candidates[best.target_index]
+        # Alg. 3 l. 21: the final check on the (up-to-date) target cache.
+        if best.quality > self.q_cur and best.quality > self.q_min and not rec.scheduled:
+            self._schedule(now, rec, best)
+
+    def _evaluate(self, now: float, records: list[TargetRecord]) -> list[PoseChoice]:
+        """Alg. 3 l. 10–17 for many targets at once: the pose manager's heat map."""
+        tx, ty, tvx, tvy = self.cache.arrays(records, now)
+        drive = self.mapping.drive_times(self.x, self.y, self.vx, self.vy)
+        return self.poses.best_poses(now, self.orientation_deg, self.mapping.px, self.mapping.py, drive,
+                                     tx, ty, tvx, tvy, self.mapping.center, self.mapping.actuation_radius)
+
+    def _schedule(self, now: float, rec: TargetRecord, choice: PoseChoice) -> None:
+        """Alg. 3 l. 22–25."""
+        if self.current is not None:
+            self._release(now, self.current)  # rescheduling to a strictly better target
+        self.state = next_state(self.state, Event.SCHEDULE)
+        self.current, self.q_cur, self.goal = rec.target_id, choice.quality, choice
+        rec.scheduled, rec.camera_id = True, self.camera_id
+        self._send(rec.as_tim(self.camera_id, False, True))
+        self._actions.append(MoveTo(choice.x, choice.y, choice.orientation_deg))
+
+    def _replan_current(self, now: float) -> None:
+        rec = self.cache.get(self.current)
+        choices = self._evaluate(now, [rec]) if rec is not None and rec.has_velocity else []
+        if not choices:
+            self._abandon(now)
+            return
+        choice = choices[0]
+        self.q_cur = choice.quality
+        if self.goal is None or math.hypot(choice.x - self.goal.x, choice.y - self.goal.y) > self.mapping.step / 2:
+            self.goal = choice
+            self._actions.append(MoveTo(choice.x, choice.y, choice.orientation_deg))
+
+    def _about_to_leave(self, rec: TargetRecord, now: float) -> bool:
+        """Inside A_r now, outside it at the next run of the scheduler."""
+        cx, cy = self.mapping.center
+        r2 = self.mapping.actuation_radius ** 2
+        dt = now - rec.t
+        x, y = rec.x + rec.vx * dt - cx, rec.y + rec.vy * dt - cy
+        if x * x + y * y > r2:
+            return False
+        x, y = x + rec.vx * self.scheduler_s, y + rec.vy * self.scheduler_s
+        return x * x + y * y > r2
+
+    # --- Alg. 6: the end of OBSERVATION ---------------------------------------------------
+
+    def _finish_observation(self, now: float) -> None:
+        tid, ok = self.current, self._capture_ok is True
+        self.state = next_state(self.state, Event.PROCESSED)
+        rec = self.cache.get(tid)
+        if rec is not None:
+            if ok:  # Alg. 6 l. 6–9
+                rec.observed = True
+                self._send(rec.as_tim(self.camera_id, True, True))
+                self.cache.delete(now, tid)
+            else:
+                rec.scheduled, rec.camera_id = False, NO_CAMERA
+                self._send(rec.as_tim(self.camera_id, False, False))
+        goal = self.goal
+        self._actions.append(CaptureDone(
+            CaptureReport(camera_id=self.camera_id, target_id=tid, timestamp_ms=timestamp_ms(now),
+                          x_mm=round(self.x * 1000), y_mm=round(self.y * 1000),
+                          orientation_cdeg=to_cdeg(goal.orientation_deg if goal else self.orientation_deg),
+                          expected_quality=min(max(self.q_cur, 0.0), 1.0)),
+            ok))
+        self._clear_task()
+
+    # --- giving a task up ------------------------------------------------------------
+
+    def _yield(self, now: float) -> None:
+        """Alg. 2 l. 19–20: a neighbour wins (or the target is done): stop and replan."""
+        self.state = next_state(self.state, Event.YIELD)
+        self._actions.append(Stop())
+        self._clear_task()
+
+    def _abandon(self, now: float) -> None:
+        """The current target cannot be had any more: release it and go IDLE."""
+        self._release(now, self.current)
+        self._yield(now)
+
+    def _release(self, now: float, target_id: int) -> None:
+        rec = self.cache.get(target_id)
+        if rec is not None:
+            rec.scheduled, rec.camera_id = False, NO_CAMERA
+            self._send(rec.as_tim(self.camera_id, False, False))
+
+    def _clear_task(self) -> None:
+        self.current, self.q_cur, self.goal = None, 0.0, None
+        self._observation_ends, self._capture_ok = None, None
+
+    def _send(self, tim: TIM) -> None:
+        if self.coordinated:
+            self._actions.append(Send(tim))

@@ -1,0 +1,69 @@
+"""ENRA, the reconfiguration of the center of movement (thesis §5.2.6, Alg. 7), sans-IO.
+
+Every target request or TIM whose position falls in the potential actuation range A_rpot —
+the centers of movement the camera may take, within n_d·a_r of its deployment point — adds to
+the event matrix E: 0.9 where the position lies in a neighbour's actuation range (creating
+spatial redundancy), 0.1 elsewhere (coverage) (Alg. 7 l. 15–20). Every TTU the events are
+accumulated into U, the weighted mean of each row and of each column of U is taken, and the
+new center of movement is (mean of the row means, mean of the column means) (l. 24–33);
+Fig. 5.6. As Alg. 7 is written, the row (column) means are averaged with equal weight over
+the rows (columns) that hold any events, and U keeps accumulating over the whole run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from acn_mw.config.node import NodeConfig
+
+
+class Enra:
+    def __init__(self, cfg: NodeConfig):
+        e = cfg.enra
+        self.ttu_s = e.ttu_s
+        self.w_redundancy, self.w_coverage = e.weight_redundancy, e.weight_coverage
+        self.home = (float(cfg.actuation.center[0]), float(cfg.actuation.center[1]))
+        self.center = self.home
+        self.radius = e.node_distance * cfg.actuation.actuation_radius_m
+        self.cell = e.cell_m
+        k = int(np.ceil(self.radius / self.cell))
+        self._k = k
+        offsets = np.arange(-k, k + 1) * self.cell
+        self.xs = self.home[0] + offsets  # column coordinates
+        self.ys = self.home[1] + offsets  # row coordinates
+        gx, gy = np.meshgrid(offsets, offsets)
+        self.inside = gx * gx + gy * gy <= self.radius * self.radius + 1e-9
+        self.E = np.zeros_like(gx)
+        self.U = np.zeros_like(gx)
+        self._due: float | None = None
+
+    def start(self, now: float) -> None:
+        self._due = now + self.ttu_s  # Alg. 7 l. 2
+
+    def get_timer(self) -> float | None:
+        return self._due
+
+    def observe(self, x: float, y: float, in_neighbour_range: bool) -> None:
+        """Alg. 7 l. 15–20: count an event at (x, y) m."""
+        col = int(round((x - self.home[0]) / self.cell)) + self._k
+        row = int(round((y - self.home[1]) / self.cell)) + self._k
+        size = 2 * self._k + 1
+        if 0 <= row < size and 0 <= col < size and self.inside[row, col]:
+            self.E[row, col] += self.w_redundancy if in_neighbour_range else self.w_coverage
+
+    def handle_timer(self, now: float) -> tuple[float, float] | None:
+        """Alg. 7 l. 23–36; returns the new center of movement, or None if there were no events."""
+        if self._due is None or now < self._due:
+            return None
+        self._due = now + self.ttu_s
+        self.U += self.E  # l. 24–26
+        self.E[:] = 0.0
+        row_w = self.U.sum(axis=1)
+        col_w = self.U.sum(axis=0)
+        rows, cols = row_w > 0, col_w > 0
+        if not rows.any():
+            return None
+        X = (self.U[rows] @ self.xs) / row_w[rows]  # l. 27–29: weighted mean x of each row
+        Y = (self.U[:, cols].T @ self.ys) / col_w[cols]  # l. 30–32: weighted mean y of each column
+        self.center = (float(X.mean()), float(Y.mean()))  # l. 33
+        return self.center

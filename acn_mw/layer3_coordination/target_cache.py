@@ -1,0 +1,187 @@
+"""The target cache (thesis §4.2.5, Alg. 2 l. 9–14): what a camera knows of every target.
+
+Target requests from perceivers carry a position and its time stamp t_occ; the last two
+requests with distinct stamps give the target's velocity for the linear prediction of
+Alg. 3 l. 12. TIMs from cameras carry the flags ``scheduled`` / ``observed`` and the id of
+the camera that scheduled or observed the target; they create the entry when the camera has
+not heard of the target yet, so a neighbour's "observed" arrives before the first request.
+
+Beyond the thesis, two pieces of bookkeeping keep "exactly once" true when requests keep
+arriving: a deleted observed target leaves a *tombstone*, so the next request for it (the
+perceiver still sees it) does not bring it back as a new, unobserved target; and entries not
+heard of for ``timeout_s`` are dropped, so the cache does not grow without bound — except that
+the knowledge that a target was observed is kept while the target is still predicted to come
+closer to the camera's center of movement. A neighbour's "observed" often arrives long before
+the camera's own perceiver sees the target; forgetting it after ``timeout_s`` would make the
+camera capture the target a second time. Sans-IO: every entry point takes ``now``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, seconds_from_timestamp
+
+
+@dataclass(slots=True)
+class TargetRecord:
+    """One target; positions in m, times in local-clock seconds, velocity in m/s."""
+
+    target_id: int
+    x: float
+    y: float
+    t: float
+    t_occ_ms: int  # the wire stamp of (x, y, t), passed on unchanged in our own TIMs
+    vx: float = 0.0
+    vy: float = 0.0
+    has_velocity: bool = False
+    prev_x: float = 0.0
+    prev_y: float = 0.0
+    prev_t: float = float("nan")
+    observed: bool = False
+    scheduled: bool = False
+    camera_id: int = NO_CAMERA
+    last_heard: float = 0.0
+
+    def position_at(self, t: float) -> tuple[float, float]:
+        """Alg. 3 l. 12: linear extrapolation from the latest request."""
+        return self.x + self.vx * (t - self.t), self.y + self.vy * (t - self.t)
+
+    def as_tim(self, camera_id: int, observed: bool, scheduled: bool) -> TIM:
+        return TIM(
+            target_id=self.target_id,
+            camera_id=camera_id,
+            x_mm=_mm(self.x),
+            y_mm=_mm(self.y),
+            vx_mm_s=_mm(self.vx),
+            vy_mm_s=_mm(self.vy),
+            t_occ_ms=self.t_occ_ms,
+            observed=int(observed),
+            scheduled=int(scheduled),
+        )
+
+
+def _approaching(rec: TargetRecord, now: float, center: tuple[float, float]) -> bool:
+    """Whether the target's predicted motion still brings it closer to ``center``."""
+    x, y = rec.position_at(now)
+    return rec.has_velocity and (center[0] - x) * rec.vx + (center[1] - y) * rec.vy > 0
+
+
+def _mm(metres: float) -> int:
+    return max(-(2**31), min(2**31 - 1, round(metres * 1000.0)))
+
+
+class TargetCache:
+    def __init__(self, timeout_s: float):
+        self.timeout_s = timeout_s
+        self.records: dict[int, TargetRecord] = {}
+        self._tombstones: dict[int, TargetRecord] = {}
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def __contains__(self, target_id: int) -> bool:
+        return target_id in self.records
+
+    def get(self, target_id: int) -> TargetRecord | None:
+        return self.records.get(target_id)
+
+    def is_tombstoned(self, target_id: int) -> bool:
+        return target_id in self._tombstones
+
+    def observed_record(self, target_id: int) -> TargetRecord | None:
+        """The record of ``target_id`` if it is known to be observed (tombstones included)."""
+        rec = self.records.get(target_id) or self._tombstones.get(target_id)
+        return rec if rec is not None and rec.observed else None
+
+    def on_request(self, now: float, tim: TIM) -> TargetRecord | None:
+        """A perceiver's target request; returns the updated record, or None if ignored."""
+        return self.on_position(now, tim.target_id, tim.x_mm, tim.y_mm, tim.t_occ_ms)
+
+    def on_position(self, now: float, tid: int, x_mm: int, y_mm: int, t_occ_ms: int) -> TargetRecord | None:
+        """The fields of a target request that matter here, in wire units."""
+        stone = self._tombstones.get(tid)
+        if stone is not None:
+            stone.last_heard = now
+            return None
+        t = seconds_from_timestamp(t_occ_ms, now)
+        x, y = x_mm / 1000.0, y_mm / 1000.0
+        rec = self.records.get(tid)
+        if rec is None:
+            rec = TargetRecord(tid, x, y, t, t_occ_ms, last_heard=now)
+            self.records[tid] = rec
+            return rec
+        rec.last_heard = now
+        if t <= rec.t:
+            return rec  # the same sample from another perceiver, or an old one
+        rec.prev_x, rec.prev_y, rec.prev_t = rec.x, rec.y, rec.t
+        rec.x, rec.y, rec.t, rec.t_occ_ms = x, y, t, t_occ_ms
+        if rec.prev_t == rec.prev_t:  # not NaN: two requests with distinct stamps
+            dt = rec.t - rec.prev_t
+            rec.vx, rec.vy = (rec.x - rec.prev_x) / dt, (rec.y - rec.prev_y) / dt
+            rec.has_velocity = True
+        return rec
+
+    def on_camera_tim(self, now: float, tim: TIM) -> TargetRecord | None:
+        """A neighbour's target update: flags, and a first estimate if the target is new."""
+        tid = tim.target_id
+        stone = self._tombstones.get(tid)
+        if stone is not None:
+            stone.last_heard = now
+            return None
+        rec = self.records.get(tid)
+        if rec is None:
+            t = seconds_from_timestamp(tim.t_occ_ms, now)
+            rec = TargetRecord(tid, tim.x_mm / 1000.0, tim.y_mm / 1000.0, t, tim.t_occ_ms, last_heard=now)
+            rec.vx, rec.vy = tim.vx_mm_s / 1000.0, tim.vy_mm_s / 1000.0
+            rec.has_velocity = tim.vx_mm_s != 0 or tim.vy_mm_s != 0
+            self.records[tid] = rec
+        rec.last_heard = now
+        if rec.observed:
+            return rec  # settled: later scheduling news is stale
+        if tim.observed:
+            rec.observed = True
+            rec.camera_id = tim.camera_id
+        elif tim.scheduled:
+            # Concurrent schedulers: the lowest id keeps the target (Alg. 2 l. 17).
+            rec.camera_id = tim.camera_id if not rec.scheduled else min(rec.camera_id, tim.camera_id)
+            rec.scheduled = True
+        elif rec.scheduled and rec.camera_id == tim.camera_id:
+            # The camera that had it scheduled released it (beyond the thesis).
+            rec.scheduled = False
+            rec.camera_id = NO_CAMERA
+        return rec
+
+    def delete(self, now: float, target_id: int) -> None:
+        """Alg. 3 l. 6 / Alg. 6 l. 9: forget an observed target, keeping its tombstone."""
+        rec = self.records.pop(target_id, None)
+        if rec is not None:
+            rec.observed = True
+            rec.last_heard = now
+            self._tombstones[target_id] = rec
+
+    def expire(self, now: float, center: tuple[float, float]) -> list[int]:
+        """Drop what was not heard of for ``timeout_s``; returns the dropped target ids.
+
+        Observed targets (and tombstones) still predicted to approach ``center`` are kept.
+        """
+        limit = now - self.timeout_s
+        gone = [tid for tid, rec in self.records.items()
+                if rec.last_heard < limit and not (rec.observed and _approaching(rec, now, center))]
+        for tid in gone:
+            del self.records[tid]
+        for tid in [tid for tid, rec in self._tombstones.items()
+                    if rec.last_heard < limit and not _approaching(rec, now, center)]:
+            del self._tombstones[tid]
+        return gone
+
+    def arrays(self, records: list[TargetRecord], now: float) -> tuple[np.ndarray, ...]:
+        """Positions predicted to ``now`` and velocities of ``records``, as arrays."""
+        n = len(records)
+        x = np.fromiter((r.x + r.vx * (now - r.t) for r in records), float, n)
+        y = np.fromiter((r.y + r.vy * (now - r.t) for r in records), float, n)
+        vx = np.fromiter((r.vx for r in records), float, n)
+        vy = np.fromiter((r.vy for r in records), float, n)
+        return x, y, vx, vy

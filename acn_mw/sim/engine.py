@@ -1,0 +1,42 @@
+"""The discrete-event engine: a heap of (time, priority, sequence, callback), as SimPy's core.
+
+Ties in time are broken by priority, then by the order of scheduling, so a run is a
+deterministic function of its inputs.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+from collections.abc import Callable
+from typing import Any
+
+# Priorities at equal times: deliveries before drive events before timers before sampling.
+DELIVERY, DRIVE, TIMER, SAMPLE, BOOKKEEPING = range(5)
+
+
+class EventLoop:
+    def __init__(self) -> None:
+        self.now = 0.0
+        self._heap: list[tuple[float, int, int, Callable[..., Any], tuple[Any, ...]]] = []
+        self._sequence = itertools.count()
+        self.processed = 0
+
+    def schedule(self, t: float, priority: int, callback: Callable[..., Any], *args: Any) -> None:
+        if t < self.now:
+            raise ValueError(f"cannot schedule at {t:.6f} s, before now ({self.now:.6f} s)")
+        heapq.heappush(self._heap, (t, priority, next(self._sequence), callback, args))
+
+    def run(self, until: float, on_progress: Callable[[float], None] | None = None, every: float = 1.0) -> None:
+        """Process events with time ≤ ``until``; ``on_progress(now)`` every ``every`` seconds."""
+        next_report = self.now + every
+        heap = self._heap
+        while heap and heap[0][0] <= until:
+            t, _, _, callback, args = heapq.heappop(heap)
+            self.now = t
+            callback(*args)
+            self.processed += 1
+            if on_progress is not None and t >= next_report:
+                on_progress(t)
+                next_report = t + every
+        self.now = until

@@ -1,0 +1,81 @@
+"""The evaluation of a run: the report of DESIGN.md §8 (thesis §6.1).
+
+Counted targets became salient after the warm-up and left the area before the end. A capture
+counts when its image processing finished; it is successful when the plant's ground-truth
+judgement at the capture instant said so. Load is each camera's fraction of the counted span
+spent outside IDLE, averaged over cameras.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+import numpy as np
+
+from acn_mw.config.scenario import ScenarioConfig
+from acn_mw.sim.plant import Judgement
+from acn_mw.sim.targets import TargetPopulation
+
+REPORT_KEYS = (
+    "targets", "observed", "tar", "captures_per_target", "duplicate_captures",
+    "detection_time_mean_s", "detection_time_std_s", "load", "imaging_quality_mean",
+    "sim_seconds", "wall_seconds", "scenario",
+)
+
+
+class Metrics:
+    def __init__(self, scenario: ScenarioConfig, targets: TargetPopulation, cameras: int):
+        self.scenario = scenario
+        self.targets = targets
+        self.t0, self.t1 = scenario.warmup_s, scenario.duration_s
+        self.successes: dict[int, list[tuple[float, float]]] = defaultdict(list)  # id → [(done, q)]
+        self.captures = 0
+        self.failed_captures = 0
+        self._busy_since = [None] * cameras
+        self._busy = np.zeros(cameras)
+
+    def capture_done(self, camera: int, judgement: Judgement, done: float) -> None:
+        self.captures += 1
+        if judgement.success:
+            self.successes[judgement.target_id].append((done, judgement.quality))
+        else:
+            self.failed_captures += 1
+
+    def state_changed(self, camera: int, t: float, busy: bool) -> None:
+        since = self._busy_since[camera]
+        if busy and since is None:
+            self._busy_since[camera] = t
+        elif not busy and since is not None:
+            self._add_busy(camera, since, t)
+            self._busy_since[camera] = None
+
+    def _add_busy(self, camera: int, a: float, b: float) -> None:
+        lo, hi = max(a, self.t0), min(b, self.t1)
+        if hi > lo:
+            self._busy[camera] += hi - lo
+
+    def report(self, wall_seconds: float) -> dict:
+        for camera, since in enumerate(self._busy_since):
+            if since is not None:
+                self._add_busy(camera, since, self.t1)
+        tg = self.targets
+        counted = np.flatnonzero((tg.salient >= self.t0) & (tg.exit <= self.t1))
+        observed = [int(i) for i in counted if self.successes.get(int(i))]
+        captures = sum(len(self.successes[i]) for i in observed)
+        detection = np.array([min(done for done, _ in self.successes[i]) - tg.salient[i] for i in observed])
+        qualities = [q for i in observed for _, q in self.successes[i]]
+        n = int(counted.size)
+        return {
+            "targets": n,
+            "observed": len(observed),
+            "tar": len(observed) / n if n else 0.0,
+            "captures_per_target": captures / len(observed) if observed else 0.0,
+            "duplicate_captures": sum(1 for i in observed if len(self.successes[i]) > 1),
+            "detection_time_mean_s": float(detection.mean()) if detection.size else 0.0,
+            "detection_time_std_s": float(detection.std()) if detection.size else 0.0,
+            "load": float(self._busy.mean() / (self.t1 - self.t0)),
+            "imaging_quality_mean": float(np.mean(qualities)) if qualities else 0.0,
+            "sim_seconds": self.t1,
+            "wall_seconds": wall_seconds,
+            "scenario": self.scenario.model_dump(mode="json"),
+        }

@@ -1,0 +1,60 @@
+"""The virtual network of the simulator (thesis §3.1; DESIGN.md §7).
+
+One-hop broadcast between cameras: a message reaches every camera whose center of movement
+lies within the transmission range of the sender's, each after its own latency drawn from
+δ_lat = U[latency_min, latency_max] (bounded jitter, §3.1), and each receiver loses it with
+probability ``loss_c2c``. The perceiver channel is separate, with its own loss ``loss_perceiver``
+per target request and receiver. Drops are counted.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from acn_mw.config.scenario import ScenarioConfig
+
+
+class VirtualNetwork:
+    def __init__(self, scenario: ScenarioConfig, centers: np.ndarray, rng: np.random.Generator):
+        self.range = scenario.transmission_factor * scenario.actuation_radius_m
+        self.latency = (scenario.latency_min_s, scenario.latency_max_s)
+        self.loss_c2c = scenario.loss_c2c
+        self.loss_perceiver = scenario.loss_perceiver
+        self.centers = np.array(centers, dtype=float)
+        self.rng = rng
+        self.sent = self.delivered = self.dropped_c2c = 0
+        self.requests_delivered = self.dropped_perceiver = 0
+
+    def move(self, node: int, x: float, y: float) -> None:
+        """A camera's center of movement changed (ENRA)."""
+        self.centers[node] = (x, y)
+
+    def broadcast(self, sender: int) -> list[tuple[int, float]]:
+        """Receivers of one broadcast from ``sender`` and each one's latency, after loss."""
+        c = self.centers
+        d2 = (c[:, 0] - c[sender, 0]) ** 2 + (c[:, 1] - c[sender, 1]) ** 2
+        receivers = np.flatnonzero(d2 <= self.range * self.range)
+        receivers = receivers[receivers != sender]
+        self.sent += 1
+        if receivers.size == 0:
+            return []
+        if self.loss_c2c > 0:
+            kept = self.rng.random(receivers.size) >= self.loss_c2c
+            self.dropped_c2c += int(receivers.size - kept.sum())
+            receivers = receivers[kept]
+        latencies = self.rng.uniform(*self.latency, receivers.size)
+        self.delivered += receivers.size
+        return list(zip(receivers.tolist(), latencies.tolist()))
+
+    def request_latency(self) -> float:
+        return float(self.rng.uniform(*self.latency))
+
+    def keep_requests(self, count: int) -> np.ndarray:
+        """Which of ``count`` target requests to one receiver survive the perceiver channel."""
+        if self.loss_perceiver <= 0:
+            kept = np.ones(count, dtype=bool)
+        else:
+            kept = self.rng.random(count) >= self.loss_perceiver
+        self.dropped_perceiver += int(count - kept.sum())
+        self.requests_delivered += int(kept.sum())
+        return kept

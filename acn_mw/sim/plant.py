@@ -1,0 +1,62 @@
+"""The simulated plant's cameras: drives that move as the motion model says, and captures
+judged by ground truth (DESIGN.md §8).
+
+A capture succeeds when the target is in the camera's actual field of view (Eq. 3.1–3.3, the
+view as deep as d_max of Eq. 4.1) and the *true* imaging quality — from the target's true
+position and heading and the camera's actual pose at the capture instant — exceeds q_min.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from acn_mw.config.node import NodeConfig
+from acn_mw.layer2_positioning.geometry import in_field_of_view
+from acn_mw.layer2_positioning.motion import Trajectory
+from acn_mw.layer2_positioning.quality import quality_of_view
+from acn_mw.sim.targets import TargetPopulation
+
+
+@dataclass(frozen=True, slots=True)
+class Judgement:
+    target_id: int
+    time: float
+    quality: float
+    success: bool
+
+
+class CameraDrive:
+    """One camera's drive: its trajectory and a token that invalidates stale arrivals."""
+
+    def __init__(self, cfg: NodeConfig):
+        act = cfg.actuation
+        self.trajectory = Trajectory(act.center[0], act.center[1], 0.0, act.v_max_m_s,
+                                     act.acceleration_m_s2, act.pan_rate_deg_s, mobile=act.kind == "mobile")
+        self.token = 0
+        self.span_deg = cfg.camera.span_angle_deg
+        self.depth_m = cfg.camera.max_distance_m
+        self.c1, self.c2, self.q_min = cfg.quality.c1, cfg.quality.c2, cfg.quality.q_min
+
+    def move_to(self, t: float, x: float, y: float, orientation_deg: float) -> tuple[float, int]:
+        self.token += 1
+        return self.trajectory.move_to(t, x, y, orientation_deg), self.token
+
+    def stop(self, t: float) -> None:
+        self.token += 1
+        self.trajectory.stop(t)
+
+    def pose(self, t: float) -> tuple[float, float, float, float, float]:
+        x, y, vx, vy = self.trajectory.position(t)
+        return x, y, vx, vy, self.trajectory.orientation(t)
+
+    def judge(self, t: float, target_id: int, targets: TargetPopulation) -> Judgement:
+        if not targets.start[target_id] <= t < targets.exit[target_id]:
+            return Judgement(target_id, t, 0.0, False)
+        ids = np.array([target_id])
+        tx, ty, tvx, tvy = (float(v[0]) for v in targets.state(ids, t))
+        x, y, _, _, orientation = self.pose(t)
+        q = float(quality_of_view(x, y, tx, ty, tvx, tvy, self.c1, self.c2))
+        seen = bool(in_field_of_view(tx, ty, x, y, orientation, self.span_deg, self.depth_m))
+        return Judgement(target_id, t, q, seen and q > self.q_min)

@@ -1,0 +1,216 @@
+"""DRofACN (Alg. 2–6) driven with hand-advanced ``now``."""
+
+import math
+
+import pytest
+
+from acn_mw.layer1_comm.wire import TIM
+from acn_mw.layer3_coordination.actions import Capture, CaptureDone, MoveTo, Send, Stop
+from acn_mw.layer3_coordination.drofacn import DRofACN
+from acn_mw.layer3_coordination.states import State
+
+from .helpers import config, request
+
+
+def walk(t, x0=-2.0, y=12.5, vx=1.5):
+    """A target walking +x along y = 12.5 m, at x0 at t = 0 (camera 0 is at (12.5, 12.5))."""
+    return x0 + vx * t, y
+
+
+def feed(core, tid, t, **kw):
+    x, y = walk(t, **kw)
+    core.handle_tim(t, request(tid, x, y, t), from_perceiver=True)
+
+
+def advance(core, until):
+    """Fire every timer of ``core`` up to ``until``; returns the actions they produced."""
+    out = []
+    while core.get_timer() is not None and core.get_timer() <= until:
+        core.handle_timer(core.get_timer())
+        out += core.drain_actions()
+    return out
+
+
+def sent(actions):
+    return [a.message for a in actions if isinstance(a, Send) and isinstance(a.message, TIM)]
+
+
+def test_schedule_move_observe_done():
+    core = DRofACN(config(0))
+    core.start(0.0)
+    assert core.get_timer() == 0.5
+    feed(core, 1, 0.0)
+    core.handle_timer(0.5)
+    assert core.state is State.IDLE and core.drain_actions() == []  # one request: no velocity yet
+    feed(core, 1, 1.0)
+    core.handle_timer(1.0)
+    assert core.get_timer() == 1.5
+    actions = core.drain_actions()
+    assert core.state is State.MOVING and core.current == 1
+    (tim,) = sent(actions)
+    assert (tim.target_id, tim.camera_id, tim.scheduled, tim.observed) == (1, 0, 1, 0)
+    (move,) = [a for a in actions if isinstance(a, MoveTo)]
+    # The pose is ahead of the target on its path (y ≈ 12.5), facing back along it (β ≈ 0).
+    assert abs(move.y - 12.5) <= 1.1 and move.x > walk(1.0)[0]
+    assert abs(abs(move.orientation_deg) - 180.0) < 20.0
+    assert core.q_cur > 0.75
+    core.handle_arrived(core.goal.capture_time)
+    assert core.state is State.OBSERVATION
+    (capture,) = core.drain_actions()
+    assert isinstance(capture, Capture) and capture.target_id == 1
+    core.handle_capture_result(core.goal.capture_time, 1, True)
+    end = core.goal.capture_time + 1.0  # observation: 1 s
+    assert sent(advance(core, end - 1e-6)) == [] and core.state is State.OBSERVATION
+    actions = advance(core, end)
+    assert core.state is State.IDLE and core.current is None and core.q_cur == 0.0
+    (tim,) = sent(actions)
+    assert (tim.observed, tim.camera_id) == (1, 0)
+    (done,) = [a for a in actions if isinstance(a, CaptureDone)]
+    assert done.success and done.report.target_id == 1
+    # Tombstoned: further requests do not bring the target back.
+    feed(core, 1, 3.0)
+    assert 1 not in core.cache and core.cache.observed_record(1) is not None
+
+
+def test_failed_capture_releases_the_target():
+    core = DRofACN(config(0))
+    core.start(0.0)
+    feed(core, 1, 0.0)
+    feed(core, 1, 1.0)
+    core.handle_timer(1.0)
+    core.drain_actions()
+    core.handle_arrived(2.0)
+    core.handle_capture_result(2.0, 1, False)
+    core.drain_actions()
+    actions = advance(core, 3.0)
+    tim = sent(actions)[0]
+    assert (tim.scheduled, tim.observed) == (0, 0)
+    assert not [a for a in actions if isinstance(a, CaptureDone)][0].success
+    assert 1 in core.cache  # released, and free to be scheduled again
+
+
+def test_target_scheduled_by_a_neighbour_is_not_scheduled():
+    core = DRofACN(config(0))
+    core.start(0.0)
+    feed(core, 1, 0.0)
+    x, y = walk(0.5)
+    core.handle_tim(0.5, request(1, x, y, 0.5, scheduled=1, camera_id=3), from_perceiver=False)
+    feed(core, 1, 1.0)
+    core.handle_timer(1.0)
+    assert core.state is State.IDLE and sent(core.drain_actions()) == []
+
+
+def test_conflict_within_delta_lat_lower_id_keeps_the_target():
+    """§5.2.5 case 2(b): both schedule in the same instant; TIMs cross; camera 1 yields."""
+    cam0, cam1 = DRofACN(config(0)), DRofACN(config(1))
+    # Give camera 1 the same actuation range (overlapping ranges), so both find a pose.
+    cam1.handle_pose(0.0, 12.5, 12.5, 0.0, 0.0, 0.0)
+    cam1.mapping.set_center((12.5, 12.5))
+    for core in (cam0, cam1):
+        core.start(0.0)
+        feed(core, 1, 0.0)
+        feed(core, 1, 1.0)
+        core.handle_timer(1.0)
+    tim0, tim1 = sent(cam0.drain_actions())[0], sent(cam1.drain_actions())[0]
+    assert cam0.state is cam1.state is State.MOVING
+    # Delivered 10 ms later, less than the observation time: both resolve the conflict.
+    cam0.handle_tim(1.01, tim1, from_perceiver=False)
+    cam1.handle_tim(1.01, tim0, from_perceiver=False)
+    assert cam0.state is State.MOVING and cam0.current == 1
+    assert cam1.state is State.IDLE and cam1.current is None
+    assert any(isinstance(a, Stop) for a in cam1.drain_actions())
+    assert cam1.cache.get(1).camera_id == 0 and cam1.cache.get(1).scheduled
+    assert cam0.drain_actions() == []
+
+
+def test_conflict_resolved_even_in_observation():
+    cam1 = DRofACN(config(1))
+    cam1.mapping.set_center((12.5, 12.5))
+    cam1.handle_pose(0.0, 12.5, 12.5, 0.0, 0.0, 0.0)
+    cam1.start(0.0)
+    feed(cam1, 1, 0.0)
+    feed(cam1, 1, 1.0)
+    cam1.handle_timer(1.0)
+    cam1.handle_arrived(1.2)
+    assert cam1.state is State.OBSERVATION
+    cam1.drain_actions()
+    x, y = walk(1.0)
+    cam1.handle_tim(1.21, request(1, x, y, 1.0, scheduled=1, camera_id=0), from_perceiver=False)
+    assert cam1.state is State.IDLE
+    cam1.handle_timer(2.2)
+    assert not [a for a in cam1.drain_actions() if isinstance(a, CaptureDone)]
+
+
+def test_reschedule_only_to_strictly_better_quality():
+    core = DRofACN(config(0))
+    core.start(0.0)
+    feed(core, 1, 0.0)
+    feed(core, 1, 1.0)
+    core.handle_timer(1.0)
+    core.drain_actions()
+    q_first = core.q_cur
+    # A second target far away: its quick quality exp(c1·d²) is below q_cur → not evaluated.
+    feed(core, 2, 0.0, y=22.0, x0=25.0, vx=-1.5)
+    feed(core, 2, 1.0, y=22.0, x0=25.0, vx=-1.5)
+    core.handle_pose(1.5, 12.5, 12.5, 0.0, 0.0, 180.0)
+    core.handle_timer(1.5)
+    assert core.current == 1 and core.q_cur == q_first
+
+
+def test_observed_target_forwarded_when_about_to_leave():
+    core = DRofACN(config(0))
+    core.start(0.0)
+    # A neighbour observed target 5; it walks +x through camera 0's range (x from 0 to 25).
+    for t in (20.0, 21.0):
+        x, y = walk(t, x0=-10.0)
+        core.handle_tim(t, request(5, x, y, t, observed=1, scheduled=1, camera_id=3, vx=1.5), from_perceiver=False)
+    assert core.cache.get(5).observed
+    for step in range(20, 60):
+        t = step * 0.5
+        feed(core, 5, t, x0=-10.0)
+        core.handle_timer(t)
+        msgs = sent(core.drain_actions())
+        if msgs:
+            break
+    (tim,) = msgs
+    assert (tim.target_id, tim.observed, tim.camera_id) == (5, 1, 3)
+    assert walk(t, x0=-10.0)[0] == pytest.approx(12.5 + 12.5, abs=1.0)  # leaving at the range's edge
+    assert 5 not in core.cache
+
+
+def test_scheduled_tim_for_an_observed_target_is_answered():
+    core = DRofACN(config(0))
+    core.handle_tim(1.0, request(6, 0.0, 12.5, 1.0, observed=1, scheduled=1, camera_id=2, vx=1.5), False)
+    core.handle_tim(1.1, request(6, 0.0, 12.5, 1.0, scheduled=1, camera_id=4), False)
+    (tim,) = sent(core.drain_actions())
+    assert (tim.target_id, tim.observed, tim.camera_id) == (6, 1, 2)
+
+
+def test_nocoord_sends_no_tims():
+    core = DRofACN(config(0, policy="nocoord"))
+    core.start(0.0)
+    feed(core, 1, 0.0)
+    feed(core, 1, 1.0)
+    core.handle_timer(1.0)
+    actions = core.drain_actions()
+    assert core.state is State.MOVING and sent(actions) == []
+    assert any(isinstance(a, MoveTo) for a in actions)
+
+
+def test_ptz_camera_only_pans_and_waits_for_the_target():
+    core = DRofACN(config(0, policy="ptz"))
+    core.start(0.0)
+    # Walking straight at the ptz head at (12.5, 12.5): captured once close enough, not before.
+    qualities = []
+    for step in range(1, 30):
+        t = step * 0.5
+        if step % 2 == 0:
+            feed(core, 1, t, x0=-5.0)
+        core.handle_timer(t)
+        if core.state is State.MOVING:
+            (move,) = [a for a in core.drain_actions() if isinstance(a, MoveTo)]
+            qualities.append(core.q_cur)
+            break
+    assert (move.x, move.y) == (12.5, 12.5)
+    distance = 12.5 - walk(core.goal.capture_time, x0=-5.0)[0]
+    assert 0 < distance < 7.9 and math.exp(core.c1 * distance**2) == pytest.approx(qualities[0], rel=1e-3)

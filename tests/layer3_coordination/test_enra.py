@@ -1,0 +1,45 @@
+import pytest
+
+from acn_mw.layer3_coordination.enra import Enra
+
+from .helpers import config
+
+
+def enra_cfg():
+    return config(0, grid=2, area=50.0, enra={"enabled": True})
+
+
+def test_center_is_the_mean_of_row_and_column_means():
+    enra = Enra(enra_cfg())
+    hx, hy = enra.home
+    enra.start(0.0)
+    for _ in range(10):
+        enra.observe(hx + 5, hy, in_neighbour_range=False)  # U = 10 × 0.1
+        enra.observe(hx, hy + 10, in_neighbour_range=True)  # U = 10 × 0.9
+    assert enra.handle_timer(9.9) is None  # TTU not yet expired
+    # Rows y0 and y0+10 have means x0+5 and x0; columns x0+5 and x0 have means y0 and y0+10.
+    assert enra.handle_timer(10.0) == pytest.approx((hx + 2.5, hy + 5.0))
+    assert enra.get_timer() == 20.0
+
+
+def test_weights_count_within_a_row():
+    enra = Enra(enra_cfg())
+    hx, hy = enra.home
+    enra.start(0.0)
+    enra.observe(hx - 4, hy, in_neighbour_range=True)  # 0.9
+    enra.observe(hx + 5, hy, in_neighbour_range=False)  # 0.1
+    x, y = enra.handle_timer(10.0)
+    assert x == pytest.approx(hx + (0.9 * -4 + 0.1 * 5) / 1.0)
+    assert y == pytest.approx(hy)
+
+
+def test_events_outside_the_potential_range_are_ignored_and_u_accumulates():
+    enra = Enra(enra_cfg())
+    hx, hy = enra.home
+    enra.start(0.0)
+    enra.observe(hx + 30, hy, True)  # beyond n_d·a_r = 24.4 m
+    assert enra.handle_timer(10.0) is None
+    enra.observe(hx + 10, hy, True)
+    assert enra.handle_timer(20.0) == pytest.approx((hx + 10, hy))
+    # No new events: U keeps the past, so the center stays.
+    assert enra.handle_timer(30.0) == pytest.approx((hx + 10, hy))

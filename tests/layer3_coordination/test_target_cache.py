@@ -1,0 +1,60 @@
+import pytest
+
+from acn_mw.layer3_coordination.target_cache import TargetCache
+
+from .helpers import request
+
+
+def test_velocity_from_the_last_two_requests():
+    cache = TargetCache(timeout_s=5.0)
+    rec = cache.on_request(100.0, request(1, 0.0, 0.0, 100.0))
+    assert not rec.has_velocity
+    cache.on_request(101.0, request(1, 1.5, 0.0, 101.0))
+    cache.on_request(101.0, request(1, 1.6, 0.0, 101.0))  # same instant from another perceiver: ignored
+    assert rec.has_velocity and (rec.vx, rec.vy) == pytest.approx((1.5, 0.0))
+    assert rec.position_at(103.0) == pytest.approx((4.5, 0.0))
+
+
+def test_camera_tims_set_flags_and_lowest_id_wins():
+    cache = TargetCache(timeout_s=5.0)
+    cache.on_request(10.0, request(7, 0.0, 0.0, 10.0))
+    rec = cache.on_camera_tim(10.1, request(7, 0.0, 0.0, 10.0, scheduled=1, camera_id=5))
+    assert rec.scheduled and rec.camera_id == 5
+    cache.on_camera_tim(10.1, request(7, 0.0, 0.0, 10.0, scheduled=1, camera_id=3))
+    assert rec.camera_id == 3
+    cache.on_camera_tim(10.2, request(7, 0.0, 0.0, 10.0, scheduled=0, camera_id=5))  # 5 releases: not the holder
+    assert rec.scheduled and rec.camera_id == 3
+    cache.on_camera_tim(10.3, request(7, 0.0, 0.0, 10.0, scheduled=0, camera_id=3))  # the holder releases
+    assert not rec.scheduled
+    cache.on_camera_tim(10.4, request(7, 0.0, 0.0, 10.0, observed=1, scheduled=1, camera_id=3))
+    assert rec.observed
+    cache.on_camera_tim(10.5, request(7, 0.0, 0.0, 10.0, scheduled=1, camera_id=1))
+    assert rec.camera_id == 3  # observed is settled
+
+
+def test_unknown_target_from_a_camera_is_added_with_its_estimate():
+    cache = TargetCache(timeout_s=5.0)
+    rec = cache.on_camera_tim(20.0, request(9, 5.0, 5.0, 19.5, observed=1, scheduled=1, camera_id=2, vx=1.5))
+    assert rec.observed and rec.has_velocity and rec.position_at(20.5) == pytest.approx((6.5, 5.0))
+
+
+def test_tombstone_keeps_an_observed_target_from_coming_back():
+    cache = TargetCache(timeout_s=5.0)
+    cache.on_request(0.0, request(4, 0.0, 0.0, 0.0))
+    cache.on_request(1.0, request(4, 1.5, 0.0, 1.0))
+    cache.delete(1.0, 4)
+    assert 4 not in cache
+    assert cache.on_request(2.0, request(4, 3.0, 0.0, 2.0)) is None
+    assert 4 not in cache and cache.observed_record(4) is not None
+    # Heard of no more and moving away from the camera: the tombstone goes too.
+    assert cache.expire(20.0, center=(0.0, 0.0)) == []
+    assert cache.observed_record(4) is None
+
+
+def test_observed_knowledge_is_kept_while_the_target_approaches():
+    cache = TargetCache(timeout_s=5.0)
+    cache.on_camera_tim(0.0, request(3, -60.0, 0.0, 0.0, observed=1, scheduled=1, camera_id=1, vx=1.5))
+    cache.on_request(0.0, request(8, -60.0, 0.0, 0.0))  # unobserved, never heard of again
+    assert cache.expire(30.0, center=(0.0, 0.0)) == [8]
+    assert 3 in cache  # still 15 m away and coming closer
+    assert cache.expire(60.0, center=(0.0, 0.0)) == [3]  # it has passed the center: forgotten

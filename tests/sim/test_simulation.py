@@ -1,0 +1,73 @@
+"""The discrete-event simulator: Theorem 2, determinism, the report of DESIGN.md §8."""
+
+import numpy as np
+import pytest
+
+from acn_mw.config.scenario import ScenarioConfig
+from acn_mw.sim.metrics import REPORT_KEYS
+from acn_mw.sim.simulation import Simulation, simulate
+
+# A loaded 4×4 network: a_r = 12.5 m as in the thesis's 10×10, 3 ToIs/s on a 100 m square.
+LOADED_4X4 = dict(grid=4, area_m=100.0, rate=3.0, duration_s=120.0, warmup_s=30.0)
+
+
+def without_wall(report):
+    return {k: v for k, v in report.items() if k != "wall_seconds"}
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_theorem_2_no_target_captured_twice_without_loss(seed):
+    report = simulate(ScenarioConfig(**LOADED_4X4, seed=seed))
+    assert report["targets"] > 100 and report["observed"] > 0.6 * report["targets"]
+    assert report["load"] > 0.4
+    assert report["duplicate_captures"] == 0
+    assert report["captures_per_target"] == 1.0
+
+
+def test_total_camera_to_camera_loss_breaks_the_observation_condition():
+    report = simulate(ScenarioConfig(**LOADED_4X4, seed=0, loss_c2c=1.0))
+    assert report["duplicate_captures"] > 10
+    assert report["captures_per_target"] > 1.3
+
+
+def test_no_coordination_captures_twice_too():
+    report = simulate(ScenarioConfig(**LOADED_4X4, seed=0, policy="nocoord"))
+    assert report["duplicate_captures"] > 10
+
+
+def test_same_seed_same_report_other_seed_other_report():
+    scenario = ScenarioConfig(grid=3, area_m=75.0, rate=1.0, duration_s=80.0, warmup_s=20.0, seed=7)
+    a, b = simulate(scenario), simulate(scenario)
+    assert without_wall(a) == without_wall(b)
+    c = simulate(scenario.model_copy(update={"seed": 8}))
+    assert without_wall(c) != without_wall(a)
+
+
+def test_report_has_exactly_the_design_keys():
+    scenario = ScenarioConfig(grid=2, area_m=50.0, rate=0.5, duration_s=60.0, warmup_s=10.0)
+    report = simulate(scenario)
+    assert tuple(report) == REPORT_KEYS
+    assert report["scenario"]["grid"] == 2 and report["sim_seconds"] == 60.0
+    assert 0.0 <= report["tar"] <= 1.0 and 0.0 <= report["load"] <= 1.0
+
+
+def test_total_perceiver_loss_means_no_target_is_seen():
+    report = simulate(ScenarioConfig(**LOADED_4X4, seed=1, loss_perceiver=1.0))
+    assert report["targets"] > 0 and report["observed"] == 0 and report["tar"] == 0.0
+
+
+def test_successful_captures_really_exceed_q_min():
+    sim = Simulation(ScenarioConfig(grid=3, area_m=75.0, rate=1.0, duration_s=80.0, warmup_s=10.0, seed=3))
+    report = sim.run()
+    qualities = [q for caps in sim.metrics.successes.values() for _, q in caps]
+    assert qualities and min(qualities) > 0.75
+    assert report["imaging_quality_mean"] == pytest.approx(
+        np.mean([q for i, caps in sim.metrics.successes.items() for _, q in caps
+                  if sim.targets.salient[i] >= 10.0 and sim.targets.exit[i] <= 80.0]))
+
+
+def test_clock_offsets_are_seen_by_the_cores():
+    scenario = ScenarioConfig(grid=2, area_m=50.0, rate=0.5, duration_s=40.0, warmup_s=5.0)
+    sim = Simulation(scenario, clock_offsets_s=[0.0, 0.0, 0.0, 0.25])
+    assert sim.local(3, 10.0) == 10.25 and sim.true_time(3, 10.25) == 10.0
+    sim.run()
