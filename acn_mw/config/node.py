@@ -89,7 +89,11 @@ class TimersSection(Strict):
         0.0, ge=0, le=1, description="message bag flush period; 0 flushes after every step of the cores"
     )
     target_timeout_s: float = Field(
-        5.0, gt=0, le=3600, description="a target not heard of for this long leaves the target cache"
+        5.0, gt=0, le=3600, description="a target not heard of for this long leaves the target cache …"
+    )
+    target_max_silence_s: float = Field(
+        30.0, gt=0, le=3600,
+        description="… unless predicted inside the perceiver's sensing range (lost requests), up to this long",
     )
 
     @model_validator(mode="after")

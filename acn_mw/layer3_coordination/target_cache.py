@@ -74,8 +74,14 @@ def _mm(metres: float) -> int:
 
 
 class TargetCache:
-    def __init__(self, timeout_s: float):
+    """``timeout_s``: silence after which a target is dropped, unless it is predicted to be
+    within ``keep_radius`` of the center — where the perceiver should still see it, so the
+    silence means lost requests — in which case it is kept up to ``max_silence_s``."""
+
+    def __init__(self, timeout_s: float, keep_radius: float = 0.0, max_silence_s: float | None = None):
         self.timeout_s = timeout_s
+        self.keep_radius = keep_radius
+        self.max_silence_s = max(max_silence_s or timeout_s, timeout_s)
         self.records: dict[int, TargetRecord] = {}
         self._tombstones: dict[int, TargetRecord] = {}
 
@@ -163,19 +169,27 @@ class TargetCache:
             self._tombstones[target_id] = rec
 
     def expire(self, now: float, center: tuple[float, float]) -> list[int]:
-        """Drop what was not heard of for ``timeout_s``; returns the dropped target ids.
+        """Drop what was not heard of for long enough; returns the dropped target ids.
 
         Observed targets (and tombstones) still predicted to approach ``center`` are kept.
         """
-        limit = now - self.timeout_s
-        gone = [tid for tid, rec in self.records.items()
-                if rec.last_heard < limit and not (rec.observed and _approaching(rec, now, center))]
+        gone = [tid for tid, rec in self.records.items() if self._stale(rec, now, center)]
         for tid in gone:
             del self.records[tid]
-        for tid in [tid for tid, rec in self._tombstones.items()
-                    if rec.last_heard < limit and not _approaching(rec, now, center)]:
+        for tid in [tid for tid, rec in self._tombstones.items() if self._stale(rec, now, center)]:
             del self._tombstones[tid]
         return gone
+
+    def _stale(self, rec: TargetRecord, now: float, center: tuple[float, float]) -> bool:
+        silence = now - rec.last_heard
+        if silence <= self.timeout_s:
+            return False
+        if rec.observed and _approaching(rec, now, center):
+            return False
+        if silence <= self.max_silence_s and rec.has_velocity:
+            x, y = rec.position_at(now)
+            return (x - center[0]) ** 2 + (y - center[1]) ** 2 > self.keep_radius**2
+        return True
 
     def arrays(self, records: list[TargetRecord], now: float) -> tuple[np.ndarray, ...]:
         """Positions predicted to ``now`` and velocities of ``records``, as arrays."""

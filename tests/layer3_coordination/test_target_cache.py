@@ -58,3 +58,13 @@ def test_observed_knowledge_is_kept_while_the_target_approaches():
     assert cache.expire(30.0, center=(0.0, 0.0)) == [8]
     assert 3 in cache  # still 15 m away and coming closer
     assert cache.expire(60.0, center=(0.0, 0.0)) == [3]  # it has passed the center: forgotten
+
+
+def test_silent_target_inside_the_sensing_range_is_kept_for_lost_requests():
+    cache = TargetCache(timeout_s=5.0, keep_radius=25.0, max_silence_s=30.0)
+    cache.on_request(0.0, request(1, -20.0, 0.0, 0.0))
+    cache.on_request(1.0, request(1, -18.5, 0.0, 1.0))  # walking +x through the center
+    cache.on_request(1.0, request(2, -24.0, 0.0, 1.0))  # no velocity yet
+    assert cache.expire(10.0, center=(0.0, 0.0)) == [2]
+    assert cache.expire(20.0, center=(0.0, 0.0)) == []  # predicted at x = 10: still sensed
+    assert cache.expire(31.5, center=(0.0, 0.0)) == [1]  # beyond max_silence_s
