@@ -223,3 +223,24 @@ class CaptureReport(MsgpackMessage):
         "orientation_cdeg": Int(-18000, 18000),
         "expected_quality": Float(0.0, 1.0),
     }
+
+
+@dataclass(frozen=True)
+class CaptureJudgement(MsgpackMessage):
+    """The simulated plant's answer to a camera's capture: what image processing will find.
+
+    The world judges by ground truth (DESIGN.md §8): the target in the camera's actual field of
+    view and the true imaging quality above q_min.
+    """
+
+    camera_id: int
+    target_id: int
+    success: bool
+    quality: float
+
+    SCHEMA: ClassVar[dict[str, Check]] = {
+        "camera_id": NODE_ID,
+        "target_id": NODE_ID,
+        "success": Bool(),
+        "quality": Float(0.0, 1.0),
+    }

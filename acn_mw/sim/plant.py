@@ -35,9 +35,7 @@ class CameraDrive:
         self.trajectory = Trajectory(act.center[0], act.center[1], 0.0, act.v_max_m_s,
                                      act.acceleration_m_s2, act.pan_rate_deg_s, mobile=act.kind == "mobile")
         self.token = 0
-        self.span_deg = cfg.camera.span_angle_deg
-        self.depth_m = cfg.camera.max_distance_m
-        self.c1, self.c2, self.q_min = cfg.quality.c1, cfg.quality.c2, cfg.quality.q_min
+        self.camera = CameraOptics.of(cfg)
 
     def move_to(self, t: float, x: float, y: float, orientation_deg: float) -> tuple[float, int]:
         self.token += 1
@@ -52,11 +50,33 @@ class CameraDrive:
         return x, y, vx, vy, self.trajectory.orientation(t)
 
     def judge(self, t: float, target_id: int, targets: TargetPopulation) -> Judgement:
-        if not targets.start[target_id] <= t < targets.exit[target_id]:
-            return Judgement(target_id, t, 0.0, False)
-        ids = np.array([target_id])
-        tx, ty, tvx, tvy = (float(v[0]) for v in targets.state(ids, t))
         x, y, _, _, orientation = self.pose(t)
-        q = float(quality_of_view(x, y, tx, ty, tvx, tvy, self.c1, self.c2))
-        seen = bool(in_field_of_view(tx, ty, x, y, orientation, self.span_deg, self.depth_m))
-        return Judgement(target_id, t, q, seen and q > self.q_min)
+        return judge_capture(self.camera, targets, target_id, t, x, y, orientation)
+
+
+def judge_capture(camera: "CameraOptics", targets: TargetPopulation, target_id: int, t: float,
+                  x: float, y: float, orientation_deg: float) -> Judgement:
+    """Ground truth of one capture at ``t`` by a camera at (x, y) looking along the orientation."""
+    if not 0 <= target_id < len(targets) or not targets.start[target_id] <= t < targets.exit[target_id]:
+        return Judgement(target_id, t, 0.0, False)
+    ids = np.array([target_id])
+    tx, ty, tvx, tvy = (float(v[0]) for v in targets.state(ids, t))
+    q = float(quality_of_view(x, y, tx, ty, tvx, tvy, camera.c1, camera.c2))
+    seen = bool(in_field_of_view(tx, ty, x, y, orientation_deg, camera.span_deg, camera.depth_m))
+    return Judgement(target_id, t, q, seen and q > camera.q_min)
+
+
+@dataclass(frozen=True, slots=True)
+class CameraOptics:
+    """What the judgement needs of a camera: its view and the quality function."""
+
+    span_deg: float
+    depth_m: float
+    c1: float
+    c2: float
+    q_min: float
+
+    @classmethod
+    def of(cls, cfg: NodeConfig) -> "CameraOptics":
+        return cls(cfg.camera.span_angle_deg, cfg.camera.max_distance_m,
+                   cfg.quality.c1, cfg.quality.c2, cfg.quality.q_min)

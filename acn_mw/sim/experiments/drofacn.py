@@ -1,0 +1,144 @@
+"""DRofACN experiments of the thesis's §6.2, each one ``acn sweep NAME``.
+
+Every point is one discrete-event run (``acn sim``) of the scenario the thesis describes;
+runs go to a pool of worker processes (one per core). ``--quick`` shrinks the grid of points
+and the simulated span so a sweep finishes in well under a minute — a smoke test, not a
+result.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from acn_mw.config.scenario import ScenarioConfig
+from acn_mw.sim.experiments.common import Experiment, line_plot, markdown_table, write_csv, write_markdown
+
+METRICS = ("tar", "detection_time_mean_s", "captures_per_target", "load", "imaging_quality_mean")
+
+
+def _run(scenario_json: str) -> dict:
+    from acn_mw.sim.simulation import simulate
+
+    report = simulate(ScenarioConfig.model_validate_json(scenario_json))
+    return {k: report[k] for k in ("targets", "observed", *METRICS, "duplicate_captures", "wall_seconds")}
+
+
+def _span(quick: bool) -> dict:
+    return {"duration_s": 300.0, "warmup_s": 100.0} if quick else {"duration_s": 800.0, "warmup_s": 200.0}
+
+
+def _sweep(points: list[tuple[dict, ScenarioConfig]]) -> list[dict]:
+    """Run every scenario; rows are the point's labels followed by its metrics."""
+    workers = max(1, min(os.cpu_count() or 1, len(points)))
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        results = list(pool.map(_run, [s.model_dump_json() for _, s in points]))
+    return [{**labels, **result} for (labels, _), result in zip(points, results)]
+
+
+def _series(rows: list[dict], group: tuple[str, ...], x: str, y: str) -> dict[str, tuple[list, list]]:
+    out: dict[str, tuple[list, list]] = {}
+    for row in rows:
+        label = ", ".join(f"{key} {row[key]}" for key in group)
+        xs, ys = out.setdefault(label, ([], []))
+        xs.append(row[x])
+        ys.append(row[y])
+    return out
+
+
+def _experiment(name: str, title: str, thesis: str, points: Callable[[bool, int], list[tuple[dict, ScenarioConfig]]],
+                group: tuple[str, ...], x: str, xlabel: str, plots: tuple[tuple[str, str], ...]) -> Experiment:
+    def run(out: Path, quick: bool, seed: int) -> list[Path]:
+        rows = _sweep(points(quick, seed))
+        files = [write_csv(out / f"{name}.csv", rows)]
+        figures = [line_plot(out / f"{name}-{metric}.png", _series(rows, group, x, metric), xlabel, label,
+                             f"{title}: {label}") for metric, label in plots]
+        body = ("Runs of `acn sim`" + (" (quick mode: short runs, few points)" if quick else "") +
+                ".\n\n" + markdown_table(rows))
+        files.append(write_markdown(out / f"{name}.md", title, thesis, body, figures))
+        return files + figures
+
+    return Experiment(title, run)
+
+
+def _scalability(quick: bool, seed: int):
+    grids, rates = ((2, 4, 6), (1.0, 5.0)) if quick else ((2, 4, 6, 8, 10), (0.5, 1.0, 5.0, 10.0, 15.0, 27.5))
+    return [({"grid": n, "cameras": n * n, "rate": r}, ScenarioConfig(grid=n, rate=r, seed=seed, **_span(quick)))
+            for r in rates for n in grids]
+
+
+def _c2c_loss(quick: bool, seed: int):
+    grids, losses = ((2, 4), (0.0, 1.0)) if quick else ((2, 3, 4, 6), (0.0, 0.25, 0.5, 0.75, 0.9, 1.0))
+    return [({"grid": n, "loss_c2c": p}, ScenarioConfig(grid=n, rate=6.0, loss_c2c=p, seed=seed, **_span(quick)))
+            for n in grids for p in losses]
+
+
+def _perceiver_loss(quick: bool, seed: int):
+    grids, losses = ((2, 4), (0.0, 0.9)) if quick else ((2, 3, 4, 6), (0.0, 0.25, 0.5, 0.75, 0.9, 1.0))
+    return [({"grid": n, "loss_perceiver": p},
+             ScenarioConfig(grid=n, rate=6.0, loss_perceiver=p, seed=seed, **_span(quick)))
+            for n in grids for p in losses]
+
+
+def _localization(quick: bool, seed: int):
+    grids, errors = ((2, 4), (0.0, 1.0)) if quick else ((2, 3, 4, 6), (0.0, 0.1, 0.2, 0.5, 1.0))
+    points = [({"grid": n, "trajectory": "straight", "loc_error_m": h},
+               ScenarioConfig(grid=n, rate=6.0, loc_error_m=h, seed=seed, **_span(quick)))
+              for n in grids for h in errors]
+    points += [({"grid": n, "trajectory": "parabolic", "loc_error_m": 0.0},
+                ScenarioConfig(grid=n, rate=6.0, trajectory="parabolic", seed=seed, **_span(quick)))
+               for n in grids]
+    return points
+
+
+def _target_speed(quick: bool, seed: int, sensing: float):
+    grids, speeds = ((2, 4), (1.5, 15.0)) if quick else ((2, 4, 6, 10), (0.5, 1.5, 5.0, 7.0, 15.0, 20.0, 25.0, 35.0))
+    return [({"grid": n, "target_speed_m_s": v},
+             ScenarioConfig(grid=n, rate=1.0, target_speed_m_s=v, sensing_factor=sensing, seed=seed, **_span(quick)))
+            for n in grids for v in speeds]
+
+
+def _enra(quick: bool, seed: int):
+    grids, spreads = ((3,), (2.5, 250.0)) if quick else ((2, 3, 4, 5, 6), (2.5, 12.0, 25.0, 75.0, 125.0, 250.0))
+    return [({"grid": n, "spread_m": w, "enra": on},
+             ScenarioConfig(grid=n, rate=6.0, spread_m=w, enra={"enabled": on}, seed=seed, **_span(quick)))
+            for on in (False, True) for n in grids for w in spreads]
+
+
+EXPERIMENTS = {
+    "scalability": _experiment(
+        "scalability", "TAR and detection time over system size and ToI rate",
+        "Fig. 6.3 / 6.4 (§6.2.2): TAR up to 0.8 needs cameras in proportion to the rate, TAR > 0.9 far more; "
+        "10×10 at 15 ToIs/s reaches TAR ≥ 0.90 with a mean detection time below 10 s.",
+        _scalability, ("rate",), "cameras", "cameras", (("tar", "TAR"), ("detection_time_mean_s", "detection time (s)"))),
+    "packet-loss": _experiment(
+        "packet-loss", "Camera-to-camera packet loss",
+        "Fig. 6.9 (§6.2.3): 100 % loss lowers TAR by about 10 % up to 9 cameras and 20 % at 36; 2.11 captures per "
+        "ToI at 100 % loss.",
+        _c2c_loss, ("grid",), "loss_c2c", "camera-to-camera loss", (("tar", "TAR"), ("captures_per_target", "captures per ToI"))),
+    "perceiver-loss": _experiment(
+        "perceiver-loss", "Perceiver-to-camera packet loss",
+        "Fig. 6.10 (§6.2.3): 90 % loss leaves 70 % of the loss-free TAR; 100 % leaves none.",
+        _perceiver_loss, ("grid",), "loss_perceiver", "perceiver loss", (("tar", "TAR"),)),
+    "localization": _experiment(
+        "localization", "Perceiver localization error and parabolic paths",
+        "Fig. 6.11 / 6.12 (§6.2.4): up to 20 cm error hardly matters; 1 m halves TAR at 36 cameras; parabolic "
+        "paths cost about as much as a 50 cm error.",
+        _localization, ("grid", "trajectory"), "loc_error_m", "localization error h (m)", (("tar", "TAR"), ("detection_time_mean_s", "detection time (s)"))),
+    "target-speed": _experiment(
+        "target-speed", "Target speed, sensing range 2·a_r",
+        "Fig. 6.13 (§6.2.5): above ~8 m/s more cameras stop helping; above 20 m/s they hurt.",
+        lambda q, s: _target_speed(q, s, 2.0), ("grid",), "target_speed_m_s", "target speed (m/s)", (("tar", "TAR"),)),
+    "target-speed-5ar": _experiment(
+        "target-speed-5ar", "Target speed, sensing range 5·a_r",
+        "Fig. 6.14 / 6.15, Table 6.2 (§6.2.5): 100 cameras at 1 ToI/s: TAR 95.4 % at 1.5 m/s, 61.7 % at 15 m/s, "
+        "5.4 % at 35 m/s; detection 6.2 ± 1.3 s at 1.5 m/s.",
+        lambda q, s: _target_speed(q, s, 5.0), ("grid",), "target_speed_m_s", "target speed (m/s)", (("tar", "TAR"), ("detection_time_mean_s", "detection time (s)"))),
+    "enra": _experiment(
+        "enra", "ENRA over the spread of the trajectories",
+        "Fig. 6.16 / 6.17 (§6.2.6): at 6 ToIs/s ENRA raises TAR markedly for spreads of 2.5 … 12 m, little above "
+        "75 m; odd grids (3×3, 5×5) gain most.",
+        _enra, ("grid", "enra"), "spread_m", "spread (m)", (("tar", "TAR"),)),
+}
