@@ -1,0 +1,324 @@
+"""Client of the actuator socket protocol: how a node's Layer 0 commands its drive (§4.2.2).
+
+:class:`ActuatorClient` (asyncio) is what ``acn-node`` uses; :class:`SyncActuatorClient`
+wraps it for scripts and ``acn ptz``. Both speak SI units and degrees and return
+:class:`~acn_mw.layer0_sensing.drive.DriveState` snapshots; the wire's mm / centidegrees
+stay inside.
+
+Use::
+
+    client = ActuatorClient("127.0.0.1:7600", request_timeout=5.0)
+    await client.connect(retry_for=10.0)         # retries with backoff until the server is up
+    client.on_event(lambda ev: print(ev.event, ev.state.orientation_deg))
+    eta = await client.move_to(10.0, 20.0, 0.0, 90.0)   # s to the goal, or None
+    state = await client.query()
+    event = await client.next_event(timeout=eta + 1)     # or: async for ev in client.events()
+    await client.close()
+
+Every request carries an id; replies are matched by id, so requests may overlap. A request
+raises :class:`ActuatorError` (``code`` from the protocol, e.g. ``out_of_range``,
+``auth``, ``device``) for an error reply, :class:`ActuatorTimeout` when no reply comes within
+``request_timeout``, :class:`ActuatorConnectionError` when the link is down. After a lost
+connection, call :meth:`ActuatorClient.connect` again.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from collections.abc import AsyncIterator, Callable
+from dataclasses import dataclass
+
+from acn_mw.layer0_sensing import actuator_protocol as proto
+from acn_mw.layer0_sensing.drive import DriveLimits, DriveState
+from acn_mw.layer1_comm.wire import DecodeError, EncodeError
+
+log = logging.getLogger(__name__)
+
+
+class ActuatorError(Exception):
+    """An error reply (or a local failure) with the protocol's ``code``."""
+
+    def __init__(self, code: str, message: str):
+        super().__init__(message)
+        self.code = code
+        self.message = message
+
+
+class ActuatorTimeout(ActuatorError):
+    def __init__(self, message: str):
+        super().__init__("timeout", message)
+
+
+class ActuatorConnectionError(ActuatorError):
+    def __init__(self, message: str):
+        super().__init__("unreachable", message)
+
+
+@dataclass(frozen=True)
+class ActuatorEvent:
+    """A pushed event: ``moving``, ``arrived`` or ``stopped``, with the drive's state then."""
+
+    event: str
+    seq: int
+    state: DriveState
+
+
+def state_from_wire(msg: proto.Status | proto.Event) -> DriveState:
+    """The protocol's state fields (mm, cdeg) → DriveState (m, °)."""
+    return DriveState(
+        driver=msg.driver, kind=msg.kind, x=msg.x_mm / 1000.0, y=msg.y_mm / 1000.0, z=msg.z_mm / 1000.0,
+        orientation_deg=msg.orientation_cdeg / 100.0, pan_deg=msg.pan_cdeg / 100.0,
+        tilt_deg=msg.tilt_cdeg / 100.0, zoom=msg.zoom, moving=msg.moving, arrived=msg.arrived,
+        limits=DriveLimits(msg.pan_min_cdeg / 100.0, msg.pan_max_cdeg / 100.0, msg.tilt_min_cdeg / 100.0,
+                           msg.tilt_max_cdeg / 100.0, msg.zoom_min, msg.zoom_max),
+    )
+
+
+def _cdeg(value: float | None) -> int | None:
+    return None if value is None else int(round(value * 100.0))
+
+
+def _mm(value: float) -> int:
+    return int(round(value * 1000.0))
+
+
+class ActuatorClient:
+    """asyncio client of one actuator server (TCP ``HOST:PORT`` or a Unix socket path)."""
+
+    def __init__(self, address: str | proto.Address, *, request_timeout: float = 5.0, event_queue: int = 256):
+        self.address = address if isinstance(address, proto.Address) else proto.parse_address(address)
+        self.request_timeout = request_timeout
+        self.bad_frames = 0
+        self._reader: asyncio.StreamReader | None = None
+        self._writer: asyncio.StreamWriter | None = None
+        self._read_task: asyncio.Task | None = None
+        self._pending: dict[int, asyncio.Future] = {}
+        self._next_id = 1
+        self._callbacks: list[Callable[[ActuatorEvent], None]] = []
+        self._events: asyncio.Queue[ActuatorEvent] = asyncio.Queue(maxsize=event_queue)
+
+    @property
+    def connected(self) -> bool:
+        return self._read_task is not None and not self._read_task.done()
+
+    async def connect(self, retry_for: float = 0.0, backoff: float = 0.05, max_backoff: float = 1.0) -> None:
+        """Open the connection, retrying for up to ``retry_for`` s; ActuatorConnectionError if it fails."""
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + retry_for
+        delay = backoff
+        while True:
+            try:
+                if self.address.kind == "unix":
+                    self._reader, self._writer = await asyncio.open_unix_connection(self.address.path)
+                else:
+                    self._reader, self._writer = await asyncio.open_connection(self.address.host, self.address.port)
+                break
+            except OSError as exc:
+                if loop.time() + delay > deadline:
+                    raise ActuatorConnectionError(f"cannot connect to actuator server {self.address}: "
+                                                  f"{exc.strerror or exc}") from None
+                await asyncio.sleep(delay)
+                delay = min(delay * 2, max_backoff)
+        self._read_task = asyncio.create_task(self._read_loop())
+
+    async def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            with contextlib.suppress(Exception):
+                await self._writer.wait_closed()
+        if self._read_task is not None:
+            self._read_task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._read_task
+        self._fail_pending("connection closed")
+
+    # --- events -----------------------------------------------------------------------------
+
+    def on_event(self, callback: Callable[[ActuatorEvent], None]) -> None:
+        """Call ``callback(event)`` (in the event loop) for every pushed event."""
+        self._callbacks.append(callback)
+
+    async def next_event(self, timeout: float | None = None) -> ActuatorEvent:
+        """The oldest event not yet taken; ActuatorTimeout if none comes in ``timeout`` s."""
+        try:
+            return await asyncio.wait_for(self._events.get(), timeout)
+        except TimeoutError:
+            raise ActuatorTimeout(f"no event from {self.address} within {timeout:g} s") from None
+
+    def drain_events(self) -> list[ActuatorEvent]:
+        """Take every event received so far."""
+        out = []
+        while not self._events.empty():
+            out.append(self._events.get_nowait())
+        return out
+
+    async def events(self) -> AsyncIterator[ActuatorEvent]:
+        """Iterate over pushed events as they come (oldest dropped if the queue overflows)."""
+        while self.connected or not self._events.empty():
+            yield await self._events.get()
+
+    # --- commands ---------------------------------------------------------------------------
+
+    async def move_to(self, x: float, y: float, z: float, orientation_deg: float) -> float | None:
+        """Go to (x, y, z) m facing α (°); returns the expected seconds to arrival."""
+        return await self._command(lambda i: proto.MoveTo(i, _mm(x), _mm(y), _mm(z),
+                                                          _cdeg(((orientation_deg + 180.0) % 360.0) - 180.0)))
+
+    async def absolute(self, pan: float | None = None, tilt: float | None = None,
+                       zoom: int | None = None) -> float | None:
+        return await self._command(lambda i: proto.Absolute(i, _cdeg(pan), _cdeg(tilt), zoom))
+
+    async def relative(self, pan: float | None = None, tilt: float | None = None,
+                       zoom: int | None = None) -> float | None:
+        return await self._command(lambda i: proto.Relative(i, _cdeg(pan), _cdeg(tilt), zoom))
+
+    async def continuous(self, pan_speed: int = 0, tilt_speed: int = 0, zoom_speed: int = 0) -> None:
+        """Move at speeds in percent (−100 … 100) until ``stop``."""
+        await self._command(lambda i: proto.Continuous(i, pan_speed, tilt_speed, zoom_speed))
+
+    async def stop(self) -> float | None:
+        return await self._command(lambda i: proto.Stop(i))
+
+    async def query(self) -> DriveState:
+        reply = await self._request(lambda i: proto.Query(i))
+        return state_from_wire(reply)
+
+    async def _command(self, build) -> float | None:
+        reply = await self._request(build)
+        if not isinstance(reply, proto.Ok):
+            raise ActuatorError("bad_request", f"unexpected reply {reply.OP!r} from {self.address}")
+        return None if reply.eta_ms is None else reply.eta_ms / 1000.0
+
+    async def _request(self, build) -> proto.ActuatorMessage:
+        if not self.connected or self._writer is None:
+            raise ActuatorConnectionError(f"not connected to actuator server {self.address}")
+        request_id = self._next_id
+        self._next_id = self._next_id % 0xFFFFFFFF + 1
+        try:
+            message = build(request_id)
+        except EncodeError as exc:
+            raise ActuatorError("out_of_range", str(exc)) from None
+        future = asyncio.get_running_loop().create_future()
+        self._pending[request_id] = future
+        try:
+            self._writer.write(proto.encode_frame(message))
+            await self._writer.drain()
+            reply = await asyncio.wait_for(future, self.request_timeout)
+        except TimeoutError:
+            raise ActuatorTimeout(f"{message.OP}: no reply from {self.address} within "
+                                  f"{self.request_timeout:g} s") from None
+        except ConnectionError as exc:
+            raise ActuatorConnectionError(f"{message.OP}: connection to {self.address} lost ({exc})") from None
+        finally:
+            self._pending.pop(request_id, None)
+        if isinstance(reply, proto.Error):
+            raise ActuatorError(reply.code, reply.message)
+        return reply
+
+    # --- reading ----------------------------------------------------------------------------
+
+    async def _read_loop(self) -> None:
+        decoder = proto.FrameDecoder()
+        warned = False
+        try:
+            while True:
+                data = await self._reader.read(65536)
+                if not data:
+                    break
+                for payload in decoder.feed(data):
+                    try:
+                        message = proto.decode_message(payload, proto.REPLIES)
+                    except DecodeError as exc:
+                        self.bad_frames += 1
+                        if not warned:
+                            warned = True
+                            log.warning("bad frame from actuator server %s: %s", self.address, exc)
+                        continue
+                    self._deliver(message)
+        except proto.FrameError as exc:
+            log.warning("actuator server %s broke the framing: %s", self.address, exc)
+        except ConnectionError:
+            pass
+        finally:
+            self._fail_pending(f"connection to actuator server {self.address} lost")
+
+    def _deliver(self, message: proto.ActuatorMessage) -> None:
+        if isinstance(message, proto.Event):
+            event = ActuatorEvent(message.event, message.seq, state_from_wire(message))
+            if self._events.full():
+                self._events.get_nowait()
+            self._events.put_nowait(event)
+            for callback in self._callbacks:
+                try:
+                    callback(event)
+                except Exception:
+                    log.exception("actuator event callback failed")
+            return
+        future = self._pending.get(message.id)
+        if future is not None and not future.done():
+            future.set_result(message)
+        elif isinstance(message, proto.Error) and message.id == 0:
+            log.warning("actuator server %s: %s", self.address, message.message)
+
+    def _fail_pending(self, text: str) -> None:
+        for future in self._pending.values():
+            if not future.done():
+                future.set_exception(ActuatorConnectionError(text))
+        self._pending.clear()
+
+
+class SyncActuatorClient:
+    """Blocking wrapper of :class:`ActuatorClient` on a private event loop (for ``acn ptz``)."""
+
+    def __init__(self, address: str, *, request_timeout: float = 5.0, connect_retry: float = 0.0):
+        self._loop = asyncio.new_event_loop()
+        self._client = self._loop.run_until_complete(self._make(address, request_timeout))
+        try:
+            self._run(self._client.connect(retry_for=connect_retry))
+        except BaseException:
+            self._loop.close()
+            raise
+
+    @staticmethod
+    async def _make(address, request_timeout):
+        return ActuatorClient(address, request_timeout=request_timeout)
+
+    def _run(self, coroutine):
+        return self._loop.run_until_complete(coroutine)
+
+    def __enter__(self) -> SyncActuatorClient:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if not self._loop.is_closed():
+            self._run(self._client.close())
+            self._loop.close()
+
+    def move_to(self, x: float, y: float, z: float, orientation_deg: float) -> float | None:
+        return self._run(self._client.move_to(x, y, z, orientation_deg))
+
+    def absolute(self, pan=None, tilt=None, zoom=None) -> float | None:
+        return self._run(self._client.absolute(pan, tilt, zoom))
+
+    def relative(self, pan=None, tilt=None, zoom=None) -> float | None:
+        return self._run(self._client.relative(pan, tilt, zoom))
+
+    def continuous(self, pan_speed=0, tilt_speed=0, zoom_speed=0) -> None:
+        self._run(self._client.continuous(pan_speed, tilt_speed, zoom_speed))
+
+    def stop(self) -> float | None:
+        return self._run(self._client.stop())
+
+    def query(self) -> DriveState:
+        return self._run(self._client.query())
+
+    def drain_events(self) -> list[ActuatorEvent]:
+        return self._client.drain_events()
+
+    def next_event(self, timeout: float | None = None) -> ActuatorEvent:
+        return self._run(self._client.next_event(timeout))

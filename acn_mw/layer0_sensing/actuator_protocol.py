@@ -1,0 +1,356 @@
+"""The actuator socket protocol: one interface to every position drive (thesis §4.2.2).
+
+"A socket-based communication scheme is used as unified interface" between a node's Layer 0
+and the standalone process that controls its position drive — the Axis VAPIX bridge
+(``acn actuator --driver axis``) or the simulated plant (``acn world``, ``acn actuator
+--driver sim``). The same bytes flow over TCP (``HOST:PORT``) or a Unix socket (a path).
+
+Framing: every message is a 4-byte big-endian unsigned length N, 1 ≤ N ≤
+:data:`MAX_FRAME_BYTES`, then N bytes holding one msgpack map with ``"v"`` (version, 1) and
+``"op"`` (the message type), then the message's fields (DESIGN.md §4: variable-size messages
+are msgpack maps with a ``"v"`` key). Units are those of the wire (DESIGN.md §4): positions mm,
+angles centidegrees; zoom is in the device's own steps (Axis: 1 … 9999); continuous speeds
+are percent of the drive's maximum, −100 … 100 (as Axis's ``continuouspantiltmove``).
+
+Client → server, each with a request ``id`` (1 … 2³²−1) echoed by its reply:
+
+=============== ==========================================================================
+``move_to``     go to (x, y, z) and turn to orientation α; a PTZ head ignores x, y, z
+``absolute``    absolute pan / tilt / zoom (each optional)
+``relative``    pan / tilt / zoom by an offset (each optional)
+``continuous``  pan / tilt / zoom at a speed until ``stop`` or another command
+``stop``        stop every motion
+``query``       the drive's state: pose, moving / arrived, limits
+=============== ==========================================================================
+
+Server → client: ``ok`` (with ``eta_ms``, the expected time to the goal, when known),
+``status`` (the reply to ``query``), ``error`` (``code`` and a ``message`` naming the bad
+value; ``id`` 0 when the request's id could not be read), and ``event`` — pushed to every
+connected client without a request: ``moving`` (a motion started), ``arrived`` (the goal pose
+was reached), ``stopped`` (at rest short of the goal, after ``stop``), with the drive's state.
+
+Decoding is strict (:class:`~acn_mw.layer1_comm.messages.MsgpackMessage`): a bad frame raises
+:class:`~acn_mw.layer1_comm.wire.DecodeError` naming the field, and nothing else.
+"""
+
+from __future__ import annotations
+
+import re
+import struct
+from dataclasses import dataclass
+from typing import Any, ClassVar, NamedTuple
+
+import msgpack
+
+from acn_mw.layer1_comm.messages import (
+    MM,
+    Bool,
+    Check,
+    Int,
+    MsgpackMessage,
+    Optional,
+    Str,
+    unpack,
+)
+from acn_mw.layer1_comm.wire import U32, DecodeError
+
+MAX_FRAME_BYTES = 64 * 1024
+"""Largest frame payload accepted; a bigger length prefix loses the framing and closes the link."""
+
+LENGTH = struct.Struct(">I")
+
+REQUEST_ID = Int(1, U32[1])
+ANGLE = Int(-18000, 18000)
+PAN = Int(-36000, 36000)
+ZOOM = Int(0, 99_999)
+SPEED = Int(-100, 100)
+ETA_MS = Int(0, U32[1])
+
+DRIVERS = ("sim", "axis")
+KINDS = ("mobile", "ptz")
+EVENTS = ("moving", "arrived", "stopped")
+ERROR_CODES = ("bad_request", "unsupported", "out_of_range", "device", "auth", "timeout", "unreachable", "internal")
+
+
+class FrameError(ValueError):
+    """A length prefix outside 1 … MAX_FRAME_BYTES: the stream cannot be resynchronised."""
+
+
+# --- addresses ----------------------------------------------------------------------------
+
+_TCP = re.compile(r"^(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.\-]+):(\d{1,5})$")
+
+
+class Address(NamedTuple):
+    """A parsed socket address: ``kind`` is "tcp" (host, port) or "unix" (path)."""
+
+    kind: str
+    host: str = ""
+    port: int = 0
+    path: str = ""
+
+    def __str__(self) -> str:
+        if self.kind == "unix":
+            return self.path
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        return f"{host}:{self.port}"
+
+
+def parse_address(text: str) -> Address:
+    """``HOST:PORT`` (``[::1]:7600`` for IPv6) is TCP; anything with a ``/`` is a Unix socket path.
+
+    Raises ``ValueError`` naming the text otherwise (write ``./name.sock`` for a relative path).
+    """
+    if "/" in text:
+        return Address("unix", path=text)
+    match = _TCP.match(text)
+    if not match:
+        raise ValueError(f"{text!r} is neither HOST:PORT nor a Unix socket path (a path contains '/')")
+    port = int(match.group(2))
+    if not 0 <= port <= 65535:
+        raise ValueError(f"{text!r}: port {port} outside 0 … 65535")
+    return Address("tcp", host=match.group(1).strip("[]"), port=port)
+
+
+# --- messages -----------------------------------------------------------------------------
+
+
+class ActuatorMessage(MsgpackMessage):
+    """A protocol message: a msgpack map ``{"v", "op", fields…}``."""
+
+    OP: ClassVar[str]
+
+    def to_map(self) -> dict[str, Any]:
+        fields_map = super().to_map()
+        version = fields_map.pop("v")
+        return {"v": version, "op": self.OP, **fields_map}
+
+    @classmethod
+    def from_map(cls, obj: Any):
+        if type(obj) is dict:
+            obj = {k: v for k, v in obj.items() if k != "op"}
+        return super().from_map(obj)
+
+
+STATE_SCHEMA: dict[str, Check] = {
+    "driver": Str(16, DRIVERS),
+    "kind": Str(16, KINDS),
+    "x_mm": MM,
+    "y_mm": MM,
+    "z_mm": MM,
+    "orientation_cdeg": ANGLE,
+    "pan_cdeg": PAN,
+    "tilt_cdeg": ANGLE,
+    "zoom": ZOOM,
+    "moving": Bool(),
+    "arrived": Bool(),
+    "pan_min_cdeg": PAN,
+    "pan_max_cdeg": PAN,
+    "tilt_min_cdeg": ANGLE,
+    "tilt_max_cdeg": ANGLE,
+    "zoom_min": ZOOM,
+    "zoom_max": ZOOM,
+}
+"""The drive's state, carried by ``status`` replies and ``event`` pushes."""
+
+
+@dataclass(frozen=True)
+class MoveTo(ActuatorMessage):
+    OP: ClassVar[str] = "move_to"
+    id: int
+    x_mm: int
+    y_mm: int
+    z_mm: int
+    orientation_cdeg: int
+    SCHEMA: ClassVar[dict[str, Check]] = {
+        "id": REQUEST_ID, "x_mm": MM, "y_mm": MM, "z_mm": MM, "orientation_cdeg": ANGLE,
+    }
+
+
+@dataclass(frozen=True)
+class Absolute(ActuatorMessage):
+    OP: ClassVar[str] = "absolute"
+    id: int
+    pan_cdeg: int | None = None
+    tilt_cdeg: int | None = None
+    zoom: int | None = None
+    SCHEMA: ClassVar[dict[str, Check]] = {
+        "id": REQUEST_ID, "pan_cdeg": Optional(PAN), "tilt_cdeg": Optional(ANGLE), "zoom": Optional(ZOOM),
+    }
+
+
+@dataclass(frozen=True)
+class Relative(ActuatorMessage):
+    OP: ClassVar[str] = "relative"
+    id: int
+    pan_cdeg: int | None = None
+    tilt_cdeg: int | None = None
+    zoom: int | None = None
+    SCHEMA: ClassVar[dict[str, Check]] = {
+        "id": REQUEST_ID, "pan_cdeg": Optional(PAN), "tilt_cdeg": Optional(Int(-36000, 36000)),
+        "zoom": Optional(Int(-99_999, 99_999)),
+    }
+
+
+@dataclass(frozen=True)
+class Continuous(ActuatorMessage):
+    OP: ClassVar[str] = "continuous"
+    id: int
+    pan_speed: int = 0
+    tilt_speed: int = 0
+    zoom_speed: int = 0
+    SCHEMA: ClassVar[dict[str, Check]] = {
+        "id": REQUEST_ID, "pan_speed": SPEED, "tilt_speed": SPEED, "zoom_speed": SPEED,
+    }
+
+
+@dataclass(frozen=True)
+class Stop(ActuatorMessage):
+    OP: ClassVar[str] = "stop"
+    id: int
+    SCHEMA: ClassVar[dict[str, Check]] = {"id": REQUEST_ID}
+
+
+@dataclass(frozen=True)
+class Query(ActuatorMessage):
+    OP: ClassVar[str] = "query"
+    id: int
+    SCHEMA: ClassVar[dict[str, Check]] = {"id": REQUEST_ID}
+
+
+@dataclass(frozen=True)
+class Ok(ActuatorMessage):
+    OP: ClassVar[str] = "ok"
+    id: int
+    eta_ms: int | None = None
+    SCHEMA: ClassVar[dict[str, Check]] = {"id": REQUEST_ID, "eta_ms": Optional(ETA_MS)}
+
+
+@dataclass(frozen=True)
+class Error(ActuatorMessage):
+    OP: ClassVar[str] = "error"
+    id: int
+    code: str
+    message: str
+    SCHEMA: ClassVar[dict[str, Check]] = {
+        "id": Int(*U32), "code": Str(32, ERROR_CODES), "message": Str(1024),
+    }
+
+
+@dataclass(frozen=True)
+class Status(ActuatorMessage):
+    OP: ClassVar[str] = "status"
+    id: int
+    driver: str
+    kind: str
+    x_mm: int
+    y_mm: int
+    z_mm: int
+    orientation_cdeg: int
+    pan_cdeg: int
+    tilt_cdeg: int
+    zoom: int
+    moving: bool
+    arrived: bool
+    pan_min_cdeg: int
+    pan_max_cdeg: int
+    tilt_min_cdeg: int
+    tilt_max_cdeg: int
+    zoom_min: int
+    zoom_max: int
+    SCHEMA: ClassVar[dict[str, Check]] = {"id": REQUEST_ID, **STATE_SCHEMA}
+
+
+@dataclass(frozen=True)
+class Event(ActuatorMessage):
+    OP: ClassVar[str] = "event"
+    event: str
+    seq: int
+    driver: str
+    kind: str
+    x_mm: int
+    y_mm: int
+    z_mm: int
+    orientation_cdeg: int
+    pan_cdeg: int
+    tilt_cdeg: int
+    zoom: int
+    moving: bool
+    arrived: bool
+    pan_min_cdeg: int
+    pan_max_cdeg: int
+    tilt_min_cdeg: int
+    tilt_max_cdeg: int
+    zoom_min: int
+    zoom_max: int
+    SCHEMA: ClassVar[dict[str, Check]] = {"event": Str(16, EVENTS), "seq": Int(*U32), **STATE_SCHEMA}
+
+
+COMMANDS: dict[str, type[ActuatorMessage]] = {
+    cls.OP: cls for cls in (MoveTo, Absolute, Relative, Continuous, Stop, Query)
+}
+REPLIES: dict[str, type[ActuatorMessage]] = {cls.OP: cls for cls in (Ok, Error, Status, Event)}
+MESSAGES: dict[str, type[ActuatorMessage]] = {**COMMANDS, **REPLIES}
+
+
+def decode_message(payload: bytes, allowed: dict[str, type[ActuatorMessage]] = MESSAGES) -> ActuatorMessage:
+    """The message in one frame's payload; ``DecodeError`` naming the field if it is bad."""
+    obj = unpack(payload, "actuator message")
+    if type(obj) is not dict:
+        raise DecodeError(f"actuator message: expected a msgpack map, got {type(obj).__name__}")
+    op = obj.get("op")
+    if type(op) is not str or op not in allowed:
+        raise DecodeError(f"actuator message.op: {op!r} is not one of {', '.join(allowed)}")
+    return allowed[op].from_map(obj)
+
+
+def request_id_of(payload: bytes) -> int:
+    """Best effort: the ``id`` of a request that failed to decode, or 0 (for the error reply)."""
+    try:
+        obj = msgpack.unpackb(bytes(payload), raw=False)
+    except (ValueError, TypeError, msgpack.UnpackException, RecursionError):
+        return 0
+    value = obj.get("id") if type(obj) is dict else None
+    return value if type(value) is int and 1 <= value <= U32[1] else 0
+
+
+# --- framing ------------------------------------------------------------------------------
+
+
+def encode_frame(message: ActuatorMessage) -> bytes:
+    """Length prefix + msgpack payload."""
+    payload = message.encode()
+    if len(payload) > MAX_FRAME_BYTES:
+        raise ValueError(f"{type(message).__name__}: {len(payload)} bytes, frames hold at most {MAX_FRAME_BYTES}")
+    return LENGTH.pack(len(payload)) + payload
+
+
+class FrameDecoder:
+    """Sans-IO splitter of a byte stream into frame payloads.
+
+    ``feed(data)`` returns the payloads completed by ``data``; it raises :class:`FrameError`
+    on a length prefix of 0 or above :data:`MAX_FRAME_BYTES`, after which the stream is lost.
+    """
+
+    def __init__(self, max_frame: int = MAX_FRAME_BYTES):
+        self.max_frame = max_frame
+        self._buffer = bytearray()
+
+    def feed(self, data: bytes) -> list[bytes]:
+        self._buffer += data
+        out = []
+        while len(self._buffer) >= LENGTH.size:
+            (length,) = LENGTH.unpack_from(self._buffer)
+            if not 1 <= length <= self.max_frame:
+                raise FrameError(f"frame length {length} outside 1 … {self.max_frame}")
+            end = LENGTH.size + length
+            if len(self._buffer) < end:
+                break
+            out.append(bytes(self._buffer[LENGTH.size:end]))
+            del self._buffer[:end]
+        return out
+
+    @property
+    def pending(self) -> int:
+        """Bytes received that do not yet form a whole frame."""
+        return len(self._buffer)

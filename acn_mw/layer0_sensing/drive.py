@@ -1,0 +1,126 @@
+"""The position drive behind an actuator server (thesis §4.2.2: the Actuators component).
+
+A :class:`Drive` is what :class:`~acn_mw.layer0_sensing.actuator_server.ActuatorServer`
+serves over the actuator socket protocol. Two exist: the Axis VAPIX bridge
+(:class:`~acn_mw.layer0_sensing.axis.AxisDrive`) and the simulated plant's camera
+(:class:`~acn_mw.layer0_sensing.sim_drive.SimulatedDrive`). Its methods take and return SI
+units and degrees (m, °, device zoom steps, speed in percent); the server converts to the
+wire's mm and centidegrees.
+
+A drive pushes state events (``moving``, ``arrived``, ``stopped``) to the listener set with
+:meth:`Drive.set_listener`; the server forwards them to every connected client.
+"""
+
+from __future__ import annotations
+
+import abc
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+
+log = logging.getLogger(__name__)
+
+
+class DriveError(Exception):
+    """A command the drive refused or could not carry out.
+
+    ``code`` is one of the protocol's error codes (``unsupported``, ``out_of_range``,
+    ``device``, ``auth``, ``timeout``, ``unreachable``); the text names the bad value.
+    """
+
+    def __init__(self, code: str, message: str):
+        super().__init__(message)
+        self.code = code
+        self.message = message
+
+
+@dataclass(frozen=True)
+class DriveLimits:
+    """What the drive can reach: pan and tilt in degrees, zoom in device steps."""
+
+    pan_min: float = -180.0
+    pan_max: float = 180.0
+    tilt_min: float = -90.0
+    tilt_max: float = 90.0
+    zoom_min: int = 1
+    zoom_max: int = 9999
+
+
+@dataclass(frozen=True)
+class DriveState:
+    """A snapshot of the drive: pose (m, °), head (°, zoom steps), motion flags, limits.
+
+    ``orientation_deg`` is the node's orientation α in the world (counter-clockwise from +x,
+    the convention of :mod:`acn_mw.layer2_positioning.geometry`); ``pan_deg`` is the head's
+    own pan, equal to α for the simulated plant and mapped by the mount calibration for Axis.
+    ``moving`` is true while any axis moves; ``arrived`` is true once the last goal was
+    reached and stays true until the next command.
+    """
+
+    driver: str
+    kind: str
+    x: float
+    y: float
+    z: float
+    orientation_deg: float
+    pan_deg: float
+    tilt_deg: float
+    zoom: int
+    moving: bool
+    arrived: bool
+    limits: DriveLimits
+
+
+Listener = Callable[[str, DriveState], None]
+
+
+class Drive(abc.ABC):
+    """A position drive. Every command returns the expected seconds to the goal, or None.
+
+    Implementations raise :class:`DriveError` for a refused command; anything else they
+    raise is a bug, reported by the server as an ``internal`` error.
+    """
+
+    driver: str = ""
+    kind: str = "ptz"
+
+    def __init__(self) -> None:
+        self._listener: Listener | None = None
+
+    def set_listener(self, listener: Listener | None) -> None:
+        """Receive ``(event, state)`` for every pushed event; None to stop."""
+        self._listener = listener
+
+    def emit(self, event: str, state: DriveState) -> None:
+        if self._listener is not None:
+            self._listener(event, state)
+
+    async def open(self) -> None:
+        """Reach the device (check credentials, read limits); raises DriveError."""
+
+    async def close(self) -> None:
+        """Release the device; the drive is not used afterwards."""
+
+    @abc.abstractmethod
+    async def move_to(self, x: float, y: float, z: float, orientation_deg: float) -> float | None:
+        """Go to (x, y, z) m facing α = ``orientation_deg``; a PTZ head ignores the position."""
+
+    @abc.abstractmethod
+    async def absolute(self, pan: float | None, tilt: float | None, zoom: int | None) -> float | None:
+        """Absolute pan/tilt (°) and zoom (steps); None leaves an axis as it is."""
+
+    @abc.abstractmethod
+    async def relative(self, pan: float | None, tilt: float | None, zoom: int | None) -> float | None:
+        """Pan/tilt by an offset (°) and zoom by steps; None leaves an axis as it is."""
+
+    @abc.abstractmethod
+    async def continuous(self, pan_speed: int, tilt_speed: int, zoom_speed: int) -> None:
+        """Move at speeds in percent of the maximum (−100 … 100) until stopped; 0 stops an axis."""
+
+    @abc.abstractmethod
+    async def stop(self) -> float | None:
+        """Stop every motion; returns the seconds until at rest."""
+
+    @abc.abstractmethod
+    async def state(self) -> DriveState:
+        """The current state (a query of the device for Axis)."""

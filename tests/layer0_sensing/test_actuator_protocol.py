@@ -1,0 +1,123 @@
+"""Actuator protocol: golden frames both ways, strict decoding, the framing, addresses."""
+
+import msgpack
+import pytest
+
+from acn_mw.layer0_sensing import actuator_protocol as proto
+from acn_mw.layer1_comm.wire import DecodeError, EncodeError
+
+
+def s(text: str) -> str:
+    """msgpack fixstr of ASCII ``text`` as hex."""
+    return f"{0xA0 + len(text):02x}" + text.encode().hex()
+
+
+MOVE_TO = proto.MoveTo(id=1, x_mm=1500, y_mm=-2, z_mm=0, orientation_cdeg=9000)
+MOVE_TO_PAYLOAD = bytes.fromhex(
+    "87" + s("v") + "01" + s("op") + s("move_to") + s("id") + "01"
+    + s("x_mm") + "cd05dc" + s("y_mm") + "fe" + s("z_mm") + "00" + s("orientation_cdeg") + "cd2328"
+)
+STOP_FRAME = bytes.fromhex("00000010" "83" + s("v") + "01" + s("op") + s("stop") + s("id") + "07")
+
+
+def test_move_to_golden_bytes_both_ways():
+    frame = proto.encode_frame(MOVE_TO)
+    assert frame == len(MOVE_TO_PAYLOAD).to_bytes(4, "big") + MOVE_TO_PAYLOAD
+    assert proto.decode_message(MOVE_TO_PAYLOAD) == MOVE_TO
+
+
+def test_stop_golden_frame_both_ways():
+    assert proto.encode_frame(proto.Stop(7)) == STOP_FRAME
+    assert proto.FrameDecoder().feed(STOP_FRAME) == [STOP_FRAME[4:]]
+    assert proto.decode_message(STOP_FRAME[4:]) == proto.Stop(7)
+
+
+def test_optional_fields_are_nil_and_golden():
+    payload = bytes.fromhex(
+        "86" + s("v") + "01" + s("op") + s("absolute") + s("id") + "02"
+        + s("pan_cdeg") + "cd03e8" + s("tilt_cdeg") + "d1fe0c" + s("zoom") + "c0"
+    )
+    message = proto.Absolute(2, pan_cdeg=1000, tilt_cdeg=-500)
+    assert message.encode() == payload
+    assert proto.decode_message(payload) == message
+
+
+STATE = dict(driver="axis", kind="ptz", x_mm=1, y_mm=2, z_mm=3000, orientation_cdeg=-4500, pan_cdeg=1000,
+             tilt_cdeg=-500, zoom=100, moving=False, arrived=True, pan_min_cdeg=-17000, pan_max_cdeg=17000,
+             tilt_min_cdeg=-2000, tilt_max_cdeg=9000, zoom_min=1, zoom_max=9999)
+
+
+@pytest.mark.parametrize("message", [
+    proto.Relative(3, pan_cdeg=-100), proto.Continuous(4, 50, -50, 0), proto.Query(5),
+    proto.Ok(6, eta_ms=1234), proto.Ok(6), proto.Error(0, "bad_request", "x_mm: missing"),
+    proto.Status(id=9, **STATE), proto.Event(event="arrived", seq=1, **STATE),
+])
+def test_round_trips(message):
+    frames = proto.FrameDecoder().feed(proto.encode_frame(message))
+    assert proto.decode_message(frames[0]) == message
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda m: m.pop("x_mm"), "x_mm"),
+    (lambda m: m.update(extra=1), "extra"),
+    (lambda m: m.update(v=2), "v"),
+    (lambda m: m.update(op="fly"), "op"),
+    (lambda m: m.update(id=0), "id"),
+    (lambda m: m.update(orientation_cdeg=18001), "orientation_cdeg"),
+    (lambda m: m.update(z_mm=1.5), "z_mm"),
+])
+def test_decode_names_the_bad_field(mutate, field):
+    data = MOVE_TO.to_map()
+    mutate(data)
+    with pytest.raises(DecodeError, match=field):
+        proto.decode_message(msgpack.packb(data))
+
+
+def test_only_commands_when_asked_and_garbage_is_decode_error():
+    with pytest.raises(DecodeError, match="op"):
+        proto.decode_message(proto.Ok(1).encode(), proto.COMMANDS)
+    for garbage in (b"\xc1", b"", msgpack.packb([1]), msgpack.packb({"op": 3})):
+        with pytest.raises(DecodeError):
+            proto.decode_message(garbage)
+
+
+def test_request_id_of_bad_requests():
+    assert proto.request_id_of(msgpack.packb({"op": "move_to", "id": 42})) == 42
+    assert proto.request_id_of(b"\xc1") == 0
+    assert proto.request_id_of(msgpack.packb({"id": -1})) == 0
+
+
+def test_out_of_range_refused_on_encode():
+    with pytest.raises(EncodeError, match="pan_speed"):
+        proto.Continuous(1, pan_speed=101)
+
+
+def test_frame_decoder_splits_and_joins_and_refuses_bad_lengths():
+    decoder = proto.FrameDecoder()
+    stream = STOP_FRAME * 3
+    got = []
+    for i in range(0, len(stream), 5):
+        got += decoder.feed(stream[i:i + 5])
+    assert got == [STOP_FRAME[4:]] * 3 and decoder.pending == 0
+    with pytest.raises(proto.FrameError, match="65537"):
+        proto.FrameDecoder().feed((proto.MAX_FRAME_BYTES + 1).to_bytes(4, "big"))
+    with pytest.raises(proto.FrameError, match="length 0"):
+        proto.FrameDecoder().feed(bytes(4))
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("127.0.0.1:7600", proto.Address("tcp", "127.0.0.1", 7600)),
+    ("localhost:0", proto.Address("tcp", "localhost", 0)),
+    ("[::1]:7600", proto.Address("tcp", "::1", 7600)),
+    ("/tmp/cam0.sock", proto.Address("unix", path="/tmp/cam0.sock")),
+    ("./cam0.sock", proto.Address("unix", path="./cam0.sock")),
+])
+def test_addresses(text, expected):
+    assert proto.parse_address(text) == expected
+    assert str(proto.parse_address(text)) == text
+
+
+@pytest.mark.parametrize("text", ["cam0.sock", "host:port", "host:99999", ""])
+def test_bad_addresses_name_the_text(text):
+    with pytest.raises(ValueError, match=repr(text).strip("'") or "neither"):
+        proto.parse_address(text)
