@@ -16,7 +16,7 @@ the calibration: a PTZ head cannot translate, so ``move_to`` uses only α.
 
 VAPIX has no "arrived" notification, so after a move the drive polls ``query=position``
 every ``poll_interval`` s: ``arrived`` when every commanded axis is within tolerance of its
-target, ``stopped`` when the head came to rest elsewhere (the camera clamps a goal beyond its
+target and has settled (unchanged since the last poll, or within a tenth of the tolerance), ``stopped`` when the head came to rest elsewhere (the camera clamps a goal beyond its
 limits) or after ``arrive_timeout``. Goals outside the limits the camera reported are refused
 (``out_of_range``) before anything is sent.
 """
@@ -215,10 +215,13 @@ class AxisDrive(Drive):
                 await self._watch
         self._watch = None
 
-    def _reached(self, target: Position, at: Position) -> bool:
-        return ((target.pan is None or abs(float(wrap_deg(at.pan - target.pan))) <= self.pan_tolerance)
-                and (target.tilt is None or abs(at.tilt - target.tilt) <= self.pan_tolerance)
-                and (target.zoom is None or abs(at.zoom - target.zoom) <= self.zoom_tolerance))
+    def _reached(self, target: Position, at: Position, settled: bool = False) -> bool:
+        """Within tolerance of the target; ``settled``: within a tenth of it (no need to wait for rest)."""
+        angle = self.pan_tolerance / (10.0 if settled else 1.0)
+        zoom = self.zoom_tolerance / (10.0 if settled else 1.0)
+        return ((target.pan is None or abs(float(wrap_deg(at.pan - target.pan))) <= angle)
+                and (target.tilt is None or abs(at.tilt - target.tilt) <= angle)
+                and (target.zoom is None or abs(at.zoom - target.zoom) <= zoom))
 
     async def _watch_arrival(self, target: Position) -> None:
         loop = asyncio.get_running_loop()
@@ -229,7 +232,7 @@ class AxisDrive(Drive):
             while True:
                 await asyncio.sleep(self.poll_interval)
                 at = await self._position()
-                if self._reached(target, at):
+                if self._reached(target, at) and (at == last or self._reached(target, at, settled=True)):
                     self._moving, self._arrived = False, True
                     self.emit("arrived", self._state(at))
                     return

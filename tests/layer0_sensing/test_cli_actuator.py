@@ -1,0 +1,107 @@
+"""``acn actuator`` and ``acn ptz`` as real processes against the fake Axis camera and the sim drive."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+ACN = [sys.executable, "-m", "acn_mw.cli"]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def acn(*args, timeout=30):
+    return subprocess.run([*ACN, *args], capture_output=True, text=True, timeout=timeout)
+
+
+def start_actuator(*args):
+    process = subprocess.Popen([*ACN, "actuator", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        line = process.stdout.readline()
+        if "serving the" in line:
+            return process
+        if not line and process.poll() is not None:
+            raise AssertionError(f"acn actuator exited {process.returncode}: {process.stderr.read()}")
+    process.kill()
+    raise AssertionError("acn actuator did not start")
+
+
+def stop(process):
+    process.send_signal(signal.SIGINT)
+    return process.wait(10)
+
+
+@pytest.mark.multiprocess
+def test_ptz_goto_moves_an_axis_compatible_camera_and_query_prints_its_position(axis_camera, tmp_path):
+    camera = axis_camera("root", "s3cret", speed=300.0)
+    password = tmp_path / "password"
+    password.write_text("s3cret\n")
+    address = f"127.0.0.1:{free_port()}"
+    server = start_actuator("--driver", "axis", "--url", camera.url, "--user", "root",
+                            "--password-file", str(password), "--listen", address, "--pan-zero-heading", "90")
+    try:
+        goto = acn("ptz", "--connect", address, "goto", "--pan", "10", "--tilt", "-5", "--zoom", "100", "--wait")
+        assert goto.returncode == 0, goto.stderr
+        assert goto.stdout.startswith("arrived")
+        query = acn("ptz", "--connect", address, "query", "--json")
+        assert query.returncode == 0, query.stderr
+        state = json.loads(query.stdout)
+        assert (state["pan_deg"], state["tilt_deg"], state["zoom"]) == (10.0, -5.0, 100)
+        assert state["orientation_deg"] == 80.0 and state["driver"] == "axis"
+        assert camera.head.position() == pytest.approx([10.0, -5.0, 100.0])
+        assert any(r["params"] == {"pan": "10", "tilt": "-5", "zoom": "100"} for r in camera.requests)
+        refused = acn("ptz", "--connect", address, "goto", "--tilt", "100")
+        assert refused.returncode == 1 and "tilt 100° outside the camera's -20 … 90°" in refused.stderr
+    finally:
+        assert stop(server) == 0
+
+
+@pytest.mark.multiprocess
+def test_a_wrong_password_is_a_clear_error_not_a_traceback(axis_camera, tmp_path):
+    camera = axis_camera("root", "s3cret")
+    password = tmp_path / "password"
+    password.write_text("guess\n")
+    result = acn("actuator", "--driver", "axis", "--url", camera.url, "--user", "root",
+                 "--password-file", str(password), "--listen", f"127.0.0.1:{free_port()}")
+    assert result.returncode == 1
+    assert "refused user 'root' (HTTP 401): wrong user name or password" in result.stderr
+    assert "Traceback" not in result.stderr + result.stdout
+
+
+@pytest.mark.multiprocess
+def test_sim_drive_over_a_unix_socket(tmp_path):
+    path = str(tmp_path / "cam.sock")
+    server = start_actuator("--driver", "sim", "--kind", "mobile", "--position", "1,2,3", "--listen", path)
+    try:
+        moved = acn("ptz", "--connect", path, "moveto", "--x", "4", "--y", "2", "--orientation", "45",
+                    "--wait", "--json")
+        assert moved.returncode == 0, moved.stderr
+        state = json.loads(moved.stdout)
+        assert (state["x_m"], state["y_m"], state["z_m"], state["orientation_deg"]) == (4.0, 2.0, 3.0, 45.0)
+        assert acn("ptz", "--connect", path, "move", "--pan-speed", "20").returncode == 0
+        assert json.loads(acn("ptz", "--connect", path, "query", "--json").stdout)["moving"]
+        assert acn("ptz", "--connect", path, "stop").returncode == 0
+    finally:
+        assert stop(server) == 0
+    assert not os.path.exists(path)
+
+
+@pytest.mark.parametrize("args, text", [
+    (["actuator", "--driver", "axis", "--listen", "127.0.0.1:1"], "needs --url, --user, --password-file"),
+    (["actuator", "--driver", "sim", "--listen", "nowhere"], "'nowhere' is neither HOST:PORT"),
+    (["actuator", "--driver", "sim", "--listen", "127.0.0.1:1", "--position", "a,b"], "--position 'a,b'"),
+    (["ptz", "--connect", "127.0.0.1:1", "goto"], "at least one of --pan, --tilt, --zoom"),
+])
+def test_usage_errors_name_the_bad_value(args, text):
+    result = acn(*args)
+    assert result.returncode == 2 and text in result.stderr and "Traceback" not in result.stderr
