@@ -1,0 +1,75 @@
+"""Frame sources through real OpenCV: a written video file, device and URL failures, the synthetic camera."""
+
+import cv2
+import numpy as np
+import pytest
+
+from acn_mw.layer0_sensing.clock import LocalClock
+from acn_mw.layer0_sensing.frames import FrameSourceError, SyntheticSource, VideoSource, open_source
+
+
+@pytest.fixture
+def video(tmp_path):
+    path = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 12.5, (96, 64))
+    for k in range(10):
+        image = np.zeros((64, 96, 3), np.uint8)
+        image[:, k * 8:(k + 1) * 8] = 255
+        writer.write(image)
+    writer.release()
+    return str(path)
+
+
+def test_video_file_frames_carry_index_capture_time_and_pixels(video):
+    clock = LocalClock(offset_s=1000.0)
+    before = clock.now()
+    with VideoSource(video, clock) as source:
+        frames = list(source)
+        after = clock.now()
+        assert source.fps == pytest.approx(12.5)
+    assert [f.index for f in frames] == list(range(10))
+    times = [f.capture_time for f in frames]
+    assert before <= times[0] and times == sorted(times) and times[-1] <= after
+    assert all(f.image.shape == (64, 96, 3) and f.image.dtype == np.uint8 for f in frames)
+    bright_column = [int(np.argmax(f.image[32, :, 0])) // 8 for f in frames]
+    assert bright_column == list(range(10))  # frame k has its bright stripe at k (through JPEG)
+
+
+def test_loop_and_max_frames(video):
+    with VideoSource(video, LocalClock(), loop=True, max_frames=25) as source:
+        frames = list(source)
+    assert len(frames) == 25 and frames[-1].index == 24
+    assert np.array_equal(frames[10].image, frames[0].image)
+
+
+def test_sources_that_cannot_open_name_themselves(tmp_path):
+    with pytest.raises(FrameSourceError, match="does not exist"):
+        VideoSource(str(tmp_path / "missing.mp4"), LocalClock())
+    not_video = tmp_path / "notes.txt"
+    not_video.write_text("hello")
+    with pytest.raises(FrameSourceError, match="cannot open video file"):
+        VideoSource(str(not_video), LocalClock())
+    with pytest.raises(FrameSourceError, match="cannot open capture device 63"):
+        VideoSource(63, LocalClock())
+    with pytest.raises(FrameSourceError, match="cannot open stream"):
+        VideoSource("rtsp://127.0.0.1:1/none", LocalClock())
+
+
+def test_synthetic_source_is_deterministic_and_moves():
+    source = SyntheticSource(LocalClock(), width=352, height=288, fps=25, count=5, realtime=False)
+    frames = list(source)
+    assert [f.index for f in frames] == [0, 1, 2, 3, 4]
+    assert frames[0].image.shape == (288, 352, 3)
+    assert np.array_equal(frames[3].image, source.render(3))
+    assert not np.array_equal(frames[0].image, frames[4].image)
+
+
+def test_open_source_from_the_frames_config(video):
+    clock = LocalClock()
+    assert isinstance(open_source("synthetic", "", clock, fps=10), SyntheticSource)
+    with open_source("file", video, clock) as source:
+        assert source.read().index == 0 and source.loop
+    for kind, uri, text in [("url", "camera.local", "not a URL"), ("device", "front", "not a device index"),
+                            ("none", "", "not synthetic, file")]:
+        with pytest.raises(FrameSourceError, match=text):
+            open_source(kind, uri, clock)
