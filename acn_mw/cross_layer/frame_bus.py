@@ -11,8 +11,10 @@ provider (``zenoh.shm.ShmProvider``, POSIX shared memory), the metadata — came
 index, local-clock capture time, shape, dtype — rides along as the sample's attachment
 (:class:`FrameMeta`, a msgpack map). Zenoh hands a subscriber on the same host a reference to
 that buffer instead of the bytes; a subscriber on another host gets the bytes over the
-network, transparently. ``shm=False`` publishes plain bytes (the benchmark's baseline). The
-publisher uses congestion control DROP and allocates without blocking: when the pool is full
+network, transparently. ``shm=False`` publishes plain bytes; note that Zenoh's default
+``transport/shared_memory/transport_optimization`` then copies any payload over 3 KB into a
+pool of its own, so only sessions with ``transport/shared_memory/enabled = false`` really
+send the pixels over the socket (the benchmark measures all three). The publisher uses congestion control DROP and allocates without blocking: when the pool is full
 (subscribers still hold every buffer) the frame goes as plain bytes, counted in
 ``stats.shm_fallbacks`` — the source is never blocked.
 

@@ -26,9 +26,10 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def session(listen=(), connect=()):
+def session(listen=(), connect=(), shared_memory=True):
     """A peer on loopback with explicit endpoints and multicast scouting off."""
     conf = zenoh.Config()
+    conf.insert_json5("transport/shared_memory/enabled", json.dumps(shared_memory))
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
     conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
@@ -96,16 +97,24 @@ def test_frames_arrive_as_numpy_arrays_through_shared_memory(peers):
     assert publisher.stats.shm == publisher.stats.published and publisher.stats.shm_fallbacks == 0
 
 
-def test_plain_bytes_mode_and_other_dtypes(peers):
-    a, b, _ = peers
-    publisher = FramePublisher(a, "t", 1, shm=False)
-    subscriber = FrameSubscriber(b, "t", 1)
-    depth = np.arange(48 * 64, dtype=np.uint16).reshape(48, 64)
-    warm_up(publisher, subscriber, depth)
-    publisher.publish(1, 2.0, depth)
-    frame = subscriber.recv()
+def test_plain_bytes_with_shared_memory_off_and_other_dtypes():
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    a, b = session(listen=[endpoint], shared_memory=False), session(connect=[endpoint], shared_memory=False)
+    try:
+        publisher = FramePublisher(a, "t", 1, shm=False)
+        subscriber = FrameSubscriber(b, "t", 1)
+        depth = np.arange(480 * 640, dtype=np.uint16).reshape(480, 640)
+        warm_up(publisher, subscriber, depth)
+        publisher.publish(1, 2.0, depth)
+        frame = subscriber.recv()
+        while frame.index == 0:  # a warm-up frame still in the ring
+            frame = subscriber.recv()
+        subscriber.close()
+    finally:
+        b.close()
+        a.close()
+    assert frame.index == 1 and frame.capture_time == 2.0
     assert not frame.via_shm and frame.image.dtype == np.uint16 and np.array_equal(frame.image, depth)
-    subscriber.close()
 
 
 def test_a_slow_subscriber_gets_the_newest_frame_and_does_not_hold_back_a_fast_one(peers):
