@@ -5,8 +5,9 @@ subscriber processes over Zenoh on loopback (peers, explicit endpoints, no scout
 modes: ``shm`` — the pixels written into the publisher's shared-memory buffer; ``auto`` —
 plain bytes, which Zenoh's default ``transport/shared_memory/transport_optimization`` copies
 into its own pool (payloads over 3 KB); ``bytes`` — shared memory disabled in every session,
-so the bytes cross the TCP socket (the baseline). Each subscriber pulls the
-newest frame (as ``FrameSubscriber.recv``) and measures delivery latency: the system-wide
+so the bytes cross the TCP socket (the baseline). Each subscriber takes the
+newest frame in a callback (``FrameSubscriber(callback=…)``, its own delivery thread) and
+measures delivery latency: the system-wide
 monotonic clock when the numpy array is in its hands, minus the one stamped at publish.
 CPU % is process CPU time (all threads, Zenoh's included) over the measured wall time, in
 percent of one core, for the publisher and summed over the subscribers.
@@ -26,6 +27,7 @@ import os
 import socket
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -57,38 +59,32 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def subscriber_main(endpoint: str, expected: int, timeout: float, shared_memory: bool) -> None:
-    """One subscriber process: pull frames until the last index, print latencies as JSON."""
+def subscriber_main(endpoint: str, timeout: float, shared_memory: bool) -> None:
+    """One subscriber process: a callback subscriber (its own delivery thread) until the end
+    marker; prints latencies and CPU time as JSON."""
     zsession = session(connect=[endpoint], shared_memory=shared_memory)
-    subscriber = FrameSubscriber(zsession, NET, CAMERA)
-    ended = []
-    end_listener = zsession.declare_subscriber(END_KEY, lambda sample: ended.append(True))
-    print("ready", flush=True)
-    latencies, via_shm = [], 0
-    cpu0 = wall0 = None
-    deadline = time.monotonic() + timeout
-    last = -1
-    while time.monotonic() < deadline and last < expected - 1:
-        frame = subscriber.latest()
-        if frame is None:
-            if ended:
-                break
-            time.sleep(0.0005)
-            continue
+    latencies, marks = [], {}
+
+    def on_frame(frame):
         now = time.monotonic()
         if frame.index == 0:  # warm-up frames carry index 0
-            continue
-        if cpu0 is None:
-            cpu0, wall0 = time.process_time(), now
-        latencies.append((now - frame.capture_time) * 1000.0)
-        via_shm += frame.via_shm
-        last = frame.index
+            return
+        if not marks:
+            marks.update(cpu0=time.process_time(), wall0=now)
+        latencies.append(((now - frame.capture_time) * 1000.0, frame.via_shm))
+
+    ended = threading.Event()
+    end_listener = zsession.declare_subscriber(END_KEY, lambda sample: ended.set())
+    subscriber = FrameSubscriber(zsession, NET, CAMERA, callback=on_frame)
+    print("ready", flush=True)
+    ended.wait(timeout)
     cpu1, wall1 = time.process_time(), time.monotonic()
-    end_listener.undeclare()
     subscriber.close()
+    end_listener.undeclare()
     zsession.close()
-    print(json.dumps({"latencies_ms": latencies, "via_shm": via_shm,
-                      "cpu_s": cpu1 - (cpu0 or cpu1), "wall_s": wall1 - (wall0 or wall1)}), flush=True)
+    print(json.dumps({"latencies_ms": [lat for lat, _ in latencies], "via_shm": sum(s for _, s in latencies),
+                      "cpu_s": cpu1 - marks.get("cpu0", cpu1), "wall_s": wall1 - marks.get("wall0", wall1)}),
+          flush=True)
 
 
 MODES = {
@@ -109,7 +105,7 @@ def run_one(size: str, mode: str, seconds: float, fps: float, n_subscribers: int
     zsession = session(listen=[endpoint], shared_memory=shared_memory)
     publisher = FramePublisher(zsession, NET, CAMERA, shm=shm)
     children = [subprocess.Popen([sys.executable, __file__, "--role", "sub", "--endpoint", endpoint,
-                                  "--expected", str(count + 1), "--timeout", str(seconds + 20),
+                                  "--timeout", str(seconds + 20),
                                   "--shared-memory", str(int(shared_memory))],
                                  stdout=subprocess.PIPE, text=True) for _ in range(n_subscribers)]
     try:
@@ -169,13 +165,12 @@ def main() -> int:
     parser.add_argument("--json", help="also write the figures to this file")
     parser.add_argument("--role", default="pub", help=argparse.SUPPRESS)
     parser.add_argument("--endpoint", help=argparse.SUPPRESS)
-    parser.add_argument("--expected", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--timeout", type=float, help=argparse.SUPPRESS)
     parser.add_argument("--shared-memory", type=int, default=1, help=argparse.SUPPRESS)
     parser.add_argument("--modes", default="shm,auto,bytes", help="of shm, auto, bytes (default all)")
     args = parser.parse_args()
     if args.role == "sub":
-        subscriber_main(args.endpoint, args.expected, args.timeout, bool(args.shared_memory))
+        subscriber_main(args.endpoint, args.timeout, bool(args.shared_memory))
         return 0
     rows = []
     modes = args.modes.split(",")

@@ -274,16 +274,12 @@ class SyncActuatorClient:
 
     def __init__(self, address: str, *, request_timeout: float = 5.0, connect_retry: float = 0.0):
         self._loop = asyncio.new_event_loop()
-        self._client = self._loop.run_until_complete(self._make(address, request_timeout))
+        self._client = ActuatorClient(address, request_timeout=request_timeout)
         try:
             self._run(self._client.connect(retry_for=connect_retry))
         except BaseException:
             self._loop.close()
             raise
-
-    @staticmethod
-    async def _make(address, request_timeout):
-        return ActuatorClient(address, request_timeout=request_timeout)
 
     def _run(self, coroutine):
         return self._loop.run_until_complete(coroutine)

@@ -10,6 +10,8 @@ import time
 
 import pytest
 
+from acn_mw.cli import main
+
 ACN = [sys.executable, "-m", "acn_mw.cli"]
 
 
@@ -21,6 +23,13 @@ def free_port() -> int:
 
 def acn(*args, timeout=30):
     return subprocess.run([*ACN, *args], capture_output=True, text=True, timeout=timeout)
+
+
+def acn_here(capsys, *args):
+    """Run ``acn`` in this process (the same code path, without a process start)."""
+    code = main(list(args))
+    out = capsys.readouterr()
+    return subprocess.CompletedProcess(args, code, out.out, out.err)
 
 
 def start_actuator(*args):
@@ -66,12 +75,11 @@ def test_ptz_goto_moves_an_axis_compatible_camera_and_query_prints_its_position(
         assert stop(server) == 0
 
 
-@pytest.mark.multiprocess
-def test_a_wrong_password_is_a_clear_error_not_a_traceback(axis_camera, tmp_path):
+def test_a_wrong_password_is_a_clear_error_not_a_traceback(axis_camera, tmp_path, capsys):
     camera = axis_camera("root", "s3cret")
     password = tmp_path / "password"
     password.write_text("guess\n")
-    result = acn("actuator", "--driver", "axis", "--url", camera.url, "--user", "root",
+    result = acn_here(capsys, "actuator", "--driver", "axis", "--url", camera.url, "--user", "root",
                  "--password-file", str(password), "--listen", f"127.0.0.1:{free_port()}")
     assert result.returncode == 1
     assert "refused user 'root' (HTTP 401): wrong user name or password" in result.stderr
@@ -79,18 +87,18 @@ def test_a_wrong_password_is_a_clear_error_not_a_traceback(axis_camera, tmp_path
 
 
 @pytest.mark.multiprocess
-def test_sim_drive_over_a_unix_socket(tmp_path):
+def test_sim_drive_over_a_unix_socket(tmp_path, capsys):
     path = str(tmp_path / "cam.sock")
     server = start_actuator("--driver", "sim", "--kind", "mobile", "--position", "1,2,3", "--listen", path)
     try:
-        moved = acn("ptz", "--connect", path, "moveto", "--x", "4", "--y", "2", "--orientation", "45",
+        moved = acn_here(capsys, "ptz", "--connect", path, "moveto", "--x", "4", "--y", "2", "--orientation", "45",
                     "--wait", "--json")
         assert moved.returncode == 0, moved.stderr
         state = json.loads(moved.stdout)
         assert (state["x_m"], state["y_m"], state["z_m"], state["orientation_deg"]) == (4.0, 2.0, 3.0, 45.0)
-        assert acn("ptz", "--connect", path, "move", "--pan-speed", "20").returncode == 0
-        assert json.loads(acn("ptz", "--connect", path, "query", "--json").stdout)["moving"]
-        assert acn("ptz", "--connect", path, "stop").returncode == 0
+        assert acn_here(capsys, "ptz", "--connect", path, "move", "--pan-speed", "20").returncode == 0
+        assert json.loads(acn_here(capsys, "ptz", "--connect", path, "query", "--json").stdout)["moving"]
+        assert acn_here(capsys, "ptz", "--connect", path, "stop").returncode == 0
     finally:
         assert stop(server) == 0
     assert not os.path.exists(path)
@@ -102,6 +110,6 @@ def test_sim_drive_over_a_unix_socket(tmp_path):
     (["actuator", "--driver", "sim", "--listen", "127.0.0.1:1", "--position", "a,b"], "--position 'a,b'"),
     (["ptz", "--connect", "127.0.0.1:1", "goto"], "at least one of --pan, --tilt, --zoom"),
 ])
-def test_usage_errors_name_the_bad_value(args, text):
-    result = acn(*args)
+def test_usage_errors_name_the_bad_value(args, text, capsys):
+    result = acn_here(capsys, *args)
     assert result.returncode == 2 and text in result.stderr and "Traceback" not in result.stderr
