@@ -97,14 +97,19 @@ class ActuatorClient:
         self._pending: dict[int, asyncio.Future] = {}
         self._next_id = 1
         self._callbacks: list[Callable[[ActuatorEvent], None]] = []
-        self._events: asyncio.Queue[ActuatorEvent] = asyncio.Queue(maxsize=event_queue)
+        self._events: asyncio.Queue[ActuatorEvent | None] = asyncio.Queue(maxsize=event_queue)
 
     @property
     def connected(self) -> bool:
         return self._read_task is not None and not self._read_task.done()
 
     async def connect(self, retry_for: float = 0.0, backoff: float = 0.05, max_backoff: float = 1.0) -> None:
-        """Open the connection, retrying for up to ``retry_for`` s; ActuatorConnectionError if it fails."""
+        """Open the connection, retrying for up to ``retry_for`` s; ActuatorConnectionError if it fails.
+
+        Does nothing while connected; after a lost connection it connects anew.
+        """
+        if self.connected:
+            return
         loop = asyncio.get_running_loop()
         deadline = loop.time() + retry_for
         delay = backoff
@@ -121,6 +126,8 @@ class ActuatorClient:
                                                   f"{exc.strerror or exc}") from None
                 await asyncio.sleep(delay)
                 delay = min(delay * 2, max_backoff)
+        for event in self.drain_events():  # drops the end marker of a former connection
+            self._push(event)
         self._read_task = asyncio.create_task(self._read_loop())
 
     async def close(self) -> None:
@@ -141,23 +148,35 @@ class ActuatorClient:
         self._callbacks.append(callback)
 
     async def next_event(self, timeout: float | None = None) -> ActuatorEvent:
-        """The oldest event not yet taken; ActuatorTimeout if none comes in ``timeout`` s."""
+        """The oldest event not yet taken; ActuatorTimeout if none comes in ``timeout`` s,
+        ActuatorConnectionError once the connection is gone and no event is left."""
+        if not self.connected and self._events.empty():
+            raise ActuatorConnectionError(f"not connected to actuator server {self.address}")
         try:
-            return await asyncio.wait_for(self._events.get(), timeout)
+            event = await asyncio.wait_for(self._events.get(), timeout)
         except TimeoutError:
             raise ActuatorTimeout(f"no event from {self.address} within {timeout:g} s") from None
+        if event is None:
+            raise ActuatorConnectionError(f"connection to actuator server {self.address} lost")
+        return event
 
     def drain_events(self) -> list[ActuatorEvent]:
         """Take every event received so far."""
         out = []
         while not self._events.empty():
-            out.append(self._events.get_nowait())
+            event = self._events.get_nowait()
+            if event is not None:
+                out.append(event)
         return out
 
     async def events(self) -> AsyncIterator[ActuatorEvent]:
-        """Iterate over pushed events as they come (oldest dropped if the queue overflows)."""
+        """Iterate over pushed events as they come (oldest dropped if the queue overflows);
+        the iteration ends when the connection is lost."""
         while self.connected or not self._events.empty():
-            yield await self._events.get()
+            event = await self._events.get()
+            if event is None:
+                return
+            yield event
 
     # --- commands ---------------------------------------------------------------------------
 
@@ -243,13 +262,12 @@ class ActuatorClient:
             pass
         finally:
             self._fail_pending(f"connection to actuator server {self.address} lost")
+            self._push(None)
 
     def _deliver(self, message: proto.ActuatorMessage) -> None:
         if isinstance(message, proto.Event):
             event = ActuatorEvent(message.event, message.seq, state_from_wire(message))
-            if self._events.full():
-                self._events.get_nowait()
-            self._events.put_nowait(event)
+            self._push(event)
             for callback in self._callbacks:
                 try:
                     callback(event)
@@ -261,6 +279,11 @@ class ActuatorClient:
             future.set_result(message)
         elif isinstance(message, proto.Error) and message.id == 0:
             log.warning("actuator server %s: %s", self.address, message.message)
+
+    def _push(self, event: ActuatorEvent | None) -> None:
+        if self._events.full():
+            self._events.get_nowait()
+        self._events.put_nowait(event)
 
     def _fail_pending(self, text: str) -> None:
         for future in self._pending.values():

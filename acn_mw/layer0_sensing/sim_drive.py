@@ -211,16 +211,18 @@ class SimulatedDrive(Drive):
         )
 
     async def continuous(self, pan_speed, tilt_speed, zoom_speed):
+        """Supersedes the last goal: the body brakes, the head turns at speed% × pan_rate."""
         t = self._now()
         self._halt_head(t)
+        self._goal_time = self._body.stop(t)
         if pan_speed:
             self._spin = (t, self._orientation(t), pan_speed / 100.0 * self.pan_rate)
         self._tilt.set(t, self._tilt.at(t), tilt_speed / 100.0 * self.tilt_rate)
         self._zoom.set(t, self._zoom.at(t), zoom_speed / 100.0 * self.zoom_rate)
         self._arrived = False
         self._cancel()
-        if pan_speed or tilt_speed or zoom_speed:
-            self.emit("moving", self.state_at(t))
+        state = self.state_at(t)
+        self.emit("moving" if state.moving else "stopped", state)
         return None
 
     async def stop(self):

@@ -270,3 +270,28 @@ def test_sync_client_wraps_the_async_one():
         thread.join(5)
     assert eta == pytest.approx(1.0) and (event.event, arrived.event) == ("moving", "arrived")
     assert state.pan_deg == 90.0
+
+
+def test_event_iteration_ends_when_the_server_goes_and_a_reconnect_works():
+    async def scenario():
+        server = await started(sim_drive("ptz"))
+        address = server.address
+        client = ActuatorClient(address)
+        await client.connect()
+        await client.absolute(pan=10.0)
+        seen = []
+        stopper = asyncio.create_task(asyncio.sleep(0.3))
+        stopper.add_done_callback(lambda _: asyncio.ensure_future(server.close()))
+        async for event in client.events():
+            seen.append(event.event)
+        with pytest.raises(ActuatorConnectionError):
+            await client.next_event(1)
+        again = await started(sim_drive("ptz"), str(address))
+        await client.connect(retry_for=2)
+        state = await client.query()
+        await client.close()
+        await again.close()
+        return seen, state
+
+    seen, state = asyncio.run(scenario())
+    assert seen == ["moving", "arrived"] and state.kind == "ptz"

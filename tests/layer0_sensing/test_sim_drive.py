@@ -120,3 +120,19 @@ def test_arrival_fires_from_the_event_loop_timer_with_a_time_scale():
     eta, state = asyncio.run(scenario())
     assert eta == pytest.approx(4.0, abs=0.1)
     assert state.x == pytest.approx(10.0) and state.arrived
+
+
+def test_continuous_supersedes_a_goal_and_all_zero_speeds_report_stopped():
+    drive, clock, events = make(kind="ptz")
+    run(drive.move_to(0.0, 0.0, 0.0, 90.0))
+    clock.t += 0.5
+    run(drive.continuous(0, 0, 0))
+    assert events[-1][0] == "stopped" and events[-1][2].orientation_deg == pytest.approx(45.0)
+    assert drive.next_deadline is None  # the superseded goal never reports arrival
+    mobile, mclock, mevents = make()
+    run(mobile.move_to(100.0, 0.0, 0.0, 0.0))
+    mclock.t += 2.0
+    run(mobile.continuous(10, 0, 0))
+    assert mevents[-1][0] == "moving"
+    mclock.t += 2.0  # braked from 5 m/s at 2.5 m/s²
+    assert run(mobile.state()).x == pytest.approx(10.0)
