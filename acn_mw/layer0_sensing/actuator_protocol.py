@@ -238,9 +238,9 @@ class Error(ActuatorMessage):
 
 
 @dataclass(frozen=True)
-class Status(ActuatorMessage):
-    OP: ClassVar[str] = "status"
-    id: int
+class _State(ActuatorMessage):
+    """The state fields shared by ``status`` and ``event`` (STATE_SCHEMA)."""
+
     driver: str
     kind: str
     x_mm: int
@@ -258,32 +258,21 @@ class Status(ActuatorMessage):
     tilt_max_cdeg: int
     zoom_min: int
     zoom_max: int
-    SCHEMA: ClassVar[dict[str, Check]] = {"id": REQUEST_ID, **STATE_SCHEMA}
 
 
 @dataclass(frozen=True)
-class Event(ActuatorMessage):
+class Status(_State):
+    OP: ClassVar[str] = "status"
+    id: int
+    SCHEMA: ClassVar[dict[str, Check]] = {**STATE_SCHEMA, "id": REQUEST_ID}
+
+
+@dataclass(frozen=True)
+class Event(_State):
     OP: ClassVar[str] = "event"
     event: str
     seq: int
-    driver: str
-    kind: str
-    x_mm: int
-    y_mm: int
-    z_mm: int
-    orientation_cdeg: int
-    pan_cdeg: int
-    tilt_cdeg: int
-    zoom: int
-    moving: bool
-    arrived: bool
-    pan_min_cdeg: int
-    pan_max_cdeg: int
-    tilt_min_cdeg: int
-    tilt_max_cdeg: int
-    zoom_min: int
-    zoom_max: int
-    SCHEMA: ClassVar[dict[str, Check]] = {"event": Str(16, EVENTS), "seq": Int(*U32), **STATE_SCHEMA}
+    SCHEMA: ClassVar[dict[str, Check]] = {**STATE_SCHEMA, "event": Str(16, EVENTS), "seq": Int(*U32)}
 
 
 COMMANDS: dict[str, type[ActuatorMessage]] = {

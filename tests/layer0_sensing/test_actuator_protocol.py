@@ -121,3 +121,12 @@ def test_addresses(text, expected):
 def test_bad_addresses_name_the_text(text):
     with pytest.raises(ValueError, match=repr(text).strip("'") or "neither"):
         proto.parse_address(text)
+
+
+def test_reply_golden_bytes_both_ways():
+    ok = bytes.fromhex("84" + s("v") + "01" + s("op") + s("ok") + s("id") + "05" + s("eta_ms") + "cd04d2")
+    assert proto.Ok(5, 1234).encode() == ok and proto.decode_message(ok) == proto.Ok(5, 1234)
+    error = bytes.fromhex("85" + s("v") + "01" + s("op") + s("error") + s("id") + "00" + s("code")
+                          + s("auth") + s("message") + s("401"))
+    assert proto.Error(0, "auth", "401").encode() == error
+    assert proto.decode_message(error) == proto.Error(0, "auth", "401")
