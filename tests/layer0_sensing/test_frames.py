@@ -1,4 +1,9 @@
-"""Frame sources through real OpenCV: a written video file, device and URL failures, the synthetic camera."""
+"""Frame sources through real OpenCV: a written video file, an HTTP stream from a real server, failures, the synthetic camera."""
+
+import functools
+import http.server
+import os
+import threading
 
 import cv2
 import numpy as np
@@ -73,3 +78,19 @@ def test_open_source_from_the_frames_config(video):
                             ("none", "", "not synthetic, file")]:
         with pytest.raises(FrameSourceError, match=text):
             open_source(kind, uri, clock)
+
+
+def test_http_url_source_reads_a_stream_from_a_real_server(video):
+    handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=os.path.dirname(video))
+    handler.log_message = lambda *args: None
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        url = f"http://127.0.0.1:{server.server_address[1]}/{os.path.basename(video)}"
+        with VideoSource(url, LocalClock()) as source:
+            assert source.is_url
+            frames = list(source)
+    finally:
+        server.shutdown()
+        server.server_close()
+    assert [f.index for f in frames] == list(range(10)) and frames[0].image.shape == (64, 96, 3)
