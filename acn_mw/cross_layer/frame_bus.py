@@ -160,6 +160,7 @@ class FramePublisher:
 
     def close(self) -> None:
         self._publisher.undeclare()
+        self._provider = None  # frees the shared-memory pool once subscribers let go of it
 
 
 def decode_sample(sample: zenoh.Sample) -> ReceivedFrame:
