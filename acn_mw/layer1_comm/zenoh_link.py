@@ -1,0 +1,144 @@
+"""A node's Zenoh side of Layer 1 (thesis §4.2.3; DESIGN.md §5): keys, decoding, loss.
+
+:class:`NodeLink` publishes the node's heartbeats, TIMs and ENRA COM messages on
+``acn/<net>/<hb|tim|com>/<cell>/<id>`` for the cell of its center of movement, subscribes to
+the 3×3 cells around it and to its perceiver's channel ``acn/<net>/tr/<p>``, and moves all of
+that when ENRA moves the center. It holds a liveliness token ``acn/<net>/node/<id>/alive`` and
+watches the others', so a departed neighbour is noticed at once.
+
+Received bytes are decoded here (Zenoh's threads) and handed to ``deliver`` as
+``(channel, sender, message)``; bad bytes are counted and logged once per sender, never
+raised. The fault-injection harness lives here too: each received message of a channel is
+dropped with that channel's loss probability, drawn from a seeded generator, and counted.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections import Counter
+from collections.abc import Callable
+
+import numpy as np
+import zenoh
+
+from acn_mw.config.node import NodeConfig
+from acn_mw.layer1_comm import keys
+from acn_mw.layer1_comm.messages import CaptureReport, CenterOfMovementUpdate
+from acn_mw.layer1_comm.wire import TIM, DecodeError, Heartbeat
+
+log = logging.getLogger("acn.link")
+
+DECODERS = {"hb": Heartbeat.decode, "tim": TIM.decode, "com": CenterOfMovementUpdate.decode, "tr": TIM.decode}
+
+
+class NodeLink:
+    def __init__(self, session: zenoh.Session, cfg: NodeConfig,
+                 deliver: Callable[[str, int | None, object], None],
+                 neighbour_left: Callable[[int], None]):
+        self.session = session
+        self.net, self.node_id = cfg.network, cfg.id
+        self.cell_size = cfg.network_reach.cell_size_m
+        self.deliver = deliver
+        self.neighbour_left = neighbour_left
+        self.loss = {"hb": cfg.faults.loss_c2c, "tim": cfg.faults.loss_c2c, "com": cfg.faults.loss_c2c,
+                     "tr": cfg.faults.loss_perceiver}
+        self._rng = np.random.default_rng(cfg.faults.seed)
+        self._lock = threading.Lock()
+        self.received: Counter[str] = Counter()
+        self.dropped: Counter[str] = Counter()
+        self.decode_errors: Counter[str] = Counter()
+        self.sent: Counter[str] = Counter()
+        self._warned: set[tuple[str, int | None]] = set()
+        self._subscribers: list[zenoh.Subscriber] = []
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self.cell: tuple[int, int] | None = None
+        self.perceiver: int | None = None
+        self._token = session.liveliness().declare_token(keys.alive_key(self.net, self.node_id))
+        self._alive_sub = session.liveliness().declare_subscriber(
+            f"acn/{self.net}/node/*/alive", self._on_alive, history=True)
+        self._capture_pub = session.declare_publisher(keys.capture_key(self.net, self.node_id))
+
+    # --- where the node is ---------------------------------------------------------------
+
+    def place(self, center: tuple[float, float], perceiver: int) -> None:
+        """(Re)declare publishers and subscriptions for this center and perceiver."""
+        cell = keys.cell_of(center[0], center[1], self.cell_size)
+        if cell == self.cell and perceiver == self.perceiver:
+            return
+        for sub in self._subscribers:
+            sub.undeclare()
+        for pub in self._publishers.values():
+            pub.undeclare()
+        self._subscribers, self._publishers = [], {}
+        for channel in keys.CAMERA_CHANNELS:
+            self._publishers[channel] = self.session.declare_publisher(
+                keys.camera_key(self.net, channel, cell, self.node_id))
+            for key in keys.camera_subscriptions(self.net, channel, cell):
+                self._subscribers.append(self.session.declare_subscriber(key, self._handler(channel)))
+        self._subscribers.append(self.session.declare_subscriber(
+            keys.perceiver_key(self.net, perceiver), self._handler("tr")))
+        self.cell, self.perceiver = cell, perceiver
+        log.info("in cell %d_%d, listening to perceiver %d", cell[0], cell[1], perceiver)
+
+    # --- sending ---------------------------------------------------------------------------
+
+    def send(self, message: Heartbeat | TIM | CenterOfMovementUpdate) -> None:
+        channel = "hb" if isinstance(message, Heartbeat) else "tim" if isinstance(message, TIM) else "com"
+        self._publishers[channel].put(message.encode())
+        self.sent[channel] += 1
+
+    def report_capture(self, report: CaptureReport) -> None:
+        self._capture_pub.put(report.encode())
+
+    # --- receiving (Zenoh's threads) ---------------------------------------------------------
+
+    def _handler(self, channel: str) -> Callable[[zenoh.Sample], None]:
+        decode = DECODERS[channel]
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            key = str(sample.key_expr)
+            sender = keys.parse_sender(key)
+            if channel != "tr" and sender == self.node_id:
+                return  # our own broadcast
+            with self._lock:
+                self.received[channel] += 1
+                if self.loss[channel] > 0 and self._rng.random() < self.loss[channel]:
+                    self.dropped[channel] += 1
+                    return
+            try:
+                message = decode(sample.payload.to_bytes())
+            except DecodeError as exc:
+                with self._lock:
+                    self.decode_errors[channel] += 1
+                    first = (channel, sender) not in self._warned
+                    self._warned.add((channel, sender))
+                if first:
+                    log.warning("dropping bad %s message on %s: %s (further ones from it are counted only)",
+                                channel, key, exc)
+                return
+            self.deliver(channel, None if channel == "tr" else sender, message)
+
+        return on_sample
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        node = keys.parse_sender(str(sample.key_expr).removesuffix("/alive"))
+        if node is not None and node != self.node_id and sample.kind == zenoh.SampleKind.DELETE:
+            self.neighbour_left(node)
+
+    # --- shutdown ------------------------------------------------------------------------------
+
+    def stats(self) -> dict:
+        with self._lock:
+            return {"node": self.node_id, "received": dict(self.received), "dropped_by_loss": dict(self.dropped),
+                    "decode_errors": dict(self.decode_errors), "sent": dict(self.sent)}
+
+    def close(self) -> None:
+        """Withdraw the liveliness token first, so neighbours notice at once."""
+        self._token.undeclare()
+        self._alive_sub.undeclare()
+        for sub in self._subscribers:
+            sub.undeclare()
+        for pub in self._publishers.values():
+            pub.undeclare()
+        self._capture_pub.undeclare()
