@@ -95,6 +95,10 @@ class TimersSection(Strict):
         30.0, gt=0, le=3600,
         description="… unless predicted inside the perceiver's sensing range (lost requests), up to this long",
     )
+    observed_memory_s: float = Field(
+        300.0, gt=0, le=86400,
+        description="how long an observed target is remembered while predicted to approach or be in range",
+    )
 
     @model_validator(mode="after")
     def _ttl_covers_heartbeats(self) -> "TimersSection":

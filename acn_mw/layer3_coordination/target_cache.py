@@ -76,12 +76,17 @@ def _mm(metres: float) -> int:
 class TargetCache:
     """``timeout_s``: silence after which a target is dropped, unless it is predicted to be
     within ``keep_radius`` of the center — where the perceiver should still see it, so the
-    silence means lost requests — in which case it is kept up to ``max_silence_s``."""
+    silence means lost requests — in which case it is kept up to ``max_silence_s``. That a
+    target was observed is remembered longer, ``observed_memory_s``, while it is predicted to
+    approach the center or to be within ``keep_radius``: the chain of forwarded TIMs that
+    keeps "exactly once" true across the network must not break on lost requests."""
 
-    def __init__(self, timeout_s: float, keep_radius: float = 0.0, max_silence_s: float | None = None):
+    def __init__(self, timeout_s: float, keep_radius: float = 0.0, max_silence_s: float | None = None,
+                 observed_memory_s: float | None = None):
         self.timeout_s = timeout_s
         self.keep_radius = keep_radius
         self.max_silence_s = max(max_silence_s or timeout_s, timeout_s)
+        self.observed_memory_s = max(observed_memory_s or self.max_silence_s, self.max_silence_s)
         self.records: dict[int, TargetRecord] = {}
         self._tombstones: dict[int, TargetRecord] = {}
 
@@ -144,6 +149,13 @@ class TargetCache:
             rec.vx, rec.vy = tim.vx_mm_s / 1000.0, tim.vy_mm_s / 1000.0
             rec.has_velocity = tim.vx_mm_s != 0 or tim.vy_mm_s != 0
             self.records[tid] = rec
+        elif not rec.has_velocity and (tim.vx_mm_s or tim.vy_mm_s):
+            # Our own requests gave no velocity yet (one request, or lost ones): take theirs.
+            t = seconds_from_timestamp(tim.t_occ_ms, now)
+            if t >= rec.t:
+                rec.x, rec.y, rec.t, rec.t_occ_ms = tim.x_mm / 1000.0, tim.y_mm / 1000.0, t, tim.t_occ_ms
+            rec.vx, rec.vy = tim.vx_mm_s / 1000.0, tim.vy_mm_s / 1000.0
+            rec.has_velocity = True
         rec.last_heard = now
         if rec.observed:
             return rec  # settled: later scheduling news is stale
@@ -184,12 +196,12 @@ class TargetCache:
         silence = now - rec.last_heard
         if silence <= self.timeout_s:
             return False
+        if not rec.has_velocity or silence > (self.observed_memory_s if rec.observed else self.max_silence_s):
+            return True
         if rec.observed and _approaching(rec, now, center):
             return False
-        if silence <= self.max_silence_s and rec.has_velocity:
-            x, y = rec.position_at(now)
-            return (x - center[0]) ** 2 + (y - center[1]) ** 2 > self.keep_radius**2
-        return True
+        x, y = rec.position_at(now)
+        return (x - center[0]) ** 2 + (y - center[1]) ** 2 > self.keep_radius**2
 
     def arrays(self, records: list[TargetRecord], now: float) -> tuple[np.ndarray, ...]:
         """Positions predicted to ``now`` and velocities of ``records``, as arrays."""

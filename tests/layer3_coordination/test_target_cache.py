@@ -52,7 +52,7 @@ def test_tombstone_keeps_an_observed_target_from_coming_back():
 
 
 def test_observed_knowledge_is_kept_while_the_target_approaches():
-    cache = TargetCache(timeout_s=5.0)
+    cache = TargetCache(timeout_s=5.0, observed_memory_s=120.0)
     cache.on_camera_tim(0.0, request(3, -60.0, 0.0, 0.0, observed=1, scheduled=1, camera_id=1, vx=1.5))
     cache.on_request(0.0, request(8, -60.0, 0.0, 0.0))  # unobserved, never heard of again
     assert cache.expire(30.0, center=(0.0, 0.0)) == [8]
@@ -68,3 +68,10 @@ def test_silent_target_inside_the_sensing_range_is_kept_for_lost_requests():
     assert cache.expire(10.0, center=(0.0, 0.0)) == [2]
     assert cache.expire(20.0, center=(0.0, 0.0)) == []  # predicted at x = 10: still sensed
     assert cache.expire(31.5, center=(0.0, 0.0)) == [1]  # beyond max_silence_s
+
+
+def test_a_neighbours_velocity_fills_in_for_our_missing_one():
+    cache = TargetCache(timeout_s=5.0)
+    rec = cache.on_request(10.0, request(2, 0.0, 0.0, 10.0))
+    cache.on_camera_tim(10.5, request(2, 0.75, 0.0, 10.5, observed=1, scheduled=1, camera_id=4, vx=1.5))
+    assert rec.has_velocity and rec.position_at(11.0) == pytest.approx((1.5, 0.0))
