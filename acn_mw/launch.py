@@ -43,6 +43,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--network", default="acn", help="network name, the <net> of the keys (default: acn)")
     parser.add_argument("--router", metavar="ENDPOINT", help="router endpoint (default: tcp/127.0.0.1 on a free port)")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
+    parser.add_argument("--trace-latency", action="store_true",
+                        help="nodes record camera-to-camera delivery latency in their stats (benchmarks/bench_live.py)")
 
 
 def _die_with_parent() -> None:
@@ -156,7 +158,8 @@ def run(args: argparse.Namespace) -> int:
                                 "--report", str(report_path), "--quiet", "--linger"], workdir / "world.log")
         children.append(world)
         nodes = [Child(f"node {k}", [python, "-m", "acn_mw.node", "--id", str(k), "--config",
-                                     str(workdir / f"cam{k}.toml"), "--stats", str(workdir / f"cam{k}.stats.json")],
+                                     str(workdir / f"cam{k}.toml"), "--stats", str(workdir / f"cam{k}.stats.json"),
+                                     *(["--trace-latency"] if args.trace_latency else [])],
                        workdir / f"cam{k}.log") for k in range(n)]
         children.extend(nodes)
         budget = scenario.duration_s + 120.0

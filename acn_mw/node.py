@@ -41,8 +41,9 @@ ARRIVAL_TOLERANCE_M = 0.05
 class Node:
     """The I/O glue around one ReconfigurationManager."""
 
-    def __init__(self, cfg: NodeConfig):
+    def __init__(self, cfg: NodeConfig, trace_latency: bool = False):
         self.cfg = cfg
+        self.trace_latency = trace_latency
         self.clock = LocalClock(cfg.clock.offset_s, cfg.clock.drift_ppm)
         self.manager = ReconfigurationManager(cfg)
         self.inbox: asyncio.Queue = asyncio.Queue()
@@ -76,7 +77,7 @@ class Node:
         except zenoh.ZError as exc:
             raise RuntimeError(f"cannot open the Zenoh session ({self.cfg.zenoh.mode}, "
                                f"connect {self.cfg.zenoh.connect}): {exc}") from None
-        self.link = NodeLink(self.session, self.cfg, self._from_zenoh, self._neighbour_left)
+        self.link = NodeLink(self.session, self.cfg, self._from_zenoh, self._neighbour_left, self.trace_latency)
         self.link.place(self.manager.center, self.manager.perceiver_id)
         self.manager.start(self.clock.now())
         log.info("started: center (%.1f, %.1f) m, a_r %.1f m, actuator %s %s",
@@ -241,11 +242,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--id", type=int, required=True, help="camera id; must match the config's id")
     parser.add_argument("--config", required=True, help="the node's TOML config (see acn config grid)")
     parser.add_argument("--stats", metavar="FILE", help="write the node's message counters here as JSON on exit")
+    parser.add_argument("--trace-latency", action="store_true",
+                        help="stamp camera-to-camera messages and record delivery latency in the stats (same host)")
     return parser
 
 
-async def _amain(cfg: NodeConfig, stats_path: str | None) -> int:
-    node = Node(cfg)
+async def _amain(cfg: NodeConfig, stats_path: str | None, trace_latency: bool) -> int:
+    node = Node(cfg, trace_latency)
     for signum in (signal.SIGINT, signal.SIGTERM):
         node.loop.add_signal_handler(signum, node.stopping.set)
     try:
@@ -279,7 +282,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     logging.basicConfig(level=cfg.log_level, stream=sys.stdout,
                         format=f"%(asctime)s node {cfg.id} %(levelname)s %(name)s: %(message)s")
-    return asyncio.run(_amain(cfg, args.stats))
+    return asyncio.run(_amain(cfg, args.stats, args.trace_latency))
 
 
 if __name__ == "__main__":

@@ -10,12 +10,18 @@ Received bytes are decoded here (Zenoh's threads) and handed to ``deliver`` as
 ``(channel, sender, message)``; bad bytes are counted and logged once per sender, never
 raised. The fault-injection harness lives here too: each received message of a channel is
 dropped with that channel's loss probability, drawn from a seeded generator, and counted.
+
+With ``trace_latency`` every camera-to-camera message carries the host's monotonic send time
+(ns) as a Zenoh attachment — beside the payload, which stays 40 or 30 bytes — and receivers on
+the same host record the delivery latency (``benchmarks/bench_live.py``).
 """
 
 from __future__ import annotations
 
 import logging
+import struct
 import threading
+import time
 from collections import Counter
 from collections.abc import Callable
 
@@ -29,13 +35,16 @@ from acn_mw.layer1_comm.wire import TIM, DecodeError, Heartbeat
 
 log = logging.getLogger("acn.link")
 
+SEND_TIME = struct.Struct(">q")  # attachment: host monotonic clock at send, ns
+MAX_LATENCY_SAMPLES = 200_000
+
 DECODERS = {"hb": Heartbeat.decode, "tim": TIM.decode, "com": CenterOfMovementUpdate.decode, "tr": TIM.decode}
 
 
 class NodeLink:
     def __init__(self, session: zenoh.Session, cfg: NodeConfig,
                  deliver: Callable[[str, int | None, object], None],
-                 neighbour_left: Callable[[int], None]):
+                 neighbour_left: Callable[[int], None], trace_latency: bool = False):
         self.session = session
         self.net, self.node_id = cfg.network, cfg.id
         self.cell_size = cfg.network_reach.cell_size_m
@@ -50,6 +59,8 @@ class NodeLink:
         self.decode_errors: Counter[str] = Counter()
         self.sent: Counter[str] = Counter()
         self._warned: set[tuple[str, int | None]] = set()
+        self.trace_latency = trace_latency
+        self.latencies_ms: dict[str, list[float]] = {"hb": [], "tim": [], "com": []}
         self._subscribers: list[zenoh.Subscriber] = []
         self._publishers: dict[str, zenoh.Publisher] = {}
         self.cell: tuple[int, int] | None = None
@@ -85,7 +96,10 @@ class NodeLink:
 
     def send(self, message: Heartbeat | TIM | CenterOfMovementUpdate) -> None:
         channel = "hb" if isinstance(message, Heartbeat) else "tim" if isinstance(message, TIM) else "com"
-        self._publishers[channel].put(message.encode())
+        if self.trace_latency:
+            self._publishers[channel].put(message.encode(), attachment=SEND_TIME.pack(time.monotonic_ns()))
+        else:
+            self._publishers[channel].put(message.encode())
         self.sent[channel] += 1
 
     def report_capture(self, report: CaptureReport) -> None:
@@ -101,6 +115,11 @@ class NodeLink:
             sender = keys.parse_sender(key)
             if channel != "tr" and sender == self.node_id:
                 return  # our own broadcast
+            if self.trace_latency and channel != "tr" and sample.attachment is not None:
+                sent = SEND_TIME.unpack_from(sample.attachment.to_bytes())[0]
+                samples = self.latencies_ms[channel]
+                if len(samples) < MAX_LATENCY_SAMPLES:
+                    samples.append((time.monotonic_ns() - sent) / 1e6)
             with self._lock:
                 self.received[channel] += 1
                 if self.loss[channel] > 0 and self._rng.random() < self.loss[channel]:
@@ -130,8 +149,11 @@ class NodeLink:
 
     def stats(self) -> dict:
         with self._lock:
-            return {"node": self.node_id, "received": dict(self.received), "dropped_by_loss": dict(self.dropped),
-                    "decode_errors": dict(self.decode_errors), "sent": dict(self.sent)}
+            out = {"node": self.node_id, "received": dict(self.received), "dropped_by_loss": dict(self.dropped),
+                   "decode_errors": dict(self.decode_errors), "sent": dict(self.sent)}
+        if self.trace_latency:
+            out["latency_ms"] = {channel: list(v) for channel, v in self.latencies_ms.items()}
+        return out
 
     def close(self) -> None:
         """Withdraw the liveliness token first, so neighbours notice at once."""
