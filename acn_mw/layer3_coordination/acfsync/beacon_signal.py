@@ -1,0 +1,324 @@
+"""From the brightness signal σ(t) to time stamps: the Image Processor's and Channel Decoder's
+work of thesis §5.3.3 (Fig. 5.10–5.12, Alg. 9).
+
+* High and low reference levels are built at runtime: with the three latest samples
+  x_t, x_{t−1}, x_{t−2} and the mean m of the N latest, x_{t−1} is a low value when
+  x_t ≥ x_{t−1} ≤ x_{t−2} and x_t < m, and is weighted into σ_low with μ (the old estimate with
+  1 − μ); local maxima above m feed σ_high the same way (N = 25, μ = 1/3).
+* Runs: σ is normalised to y = (σ − σ_low)/(σ_high − σ_low) and split into high and low runs
+  at mid-level (with a small dead band). A run's length in cycles is the area under the curve
+  from the start of its opening edge to the end of its closing edge — Σ y for a high run,
+  Σ (1 − y) for a low one, n_s·x_low already subtracted by the normalisation — divided by
+  the camera frames per beacon cycle and rounded (§5.3.3, "Channel Decoder").
+* Frames: a run of 9 cycles is the marker; the runs after it must add up to the 41 cycles up
+  to the next frame's first toggle; NRZI-decoded they give ``1000`` (the marker's tail), the
+  36 data channel bits and a 0. RLL, CRC and range checks (Alg. 9 line 2) decide validity.
+* Timing (§6.3.2): every edge of a valid frame sits at a known cycle of it. Its time is read
+  to a fraction of a frame from the two samples around it (with exposure T: a sample lit for
+  a fraction f of its exposure had its edge f·T from the exposure's end), and each edge gives
+  one estimate of the frame's start t₀ = t_edge − cycle·(cycle duration). The frame start is
+  their mean after outliers (a frame delayed on the camera link) are dropped, so the clock is
+  set from some 20 edges, not from the single first rising edge the thesis timed.
+
+Sans-IO: samples come in with their local-clock times; nothing here reads a clock.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter, deque
+from dataclasses import dataclass
+from itertools import islice
+
+import numpy as np
+
+from acn_mw.layer3_coordination.acfsync.beacon_code import (
+    CYCLES_PER_FRAME,
+    FRAME_SECONDS,
+    MARKER_RUN,
+    decode_channel_bits,
+    format_hhmmss,
+    runs_to_bits,
+)
+from acn_mw.layer3_coordination.acfsync.beacon_config import BeaconReceiverConfig
+
+HISTORY = 320  # samples of σ(t) kept: more than one frame at up to 4 camera frames per cycle
+AFTER_MARKER = CYCLES_PER_FRAME - 1 - MARKER_RUN + 1  # cycles 10 … 50: up to the next frame's toggle
+DAY = 86_400.0
+
+
+def wrap_offset(seconds: float) -> float:
+    """An offset between times of day, in (−12 h, 12 h]."""
+    wrapped = math.fmod(seconds, DAY)
+    if wrapped <= -DAY / 2:
+        wrapped += DAY
+    elif wrapped > DAY / 2:
+        wrapped -= DAY
+    return wrapped
+
+
+@dataclass(frozen=True)
+class BeaconFix:
+    """One decoded beacon frame: what the Local Clock component of Fig. 5.9 is set from.
+
+    ``frame`` is the camera frame (counted from 0 over the frames fed) whose exposure starts
+    nearest to the beacon frame's start; ``local_start`` the local-clock time of that start
+    (reception delay removed); ``offset_s`` = beacon time − ``local_start``, to be added to the
+    local clock. ``marker_frame`` is the first frame after the marker's opening edge (the frame
+    the thesis timed), ``decoded_at`` the ``now`` of the frame that completed the decode.
+    """
+
+    frame: int
+    timestamp: int
+    local_start: float
+    offset_s: float
+    marker_frame: int
+    decoded_at: float
+
+    @property
+    def seconds(self) -> int:
+        return self.timestamp * FRAME_SECONDS
+
+    @property
+    def hhmmss(self) -> str:
+        return format_hhmmss(self.seconds)
+
+
+class ReferenceLevels:
+    """σ_high and σ_low built at runtime from local extremes beyond the running mean (§5.3.3)."""
+
+    def __init__(self, window: int, weight: float):
+        self.weight = weight
+        self._window: deque[float] = deque(maxlen=window)
+        self._sum = 0.0
+        self.low: float | None = None
+        self.high: float | None = None
+        self._x1: float | None = None
+        self._x2: float | None = None
+
+    @property
+    def mean(self) -> float | None:
+        return self._sum / len(self._window) if self._window else None
+
+    def add(self, x: float) -> None:
+        if math.isnan(x):
+            self._x1 = self._x2 = None
+            return
+        if len(self._window) == self._window.maxlen:
+            self._sum -= self._window[0]
+        self._window.append(x)
+        self._sum += x
+        m = self._sum / len(self._window)
+        x1, x2 = self._x1, self._x2
+        if x2 is not None:
+            if x >= x1 <= x2 and x < m:
+                self.low = x1 if self.low is None else (1 - self.weight) * self.low + self.weight * x1
+            if x <= x1 >= x2 and x > m:
+                self.high = x1 if self.high is None else (1 - self.weight) * self.high + self.weight * x1
+        self._x2, self._x1 = x1, x
+
+
+@dataclass(frozen=True)
+class _Run:
+    start: int  # window index of the first sample past the opening edge
+    end: int  # window index of the first sample past the closing edge
+    level: int
+    area: float  # in samples
+    cycles: int
+
+
+class SignalDecoder:
+    """σ(t) samples in, :class:`BeaconFix` out; counts refused frames by reason in ``rejected``."""
+
+    def __init__(self, config: BeaconReceiverConfig):
+        self.config = config
+        self.refs = ReferenceLevels(config.reference_window, config.reference_weight)
+        self.values: deque[float] = deque(maxlen=max(HISTORY, config.replay_frames + 1))
+        self.times: deque[float] = deque(maxlen=self.values.maxlen)
+        self.count = 0  # absolute index of the next sample
+        self.rejected: Counter[str] = Counter()
+        self._tracked_spc: float | None = None
+        self._block_until = -1  # markers starting at or before this sample are decoded already
+        self._failed: set[int] = set()
+        self._state: bool | None = None
+        self._recheck = False
+
+    # --- input -------------------------------------------------------------------------
+
+    def push(self, t: float, x: float | None) -> list[BeaconFix]:
+        """One sample: local-clock time of the exposure start and σ (None: no mask yet)."""
+        x = math.nan if x is None else float(x)
+        self.values.append(x)
+        self.times.append(t)
+        self.count += 1
+        self.refs.add(x)
+        if math.isnan(x):
+            self._state = None
+            return []
+        edge = self._streaming_edge(x)
+        if edge or self._recheck:
+            self._recheck = edge
+            return self._analyse(self._span())
+        return []
+
+    def remeasure(self, values: list[float | None]) -> list[BeaconFix]:
+        """Replace σ of the latest ``len(values)`` samples (the mask changed) and decode again."""
+        n = min(len(values), len(self.values))
+        for k in range(n):
+            v = values[len(values) - n + k]
+            self.values[len(self.values) - n + k] = math.nan if v is None else float(v)
+        self.refs = ReferenceLevels(self.config.reference_window, self.config.reference_weight)
+        for v in self.values:
+            self.refs.add(v)
+        self._failed.clear()
+        self._state = None
+        return self._analyse(len(self.values))
+
+    # --- runs ----------------------------------------------------------------------------
+
+    def _streaming_edge(self, x: float) -> bool:
+        low, high = self.refs.low, self.refs.high
+        if low is None or high is None or high - low < self.config.min_contrast:
+            return False
+        y = (x - low) / (high - low)
+        h = self.config.hysteresis
+        if self._state is None:
+            self._state = y >= 0.5
+            return False
+        if (self._state and y < 0.5 - h) or (not self._state and y > 0.5 + h):
+            self._state = not self._state
+            return True
+        return False
+
+    def frame_period(self) -> float | None:
+        """The camera's frame period in local-clock seconds: the median stamp difference."""
+        if len(self.times) < 2:
+            return None
+        tail = np.fromiter(islice(self.times, max(0, len(self.times) - 64), None), float)
+        steps = np.diff(tail)
+        steps = steps[steps > 0]
+        return float(np.median(steps)) if steps.size else None
+
+    def samples_per_cycle(self) -> float | None:
+        if self._tracked_spc is not None:
+            return self._tracked_spc
+        if self.config.samples_per_cycle is not None:
+            return self.config.samples_per_cycle
+        period = self.frame_period()
+        return None if period is None else 1.0 / (self.config.beacon_hz * period)
+
+    def _span(self) -> int:
+        spc = self.samples_per_cycle() or 1.0
+        return int(math.ceil(spc * 64)) + 6
+
+    def _runs(self, y: np.ndarray, spc: float) -> list[_Run]:
+        h = self.config.hysteresis
+        state = bool(y[0] >= 0.5)
+        starts = []
+        for i in range(1, y.size):
+            if state and y[i] < 0.5 - h:
+                state = False
+                starts.append((i, 0))
+            elif not state and y[i] > 0.5 + h:
+                state = True
+                starts.append((i, 1))
+        runs = []
+        for (a, level), (b, _) in zip(starts, starts[1:]):
+            part = y[a - 1:b + 1]
+            area = float(part.sum() if level else (1.0 - part).sum())
+            runs.append(_Run(a, b, level, area, max(1, int(round(area / spc)))))
+        return runs
+
+    # --- frames --------------------------------------------------------------------------
+
+    def _analyse(self, span: int) -> list[BeaconFix]:
+        low, high = self.refs.low, self.refs.high
+        spc = self.samples_per_cycle()
+        if low is None or high is None or high - low < self.config.min_contrast or spc is None:
+            return []
+        n = min(span, len(self.values))
+        x = np.fromiter(islice(self.values, len(self.values) - n, None), float, n)
+        t = np.fromiter(islice(self.times, len(self.times) - n, None), float, n)
+        gaps = np.flatnonzero(np.isnan(x))
+        if gaps.size:
+            x, t = x[gaps[-1] + 1:], t[gaps[-1] + 1:]
+        if x.size < 3:
+            return []
+        first = self.count - x.size  # absolute index of x[0]
+        y = (x - low) / (high - low)
+        runs = self._runs(y, spc)
+        fixes = []
+        for k, run in enumerate(runs):
+            marker_at = first + run.start
+            if run.cycles != MARKER_RUN or marker_at <= self._block_until or marker_at in self._failed:
+                continue
+            total, j = 0, k + 1
+            while j < len(runs) and total < AFTER_MARKER:
+                total += runs[j].cycles
+                j += 1
+            if total < AFTER_MARKER:
+                continue  # the frame is still being received
+            frame_runs = runs[k:j]
+            reason, ts = self._decode([r.cycles for r in frame_runs[1:]])
+            if ts is None:
+                self.rejected[reason] += 1
+                self._failed.add(marker_at)
+                continue
+            fixes.append(self._fix(ts, frame_runs, y, t, first, spc))
+            self._block_until = marker_at + int(spc * (CYCLES_PER_FRAME - 5))
+            if self.config.track_rate:
+                measured = sum(r.area for r in frame_runs) / CYCLES_PER_FRAME
+                if abs(measured / spc - 1.0) < 0.1:
+                    self._tracked_spc = 0.5 * (spc + measured)
+        if len(self._failed) > 64:
+            self._failed = {m for m in self._failed if m > self.count - 2 * HISTORY}
+        return fixes
+
+    @staticmethod
+    def _decode(cycles: list[int]) -> tuple[str, int | None]:
+        if sum(cycles) != AFTER_MARKER:
+            return "length", None
+        bits = runs_to_bits(cycles)  # cycles 10 … 50 of the frame
+        if not bits.startswith("1000") or bits[-1] != "0":
+            return "marker", None
+        result = decode_channel_bits(bits[4:-1])
+        return result.reason, result.ts
+
+    def _fix(self, ts: int, runs: list[_Run], y: np.ndarray, t: np.ndarray, first: int, spc: float) -> BeaconFix:
+        period = self.frame_period() or 1.0 / (self.config.beacon_hz * spc)
+        exposure = self.config.exposure_s or period
+        cycle_s = spc * period
+        edges, cycle = [], 1
+        for run in runs:
+            edges.append((run.start, run.level, cycle))
+            cycle += run.cycles
+        last = runs[-1]
+        edges.append((last.end, 1 - last.level, cycle))
+        starts = []
+        for s, level, c in edges:
+            lit = y if level else 1.0 - y
+            u = float(np.clip(lit[s - 1] + lit[s], 0.0, 2.0))
+            starts.append(_edge_time(t[s - 1], t[s], u, period, exposure) - c * cycle_s)
+        starts = np.asarray(starts)
+        median = float(np.median(starts))
+        t0 = float(starts[np.abs(starts - median) <= 0.5 * period].mean())
+        nearest = int(np.argmin(np.abs(t - t0)))
+        return BeaconFix(frame=first + nearest, timestamp=ts, local_start=t0,
+                         offset_s=wrap_offset(ts * FRAME_SECONDS - t0), marker_frame=first + runs[0].start,
+                         decoded_at=float(t[-1]) + self.config.reception_delay_s)
+
+
+def _edge_time(t_before: float, t_after: float, u: float, period: float, exposure: float) -> float:
+    """The time of an edge between the samples exposed from ``t_before`` and ``t_after``.
+
+    ``u`` is how much of the two exposures saw the new level (0 … 2). With an exposure of the
+    whole frame period the edge is u-linear over both samples (read from both stamps, halving
+    their jitter); with a shorter exposure an edge between two exposures is put mid-gap.
+    """
+    if exposure >= 0.95 * period:
+        return 0.5 * (t_before + period * (2.0 - u) + t_after + period * (1.0 - u))
+    if u > 1.1:
+        return t_before + exposure * (2.0 - u)
+    if u < 0.9:
+        return t_after + exposure * (1.0 - u)
+    return t_after - 0.5 * (period - exposure)
