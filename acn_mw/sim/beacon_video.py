@@ -224,11 +224,9 @@ def write_video(path: str | Path, frames: Iterable[np.ndarray], fps: float, code
 
 
 def transmitted_frames(renderer: BeaconRenderer) -> list[float]:
-    """Beacon frames wholly seen by the camera: start and its 51st-cycle toggle inside the video.
-
-    A receiver needs the toggle that opens the next frame (cycle 1 of it) to close the last run.
-    """
-    last = renderer.exposure_start(renderer.frames - 1)
+    """Beacon frames wholly seen by the camera: a frame before the marker's opening toggle
+    (cycle 1) and the end of its 50th cycle both inside the video."""
     first = renderer.exposure_start(0)
-    closing = (CYCLES_PER_FRAME + 1) / BEACON_HZ
-    return [s for s in renderer.frame_start_times() if s + 1 / BEACON_HZ > first and s + closing < last]
+    end = renderer.exposure_start(renderer.frames - 1) + renderer.exposure
+    return [s for s in renderer.frame_start_times()
+            if s + 1 / BEACON_HZ > first and s + CYCLES_PER_FRAME / BEACON_HZ <= end + 1e-9]

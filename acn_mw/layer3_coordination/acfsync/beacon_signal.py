@@ -13,6 +13,9 @@ work of thesis §5.3.3 (Fig. 5.10–5.12, Alg. 9).
 * Frames: a run of 9 cycles is the marker; the runs after it must add up to the 41 cycles up
   to the next frame's first toggle; NRZI-decoded they give ``1000`` (the marker's tail), the
   36 data channel bits and a 0. RLL, CRC and range checks (Alg. 9 line 2) decide validity.
+  The last run always reaches into the next frame's first cycle (a 0), so once the frame's
+  50th cycle has been seen its length is known: 41 − the others. The frame is decoded then,
+  without waiting for the next frame's toggle.
 * Timing (§6.3.2): every edge of a valid frame sits at a known cycle of it. Its time is read
   to a fraction of a frame from the two samples around it (with exposure T: a sample lit for
   a fraction f of its exposure had its edge f·T from the exposure's end), and each edge gives
@@ -142,6 +145,7 @@ class SignalDecoder:
         self._failed: set[int] = set()
         self._state: bool | None = None
         self._recheck = False
+        self._due: int | None = None  # sample at which a pending frame's 50th cycle is complete
 
     # --- input -------------------------------------------------------------------------
 
@@ -156,7 +160,8 @@ class SignalDecoder:
             self._state = None
             return []
         edge = self._streaming_edge(x)
-        if edge or self._recheck:
+        due = self._due is not None and self.count >= self._due
+        if edge or self._recheck or due:
             self._recheck = edge
             return self._analyse(self._span())
         return []
@@ -211,7 +216,8 @@ class SignalDecoder:
         spc = self.samples_per_cycle() or 1.0
         return int(math.ceil(spc * 64)) + 6
 
-    def _runs(self, y: np.ndarray, spc: float) -> list[_Run]:
+    def _runs(self, y: np.ndarray, spc: float) -> tuple[list[_Run], _Run | None]:
+        """Closed runs, and the run still open at the window's end (its area so far)."""
         h = self.config.hysteresis
         state = bool(y[0] >= 0.5)
         starts = []
@@ -227,7 +233,12 @@ class SignalDecoder:
             part = y[a - 1:b + 1]
             area = float(part.sum() if level else (1.0 - part).sum())
             runs.append(_Run(a, b, level, area, max(1, int(round(area / spc)))))
-        return runs
+        if not starts:
+            return runs, None
+        a, level = starts[-1]
+        part = y[a - 1:]
+        area = float(part.sum() if level else (1.0 - part).sum())
+        return runs, _Run(a, y.size, level, area, int(round(area / spc)))
 
     # --- frames --------------------------------------------------------------------------
 
@@ -246,8 +257,9 @@ class SignalDecoder:
             return []
         first = self.count - x.size  # absolute index of x[0]
         y = (x - low) / (high - low)
-        runs = self._runs(y, spc)
+        runs, open_run = self._runs(y, spc)
         fixes = []
+        self._due = None
         for k, run in enumerate(runs):
             marker_at = first + run.start
             if run.cycles != MARKER_RUN or marker_at <= self._block_until or marker_at in self._failed:
@@ -256,17 +268,24 @@ class SignalDecoder:
             while j < len(runs) and total < AFTER_MARKER:
                 total += runs[j].cycles
                 j += 1
-            if total < AFTER_MARKER:
-                continue  # the frame is still being received
             frame_runs = runs[k:j]
+            closed = True
+            if total < AFTER_MARKER:
+                last = AFTER_MARKER - total
+                if open_run is None or open_run.cycles < last - 1 or open_run.cycles > last:
+                    # still being received: look again once its 50th cycle has been seen
+                    self._due = marker_at + int(spc * (CYCLES_PER_FRAME - 1))
+                    continue
+                frame_runs.append(_Run(open_run.start, open_run.end, open_run.level, open_run.area, last))
+                closed = False
             reason, ts = self._decode([r.cycles for r in frame_runs[1:]])
             if ts is None:
                 self.rejected[reason] += 1
                 self._failed.add(marker_at)
                 continue
-            fixes.append(self._fix(ts, frame_runs, y, t, first, spc))
+            fixes.append(self._fix(ts, frame_runs, closed, y, t, first, spc))
             self._block_until = marker_at + int(spc * (CYCLES_PER_FRAME - 5))
-            if self.config.track_rate:
+            if self.config.track_rate and closed:
                 measured = sum(r.area for r in frame_runs) / CYCLES_PER_FRAME
                 if abs(measured / spc - 1.0) < 0.1:
                     self._tracked_spc = 0.5 * (spc + measured)
@@ -284,7 +303,8 @@ class SignalDecoder:
         result = decode_channel_bits(bits[4:-1])
         return result.reason, result.ts
 
-    def _fix(self, ts: int, runs: list[_Run], y: np.ndarray, t: np.ndarray, first: int, spc: float) -> BeaconFix:
+    def _fix(self, ts: int, runs: list[_Run], closed: bool, y: np.ndarray, t: np.ndarray, first: int,
+             spc: float) -> BeaconFix:
         period = self.frame_period() or 1.0 / (self.config.beacon_hz * spc)
         exposure = self.config.exposure_s or period
         cycle_s = spc * period
@@ -292,8 +312,8 @@ class SignalDecoder:
         for run in runs:
             edges.append((run.start, run.level, cycle))
             cycle += run.cycles
-        last = runs[-1]
-        edges.append((last.end, 1 - last.level, cycle))
+        if closed:
+            edges.append((runs[-1].end, 1 - runs[-1].level, cycle))
         starts = []
         for s, level, c in edges:
             lit = y if level else 1.0 - y
