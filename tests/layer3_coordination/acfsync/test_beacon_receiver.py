@@ -1,0 +1,179 @@
+"""The beacon receiver on rendered frames: encode → render → decode, bad input, corrupted frames."""
+
+import math
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from acn_mw.layer3_coordination.acfsync.beacon_code import (
+    MARKER,
+    crc8,
+    data_bits,
+    format_hhmmss,
+    nrzi,
+    rll_encode,
+)
+from acn_mw.layer3_coordination.acfsync.beacon_receiver import BeaconReceiver, BeaconReceiverConfig
+from acn_mw.layer3_coordination.acfsync.beacon_signal import SignalDecoder
+from acn_mw.sim.beacon_video import BeaconRenderer, BeaconScene, transmitted_frames
+
+NOON = 43_200
+
+
+def run_video(scene: BeaconScene, seconds: float, mask: str = "dynamic", seed: int = 3, start: float = NOON,
+              delay: float = 0.0):
+    renderer = BeaconRenderer(scene, start, int(seconds * scene.fps), np.random.default_rng(seed))
+    config = BeaconReceiverConfig(mask=mask, roi=renderer.led_roi if mask == "fixed" else None,
+                                  reception_delay_s=delay)
+    receiver = BeaconReceiver(config)
+    for j in range(renderer.frames):
+        receiver.feed(j / scene.fps + delay, renderer.frame(j))
+    return renderer, receiver
+
+
+def check_all_decoded(renderer, receiver):
+    sent = transmitted_frames(renderer)
+    got = {fix.seconds: fix for fix in receiver.fixes}
+    assert sorted(got) == [int(s) % 86_400 for s in sent], (receiver.rejected, sorted(got), sent)
+    period = renderer.period
+    for seconds, fix in got.items():
+        true_start = next(s for s in sent if int(s) % 86_400 == seconds)
+        # the camera's local clock reads j/fps at frame j's exposure start
+        local_true = (true_start - renderer.exposure_start(0))
+        error = fix.local_start - local_true
+        assert abs(error) < 0.5 * period, (seconds, error)
+        assert fix.frame == round(local_true / period)
+        assert math.isclose(fix.offset_s % 86_400, (seconds - local_true) % 86_400, abs_tol=0.5 * period)
+
+
+@pytest.mark.parametrize("mask", ["dynamic", "fixed"])
+@pytest.mark.parametrize("scene", [
+    BeaconScene(),
+    BeaconScene(noise=4.0, jpeg_quality=60, clutter=0.5, area_px=40),
+    BeaconScene(fps=25 * 1.0377, phase_s=0.013, jpeg_quality=70),  # Fig. 5.10's rate mismatch
+    BeaconScene(fps=25 * 0.97, phase_s=0.41, noise=3.0, area_px=25),
+    BeaconScene(fps=30.0, phase_s=1.3, intensity=0.3, jpeg_quality=80),
+], ids=["clean", "noisy-jpeg-clutter", "rate-1.0377", "rate-0.97-small", "30fps-dim"])
+def test_round_trip(scene, mask):
+    renderer, receiver = run_video(scene, 9.0, mask)
+    check_all_decoded(renderer, receiver)
+    assert receiver.bad_frames == 0
+
+
+def test_round_trip_over_midnight_and_bgr_frames():
+    scene = BeaconScene(noise=2.0)
+    renderer = BeaconRenderer(scene, 86_394, 250, np.random.default_rng(5))
+    receiver = BeaconReceiver()
+    for j in range(renderer.frames):
+        gray = renderer.frame(j)
+        receiver.feed(1000.0 + j / 25, np.dstack([gray, gray, gray]))
+    assert [format_hhmmss(f.seconds) for f in receiver.fixes] == ["23:59:54", "23:59:56", "23:59:58", "00:00:00",
+                                                                  "00:00:02"]
+    offsets = [f.offset_s for f in receiver.fixes]
+    assert max(offsets) - min(offsets) < 0.02  # continuous across midnight
+
+
+def test_reception_delay_is_subtracted():
+    renderer, receiver = run_video(BeaconScene(), 5.0, "fixed", delay=0.14)
+    check_all_decoded(renderer, receiver)
+
+
+def test_dynamic_mask_finds_the_led():
+    renderer, receiver = run_video(BeaconScene(area_px=60, clutter=0.5), 3.0)
+    region = receiver.mask.region
+    found = np.zeros(renderer.led_mask.shape, bool)
+    found[region.y0:region.y1, region.x0:region.x1] = region.inside
+    assert (found & renderer.led_mask).sum() >= 0.8 * found.sum()
+
+
+def test_no_beacon_no_fix():
+    scene = BeaconScene(intensity=0.0, clutter=1.0, noise=3.0)
+    _, receiver = run_video(scene, 6.0)
+    assert receiver.fixes == []
+
+
+def test_bad_frames_are_counted_and_dropped(caplog):
+    receiver = BeaconReceiver()
+    frame = np.zeros((288, 352), np.uint8)
+    assert receiver.feed(0.0, frame) == []
+    assert receiver.feed(0.04, np.zeros((288, 352), np.float32)) == []  # not 8-bit
+    assert receiver.feed(0.08, np.zeros((100, 100), np.uint8)) == []  # other size
+    assert receiver.feed(-0.5, frame) == []  # time going back
+    assert receiver.feed(float("nan"), frame) == []
+    assert receiver.feed(0.12, np.zeros((288, 352, 2), np.uint8)) == []
+    assert receiver.bad_frames == 5 and receiver.frames == 1
+    assert sum("dropping a frame" in r.message for r in caplog.records) == 1  # logged once
+
+
+def test_fixed_mask_needs_a_region():
+    with pytest.raises(ValueError, match="roi"):
+        BeaconReceiver(BeaconReceiverConfig(mask="fixed"))
+    with pytest.raises(ValidationError):
+        BeaconReceiverConfig(reference_window=25, typo=1)
+    with pytest.raises(ValidationError):
+        BeaconReceiverConfig(roi=(0, 0, 0, 5))
+    mask = np.zeros((50, 60), bool)
+    mask[10:14, 20:25] = True
+    receiver = BeaconReceiver(BeaconReceiverConfig(mask="fixed"), fixed_mask=mask)
+    assert receiver.mask.region.area == 20
+
+
+# --- corrupted frames never set the clock -----------------------------------------------
+
+def sigma_of_levels(levels, spc=1.0, phase=0.3, low=40.0, high=200.0, noise=1.0, seed=0):
+    """An ideal camera: σ of each sample is the lit fraction of its exposure (Eq. 5.6)."""
+    rng = np.random.default_rng(seed)
+    lit = np.concatenate([[0.0], np.cumsum(levels, dtype=float)])
+    n = int((levels.size - 2) * spc)
+    a = (np.arange(n) + phase) / spc
+    b = a + 1 / spc
+
+    def cum(c):
+        whole = np.floor(c).astype(int)
+        return lit[whole] + (c - whole) * levels[np.minimum(whole, levels.size - 1)]
+
+    frac = (cum(b) - cum(a)) * spc
+    return low + (high - low) * frac + noise * rng.standard_normal(n)
+
+
+def decode_levels(levels, **kw):
+    decoder = SignalDecoder(BeaconReceiverConfig())
+    fixes = []
+    for j, x in enumerate(sigma_of_levels(np.asarray(levels, np.uint8), **kw)):
+        fixes += decoder.push(j / 25.0, x)
+    return decoder, fixes
+
+
+def frame_with(data):
+    return MARKER + rll_encode(data)
+
+
+def test_wrong_crc_and_out_of_range_are_refused():
+    good = data_bits(1000)
+    wrong_crc = good[:16] + f"{int(good[16:], 2) ^ 0x10:08b}"
+    big = 60_000
+    out_of_range = f"{big:016b}{crc8(big.to_bytes(2, 'big')):08b}"
+    stream = frame_with(good) + frame_with(wrong_crc) + frame_with(out_of_range) + frame_with(data_bits(1003)) \
+        + MARKER[:4]
+    decoder, fixes = decode_levels(nrzi(stream))
+    assert [f.timestamp for f in fixes] == [1000, 1003]
+    assert decoder.rejected["crc"] == 1 and decoder.rejected["range"] == 1
+
+
+def test_random_corruption_never_yields_a_wrong_time():
+    rng = np.random.default_rng(11)
+    sent = list(range(20_000, 20_040))
+    stream = "".join(MARKER + rll_encode(data_bits(ts)) for ts in sent) + MARKER[:4]
+    levels = np.asarray(nrzi(stream), np.uint8)
+    corrupted = set()
+    for k in range(len(sent)):
+        if k % 2:  # flip the LED over a few random cycles of every other frame's data
+            cycles = k * 50 + 14 + rng.choice(36, size=int(rng.integers(1, 4)), replace=False)
+            levels[cycles] ^= 1
+            corrupted.add(sent[k])
+    decoder, fixes = decode_levels(levels, spc=1.0377, noise=2.0)
+    decoded = [f.timestamp for f in fixes]
+    assert set(decoded) <= set(sent) - corrupted  # nothing corrupted got through, nothing invented
+    assert len(set(sent) - corrupted - set(decoded)) <= 2  # neighbours of a corrupted frame may go too
+    assert sum(decoder.rejected.values()) >= len(corrupted) // 2
