@@ -224,9 +224,9 @@ def write_video(path: str | Path, frames: Iterable[np.ndarray], fps: float, code
 
 
 def transmitted_frames(renderer: BeaconRenderer) -> list[float]:
-    """Beacon frames wholly seen by the camera: a frame before the marker's opening toggle
-    (cycle 1) and the end of its 50th cycle both inside the video."""
-    first = renderer.exposure_start(0)
+    """Beacon frames wholly seen by the camera: a whole exposure before the marker's opening
+    toggle (cycle 1) and the end of its 50th cycle both inside the video."""
+    first_end = renderer.exposure_start(0) + renderer.exposure
     end = renderer.exposure_start(renderer.frames - 1) + renderer.exposure
     return [s for s in renderer.frame_start_times()
-            if s + 1 / BEACON_HZ > first and s + CYCLES_PER_FRAME / BEACON_HZ <= end + 1e-9]
+            if first_end <= s + 1 / BEACON_HZ + 1e-9 and s + CYCLES_PER_FRAME / BEACON_HZ <= end + 1e-9]

@@ -43,7 +43,7 @@ class BeaconReceiverConfig(Strict):
                                   description="dynamic mask: fraction of the way from noise floor to peak activity")
     min_activity: float = Field(1.0, gt=0.0, le=255.0,
                                 description="dynamic mask: peak activity above the floor needed for a mask (grey levels)")
-    activity_snr: float = Field(3.0, ge=1.0, le=1000.0,
+    activity_snr: float = Field(1.5, ge=1.0, le=1000.0,
                                 description="dynamic mask: peak activity must exceed the noise floor this many times")
     mask_keep_iou: float = Field(0.7, ge=0.0, le=1.0,
                                  description="dynamic mask: a new mask this similar to the current one is not adopted")

@@ -2,12 +2,14 @@
 
 The dynamic mask is built from a series of frame differences: a running mean of |c_t − c_{t−1}|
 per pixel (the *activity*) is high where the LED toggles and low on a static scene. Every few
-frames the activity is thresholded half-way between its noise floor (the median) and its peak;
-the connected region with the largest summed activity is the mask. The brightness signal σ(t)
+frames the activity's peaks are grown into regions (half-way between the noise floor, the
+median, and the peak) and the strongest region whose brightness blinks is the mask. The brightness signal σ(t)
 is the mean grey level under the mask (the mask multiplied with the frame and aggregated).
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
@@ -32,10 +34,18 @@ class Region:
         y0, y1, x0, x1 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
         return cls(int(y0), int(x0), mask[y0:y1, x0:x1].astype(bool))
 
+    def shifted(self, dy: int, dx: int) -> Region:
+        return Region(self.y0 + dy, self.x0 + dx, self.inside)
+
     def sigma(self, gray: np.ndarray) -> float:
         """σ(t): the mean grey level of the region's pixels (Eq. 5.6's sampled value)."""
         patch = gray[self.y0:self.y1, self.x0:self.x1]
         return float(patch[self.inside].mean())
+
+    def sigmas(self, frames: Sequence[np.ndarray]) -> np.ndarray:
+        """σ of each of ``frames`` at once."""
+        patches = np.stack([g[self.y0:self.y1, self.x0:self.x1] for g in frames])
+        return patches[:, self.inside].mean(axis=1)
 
     def iou(self, other: Region) -> float:
         y0, x0 = max(self.y0, other.y0), max(self.x0, other.x0)
@@ -49,7 +59,20 @@ class Region:
 
 
 class DynamicMask:
-    """Fig. 5.13: the mask from a running mean of frame differences, rebuilt periodically."""
+    """Fig. 5.13: the mask from a running mean of frame differences, rebuilt periodically.
+
+    The differences are smoothed over 3×3 pixels before their magnitude is taken, so that the
+    LED's coherent change stands out of uncorrelated sensor noise. Each rebuild takes the few
+    strongest local peaks of the activity as candidates (a moving object leaves a trail of
+    activity too) and grows each into the connected pixels above half its height. A candidate
+    must blink: its σ over the recent frames must be two-level (most of its variance between
+    two clusters) and cross between them repeatedly. The strongest such candidate is the mask.
+    """
+
+    CANDIDATES = 6
+    REACH = 24  # pixels around a peak searched for its region
+    JUDGED = 40  # latest frames a candidate's blinking is judged on
+    SMOOTH = 9  # the activity is the magnitude of the sum of 3×3 differences: 9 × their mean
 
     def __init__(self, config: BeaconReceiverConfig):
         self.config = config
@@ -57,46 +80,99 @@ class DynamicMask:
         self.activity: np.ndarray | None = None
         self._prev: np.ndarray | None = None
         self._diffs = 0
+        self._height = 0.0
 
-    def observe(self, gray: np.ndarray) -> bool:
-        """Add a frame; True when the mask changed (σ(t) of past frames must be re-measured)."""
+    def observe(self, gray: np.ndarray, recent: Sequence[np.ndarray] = ()) -> bool:
+        """Add a frame; True when the mask changed (σ(t) of past frames must be re-measured).
+
+        ``recent`` are the latest frames (this one included) to judge candidates by.
+        """
         if self._prev is None:
             self._prev = gray.copy()
             self.activity = np.zeros(gray.shape, np.float32)
             return False
-        diff = cv2.absdiff(gray, self._prev)
+        summed = cv2.boxFilter(cv2.subtract(gray, self._prev, dtype=cv2.CV_16S), -1, (3, 3), normalize=False)
         np.copyto(self._prev, gray)
         self._diffs += 1
         # A cumulative mean until the horizon is reached, a running mean after.
         alpha = max(1.0 / self.config.activity_frames, 1.0 / self._diffs)
-        cv2.accumulateWeighted(diff, self.activity, alpha)
-        due = self._diffs % self.config.mask_interval_frames == 0
-        if due or (self.region is None and self._diffs >= 2):
-            return self._rebuild()
+        cv2.accumulateWeighted(cv2.convertScaleAbs(summed), self.activity, alpha)
+        # Until a mask is found, look again every few frames.
+        interval = self.config.mask_interval_frames if self.region is not None else 3
+        if self._diffs % min(interval, self.config.mask_interval_frames) == 0 or self._diffs == 2:
+            return self._rebuild(recent)
         return False
 
-    def _rebuild(self) -> bool:
+    def _candidates(self) -> list[tuple[float, Region]]:
         act = self.activity
-        _, peak, _, _ = cv2.minMaxLoc(act)
-        floor = float(np.median(act[::4, ::4]))
         cfg = self.config
-        if peak - floor < cfg.min_activity or peak < cfg.activity_snr * floor:
-            changed, self.region = self.region is not None, None
-            return changed
-        binary = (act > floor + cfg.mask_threshold * (peak - floor)).astype(np.uint8)
-        count, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
-        sums = np.bincount(labels.ravel(), weights=act.ravel(), minlength=count)
-        sums[0] = 0.0
-        best = int(np.argmax(sums))
-        x, y, w, h = (int(v) for v in stats[best, :4])
-        candidate = Region(y, x, labels[y:y + h, x:x + w] == best)
-        if self.region is not None and candidate.iou(self.region) >= cfg.mask_keep_iou:
-            return False
-        self.region = candidate
+        floor = float(np.median(act[::4, ::4]))
+        peaks = (act >= cv2.dilate(act, np.ones((9, 9), np.uint8))) & (act > floor + self.SMOOTH * cfg.min_activity)
+        peaks &= act > cfg.activity_snr * floor
+        ys, xs = np.nonzero(peaks)
+        if ys.size == 0:
+            return []
+        order = np.argsort(act[ys, xs])[::-1][:self.CANDIDATES]
+        out = []
+        for y, x in zip(ys[order], xs[order]):
+            y0, x0 = max(0, y - self.REACH), max(0, x - self.REACH)
+            window = act[y0:y + self.REACH + 1, x0:x + self.REACH + 1]
+            height = float(act[y, x]) - floor
+            binary = (window > floor + cfg.mask_threshold * height).astype(np.uint8)
+            _, labels = cv2.connectedComponents(binary, connectivity=8)
+            inside = labels == labels[y - y0, x - x0]
+            out.append((height, Region.from_mask(inside).shifted(y0, x0)))
+        return out
+
+    def _rebuild(self, recent: Sequence[np.ndarray]) -> bool:
+        best: tuple[float, Region] | None = None
+        judged = list(recent)[-self.JUDGED:]
+        for height, region in self._candidates():
+            if judged and not blinks(region.sigmas(judged)):
+                continue
+            if best is None or height > best[0]:
+                best = (height, region)
+        current = self.region
+        if current is not None and (not judged or blinks(current.sigmas(judged))):
+            # A mask that still blinks is kept unless a clearly stronger beacon shows elsewhere
+            # (or, while the mask is young, the same one has grown).
+            if best is None or best[0] < 2.0 * self._height or best[1].iou(current) >= self.config.mask_keep_iou:
+                return False
+        if best is None:
+            self.region = None
+            return current is not None
+        self.region, self._height = best[1], best[0]
         return True
 
     def sigma(self, gray: np.ndarray) -> float | None:
         return None if self.region is None else self.region.sigma(gray)
+
+
+def blinks(series: Sequence[float], min_split: float = 0.8) -> bool:
+    """Whether σ over recent frames looks like a blinking LED: two-level and toggling.
+
+    Two-level: the best split of the sorted values explains at least ``min_split`` of the
+    variance (a steady ramp or a passing object explains ≤ 0.75). Toggling: the series crosses
+    between the two levels (with a dead band) at least once per 8 frames, up to 6 times.
+    """
+    x = np.asarray(series, float)
+    n = x.size
+    if n < 4 or x.std() == 0:
+        return False
+    v = np.sort(x)
+    k = np.arange(1, n)
+    c = np.cumsum(v)[:-1]
+    between = (c - k * v.mean()) ** 2 / (k * (n - k) / n)
+    split = int(np.argmax(between))
+    if between[split] / (n * v.var()) < min_split:
+        return False
+    lo, hi = v[:split + 1].mean(), v[split + 1:].mean()
+    mid, band = 0.5 * (lo + hi), 0.25 * (hi - lo)
+    state, crossings = x[0] > mid, 0
+    for value in x[1:]:
+        if (state and value < mid - band) or (not state and value > mid + band):
+            state, crossings = not state, crossings + 1
+    return crossings >= max(2, min(6, n // 8))
 
 
 class FixedMask:
@@ -105,7 +181,7 @@ class FixedMask:
     def __init__(self, region: Region):
         self.region = region
 
-    def observe(self, gray: np.ndarray) -> bool:
+    def observe(self, gray: np.ndarray, recent: Sequence[np.ndarray] = ()) -> bool:
         return False
 
     def sigma(self, gray: np.ndarray) -> float | None:

@@ -80,9 +80,9 @@ class BeaconReceiver:
             return []
         self.frames += 1
         t = now - self.config.reception_delay_s
-        changed = self.mask.observe(gray)
         if self._ring.maxlen:
             self._ring.append(gray if gray is not frame else gray.copy())
+        changed = self.mask.observe(gray, self._ring)
         if changed:
             self.mask_changes += 1
             self.signal.push(t, None)

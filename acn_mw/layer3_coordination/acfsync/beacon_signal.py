@@ -6,7 +6,8 @@ work of thesis §5.3.3 (Fig. 5.10–5.12, Alg. 9).
   x_t ≥ x_{t−1} ≤ x_{t−2} and x_t < m, and is weighted into σ_low with μ (the old estimate with
   1 − μ); local maxima above m feed σ_high the same way (N = 25, μ = 1/3).
 * Runs: σ is normalised to y = (σ − σ_low)/(σ_high − σ_low) and split into high and low runs
-  at mid-level (with a small dead band). A run's length in cycles is the area under the curve
+  at mid-level (with a small dead band). Beyond the thesis, the levels are then re-estimated
+  as the medians of the runs' interiors and the split repeated (see :func:`_interior_levels`). A run's length in cycles is the area under the curve
   from the start of its opening edge to the end of its closing edge — Σ y for a high run,
   Σ (1 − y) for a low one, n_s·x_low already subtracted by the normalisation — divided by
   the camera frames per beacon cycle and rounded (§5.3.3, "Channel Decoder").
@@ -258,6 +259,10 @@ class SignalDecoder:
         first = self.count - x.size  # absolute index of x[0]
         y = (x - low) / (high - low)
         runs, open_run = self._runs(y, spc)
+        levels = _interior_levels(x, runs)
+        if levels is not None and levels[1] - levels[0] >= self.config.min_contrast:
+            y = (x - levels[0]) / (levels[1] - levels[0])
+            runs, open_run = self._runs(y, spc)
         fixes = []
         self._due = None
         for k, run in enumerate(runs):
@@ -326,6 +331,22 @@ class SignalDecoder:
         return BeaconFix(frame=first + nearest, timestamp=ts, local_start=t0,
                          offset_s=wrap_offset(ts * FRAME_SECONDS - t0), marker_frame=first + runs[0].start,
                          decoded_at=float(t[-1]) + self.config.reception_delay_s)
+
+
+def _interior_levels(x: np.ndarray, runs: list[_Run]) -> tuple[float, float] | None:
+    """Low and high level as the medians of the samples inside the runs, away from any edge.
+
+    The runtime references average local extremes, which noise pushes outwards; a range
+    estimated too wide shortens every long run (a 9-cycle marker read as 8 at 5 % noise). The
+    run interiors, once the runs are known, give unbiased levels for the area computation.
+    """
+    inside: tuple[list[float], list[float]] = ([], [])
+    for run in runs:
+        if run.end - run.start >= 3:
+            inside[run.level].extend(x[run.start + 1:run.end - 1])
+    if len(inside[0]) < 3 or len(inside[1]) < 3:
+        return None
+    return float(np.median(inside[0])), float(np.median(inside[1]))
 
 
 def _edge_time(t_before: float, t_after: float, u: float, period: float, exposure: float) -> float:

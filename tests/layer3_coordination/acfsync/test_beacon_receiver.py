@@ -2,6 +2,7 @@
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 from pydantic import ValidationError
@@ -33,12 +34,14 @@ def run_video(scene: BeaconScene, seconds: float, mask: str = "dynamic", seed: i
 
 
 def check_all_decoded(renderer, receiver):
-    sent = transmitted_frames(renderer)
+    wholly_seen = [int(s) % 86_400 for s in transmitted_frames(renderer)]
+    shown = renderer.frame_start_times()  # also those seen in part: decoded or not, never wrong
     got = {fix.seconds: fix for fix in receiver.fixes}
-    assert sorted(got) == [int(s) % 86_400 for s in sent], (receiver.rejected, sorted(got), sent)
+    assert len(got) == len(receiver.fixes)
+    assert set(wholly_seen) <= set(got) <= {int(s) % 86_400 for s in shown}, (receiver.rejected, sorted(got))
     period = renderer.period
     for seconds, fix in got.items():
-        true_start = next(s for s in sent if int(s) % 86_400 == seconds)
+        true_start = next(s for s in shown if int(s) % 86_400 == seconds)
         # the camera's local clock reads j/fps at frame j's exposure start
         local_true = (true_start - renderer.exposure_start(0))
         error = fix.local_start - local_true
@@ -84,7 +87,9 @@ def test_dynamic_mask_finds_the_led():
     region = receiver.mask.region
     found = np.zeros(renderer.led_mask.shape, bool)
     found[region.y0:region.y1, region.x0:region.x1] = region.inside
-    assert (found & renderer.led_mask).sum() >= 0.8 * found.sum()
+    near_led = cv2.dilate(renderer.led_mask.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    assert (found & near_led).sum() >= 0.95 * found.sum()  # nothing far from the LED (clutter, noise)
+    assert (found & renderer.led_mask).sum() >= 0.8 * renderer.led_mask.sum()  # most of the LED
 
 
 def test_no_beacon_no_fix():

@@ -1,0 +1,341 @@
+"""ACFSync mode 1 experiments (thesis §6.3): the beacon rendered by :mod:`acn_mw.sim.beacon_video`
+and decoded by :class:`~acn_mw.layer3_coordination.acfsync.beacon_receiver.BeaconReceiver`.
+
+* ``beacon-area`` — error rate over signal area, dynamic vs fixed mask (Fig. 6.22);
+* ``beacon-intensity`` — error rate over LED intensity, normal vs over-exposed, fixed mask (Fig. 6.23);
+* ``beacon-duration`` — reception duration from a random arrival, over LED intensity (Fig. 6.25/6.26);
+* ``beacon-accuracy`` — clock-offset error with a modelled camera-link delay (Fig. 6.21).
+
+The error rate is the thesis's: the fraction of beacon frames sent while the camera watched
+that did not come out decoded (CRC-valid, in range and with the right time). Every scene is
+CIF (352×288) with read and shot noise, per-frame JPEG compression (an MJPEG IP camera like
+the thesis's Axis), a textured background and moving clutter — the ``REALISTIC`` scene below.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from acn_mw.layer3_coordination.acfsync.beacon_code import BEACON_HZ
+from acn_mw.layer3_coordination.acfsync.beacon_receiver import BeaconReceiver, BeaconReceiverConfig
+from acn_mw.progress import Progress
+from acn_mw.sim.beacon_video import BeaconRenderer, BeaconScene, transmitted_frames
+from acn_mw.sim.experiments.common import Experiment, line_plot, markdown_table, write_csv, write_markdown
+
+REALISTIC = dict(noise=3.0, shot_noise=0.05, ambient=0.35, clutter=0.3, jpeg_quality=75, blur=0.7)
+CRYSTAL_PPM = 100e-6  # camera vs beacon clock rate difference: the sampling phase drifts slowly
+OVER_EXPOSED_GAIN = 4.0
+NOON = 43_200.0
+
+
+def _scene(rng: np.random.Generator, **overrides) -> BeaconScene:
+    values = {**REALISTIC, "fps": 25.0 * (1 + CRYSTAL_PPM), "phase_s": float(rng.random() / 25.0), **overrides}
+    return BeaconScene(**values)
+
+
+def _error_rate(renderer: BeaconRenderer, receiver: BeaconReceiver) -> tuple[int, int, int]:
+    """(frames sent, decoded correctly, decoded wrongly) for one receiver over one video."""
+    sent = {int(s) % 86_400 for s in transmitted_frames(renderer)}
+    got = [fix.seconds for fix in receiver.fixes]
+    return len(sent), len(sent & set(got)), sum(1 for s in got if s not in sent)
+
+
+def _watch(renderer: BeaconRenderer, receivers: list[BeaconReceiver], progress: Progress, done: int) -> None:
+    for j in range(renderer.frames):
+        frame = renderer.frame(j)
+        for receiver in receivers:
+            receiver.feed(j / renderer.scene.fps, frame)
+        progress.update(done + j + 1)
+
+
+# --- Fig. 6.22 ---------------------------------------------------------------------------
+
+
+def run_area(out: Path, quick: bool, seed: int) -> list[Path]:
+    areas = [5, 20, 60] if quick else [2, 3, 5, 8, 12, 20, 30, 50, 100, 200]
+    seconds = 8.0 if quick else 80.0
+    rng = np.random.default_rng(seed)
+    frames = int(seconds * 25)
+    progress = Progress(frames * len(areas), "beacon-area", " frames")
+    rows = []
+    for k, area in enumerate(areas):
+        scene = _scene(rng, area_px=float(area), intensity=0.5)
+        renderer = BeaconRenderer(scene, NOON, frames, np.random.default_rng([seed, k]))
+        dynamic = BeaconReceiver(BeaconReceiverConfig())
+        fixed = BeaconReceiver(BeaconReceiverConfig(mask="fixed"), fixed_mask=renderer.led_mask)
+        _watch(renderer, [dynamic, fixed], progress, k * frames)
+        row = {"area_px": area}
+        for name, receiver in (("dynamic", dynamic), ("fixed", fixed)):
+            sent, ok, wrong = _error_rate(renderer, receiver)
+            row[f"{name}_error_rate"] = 1.0 - ok / sent
+            row[f"{name}_wrong"] = wrong
+        row["frames_sent"] = sent
+        rows.append(row)
+    progress.close()
+    csv = write_csv(out / "beacon-area.csv", rows)
+    png = line_plot(out / "beacon-area.png",
+                    {"dynamic mask": (areas, [r["dynamic_error_rate"] for r in rows]),
+                     "fixed mask": (areas, [r["fixed_error_rate"] for r in rows])},
+                    "signal area (pixels)", "error rate", "Beacon error rate over signal area (cf. Fig. 6.22)",
+                    logx=True, hlines={"5 %": 0.05})
+    dyn_ok = [r["area_px"] for r in rows if r["dynamic_error_rate"] < 0.05]
+    fix_ok = [r["area_px"] for r in rows if r["fixed_error_rate"] < 0.05]
+    body = (f"Scene: CIF, LED intensity 0.5, {_describe()}; {seconds:g} s per area "
+            f"({rows[0]['frames_sent']} beacon frames), the same video fed to both receivers.\n\n"
+            + markdown_table(rows)
+            + f"\nError rate below 5 % from {min(dyn_ok) if dyn_ok else '—'} px with the dynamic mask "
+              f"and from {min(fix_ok) if fix_ok else '—'} px with the fixed mask "
+              "(the smallest area tried at which it holds; `wrong` counts CRC-valid frames with a wrong time).\n")
+    md = write_markdown(out / "beacon-area.md", "Error rate over signal area (ACFSync mode 1)",
+                        "Fig. 6.22 — the dynamic mask needs a signal of at least 20 px, a fixed mask 5 px, for "
+                        "error rates below 5 %.", body, [png])
+    return [csv, png, md]
+
+
+def _describe() -> str:
+    r = REALISTIC
+    return (f"read noise {r['noise']:g} grey levels, shot noise {r['shot_noise']:g}, JPEG quality "
+            f"{r['jpeg_quality']}, moving clutter {r['clutter']:g}, camera clock {CRYSTAL_PPM * 1e6:.0f} ppm off "
+            "the beacon's, random start phase")
+
+
+# --- Fig. 6.23 ---------------------------------------------------------------------------
+
+
+def run_intensity(out: Path, quick: bool, seed: int) -> list[Path]:
+    levels = [0.02, 0.2, 1.0] if quick else [0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0]
+    seconds = 8.0 if quick else 60.0
+    rng = np.random.default_rng(seed)
+    frames = int(seconds * 25)
+    progress = Progress(frames * len(levels) * 2, "beacon-intensity", " frames")
+    rows = []
+    for k, intensity in enumerate(levels):
+        row = {"intensity": intensity}
+        for m, (mode, gain) in enumerate((("normal", 1.0), ("overexposed", OVER_EXPOSED_GAIN))):
+            scene = _scene(rng, area_px=100.0, intensity=intensity, gain=gain)
+            renderer = BeaconRenderer(scene, NOON, frames, np.random.default_rng([seed, k, m]))
+            receiver = BeaconReceiver(BeaconReceiverConfig(mask="fixed"), fixed_mask=renderer.led_mask)
+            _watch(renderer, [receiver], progress, (2 * k + m) * frames)
+            sent, ok, wrong = _error_rate(renderer, receiver)
+            row[f"{mode}_error_rate"] = 1.0 - ok / sent
+            row[f"{mode}_wrong"] = wrong
+        row["frames_sent"] = sent
+        rows.append(row)
+    progress.close()
+    csv = write_csv(out / "beacon-intensity.csv", rows)
+    png = line_plot(out / "beacon-intensity.png",
+                    {"normal exposure": (levels, [r["normal_error_rate"] for r in rows]),
+                     f"over-exposed (gain {OVER_EXPOSED_GAIN:g})": (levels, [r["overexposed_error_rate"] for r in rows])},
+                    "LED intensity (fraction of maximum)", "error rate",
+                    "Beacon error rate over LED intensity, fixed mask (cf. Fig. 6.23)", logx=True,
+                    hlines={"5 %": 0.05})
+    body = (f"Scene: CIF, LED area 100 px, fixed mask, {_describe()}; over-exposed = sensor gain "
+            f"{OVER_EXPOSED_GAIN:g} (the background and the lit LED saturate); {seconds:g} s per point.\n\n"
+            + markdown_table(rows, digits=3))
+    md = write_markdown(out / "beacon-intensity.md", "Error rate over LED intensity (ACFSync mode 1)",
+                        "Fig. 6.23 — below 10 % intensity the over-exposed mode does better (more contrast); "
+                        "above 60 % over-exposure raises the error rate (sensor non-linearity).", body, [png])
+    return [csv, png, md]
+
+
+# --- Fig. 6.25 / 6.26 --------------------------------------------------------------------
+
+
+def reception_durations(scene: BeaconScene, trials: int, seed: int, timeout_s: float = 12.0,
+                        config: BeaconReceiverConfig | None = None) -> list[float]:
+    """Seconds from a camera's arrival (its first frame) until its first correct fix.
+
+    One long video is rendered; each trial starts a fresh receiver at a random frame of it
+    (uniform over a 2-s beacon period and beyond) and stops at the first correct decode, or
+    records ``inf`` after ``timeout_s``.
+    """
+    rng = np.random.default_rng(seed)
+    span = int(timeout_s * scene.fps)
+    frames = span + int(2.0 * 8 * scene.fps)
+    renderer = BeaconRenderer(scene, NOON, frames, np.random.default_rng([seed, 1]))
+    images = [renderer.frame(j) for j in range(frames)]
+    period = 1.0 / scene.fps
+    truth = {int(s) % 86_400 for s in renderer.frame_start_times()}
+    out = []
+    for _ in range(trials):
+        first = int(rng.integers(0, frames - span))
+        receiver = BeaconReceiver(config or BeaconReceiverConfig())
+        duration = math.inf
+        for j in range(first, first + span):
+            fixes = receiver.feed(j * period, images[j])
+            good = [f for f in fixes if f.seconds in truth]
+            if good:
+                duration = good[0].decoded_at + period - first * period
+                break
+        out.append(duration)
+    return out
+
+
+def run_duration(out: Path, quick: bool, seed: int) -> list[Path]:
+    levels = [0.02, 1.0] if quick else [0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.7, 1.0]
+    trials = 8 if quick else 100
+    timeout = 8.0 if quick else 12.0
+    rng = np.random.default_rng(seed)
+    progress = Progress(len(levels) * 2, "beacon-duration", " conditions")
+    rows = []
+    for k, intensity in enumerate(levels):
+        row = {"intensity": intensity}
+        for m, (mode, gain) in enumerate((("normal", 1.0), ("overexposed", OVER_EXPOSED_GAIN))):
+            scene = _scene(rng, area_px=100.0, intensity=intensity, gain=gain)
+            d = np.asarray(reception_durations(scene, trials, seed * 1000 + 10 * k + m, timeout))
+            done = d[np.isfinite(d)]
+            row[f"{mode}_mean_s"] = float(done.mean()) if done.size else math.nan
+            row[f"{mode}_std_s"] = float(done.std()) if done.size else math.nan
+            row[f"{mode}_timeouts"] = int((~np.isfinite(d)).sum())
+            progress.update(2 * k + m + 1)
+        rows.append(row)
+    progress.close()
+    csv = write_csv(out / "beacon-duration.csv", rows)
+    png = line_plot(out / "beacon-duration.png",
+                    {"normal exposure": (levels, [r["normal_mean_s"] for r in rows]),
+                     f"over-exposed (gain {OVER_EXPOSED_GAIN:g})": (levels, [r["overexposed_mean_s"] for r in rows])},
+                    "LED intensity (fraction of maximum)", "mean reception duration (s)",
+                    "Reception duration from a random arrival (cf. Fig. 6.25/6.26)", logx=True,
+                    hlines={"optimum 3 s": 3.0, "thesis 3.2 s": 3.2})
+    body = (f"Scene: CIF, LED area 100 px, dynamic mask (the arriving camera must find the beacon), "
+            f"{_describe()}; {trials} arrivals per point, each a fresh receiver at a random frame; "
+            f"duration = arrival (first frame's exposure start) to the end of the exposure of the frame that "
+            f"completed the first correct decode; a trial without one in {timeout:g} s is a timeout "
+            "(not in the mean).\n\n" + markdown_table(rows, digits=2))
+    md = write_markdown(out / "beacon-duration.md", "Reception duration over LED intensity (ACFSync mode 1)",
+                        "Fig. 6.25/6.26 — 100 random arrivals per point; at high intensity the mean falls to "
+                        "3.2 s (optimum 3 s); over-exposed reaches 3.2 s already above 10 % intensity.",
+                        body, [png])
+    return [csv, png, md]
+
+
+# --- Fig. 6.21 ---------------------------------------------------------------------------
+
+LINK_BASE_S = 0.140  # §6.3.2: the measured mean delay of reception
+LINK_JITTER_S = 0.005
+LINK_STALL_P = 0.03  # per frame: a TCP retransmission holds the stream up
+LINK_STALL_S = (0.05, 0.20)
+
+
+def link_arrivals(capture: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Local-clock arrival stamps of frames captured at ``capture`` over a TCP camera link:
+    base delay + Gaussian jitter, occasional stalls, and no frame overtaking the one before."""
+    delay = LINK_BASE_S + LINK_JITTER_S * rng.standard_normal(capture.size)
+    stalls = rng.random(capture.size) < LINK_STALL_P
+    delay[stalls] += rng.uniform(*LINK_STALL_S, stalls.sum())
+    arrival = capture + delay
+    step = np.arange(capture.size) * 1e-4  # a frame arrives at least 0.1 ms after the one before
+    return np.maximum.accumulate(arrival - step) + step
+
+
+def _offset_errors(segments: int, seconds: float, delay: float, delay_edge: float, seed: int,
+                   tick: Callable[[], None]) -> tuple[list[float], list[float]]:
+    """Errors of the clock offset over camera runs: ours (the receiver's fixes, ``delay``
+    configured) and the thesis's (the stamp of the first frame after the marker's opening edge,
+    ``delay_edge`` subtracted)."""
+    ours, one_edge = [], []
+    for k in range(segments):
+        rng = np.random.default_rng([seed, k])
+        scene = _scene(rng, area_px=100.0, intensity=0.7)
+        frames = int(seconds * scene.fps)
+        renderer = BeaconRenderer(scene, NOON + 2 * int(rng.integers(0, 1000)), frames, rng)
+        clock_offset = float(rng.uniform(-100.0, 100.0))  # local clock − beacon time
+        capture = np.array([renderer.exposure_start(j) for j in range(frames)]) + clock_offset
+        arrival = link_arrivals(capture, rng)
+        receiver = BeaconReceiver(BeaconReceiverConfig(reception_delay_s=delay))
+        for j in range(frames):
+            receiver.feed(float(arrival[j]), renderer.frame(j))
+            tick()
+        truth = {int(s) % 86_400 for s in renderer.frame_start_times()}
+        for fix in receiver.fixes:
+            if fix.seconds not in truth:
+                continue
+            ours.append(fix.offset_s + clock_offset)  # the true offset is −clock_offset
+            thesis_start = arrival[fix.marker_frame] - delay_edge - 1.0 / BEACON_HZ
+            one_edge.append(fix.seconds - thesis_start + clock_offset)
+    return ours, one_edge
+
+
+def run_accuracy(out: Path, quick: bool, seed: int) -> list[Path]:
+    calib_segments, test_segments = (1, 2) if quick else (4, 12)
+    seconds = 12.0 if quick else 44.0
+    frames = int(seconds * 25)
+    progress = Progress(frames * (calib_segments + test_segments), "beacon-accuracy", " frames")
+    # Calibration (§6.3.2): runs with no delay configured; the delay is the median error (ours) and
+    # the mean (the thesis's "average time difference") of the one-edge estimate.
+    done = [0]
+
+    def tick() -> None:
+        done[0] += 1
+        progress.update(done[0])
+
+    cal_ours, cal_edge = _offset_errors(calib_segments, seconds, 0.0, 0.0, seed, tick)
+    delay = float(-np.median(cal_ours))
+    delay_edge = float(-np.mean(cal_edge))
+    ours, edge = _offset_errors(test_segments, seconds, delay, delay_edge, seed + 7919, tick)
+    progress.close()
+    ours_ms, edge_ms = np.asarray(ours) * 1000.0, np.asarray(edge) * 1000.0
+    half_frame_ms = 20.0
+    rows = [{"estimator": "multi-edge (ours)", "calibrated_delay_ms": delay * 1000.0, "decodes": int(ours_ms.size),
+             "within_20ms": float(np.mean(np.abs(ours_ms) <= half_frame_ms)),
+             "mean_ms": float(ours_ms.mean()), "std_ms": float(ours_ms.std()),
+             "p95_abs_ms": float(np.percentile(np.abs(ours_ms), 95))},
+            {"estimator": "first edge, whole frames (thesis)", "calibrated_delay_ms": delay_edge * 1000.0,
+             "decodes": int(edge_ms.size), "within_20ms": float(np.mean(np.abs(edge_ms) <= half_frame_ms)),
+             "mean_ms": float(edge_ms.mean()), "std_ms": float(edge_ms.std()),
+             "p95_abs_ms": float(np.percentile(np.abs(edge_ms), 95))}]
+    edges = np.arange(-100, 201, 10)
+    hist_rows = [{"bin_ms": f"{a}…{a + 10}", "ours": int(((ours_ms >= a) & (ours_ms < a + 10)).sum()),
+                  "thesis_estimator": int(((edge_ms >= a) & (edge_ms < a + 10)).sum())} for a in edges[:-1]]
+    csv = write_csv(out / "beacon-accuracy.csv", [{"estimator": "ours", "error_ms": v} for v in ours_ms]
+                    + [{"estimator": "thesis", "error_ms": v} for v in edge_ms])
+    png = _histogram(out / "beacon-accuracy.png", {"multi-edge (ours)": ours_ms, "first edge (thesis)": edge_ms},
+                     edges, "clock offset error after calibration (ms)",
+                     "Offset error with a modelled camera link (cf. Fig. 6.21)")
+    body = (f"Camera link: {LINK_BASE_S * 1000:.0f} ms base delay, {LINK_JITTER_S * 1000:.0f} ms jitter (std), "
+            f"a stall of {LINK_STALL_S[0] * 1000:.0f}…{LINK_STALL_S[1] * 1000:.0f} ms on {LINK_STALL_P:.0%} of "
+            "frames, frames never overtake each other. Scene: CIF, LED area 100 px at 0.7 intensity, dynamic "
+            f"mask, {_describe()}. The delay is calibrated on {calib_segments} separate runs, then "
+            f"{test_segments} runs of {seconds:g} s with random phase and clock offset are measured.\n\n"
+            + markdown_table(rows, digits=3) + "\n" + markdown_table(hist_rows))
+    md = write_markdown(out / "beacon-accuracy.md", "Clock offset accuracy (ACFSync mode 1)",
+                        "Fig. 6.21 — with the delay of reception (140 ms) known, ±20 ms in 71 % of the cases; "
+                        "offsets above 50 ms stem from TCP/IP latency on the camera link.", body, [png])
+    return [csv, png, md]
+
+
+def _histogram(path: Path, series: dict[str, np.ndarray], edges: np.ndarray, xlabel: str, title: str) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=110)
+    for label, values in series.items():
+        ax.hist(np.clip(values, edges[0], edges[-1] - 1e-9), bins=edges, alpha=0.55, label=label)
+    ax.axvspan(-20, 20, color="grey", alpha=0.12)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("decodes")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+EXPERIMENTS = {
+    "beacon-area": Experiment("ACFSync beacon: error rate over signal area, dynamic vs fixed mask (Fig. 6.22)",
+                              run_area),
+    "beacon-intensity": Experiment("ACFSync beacon: error rate over LED intensity, normal vs over-exposed "
+                                   "(Fig. 6.23)", run_intensity),
+    "beacon-duration": Experiment("ACFSync beacon: reception duration from a random arrival (Fig. 6.25/6.26)",
+                                  run_duration),
+    "beacon-accuracy": Experiment("ACFSync beacon: clock offset error with a camera-link delay (Fig. 6.21)",
+                                  run_accuracy),
+}
