@@ -1,0 +1,33 @@
+"""Every beacon experiment in quick mode writes its CSV, PNG and markdown with measured values."""
+
+import csv
+
+import pytest
+
+from acn_mw.sim.experiments.beacon import EXPERIMENTS, link_arrivals
+from acn_mw.sim.sweep import experiments
+
+
+def test_registered_with_sweep():
+    assert {"beacon-area", "beacon-intensity", "beacon-duration", "beacon-accuracy"} <= set(experiments())
+
+
+@pytest.mark.parametrize("name", sorted(EXPERIMENTS))
+def test_quick_run_writes_results(tmp_path, name):
+    written = EXPERIMENTS[name].run(tmp_path, True, 3)
+    assert sorted(p.suffix for p in written) == [".csv", ".md", ".png"]
+    rows = list(csv.DictReader(open(next(p for p in written if p.suffix == ".csv"))))
+    assert rows
+    md = next(p for p in written if p.suffix == ".md").read_text()
+    assert "**Thesis:** Fig. 6.2" in md and "| " in md
+    if name == "beacon-area":  # a large LED with the fixed mask decodes everything
+        assert float(rows[-1]["fixed_error_rate"]) == 0.0
+
+
+def test_link_keeps_order():
+    import numpy as np
+
+    capture = np.arange(2000) * 0.04
+    arrival = link_arrivals(capture, np.random.default_rng(0))
+    assert np.all(np.diff(arrival) > 0)
+    assert np.median(arrival - capture) == pytest.approx(0.14, abs=0.01)
