@@ -38,10 +38,15 @@ def _scene(rng: np.random.Generator, **overrides) -> BeaconScene:
 
 
 def _error_rate(renderer: BeaconRenderer, receiver: BeaconReceiver) -> tuple[int, int, int]:
-    """(frames sent, decoded correctly, decoded wrongly) for one receiver over one video."""
+    """(frames sent, decoded correctly, decoded wrongly) for one receiver over one video.
+
+    Sent: the frames wholly seen. A frame seen only in part may still be decoded (then it is
+    neither counted nor wrong); wrong is a CRC-valid fix whose time the beacon never sent.
+    """
     sent = {int(s) % 86_400 for s in transmitted_frames(renderer)}
+    shown = {int(s) % 86_400 for s in renderer.frame_start_times()}
     got = [fix.seconds for fix in receiver.fixes]
-    return len(sent), len(sent & set(got)), sum(1 for s in got if s not in sent)
+    return len(sent), len(sent & set(got)), sum(1 for s in got if s not in shown)
 
 
 def _watch(renderer: BeaconRenderer, receivers: list[BeaconReceiver], progress: Progress, done: int) -> None:
