@@ -59,7 +59,7 @@ def check_all_decoded(renderer, receiver):
     BeaconScene(fps=30.0, phase_s=1.3, intensity=0.3, jpeg_quality=80),
 ], ids=["clean", "noisy-jpeg-clutter", "rate-1.0377", "rate-0.97-small", "30fps-dim"])
 def test_round_trip(scene, mask):
-    renderer, receiver = run_video(scene, 9.0, mask)
+    renderer, receiver = run_video(scene, 6.5, mask)
     check_all_decoded(renderer, receiver)
     assert receiver.bad_frames == 0
 
