@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import socket
 import subprocess
 import sys
 import threading
@@ -36,6 +35,7 @@ import zenoh
 from acn_mw.cross_layer.frame_bus import FramePublisher, FrameSubscriber
 from acn_mw.layer0_sensing.clock import LocalClock
 from acn_mw.layer0_sensing.frames import SyntheticSource
+from acn_mw.layer1_comm.session import free_tcp_port, zenoh_config
 
 SIZES = {"cif": (352, 288), "4cif": (704, 576)}
 NET = "bench"
@@ -44,19 +44,10 @@ END_KEY = "bench/end"
 
 
 def session(listen=(), connect=(), shared_memory=True) -> zenoh.Session:
-    conf = zenoh.Config()
-    conf.insert_json5("transport/shared_memory/enabled", json.dumps(shared_memory))
-    conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
-    conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    return zenoh.open(conf)
+    """A peer on loopback with explicit endpoints and multicast scouting off."""
+    return zenoh.open(zenoh_config("peer", listen, connect, shared_memory=shared_memory))
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def subscriber_main(endpoint: str, timeout: float, shared_memory: bool) -> None:
@@ -101,7 +92,7 @@ def run_one(size: str, mode: str, seconds: float, fps: float, n_subscribers: int
     render = SyntheticSource(LocalClock(), width=width, height=height, fps=fps, realtime=False)
     images = [render.render(k) for k in range(25)]
     count = int(seconds * fps)
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     zsession = session(listen=[endpoint], shared_memory=shared_memory)
     publisher = FramePublisher(zsession, NET, CAMERA, shm=shm)
     children = [subprocess.Popen([sys.executable, __file__, "--role", "sub", "--endpoint", endpoint,

@@ -16,8 +16,12 @@ import zenoh
 from acn_mw.config.node import ZenohSection
 
 
-def zenoh_config(mode: str, listen: list[str] = (), connect: list[str] = (), multicast_scouting: bool = False) -> zenoh.Config:
+def zenoh_config(mode: str, listen: list[str] = (), connect: list[str] = (), multicast_scouting: bool = False,
+                 shared_memory: bool | None = None) -> zenoh.Config:
+    """``shared_memory``: force Zenoh's shared-memory transport on or off (None: its default)."""
     conf = zenoh.Config()
+    if shared_memory is not None:
+        conf.insert_json5("transport/shared_memory/enabled", json.dumps(shared_memory))
     conf.insert_json5("mode", json.dumps(mode))
     if listen:
         conf.insert_json5("listen/endpoints", json.dumps(list(listen)))

@@ -2,7 +2,6 @@
 
 import hashlib
 import json
-import socket
 import subprocess
 import sys
 import textwrap
@@ -17,29 +16,20 @@ from acn_mw.cross_layer.frame_bus import FrameMeta, FramePublisher, FrameSubscri
 from acn_mw.layer0_sensing.clock import LocalClock
 from acn_mw.layer0_sensing.frames import SyntheticSource, VideoSource
 from acn_mw.layer1_comm.keys import frame_key
+from acn_mw.layer1_comm.session import free_tcp_port, zenoh_config
 from acn_mw.layer1_comm.wire import DecodeError
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
-def session(listen=(), connect=(), shared_memory=True):
+def session(listen=(), connect=(), shared_memory=True) -> zenoh.Session:
     """A peer on loopback with explicit endpoints and multicast scouting off."""
-    conf = zenoh.Config()
-    conf.insert_json5("transport/shared_memory/enabled", json.dumps(shared_memory))
-    conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
-    conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    return zenoh.open(conf)
+    return zenoh.open(zenoh_config("peer", listen, connect, shared_memory=shared_memory))
 
 
 @pytest.fixture
 def peers():
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     a = session(listen=[endpoint])
     b = session(connect=[endpoint])
     yield a, b, endpoint
@@ -98,7 +88,7 @@ def test_frames_arrive_as_numpy_arrays_through_shared_memory(peers):
 
 
 def test_plain_bytes_with_shared_memory_off_and_other_dtypes():
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     a, b = session(listen=[endpoint], shared_memory=False), session(connect=[endpoint], shared_memory=False)
     try:
         publisher = FramePublisher(a, "t", 1, shm=False)
@@ -209,7 +199,7 @@ def test_a_second_process_receives_the_frames_of_a_video_file_through_shared_mem
     assert len(expected) == 25
     script = tmp_path / "subscriber.py"
     script.write_text(SUBSCRIBER_SCRIPT)
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     publisher_session = session(listen=[endpoint])
     child = subprocess.Popen([sys.executable, str(script), endpoint, str(len(expected))],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -1,9 +1,9 @@
 """DRofACN experiments of the thesis's §6.2, each one ``acn sweep NAME``.
 
 Every point is one discrete-event run (``acn sim``) of the scenario the thesis describes;
-runs go to a pool of worker processes (one per core). ``--quick`` shrinks the grid of points
-and the simulated span so a sweep finishes in well under a minute — a smoke test, not a
-result.
+runs go to a pool of worker processes (one per core). ``--quick`` shrinks the grid of points,
+the area (100 m, rates scaled with it) and the simulated span so a sweep finishes in well
+under a minute — a smoke test, not a result.
 """
 
 from __future__ import annotations
@@ -26,8 +26,18 @@ def _run(scenario_json: str) -> dict:
     return {k: report[k] for k in ("targets", "observed", *METRICS, "duplicate_captures", "wall_seconds")}
 
 
+QUICK_AREA = 100.0
+
+
 def _span(quick: bool) -> dict:
-    return {"duration_s": 300.0, "warmup_s": 100.0} if quick else {"duration_s": 800.0, "warmup_s": 200.0}
+    if quick:
+        return {"duration_s": 150.0, "warmup_s": 50.0, "area_m": QUICK_AREA}
+    return {"duration_s": 800.0, "warmup_s": 200.0}
+
+
+def _rate(rate: float, quick: bool) -> float:
+    """Quick runs keep the ToI density of the 250 m area on the smaller one."""
+    return rate * QUICK_AREA / 250.0 if quick else rate
 
 
 def _sweep(points: list[tuple[dict, ScenarioConfig]]) -> list[dict]:
@@ -65,30 +75,30 @@ def _experiment(name: str, title: str, thesis: str, points: Callable[[bool, int]
 
 def _scalability(quick: bool, seed: int):
     grids, rates = ((2, 4, 6), (1.0, 5.0)) if quick else ((2, 4, 6, 8, 10), (0.5, 1.0, 5.0, 10.0, 15.0, 27.5))
-    return [({"grid": n, "cameras": n * n, "rate": r}, ScenarioConfig(grid=n, rate=r, seed=seed, **_span(quick)))
+    return [({"grid": n, "cameras": n * n, "rate": r}, ScenarioConfig(grid=n, rate=_rate(r, quick), seed=seed, **_span(quick)))
             for r in rates for n in grids]
 
 
 def _c2c_loss(quick: bool, seed: int):
     grids, losses = ((2, 4), (0.0, 1.0)) if quick else ((2, 3, 4, 6), (0.0, 0.25, 0.5, 0.75, 0.9, 1.0))
-    return [({"grid": n, "loss_c2c": p}, ScenarioConfig(grid=n, rate=6.0, loss_c2c=p, seed=seed, **_span(quick)))
+    return [({"grid": n, "loss_c2c": p}, ScenarioConfig(grid=n, rate=_rate(6.0, quick), loss_c2c=p, seed=seed, **_span(quick)))
             for n in grids for p in losses]
 
 
 def _perceiver_loss(quick: bool, seed: int):
     grids, losses = ((2, 4), (0.0, 0.9)) if quick else ((2, 3, 4, 6), (0.0, 0.25, 0.5, 0.75, 0.9, 1.0))
     return [({"grid": n, "loss_perceiver": p},
-             ScenarioConfig(grid=n, rate=6.0, loss_perceiver=p, seed=seed, **_span(quick)))
+             ScenarioConfig(grid=n, rate=_rate(6.0, quick), loss_perceiver=p, seed=seed, **_span(quick)))
             for n in grids for p in losses]
 
 
 def _localization(quick: bool, seed: int):
     grids, errors = ((2, 4), (0.0, 1.0)) if quick else ((2, 3, 4, 6), (0.0, 0.1, 0.2, 0.5, 1.0))
     points = [({"grid": n, "trajectory": "straight", "loc_error_m": h},
-               ScenarioConfig(grid=n, rate=6.0, loc_error_m=h, seed=seed, **_span(quick)))
+               ScenarioConfig(grid=n, rate=_rate(6.0, quick), loc_error_m=h, seed=seed, **_span(quick)))
               for n in grids for h in errors]
     points += [({"grid": n, "trajectory": "parabolic", "loc_error_m": 0.0},
-                ScenarioConfig(grid=n, rate=6.0, trajectory="parabolic", seed=seed, **_span(quick)))
+                ScenarioConfig(grid=n, rate=_rate(6.0, quick), trajectory="parabolic", seed=seed, **_span(quick)))
                for n in grids]
     return points
 
@@ -96,14 +106,14 @@ def _localization(quick: bool, seed: int):
 def _target_speed(quick: bool, seed: int, sensing: float):
     grids, speeds = ((2, 4), (1.5, 15.0)) if quick else ((2, 4, 6, 10), (0.5, 1.5, 5.0, 7.0, 15.0, 20.0, 25.0, 35.0))
     return [({"grid": n, "target_speed_m_s": v},
-             ScenarioConfig(grid=n, rate=1.0, target_speed_m_s=v, sensing_factor=sensing, seed=seed, **_span(quick)))
+             ScenarioConfig(grid=n, rate=_rate(1.0, quick), target_speed_m_s=v, sensing_factor=sensing, seed=seed, **_span(quick)))
             for n in grids for v in speeds]
 
 
 def _enra(quick: bool, seed: int):
-    grids, spreads = ((3,), (2.5, 250.0)) if quick else ((2, 3, 4, 5, 6), (2.5, 12.0, 25.0, 75.0, 125.0, 250.0))
+    grids, spreads = ((3,), (2.5, QUICK_AREA)) if quick else ((2, 3, 4, 5, 6), (2.5, 12.0, 25.0, 75.0, 125.0, 250.0))
     return [({"grid": n, "spread_m": w, "enra": on},
-             ScenarioConfig(grid=n, rate=6.0, spread_m=w, enra={"enabled": on}, seed=seed, **_span(quick)))
+             ScenarioConfig(grid=n, rate=_rate(6.0, quick), spread_m=w, enra={"enabled": on}, seed=seed, **_span(quick)))
             for on in (False, True) for n in grids for w in spreads]
 
 
