@@ -1,0 +1,183 @@
+"""``acn sync offset A B``: the frame offset of two videos of one scene (ACFSync mode 2 offline).
+
+Both videos are read frame by frame into a :class:`SaliencyMeter` each (time stamps: frame
+index ÷ frame rate), then every salient event of A is correlated with B (Eq. 5.9, §5.3.4)
+and the events' Ψ are summed for the overall offset. The offset is B relative to A, positive
+when B lags (an event of A's frame n shows in B's frame n + offset).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HELP = "frame offset of two videos of one scene from their visual saliency (B relative to A, + when B lags)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("a", metavar="A", help="reference video file")
+    parser.add_argument("b", metavar="B", help="video file to measure against A")
+    parser.add_argument("--json", action="store_true",
+                        help="print offset_frames, offset_subframe, certainty, events … as JSON")
+    parser.add_argument("--horizon", type=int, default=50, metavar="D",
+                        help="d: saliency values correlated per event; offsets up to ±(d−1) frames (default 50)")
+    parser.add_argument("--threshold", default="auto", metavar="DELTA",
+                        help="δ_s, the saliency of an event: a number, or auto = the 90th percentile of A's curve (default)")
+    parser.add_argument("--fps", type=float, default=0.0,
+                        help="frame rate if the files do not say (default: read from A)")
+    parser.add_argument("--width", type=int, default=352,
+                        help="frames are scaled to this width for the optical flow; 0 = as they are (default 352, CIF)")
+    parser.add_argument("--max-frames", type=int, default=0, metavar="N", help="read at most N frames of each (0: all)")
+    parser.add_argument("--eq59", action="store_true",
+                        help="correlate the curves as Eq. 5.9 is written, without subtracting their means")
+    parser.add_argument("--quiet", action="store_true", help="no progress line")
+
+
+class UsageError(Exception):
+    pass
+
+
+def _open(path: str):
+    import cv2
+
+    if not Path(path).is_file():
+        raise UsageError(f"{path}: no such file")
+    capture = cv2.VideoCapture(path)
+    if not capture.isOpened():
+        raise UsageError(f"{path}: cannot be read as a video (unknown format or damaged file)")
+    return capture
+
+
+def saliency_curve(path: str, config, max_frames: int, progress_label: str, quiet: bool) -> tuple[np.ndarray, np.ndarray, float]:
+    """Saliency values, the Listening mask and the file's frame rate, reading ``path`` once."""
+    import cv2
+
+    from acn_mw.layer3_coordination.acfsync.saliency import MotionState, SaliencyMeter
+    from acn_mw.progress import Progress
+
+    capture = _open(path)
+    fps = capture.get(cv2.CAP_PROP_FPS) or 0.0
+    total = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+    if max_frames:
+        total = min(total, max_frames) if total > 0 else max_frames
+    period = 1.0 / (config.fps if config.fps else 25.0)
+    meter = SaliencyMeter(config, 0.0, listening=True)
+    progress = Progress(max(total, 1), progress_label, " frames", enabled=not quiet and total > 0)
+    values, listening = [], []
+    k = 0
+    try:
+        while not max_frames or k < max_frames:
+            ok, frame = capture.read()
+            if not ok:
+                break
+            sample = meter.feed(frame, k * period)
+            values.append(sample.value)
+            listening.append(sample.state is MotionState.LISTENING)
+            k += 1
+            progress.update(k)
+    finally:
+        capture.release()
+        progress.close()
+    if k == 0:
+        raise UsageError(f"{path}: no frame could be decoded")
+    return np.asarray(values), np.asarray(listening, bool), float(fps)
+
+
+def _frame_rate(path: str) -> float:
+    import cv2
+
+    capture = _open(path)
+    try:
+        fps = float(capture.get(cv2.CAP_PROP_FPS) or 0.0)
+    finally:
+        capture.release()
+    return fps if math.isfinite(fps) and 0 < fps <= 1000 else 0.0
+
+
+def _threshold(text: str) -> float | None:
+    if text == "auto":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise UsageError(f"--threshold {text!r}: expected a positive number or auto") from None
+    if not math.isfinite(value) or value <= 0:
+        raise UsageError(f"--threshold {text!r}: expected a positive number or auto")
+    return value
+
+
+def measure(args: argparse.Namespace) -> dict:
+    from acn_mw.layer3_coordination.acfsync.correlation import offset_of_curves
+    from acn_mw.layer3_coordination.acfsync.resync import SyncSection
+
+    if not 5 <= args.horizon <= 1000:
+        raise UsageError(f"--horizon {args.horizon}: expected 5 … 1000 frames")
+    if args.width < 0 or args.width > 8192:
+        raise UsageError(f"--width {args.width}: expected 0 … 8192")
+    if args.max_frames < 0:
+        raise UsageError(f"--max-frames {args.max_frames}: expected ≥ 0")
+    if args.fps < 0 or args.fps > 1000 or not math.isfinite(args.fps):
+        raise UsageError(f"--fps {args.fps}: expected 0 … 1000")
+    threshold = _threshold(args.threshold)
+    for path in (args.a, args.b):
+        _open(path).release()
+    fps = args.fps or _frame_rate(args.a) or 25.0
+    fps_b = _frame_rate(args.b)
+    if not args.fps and fps_b and abs(fps_b - fps) > 0.01 * fps:
+        raise UsageError(f"{args.b}: {fps_b:g} fps, but {args.a} has {fps:g} fps; resample one, or force --fps")
+    config = SyncSection(fps=fps, horizon_frames=args.horizon, process_width=args.width,
+                         send_delay_frames=args.horizon // 2, zero_mean=not args.eq59)
+    s_a, listening_a, _ = saliency_curve(args.a, config, args.max_frames, "A", args.quiet)
+    s_b, _, _ = saliency_curve(args.b, config, args.max_frames, "B", args.quiet)
+    if len(s_a) < args.horizon or len(s_b) < args.horizon:
+        raise UsageError(f"videos of {len(s_a)} and {len(s_b)} frames: each needs at least --horizon {args.horizon}")
+    result = offset_of_curves(s_a, s_b, 1.0 / fps, horizon=args.horizon, send_delay=config.send_delay_frames,
+                              threshold=threshold, zero_mean=config.zero_mean, listening_a=listening_a)
+    combined = result.combined
+    events = [{"frame_a": e.frame, "offset_frames": e.correlation.offset_frames,
+               "offset_subframe": round(e.correlation.offset_subframe, 3),
+               "certainty": _finite(e.correlation.certainty)} for e in result.events]
+    out = {
+        "offset_frames": combined.offset_frames if combined else None,
+        "offset_subframe": round(combined.offset_subframe, 3) if combined else None,
+        "offset_s": round(combined.offset_s, 4) if combined else None,
+        "certainty": _finite(combined.certainty) if combined else None,
+        "events": events,
+        "agreeing_events": sum(1 for e in events if combined and abs(e["offset_frames"] - combined.offset_frames) <= 1),
+        "threshold": result.threshold,
+        "fps": fps,
+        "frames_a": len(s_a),
+        "frames_b": len(s_b),
+        "drift_ppm": round(result.drift.drift_ppm, 1) if result.drift else None,
+    }
+    return out
+
+
+def _finite(value: float) -> float | None:
+    """JSON has no infinity: a certainty of ∞ (Ψ with a single peak) is written as null."""
+    return round(value, 4) if math.isfinite(value) else None
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        out = measure(args)
+    except UsageError as exc:
+        print(f"acn sync offset: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(out))
+    elif out["offset_frames"] is None:
+        print(f"no salient event in A (δ_s = {out['threshold']:.4g}); try a lower --threshold")
+    else:
+        lag = "B lags A" if out["offset_frames"] > 0 else ("B leads A" if out["offset_frames"] < 0 else "in step")
+        certainty = "∞ (single peak)" if out["certainty"] is None else f"{out['certainty']:.2f}"
+        print(f"offset: {out['offset_frames']:+d} frames ({lag}; {out['offset_s']:+.3f} s at {out['fps']:g} fps)")
+        print(f"sub-frame offset: {out['offset_subframe']:+.2f} frames")
+        print(f"certainty: {certainty}")
+        print(f"events: {len(out['events'])}, {out['agreeing_events']} within ±1 frame of the offset")
+    return 0 if out["offset_frames"] is not None else 1

@@ -1,0 +1,139 @@
+"""A real video of people walking, and a second view made from it with a known offset (§6.4.5).
+
+The video is OpenCV's sample ``vtest.avi`` (pedestrians on a campus, 768×576, 10 fps, 795
+frames; Apache-2.0 AND BSD-3-Clause, as Debian's copyright file of ``opencv-doc`` states).
+It is not in this repository: :func:`vtest_path` finds it in an installed ``opencv-doc``, in
+``$ACN_VTEST``, or in the user cache, and otherwise fetches the ``opencv-doc`` package with
+``apt-get download`` (about 96 MB, once) and extracts that one file.
+
+:func:`second_view` makes another camera's video of the same scene from it: a crop, a
+perspective warp, Gaussian noise, re-encoding (MPEG-4) and a shift by a known number of
+frames — B lags A by ``shift`` frames, the sign ``acn sync offset`` reports.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import subprocess
+import tarfile
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+MEMBER = "./usr/share/doc/opencv-doc/examples/data/vtest.avi"
+INSTALLED = Path("/usr/share/doc/opencv-doc/examples/data/vtest.avi")
+
+
+class SampleUnavailable(RuntimeError):
+    """The sample video is not on this machine and cannot be fetched."""
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "acn_mw"
+
+
+def _apt_download(workdir: Path) -> Path:
+    if shutil.which("apt-get") is None or shutil.which("dpkg-deb") is None:
+        raise SampleUnavailable("vtest.avi needs Debian's apt-get and dpkg-deb to fetch opencv-doc")
+    for attempt in range(2):
+        result = subprocess.run(["apt-get", "download", "opencv-doc"], cwd=workdir, capture_output=True,
+                                text=True, timeout=900)
+        debs = sorted(workdir.glob("opencv-doc_*.deb"))
+        if result.returncode == 0 and debs:
+            return debs[-1]
+        if attempt == 0 and os.geteuid() == 0:
+            subprocess.run(["apt-get", "update", "-qq"], capture_output=True, timeout=900)
+    raise SampleUnavailable(f"apt-get download opencv-doc failed: {result.stderr.strip()[-300:]}")
+
+
+def vtest_path() -> Path:
+    """The path of vtest.avi, fetching it once into the cache when needed."""
+    for candidate in (os.environ.get("ACN_VTEST"), INSTALLED, cache_dir() / "vtest.avi"):
+        if candidate and Path(candidate).is_file():
+            return Path(candidate)
+    target = cache_dir() / "vtest.avi"
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        deb = _apt_download(Path(tmp))
+        log.info("extracting vtest.avi from %s", deb.name)
+        with subprocess.Popen(["dpkg-deb", "--fsys-tarfile", str(deb)], stdout=subprocess.PIPE,
+                              stderr=subprocess.DEVNULL) as proc:
+            with tarfile.open(fileobj=proc.stdout, mode="r|") as tar:
+                for member in tar:
+                    if member.name == MEMBER and member.isfile():
+                        source = tar.extractfile(member)
+                        partial = target.with_suffix(".part")
+                        with partial.open("wb") as out:
+                            shutil.copyfileobj(source, out)
+                        partial.replace(target)
+                        break
+    if not target.is_file():
+        raise SampleUnavailable("opencv-doc no longer ships examples/data/vtest.avi")
+    return target
+
+
+def read_frames(path: Path, limit: int = 0) -> tuple[list[np.ndarray], float]:
+    capture = cv2.VideoCapture(str(path))
+    fps = capture.get(cv2.CAP_PROP_FPS) or 25.0
+    frames = []
+    while not limit or len(frames) < limit:
+        ok, frame = capture.read()
+        if not ok:
+            break
+        frames.append(frame)
+    capture.release()
+    return frames, float(fps)
+
+
+def write_video(path: Path, frames: list[np.ndarray], fps: float) -> Path:
+    """MPEG-4 part 2 (``mp4v``), the codec every OpenCV build writes."""
+    h, w = frames[0].shape[:2]
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+    if not writer.isOpened():
+        raise RuntimeError(f"cannot write {path}")
+    for frame in frames:
+        writer.write(frame)
+    writer.release()
+    return path
+
+
+def second_view(frames: list[np.ndarray], shift: int, rng: np.random.Generator, crop: float = 0.15,
+                warp: float = 0.06, noise_sigma: float = 4.0) -> list[np.ndarray]:
+    """Another camera's view of ``frames``, lagging by ``shift`` frames (> 0: B shows each
+    moment ``shift`` frames later; its first frames repeat the scene's first).
+
+    The view keeps (1 − crop) of each side's extent, off-centre, and is warped by a random
+    homography moving each corner by up to ``warp`` of the image size (a different viewpoint
+    on the ground plane), then gets Gaussian noise; re-encoding happens on writing.
+    """
+    h, w = frames[0].shape[:2]
+    x0, y0 = int(w * crop * rng.uniform(0.2, 0.8)), int(h * crop * rng.uniform(0.2, 0.8))
+    cw, ch = int(w * (1 - crop)), int(h * (1 - crop))
+    src = np.float32([[0, 0], [cw, 0], [cw, ch], [0, ch]])
+    dst = src + rng.uniform(-warp, warp, (4, 2)).astype(np.float32) * np.float32([cw, ch])
+    homography = cv2.getPerspectiveTransform(src, dst)
+    out = []
+    for k in range(len(frames)):
+        source = frames[min(max(k - shift, 0), len(frames) - 1)]
+        view = cv2.warpPerspective(source[y0:y0 + ch, x0:x0 + cw], homography, (cw, ch),
+                                   borderMode=cv2.BORDER_REFLECT)
+        if noise_sigma > 0:
+            noisy = view.astype(np.float32) + rng.standard_normal(view.shape, dtype=np.float32) * np.float32(noise_sigma)
+            view = np.clip(noisy, 0, 255).astype(np.uint8)
+        out.append(view)
+    return out
+
+
+def make_pair(out_dir: Path, shift: int, seed: int = 1, limit: int = 0) -> tuple[Path, Path]:
+    """``a.mp4`` (vtest re-encoded) and ``b.mp4`` (its second view, lagging ``shift`` frames)."""
+    frames, fps = read_frames(vtest_path(), limit)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    a = write_video(out_dir / "a.mp4", frames, fps)
+    b = write_video(out_dir / "b.mp4", second_view(frames, shift, np.random.default_rng(seed)), fps)
+    return a, b
