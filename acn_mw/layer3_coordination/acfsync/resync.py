@@ -21,7 +21,9 @@ class SyncSection(Strict):
         50, ge=5, le=1000, description="d: saliency values correlated, 2 s × 25 fps (§5.3.4)"
     )
     saliency_threshold: float = Field(
-        0.15, gt=0, le=100, description="δ_s: a saliency value above it is a salient event that starts a sync"
+        0.0, ge=0, le=100,
+        description="δ_s: a saliency value above it is a salient event that starts a sync; 0 = auto, 1.5 × "
+                    "the 95th percentile of the values in the FIFO (S's scale depends on the scene, §5.3.4)",
     )
     loss_threshold: float = Field(
         0.05, gt=0, lt=1, description="loss of feature points above which the camera is Moving (§5.3.4: 5 %)"

@@ -19,7 +19,8 @@ captured (``now``) and returns a :class:`SaliencySample`. Per frame c_t it
    ``global_motion_px`` (a slow pan moves every point but loses few); it is *Listening* again
    once neither held for ``listen_after_s`` (2 s). :meth:`mark_moving` lets the node report a
    movement it commanded (the thesis's accelerometer);
-6. flags the frame as a salient *event* when S > δ_s while Listening (Alg. 10 l. 9).
+6. flags the frame as a salient *event* when S > δ_s while Listening (Alg. 10 l. 9); δ_s = 0
+   means 1.5 × the 95th percentile of the FIFO (§5.3.4 leaves δ_s to the scenario).
 
 A frame identical to its predecessor is skipped (Alg. 10 l. 7). The first two frames give
 S = 0 (h_t and h_{t−1} need three frames).
@@ -42,6 +43,9 @@ log = logging.getLogger(__name__)
 
 MIN_FEATURES = 8
 """Below this many feature points a frame says nothing about motion: S = 0, no state change."""
+
+
+AUTO_FACTOR = 1.5
 
 
 class MotionState(str, Enum):
@@ -179,8 +183,17 @@ class SaliencyMeter:
         if not math.isfinite(value):
             value = 0.0
         self.curve.append(now, value)
-        event = self.state is MotionState.LISTENING and value > c.saliency_threshold
+        event = self.state is MotionState.LISTENING and value > self.threshold()
         return SaliencySample(now, value, features, tracked, loss, motion, self.state, event)
+
+    def threshold(self) -> float:
+        """δ_s: the configured one, or (0 = auto) 1.5 × the 95th percentile of the FIFO once it holds
+        d values — "increases noticeably" (§5.3.4) over what the scene usually gives."""
+        if self.config.saliency_threshold > 0:
+            return self.config.saliency_threshold
+        if len(self.curve) < self.config.horizon_frames:
+            return math.inf
+        return AUTO_FACTOR * float(np.quantile(self.curve.last()[1], 0.95))
 
     def _update_state(self, now: float, moving: bool) -> None:
         if moving:
