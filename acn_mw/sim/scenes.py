@@ -269,7 +269,7 @@ def watch_scene(people: int = 1, seed: int = 0, stop_at_s: float = 2.0, stop_for
 
 
 @lru_cache(maxsize=1)
-def ground_texture(size_m: float = 44.0, px_per_m: int = 50) -> tuple[np.ndarray, float, float]:
+def ground_texture(size_m: float = 32.0, px_per_m: int = 40) -> tuple[np.ndarray, float, float]:
     """Paving stones (0.6 m) of random shades with mortar lines, grain and a few stains; fixed
     seed: the ground is part of the scene, not of an experiment's randomness."""
     rng = np.random.default_rng(12345)
@@ -282,7 +282,8 @@ def ground_texture(size_m: float = 44.0, px_per_m: int = 50) -> tuple[np.ndarray
     mortar = ((xx % tile) < 2.5) | ((yy % tile) < 2.5)
     grey = np.where(mortar, 60.0, grey)
     grain = cv2.GaussianBlur(rng.normal(0, 22, (n, n)).astype(np.float32), (0, 0), 2.0)
-    stains = cv2.GaussianBlur(rng.normal(0, 80, (n, n)).astype(np.float32), (0, 0), 18.0)
+    coarse = rng.normal(0, 18, (n // 32 + 1, n // 32 + 1)).astype(np.float32)
+    stains = cv2.resize(coarse, (n, n), interpolation=cv2.INTER_CUBIC)
     grey = np.clip(grey + grain + stains, 0, 255)
     tex = np.stack([grey * 0.95, grey * 1.0, grey * 1.04], axis=2)
     return np.clip(tex, 0, 255).astype(np.uint8), size_m, float(px_per_m)

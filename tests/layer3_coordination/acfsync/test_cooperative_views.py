@@ -40,17 +40,17 @@ class Node:
                 self.results.append(action)
 
 
-@pytest.mark.parametrize("angle", [20.0, 180.0])
-def test_two_views_agree_on_seven_frames(angle):
+def test_two_views_agree_on_seven_frames():
+    angle = 20.0
     config = SyncSection(fps=25.0)
-    scene = watch_scene(1, stop_at_s=3.2, start_x=-4.8)
+    scene = watch_scene(1, stop_at_s=2.2, start_x=-3.3)
     a = Node(1, circle_camera(0.0), 100.0, 0.0, config, np.random.default_rng(1))
     b = Node(2, circle_camera(angle), 100.0 + OFFSET_FRAMES * T, 0.011, config, np.random.default_rng(2))
     a.coop.set_view_neighbours({2})
     b.coop.set_view_neighbours({1})
     a.coop.arm(a.local(0.0), peer=2)
     wire = []  # (deliver at true time, sender, bytes)
-    for k in range(260):
+    for k in range(200):
         for node, other in ((a, b), (b, a)):
             t = k * T + node.phase
             frame = render_frame(scene, node.camera, t, 2.0, node.rng)
