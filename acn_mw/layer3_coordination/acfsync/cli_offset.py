@@ -42,6 +42,16 @@ class UsageError(Exception):
     pass
 
 
+def build_namespace(a: str, b: str, **options) -> argparse.Namespace:
+    """The arguments of ``acn sync offset A B`` with their defaults, for callers in Python."""
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    args = parser.parse_args([a, b, "--quiet"])
+    for name, value in options.items():
+        setattr(args, name, value)
+    return args
+
+
 def _open(path: str):
     import cv2
 
