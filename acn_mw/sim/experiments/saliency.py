@@ -115,7 +115,7 @@ def _perspective_rows(scene, cameras: list[tuple[str, float, object]], seed: int
     progress = Progress(len(cameras), label, " cameras")
     for i, (setting, angle, camera) in enumerate(cameras):
         s_b = curve(View(scene, camera, lag_frames=LAG, noise_sigma=THERMAL_NOISE, seed=seed + 1 + i), frames)
-        rows.append({"setting": setting, "angle_deg": angle, **compare(s_a, s_b)})
+        rows.append({"setting": setting, "angle_deg": round(angle, 1), **compare(s_a, s_b)})
         progress.update(i + 1)
     progress.close()
     return rows
