@@ -130,10 +130,11 @@ def second_view(frames: list[np.ndarray], shift: int, rng: np.random.Generator, 
     return out
 
 
-def make_pair(out_dir: Path, shift: int, seed: int = 1, limit: int = 0) -> tuple[Path, Path]:
-    """``a.mp4`` (vtest re-encoded) and ``b.mp4`` (its second view, lagging ``shift`` frames)."""
+def make_pair(out_dir: Path, shift: int, seed: int = 1, limit: int = 0, **view) -> tuple[Path, Path]:
+    """``a.mp4`` (vtest re-encoded) and ``b.mp4`` (its second view, lagging ``shift`` frames;
+    ``view``: the crop, warp and noise of :func:`second_view`)."""
     frames, fps = read_frames(vtest_path(), limit)
     out_dir.mkdir(parents=True, exist_ok=True)
     a = write_video(out_dir / "a.mp4", frames, fps)
-    b = write_video(out_dir / "b.mp4", second_view(frames, shift, np.random.default_rng(seed)), fps)
+    b = write_video(out_dir / "b.mp4", second_view(frames, shift, np.random.default_rng(seed), **view), fps)
     return a, b

@@ -1,6 +1,5 @@
 """The synthetic multi-view scenes of §6.4.1: cameras, walkers, frames."""
 
-import math
 
 import numpy as np
 import pytest

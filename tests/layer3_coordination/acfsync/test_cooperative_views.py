@@ -1,8 +1,6 @@
 """Two cooperative cores, fed two rendered views of one scene, exchange real encoded messages
 (Alg. 10–11) and agree on their clock offset of 7 frames (issue 7, item 8, in process)."""
 
-import heapq
-
 import numpy as np
 import pytest
 
