@@ -175,6 +175,7 @@ class ResyncScheduler:
     mode: Mode | None = None
     """The attempt in progress, if any."""
     last_sync: float | None = None
+    last_mode: Mode | None = None
     _deadline: float = 0.0
     _attempt_ends: float | None = None
     _next_peer: int = 0
@@ -210,7 +211,7 @@ class ResyncScheduler:
     def on_synchronised(self, now: float, mode: Mode, offset_s: float) -> list[ResyncAction]:
         """An attempt succeeded; ``offset_s`` is the step applied to the local clock."""
         self.mode, self._attempt_ends = None, None
-        self.last_sync = now
+        self.last_sync, self.last_mode = now, mode
         self._deadline = now + self.period_s
         self._history.append((now, offset_s))
         self._history = self._history[-self.config.drift_window:]
@@ -225,6 +226,11 @@ class ResyncScheduler:
         if mode is Mode.COOPERATIVE:
             self._next_peer += 1
         return []
+
+    def clock_is_reference(self, now: float) -> bool:
+        """Set by a beacon (mode 1) less than δ/ρ ago: within δ of the beacon's time, so in mode 2
+        the neighbours adopt this clock (``CooperativeSync.reference``)."""
+        return self.last_mode is Mode.BEACON and self.last_sync is not None and now - self.last_sync < self.period_s
 
     # --- timer ------------------------------------------------------------------------------
 

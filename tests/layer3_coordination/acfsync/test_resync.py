@@ -29,6 +29,7 @@ def test_beacon_in_view_chooses_mode_1_else_mode_2():
     assert s.mode is Mode.BEACON
     assert s.on_synchronised(5.0, Mode.BEACON, -0.002) == []
     assert s.get_timer() == pytest.approx(4005.0)
+    assert s.clock_is_reference(100.0) and not s.clock_is_reference(4006.0)
     s.set_beacon_in_view(6.0, False)
     s.set_view_neighbours(7.0, [4, 9])
     assert s.handle_timer(4004.0) == []
