@@ -1,6 +1,6 @@
 """Issue 7 goal: ≥ 90 % of events within ±1 frame on a real video with a known offset.
 
-    .venv/bin/python benchmarks/real_video_sync.py [--out DIR] [--shifts -12,25,3,7] [--seeds 1,2]
+    .venv/bin/python benchmarks/real_video_sync.py [--out DIR] [--shifts=-12,25,3,7] [--seeds 1,2]
 
 A = OpenCV's vtest.avi (people walking; fetched from Debian's opencv-doc once, see
 acn_mw/sim/sample_video.py) re-encoded; B = a second view made from it (crop, perspective

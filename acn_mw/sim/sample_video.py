@@ -130,10 +130,14 @@ def second_view(frames: list[np.ndarray], shift: int, rng: np.random.Generator, 
     return out
 
 
-def make_pair(out_dir: Path, shift: int, seed: int = 1, limit: int = 0, **view) -> tuple[Path, Path]:
+def make_pair(out_dir: Path, shift: int, seed: int = 1, limit: int = 0, scale: float = 1.0,
+              **view) -> tuple[Path, Path]:
     """``a.mp4`` (vtest re-encoded) and ``b.mp4`` (its second view, lagging ``shift`` frames;
-    ``view``: the crop, warp and noise of :func:`second_view`)."""
+    ``view``: the crop, warp and noise of :func:`second_view`); ``scale`` < 1 shrinks both
+    (quicker tests; ``acn sync offset`` scales to 352 px wide anyway)."""
     frames, fps = read_frames(vtest_path(), limit)
+    if scale != 1.0:
+        frames = [cv2.resize(f, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) for f in frames]
     out_dir.mkdir(parents=True, exist_ok=True)
     a = write_video(out_dir / "a.mp4", frames, fps)
     b = write_video(out_dir / "b.mp4", second_view(frames, shift, np.random.default_rng(seed), **view), fps)

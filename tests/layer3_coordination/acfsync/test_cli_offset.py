@@ -52,7 +52,7 @@ def test_two_rendered_views_b_leading(tmp_path):
 @pytest.fixture(scope="module")
 def vtest_pair(tmp_path_factory):
     try:
-        return make_pair(tmp_path_factory.mktemp("vtest"), 7, seed=3, limit=200)
+        return make_pair(tmp_path_factory.mktemp("vtest"), 7, seed=3, limit=200, scale=0.5)
     except SampleUnavailable as exc:
         pytest.skip(f"vtest.avi cannot be had here: {exc}")
 
