@@ -131,6 +131,8 @@ def to_grid(timestamps: np.ndarray, values: np.ndarray, frame_period_s: float) -
     index = np.round((ts - t0) / frame_period_s).astype(int)
     if np.any(np.diff(index) <= 0):
         raise ValueError("saliency time stamps must increase by about a frame period")
+    if index[-1] + 1 > 4 * len(index) + 16:
+        raise ValueError(f"{len(index)} saliency values spread over {index[-1] + 1} frames: too many gaps")
     grid = np.zeros(int(index[-1]) + 1)
     grid[index] = vs
     # The frame phase: the mean residual of the time stamps from the grid.

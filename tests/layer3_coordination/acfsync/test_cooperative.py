@@ -114,3 +114,18 @@ def test_a_stranger_addressing_us_is_declined():
     request = SyncRequest("request", 5, 1, 1, 0, 40000, False, (0,), (0.1,))
     (send,) = core.on_message(0.0, request)
     assert isinstance(send.message, SyncReply) and not send.message.accepted
+
+
+def test_a_curve_full_of_gaps_is_refused_not_computed():
+    config = SyncSection()
+    core = CooperativeSync(1, config, SaliencyCurve(config.history_frames))
+    core.arm(0.0, peer=2)
+    for k in range(80):
+        core.curve.append(k * T, 0.1)
+        core.on_frame(k * T, sample(k * T, 0.1, event=k == 20))
+    sent = core._sent
+    # Two values eleven hours apart: a grid of a million frames.
+    reply = SyncReply("reply", 2, 1, sent.sequence, 0, True, False, 0, (0, 39_600_000), (0.1, 0.2))
+    (result,) = core.on_message(80 * T, reply)
+    assert not result.ok and "gaps" in result.reason
+    assert core.state is State.ARMED
