@@ -45,11 +45,13 @@ class MappingEngine:
         """Whether points lie in the actuation range A_r."""
         return np.hypot(np.subtract(x, self.center[0]), np.subtract(y, self.center[1])) <= self.actuation_radius
 
-    def drive_times(self, x: float, y: float, vx: float, vy: float) -> np.ndarray:
-        """Seconds until the camera, now at (x, y) moving at (vx, vy), rests on each point."""
+    def drive_times(self, x: float, y: float, vx: float, vy: float, index: np.ndarray | None = None) -> np.ndarray:
+        """Seconds until the camera, now at (x, y) moving at (vx, vy), rests on each point
+        (or on the points ``index`` selects)."""
+        px, py = (self.px, self.py) if index is None else (self.px[index], self.py[index])
         if not self.mobile:
-            return np.zeros(1)
-        dx, dy = self.px - x, self.py - y
+            return np.zeros(px.size)
+        dx, dy = px - x, py - y
         dist = np.hypot(dx, dy)
         safe = np.where(dist > 0, dist, 1.0)
         v_along = (vx * dx + vy * dy) / safe

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from acn_mw.layer2_positioning.geometry import bearing_deg, view_angle_deg
+from acn_mw.layer2_positioning.mapping_engine import MappingEngine
 from acn_mw.layer2_positioning.motion import pan_time
 
 
@@ -49,38 +50,49 @@ class PoseManager:
         self.c1, self.c2, self.q_min, self.pan_rate = c1, c2, q_min, pan_rate
         self.corridor = corridor_half_width(c1, c2, q_min)
 
-    def best_poses(self, now: float, orientation_deg: float, px: np.ndarray, py: np.ndarray,
-                   drive: np.ndarray, tx: np.ndarray, ty: np.ndarray, tvx: np.ndarray, tvy: np.ndarray,
-                   center: tuple[float, float], actuation_radius: float) -> list[PoseChoice]:
+    def best_poses(self, now: float, camera: tuple[float, float, float, float, float], mapping: MappingEngine,
+                   tx: np.ndarray, ty: np.ndarray, tvx: np.ndarray, tvy: np.ndarray) -> list[PoseChoice]:
         """Best pose per target with Q > q_min, targets given by their position at ``now``.
 
-        ``px, py, drive``: candidate points and the camera's drive time to each;
-        ``tx, ty, tvx, tvy``: targets' predicted positions at ``now`` and velocities (m/s).
+        ``camera``: (x, y, vx, vy, orientation) of the camera now; ``mapping``: its candidate
+        points and drive model; ``tx, ty, tvx, tvy``: targets' predicted positions at ``now``
+        and velocities (m/s).
         """
+        (cx, cy), radius = mapping.center, mapping.actuation_radius
         speed = np.hypot(tvx, tvy)
         moving = speed > 0
         ux = np.where(moving, tvx / np.where(moving, speed, 1.0), 0.0)
         uy = np.where(moving, tvy / np.where(moving, speed, 1.0), 0.0)
-        rel_x = px[None, :] - tx[:, None]
-        rel_y = py[None, :] - ty[:, None]
-        along = ux[:, None] * rel_x + uy[:, None] * rel_y
-        lateral = np.abs(ux[:, None] * rel_y - uy[:, None] * rel_x)
-        ti, pj = np.nonzero((lateral <= self.corridor) & (along >= 0.0) & moving[:, None])
+        # A target whose path misses A_r, or has left it behind, has no pose: skip it early.
+        to_cx, to_cy = cx - tx, cy - ty
+        passes = moving & (np.abs(ux * to_cy - uy * to_cx) <= radius) & (ux * to_cx + uy * to_cy >= -radius)
+        keep = np.flatnonzero(passes)
+        if keep.size == 0:
+            return []
+        px, py = mapping.px, mapping.py
+        rel_x = px[None, :] - tx[keep, None]
+        rel_y = py[None, :] - ty[keep, None]
+        along = ux[keep, None] * rel_x + uy[keep, None] * rel_y
+        lateral = np.abs(ux[keep, None] * rel_y - uy[keep, None] * rel_x)
+        ti, pj = np.nonzero((lateral <= self.corridor) & (along >= 0.0))
         if ti.size == 0:
             return []
+        ti = keep[ti]
+        drive = mapping.drive_times(camera[0], camera[1], camera[2], camera[3], pj)
+        orientation_deg = camera[4]
         cam_x, cam_y = px[pj], py[pj]
-        t_cap = drive[pj]
+        t_cap = drive
         vx, vy = tvx[ti], tvy[ti]
         # The head must also have turned to face the target (one refinement: the turn is short).
         for _ in range(2):
             fx, fy = tx[ti] + vx * t_cap, ty[ti] + vy * t_cap
             facing = bearing_deg(cam_x, cam_y, fx, fy)
-            t_cap = np.maximum(drive[pj], pan_time(orientation_deg, facing, self.pan_rate))
+            t_cap = np.maximum(drive, pan_time(orientation_deg, facing, self.pan_rate))
         fx, fy = tx[ti] + vx * t_cap, ty[ti] + vy * t_cap
         d2 = (fx - cam_x) ** 2 + (fy - cam_y) ** 2
         beta = view_angle_deg(fx, fy, vx, vy, cam_x, cam_y)
         q = np.exp(self.c1 * d2 + self.c2 * beta * beta)
-        in_range = (fx - center[0]) ** 2 + (fy - center[1]) ** 2 <= actuation_radius**2
+        in_range = (fx - cx) ** 2 + (fy - cy) ** 2 <= radius**2
         ok = in_range & (q > self.q_min)
         if not ok.any():
             return []

@@ -40,7 +40,7 @@ class DRofACN:
         act = cfg.actuation
         sensing = max((p.sensing_radius_m for p in cfg.perceivers), default=2 * act.actuation_radius_m)
         self.cache = TargetCache(cfg.timers.target_timeout_s, sensing, cfg.timers.target_max_silence_s,
-                                 cfg.timers.observed_memory_s)
+                                 cfg.timers.observed_memory_s, disc=(tuple(act.center), act.actuation_radius_m))
         self.mapping = MappingEngine(act.center, act.actuation_radius_m, cfg.mapping.grid_step_m,
                                      act.v_max_m_s, act.acceleration_m_s2, mobile=act.kind == "mobile")
         self.poses = PoseManager(self.c1, self.c2, self.q_min, act.pan_rate_deg_s)
@@ -55,6 +55,8 @@ class DRofACN:
         self._observation_ends: float | None = None
         self._capture_ok: bool | None = None
         self._actions: list[Action] = []
+        self.expire_every_s = cfg.timers.target_timeout_s / 2
+        self._expire_due = 0.0
 
     # --- driver interface -----------------------------------------------------------
 
@@ -120,28 +122,35 @@ class DRofACN:
     def set_center(self, center: tuple[float, float]) -> None:
         """ENRA moved the center of movement."""
         self.mapping.set_center(center)
+        self.cache.set_disc(self.mapping.center, self.mapping.actuation_radius)
 
     # --- Alg. 3: the asynchronous scheduling process ----------------------------------
 
     def _scheduling_process(self, now: float) -> None:
-        for tid in self.cache.expire(now, self.mapping.center):
-            if tid == self.current:
-                self._abandon(now)
-        candidates: list[TargetRecord] = []
+        if now >= self._expire_due:
+            self._expire_due = now + self.expire_every_s
+            for tid in self.cache.expire(now, self.mapping.center):
+                if tid == self.current:
+                    self._abandon(now)
+        # Alg. 3 l. 4–6: observed targets inside A_r now and outside at the next run are
+        # forwarded to the neighbours and deleted.
+        for rec in self.cache.leaving(now, now + self.scheduler_s):
+            self._send(rec.as_tim(rec.camera_id, True, True))
+            self.cache.delete(now, rec.target_id)
         scheduling = self.state is not State.OBSERVATION
-        for rec in list(self.cache.records.values()):
-            if rec.observed:
-                if self._about_to_leave(rec, now):  # Alg. 3 l. 4–6
-                    self._send(rec.as_tim(rec.camera_id, True, True))
-                    self.cache.delete(now, rec.target_id)
-                continue
-            if not scheduling or rec.scheduled or not rec.has_velocity:
-                continue  # Alg. 3 l. 8: a scheduled target has q_i = 0
-            x, y = rec.position_at(now)
-            if math.exp(self.c1 * ((x - self.x) ** 2 + (y - self.y) ** 2)) > self.q_cur:  # l. 9
-                candidates.append(rec)
         if not scheduling:
             return
+        candidates: list[TargetRecord] = []
+        # Alg. 3 l. 9 compares exp(c1·d²) with q_cur, i.e. d² with ln(q_cur)/c1.
+        d2_max = math.log(self.q_cur) / self.c1 if self.q_cur > 0 else math.inf
+        cam_x, cam_y = self.x, self.y
+        for rec in self.cache.records.values():
+            if rec.observed or rec.scheduled or not rec.has_velocity:
+                continue  # Alg. 3 l. 8: a scheduled target has q_i = 0
+            dt = now - rec.t
+            dx, dy = rec.x + rec.vx * dt - cam_x, rec.y + rec.vy * dt - cam_y
+            if dx * dx + dy * dy < d2_max:
+                candidates.append(rec)
         if self.replan and self.current is not None:
             self._replan_current(now)
         if not candidates:
@@ -158,9 +167,8 @@ class DRofACN:
     def _evaluate(self, now: float, records: list[TargetRecord]) -> list[PoseChoice]:
         """Alg. 3 l. 10–17 for many targets at once: the pose manager's heat map."""
         tx, ty, tvx, tvy = self.cache.arrays(records, now)
-        drive = self.mapping.drive_times(self.x, self.y, self.vx, self.vy)
-        return self.poses.best_poses(now, self.orientation_deg, self.mapping.px, self.mapping.py, drive,
-                                     tx, ty, tvx, tvy, self.mapping.center, self.mapping.actuation_radius)
+        camera = (self.x, self.y, self.vx, self.vy, self.orientation_deg)
+        return self.poses.best_poses(now, camera, self.mapping, tx, ty, tvx, tvy)
 
     def _schedule(self, now: float, rec: TargetRecord, choice: PoseChoice) -> None:
         """Alg. 3 l. 22–25."""
@@ -183,17 +191,6 @@ class DRofACN:
         if self.goal is None or math.hypot(choice.x - self.goal.x, choice.y - self.goal.y) > self.mapping.step / 2:
             self.goal = choice
             self._actions.append(MoveTo(choice.x, choice.y, choice.orientation_deg))
-
-    def _about_to_leave(self, rec: TargetRecord, now: float) -> bool:
-        """Inside A_r now, outside it at the next run of the scheduler."""
-        cx, cy = self.mapping.center
-        r2 = self.mapping.actuation_radius ** 2
-        dt = now - rec.t
-        x, y = rec.x + rec.vx * dt - cx, rec.y + rec.vy * dt - cy
-        if x * x + y * y > r2:
-            return False
-        x, y = x + rec.vx * self.scheduler_s, y + rec.vy * self.scheduler_s
-        return x * x + y * y > r2
 
     # --- Alg. 6: the end of OBSERVATION ---------------------------------------------------
 

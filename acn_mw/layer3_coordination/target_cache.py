@@ -18,6 +18,9 @@ camera capture the target a second time. Sans-IO: every entry point takes ``now`
 
 from __future__ import annotations
 
+import heapq
+import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +47,8 @@ class TargetRecord:
     scheduled: bool = False
     camera_id: int = NO_CAMERA
     last_heard: float = 0.0
+    crossing: tuple[float, float] | None = None  # (t_in, t_out) of the predicted path through A_r
+    version: int = 0  # bumped whenever the prediction changes
 
     def position_at(self, t: float) -> tuple[float, float]:
         """Alg. 3 l. 12: linear extrapolation from the latest request."""
@@ -63,6 +68,21 @@ class TargetRecord:
         )
 
 
+def _disc_crossing(rec: TargetRecord, center: tuple[float, float], radius: float) -> tuple[float, float] | None:
+    """Roots of |p + v·(t − t₀) − c| = r for the linear prediction of ``rec``."""
+    a = rec.vx * rec.vx + rec.vy * rec.vy
+    if a == 0.0:
+        return None
+    dx, dy = rec.x - center[0], rec.y - center[1]
+    b = 2 * (dx * rec.vx + dy * rec.vy)
+    c = dx * dx + dy * dy - radius * radius
+    disc = b * b - 4 * a * c
+    if disc < 0:
+        return None
+    root = math.sqrt(disc)
+    return rec.t + (-b - root) / (2 * a), rec.t + (-b + root) / (2 * a)
+
+
 def _approaching(rec: TargetRecord, now: float, center: tuple[float, float]) -> bool:
     """Whether the target's predicted motion still brings it closer to ``center``."""
     x, y = rec.position_at(now)
@@ -74,7 +94,13 @@ def _mm(metres: float) -> int:
 
 
 class TargetCache:
-    """``timeout_s``: silence after which a target is dropped, unless it is predicted to be
+    """The records, and a watch on observed targets about to leave the actuation range.
+
+    ``disc``: the actuation range (center, radius); :meth:`leaving` answers Alg. 3 l. 4 —
+    which observed targets are inside it now and predicted outside at the next run — from a
+    heap of predicted exit times, so a run does not test every observed target.
+
+    ``timeout_s``: silence after which a target is dropped, unless it is predicted to be
     within ``keep_radius`` of the center — where the perceiver should still see it, so the
     silence means lost requests — in which case it is kept up to ``max_silence_s``. That a
     target was observed is remembered longer, ``observed_memory_s``, while it is predicted to
@@ -82,13 +108,18 @@ class TargetCache:
     keeps "exactly once" true across the network must not break on lost requests."""
 
     def __init__(self, timeout_s: float, keep_radius: float = 0.0, max_silence_s: float | None = None,
-                 observed_memory_s: float | None = None):
+                 observed_memory_s: float | None = None,
+                 disc: tuple[tuple[float, float], float] = ((0.0, 0.0), 0.0)):
         self.timeout_s = timeout_s
         self.keep_radius = keep_radius
         self.max_silence_s = max(max_silence_s or timeout_s, timeout_s)
         self.observed_memory_s = max(observed_memory_s or self.max_silence_s, self.max_silence_s)
         self.records: dict[int, TargetRecord] = {}
         self._tombstones: dict[int, TargetRecord] = {}
+        self._stamp = (-1, 0.0, 0.0)  # the last wire stamp converted: (t_occ_ms, local seconds, at now)
+        self.disc = disc
+        self._exits: list[tuple[float, int, int, int]] = []  # (t_out, seq, target id, version)
+        self._seq = itertools.count()
 
     def __len__(self) -> int:
         return len(self.records)
@@ -117,7 +148,9 @@ class TargetCache:
         if stone is not None:
             stone.last_heard = now
             return None
-        t = seconds_from_timestamp(t_occ_ms, now)
+        if t_occ_ms != self._stamp[0] or abs(now - self._stamp[2]) > 3600.0:
+            self._stamp = (t_occ_ms, seconds_from_timestamp(t_occ_ms, now), now)  # one per sampling instant
+        t = self._stamp[1]
         x, y = x_mm / 1000.0, y_mm / 1000.0
         rec = self.records.get(tid)
         if rec is None:
@@ -133,6 +166,7 @@ class TargetCache:
             dt = rec.t - rec.prev_t
             rec.vx, rec.vy = (rec.x - rec.prev_x) / dt, (rec.y - rec.prev_y) / dt
             rec.has_velocity = True
+        self._moved(rec)
         return rec
 
     def on_camera_tim(self, now: float, tim: TIM) -> TargetRecord | None:
@@ -156,12 +190,14 @@ class TargetCache:
                 rec.x, rec.y, rec.t, rec.t_occ_ms = tim.x_mm / 1000.0, tim.y_mm / 1000.0, t, tim.t_occ_ms
             rec.vx, rec.vy = tim.vx_mm_s / 1000.0, tim.vy_mm_s / 1000.0
             rec.has_velocity = True
+            self._moved(rec)
         rec.last_heard = now
         if rec.observed:
             return rec  # settled: later scheduling news is stale
         if tim.observed:
             rec.observed = True
             rec.camera_id = tim.camera_id
+            self._moved(rec)
         elif tim.scheduled:
             # Concurrent schedulers: the lowest id keeps the target (Alg. 2 l. 17).
             rec.camera_id = tim.camera_id if not rec.scheduled else min(rec.camera_id, tim.camera_id)
@@ -171,6 +207,30 @@ class TargetCache:
             rec.scheduled = False
             rec.camera_id = NO_CAMERA
         return rec
+
+    def set_disc(self, center: tuple[float, float], radius: float) -> None:
+        """The actuation range moved (ENRA): watch every observed target against the new one."""
+        self.disc = (center, radius)
+        for rec in self.records.values():
+            self._moved(rec)
+
+    def _moved(self, rec: TargetRecord) -> None:
+        rec.version += 1
+        if rec.observed:
+            rec.crossing = _disc_crossing(rec, *self.disc)
+            if rec.crossing is not None:
+                heapq.heappush(self._exits, (rec.crossing[1], next(self._seq), rec.target_id, rec.version))
+
+    def leaving(self, now: float, next_run: float) -> list[TargetRecord]:
+        """Observed targets inside the actuation range now and outside it at ``next_run``."""
+        out = []
+        exits = self._exits
+        while exits and exits[0][0] < next_run:
+            t_out, _, tid, version = heapq.heappop(exits)
+            rec = self.records.get(tid)
+            if rec is not None and rec.version == version and rec.crossing[0] <= now <= t_out:
+                out.append(rec)
+        return out
 
     def delete(self, now: float, target_id: int) -> None:
         """Alg. 3 l. 6 / Alg. 6 l. 9: forget an observed target, keeping its tombstone."""

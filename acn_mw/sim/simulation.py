@@ -76,7 +76,7 @@ class Simulation:
     def _service(self, k: int, t: float) -> None:
         """Execute what camera ``k`` wants done, then re-arm its timer."""
         mgr = self.managers[k]
-        local = self.local(k, t)
+        local = t * self.rates[k] + self.offsets[k]
         actions = mgr.drain_actions(local)
         while actions:
             for action in actions:
@@ -88,7 +88,7 @@ class Simulation:
             self.metrics.state_changed(k, t, busy)
         deadline = mgr.get_timer()
         if deadline is not None:
-            at = max(self.true_time(k, deadline), t)
+            at = max((deadline - self.offsets[k]) / self.rates[k], t)
             if at != self._timer_at[k]:
                 self._timer_at[k] = at
                 self.loop.schedule(at, TIMER, self._on_timer, k, at, deadline)
