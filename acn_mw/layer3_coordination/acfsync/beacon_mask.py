@@ -42,11 +42,6 @@ class Region:
         patch = gray[self.y0:self.y1, self.x0:self.x1]
         return float(patch[self.inside].mean())
 
-    def sigmas(self, frames: Sequence[np.ndarray]) -> np.ndarray:
-        """σ of each of ``frames`` at once."""
-        patches = np.stack([g[self.y0:self.y1, self.x0:self.x1] for g in frames])
-        return patches[:, self.inside].mean(axis=1)
-
     def iou(self, other: Region) -> float:
         y0, x0 = max(self.y0, other.y0), max(self.x0, other.x0)
         y1, x1 = min(self.y1, other.y1), min(self.x1, other.x1)
@@ -58,45 +53,88 @@ class Region:
         return common / (self.area + other.area - common)
 
 
+class FrameRing:
+    """The latest ``size`` grey frames in one preallocated array, oldest overwritten first."""
+
+    def __init__(self, size: int):
+        self.size = size
+        self.count = 0
+        self._frames: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return min(self.count, self.size)
+
+    def append(self, gray: np.ndarray) -> None:
+        if not self.size:
+            return
+        if self._frames is None:
+            self._frames = np.empty((self.size, *gray.shape), np.uint8)
+        self._frames[self.count % self.size] = gray
+        self.count += 1
+
+    def sigmas(self, region: Region, last: int | None = None) -> np.ndarray:
+        """σ under ``region`` of the latest ``last`` frames (default: all kept), oldest first."""
+        n = len(self) if last is None else min(last, len(self))
+        if not n:
+            return np.empty(0)
+        order = (self.count - n + np.arange(n)) % self.size
+        patches = self._frames[:, region.y0:region.y1, region.x0:region.x1][order]
+        return patches[:, region.inside].mean(axis=1)
+
+
 class DynamicMask:
     """Fig. 5.13: the mask from a running mean of frame differences, rebuilt periodically.
 
-    The differences are smoothed over 3×3 pixels before their magnitude is taken, so that the
-    LED's coherent change stands out of uncorrelated sensor noise. Each rebuild takes the few
+    The differences are summed over 3×3 pixels before their magnitude is taken, so that the
+    LED's coherent change stands out of uncorrelated sensor noise (the 3×3 sums of each frame
+    are kept, and their difference is the sum of the differences). Each rebuild takes the few
     strongest local peaks of the activity as candidates (a moving object leaves a trail of
     activity too) and grows each into the connected pixels above half its height. A candidate
     must blink: its σ over the recent frames must be two-level (most of its variance between
     two clusters) and cross between them repeatedly. The strongest such candidate is the mask.
+
+    Two-level is judged with hysteresis. With an exposure of the whole frame period, a camera
+    sampling half-way between the beacon's cycles sees every edge as a half-lit sample, and
+    the split explains only 0.77 … 0.84 of the LED's variance (≥ 0.95 in phase); sensor noise
+    alone reaches 0.77 in 1 % of 40-frame series. A candidate is adopted from 0.75 on and the
+    mask kept while it stays above 0.7: the drifting phase of a camera 100 ppm off the
+    beacon's rate no longer drops the mask (and the frame being received) every few seconds.
     """
 
     CANDIDATES = 6
     REACH = 24  # pixels around a peak searched for its region
     JUDGED = 40  # latest frames a candidate's blinking is judged on
     SMOOTH = 9  # the activity is the magnitude of the sum of 3×3 differences: 9 × their mean
+    ADOPT_SPLIT, KEEP_SPLIT = 0.75, 0.7  # two-level share of σ's variance to adopt / to keep a mask
+    PEAK = cv2.getStructuringElement(cv2.MORPH_RECT, (9, 9))  # a peak is the maximum of its 9×9 pixels
 
     def __init__(self, config: BeaconReceiverConfig):
         self.config = config
         self.region: Region | None = None
         self.activity: np.ndarray | None = None
-        self._prev: np.ndarray | None = None
+        self._sums: tuple[np.ndarray, np.ndarray] | None = None
+        self._diff: np.ndarray | None = None
         self._diffs = 0
         self._height = 0.0
 
-    def observe(self, gray: np.ndarray, recent: Sequence[np.ndarray] = ()) -> bool:
+    def observe(self, gray: np.ndarray, recent: FrameRing | None = None) -> bool:
         """Add a frame; True when the mask changed (σ(t) of past frames must be re-measured).
 
-        ``recent`` are the latest frames (this one included) to judge candidates by.
+        ``recent`` holds the latest frames (this one included) to judge candidates by.
         """
-        if self._prev is None:
-            self._prev = gray.copy()
+        if self._sums is None:
+            self._sums = (np.empty(gray.shape, np.uint16), np.empty(gray.shape, np.uint16))
+            self._diff = np.empty(gray.shape, np.uint16)
+            cv2.boxFilter(gray, cv2.CV_16U, (3, 3), dst=self._sums[0], normalize=False)
             self.activity = np.zeros(gray.shape, np.float32)
             return False
-        summed = cv2.boxFilter(cv2.subtract(gray, self._prev, dtype=cv2.CV_16S), -1, (3, 3), normalize=False)
-        np.copyto(self._prev, gray)
+        previous, current = self._sums[self._diffs % 2], self._sums[1 - self._diffs % 2]
+        cv2.boxFilter(gray, cv2.CV_16U, (3, 3), dst=current, normalize=False)
+        cv2.absdiff(current, previous, dst=self._diff)
         self._diffs += 1
         # A cumulative mean until the horizon is reached, a running mean after.
         alpha = max(1.0 / self.config.activity_frames, 1.0 / self._diffs)
-        cv2.accumulateWeighted(cv2.convertScaleAbs(summed), self.activity, alpha)
+        cv2.accumulateWeighted(self._diff, self.activity, alpha)
         # Until a mask is found, look again every few frames.
         interval = self.config.mask_interval_frames if self.region is not None else 3
         if self._diffs % min(interval, self.config.mask_interval_frames) == 0 or self._diffs == 2:
@@ -107,7 +145,7 @@ class DynamicMask:
         act = self.activity
         cfg = self.config
         floor = float(np.median(act[::4, ::4]))
-        peaks = (act >= cv2.dilate(act, np.ones((9, 9), np.uint8))) & (act > floor + self.SMOOTH * cfg.min_activity)
+        peaks = (act >= cv2.dilate(act, self.PEAK)) & (act > floor + self.SMOOTH * cfg.min_activity)
         peaks &= act > cfg.activity_snr * floor
         ys, xs = np.nonzero(peaks)
         if ys.size == 0:
@@ -124,16 +162,16 @@ class DynamicMask:
             out.append((height, Region.from_mask(inside).shifted(y0, x0)))
         return out
 
-    def _rebuild(self, recent: Sequence[np.ndarray]) -> bool:
+    def _rebuild(self, recent: FrameRing | None) -> bool:
+        judge = recent is not None and len(recent) > 0
         best: tuple[float, Region] | None = None
-        judged = list(recent)[-self.JUDGED:]
         for height, region in self._candidates():
-            if judged and not blinks(region.sigmas(judged)):
+            if judge and not blinks(recent.sigmas(region, self.JUDGED), self.ADOPT_SPLIT):
                 continue
             if best is None or height > best[0]:
                 best = (height, region)
         current = self.region
-        if current is not None and (not judged or blinks(current.sigmas(judged))):
+        if current is not None and (not judge or blinks(recent.sigmas(current, self.JUDGED), self.KEEP_SPLIT)):
             # A mask that still blinks is kept unless a clearly stronger beacon shows elsewhere
             # (or, while the mask is young, the same one has grown).
             if best is None or best[0] < 2.0 * self._height or best[1].iou(current) >= self.config.mask_keep_iou:
@@ -148,11 +186,11 @@ class DynamicMask:
         return None if self.region is None else self.region.sigma(gray)
 
 
-def blinks(series: Sequence[float], min_split: float = 0.8) -> bool:
+def blinks(series: Sequence[float], min_split: float) -> bool:
     """Whether σ over recent frames looks like a blinking LED: two-level and toggling.
 
     Two-level: the best split of the sorted values explains at least ``min_split`` of the
-    variance (a steady ramp or a passing object explains ≤ 0.75). Toggling: the series crosses
+    variance (noise explains about 2/π; a passing object also fails the toggling test). Toggling: the series crosses
     between the two levels (with a dead band) at least once per 8 frames, up to 6 times.
     """
     x = np.asarray(series, float)
@@ -168,10 +206,11 @@ def blinks(series: Sequence[float], min_split: float = 0.8) -> bool:
         return False
     lo, hi = v[:split + 1].mean(), v[split + 1:].mean()
     mid, band = 0.5 * (lo + hi), 0.25 * (hi - lo)
-    state, crossings = x[0] > mid, 0
-    for value in x[1:]:
-        if (state and value < mid - band) or (not state and value > mid + band):
-            state, crossings = not state, crossings + 1
+    # the state after each sample: the side of the band last left, x[0]'s side of mid at first
+    definite = (x < mid - band) | (x > mid + band)
+    definite[0] = True
+    state = x[np.maximum.accumulate(np.where(definite, np.arange(n), 0))] > mid
+    crossings = int(np.count_nonzero(state[1:] != state[:-1]))
     return crossings >= max(2, min(6, n // 8))
 
 
@@ -181,7 +220,7 @@ class FixedMask:
     def __init__(self, region: Region):
         self.region = region
 
-    def observe(self, gray: np.ndarray, recent: Sequence[np.ndarray] = ()) -> bool:
+    def observe(self, gray: np.ndarray, recent: FrameRing | None = None) -> bool:
         return False
 
     def sigma(self, gray: np.ndarray) -> float | None:

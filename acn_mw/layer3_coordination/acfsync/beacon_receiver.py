@@ -20,13 +20,11 @@ from __future__ import annotations
 
 import logging
 import math
-from collections import deque
-
 import cv2
 import numpy as np
 
 from acn_mw.layer3_coordination.acfsync.beacon_config import BeaconReceiverConfig
-from acn_mw.layer3_coordination.acfsync.beacon_mask import DynamicMask, FixedMask, Region
+from acn_mw.layer3_coordination.acfsync.beacon_mask import DynamicMask, FixedMask, FrameRing, Region
 from acn_mw.layer3_coordination.acfsync.beacon_signal import BeaconFix, SignalDecoder
 
 log = logging.getLogger(__name__)
@@ -60,7 +58,7 @@ class BeaconReceiver:
         self.mask_changes = 0
         self._shape: tuple[int, int] | None = None
         self._last_now = -math.inf
-        self._ring: deque[np.ndarray] = deque(maxlen=cfg.replay_frames if cfg.mask == "dynamic" else 0)
+        self._ring = FrameRing(cfg.replay_frames if cfg.mask == "dynamic" else 0)
         self._fixes: list[BeaconFix] = []
 
     @property
@@ -80,13 +78,14 @@ class BeaconReceiver:
             return []
         self.frames += 1
         t = now - self.config.reception_delay_s
-        if self._ring.maxlen:
-            self._ring.append(gray if gray is not frame else gray.copy())
+        self._ring.append(gray)
         changed = self.mask.observe(gray, self._ring)
         if changed:
             self.mask_changes += 1
             self.signal.push(t, None)
-            fixes = self.signal.remeasure([self.mask.sigma(g) for g in self._ring])
+            region = self.mask.region
+            fixes = self.signal.remeasure(
+                [None] * len(self._ring) if region is None else self._ring.sigmas(region).tolist())
         else:
             fixes = self.signal.push(t, self.mask.sigma(gray))
         self._fixes.extend(fixes)

@@ -6,8 +6,10 @@ work of thesis §5.3.3 (Fig. 5.10–5.12, Alg. 9).
   x_t ≥ x_{t−1} ≤ x_{t−2} and x_t < m, and is weighted into σ_low with μ (the old estimate with
   1 − μ); local maxima above m feed σ_high the same way (N = 25, μ = 1/3).
 * Runs: σ is normalised to y = (σ − σ_low)/(σ_high − σ_low) and split into high and low runs
-  at mid-level (with a small dead band). Beyond the thesis, the levels are then re-estimated
-  as the medians of the runs' interiors and the split repeated (see :func:`_interior_levels`). A run's length in cycles is the area under the curve
+  at mid-level (with a small dead band). Beyond the thesis, the split is then repeated with
+  y = (σ − b(t))/g: g the LED's swing from the runs' interiors, b(t) the dark level followed
+  sample by sample, because clutter at the edge of the mask shifts it for half a second at a
+  time (see :func:`_baseline`). A run's length in cycles is the area under the curve
   from the start of its opening edge to the end of its closing edge — Σ y for a high run,
   Σ (1 − y) for a low one, n_s·x_low already subtracted by the normalisation — divided by
   the camera frames per beacon cycle and rounded (§5.3.3, "Channel Decoder").
@@ -17,12 +19,14 @@ work of thesis §5.3.3 (Fig. 5.10–5.12, Alg. 9).
   The last run always reaches into the next frame's first cycle (a 0), so once the frame's
   50th cycle has been seen its length is known: 41 − the others. The frame is decoded then,
   without waiting for the next frame's toggle.
-* Timing (§6.3.2): every edge of a valid frame sits at a known cycle of it. Its time is read
-  to a fraction of a frame from the two samples around it (with exposure T: a sample lit for
-  a fraction f of its exposure had its edge f·T from the exposure's end), and each edge gives
-  one estimate of the frame's start t₀ = t_edge − cycle·(cycle duration). The frame start is
-  their mean after outliers (a frame delayed on the camera link) are dropped, so the clock is
-  set from some 20 edges, not from the single first rising edge the thesis timed.
+* Timing (§6.3.2): the frames' stamps are first put back on the camera's regular capture
+  grid, using that the camera link delays a frame but never delivers it early (see
+  :func:`_capture_grid`). Every edge of a valid frame sits at a known cycle of it; its time is
+  read to a fraction of a frame from the two samples around it (with exposure T: a sample lit
+  for a fraction f of its exposure had its edge f·T from the exposure's end), and each edge
+  gives one estimate of the frame's start t₀ = t_edge − cycle/25 s. The frame start is their
+  mean after outliers are dropped, so the clock is set from some 20 edges and 60 stamps, not
+  from the single first rising edge the thesis timed.
 
 Sans-IO: samples come in with their local-clock times; nothing here reads a clock.
 """
@@ -48,6 +52,9 @@ from acn_mw.layer3_coordination.acfsync.beacon_config import BeaconReceiverConfi
 
 HISTORY = 320  # samples of σ(t) kept: more than one frame at up to 4 camera frames per cycle
 AFTER_MARKER = CYCLES_PER_FRAME - 1 - MARKER_RUN + 1  # cycles 10 … 50: up to the next frame's toggle
+BASELINE_SPAN = 5  # run-interior samples in the running median of the dark level
+PERIOD_SPAN = 256  # latest stamps the frame period is measured on
+GRID_QUANTILE = 0.25  # of the stamps' delays over a regular capture grid (see _capture_grid)
 DAY = 86_400.0
 
 
@@ -147,6 +154,8 @@ class SignalDecoder:
         self._state: bool | None = None
         self._recheck = False
         self._due: int | None = None  # sample at which a pending frame's 50th cycle is complete
+        self._period: float | None = None
+        self._period_at = 0
 
     # --- input -------------------------------------------------------------------------
 
@@ -197,13 +206,26 @@ class SignalDecoder:
         return False
 
     def frame_period(self) -> float | None:
-        """The camera's frame period in local-clock seconds: the median stamp difference."""
+        """The camera's frame period in local-clock seconds, from the latest stamps.
+
+        The median of (t_{j+L} − t_j)/L over the latest 256 stamps, L half of them: a jittered
+        or stalled stamp errs by its delay ÷ L, and the median drops the pairs with a stall at
+        one end (late starts and late ends err either way). The plain median of successive
+        differences would be a millisecond off: the frames piled up behind a stall arrive
+        back to back. Recomputed every 25 samples.
+        """
+        if self._period is not None and self.count - self._period_at < 25:
+            return self._period
         if len(self.times) < 2:
             return None
-        tail = np.fromiter(islice(self.times, max(0, len(self.times) - 64), None), float)
-        steps = np.diff(tail)
-        steps = steps[steps > 0]
-        return float(np.median(steps)) if steps.size else None
+        tail = np.fromiter(islice(self.times, max(0, len(self.times) - PERIOD_SPAN), None), float)
+        lag = max(1, tail.size // 2)
+        ratios = (tail[lag:] - tail[:-lag]) / lag
+        ratios = ratios[ratios > 0]
+        if not ratios.size:
+            return None
+        self._period, self._period_at = float(np.median(ratios)), self.count
+        return self._period
 
     def samples_per_cycle(self) -> float | None:
         if self._tracked_spc is not None:
@@ -218,28 +240,32 @@ class SignalDecoder:
         return int(math.ceil(spc * 64)) + 6
 
     def _runs(self, y: np.ndarray, spc: float) -> tuple[list[_Run], _Run | None]:
-        """Closed runs, and the run still open at the window's end (its area so far)."""
+        """Closed runs, and the run still open at the window's end (its area so far).
+
+        The state is high from the first sample above 0.5 + h until the next below 0.5 − h
+        and low the other way round (y[0] alone is split at 0.5). A run's area covers the
+        sample before its first and the one at its end: the edges' partly lit samples.
+        """
         h = self.config.hysteresis
-        state = bool(y[0] >= 0.5)
-        starts = []
-        for i in range(1, y.size):
-            if state and y[i] < 0.5 - h:
-                state = False
-                starts.append((i, 0))
-            elif not state and y[i] > 0.5 + h:
-                state = True
-                starts.append((i, 1))
-        runs = []
-        for (a, level), (b, _) in zip(starts, starts[1:]):
-            part = y[a - 1:b + 1]
-            area = float(part.sum() if level else (1.0 - part).sum())
-            runs.append(_Run(a, b, level, area, max(1, int(round(area / spc)))))
-        if not starts:
-            return runs, None
-        a, level = starts[-1]
-        part = y[a - 1:]
-        area = float(part.sum() if level else (1.0 - part).sum())
-        return runs, _Run(a, y.size, level, area, int(round(area / spc)))
+        n = y.size
+        definite = (y > 0.5 + h) | (y < 0.5 - h)
+        definite[0] = True
+        last = np.maximum.accumulate(np.where(definite, np.arange(n), 0))
+        state = y[last] >= 0.5
+        starts = np.flatnonzero(state[1:] != state[:-1]) + 1
+        if not starts.size:
+            return [], None
+        cum = np.concatenate(([0.0], np.cumsum(y)))
+        ends = np.append(starts[1:], n)
+        levels = state[starts]
+        lit = cum[np.minimum(ends + 1, n)] - cum[starts - 1]
+        span = np.minimum(ends + 1, n) - (starts - 1)
+        areas = np.where(levels, lit, span - lit)
+        cycles = np.rint(areas / spc).astype(int)
+        runs = [_Run(a, b, int(lv), ar, max(1, c)) for a, b, lv, ar, c in
+                zip(starts[:-1].tolist(), ends[:-1].tolist(), levels[:-1].tolist(), areas[:-1].tolist(),
+                    cycles[:-1].tolist())]
+        return runs, _Run(int(starts[-1]), n, int(levels[-1]), float(areas[-1]), int(cycles[-1]))
 
     # --- frames --------------------------------------------------------------------------
 
@@ -259,9 +285,9 @@ class SignalDecoder:
         first = self.count - x.size  # absolute index of x[0]
         y = (x - low) / (high - low)
         runs, open_run = self._runs(y, spc)
-        levels = _interior_levels(x, runs)
-        if levels is not None and levels[1] - levels[0] >= self.config.min_contrast:
-            y = (x - levels[0]) / (levels[1] - levels[0])
+        baseline = _baseline(x, runs if open_run is None else runs + [open_run], self.config.min_contrast)
+        if baseline is not None:
+            y = (x - baseline[0]) / baseline[1]
             runs, open_run = self._runs(y, spc)
         fixes = []
         self._due = None
@@ -312,7 +338,8 @@ class SignalDecoder:
              spc: float) -> BeaconFix:
         period = self.frame_period() or 1.0 / (self.config.beacon_hz * spc)
         exposure = self.config.exposure_s or period
-        cycle_s = spc * period
+        grid = _capture_grid(t, period)
+        cycle_s = 1.0 / self.config.beacon_hz  # beacon seconds are local seconds to the clock's drift
         edges, cycle = [], 1
         for run in runs:
             edges.append((run.start, run.level, cycle))
@@ -323,30 +350,60 @@ class SignalDecoder:
         for s, level, c in edges:
             lit = y if level else 1.0 - y
             u = float(np.clip(lit[s - 1] + lit[s], 0.0, 2.0))
-            starts.append(_edge_time(t[s - 1], t[s], u, period, exposure) - c * cycle_s)
+            starts.append(_edge_time(grid[s - 1], grid[s], u, period, exposure) - c * cycle_s)
         starts = np.asarray(starts)
         median = float(np.median(starts))
         t0 = float(starts[np.abs(starts - median) <= 0.5 * period].mean())
-        nearest = int(np.argmin(np.abs(t - t0)))
+        nearest = int(np.argmin(np.abs(grid - t0)))
         return BeaconFix(frame=first + nearest, timestamp=ts, local_start=t0,
                          offset_s=wrap_offset(ts * FRAME_SECONDS - t0), marker_frame=first + runs[0].start,
                          decoded_at=float(t[-1]) + self.config.reception_delay_s)
 
 
-def _interior_levels(x: np.ndarray, runs: list[_Run]) -> tuple[float, float] | None:
-    """Low and high level as the medians of the samples inside the runs, away from any edge.
+def _capture_grid(t: np.ndarray, period: float) -> np.ndarray:
+    """The stamps of consecutive frames put back on the camera's regular capture grid.
 
-    The runtime references average local extremes, which noise pushes outwards; a range
-    estimated too wide shortens every long run (a 9-cycle marker read as 8 at 5 % noise). The
-    run interiors, once the runs are known, give unbiased levels for the area computation.
+    A stamp is the capture instant plus the link's delay, and a delay only ever makes a frame
+    late: jitter, and stalls that hold up the frames behind them (§6.3.2: "offsets above
+    50 ms stem from TCP/IP network latencies"). Over a regular grid t_j = α + j·P the stamps'
+    excess t_j − j·P is α plus each frame's delay; its lower quartile is α plus a constant part
+    of the delay (the calibrated reception delay takes that up) that stalls on fewer than a
+    quarter of the frames do not move. The decoder counts samples, so a window it decoded has
+    no frame missing and j is the sample index.
     """
-    inside: tuple[list[float], list[float]] = ([], [])
+    j = np.arange(t.size)
+    return float(np.quantile(t - period * j, GRID_QUANTILE)) + period * j
+
+
+def _baseline(x: np.ndarray, runs: list[_Run], min_contrast: float) -> tuple[np.ndarray, float] | None:
+    """The dark level under the mask at every sample, and the LED's swing above it.
+
+    σ = b(t) + g·φ(t): whatever shows under the mask besides the LED — the background on the
+    pixels the LED covers only in part — adds b(t), which is not constant: clutter passing the
+    LED's edge shifts it by 5 … 15 % of the swing for half a second. Window-wide levels would
+    turn such a shift into a whole-cycle error of a long run (a 9-cycle marker read as 10, an
+    8 as 7). So the swing g is the difference of the medians of the samples inside the high
+    and the low runs (away from any edge, unbiased unlike the runtime extremes), every such
+    sample gives b = x − level·g, and b is their running median over 5 samples, interpolated
+    across the edges.
+    """
+    level = np.full(x.size, -1, np.int8)
     for run in runs:
         if run.end - run.start >= 3:
-            inside[run.level].extend(x[run.start + 1:run.end - 1])
-    if len(inside[0]) < 3 or len(inside[1]) < 3:
+            level[run.start + 1:run.end - 1] = run.level
+    high, low = x[level == 1], x[level == 0]
+    if high.size < 3 or low.size < 3:
         return None
-    return float(np.median(inside[0])), float(np.median(inside[1]))
+    swing = float(np.median(high) - np.median(low))
+    if swing < min_contrast:
+        return None
+    known = np.flatnonzero(level >= 0)
+    dark = x[known] - level[known] * swing
+    if dark.size >= BASELINE_SPAN:
+        half = BASELINE_SPAN // 2
+        windows = np.lib.stride_tricks.sliding_window_view(np.pad(dark, half, mode="edge"), BASELINE_SPAN)
+        dark = np.partition(windows, half, axis=1)[:, half]
+    return np.interp(np.arange(x.size), known, dark), swing
 
 
 def _edge_time(t_before: float, t_after: float, u: float, period: float, exposure: float) -> float:

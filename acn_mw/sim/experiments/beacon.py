@@ -10,13 +10,19 @@ The error rate is the thesis's: the fraction of beacon frames sent while the cam
 that did not come out decoded (CRC-valid, in range and with the right time). Every scene is
 CIF (352×288) with read and shot noise, per-frame JPEG compression (an MJPEG IP camera like
 the thesis's Axis), a textured background and moving clutter — the ``REALISTIC`` scene below.
+Each point is several independent videos (own start phase, noise and clutter), decoded in a
+pool of worker processes, one per core; the results do not depend on the number of workers.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+import os
+from collections import Counter
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -37,24 +43,49 @@ def _scene(rng: np.random.Generator, **overrides) -> BeaconScene:
     return BeaconScene(**values)
 
 
-def _error_rate(renderer: BeaconRenderer, receiver: BeaconReceiver) -> tuple[int, int, int]:
-    """(frames sent, decoded correctly, decoded wrongly) for one receiver over one video.
+def _pool(work: Callable[[Any], Any], tasks: Sequence[Any], progress: Progress, done: int = 0) -> list[Any]:
+    """``work`` over ``tasks`` in worker processes (one per core), results in task order."""
+    results: list[Any] = [None] * len(tasks)
+    workers = max(1, min(os.cpu_count() or 1, len(tasks)))
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(work, task): k for k, task in enumerate(tasks)}
+        for finished, future in enumerate(as_completed(futures), done + 1):
+            results[futures[future]] = future.result()
+            progress.update(finished)
+    return results
+
+
+def _decode_video(task: tuple[BeaconScene, int, tuple[int, ...], tuple[str, ...]]) -> dict[str, Any]:
+    """One video decoded by a receiver per mask: frames sent and, per mask, decoded right, wrong,
+    refused by reason.
 
     Sent: the frames wholly seen. A frame seen only in part may still be decoded (then it is
     neither counted nor wrong); wrong is a CRC-valid fix whose time the beacon never sent.
     """
+    scene, frames, seed, masks = task
+    renderer = BeaconRenderer(scene, NOON, frames, np.random.default_rng(seed))
+    receivers = {mask: BeaconReceiver(BeaconReceiverConfig(mask=mask),
+                                      fixed_mask=renderer.led_mask if mask == "fixed" else None) for mask in masks}
+    for j in range(frames):
+        frame = renderer.frame(j)
+        for receiver in receivers.values():
+            receiver.feed(j / scene.fps, frame)
     sent = {int(s) % 86_400 for s in transmitted_frames(renderer)}
     shown = {int(s) % 86_400 for s in renderer.frame_start_times()}
-    got = [fix.seconds for fix in receiver.fixes]
-    return len(sent), len(sent & set(got)), sum(1 for s in got if s not in shown)
+    out: dict[str, Any] = {"sent": len(sent)}
+    for mask, receiver in receivers.items():
+        got = [fix.seconds for fix in receiver.fixes]
+        out[mask] = (len(sent & set(got)), sum(1 for s in got if s not in shown), Counter(receiver.rejected))
+    return out
 
 
-def _watch(renderer: BeaconRenderer, receivers: list[BeaconReceiver], progress: Progress, done: int) -> None:
-    for j in range(renderer.frames):
-        frame = renderer.frame(j)
-        for receiver in receivers:
-            receiver.feed(j / renderer.scene.fps, frame)
-        progress.update(done + j + 1)
+def _error_columns(prefix: str, videos: list[dict[str, Any]], mask: str) -> dict[str, Any]:
+    sent = sum(v["sent"] for v in videos)
+    ok = sum(v[mask][0] for v in videos)
+    refused = sum((v[mask][2] for v in videos), Counter())
+    return {f"{prefix}_error_rate": 1.0 - ok / sent, f"{prefix}_missed": sent - ok,
+            f"{prefix}_wrong": sum(v[mask][1] for v in videos),
+            f"{prefix}_refused": " ".join(f"{k}:{n}" for k, n in sorted(refused.items())) or "-"}
 
 
 # --- Fig. 6.22 ---------------------------------------------------------------------------
@@ -62,25 +93,18 @@ def _watch(renderer: BeaconRenderer, receivers: list[BeaconReceiver], progress: 
 
 def run_area(out: Path, quick: bool, seed: int) -> list[Path]:
     areas = [5, 20, 60] if quick else [2, 3, 5, 8, 12, 20, 30, 50, 100, 200]
-    seconds = 8.0 if quick else 80.0
-    rng = np.random.default_rng(seed)
+    videos, seconds = (1, 8.0) if quick else (4, 100.0)
     frames = int(seconds * 25)
-    progress = Progress(frames * len(areas), "beacon-area", " frames")
+    tasks = [(_scene(np.random.default_rng([seed, k, v]), area_px=float(area), intensity=0.5), frames,
+              (seed, k, v), ("dynamic", "fixed")) for k, area in enumerate(areas) for v in range(videos)]
+    progress = Progress(len(tasks), "beacon-area", " videos")
+    results = _pool(_decode_video, tasks, progress)
+    progress.close()
     rows = []
     for k, area in enumerate(areas):
-        scene = _scene(rng, area_px=float(area), intensity=0.5)
-        renderer = BeaconRenderer(scene, NOON, frames, np.random.default_rng([seed, k]))
-        dynamic = BeaconReceiver(BeaconReceiverConfig())
-        fixed = BeaconReceiver(BeaconReceiverConfig(mask="fixed"), fixed_mask=renderer.led_mask)
-        _watch(renderer, [dynamic, fixed], progress, k * frames)
-        row = {"area_px": area}
-        for name, receiver in (("dynamic", dynamic), ("fixed", fixed)):
-            sent, ok, wrong = _error_rate(renderer, receiver)
-            row[f"{name}_error_rate"] = 1.0 - ok / sent
-            row[f"{name}_wrong"] = wrong
-        row["frames_sent"] = sent
-        rows.append(row)
-    progress.close()
+        mine = results[k * videos:(k + 1) * videos]
+        rows.append({"area_px": area, **_error_columns("dynamic", mine, "dynamic"),
+                     **_error_columns("fixed", mine, "fixed"), "frames_sent": sum(v["sent"] for v in mine)})
     csv = write_csv(out / "beacon-area.csv", rows)
     png = line_plot(out / "beacon-area.png",
                     {"dynamic mask": (areas, [r["dynamic_error_rate"] for r in rows]),
@@ -89,12 +113,16 @@ def run_area(out: Path, quick: bool, seed: int) -> list[Path]:
                     logx=True, hlines={"5 %": 0.05})
     dyn_ok = [r["area_px"] for r in rows if r["dynamic_error_rate"] < 0.05]
     fix_ok = [r["area_px"] for r in rows if r["fixed_error_rate"] < 0.05]
-    body = (f"Scene: CIF, LED intensity 0.5, {_describe()}; {seconds:g} s per area "
-            f"({rows[0]['frames_sent']} beacon frames), the same video fed to both receivers.\n\n"
+    body = (f"Scene: CIF, LED intensity 0.5, {_describe()}; per area {videos} videos of {seconds:g} s, each "
+            f"with its own start phase and noise, each fed to both receivers.\n\n"
             + markdown_table(rows)
             + f"\nError rate below 5 % from {min(dyn_ok) if dyn_ok else '—'} px with the dynamic mask "
               f"and from {min(fix_ok) if fix_ok else '—'} px with the fixed mask "
-              "(the smallest area tried at which it holds; `wrong` counts CRC-valid frames with a wrong time).\n")
+              "(the smallest area tried at which it holds). `missed` = sent − decoded; `wrong` counts CRC-valid "
+              "frames with a time the beacon did not send; `refused` the frames the receiver tried and refused, "
+              "by the check that failed (length: run lengths not adding up to a frame, marker: a wrong marker "
+              "tail, rll/crc/range: the channel checks). A frame missed but not refused was never tried: its "
+              "marker run was not seen as 9 cycles, or the mask was not there.\n")
     md = write_markdown(out / "beacon-area.md", "Error rate over signal area (ACFSync mode 1)",
                         "Fig. 6.22 — the dynamic mask needs a signal of at least 20 px, a fixed mask 5 px, for "
                         "error rates below 5 %.", body, [png])
@@ -110,27 +138,28 @@ def _describe() -> str:
 
 # --- Fig. 6.23 ---------------------------------------------------------------------------
 
+MODES = (("normal", 1.0), ("overexposed", OVER_EXPOSED_GAIN))
+
 
 def run_intensity(out: Path, quick: bool, seed: int) -> list[Path]:
     levels = [0.02, 0.2, 1.0] if quick else [0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0]
-    seconds = 8.0 if quick else 60.0
-    rng = np.random.default_rng(seed)
+    videos, seconds = (1, 6.0) if quick else (2, 60.0)
     frames = int(seconds * 25)
-    progress = Progress(frames * len(levels) * 2, "beacon-intensity", " frames")
+    tasks = [(_scene(np.random.default_rng([seed, k, m, v]), area_px=100.0, intensity=intensity, gain=gain),
+              frames, (seed, k, m, v), ("fixed",))
+             for k, intensity in enumerate(levels) for m, (_, gain) in enumerate(MODES) for v in range(videos)]
+    progress = Progress(len(tasks), "beacon-intensity", " videos")
+    results = _pool(_decode_video, tasks, progress)
+    progress.close()
     rows = []
     for k, intensity in enumerate(levels):
-        row = {"intensity": intensity}
-        for m, (mode, gain) in enumerate((("normal", 1.0), ("overexposed", OVER_EXPOSED_GAIN))):
-            scene = _scene(rng, area_px=100.0, intensity=intensity, gain=gain)
-            renderer = BeaconRenderer(scene, NOON, frames, np.random.default_rng([seed, k, m]))
-            receiver = BeaconReceiver(BeaconReceiverConfig(mask="fixed"), fixed_mask=renderer.led_mask)
-            _watch(renderer, [receiver], progress, (2 * k + m) * frames)
-            sent, ok, wrong = _error_rate(renderer, receiver)
-            row[f"{mode}_error_rate"] = 1.0 - ok / sent
-            row[f"{mode}_wrong"] = wrong
-        row["frames_sent"] = sent
+        row: dict[str, Any] = {"intensity": intensity}
+        for m, (mode, _) in enumerate(MODES):
+            first = (k * len(MODES) + m) * videos
+            mine = results[first:first + videos]
+            row.update(_error_columns(mode, mine, "fixed"))
+        row["frames_sent"] = sum(v["sent"] for v in mine)
         rows.append(row)
-    progress.close()
     csv = write_csv(out / "beacon-intensity.csv", rows)
     png = line_plot(out / "beacon-intensity.png",
                     {"normal exposure": (levels, [r["normal_error_rate"] for r in rows]),
@@ -139,8 +168,8 @@ def run_intensity(out: Path, quick: bool, seed: int) -> list[Path]:
                     "Beacon error rate over LED intensity, fixed mask (cf. Fig. 6.23)", logx=True,
                     hlines={"5 %": 0.05})
     body = (f"Scene: CIF, LED area 100 px, fixed mask, {_describe()}; over-exposed = sensor gain "
-            f"{OVER_EXPOSED_GAIN:g} (the background and the lit LED saturate); {seconds:g} s per point.\n\n"
-            + markdown_table(rows, digits=3))
+            f"{OVER_EXPOSED_GAIN:g} (the background and the lit LED saturate); per point {videos} videos of "
+            f"{seconds:g} s. Columns as in beacon-area.\n\n" + markdown_table(rows, digits=3))
     md = write_markdown(out / "beacon-intensity.md", "Error rate over LED intensity (ACFSync mode 1)",
                         "Fig. 6.23 — below 10 % intensity the over-exposed mode does better (more contrast); "
                         "above 60 % over-exposure raises the error rate (sensor non-linearity).", body, [png])
@@ -151,16 +180,16 @@ def run_intensity(out: Path, quick: bool, seed: int) -> list[Path]:
 
 
 def reception_durations(scene: BeaconScene, trials: int, seed: int, timeout_s: float = 12.0,
-                        config: BeaconReceiverConfig | None = None) -> list[float]:
+                        spread_s: float = 16.0, config: BeaconReceiverConfig | None = None) -> list[float]:
     """Seconds from a camera's arrival (its first frame) until its first correct fix.
 
-    One long video is rendered; each trial starts a fresh receiver at a random frame of it
-    (uniform over a 2-s beacon period and beyond) and stops at the first correct decode, or
-    records ``inf`` after ``timeout_s``.
+    One long video is rendered; each trial starts a fresh receiver at a random frame of its
+    first ``spread_s`` seconds (several 2-s beacon periods) and stops at the first correct
+    decode, or records ``inf`` after ``timeout_s``.
     """
     rng = np.random.default_rng(seed)
     span = int(timeout_s * scene.fps)
-    frames = span + int(2.0 * 8 * scene.fps)
+    frames = span + int(spread_s * scene.fps)
     renderer = BeaconRenderer(scene, NOON, frames, np.random.default_rng([seed, 1]))
     images = [renderer.frame(j) for j in range(frames)]
     period = 1.0 / scene.fps
@@ -180,25 +209,29 @@ def reception_durations(scene: BeaconScene, trials: int, seed: int, timeout_s: f
     return out
 
 
+def _durations(task: tuple[BeaconScene, int, int, float, float]) -> list[float]:
+    return reception_durations(*task)
+
+
 def run_duration(out: Path, quick: bool, seed: int) -> list[Path]:
     levels = [0.02, 1.0] if quick else [0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.7, 1.0]
-    trials = 8 if quick else 100
-    timeout = 8.0 if quick else 12.0
-    rng = np.random.default_rng(seed)
-    progress = Progress(len(levels) * 2, "beacon-duration", " conditions")
+    trials, timeout, spread = (8, 6.0, 4.0) if quick else (100, 12.0, 16.0)
+    tasks = [(_scene(np.random.default_rng([seed, k, m]), area_px=100.0, intensity=intensity, gain=gain), trials,
+              seed * 1000 + 10 * k + m, timeout, spread)
+             for k, intensity in enumerate(levels) for m, (_, gain) in enumerate(MODES)]
+    progress = Progress(len(tasks), "beacon-duration", " conditions")
+    results = iter(_pool(_durations, tasks, progress))
+    progress.close()
     rows = []
-    for k, intensity in enumerate(levels):
-        row = {"intensity": intensity}
-        for m, (mode, gain) in enumerate((("normal", 1.0), ("overexposed", OVER_EXPOSED_GAIN))):
-            scene = _scene(rng, area_px=100.0, intensity=intensity, gain=gain)
-            d = np.asarray(reception_durations(scene, trials, seed * 1000 + 10 * k + m, timeout))
+    for intensity in levels:
+        row: dict[str, Any] = {"intensity": intensity}
+        for mode, _ in MODES:
+            d = np.asarray(next(results))
             done = d[np.isfinite(d)]
             row[f"{mode}_mean_s"] = float(done.mean()) if done.size else math.nan
             row[f"{mode}_std_s"] = float(done.std()) if done.size else math.nan
             row[f"{mode}_timeouts"] = int((~np.isfinite(d)).sum())
-            progress.update(2 * k + m + 1)
         rows.append(row)
-    progress.close()
     csv = write_csv(out / "beacon-duration.csv", rows)
     png = line_plot(out / "beacon-duration.png",
                     {"normal exposure": (levels, [r["normal_mean_s"] for r in rows]),
@@ -237,55 +270,52 @@ def link_arrivals(capture: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return np.maximum.accumulate(arrival - step) + step
 
 
-def _offset_errors(segments: int, seconds: float, delay: float, delay_edge: float, seed: int,
-                   tick: Callable[[], None]) -> tuple[list[float], list[float]]:
-    """Errors of the clock offset over camera runs: ours (the receiver's fixes, ``delay``
+def _offset_errors(task: tuple[int, float, float, float, int]) -> tuple[list[float], list[float]]:
+    """Errors of the clock offset over one camera run: ours (the receiver's fixes, ``delay``
     configured) and the thesis's (the stamp of the first frame after the marker's opening edge,
     ``delay_edge`` subtracted)."""
+    k, seconds, delay, delay_edge, seed = task
+    rng = np.random.default_rng([seed, k])
+    scene = _scene(rng, area_px=100.0, intensity=0.7)
+    frames = int(seconds * scene.fps)
+    renderer = BeaconRenderer(scene, NOON + 2 * int(rng.integers(0, 1000)), frames, rng)
+    clock_offset = float(rng.uniform(-100.0, 100.0))  # local clock − beacon time
+    capture = np.array([renderer.exposure_start(j) for j in range(frames)]) + clock_offset
+    arrival = link_arrivals(capture, rng)
+    receiver = BeaconReceiver(BeaconReceiverConfig(reception_delay_s=delay))
+    for j in range(frames):
+        receiver.feed(float(arrival[j]), renderer.frame(j))
+    truth = {int(s) % 86_400 for s in renderer.frame_start_times()}
     ours, one_edge = [], []
-    for k in range(segments):
-        rng = np.random.default_rng([seed, k])
-        scene = _scene(rng, area_px=100.0, intensity=0.7)
-        frames = int(seconds * scene.fps)
-        renderer = BeaconRenderer(scene, NOON + 2 * int(rng.integers(0, 1000)), frames, rng)
-        clock_offset = float(rng.uniform(-100.0, 100.0))  # local clock − beacon time
-        capture = np.array([renderer.exposure_start(j) for j in range(frames)]) + clock_offset
-        arrival = link_arrivals(capture, rng)
-        receiver = BeaconReceiver(BeaconReceiverConfig(reception_delay_s=delay))
-        for j in range(frames):
-            receiver.feed(float(arrival[j]), renderer.frame(j))
-            tick()
-        truth = {int(s) % 86_400 for s in renderer.frame_start_times()}
-        for fix in receiver.fixes:
-            if fix.seconds not in truth:
-                continue
-            ours.append(fix.offset_s + clock_offset)  # the true offset is −clock_offset
-            thesis_start = arrival[fix.marker_frame] - delay_edge - 1.0 / BEACON_HZ
-            one_edge.append(fix.seconds - thesis_start + clock_offset)
+    for fix in receiver.fixes:
+        if fix.seconds not in truth:
+            continue
+        ours.append(fix.offset_s + clock_offset)  # the true offset is −clock_offset
+        thesis_start = arrival[fix.marker_frame] - delay_edge - 1.0 / BEACON_HZ
+        one_edge.append(fix.seconds - thesis_start + clock_offset)
     return ours, one_edge
 
 
+def _offsets(segments: int, seconds: float, delay: float, delay_edge: float, seed: int, progress: Progress,
+             done: int) -> tuple[list[float], list[float]]:
+    results = _pool(_offset_errors, [(k, seconds, delay, delay_edge, seed) for k in range(segments)], progress, done)
+    return [e for ours, _ in results for e in ours], [e for _, edge in results for e in edge]
+
+
 def run_accuracy(out: Path, quick: bool, seed: int) -> list[Path]:
-    calib_segments, test_segments = (1, 2) if quick else (4, 12)
-    seconds = 12.0 if quick else 44.0
-    frames = int(seconds * 25)
-    progress = Progress(frames * (calib_segments + test_segments), "beacon-accuracy", " frames")
+    calib_segments, test_segments = (1, 1) if quick else (4, 12)
+    seconds = 10.0 if quick else 44.0
+    progress = Progress(calib_segments + test_segments, "beacon-accuracy", " runs")
     # Calibration (§6.3.2): runs with no delay configured; the delay is the median error (ours) and
     # the mean (the thesis's "average time difference") of the one-edge estimate.
-    done = [0]
-
-    def tick() -> None:
-        done[0] += 1
-        progress.update(done[0])
-
-    cal_ours, cal_edge = _offset_errors(calib_segments, seconds, 0.0, 0.0, seed, tick)
+    cal_ours, cal_edge = _offsets(calib_segments, seconds, 0.0, 0.0, seed, progress, 0)
     delay = float(-np.median(cal_ours))
     delay_edge = float(-np.mean(cal_edge))
-    ours, edge = _offset_errors(test_segments, seconds, delay, delay_edge, seed + 7919, tick)
+    ours, edge = _offsets(test_segments, seconds, delay, delay_edge, seed + 7919, progress, calib_segments)
     progress.close()
     ours_ms, edge_ms = np.asarray(ours) * 1000.0, np.asarray(edge) * 1000.0
     half_frame_ms = 20.0
-    rows = [{"estimator": "multi-edge (ours)", "calibrated_delay_ms": delay * 1000.0, "decodes": int(ours_ms.size),
+    rows = [{"estimator": "capture grid + all edges (ours)", "calibrated_delay_ms": delay * 1000.0, "decodes": int(ours_ms.size),
              "within_20ms": float(np.mean(np.abs(ours_ms) <= half_frame_ms)),
              "mean_ms": float(ours_ms.mean()), "std_ms": float(ours_ms.std()),
              "p95_abs_ms": float(np.percentile(np.abs(ours_ms), 95))},
@@ -298,14 +328,18 @@ def run_accuracy(out: Path, quick: bool, seed: int) -> list[Path]:
                   "thesis_estimator": int(((edge_ms >= a) & (edge_ms < a + 10)).sum())} for a in edges[:-1]]
     csv = write_csv(out / "beacon-accuracy.csv", [{"estimator": "ours", "error_ms": v} for v in ours_ms]
                     + [{"estimator": "thesis", "error_ms": v} for v in edge_ms])
-    png = _histogram(out / "beacon-accuracy.png", {"multi-edge (ours)": ours_ms, "first edge (thesis)": edge_ms},
+    png = _histogram(out / "beacon-accuracy.png", {"capture grid + all edges (ours)": ours_ms, "first edge (thesis)": edge_ms},
                      edges, "clock offset error after calibration (ms)",
                      "Offset error with a modelled camera link (cf. Fig. 6.21)")
     body = (f"Camera link: {LINK_BASE_S * 1000:.0f} ms base delay, {LINK_JITTER_S * 1000:.0f} ms jitter (std), "
             f"a stall of {LINK_STALL_S[0] * 1000:.0f}…{LINK_STALL_S[1] * 1000:.0f} ms on {LINK_STALL_P:.0%} of "
             "frames, frames never overtake each other. Scene: CIF, LED area 100 px at 0.7 intensity, dynamic "
             f"mask, {_describe()}. The delay is calibrated on {calib_segments} separate runs, then "
-            f"{test_segments} runs of {seconds:g} s with random phase and clock offset are measured.\n\n"
+            f"{test_segments} runs of {seconds:g} s with random phase and clock offset are measured. Ours: the "
+            "stamps put back on the camera's regular capture grid (the lower quartile of each stamp's excess "
+            "over a regular grid — a link delays frames, never delivers them early), then the frame start from "
+            "every edge of the decoded frame; the thesis's: the stamp of the first frame after the marker's "
+            "opening edge.\n\n"
             + markdown_table(rows, digits=3) + "\n" + markdown_table(hist_rows))
     md = write_markdown(out / "beacon-accuracy.md", "Clock offset accuracy (ACFSync mode 1)",
                         "Fig. 6.21 — with the delay of reception (140 ms) known, ±20 ms in 71 % of the cases; "
