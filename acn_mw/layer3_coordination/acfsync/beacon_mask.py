@@ -9,7 +9,7 @@ is the mean grey level under the mask (the mask multiplied with the frame and ag
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 import cv2
 import numpy as np
@@ -34,13 +34,13 @@ class Region:
         y0, y1, x0, x1 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
         return cls(int(y0), int(x0), mask[y0:y1, x0:x1].astype(bool))
 
-    def shifted(self, dy: int, dx: int) -> Region:
-        return Region(self.y0 + dy, self.x0 + dx, self.inside)
-
     def sigma(self, gray: np.ndarray) -> float:
         """σ(t): the mean grey level of the region's pixels (Eq. 5.6's sampled value)."""
         patch = gray[self.y0:self.y1, self.x0:self.x1]
         return float(patch[self.inside].mean())
+
+    def contains(self, y: int, x: int) -> bool:
+        return self.y0 <= y < self.y1 and self.x0 <= x < self.x1 and bool(self.inside[y - self.y0, x - self.x0])
 
     def iou(self, other: Region) -> float:
         y0, x0 = max(self.y0, other.y0), max(self.x0, other.x0)
@@ -107,6 +107,7 @@ class DynamicMask:
     SMOOTH = 9  # the activity is the magnitude of the sum of 3×3 differences: 9 × their mean
     ADOPT_SPLIT, KEEP_SPLIT = 0.75, 0.7  # two-level share of σ's variance to adopt / to keep a mask
     PEAK = cv2.getStructuringElement(cv2.MORPH_RECT, (9, 9))  # a peak is the maximum of its 9×9 pixels
+    FILL = 8 | cv2.FLOODFILL_MASK_ONLY | cv2.FLOODFILL_FIXED_RANGE | (1 << 8)  # 8-connected, mask set to 1
 
     def __init__(self, config: BeaconReceiverConfig):
         self.config = config
@@ -141,35 +142,37 @@ class DynamicMask:
             return self._rebuild(recent)
         return False
 
-    def _candidates(self) -> list[tuple[float, Region]]:
+    def _candidates(self) -> Iterator[tuple[float, Region]]:
+        """Up to CANDIDATES regions, strongest first: each peak of the activity grown into the
+        pixels connected to it above ``mask_threshold`` of its height over the floor (the
+        activity's median). A peak inside a region already grown is the same candidate."""
         act = self.activity
         cfg = self.config
-        floor = float(np.median(act[::4, ::4]))
+        floor = float(np.median(act[::8, ::8]))
         peaks = (act >= cv2.dilate(act, self.PEAK)) & (act > floor + self.SMOOTH * cfg.min_activity)
         peaks &= act > cfg.activity_snr * floor
         ys, xs = np.nonzero(peaks)
-        if ys.size == 0:
-            return []
-        order = np.argsort(act[ys, xs])[::-1][:self.CANDIDATES]
-        out = []
-        for y, x in zip(ys[order], xs[order]):
+        grown: list[Region] = []
+        for k in np.argsort(act[ys, xs])[::-1]:
+            y, x = int(ys[k]), int(xs[k])
+            if any(r.contains(y, x) for r in grown):
+                continue
             y0, x0 = max(0, y - self.REACH), max(0, x - self.REACH)
-            window = act[y0:y + self.REACH + 1, x0:x + self.REACH + 1]
+            window = np.ascontiguousarray(act[y0:y + self.REACH + 1, x0:x + self.REACH + 1])
             height = float(act[y, x]) - floor
-            binary = (window > floor + cfg.mask_threshold * height).astype(np.uint8)
-            _, labels = cv2.connectedComponents(binary, connectivity=8)
-            inside = labels == labels[y - y0, x - x0]
-            out.append((height, Region.from_mask(inside).shifted(y0, x0)))
-        return out
+            fill = np.zeros((window.shape[0] + 2, window.shape[1] + 2), np.uint8)
+            _, _, _, (bx, by, bw, bh) = cv2.floodFill(
+                window, fill, (x - x0, y - y0), 0, height * (1 - cfg.mask_threshold), 1e30, self.FILL)
+            region = Region(y0 + by, x0 + bx, fill[by + 1:by + bh + 1, bx + 1:bx + bw + 1].astype(bool))
+            grown.append(region)
+            yield height, region
+            if len(grown) == self.CANDIDATES:
+                return
 
     def _rebuild(self, recent: FrameRing | None) -> bool:
         judge = recent is not None and len(recent) > 0
-        best: tuple[float, Region] | None = None
-        for height, region in self._candidates():
-            if judge and not blinks(recent.sigmas(region, self.JUDGED), self.ADOPT_SPLIT):
-                continue
-            if best is None or height > best[0]:
-                best = (height, region)
+        best = next(((height, region) for height, region in self._candidates()
+                     if not judge or blinks(recent.sigmas(region, self.JUDGED), self.ADOPT_SPLIT)), None)
         current = self.region
         if current is not None and (not judge or blinks(recent.sigmas(current, self.JUDGED), self.KEEP_SPLIT)):
             # A mask that still blinks is kept unless a clearly stronger beacon shows elsewhere

@@ -239,33 +239,39 @@ class SignalDecoder:
         spc = self.samples_per_cycle() or 1.0
         return int(math.ceil(spc * 64)) + 6
 
-    def _runs(self, y: np.ndarray, spc: float) -> tuple[list[_Run], _Run | None]:
-        """Closed runs, and the run still open at the window's end (its area so far).
+    def _split(self, y: np.ndarray, spc: float) -> tuple[np.ndarray, ...] | None:
+        """Every run in the window as arrays start, end, level, area, cycles; the last is open.
 
         The state is high from the first sample above 0.5 + h until the next below 0.5 − h
         and low the other way round (y[0] alone is split at 0.5). A run's area covers the
-        sample before its first and the one at its end: the edges' partly lit samples.
+        sample before its first and the one at its end: the edges' partly lit samples. The
+        open run's area is the part seen so far.
         """
         h = self.config.hysteresis
         n = y.size
         definite = (y > 0.5 + h) | (y < 0.5 - h)
         definite[0] = True
-        last = np.maximum.accumulate(np.where(definite, np.arange(n), 0))
-        state = y[last] >= 0.5
+        state = y[np.maximum.accumulate(np.where(definite, np.arange(n), 0))] >= 0.5
         starts = np.flatnonzero(state[1:] != state[:-1]) + 1
         if not starts.size:
-            return [], None
+            return None
         cum = np.concatenate(([0.0], np.cumsum(y)))
         ends = np.append(starts[1:], n)
         levels = state[starts]
-        lit = cum[np.minimum(ends + 1, n)] - cum[starts - 1]
-        span = np.minimum(ends + 1, n) - (starts - 1)
-        areas = np.where(levels, lit, span - lit)
+        stop = np.minimum(ends + 1, n)
+        lit = cum[stop] - cum[starts - 1]
+        areas = np.where(levels, lit, stop - (starts - 1) - lit)
         cycles = np.rint(areas / spc).astype(int)
-        runs = [_Run(a, b, int(lv), ar, max(1, c)) for a, b, lv, ar, c in
-                zip(starts[:-1].tolist(), ends[:-1].tolist(), levels[:-1].tolist(), areas[:-1].tolist(),
-                    cycles[:-1].tolist())]
-        return runs, _Run(int(starts[-1]), n, int(levels[-1]), float(areas[-1]), int(cycles[-1]))
+        cycles[:-1] = np.maximum(cycles[:-1], 1)
+        return starts, ends, levels, areas, cycles
+
+    def _runs(self, y: np.ndarray, spc: float) -> tuple[list[_Run], _Run | None]:
+        """Closed runs, and the run still open at the window's end (its area so far)."""
+        split = self._split(y, spc)
+        if split is None:
+            return [], None
+        runs = [_Run(*run) for run in zip(*(a.tolist() for a in split))]
+        return runs[:-1], runs[-1]
 
     # --- frames --------------------------------------------------------------------------
 
@@ -284,6 +290,8 @@ class SignalDecoder:
             return []
         first = self.count - x.size  # absolute index of x[0]
         y = (x - low) / (high - low)
+        if not self._frame_complete(first, y, spc):
+            return []
         runs, open_run = self._runs(y, spc)
         baseline = _baseline(x, runs if open_run is None else runs + [open_run], self.config.min_contrast)
         if baseline is not None:
@@ -323,6 +331,30 @@ class SignalDecoder:
         if len(self._failed) > 64:
             self._failed = {m for m in self._failed if m > self.count - 2 * HISTORY}
         return fixes
+
+    def _frame_complete(self, first: int, y: np.ndarray, spc: float) -> bool:
+        """Whether a frame not yet decoded may have been received whole: a cheap first look.
+
+        With the runtime references, a run of 9 ± 2 cycles not decoded nor refused before
+        is a marker candidate; its frame is complete 49 cycles after the marker's start (one
+        run early is accepted, see :meth:`_analyse`). Until then nothing else is done and
+        ``_due`` says when to look again; most edges end here.
+        """
+        split = self._split(y, spc)
+        if split is None:
+            self._due = None
+            return False
+        starts, cycles = split[0][:-1] + first, split[4][:-1]
+        candidates = [m for m in starts[np.abs(cycles - MARKER_RUN) <= 2].tolist()
+                      if m > self._block_until and m not in self._failed]
+        if not candidates:
+            self._due = None
+            return False
+        due = min(candidates) + int(spc * (CYCLES_PER_FRAME - 3))
+        if self.count < due:
+            self._due = due
+            return False
+        return True
 
     @staticmethod
     def _decode(cycles: list[int]) -> tuple[str, int | None]:
