@@ -15,6 +15,10 @@ class BeaconReceiverConfig(Strict):
     ``reference_window`` and ``reference_weight`` are the thesis's N = 25 and μ = 1/3;
     ``reception_delay_s`` is the calibrated delay between the light reaching the sensor (start
     of the exposure) and the frame's local-clock stamp (§6.3.2 measured 140 ms over its link).
+    Over a jittery link the receiver times frames by the lower quartile of the stamps' delays
+    (see ``beacon_signal._capture_grid``), so calibrate it with the receiver itself: run it
+    with 0 on a beacon whose time is known and take the median offset error
+    (``acn sweep beacon-accuracy`` does this).
     """
 
     mask: Literal["dynamic", "fixed"] = Field(

@@ -385,7 +385,8 @@ class SignalDecoder:
             starts.append(_edge_time(grid[s - 1], grid[s], u, period, exposure) - c * cycle_s)
         starts = np.asarray(starts)
         median = float(np.median(starts))
-        t0 = float(starts[np.abs(starts - median) <= 0.5 * period].mean())
+        close = starts[np.abs(starts - median) <= 0.5 * period]
+        t0 = float(close.mean()) if close.size else median
         nearest = int(np.argmin(np.abs(grid - t0)))
         return BeaconFix(frame=first + nearest, timestamp=ts, local_start=t0,
                          offset_s=wrap_offset(ts * FRAME_SECONDS - t0), marker_frame=first + runs[0].start,

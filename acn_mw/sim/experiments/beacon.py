@@ -119,7 +119,7 @@ def run_area(out: Path, quick: bool, seed: int) -> list[Path]:
             + f"\nError rate below 5 % from {min(dyn_ok) if dyn_ok else '—'} px with the dynamic mask "
               f"and from {min(fix_ok) if fix_ok else '—'} px with the fixed mask "
               "(the smallest area tried at which it holds). `missed` = sent − decoded; `wrong` counts CRC-valid "
-              "frames with a time the beacon did not send; `refused` the frames the receiver tried and refused, "
+              "frames with a time the beacon did not send; `refused` the decode attempts the receiver refused, "
               "by the check that failed (length: run lengths not adding up to a frame, marker: a wrong marker "
               "tail, rll/crc/range: the channel checks). A frame missed but not refused was never tried: its "
               "marker run was not seen as 9 cycles, or the mask was not there.\n")
@@ -215,7 +215,7 @@ def _durations(task: tuple[BeaconScene, int, int, float, float]) -> list[float]:
 
 def run_duration(out: Path, quick: bool, seed: int) -> list[Path]:
     levels = [0.02, 1.0] if quick else [0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.7, 1.0]
-    trials, timeout, spread = (8, 6.0, 4.0) if quick else (100, 12.0, 16.0)
+    trials, timeout, spread = (8, 6.0, 2.0) if quick else (100, 12.0, 16.0)
     tasks = [(_scene(np.random.default_rng([seed, k, m]), area_px=100.0, intensity=intensity, gain=gain), trials,
               seed * 1000 + 10 * k + m, timeout, spread)
              for k, intensity in enumerate(levels) for m, (_, gain) in enumerate(MODES)]
@@ -243,7 +243,7 @@ def run_duration(out: Path, quick: bool, seed: int) -> list[Path]:
             f"{_describe()}; {trials} arrivals per point, each a fresh receiver at a random frame; "
             f"duration = arrival (first frame's exposure start) to the end of the exposure of the frame that "
             f"completed the first correct decode; a trial without one in {timeout:g} s is a timeout "
-            "(not in the mean).\n\n" + markdown_table(rows, digits=2))
+            "(not in the mean).\n\n" + markdown_table(rows, digits=3))
     md = write_markdown(out / "beacon-duration.md", "Reception duration over LED intensity (ACFSync mode 1)",
                         "Fig. 6.25/6.26 — 100 random arrivals per point; at high intensity the mean falls to "
                         "3.2 s (optimum 3 s); over-exposed reaches 3.2 s already above 10 % intensity.",

@@ -15,6 +15,7 @@ from acn_mw.layer3_coordination.acfsync.beacon_code import (
     nrzi,
     rll_encode,
 )
+from acn_mw.layer3_coordination.acfsync.beacon_mask import FrameRing, Region
 from acn_mw.layer3_coordination.acfsync.beacon_receiver import BeaconReceiver, BeaconReceiverConfig
 from acn_mw.layer3_coordination.acfsync.beacon_signal import SignalDecoder
 from acn_mw.sim.beacon_video import BeaconRenderer, BeaconScene, transmitted_frames
@@ -182,3 +183,78 @@ def test_random_corruption_never_yields_a_wrong_time():
     assert set(decoded) <= set(sent) - corrupted  # nothing corrupted got through, nothing invented
     assert len(set(sent) - corrupted - set(decoded)) <= 2  # neighbours of a corrupted frame may go too
     assert sum(decoder.rejected.values()) >= len(corrupted) // 2
+
+
+# --- what made frames and clock fixes go wrong ------------------------------------------
+
+def frames_levels(first_ts, count):
+    return np.asarray(nrzi("".join(frame_with(data_bits(first_ts + k)) for k in range(count)) + MARKER[:4]), np.uint8)
+
+
+def test_a_passing_shift_of_the_dark_level_does_not_cost_the_frame():
+    """Clutter passing the LED's partly covered edge adds to σ for ~15 samples; a long run under
+    it must keep its length (window-wide levels read the 8-cycle run of 21614 as 7)."""
+    levels = frames_levels(21_613, 4)
+    x = sigma_of_levels(levels, phase=0.5)
+    start = 50 + 20  # frame 21614: its 8-cycle run is cycles 23 … 30
+    bump = np.interp(np.arange(x.size), [start - 3, start, start + 15, start + 18], [0, 1, 1, 0])
+    x -= 0.13 * (200.0 - 40.0) * bump
+    decoder = SignalDecoder(BeaconReceiverConfig())
+    fixes = [f for j, v in enumerate(x) for f in decoder.push(j / 25.0, v)]
+    assert [f.timestamp for f in fixes] == [21_614, 21_615, 21_616]  # the first starts with the stream
+    assert not decoder.rejected
+
+
+def late_stamps(n, rng, base=0.14, jitter=0.005, stall_p=0.03, stall=(0.05, 0.20)):
+    """Frame stamps over a camera link: capture + delay; stalls hold up the frames behind them."""
+    capture = np.arange(n) / 25.0
+    delay = base + jitter * rng.standard_normal(n)
+    stalls = rng.random(n) < stall_p
+    delay[stalls] += rng.uniform(*stall, stalls.sum())
+    return capture, np.maximum.accumulate(capture + delay)
+
+
+def test_stalled_stamps_do_not_move_the_frame_start():
+    """Delays are one-sided: the capture grid under the stamps, not their median, times the frame.
+
+    A congested link (a stall on one frame in ten): timing each edge from its own stamps, with
+    the period from the median stamp difference, was off by up to 80 ms.
+    """
+    rng = np.random.default_rng(1)
+    levels = frames_levels(20_000, 30)
+    x = sigma_of_levels(levels, spc=1.0, phase=0.3, noise=1.0)
+    capture, stamps = late_stamps(x.size, rng, stall_p=0.1)
+    decoder = SignalDecoder(BeaconReceiverConfig(reception_delay_s=0.14))
+    fixes = [f for v, t in zip(x, stamps) for f in decoder.push(t - 0.14, v)]
+    assert len(fixes) >= 28
+    true_start = {20_000 + k: (k * 50 - 0.3) / 25.0 for k in range(30)}  # sample j is exposed from (j + 0.3)/25
+    errors = np.array([f.local_start - true_start[f.timestamp] for f in fixes])
+    assert np.all(np.abs(errors - np.median(errors)) < 0.006), np.round(errors * 1000, 1)
+    assert abs(np.median(errors)) < 0.006  # a constant part of the jitter, taken up by the calibration
+
+
+def test_frame_period_from_stalled_stamps():
+    _, stamps = late_stamps(400, np.random.default_rng(1))
+    decoder = SignalDecoder(BeaconReceiverConfig())
+    for t in stamps:
+        decoder.push(t, 100.0)
+    assert decoder.frame_period() == pytest.approx(0.04, abs=3e-5)  # 50 cycles later: < 1.5 ms
+
+
+def test_mask_kept_when_sampling_half_way_between_cycles():
+    """At half a cycle's phase every edge is a half-lit sample; the mask must not come and go."""
+    scene = BeaconScene(phase_s=0.021, area_px=30, clutter=0.3, noise=3.0, jpeg_quality=75, intensity=0.5)
+    renderer, receiver = run_video(scene, 10.0, seed=1)
+    check_all_decoded(renderer, receiver)
+    assert receiver.mask_changes <= 3
+
+
+def test_frame_ring_keeps_the_latest_frames_in_order():
+    ring = FrameRing(4)
+    region = Region(1, 2, np.ones((2, 3), bool))
+    for k in range(6):
+        ring.append(np.full((5, 6), k * 10, np.uint8))
+    assert len(ring) == 4
+    assert ring.sigmas(region).tolist() == [20.0, 30.0, 40.0, 50.0]
+    assert ring.sigmas(region, last=2).tolist() == [40.0, 50.0]
+    assert len(FrameRing(0)) == 0 and FrameRing(3).sigmas(region).size == 0

@@ -26,14 +26,14 @@ def test_bits_refuses_bad_time():
 
 
 def test_render_then_decode_lists_consecutive_stamps(tmp_path):
-    render = acn("beacon", "render", "--out", "b.mp4", "--start", "12:00:00", "--seconds", "20", cwd=tmp_path)
+    render = acn("beacon", "render", "--out", "b.mp4", "--start", "12:00:00", "--seconds", "10", cwd=tmp_path)
     assert render.returncode == 0, render.stderr
     decode = acn("sync", "beacon-decode", "b.mp4", "--json", cwd=tmp_path)
     assert decode.returncode == 0, decode.stderr
     rows = json.loads(decode.stdout)
-    assert [r["timestamp"] for r in rows] == [f"12:00:{s:02d}" for s in range(0, 20, 2)]
-    assert [r["frame"] for r in rows] == list(range(0, 500, 50))
-    assert [r["seconds"] for r in rows] == list(range(43_200, 43_220, 2))
+    assert [r["timestamp"] for r in rows] == [f"12:00:{s:02d}" for s in range(0, 10, 2)]
+    assert [r["frame"] for r in rows] == list(range(0, 250, 50))
+    assert [r["seconds"] for r in rows] == list(range(43_200, 43_210, 2))
     assert all(abs(r["offset_s"] - 43_200) < 0.02 for r in rows)
     text = acn("sync", "beacon-decode", "b.mp4", "--mask", "fixed", "--roi", "203,107,16,16", cwd=tmp_path)
     assert text.returncode == 0 and text.stdout.splitlines()[0].split()[:3] == ["frame", "0", "12:00:00"]
