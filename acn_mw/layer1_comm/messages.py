@@ -146,8 +146,9 @@ class MsgpackMessage:
         name = cls.__name__
         if type(obj) is not dict:
             raise DecodeError(f"{name}: expected a msgpack map, got {type(obj).__name__}")
-        if obj.get("v") != cls.VERSION:
-            raise DecodeError(f"{name}.v: version {obj.get('v')!r}, expected {cls.VERSION}")
+        version = obj.get("v")
+        if type(version) is not int or version != cls.VERSION:  # True == 1, but is no version
+            raise DecodeError(f"{name}.v: version {version!r}, expected {cls.VERSION}")
         expected = {f.name for f in fields(cls)}
         unknown = sorted(str(k) for k in obj if k != "v" and k not in expected)
         if unknown:

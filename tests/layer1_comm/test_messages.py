@@ -96,4 +96,7 @@ def test_one_field_replaced_by_anything_decodes_or_raises_decode_error(message, 
     except DecodeError as exc:
         assert key in str(exc)
         return
-    assert getattr(decoded, key) == value
+    if key == "v":
+        assert type(value) is int and value == 1  # only the exact version decodes
+    else:
+        assert getattr(decoded, key) == value
