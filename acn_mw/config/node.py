@@ -14,6 +14,8 @@ from pydantic import Field, field_validator, model_validator
 
 from acn_mw.config.base import Strict
 from acn_mw.layer2_positioning.geometry import max_distance
+from acn_mw.layer3_coordination.acfsync.beacon_config import BeaconReceiverConfig
+from acn_mw.layer3_coordination.acfsync.resync import SyncSection
 
 NAME_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
 """Network names become one Zenoh key chunk: no ``/``, ``*``, ``$``, ``?`` or ``#``."""
@@ -156,11 +158,36 @@ class ActuatorSection(Strict):
 
 
 class FramesSection(Strict):
-    """The camera's frame source, published through shared memory (thesis §4.2.6)."""
+    """The camera's frame source (thesis §4.2.2); ACFSync runs on its frames (§5.3).
+
+    A ``file`` is played *as live*: frame i is exposed at host-clock time start + i/fps, the
+    start being ``start_at``, or else the next whole multiple of ``start_align_s``, or else
+    the moment the node opens the file; a node that comes late skips the frames it missed, as
+    a live camera would. Several nodes given the same start replay recorded views together.
+    """
 
     source: Literal["none", "synthetic", "file", "url", "device"] = Field("none", description="kind of source")
     uri: str = Field("", description="file path, RTSP/HTTP URL or device index")
-    fps: float = Field(25.0, gt=0, le=1000, description="frame rate (thesis §3.1.3: 25 fps)")
+    fps: float = Field(25.0, gt=0, le=1000, description="frame rate; a file is played at this rate (§3.1.3: 25 fps)")
+    start_at: float | None = Field(
+        None, ge=0, lt=86400,
+        description="file: host-clock seconds since midnight UTC at which frame 0 is exposed (shared by the nodes)",
+    )
+    start_align_s: float = Field(
+        0.0, ge=0, le=3600,
+        description="file without start_at: start at the next whole multiple of this many host-clock seconds "
+                    "(nodes started within that span begin together); 0: at once",
+    )
+    loop: bool = Field(True, description="file: start again at its end (false: the node then has no more frames)")
+    queue_frames: int = Field(
+        50, ge=1, le=10000, description="frames waiting for the cores at most; a newer frame beyond is dropped, counted"
+    )
+
+    @model_validator(mode="after")
+    def _uri_given(self) -> "FramesSection":
+        if self.source in ("file", "url", "device") and not self.uri:
+            raise ValueError(f"source {self.source!r} needs a uri")
+        return self
 
 
 class ClockSection(Strict):
@@ -168,6 +195,35 @@ class ClockSection(Strict):
 
     offset_s: float = Field(0.0, ge=-86400, le=86400, description="offset added to the host clock, s")
     drift_ppm: float = Field(0.0, ge=-1000, le=1000, description="rate error ρ, ppm (§3.1.3: ≤ 10)")
+
+
+class AcfsyncSection(SyncSection):
+    """``[acfsync]``: frame synchronisation of the local clock (§5.3) and its schedule (§3.1.3).
+
+    Every key of ACFSync mode 2 and of the resynchronisation schedule
+    (:class:`~acn_mw.layer3_coordination.acfsync.resync.SyncSection`), the beacon receiver of
+    mode 1 as ``[acfsync.beacon]``, and which cameras share this one's view. A node whose
+    ``[frames] source`` is ``none`` never synchronises, whatever ``enabled`` says.
+    """
+
+    view_neighbours: list[int] = Field(
+        default_factory=list, max_length=256,
+        description="ids of the cameras sharing this camera's field of view (Alg. 11 isNeighbor); "
+                    "empty: every camera heard within transmission range",
+    )
+    beacon_in_view: bool = Field(
+        False, description="an optical beacon is in this camera's field of view: resynchronise by mode 1, "
+                           "falling back to mode 2 once when it fails"
+    )
+    beacon: BeaconReceiverConfig = Field(default_factory=BeaconReceiverConfig)
+
+    @field_validator("view_neighbours")
+    @classmethod
+    def _ids(cls, value: list[int]) -> list[int]:
+        for node_id in value:
+            if not 0 <= node_id <= 0xFFFFFFFE:
+                raise ValueError(f"view neighbour {node_id} is not a camera id (0 … 4294967294)")
+        return value
 
 
 class FaultSection(Strict):
@@ -207,5 +263,15 @@ class NodeConfig(Strict):
     actuator: ActuatorSection = Field(default_factory=ActuatorSection)
     frames: FramesSection = Field(default_factory=FramesSection)
     clock: ClockSection = Field(default_factory=ClockSection)
+    acfsync: AcfsyncSection = Field(default_factory=AcfsyncSection)
     faults: FaultSection = Field(default_factory=FaultSection)
     perceivers: list[PerceiverRef] = Field(default_factory=list, description="perceivers near this camera")
+
+    @model_validator(mode="after")
+    def _sync_at_the_frame_rate(self) -> "NodeConfig":
+        if self.acfsync.enabled and self.frames.source != "none" and self.acfsync.fps != self.frames.fps:
+            raise ValueError(f"acfsync.fps ({self.acfsync.fps:g}) must equal frames.fps ({self.frames.fps:g}): "
+                             "the saliency curve is sampled at the camera's frame rate")
+        if self.id in self.acfsync.view_neighbours:
+            raise ValueError(f"acfsync.view_neighbours lists the camera itself ({self.id})")
+        return self
