@@ -1,5 +1,6 @@
-"""What the cores ask their driver to do. The daemon executes these over Zenoh and the
-actuator socket; the simulator executes them on its virtual network and plant."""
+"""What the cores ask their driver to do. The daemon executes these over Zenoh, the actuator
+socket and its local clock; the simulator executes them on its virtual network and plant (it
+feeds no frames, so it never gets the clock actions)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from dataclasses import dataclass
 
 from acn_mw.layer1_comm.messages import CaptureReport, CenterOfMovementUpdate
 from acn_mw.layer1_comm.wire import TIM, Heartbeat
+from acn_mw.layer3_coordination.acfsync.sync_messages import SyncReply, SyncRequest
 
 
 @dataclass(frozen=True, slots=True)
@@ -55,4 +57,41 @@ class CenterMoved:
     y: float
 
 
-Action = Send | MoveTo | Stop | Capture | CaptureDone | CenterMoved
+@dataclass(frozen=True, slots=True)
+class SendSync:
+    """Publish an ACFSync mode-2 message on the camera's own ``acn/<net>/sync/<id>`` (Alg. 10–11)."""
+
+    message: SyncRequest | SyncReply
+
+
+@dataclass(frozen=True, slots=True)
+class ListenSync:
+    """Hear the sync keys of these cameras (the view neighbours) and no others."""
+
+    node_ids: frozenset[int]
+
+
+@dataclass(frozen=True, slots=True)
+class AdjustClock:
+    """Step the local clock by ``delta_s`` (``LocalClock.adjust``): ACFSync measured an offset.
+
+    ``mode`` is ``"beacon"`` (mode 1: ``offset_s`` is beacon time − local time) or
+    ``"cooperative"`` (mode 2: ``offset_s`` is θ, the responder's clock minus the initiator's,
+    measured with ``peer_id``). The cores have already moved their own time stamps by it."""
+
+    delta_s: float
+    mode: str
+    offset_s: float
+    peer_id: int | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class SetClockRate:
+    """Multiply the local clock's rate by ``factor`` without a step (beyond the thesis: the drift
+    ``drift_ppm`` fitted from the offsets of several resynchronisations, Eq. 5.5)."""
+
+    factor: float
+    drift_ppm: float
+
+
+Action = Send | MoveTo | Stop | Capture | CaptureDone | CenterMoved | SendSync | ListenSync | AdjustClock | SetClockRate

@@ -1,14 +1,20 @@
 """The Reconfiguration Manager (thesis §4.2.5): one camera's layer-1 to layer-3 cores together.
 
-It owns the neighborhood cache and the transport manager (layer 1), and DRofACN and ENRA
-(layer 3, running the mapping engine and pose manager of layer 2), routes every input to the
-cores that need it, merges their timers and collects their actions. The daemon and the
+It owns the neighborhood cache and the transport manager (layer 1), DRofACN and ENRA
+(layer 3, running the mapping engine and pose manager of layer 2) and — for a camera with
+frames — the clock's resynchronisation task
+(:class:`~acn_mw.layer3_coordination.clock_sync.ClockSyncManager`, ACFSync); it routes every
+input to the cores that need it, merges their timers and collects their actions. DRofACN
+runs throughout, whatever the clock task does (§4.2.5's two system goals). The daemon and the
 discrete-event simulator drive this very object the same way:
 
     manager.start(now)
-    manager.handle_…(now, …)            # messages, drive events, capture results
+    manager.handle_…(now, …)            # messages, drive events, capture results, frames
     manager.handle_timer(now)           # when now >= manager.get_timer()
     for action in manager.drain_actions(now): execute(action)
+
+A camera whose ``[frames] source`` is ``none`` (every camera of the simulator) has no clock
+task: ``clock_sync`` is None and costs nothing.
 
 Sans-IO: no clock, no sockets, no randomness.
 """
@@ -23,6 +29,7 @@ from acn_mw.layer1_comm.neighborhood import NeighborhoodCache
 from acn_mw.layer1_comm.transport import TransportManager
 from acn_mw.layer1_comm.wire import TIM, Heartbeat, timestamp_ms, to_cdeg
 from acn_mw.layer3_coordination.actions import Action, CenterMoved, Send
+from acn_mw.layer3_coordination.clock_sync import ClockSyncManager
 from acn_mw.layer3_coordination.drofacn import DRofACN
 from acn_mw.layer3_coordination.enra import Enra
 from acn_mw.layer3_coordination.states import State
@@ -42,6 +49,8 @@ class ReconfigurationManager:
         self._expire_at: float | None = None
         self._actions: list[Action] = []
         self.dropped_out_of_range = 0
+        self.clock_sync = ClockSyncManager(cfg.id, cfg.acfsync) \
+            if cfg.acfsync.enabled and cfg.frames.source != "none" else None
 
     # --- state the drivers read --------------------------------------------------------
 
@@ -69,17 +78,23 @@ class ReconfigurationManager:
         self.transport.start(now)
         if self.enra is not None:
             self.enra.start(now)
+        if self.clock_sync is not None:
+            self.clock_sync.start(now)
         self._expire_at = now + self.cfg.timers.heartbeat_s  # Alg. 1 l. 17 runs with the heartbeat
 
     def get_timer(self) -> float | None:
         times = [self.drofacn.get_timer(), self.transport.get_timer(), self._expire_at,
-                 self.enra.get_timer() if self.enra else None]
+                 self.enra.get_timer() if self.enra else None,
+                 self.clock_sync.get_timer() if self.clock_sync else None]
         return min((t for t in times if t is not None), default=None)
 
     def handle_timer(self, now: float) -> None:
         if self._expire_at is not None and now >= self._expire_at:
-            self.neighbours.expire(now)
+            if self.neighbours.expire(now):
+                self._neighbourhood_changed(now)
             self._expire_at = now + self.cfg.timers.heartbeat_s
+        if self.clock_sync is not None:
+            self.clock_sync.handle_timer(now)
         if self.enra is not None:
             center = self.enra.handle_timer(now)
             if center is not None:
@@ -95,6 +110,8 @@ class ReconfigurationManager:
             else:
                 self._actions.append(action)
         self._actions.extend(Send(m) for m in self.transport.drain())
+        if self.clock_sync is not None:
+            self._actions.extend(self.clock_sync.drain_actions())
         out, self._actions = self._actions, []
         return out
 
@@ -103,7 +120,8 @@ class ReconfigurationManager:
     def handle_heartbeat(self, now: float, hb: Heartbeat) -> None:
         if hb.sender_id == self.node_id or not self._in_range(hb.com_x_mm / 1000.0, hb.com_y_mm / 1000.0):
             return
-        self.neighbours.on_heartbeat(now, hb)
+        if self.neighbours.on_heartbeat(now, hb):
+            self._neighbourhood_changed(now)
 
     def handle_tim(self, now: float, tim: TIM, sender_id: int | None) -> None:
         """A TIM from a perceiver (``sender_id`` None) or from camera ``sender_id``."""
@@ -133,7 +151,8 @@ class ReconfigurationManager:
 
     def handle_neighbour_left(self, now: float, node_id: int) -> None:
         """The neighbour's liveliness token was withdrawn: forget it at once."""
-        self.neighbours.remove(node_id)
+        if self.neighbours.remove(node_id):
+            self._neighbourhood_changed(now)
 
     def handle_pose(self, now: float, x: float, y: float, vx: float, vy: float, orientation_deg: float) -> None:
         self.drofacn.handle_pose(now, x, y, vx, vy, orientation_deg)
@@ -144,7 +163,23 @@ class ReconfigurationManager:
     def handle_capture_result(self, now: float, target_id: int, success: bool) -> None:
         self.drofacn.handle_capture_result(now, target_id, success)
 
+    def handle_frame(self, now: float, frame) -> None:
+        """A camera frame (ndarray) exposed at local-clock ``now``: ACFSync's input (§5.3).
+
+        While DRofACN drives the camera (MOVING) the frame counts as Moving: no events."""
+        if self.clock_sync is not None:
+            self.clock_sync.handle_frame(now, frame, self.drofacn.state is State.MOVING)
+
+    def handle_sync(self, now: float, data: bytes, sender_id: int | None) -> None:
+        """Bytes heard on a view neighbour's ``acn/<net>/sync/<id>`` (Alg. 10–11)."""
+        if self.clock_sync is not None:
+            self.clock_sync.handle_sync(now, data, sender_id)
+
     # --- internals ---------------------------------------------------------------------
+
+    def _neighbourhood_changed(self, now: float) -> None:
+        if self.clock_sync is not None:
+            self.clock_sync.set_neighbours_in_range(now, {n.node_id for n in self.neighbours.neighbours()})
 
     def _in_range(self, x: float, y: float) -> bool:
         cx, cy = self.center

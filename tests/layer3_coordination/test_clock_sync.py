@@ -1,0 +1,222 @@
+"""The Reconfiguration Manager's clock task (§4.2.5, §3.1.3; Alg. 10–11), hand-advanced ``now``."""
+
+import math
+
+import numpy as np
+import pytest
+
+from acn_mw.config.node import NodeConfig
+from acn_mw.layer1_comm.wire import Heartbeat
+from acn_mw.layer3_coordination.acfsync.cooperative import State as CoopState
+from acn_mw.layer3_coordination.acfsync.resync import Mode
+from acn_mw.layer3_coordination.acfsync.saliency import MotionState
+from acn_mw.layer3_coordination.actions import (
+    AdjustClock,
+    ListenSync,
+    MoveTo,
+    Send,
+    SendSync,
+)
+from acn_mw.layer3_coordination.manager import ReconfigurationManager
+from acn_mw.sim.beacon_video import BeaconRenderer, BeaconScene
+from acn_mw.sim.scenes import background, circle_camera
+
+from .helpers import config, request
+
+T = 0.040
+OFFSET_FRAMES = 7
+
+
+def with_frames(cfg: NodeConfig, **acfsync) -> NodeConfig:
+    data = cfg.model_dump()
+    data["frames"] = {"source": "file", "uri": "view.mkv"}
+    data["acfsync"] = {**data["acfsync"], **acfsync}
+    return NodeConfig.model_validate(data)
+
+
+def noise_frames(n, seed=0):
+    """A still camera: the same view with fresh sensor noise in every frame (so none is a duplicate)."""
+    rng = np.random.default_rng(seed)
+    still = background(circle_camera(0.0)).astype(np.float32)
+    for _ in range(n):
+        yield np.clip(still + rng.normal(0, 2.0, still.shape), 0, 255).astype(np.uint8)
+
+
+class Camera:
+    """One camera's driver: a local clock as an offset to true time, the manager, what it did."""
+
+    def __init__(self, cfg, offset_s):
+        self.m = ReconfigurationManager(cfg)
+        self.offset = offset_s
+        self.adjustments, self.heartbeats, self.moves = [], 0, 0
+        self.m.start(self.local(0.0))
+
+    def local(self, t):
+        return t + self.offset
+
+    def step(self, t, wire, other_id):
+        now = self.local(t)
+        deadline = self.m.get_timer()
+        if deadline is not None and now >= deadline:
+            self.m.handle_timer(now)
+        for action in self.m.drain_actions(now):
+            if isinstance(action, SendSync):
+                wire.append((t + 0.004, other_id, self.m.node_id, action.message.encode()))
+            elif isinstance(action, AdjustClock):
+                self.offset += action.delta_s
+                self.adjustments.append(action)
+            elif isinstance(action, Send) and isinstance(action.message, Heartbeat):
+                self.heartbeats += 1
+            elif isinstance(action, MoveTo):
+                self.moves += 1
+
+
+def run_pair(views, a_cfg, b_cfg, b_offset):
+    a, b = Camera(a_cfg, 100.0), Camera(b_cfg, 100.0 + b_offset)
+    wire = []  # (deliver at true time, to, from, bytes)
+    for k in range(len(views[0])):
+        t = k * T
+        for cam, other, frame in ((a, b, views[0][k]), (b, a, views[1][k])):
+            for msg in [w for w in wire if w[0] <= t and w[1] == cam.m.node_id]:
+                wire.remove(msg)
+                cam.m.handle_sync(cam.local(t), msg[3], msg[2])
+            cam.m.handle_frame(cam.local(t), frame)
+            cam.step(t, wire, other.m.node_id)
+    return a, b
+
+
+def test_two_managers_agree_on_seven_frames_and_correct_their_clocks(two_views):
+    a_cfg = with_frames(config(0), view_neighbours=[1])
+    b_cfg = with_frames(config(1), view_neighbours=[0])
+    a, b = run_pair(two_views, a_cfg, b_cfg, OFFSET_FRAMES * T)
+    ok = [[r for r in cam.m.clock_sync.measurements if r["ok"]] for cam in (a, b)]
+    assert ok[0] and ok[1], (a.m.clock_sync.measurements, b.m.clock_sync.measurements)
+    # One exchange: both computed θ from the same two curves; B's clock is 7 ± 1 frames ahead.
+    assert {ok[0][0]["role"], ok[1][0]["role"]} == {"initiator", "responder"}
+    assert ok[0][0]["offset_s"] == pytest.approx(ok[1][0]["offset_s"])
+    assert abs(ok[0][0]["peer_offset_frames"] - OFFSET_FRAMES) <= 1.0
+    assert abs(ok[1][0]["peer_offset_frames"] + OFFSET_FRAMES) <= 1.0
+    # Split correction: each stepped half; the clocks now agree to within a frame.
+    assert len(a.adjustments) == 1 and len(b.adjustments) == 1
+    assert a.adjustments[0].delta_s == pytest.approx(-b.adjustments[0].delta_s)
+    assert abs(b.offset - a.offset) <= T
+    # The next resynchronisation is due δ/ρ = 4,000 s later; DRofACN's heartbeats went on.
+    for cam in (a, b):
+        sync = cam.m.clock_sync
+        assert sync.scheduler.last_mode is Mode.COOPERATIVE
+        assert sync.scheduler.get_timer() == pytest.approx(sync.scheduler.last_sync + 4000.0)
+        assert cam.heartbeats >= 2
+        assert sync.coop.state is CoopState.IDLE
+
+
+def test_without_frames_there_is_no_clock_task_and_drofacn_runs():
+    m = ReconfigurationManager(config(0))  # [frames] source = "none", as every grid config
+    assert m.cfg.acfsync.enabled and m.clock_sync is None
+    m.start(0.0)
+    m.handle_frame(0.0, np.zeros((288, 352, 3), np.uint8))  # ignored
+    m.handle_sync(0.0, b"\x81\xa1v\x01", 1)  # ignored
+    m.handle_tim(0.0, request(7, -2.0, 12.5, 0.0), None)  # a target walking +x at 1.5 m/s
+    m.handle_tim(1.0, request(7, -0.5, 12.5, 1.0), None)
+    m.handle_timer(1.0)
+    actions = m.drain_actions(1.0)
+    assert any(isinstance(x, MoveTo) for x in actions)
+    assert not any(isinstance(x, (SendSync, ListenSync, AdjustClock)) for x in actions)
+
+
+def test_a_moving_camera_does_not_listen_and_an_idle_scheduler_is_no_timer():
+    cfg = with_frames(config(0), view_neighbours=[1])
+    m = ReconfigurationManager(cfg)
+    m.start(0.0)
+    assert m.drain_actions(0.0) == [ListenSync(frozenset({1}))]
+    sync = m.clock_sync
+    frames = noise_frames(130)
+    # DRofACN drives the camera (a target was scheduled): every frame counts as Moving.
+    m.handle_tim(0.0, request(7, -2.0, 12.5, 0.0), None)
+    m.handle_tim(1.0, request(7, -0.5, 12.5, 1.0), None)
+    m.handle_timer(1.0)
+    assert any(isinstance(x, MoveTo) for x in m.drain_actions(1.0))
+    for k in range(75):
+        m.handle_frame(1.0 + k * T, next(frames))
+    assert m.state.name == "MOVING"
+    assert sync.meter.state is MotionState.MOVING and sync.coop.state is CoopState.IDLE
+    # The scheduler is due but cannot act: it gives no timer in the past (no busy loop).
+    assert sync.get_timer() is None
+    # At rest (the target arrived, observed, processed) the still view calms the meter: after
+    # listen_after_s the camera is Listening and the cooperative core is armed with camera 1.
+    m.handle_arrived(3.5)
+    m.handle_capture_result(4.5, 7, True)
+    for k in range(55):
+        now = 4.6 + k * T
+        if m.get_timer() <= now:
+            m.handle_timer(now)
+        m.handle_frame(now, next(frames))
+    assert m.state.name == "IDLE"
+    assert sync.meter.state is MotionState.LISTENING
+    assert sync.coop.state is CoopState.ARMED and sync.coop.peer == 1
+    assert sync.scheduler.mode is Mode.COOPERATIVE
+
+
+def test_view_neighbours_default_to_the_neighbours_in_range():
+    m = ReconfigurationManager(with_frames(config(0)))
+    m.start(0.0)
+    assert m.clock_sync.view_neighbours == frozenset()
+    m.handle_heartbeat(0.1, Heartbeat(1, 1, 0, 37_500, 12_500, 0, 0, 4800, 12_500, 37_500, 12_500))
+    assert m.clock_sync.view_neighbours == {1}
+    assert ListenSync(frozenset({1})) in m.drain_actions(0.1)
+    m.handle_neighbour_left(0.2, 1)
+    assert m.clock_sync.view_neighbours == frozenset()
+    assert ListenSync(frozenset()) in m.drain_actions(0.2)
+
+
+def test_bad_sync_bytes_are_counted_not_raised():
+    m = ReconfigurationManager(with_frames(config(0), view_neighbours=[1]))
+    m.start(0.0)
+    m.handle_sync(0.1, b"\xc1 not msgpack", 1)
+    m.handle_sync(0.2, b"\x80", 1)
+    assert m.clock_sync.report()["bad_messages"] == 2
+
+
+def test_beacon_in_view_sets_the_clock_by_mode_1():
+    scene = BeaconScene()
+    start = 43_200.0  # beacon time of the first frame: noon
+    renderer = BeaconRenderer(scene, start, int(4.5 * scene.fps), np.random.default_rng(3))
+    m = ReconfigurationManager(with_frames(config(0), beacon_in_view=True))
+    local0 = 50_000.0  # the camera's clock is 6,800 s off
+    m.start(local0)
+    for j in range(renderer.frames):
+        m.handle_frame(local0 + j / scene.fps, renderer.frame(j))
+        adjust = [x for x in m.drain_actions(local0 + j / scene.fps) if isinstance(x, AdjustClock)]
+        if adjust:
+            break
+    (step,) = adjust
+    assert step.mode == "beacon"
+    exposure0 = renderer.exposure_start(0)  # beacon time at which frame 0's exposure starts
+    assert abs(local0 + step.delta_s - exposure0) < 1.0 / scene.fps
+    sync = m.clock_sync
+    assert sync.scheduler.last_mode is Mode.BEACON and sync.scheduler.clock_is_reference(local0 + 10.0)
+    assert sync.receiver is None  # decoding stops until the next resynchronisation
+
+
+def test_failed_beacon_falls_back_to_mode_2_once():
+    cfg = with_frames(config(0), view_neighbours=[1], beacon_in_view=True, beacon_timeout_s=1.0, retry_s=1.0,
+                      listen_after_s=0.5)
+    m = ReconfigurationManager(cfg)
+    m.start(0.0)
+    sync = m.clock_sync
+    assert sync.scheduler.mode is Mode.BEACON and sync.receiver is not None
+    frames = noise_frames(80)  # no beacon in these
+    modes = []
+    for k in range(80):
+        now = k * T
+        if m.get_timer() <= now:
+            m.handle_timer(now)
+        m.handle_frame(now, next(frames))
+        modes.append(sync.scheduler.mode)
+    # mode 1 for 1 s, a failed attempt, then (1 s later) mode 2 with the view neighbour.
+    assert modes[0] is Mode.BEACON and Mode.COOPERATIVE in modes
+    assert modes.index(Mode.COOPERATIVE) * T == pytest.approx(2.0, abs=2 * T)
+    assert sync.coop.state is CoopState.ARMED
+    failures = [r for r in sync.measurements if not r["ok"]]
+    assert failures[0]["mode"] == "beacon" and failures[0]["reason"] == "no beacon frame decoded"
+    assert math.isclose(sync.scheduler.get_timer(), modes.index(Mode.COOPERATIVE) * T + max(1.0, 5.0 + 6.0),
+                        abs_tol=2 * T)
