@@ -8,7 +8,14 @@ The four layers on one asyncio loop:
   the simulator runs, fed from the queue and its timer, in local-clock time;
 - Layer 0: the actuator client of the socket protocol (``[actuator] address``), whose
   ``arrived`` events reach DRofACN as ``targetDestinationReached``; captures are judged by the
-  simulated plant over Zenoh (``acn/<net>/capture/<id>``) when the driver is ``sim``.
+  simulated plant over Zenoh (``acn/<net>/capture/<id>``) when the driver is ``sim``;
+- the frame source (``[frames]``), read in a thread of its own, for ACFSync: each frame is
+  stamped with the host's monotonic clock when it is exposed and handed to the manager on the
+  loop in local-clock time (the local clock read then, less the frame's age at the clock's
+  rate), so a clock step between exposure and processing moves queued frames with it; the
+  manager's clock corrections (``AdjustClock``, ``SetClockRate``) are applied to the node's
+  :class:`~acn_mw.layer0_sensing.clock.LocalClock` at once and logged. A ``file`` is played
+  as live (:mod:`acn_mw.layer0_sensing.live`). A node without frames never synchronises.
 
 SIGTERM / SIGINT: withdraw the liveliness token, stop the drive, flush the bag, close, exit 0.
 """
@@ -20,22 +27,48 @@ import asyncio
 import json
 import logging
 import math
+import queue
 import signal
 import sys
+import threading
+import time
 from pathlib import Path
+
+import cv2
 
 from acn_mw.config.base import ConfigError, load_toml
 from acn_mw.config.node import NodeConfig
 from acn_mw.layer0_sensing.clock import LocalClock
+from acn_mw.layer0_sensing.frames import FrameSource, open_source
+from acn_mw.layer0_sensing.live import HostClock, LivePlayback, start_instant
 from acn_mw.layer1_comm import keys
 from acn_mw.layer1_comm.messages import CaptureJudgement, CenterOfMovementUpdate
-from acn_mw.layer1_comm.wire import TIM, DecodeError, Heartbeat
-from acn_mw.layer3_coordination.actions import Capture, CaptureDone, CenterMoved, MoveTo, Send, Stop
+from acn_mw.layer1_comm.wire import TIM, DecodeError, EncodeError, Heartbeat
+from acn_mw.layer3_coordination.actions import (
+    AdjustClock,
+    Capture,
+    CaptureDone,
+    CenterMoved,
+    ListenSync,
+    MoveTo,
+    Send,
+    SendSync,
+    SetClockRate,
+    Stop,
+)
 from acn_mw.layer3_coordination.manager import ReconfigurationManager
 
 log = logging.getLogger("acn.node")
 
 ARRIVAL_TOLERANCE_M = 0.05
+
+
+class _Monotonic:
+    """The frame thread's stamp: the host's monotonic clock, turned into local time on the loop."""
+
+    @staticmethod
+    def now() -> float:
+        return time.monotonic()
 
 
 class Node:
@@ -57,6 +90,11 @@ class Node:
         self._tasks: set[asyncio.Task] = set()
         self._drive_lost = False
         self.neighbours_seen: set[int] = set()
+        self.source: FrameSource | None = None
+        self.frames: queue.Queue = queue.Queue(maxsize=cfg.frames.queue_frames)
+        self.frames_dropped = 0
+        self._frames_stop = threading.Event()
+        self._frame_thread: threading.Thread | None = None
 
     # --- start and stop -------------------------------------------------------------------
 
@@ -83,8 +121,35 @@ class Node:
         log.info("started: center (%.1f, %.1f) m, a_r %.1f m, actuator %s %s",
                  *self.manager.center, self.cfg.actuation.actuation_radius_m,
                  self.cfg.actuator.driver, self.cfg.actuator.address)
+        if self.manager.clock_sync is not None:
+            # One OpenCV worker: the saliency of a CIF frame takes ~7 ms on one core, and
+            # OpenCV's pool of spinning workers would compete with the other nodes of the host.
+            cv2.setNumThreads(1)
+            self.source = await self.loop.run_in_executor(None, self._open_source)
+            self._frame_thread = threading.Thread(target=self._read_frames, name="frames", daemon=True)
+            self._frame_thread.start()
+        elif self.cfg.frames.source != "none":
+            log.info("frames not read: acfsync.enabled is false")
+
+    def _open_source(self) -> FrameSource:
+        f = self.cfg.frames
+        if f.source != "file":
+            source = open_source(f.source, f.uri, _Monotonic(), f.fps)
+            log.info("frames from %s %s", f.source, f.uri)
+            return source
+        host = HostClock()
+        start = start_instant(host.now(), f.start_at, f.start_align_s)
+        source = LivePlayback(f.uri, _Monotonic(), start, f.fps, host, loop=f.loop, wait=self._frames_stop.wait)
+        log.info("playing %s as live at %g fps from host time %.3f (in %.1f s)", f.uri, f.fps, start,
+                 start - host.now())
+        return source
 
     async def stop(self) -> None:
+        self._frames_stop.set()
+        if self._frame_thread is not None:
+            await self.loop.run_in_executor(None, self._frame_thread.join, 5.0)
+        if self.source is not None:
+            self.source.close()
         if self.link is not None:
             self.link.close()  # the liveliness token goes first
         if self.actuator is not None:
@@ -109,6 +174,34 @@ class Node:
     def _on_actuator_event(self, event) -> None:
         self.inbox.put_nowait(("drive", event))
 
+    def _read_frames(self) -> None:
+        """The frame thread: read, queue (drop when the cores fall behind), wake the loop."""
+        while not self._frames_stop.is_set():
+            try:
+                frame = self.source.read()
+            except Exception as exc:  # a broken stream must not take the camera's other layers down
+                log.error("frame source failed: %s", exc)
+                return
+            if frame is None:
+                if not self._frames_stop.is_set():
+                    log.info("frame source ended")
+                return
+            try:
+                self.frames.put_nowait(frame)
+            except queue.Full:
+                if not self.frames_dropped:
+                    log.warning("frames dropped: the cores fall behind (further drops are counted)")
+                self.frames_dropped += 1
+                continue
+            try:
+                self.loop.call_soon_threadsafe(self.inbox.put_nowait, ("frame",))
+            except RuntimeError:  # the loop is closed: the node is stopping
+                return
+
+    def _local_time(self, monotonic_s: float) -> float:
+        """Local-clock time of a monotonic-clock instant, in the clock's current time base."""
+        return self.clock.now() - (time.monotonic() - monotonic_s) * self.clock.rate
+
     def _dispatch(self, item, now: float) -> None:
         kind = item[0]
         m = self.manager
@@ -124,6 +217,12 @@ class Node:
                 m.handle_tim(now, message, sender)
             elif isinstance(message, CenterOfMovementUpdate):
                 m.handle_com(now, message)
+            elif channel == "sync":
+                m.handle_sync(now, message, sender)
+        elif kind == "frame":  # one token per frame: messages heard meanwhile keep their turn
+            frame = self.frames.get_nowait()
+            m.handle_frame(self._local_time(frame.capture_time), frame.image)
+            self._execute(m.drain_actions(now))  # a clock step applies before the next frame's stamp
         elif kind == "left":
             if item[1] in m.neighbours:
                 log.info("neighbour %d left", item[1])
@@ -159,10 +258,10 @@ class Node:
                 item = await asyncio.wait_for(self.inbox.get(), timeout=wait)
             except TimeoutError:
                 item = None
-            now = self.clock.now()
             while item is not None:
-                self._dispatch(item, now)
+                self._dispatch(item, self.clock.now())
                 item = self.inbox.get_nowait() if not self.inbox.empty() else None
+            now = self.clock.now()
             if deadline is not None and now >= deadline:
                 if self.actuator is not None:
                     await self._query_pose()
@@ -202,6 +301,32 @@ class Node:
                          "success" if action.success else "failed")
             elif isinstance(action, CenterMoved):
                 self.link.place((action.x, action.y), self.manager.perceiver_id)
+            elif isinstance(action, SendSync):
+                try:
+                    self.link.send_sync(action.message.encode())
+                except EncodeError as exc:
+                    log.warning("sync message not sent: %s", exc)
+            elif isinstance(action, ListenSync):
+                self.link.listen_sync(action.node_ids)
+                log.info("view neighbours: %s", sorted(action.node_ids) or "none")
+            elif isinstance(action, AdjustClock):
+                self.clock.adjust(action.delta_s)
+                peer = f" with camera {action.peer_id}" if action.peer_id is not None else ""
+                log.info("clock stepped %+.4f s (%s%s, offset measured %+.4f s); clock offset now %+.4f s",
+                         action.delta_s, action.mode, peer, action.offset_s, self.clock.offset_s)
+            elif isinstance(action, SetClockRate):
+                self.clock.set_rate(self.clock.rate * action.factor)
+                log.info("clock rate corrected by %+.3f ppm (drift measured %+.3f ppm); rate now %.9f",
+                         (action.factor - 1) * 1e6, action.drift_ppm, self.clock.rate)
+
+    def sync_stats(self) -> dict | None:
+        """The clock task's measurements and the final clock, for ``--stats``; None without one."""
+        if self.manager.clock_sync is None:
+            return None
+        out = self.manager.clock_sync.report()
+        out["frames_dropped"] = self.frames_dropped
+        out["frames_skipped"] = getattr(self.source, "skipped", 0)
+        return out
 
     def _spawn(self, coroutine, what: str) -> None:
         if coroutine is None:
@@ -241,7 +366,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="acn-node", description="One camera's daemon of an Active Camera Network.")
     parser.add_argument("--id", type=int, required=True, help="camera id; must match the config's id")
     parser.add_argument("--config", required=True, help="the node's TOML config (see acn config grid)")
-    parser.add_argument("--stats", metavar="FILE", help="write the node's message counters here as JSON on exit")
+    parser.add_argument("--stats", metavar="FILE",
+                        help="write the node's message counters, clock and ACFSync measurements here as JSON on exit")
     parser.add_argument("--trace-latency", action="store_true",
                         help="stamp camera-to-camera messages and record delivery latency in the stats (same host)")
     return parser
@@ -263,6 +389,8 @@ async def _amain(cfg: NodeConfig, stats_path: str | None, trace_latency: bool) -
         stats = node.link.stats()
         stats["dropped_out_of_range"] = node.manager.dropped_out_of_range
         stats["neighbours_seen"] = sorted(node.neighbours_seen)
+        stats["clock"] = {"offset_s": node.clock.offset_s, "rate": node.clock.rate}
+        stats["sync"] = node.sync_stats()
         await node.stop()
         if stats_path:
             Path(stats_path).write_text(json.dumps(stats), encoding="utf-8")

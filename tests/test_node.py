@@ -1,4 +1,4 @@
-"""``acn-node`` as a real process: config errors, liveliness, heartbeats, SIGTERM, injected loss."""
+"""``acn-node`` as a real process: config errors, liveliness, heartbeats, SIGTERM, injected loss, no frames."""
 
 import json
 import signal
@@ -89,5 +89,8 @@ def test_liveliness_heartbeats_sigterm_and_loss(tmp_path):
     stats_a = json.loads((tmp_path / "a.json").read_text())
     stats_b = json.loads((tmp_path / "b.json").read_text())
     assert stats_a["neighbours_seen"] == [1]  # heard node 1
+    # No frames (the grid's [frames] source = "none"): no clock task, no sync traffic, clock untouched.
+    assert stats_a["sync"] is None and "sync" not in stats_a["sent"] and "sync" not in stats_a["received"]
+    assert stats_a["clock"] == {"offset_s": 0.0, "rate": 1.0}
     assert stats_b["neighbours_seen"] == []  # 100 % camera-to-camera loss: heard nobody
     assert stats_b["dropped_by_loss"]["hb"] == stats_b["received"]["hb"] > 0

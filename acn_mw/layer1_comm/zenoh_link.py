@@ -4,12 +4,17 @@
 ``acn/<net>/<hb|tim|com>/<cell>/<id>`` for the cell of its center of movement, subscribes to
 the 3×3 cells around it and to its perceiver's channel ``acn/<net>/tr/<p>``, and moves all of
 that when ENRA moves the center. It holds a liveliness token ``acn/<net>/node/<id>/alive`` and
-watches the others', so a departed neighbour is noticed at once.
+watches the others', so a departed neighbour is noticed at once. A camera with frames also
+publishes ACFSync mode 2 messages on ``acn/<net>/sync/<id>`` and hears its view neighbours'
+(:meth:`NodeLink.listen_sync`: one subscription per neighbour, so sync traffic stays as local
+as the neighbourhood); those are handed over as bytes, for the cooperative core decodes and
+counts them itself.
 
 Received bytes are decoded here (Zenoh's threads) and handed to ``deliver`` as
 ``(channel, sender, message)``; bad bytes are counted and logged once per sender, never
 raised. The fault-injection harness lives here too: each received message of a channel is
-dropped with that channel's loss probability, drawn from a seeded generator, and counted.
+dropped with that channel's loss probability (sync messages: the camera-to-camera one), drawn
+from a seeded generator, and counted.
 
 With ``trace_latency`` every camera-to-camera message carries the host's monotonic send time
 (ns) as a Zenoh attachment — beside the payload, which stays 40 or 30 bytes — and receivers on
@@ -38,7 +43,12 @@ log = logging.getLogger("acn.link")
 SEND_TIME = struct.Struct(">q")  # attachment: host monotonic clock at send, ns
 MAX_LATENCY_SAMPLES = 200_000
 
-DECODERS = {"hb": Heartbeat.decode, "tim": TIM.decode, "com": CenterOfMovementUpdate.decode, "tr": TIM.decode}
+def _raw(data: bytes) -> bytes:
+    return data
+
+
+DECODERS = {"hb": Heartbeat.decode, "tim": TIM.decode, "com": CenterOfMovementUpdate.decode, "tr": TIM.decode,
+            "sync": _raw}
 
 
 class NodeLink:
@@ -51,7 +61,7 @@ class NodeLink:
         self.deliver = deliver
         self.neighbour_left = neighbour_left
         self.loss = {"hb": cfg.faults.loss_c2c, "tim": cfg.faults.loss_c2c, "com": cfg.faults.loss_c2c,
-                     "tr": cfg.faults.loss_perceiver}
+                     "sync": cfg.faults.loss_c2c, "tr": cfg.faults.loss_perceiver}
         self._rng = np.random.default_rng(cfg.faults.seed)
         self._lock = threading.Lock()
         self.received: Counter[str] = Counter()
@@ -69,6 +79,8 @@ class NodeLink:
         self._alive_sub = session.liveliness().declare_subscriber(
             f"acn/{self.net}/node/*/alive", self._on_alive, history=True)
         self._capture_pub = session.declare_publisher(keys.capture_key(self.net, self.node_id))
+        self._sync_pub: zenoh.Publisher | None = None
+        self._sync_subs: dict[int, zenoh.Subscriber] = {}
 
     # --- where the node is ---------------------------------------------------------------
 
@@ -105,6 +117,21 @@ class NodeLink:
     def report_capture(self, report: CaptureReport) -> None:
         self._capture_pub.put(report.encode())
 
+    def send_sync(self, data: bytes) -> None:
+        """An encoded SyncRequest / SyncReply on the camera's own sync key."""
+        if self._sync_pub is None:
+            self._sync_pub = self.session.declare_publisher(keys.sync_key(self.net, self.node_id))
+        self._sync_pub.put(data)
+        self.sent["sync"] += 1
+
+    def listen_sync(self, node_ids: frozenset[int]) -> None:
+        """Hear exactly these cameras' sync keys (the view neighbours)."""
+        for node_id in set(self._sync_subs) - node_ids:
+            self._sync_subs.pop(node_id).undeclare()
+        for node_id in sorted(node_ids - set(self._sync_subs)):
+            self._sync_subs[node_id] = self.session.declare_subscriber(
+                keys.sync_key(self.net, node_id), self._handler("sync"))
+
     # --- receiving (Zenoh's threads) ---------------------------------------------------------
 
     def _handler(self, channel: str) -> Callable[[zenoh.Sample], None]:
@@ -115,7 +142,7 @@ class NodeLink:
             sender = keys.parse_sender(key)
             if channel != "tr" and sender == self.node_id:
                 return  # our own broadcast
-            if self.trace_latency and channel != "tr" and sample.attachment is not None:
+            if self.trace_latency and channel in self.latencies_ms and sample.attachment is not None:
                 sent = SEND_TIME.unpack_from(sample.attachment.to_bytes())[0]
                 samples = self.latencies_ms[channel]
                 if len(samples) < MAX_LATENCY_SAMPLES:
@@ -163,4 +190,8 @@ class NodeLink:
             sub.undeclare()
         for pub in self._publishers.values():
             pub.undeclare()
+        for sub in self._sync_subs.values():
+            sub.undeclare()
+        if self._sync_pub is not None:
+            self._sync_pub.undeclare()
         self._capture_pub.undeclare()

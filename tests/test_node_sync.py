@@ -1,0 +1,115 @@
+"""Two ``acn-node`` processes synchronise their clocks over Zenoh from two views of one scene
+(issue 7 items 3, 6, 8: Alg. 10–11 on ``acn/<net>/sync/<id>``, the Reconfiguration Manager's
+recovery task, the local clock corrected)."""
+
+import json
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import cv2
+import pytest
+
+from acn_mw.config.base import to_toml
+from acn_mw.config.grid import node_config
+from acn_mw.config.node import NodeConfig, ZenohSection
+from acn_mw.config.scenario import ScenarioConfig
+from acn_mw.layer1_comm.session import free_tcp_port, wait_for_tcp
+
+FPS = 25.0
+OFFSET_FRAMES = 7
+START_MARGIN_S = 8.0
+"""Frame 0 is exposed this long after the nodes are launched: time to import and connect."""
+
+
+def write_view(path, frames):
+    h, w = frames[0].shape[:2]
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"FFV1"), FPS, (w, h))
+    assert writer.isOpened()
+    for frame in frames:
+        writer.write(frame)
+    writer.release()
+
+
+def write_config(tmp_path, k, endpoint, view, start_at, offset_s):
+    cfg = node_config(ScenarioConfig(grid=2, area_m=50.0), k, network="tsync", zenoh=ZenohSection(connect=[endpoint]))
+    data = cfg.model_dump(mode="json")
+    data["actuator"] = {"driver": "none"}
+    data["frames"] = {"source": "file", "uri": str(view), "fps": FPS, "start_at": start_at, "loop": False}
+    data["clock"] = {"offset_s": offset_s}
+    data["acfsync"]["view_neighbours"] = [1 - k]
+    path = tmp_path / f"cam{k}.toml"
+    path.write_text(to_toml(NodeConfig.model_validate(data).model_dump(mode="json")))
+    return path
+
+
+class Node:
+    def __init__(self, path, k, stats):
+        self.stats_path = stats
+        self.proc = subprocess.Popen([sys.executable, "-m", "acn_mw.node", "--id", str(k), "--config", str(path),
+                                      "--stats", str(stats)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     text=True)
+        self.lines: list[str] = []
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.append(line)
+
+    def logged(self, text):
+        return any(text in line for line in self.lines)
+
+    def stop(self):
+        self.proc.send_signal(signal.SIGTERM)
+        self.proc.wait(30)
+        self.reader.join(10)
+        return "".join(self.lines)
+
+
+@pytest.mark.multiprocess
+def test_two_nodes_agree_on_seven_frames_and_correct_their_clocks(tmp_path, two_views):
+    views = [tmp_path / "view0.mkv", tmp_path / "view1.mkv"]
+    for path, frames in zip(views, two_views):
+        write_view(path, frames)
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    router = subprocess.Popen([sys.executable, "-m", "acn_mw.cli", "router", "--listen", endpoint],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    nodes = []
+    try:
+        assert wait_for_tcp(endpoint, 30.0)
+        start_at = (time.time() + START_MARGIN_S) % 86_400
+        offsets = [0.0, OFFSET_FRAMES / FPS]  # camera 1's clock is 7 frames (0.28 s) ahead
+        nodes = [Node(write_config(tmp_path, k, endpoint, views[k], start_at, offsets[k]), k, tmp_path / f"{k}.json")
+                 for k in (0, 1)]
+        deadline = time.monotonic() + START_MARGIN_S + len(two_views[0]) / FPS + 5.0
+        while time.monotonic() < deadline and not all(n.logged("synchronised with camera") for n in nodes):
+            if any(n.proc.poll() is not None for n in nodes):
+                break
+            time.sleep(0.2)
+        outputs = [n.stop() for n in nodes]
+    finally:
+        for n in nodes:
+            if n.proc.poll() is None:
+                n.proc.kill()
+        router.terminate()
+        router.wait(10)
+    for n, out in zip(nodes, outputs):
+        assert n.proc.returncode == 0, out
+    stats = [json.loads(n.stats_path.read_text()) for n in nodes]
+    ok = [[r for r in s["sync"]["measurements"] if r["ok"]] for s in stats]
+    assert ok[0] and ok[1], [line for out in outputs for line in out.splitlines() if "ACFSync" in line] + stats
+    # One exchange of Alg. 10–11: both correlated the same two curves; camera 1 is 7 ± 1 frames ahead.
+    assert {ok[0][0]["role"], ok[1][0]["role"]} == {"initiator", "responder"}
+    assert ok[0][0]["offset_s"] == pytest.approx(ok[1][0]["offset_s"])
+    assert abs(ok[0][0]["peer_offset_frames"] - OFFSET_FRAMES) <= 1.0, ok
+    assert abs(ok[1][0]["peer_offset_frames"] + OFFSET_FRAMES) <= 1.0, ok
+    # Each stepped its half: the clocks agree within a frame.
+    final = [s["clock"]["offset_s"] for s in stats]
+    assert abs(final[1] - final[0]) <= 1.0 / FPS, final
+    for k, out in enumerate(outputs):
+        assert f"node {k} INFO acn.node: clock stepped" in out
+        assert stats[k]["sync"]["frames"] > 100 and stats[k]["sync"]["frames_dropped"] == 0
+        assert stats[k]["sent"]["sync"] >= 1 and stats[k]["received"]["sync"] >= 1
