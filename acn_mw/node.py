@@ -104,6 +104,13 @@ class Node:
         from acn_mw.layer1_comm.session import open_session
         from acn_mw.layer1_comm.zenoh_link import NodeLink
 
+        if self.manager.clock_sync is not None:
+            # One OpenCV worker: the saliency of a CIF frame takes ~7 ms on one core, and
+            # OpenCV's pool of spinning workers would compete with the other nodes of the host.
+            cv2.setNumThreads(1)
+            self.source = await self.loop.run_in_executor(None, self._open_source)
+        elif self.cfg.frames.source != "none":
+            log.info("frames not read: acfsync.enabled is false")
         if self.cfg.actuator.driver != "none":
             from acn_mw.layer0_sensing.actuator_client import ActuatorClient
 
@@ -121,21 +128,15 @@ class Node:
         log.info("started: center (%.1f, %.1f) m, a_r %.1f m, actuator %s %s",
                  *self.manager.center, self.cfg.actuation.actuation_radius_m,
                  self.cfg.actuator.driver, self.cfg.actuator.address)
-        if self.manager.clock_sync is not None:
-            # One OpenCV worker: the saliency of a CIF frame takes ~7 ms on one core, and
-            # OpenCV's pool of spinning workers would compete with the other nodes of the host.
-            cv2.setNumThreads(1)
-            self.source = await self.loop.run_in_executor(None, self._open_source)
+        if self.source is not None:
             self._frame_thread = threading.Thread(target=self._read_frames, name="frames", daemon=True)
             self._frame_thread.start()
-        elif self.cfg.frames.source != "none":
-            log.info("frames not read: acfsync.enabled is false")
 
     def _open_source(self) -> FrameSource:
         f = self.cfg.frames
         if f.source != "file":
             source = open_source(f.source, f.uri, _Monotonic(), f.fps)
-            log.info("frames from %s %s", f.source, f.uri)
+            log.info("frames from %s%s", f.source, "" if f.source == "synthetic" else f" {f.uri}")
             return source
         host = HostClock()
         start = start_instant(host.now(), f.start_at, f.start_align_s)

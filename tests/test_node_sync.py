@@ -113,3 +113,11 @@ def test_two_nodes_agree_on_seven_frames_and_correct_their_clocks(tmp_path, two_
         assert f"node {k} INFO acn.node: clock stepped" in out
         assert stats[k]["sync"]["frames"] > 100 and stats[k]["sync"]["frames_dropped"] == 0
         assert stats[k]["sent"]["sync"] >= 1 and stats[k]["received"]["sync"] >= 1
+
+
+def test_a_missing_video_file_is_named(tmp_path):
+    path = write_config(tmp_path, 0, "tcp/127.0.0.1:7447", tmp_path / "nope.mkv", None, 0.0)
+    result = subprocess.run([sys.executable, "-m", "acn_mw.node", "--id", "0", "--config", str(path)],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert "nope.mkv" in result.stdout and "does not exist" in result.stdout and "Traceback" not in result.stdout

@@ -47,6 +47,9 @@ def perceiver_key(net: str, perceiver_id: int) -> str:
 
 
 def sync_key(net: str, node_id: int) -> str:
+    """``acn/<net>/sync/<id>``: camera ``id``'s ACFSync mode-2 requests and replies (Alg. 10–11).
+
+    Not by cell: a camera subscribes to its view neighbours' keys one by one."""
     return f"acn/{net}/sync/{node_id}"
 
 
