@@ -125,7 +125,7 @@ class ClockSyncManager:
         moving = sample.state is MotionState.MOVING
         if moving != self._moving:
             self._moving = moving
-            log.info("ACFSync: %s", "Moving" if moving else "Listening")
+            log.debug("ACFSync: %s", "Moving" if moving else "Listening")
             self._schedule(now, self.scheduler.set_moving(now, moving))
         self.coop.reference = self.scheduler.clock_is_reference(now)
         self._cooperative(now, self.coop.on_frame(now, sample))
