@@ -54,6 +54,7 @@ def cpu_rss(pid: int) -> tuple[float, int] | None:
 def run(grid: int, duration: float) -> dict:
     area = 25.0 * grid  # a_r = 12.5 m
     rate = 0.5 * area / 75.0
+    duration = max(duration, area / 1.5 + 30.0)  # counted targets must cross the area before the end
     workdir = tempfile.mkdtemp(prefix=f"bench-live-{grid}-")
     argv = [sys.executable, "-m", "acn_mw.cli", "up", "--grid", f"{grid}x{grid}", "--area", str(area),
             "--rate", str(rate), "--duration", str(duration), "--warmup", str(min(20.0, duration / 3)),
@@ -93,7 +94,8 @@ def run(grid: int, duration: float) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--grids", type=int, nargs="+", default=[3, 6])
-    parser.add_argument("--duration", type=float, default=60.0, help="scenario seconds per run (default 60)")
+    parser.add_argument("--duration", type=float, default=60.0,
+                        help="scenario seconds per run, at least the crossing time plus 30 s (default 60)")
     args = parser.parse_args()
     print(f"machine: {os.cpu_count()} cores; every process of a run shares them")
     for grid in args.grids:

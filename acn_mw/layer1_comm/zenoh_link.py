@@ -95,8 +95,11 @@ class NodeLink:
             pub.undeclare()
         self._subscribers, self._publishers = [], {}
         for channel in keys.CAMERA_CHANNELS:
+            # Express and interactive priority: sent at once, ahead of bulk traffic such as
+            # target requests — δ_lat bounds conflict resolution (§5.2.5).
             self._publishers[channel] = self.session.declare_publisher(
-                keys.camera_key(self.net, channel, cell, self.node_id))
+                keys.camera_key(self.net, channel, cell, self.node_id), express=True,
+                priority=zenoh.Priority.INTERACTIVE_HIGH)
             for key in keys.camera_subscriptions(self.net, channel, cell):
                 self._subscribers.append(self.session.declare_subscriber(key, self._handler(channel)))
         self._subscribers.append(self.session.declare_subscriber(

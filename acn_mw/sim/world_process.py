@@ -31,6 +31,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import zenoh
 
 from acn_mw.config.base import load_toml
 from acn_mw.config.grid import grid_centers, node_config
@@ -173,7 +174,8 @@ class World:
             self.session.declare_queryable(f"acn/{net}/capture/*", self._on_capture_query),
             self.session.declare_subscriber(f"acn/{net}/capture/*", self._on_capture_report),
         ]
-        publishers = {p: self.session.declare_publisher(keys.perceiver_key(net, p)) for p in range(self.scenario.cameras)}
+        publishers = {p: self.session.declare_publisher(keys.perceiver_key(net, p), priority=zenoh.Priority.DATA)
+                      for p in range(self.scenario.cameras)}
         log.info("ready: %d drives, waiting for %d camera(s)", len(self.drives), self.scenario.cameras)
         deadline = self.world_now() + wait_nodes
         while len(self.alive) < self.scenario.cameras and self.world_now() < deadline and not self.stop.is_set():
