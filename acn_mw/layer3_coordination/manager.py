@@ -51,6 +51,7 @@ class ReconfigurationManager:
         self.dropped_out_of_range = 0
         self.clock_sync = ClockSyncManager(cfg.id, cfg.acfsync) \
             if cfg.acfsync.enabled and cfg.frames.source != "none" else None
+        self._timed = [c for c in (self.drofacn, self.transport, self.enra, self.clock_sync) if c is not None]
 
     # --- state the drivers read --------------------------------------------------------
 
@@ -83,10 +84,12 @@ class ReconfigurationManager:
         self._expire_at = now + self.cfg.timers.heartbeat_s  # Alg. 1 l. 17 runs with the heartbeat
 
     def get_timer(self) -> float | None:
-        times = [self.drofacn.get_timer(), self.transport.get_timer(), self._expire_at,
-                 self.enra.get_timer() if self.enra else None,
-                 self.clock_sync.get_timer() if self.clock_sync else None]
-        return min((t for t in times if t is not None), default=None)
+        best = self._expire_at
+        for core in self._timed:
+            t = core.get_timer()
+            if t is not None and (best is None or t < best):
+                best = t
+        return best
 
     def handle_timer(self, now: float) -> None:
         if self._expire_at is not None and now >= self._expire_at:
