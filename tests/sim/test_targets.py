@@ -1,5 +1,4 @@
 import numpy as np
-import pytest
 
 from acn_mw.config.scenario import ScenarioConfig
 from acn_mw.sim.targets import TargetPopulation
