@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import ctypes
 import json
+import re
 import shutil
 import signal
 import subprocess
@@ -28,6 +29,7 @@ from acn_mw.config.grid import write_grid
 from acn_mw.config.node import NAME_PATTERN, ZenohSection
 from acn_mw.config.scenario import LOCAL_DEFAULTS, ScenarioConfig
 from acn_mw.layer1_comm.session import free_tcp_port, wait_for_tcp
+from acn_mw.sim.cli import summary
 
 HELP = "start router, world and one acn-node per camera on this machine, wait, stop them, print the report"
 
@@ -120,10 +122,6 @@ def _faults(workdir: Path, cameras: int) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    import re
-
-    from acn_mw.sim.cli import summary
-
     if not re.match(NAME_PATTERN, args.network):
         print(f"acn up: --network {args.network!r}: use letters, digits, '_' or '-'", file=sys.stderr)
         return 2
