@@ -3,6 +3,7 @@
 recovery task, the local clock corrected)."""
 
 import json
+import math
 import signal
 import subprocess
 import sys
@@ -10,6 +11,7 @@ import threading
 import time
 
 import cv2
+import numpy as np
 import pytest
 
 from acn_mw.config.base import to_toml
@@ -17,6 +19,7 @@ from acn_mw.config.grid import node_config
 from acn_mw.config.node import NodeConfig, ZenohSection
 from acn_mw.config.scenario import ScenarioConfig
 from acn_mw.layer1_comm.session import free_tcp_port, wait_for_tcp
+from acn_mw.sim.beacon_video import BeaconRenderer, BeaconScene
 
 FPS = 25.0
 OFFSET_FRAMES = 7
@@ -33,13 +36,13 @@ def write_view(path, frames):
     writer.release()
 
 
-def write_config(tmp_path, k, endpoint, view, start_at, offset_s):
+def write_config(tmp_path, k, endpoint, view, start_at, offset_s, view_neighbours=None):
     cfg = node_config(ScenarioConfig(grid=2, area_m=50.0), k, network="tsync", zenoh=ZenohSection(connect=[endpoint]))
     data = cfg.model_dump(mode="json")
     data["actuator"] = {"driver": "none"}
     data["frames"] = {"source": "file", "uri": str(view), "fps": FPS, "start_at": start_at, "loop": False}
     data["clock"] = {"offset_s": offset_s}
-    data["acfsync"]["view_neighbours"] = [1 - k]
+    data["acfsync"]["view_neighbours"] = [1 - k] if view_neighbours is None else view_neighbours
     path = tmp_path / f"cam{k}.toml"
     path.write_text(to_toml(NodeConfig.model_validate(data).model_dump(mode="json")))
     return path
@@ -121,3 +124,39 @@ def test_a_missing_video_file_is_named(tmp_path):
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 1, result.stdout + result.stderr
     assert "nope.mkv" in result.stdout and "does not exist" in result.stdout and "Traceback" not in result.stdout
+
+
+@pytest.mark.multiprocess
+def test_a_node_that_sees_a_beacon_sets_its_clock_by_mode_1(tmp_path):
+    """``beacon_in_view = "auto"`` (the default): nobody said a beacon is in view; the node's
+    beacon watch finds it in the frames and the Reconfiguration Manager resynchronises by mode 1."""
+    start_at = float(math.ceil(time.time() % 86_400 + START_MARGIN_S))  # whole second: frame 0's beacon time
+    scene = BeaconScene(clutter=0.3, jpeg_quality=75)
+    renderer = BeaconRenderer(scene, start_at, int(12 * FPS), np.random.default_rng(11))
+    video = tmp_path / "beacon.mkv"
+    write_view(video, [cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR) for frame in renderer])
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    router = subprocess.Popen([sys.executable, "-m", "acn_mw.cli", "router", "--listen", endpoint],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    node = None
+    try:
+        assert wait_for_tcp(endpoint, 30.0)
+        path = write_config(tmp_path, 0, endpoint, video, start_at, 0.5, view_neighbours=[])  # 0.5 s ahead
+        node = Node(path, 0, tmp_path / "0.json")
+        deadline = time.monotonic() + START_MARGIN_S + renderer.frames / FPS + 5.0
+        while time.monotonic() < deadline and not node.logged("clock stepped") and node.proc.poll() is None:
+            time.sleep(0.2)
+        output = node.stop()
+    finally:
+        if node is not None and node.proc.poll() is None:
+            node.proc.kill()
+        router.terminate()
+        router.wait(10)
+    assert node.proc.returncode == 0, output
+    assert "a beacon is in view" in output, output
+    stats = json.loads(node.stats_path.read_text())
+    (fix,) = [r for r in stats["sync"]["measurements"] if r["ok"]]
+    assert fix["mode"] == "beacon" and stats["sync"]["beacon_in_view"]
+    # The clock was 0.5 s ahead of the host's (the beacon's time): now within a frame of it.
+    assert fix["step_s"] == pytest.approx(-0.5, abs=1.0 / FPS), fix
+    assert abs(stats["clock"]["offset_s"]) <= 1.0 / FPS, stats["clock"]

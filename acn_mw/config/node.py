@@ -211,10 +211,16 @@ class AcfsyncSection(SyncSection):
         description="ids of the cameras sharing this camera's field of view (Alg. 11 isNeighbor); "
                     "empty: every camera heard within transmission range",
     )
-    beacon_in_view: bool = Field(
-        False, description="an optical beacon is in this camera's field of view: resynchronise by mode 1, "
-                           "falling back to mode 2 once when it fails"
+    beacon_in_view: Literal["auto"] | bool = Field(
+        "auto", description="is an optical beacon in this camera's field of view? true: resynchronise by "
+                            "mode 1, falling back to mode 2 once when it fails; false: never look for one; "
+                            "auto: look for one in every frame while Listening and use mode 1 while one was "
+                            "decoded in the last beacon_lost_s"
     )
+    beacon_lost_s: float = Field(
+        10.0, ge=2.0, le=86400.0,
+        description="auto: a beacon counts as in view for this long after its last decoded frame, s "
+                    "(the beacon sends a frame every 2 s)")
     beacon: BeaconReceiverConfig = Field(default_factory=BeaconReceiverConfig)
 
     @field_validator("view_neighbours")

@@ -16,6 +16,15 @@ cooperative saliency correlation, §5.3.4, Alg. 10–11) with a neighbour sharin
 - :class:`~acn_mw.layer3_coordination.acfsync.beacon_receiver.BeaconReceiver` — built for a
   mode-1 attempt and fed the frames until it decodes a beacon frame.
 
+**Is a beacon in view?** ``[acfsync] beacon_in_view`` says so (``true``/``false``) or, by
+default (``auto``), the task finds out: a *beacon watch*, one more receiver, is fed every frame
+while the camera is Listening (0.2–0.7 ms per CIF frame; saliency costs 3 ms). A beacon frame it decodes — CRC- and
+range-checked, so a scene without a beacon does not produce one — makes the beacon in view
+for ``beacon_lost_s``; a resynchronisation due then is a mode-1 one, and the fix just decoded
+sets the clock at once — a mode-2 attempt that has sent nothing yet gives way to it. A failed
+mode-1 attempt, or ``beacon_lost_s`` without a decoded frame, makes it out of view again:
+mode 2 with a neighbour.
+
 Frames in (:meth:`ClockSyncManager.handle_frame`, stamped with the local clock at exposure),
 sync messages in (:meth:`handle_sync`) and out (:class:`SendSync`), clock corrections out
 (:class:`AdjustClock`, and beyond the thesis :class:`SetClockRate` once several
@@ -87,6 +96,11 @@ class ClockSyncManager:
         self._moving = True
         self._waiting = False
         self._beacon_fallback = False
+        self._auto = config.beacon_in_view == "auto"
+        self.watch: BeaconReceiver | None = BeaconReceiver(config.beacon) if self._auto else None
+        """Auto mode: the receiver looking for a beacon in every Listening frame."""
+        self.beacon_seen: float | None = None
+        """Auto mode: local time of the last beacon frame the watch decoded."""
         self._out: list[ClockAction] = []
 
     # --- driver interface ------------------------------------------------------------------
@@ -95,7 +109,7 @@ class ClockSyncManager:
         c = self.config
         self.meter = SaliencyMeter(c, now)
         self.coop = CooperativeSync(self.node_id, c, self.meter.curve)
-        self.scheduler = ResyncScheduler(c, now, beacon_in_view=c.beacon_in_view)
+        self.scheduler = ResyncScheduler(c, now, beacon_in_view=c.beacon_in_view is True)
         if self._fixed_view is not None:
             self._set_view(now, self._fixed_view)
         self._check_waiting(now)
@@ -126,13 +140,21 @@ class ClockSyncManager:
         if moving != self._moving:
             self._moving = moving
             log.debug("ACFSync: %s", "Moving" if moving else "Listening")
+            if self._auto and not moving:
+                self._new_watch()  # what it saw while the view moved is of another view
             self._schedule(now, self.scheduler.set_moving(now, moving))
         self.coop.reference = self.scheduler.clock_is_reference(now)
         self._cooperative(now, self.coop.on_frame(now, sample))
-        if self.receiver is not None:
-            fixes = self.receiver.feed(now, frame)
-            if fixes:
-                self._beacon_fix(now, fixes[-1])
+        receiver = self.receiver or (self.watch if not moving else None)
+        fixes = receiver.feed(now, frame) if receiver is not None else []
+        if fixes and self.scheduler.mode is Mode.BEACON:
+            self._beacon_fix(now, fixes[-1])
+        elif fixes:
+            self._beacon_seen(now, fixes[-1])
+        elif self._auto and self.scheduler.beacon_in_view and now - self.beacon_seen > self.config.beacon_lost_s \
+                and self.scheduler.mode is not Mode.BEACON:
+            log.info("ACFSync: no beacon frame decoded for %.0f s: beacon out of view", self.config.beacon_lost_s)
+            self._schedule(now, self.scheduler.set_beacon_in_view(now, False))
 
     def handle_sync(self, now: float, data: bytes, sender: int | None) -> None:
         """Bytes heard on a view neighbour's ``acn/<net>/sync/<id>`` (bad ones are counted, dropped).
@@ -178,7 +200,7 @@ class ClockSyncManager:
         for action in actions:
             if isinstance(action, StartBeaconSync):
                 log.info("ACFSync: resynchronising by the beacon (mode 1)")
-                self.receiver = BeaconReceiver(self.config.beacon)
+                self.receiver = self.watch or BeaconReceiver(self.config.beacon)
             elif isinstance(action, StartCooperativeSync):
                 log.info("ACFSync: resynchronising with camera %d (mode 2)", action.peer)
                 self.coop.arm(now, action.peer)
@@ -195,7 +217,9 @@ class ClockSyncManager:
             self.measurements.append(self._record(now, "beacon", None, "", False, math.nan, math.nan, 0.0,
                                                   "no beacon frame decoded"))
             log.info("ACFSync: no beacon frame decoded in %.0f s", self.config.beacon_timeout_s)
-            if self.view_neighbours and self.config.beacon_in_view:
+            if self._auto:
+                self._schedule(now, self.scheduler.set_beacon_in_view(now, False))
+            elif self.view_neighbours and self.config.beacon_in_view:
                 self._beacon_fallback = True
                 self._schedule(now, self.scheduler.set_beacon_in_view(now, False))
         else:
@@ -213,8 +237,37 @@ class ClockSyncManager:
         self.meter.on_clock_step(delta_s)
         self.coop.on_clock_step(delta_s)
         self.applied_s += delta_s
-        if self.receiver is not None:
-            self.receiver = BeaconReceiver(self.config.beacon)  # its σ(t) stamps are of the old time base
+        self.scheduler.on_clock_step(delta_s)
+        if self.beacon_seen is not None:
+            self.beacon_seen += delta_s
+        # The receivers' σ(t) stamps are of the old time base.
+        if self.receiver is not None and self.receiver is not self.watch:
+            self.receiver = BeaconReceiver(self.config.beacon)
+        if self._auto:
+            self._new_watch()
+
+    def _new_watch(self) -> None:
+        following = self.receiver is not None and self.receiver is self.watch
+        self.watch = BeaconReceiver(self.config.beacon)
+        if following:
+            self.receiver = self.watch
+
+    def _beacon_seen(self, now: float, fix: BeaconFix) -> None:
+        """Auto mode: the watch decoded a beacon frame; a resynchronisation due now uses it."""
+        first = not self.scheduler.beacon_in_view
+        self.beacon_seen = now
+        if not first:
+            return
+        log.info("ACFSync: beacon frame %s decoded: a beacon is in view", fix.hhmmss)
+        self.scheduler.beacon_in_view = True
+        if self.scheduler.mode is Mode.COOPERATIVE and self.coop.state in (CoopState.ARMED, CoopState.EVENT_PENDING):
+            log.info("ACFSync: the mode-2 attempt with camera %s gives way to the beacon", self.coop.peer)
+            self.coop.disarm(now)
+            self._schedule(now, self.scheduler.cancel(now))
+        else:
+            self._schedule(now, self.scheduler.handle_timer(now))
+        if self.scheduler.mode is Mode.BEACON:
+            self._beacon_fix(now, fix)
 
     def _cooperative(self, now: float, actions) -> None:
         steps: dict[int, float] = {}
@@ -237,20 +290,23 @@ class ClockSyncManager:
                     log.info("ACFSync: synchronised with camera %d as %s: offset %+.3f s (%+.2f frames), "
                              "certainty %.2f, step %+.3f s", action.peer_id, action.role, action.offset_s,
                              action.offset_s * self.config.fps, action.certainty, step)
-                    self._schedule(now, self.scheduler.on_synchronised(now, Mode.COOPERATIVE, step))
-                    self._end_fallback(now)
+                    after = now + step  # the clock's reading now that it was stepped
+                    self._schedule(after, self.scheduler.on_synchronised(after, Mode.COOPERATIVE, step))
+                    self._end_fallback(after)
                 else:
                     log.info("ACFSync: sync with camera %d as %s failed: %s", action.peer_id, action.role,
                              action.reason)
 
     def _beacon_fix(self, now: float, fix: BeaconFix) -> None:
         self.receiver = None
+        self.beacon_seen = now
         self._step(fix.offset_s)
         self._out.append(AdjustClock(fix.offset_s, Mode.BEACON.value, fix.offset_s))
         self.measurements.append(self._record(now, Mode.BEACON.value, None, "", True, fix.offset_s, math.nan,
                                               fix.offset_s, ""))
         log.info("ACFSync: beacon frame %s decoded: step %+.3f s", fix.hhmmss, fix.offset_s)
-        self._schedule(now, self.scheduler.on_synchronised(now, Mode.BEACON, fix.offset_s))
+        after = now + fix.offset_s
+        self._schedule(after, self.scheduler.on_synchronised(after, Mode.BEACON, fix.offset_s))
 
     def _record(self, now: float, mode: str, peer: int | None, role: str, ok: bool, offset_s: float,
                 certainty: float, step_s: float, reason: str) -> dict:
@@ -268,5 +324,6 @@ class ClockSyncManager:
         return {"frames": self.frames, "state": self.meter.state.value,
                 "view_neighbours": sorted(self.view_neighbours), "measurements": list(self.measurements),
                 "applied_s": self.applied_s, "bad_messages": self.coop.dropped,
+                "beacon_in_view": self.scheduler.beacon_in_view, "beacon_seen": self.beacon_seen,
                 "last_sync": self.scheduler.last_sync,
                 "last_mode": self.scheduler.last_mode.value if self.scheduler.last_mode else None}

@@ -19,7 +19,7 @@ def test_grid_configs_have_sync_on_and_no_frames():
     cfg = node_config(ScenarioConfig(grid=3, area_m=75.0), 4)
     assert cfg.acfsync.enabled and cfg.frames.source == "none"  # so the node never syncs
     assert cfg.acfsync.resync_period_s == pytest.approx(4000.0)
-    assert cfg.acfsync.view_neighbours == [] and not cfg.acfsync.beacon_in_view
+    assert cfg.acfsync.view_neighbours == [] and cfg.acfsync.beacon_in_view == "auto"
     assert cfg.acfsync.beacon.reference_window == 25
 
 

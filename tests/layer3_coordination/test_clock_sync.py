@@ -183,17 +183,18 @@ def test_beacon_in_view_sets_the_clock_by_mode_1():
     m = ReconfigurationManager(with_frames(config(0), beacon_in_view=True))
     local0 = 50_000.0  # the camera's clock is 6,800 s off
     m.start(local0)
-    for j in range(renderer.frames):
-        m.handle_frame(local0 + j / scene.fps, renderer.frame(j))
-        adjust = [x for x in m.drain_actions(local0 + j / scene.fps) if isinstance(x, AdjustClock)]
-        if adjust:
-            break
+    adjust, j = feed_until_adjusted(m, renderer, local0, scene.fps)
     (step,) = adjust
     assert step.mode == "beacon"
     exposure0 = renderer.exposure_start(0)  # beacon time at which frame 0's exposure starts
     assert abs(local0 + step.delta_s - exposure0) < 1.0 / scene.fps
     sync = m.clock_sync
-    assert sync.scheduler.last_mode is Mode.BEACON and sync.scheduler.clock_is_reference(local0 + 10.0)
+    # The schedule moved with the clock: the next resynchronisation is δ/ρ after this one, on
+    # the corrected clock (not 6,800 s later).
+    corrected = local0 + step.delta_s + j / scene.fps
+    assert sync.scheduler.last_sync == pytest.approx(corrected)
+    assert sync.scheduler.get_timer() == pytest.approx(corrected + 4000.0)
+    assert sync.scheduler.last_mode is Mode.BEACON and sync.scheduler.clock_is_reference(corrected + 10.0)
     assert sync.receiver is None  # decoding stops until the next resynchronisation
 
 
@@ -220,3 +221,75 @@ def test_failed_beacon_falls_back_to_mode_2_once():
     assert failures[0]["mode"] == "beacon" and failures[0]["reason"] == "no beacon frame decoded"
     assert math.isclose(sync.scheduler.get_timer(), modes.index(Mode.COOPERATIVE) * T + max(1.0, 5.0 + 6.0),
                         abs_tol=2 * T)
+
+
+def feed_until_adjusted(m, renderer, local0, fps, first=0):
+    """Feed the rendered beacon frames from ``first`` on; the first clock step and its frame."""
+    for j in range(first, renderer.frames):
+        now = local0 + j / fps
+        if m.get_timer() is not None and m.get_timer() <= now:
+            m.handle_timer(now)
+        m.handle_frame(now, renderer.frame(j))
+        adjust = [x for x in m.drain_actions(now) if isinstance(x, AdjustClock)]
+        if adjust:
+            return adjust, j
+    return [], None
+
+
+def test_auto_finds_the_beacon_in_view_and_sets_the_clock_by_mode_1():
+    scene = BeaconScene(clutter=0.3, jpeg_quality=75)
+    renderer = BeaconRenderer(scene, 43_200.0, int(12 * scene.fps), np.random.default_rng(5))
+    m = ReconfigurationManager(with_frames(config(0)))  # beacon_in_view = "auto" by default
+    assert m.cfg.acfsync.beacon_in_view == "auto"
+    local0 = 50_000.0
+    m.start(local0)
+    sync = m.clock_sync
+    assert sync.scheduler.mode is None and not sync.scheduler.beacon_in_view  # nothing to sync with yet
+    adjust, j = feed_until_adjusted(m, renderer, local0, scene.fps)
+    (step,) = adjust
+    assert step.mode == "beacon" and j / scene.fps < 8.0  # Listening after 2 s, then a beacon frame or two
+    assert abs(local0 + step.delta_s - renderer.exposure_start(0)) < 1.0 / scene.fps
+    assert sync.scheduler.beacon_in_view and sync.scheduler.last_mode is Mode.BEACON
+    assert sync.report()["beacon_in_view"] and sync.receiver is None and sync.watch is not None
+    # The watch goes on: later beacon frames keep the beacon in view, without stepping the clock.
+    local0 += step.delta_s
+    seen = sync.beacon_seen
+    assert feed_until_adjusted(m, renderer, local0, scene.fps, first=j + 1) == ([], None)
+    assert sync.beacon_seen > seen + 2.0 and sync.scheduler.beacon_in_view
+
+
+def test_auto_beacon_out_of_view_falls_back_to_mode_2():
+    scene = BeaconScene()
+    renderer = BeaconRenderer(scene, 43_200.0, int(14 * scene.fps), np.random.default_rng(3))
+    cfg = with_frames(config(0), view_neighbours=[1], beacon_lost_s=3.0)
+    m = ReconfigurationManager(cfg)
+    m.start(0.0)
+    sync = m.clock_sync
+    # No beacon yet and a view neighbour: mode 2 at once (once Listening).
+    frames = noise_frames(400)
+    for k in range(60):
+        m.handle_frame(k * T, next(frames))
+    assert sync.scheduler.mode is Mode.COOPERATIVE and not sync.scheduler.beacon_in_view
+    sync.handle_timer(sync.get_timer())  # that attempt ends without an event: no answer from camera 1
+    assert sync.scheduler.mode is None
+    # The beacon comes into view after the retry period: the next attempt is mode 1, with the
+    # frame the watch decoded.
+    local0 = sync.get_timer() + 10.0
+    adjust, j = feed_until_adjusted(m, renderer, local0, scene.fps, first=int(2.4 * scene.fps))
+    assert adjust and adjust[0].mode == "beacon"
+    assert sync.scheduler.beacon_in_view
+    # It leaves the view: beacon_lost_s later it is out of view again.
+    now = local0 + adjust[0].delta_s + (j + 1) / scene.fps
+    for k in range(int(4.0 / T)):
+        m.handle_frame(now + k * T, next(frames))
+    assert not sync.scheduler.beacon_in_view and not sync.report()["beacon_in_view"]
+
+
+def test_beacon_in_view_false_never_looks_for_one():
+    scene = BeaconScene()
+    renderer = BeaconRenderer(scene, 43_200.0, int(6 * scene.fps), np.random.default_rng(3))
+    m = ReconfigurationManager(with_frames(config(0), beacon_in_view=False))
+    m.start(50_000.0)
+    assert m.clock_sync.watch is None
+    assert feed_until_adjusted(m, renderer, 50_000.0, scene.fps) == ([], None)
+    assert not m.clock_sync.scheduler.beacon_in_view and m.clock_sync.beacon_seen is None

@@ -227,6 +227,21 @@ class ResyncScheduler:
             self._next_peer += 1
         return []
 
+    def on_clock_step(self, delta_s: float) -> None:
+        """The local clock was stepped by ``delta_s``: every time held moves with it."""
+        self._deadline += delta_s
+        if self._attempt_ends is not None:
+            self._attempt_ends += delta_s
+        if self.last_sync is not None:
+            self.last_sync += delta_s
+        self._history = [(t + delta_s, step) for t, step in self._history]
+
+    def cancel(self, now: float) -> list[ResyncAction]:
+        """The attempt in progress gives way (a beacon came into view during a mode-2 one): the
+        resynchronisation is still due, and is tried at once by what is known now."""
+        self.mode, self._attempt_ends = None, None
+        return self.handle_timer(now)
+
     def clock_is_reference(self, now: float) -> bool:
         """Set by a beacon (mode 1) less than δ/ρ ago: within δ of the beacon's time, so in mode 2
         the neighbours adopt this clock (``CooperativeSync.reference``)."""
