@@ -95,6 +95,7 @@ class Node:
         self.frames_dropped = 0
         self._frames_stop = threading.Event()
         self._frame_thread: threading.Thread | None = None
+        self.frame_publisher = None
 
     # --- start and stop -------------------------------------------------------------------
 
@@ -129,6 +130,11 @@ class Node:
                  *self.manager.center, self.cfg.actuation.actuation_radius_m,
                  self.cfg.actuator.driver, self.cfg.actuator.address)
         if self.source is not None:
+            if self.cfg.frames.publish:
+                from acn_mw.cross_layer.frame_bus import FramePublisher
+
+                self.frame_publisher = FramePublisher(self.session, self.cfg.network, self.cfg.id)
+                log.info("frames published on %s", self.frame_publisher.key)
             self._frame_thread = threading.Thread(target=self._read_frames, name="frames", daemon=True)
             self._frame_thread.start()
 
@@ -151,6 +157,8 @@ class Node:
             await self.loop.run_in_executor(None, self._frame_thread.join, 5.0)
         if self.source is not None:
             self.source.close()
+        if self.frame_publisher is not None:
+            self.frame_publisher.close()
         if self.link is not None:
             self.link.close()  # the liveliness token goes first
         if self.actuator is not None:
@@ -176,7 +184,9 @@ class Node:
         self.inbox.put_nowait(("drive", event))
 
     def _read_frames(self) -> None:
-        """The frame thread: read, queue (drop when the cores fall behind), wake the loop."""
+        """The frame thread: read, publish on the frame bus, queue for this node's cores (drop
+        when they fall behind; they take the frame from the queue, not a round trip through the
+        bus), wake the loop."""
         while not self._frames_stop.is_set():
             try:
                 frame = self.source.read()
@@ -187,6 +197,8 @@ class Node:
                 if not self._frames_stop.is_set():
                     log.info("frame source ended")
                 return
+            if self.frame_publisher is not None:
+                self.frame_publisher.publish(frame.index, self._local_time(frame.capture_time), frame.image)
             try:
                 self.frames.put_nowait(frame)
             except queue.Full:
@@ -327,6 +339,7 @@ class Node:
         out = self.manager.clock_sync.report()
         out["frames_dropped"] = self.frames_dropped
         out["frames_skipped"] = getattr(self.source, "skipped", 0)
+        out["frames_published"] = self.frame_publisher.stats.published if self.frame_publisher else 0
         return out
 
     def _spawn(self, coroutine, what: str) -> None:

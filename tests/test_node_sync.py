@@ -138,18 +138,24 @@ def test_a_node_that_sees_a_beacon_sets_its_clock_by_mode_1(tmp_path):
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     router = subprocess.Popen([sys.executable, "-m", "acn_mw.cli", "router", "--listen", endpoint],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    node = None
+    node = watcher = None
     try:
         assert wait_for_tcp(endpoint, 30.0)
         path = write_config(tmp_path, 0, endpoint, video, start_at, 0.5, view_neighbours=[])  # 0.5 s ahead
+        # Another process's view of the camera: its frames on the frame bus (issue 5, item 3).
+        watcher = subprocess.Popen([sys.executable, "-c", FRAME_WATCHER, endpoint, "tsync", "0"],
+                                   stdout=subprocess.PIPE, text=True)
         node = Node(path, 0, tmp_path / "0.json")
         deadline = time.monotonic() + START_MARGIN_S + renderer.frames / FPS + 5.0
         while time.monotonic() < deadline and not node.logged("clock stepped") and node.proc.poll() is None:
             time.sleep(0.2)
         output = node.stop()
+        seen = json.loads(watcher.communicate(timeout=30)[0])
     finally:
         if node is not None and node.proc.poll() is None:
             node.proc.kill()
+        if watcher is not None and watcher.poll() is None:
+            watcher.kill()
         router.terminate()
         router.wait(10)
     assert node.proc.returncode == 0, output
@@ -160,3 +166,28 @@ def test_a_node_that_sees_a_beacon_sets_its_clock_by_mode_1(tmp_path):
     # The clock was 0.5 s ahead of the host's (the beacon's time): now within a frame of it.
     assert fix["step_s"] == pytest.approx(-0.5, abs=1.0 / FPS), fix
     assert abs(stats["clock"]["offset_s"]) <= 1.0 / FPS, stats["clock"]
+    # The other process got the node's frames through shared memory, stamped with its clock.
+    assert seen["received"] >= 25 and seen["via_shm"] == seen["received"], seen
+    assert seen["shape"] == [scene.height, scene.width, 3] and seen["dtype"] == "uint8"
+    assert abs(seen["capture_time"] - seen["index"] / FPS - start_at - 0.5) < 0.1, seen  # before the fix
+    assert stats["sync"]["frames_published"] >= seen["received"]
+
+
+FRAME_WATCHER = """
+import json, sys
+from acn_mw.config.node import ZenohSection
+from acn_mw.cross_layer.frame_bus import FrameSubscriber
+from acn_mw.layer1_comm.session import open_session
+endpoint, net, cam = sys.argv[1], sys.argv[2], int(sys.argv[3])
+session = open_session(ZenohSection(connect=[endpoint]))
+subscriber = FrameSubscriber(session, net, cam)
+first = None
+while subscriber.stats.received < 25:
+    frame = subscriber.recv()
+    first = first or frame
+print(json.dumps({"received": subscriber.stats.received, "via_shm": subscriber.stats.via_shm,
+                  "shape": list(first.image.shape), "dtype": str(first.image.dtype),
+                  "index": first.index, "capture_time": first.capture_time}))
+subscriber.close()
+session.close()
+"""

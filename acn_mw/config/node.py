@@ -182,6 +182,10 @@ class FramesSection(Strict):
     queue_frames: int = Field(
         50, ge=1, le=10000, description="frames waiting for the cores at most; a newer frame beyond is dropped, counted"
     )
+    publish: bool = Field(
+        True, description="publish every frame once on acn/<net>/cam/<id>/frame through Zenoh shared memory "
+                          "(the cross-layer frame bus), for components of any layer in any process"
+    )
 
     @model_validator(mode="after")
     def _uri_given(self) -> "FramesSection":
