@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from acn_mw.config.node import NodeConfig
+from acn_mw.layer0_sensing.clock import LocalClock
 from acn_mw.layer1_comm.wire import Heartbeat
 from acn_mw.layer3_coordination.acfsync.cooperative import State as CoopState
 from acn_mw.layer3_coordination.acfsync.resync import Mode
@@ -16,6 +17,7 @@ from acn_mw.layer3_coordination.actions import (
     MoveTo,
     Send,
     SendSync,
+    SetClockRate,
 )
 from acn_mw.layer3_coordination.manager import ReconfigurationManager
 from acn_mw.sim.beacon_video import BeaconRenderer, BeaconScene
@@ -293,3 +295,49 @@ def test_beacon_in_view_false_never_looks_for_one():
     assert m.clock_sync.watch is None
     assert feed_until_adjusted(m, renderer, 50_000.0, scene.fps) == ([], None)
     assert not m.clock_sync.scheduler.beacon_in_view and m.clock_sync.beacon_seen is None
+
+
+def test_a_drifting_clock_is_resynchronised_every_period_and_its_rate_corrected():
+    """The whole loop of §3.1.3 with Eq. 5.5 beyond the thesis: a clock 800 ppm fast, ρ_max =
+    1,000 ppm (δ/ρ = 40 s), a beacon in view (found by the watch). Every period a beacon fix steps
+    it back by about 32 ms; once three fixes span half a period the fitted drift corrects the
+    rate, and the next fix finds almost nothing left to correct."""
+    fps, period = 25.0, 40.0
+    scene = BeaconScene()
+    renderer = BeaconRenderer(scene, 43_200.0, int(200 * fps), np.random.default_rng(7))
+    true_s = [0.0]  # seconds since the renderer's start
+    clock = LocalClock(0.3, 800.0, monotonic=lambda: true_s[0], wall=lambda: 43_200.0)
+    m = ReconfigurationManager(with_frames(config(0), max_drift_ppm=1000.0, beacon_lost_s=3.0))
+    m.start(clock.now())
+    assert m.clock_sync.scheduler.period_s == pytest.approx(period)
+    steps, rates, j = [], [], 0
+    while len(steps) < 5 and j < renderer.frames:
+        true_s[0] = renderer.exposure_start(j) - 43_200.0
+        now = clock.now()
+        if m.get_timer() is not None and m.get_timer() <= now:
+            m.handle_timer(now)
+        m.handle_frame(now, renderer.frame(j))
+        stepped = False
+        for action in m.drain_actions(now):
+            if isinstance(action, AdjustClock):
+                clock.adjust(action.delta_s)
+                steps.append((true_s[0], action.delta_s))
+                stepped = True
+            elif isinstance(action, SetClockRate):
+                clock.set_rate(clock.rate * action.factor)
+                rates.append((len(steps), action.drift_ppm))
+        # Between resynchronisations the camera is not watched frame by frame: skip to 3 s before
+        # the next one is due (the watch then has to find the beacon again).
+        due = m.clock_sync.scheduler.get_timer()
+        j = j + 1 if not stepped else j + max(1, int((due - clock.now() - 3.0) * fps))
+    assert len(steps) == 5, steps
+    at = [t for t, _ in steps]
+    assert all(period - 1.0 < b - a < period + 10.0 for a, b in zip(at, at[1:])), at  # one per δ/ρ
+    assert steps[0][1] == pytest.approx(-0.3, abs=0.005)  # the initial offset (0.3 s + 800 ppm × a few s)
+    for _, delta in steps[1:3]:  # the drift of one period, before the rate is corrected
+        assert delta == pytest.approx(-800e-6 * period, abs=0.006)
+    (after, drift_ppm), = rates  # fitted once, from the first three
+    assert after == 3 and drift_ppm == pytest.approx(800.0, abs=20.0)
+    assert clock.rate == pytest.approx(1.0, abs=20e-6)
+    for _, delta in steps[3:]:  # what is left: within a few ms
+        assert abs(delta) < 0.003, steps
