@@ -13,6 +13,10 @@ work of thesis §5.3.3 (Fig. 5.10–5.12, Alg. 9).
   from the start of its opening edge to the end of its closing edge — Σ y for a high run,
   Σ (1 − y) for a low one, n_s·x_low already subtracted by the normalisation — divided by
   the camera frames per beacon cycle and rounded (§5.3.3, "Channel Decoder").
+* Saturation (beyond the thesis): when a frame does not decode as read, the lengths are read
+  again with a bias β fitted to its runs — a saturated sensor shows a partly lit sample as
+  lit, so every high run reads up to a cycle long and every low run as much short (see
+  :meth:`SignalDecoder._biases`).
 * Frames: a run of 9 cycles is the marker; the runs after it must add up to the 41 cycles up
   to the next frame's first toggle; NRZI-decoded they give ``1000`` (the marker's tail), the
   36 data channel bits and a 0. RLL, CRC and range checks (Alg. 9 line 2) decide validity.
@@ -35,7 +39,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter, deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from itertools import islice
 
 import numpy as np
@@ -301,28 +305,29 @@ class SignalDecoder:
         self._due = None
         for k, run in enumerate(runs):
             marker_at = first + run.start
-            if run.cycles != MARKER_RUN or marker_at <= self._block_until or marker_at in self._failed:
+            if abs(run.cycles - MARKER_RUN) > 1 or marker_at <= self._block_until or marker_at in self._failed:
                 continue
-            total, j = 0, k + 1
-            while j < len(runs) and total < AFTER_MARKER:
-                total += runs[j].cycles
-                j += 1
-            frame_runs = runs[k:j]
-            closed = True
-            if total < AFTER_MARKER:
-                last = AFTER_MARKER - total
-                if open_run is None or open_run.cycles < last - 1 or open_run.cycles > last:
-                    # still being received: look again once its 50th cycle has been seen
-                    self._due = marker_at + int(spc * (CYCLES_PER_FRAME - 1))
-                    continue
-                frame_runs.append(_Run(open_run.start, open_run.end, open_run.level, open_run.area, last))
-                closed = False
-            reason, ts = self._decode([r.cycles for r in frame_runs[1:]])
-            if ts is None:
-                self.rejected[reason] += 1
-                self._failed.add(marker_at)
+            reason, decoded, pending, plain = "", None, False, run.cycles == MARKER_RUN
+            for bias in self._biases(runs, k, spc, plain):
+                outcome = self._frame_at(runs, k, open_run, spc, bias)
+                if outcome is None:  # still being received: look again once its 50th cycle has been seen
+                    due = marker_at + int(spc * (CYCLES_PER_FRAME - 1))
+                    self._due = due if self._due is None else min(self._due, due)
+                    pending = True
+                    break
+                why, ts, frame_runs, closed = outcome
+                if ts is not None:
+                    decoded = (ts, frame_runs, closed, bias)
+                    break
+                if bias == 0.0:
+                    reason = why  # what refused the plain reading; the others are tries
+            if decoded is None:
+                if plain and not pending:  # a run not read as 9 may be, once more is known
+                    self.rejected[reason] += 1
+                    self._failed.add(marker_at)
                 continue
-            fixes.append(self._fix(ts, frame_runs, closed, y, t, first, spc))
+            ts, frame_runs, closed, bias = decoded
+            fixes.append(self._fix(ts, frame_runs, closed, y, t, first, spc, bias))
             self._block_until = marker_at + int(spc * (CYCLES_PER_FRAME - 5))
             if self.config.track_rate and closed:
                 measured = sum(r.area for r in frame_runs) / CYCLES_PER_FRAME
@@ -331,6 +336,62 @@ class SignalDecoder:
         if len(self._failed) > 64:
             self._failed = {m for m in self._failed if m > self.count - 2 * HISTORY}
         return fixes
+
+    def _frame_at(self, runs: list[_Run], k: int, open_run: _Run | None, spc: float,
+                  bias: float) -> tuple[str, int | None, list[_Run], bool] | None:
+        """Decode the frame whose marker is ``runs[k]``, the runs' lengths read with ``bias``:
+        (reason, ts or None, its runs, closed), or None while it is still being received."""
+        if bias:
+            runs = [replace(r, cycles=_cycles(r.area, r.level, spc, bias)) for r in runs]
+            if open_run is not None:
+                open_run = replace(open_run, cycles=int(round(open_run.area / spc - (bias if open_run.level else -bias))))
+        if runs[k].cycles != MARKER_RUN:
+            return "", None, [], True
+        total, j = 0, k + 1
+        while j < len(runs) and total < AFTER_MARKER:
+            total += runs[j].cycles
+            j += 1
+        frame_runs = runs[k:j]
+        closed = True
+        if total < AFTER_MARKER:
+            last = AFTER_MARKER - total
+            if open_run is None or open_run.cycles < last - 1 or open_run.cycles > last:
+                return None
+            frame_runs.append(_Run(open_run.start, open_run.end, open_run.level, open_run.area, last))
+            closed = False
+        reason, ts = self._decode([r.cycles for r in frame_runs[1:]])
+        return reason, ts, frame_runs, closed
+
+    @staticmethod
+    def _biases(runs: list[_Run], k: int, spc: float, plain: bool) -> list[float]:
+        """The run-length readings to try for the frame at marker ``runs[k]``, in cycles.
+
+        Beyond the thesis: a saturated sensor (over-exposure, an LED brighter than the sensor's
+        range) shows a partly lit sample as fully lit, so every high run reads longer by the
+        same β and every low run shorter, and beyond β = ½ the rounding goes wrong. Unless the
+        plain reading (β = 0) decoded, β is estimated from the runs of this frame — the value
+        that brings their lengths closest to whole cycles, in [−½, ½) — tried unless it is
+        about 0 (|β| < 0.1), then β + 1 (the same fit with one cycle more per high run:
+        saturation lengthens high runs, by up to a whole cycle when the camera samples the
+        beacon about once a cycle and both edge samples saturate); the RLL, CRC and range
+        checks decide. A stream read right costs nothing more: its frames decode at β = 0.
+        """
+        out = [0.0] if plain else []
+        area, level, total = [], [], 0
+        for r in runs[k:]:
+            if total >= CYCLES_PER_FRAME:
+                break
+            area.append(r.area / spc)
+            level.append(1.0 if r.level else -1.0)
+            total += r.cycles
+        if len(area) < 4:
+            return out
+        grid = np.arange(-0.5, 0.5, 0.01)
+        residual = np.asarray(area)[None, :] - np.outer(grid, level)
+        cost = np.sum((residual - np.rint(residual)) ** 2, axis=1)
+        beta = float(grid[int(np.argmin(cost))])
+        out += [b for b in (beta, beta + 1.0) if 0.1 <= abs(b) and b <= 1.2]
+        return out
 
     def _frame_complete(self, first: int, y: np.ndarray, spc: float) -> bool:
         """Whether a frame not yet decoded may have been received whole: a cheap first look.
@@ -367,7 +428,7 @@ class SignalDecoder:
         return result.reason, result.ts
 
     def _fix(self, ts: int, runs: list[_Run], closed: bool, y: np.ndarray, t: np.ndarray, first: int,
-             spc: float) -> BeaconFix:
+             spc: float, bias: float = 0.0) -> BeaconFix:
         period = self.frame_period() or 1.0 / (self.config.beacon_hz * spc)
         exposure = self.config.exposure_s or period
         grid = _capture_grid(t, period)
@@ -381,7 +442,10 @@ class SignalDecoder:
         starts = []
         for s, level, c in edges:
             lit = y if level else 1.0 - y
-            u = float(np.clip(lit[s - 1] + lit[s], 0.0, 2.0))
+            # A run read β cycles long owes half of it to each edge: an opening edge of a high
+            # run seems early, of a low run late.
+            shift = 0.5 * bias * spc * (1.0 if level else -1.0)
+            u = float(np.clip(lit[s - 1] + lit[s] - shift, 0.0, 2.0))
             starts.append(_edge_time(grid[s - 1], grid[s], u, period, exposure) - c * cycle_s)
         starts = np.asarray(starts)
         median = float(np.median(starts))
@@ -391,6 +455,11 @@ class SignalDecoder:
         return BeaconFix(frame=first + nearest, timestamp=ts, local_start=t0,
                          offset_s=wrap_offset(ts * FRAME_SECONDS - t0), marker_frame=first + runs[0].start,
                          decoded_at=float(t[-1]) + self.config.reception_delay_s)
+
+
+def _cycles(area: float, level: int, spc: float, bias: float) -> int:
+    """A closed run's length in whole cycles (at least 1), a high run read ``bias`` cycles long."""
+    return max(1, int(round(area / spc - (bias if level else -bias))))
 
 
 def _capture_grid(t: np.ndarray, period: float) -> np.ndarray:

@@ -65,6 +65,37 @@ def test_round_trip(scene, mask):
     assert receiver.bad_frames == 0
 
 
+@pytest.mark.parametrize("mask", ["dynamic", "fixed"])
+@pytest.mark.parametrize("scene", [
+    BeaconScene(gain=4.0, intensity=0.4, fps=25 * 1.0001, phase_s=0.021, jpeg_quality=75, noise=3.0),
+    BeaconScene(gain=4.0, intensity=1.0, fps=25 * 1.0001, phase_s=0.009, jpeg_quality=75, noise=3.0),
+    BeaconScene(gain=4.0, intensity=1.0, fps=25 * 1.0001, phase_s=0.033, clutter=0.3),
+], ids=["gain4-0.4", "gain4-1.0", "gain4-1.0-late-phase-clutter"])
+def test_round_trip_over_exposed(scene, mask):
+    """Saturation: a partly lit sample reads fully lit, so high runs read up to a cycle long —
+    every frame here is refused or missed by the plain reading. At the camera's own rate
+    (100 ppm off the beacon's) the bias is the same for every run; fitted, it recovers them."""
+    renderer, receiver = run_video(scene, 6.5, mask)
+    wholly_seen = {int(s) % 86_400 for s in transmitted_frames(renderer)}
+    got = {fix.seconds: fix for fix in receiver.fixes}
+    assert wholly_seen <= set(got) <= {int(s) % 86_400 for s in renderer.frame_start_times()}, receiver.rejected
+    for seconds, fix in got.items():
+        true_start = next(s for s in renderer.frame_start_times() if int(s) % 86_400 == seconds)
+        error = fix.local_start - (true_start - renderer.exposure_start(0))
+        # Where in a saturated sample the edge lies is lost; half the bias per edge keeps the
+        # start within half a frame.
+        assert abs(error) < 0.5 * renderer.period, (seconds, error)
+
+
+def test_over_exposure_with_a_sliding_phase_is_refused_not_misread():
+    """At 1.0377 camera frames per cycle the saturation bias differs from run to run: lengths
+    are ambiguous by a cycle. Frames are then lost (as the thesis's Fig. 6.23 loses them),
+    but none is decoded to a wrong time."""
+    scene = BeaconScene(gain=4.0, intensity=0.7, fps=25 * 1.0377, phase_s=0.013)
+    renderer, receiver = run_video(scene, 20.0, "fixed")
+    assert {f.seconds for f in receiver.fixes} <= {int(s) % 86_400 for s in renderer.frame_start_times()}
+
+
 def test_round_trip_over_midnight_and_bgr_frames():
     scene = BeaconScene(noise=2.0)
     renderer = BeaconRenderer(scene, 86_394, 250, np.random.default_rng(5))
