@@ -14,7 +14,8 @@ pantiltzoom-api) and what :class:`VapixClient` does with it:
 The client answers the challenge (Digest, preferring SHA-256 over MD5; qop ``auth``), keeps
 the nonce and counts ``nc`` so later requests authenticate at once, and renews the nonce
 when the camera says ``stale=true``. HTTP Basic is used only over HTTPS: a camera that offers
-only Basic over plain HTTP is refused before the password leaves. Timeouts and connection
+only Basic over plain HTTP is refused before the password leaves; over HTTPS a certificate
+that does not verify is an ``auth`` error at once (not retried). Timeouts and connection
 failures are retried ``retries`` times with exponential backoff — but a relative move that
 may have reached the camera is not repeated. Failures are :class:`VapixError` (a
 DriveError) with the protocol's codes ``auth``, ``device``, ``timeout``, ``unreachable``.
@@ -277,6 +278,10 @@ class VapixClient:
             except TimeoutError:
                 error = VapixError("timeout", f"camera at {self.url} did not answer {query} within "
                                               f"{self.timeout:g} s")
+            except ssl.SSLCertVerificationError as exc:  # retrying cannot help; the operator can
+                raise VapixError("auth", f"camera at {self.url}: its TLS certificate was not accepted "
+                                         f"({exc.verify_message or exc.reason}); give the CA that signed it "
+                                         "with --ca-file, or --insecure for a self-signed one") from None
             except ConnectionRefusedError as exc:
                 retriable = True  # nothing reached the camera
                 error = VapixError("unreachable", f"cannot reach camera at {self.url}: {exc.strerror or exc}")

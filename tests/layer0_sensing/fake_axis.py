@@ -31,6 +31,7 @@ import hashlib
 import http.server
 import re
 import secrets
+import ssl
 import threading
 import time
 import urllib.parse
@@ -97,7 +98,8 @@ class FakeAxisCamera:
     def __init__(self, user: str = "root", password: str = "pass", *, realm: str = "AXIS_ACCC8E0A1B2C",
                  algorithms: tuple[str, ...] = ("MD5",), basic_only: bool = False, nonce_uses: int = 10_000,
                  speed: float = 200.0, zoom_speed: float = 20_000.0, limits: dict | None = None,
-                 delay: float = 0.0, fail_first: list[int] | None = None, port: int = 0):
+                 delay: float = 0.0, fail_first: list[int] | None = None, port: int = 0,
+                 tls: tuple[str, str] | None = None):
         self.user, self.password, self.realm = user, password, realm
         self.algorithms, self.basic_only, self.nonce_uses = algorithms, basic_only, nonce_uses
         self.limits = dict(LIMITS if limits is None else limits)
@@ -118,12 +120,18 @@ class FakeAxisCamera:
                 camera.handle(self)
 
         self.server = http.server.ThreadingHTTPServer(("127.0.0.1", port), Handler)
+        self.scheme = "http"
+        if tls is not None:  # (certificate file, key file): serve HTTPS, as Axis cameras can
+            context = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
+            context.load_cert_chain(*tls)
+            self.server.socket = context.wrap_socket(self.server.socket, server_side=True)
+            self.scheme = "https"
         self.server.daemon_threads = True
         self.thread = threading.Thread(target=self.server.serve_forever, daemon=True)
 
     @property
     def url(self) -> str:
-        return f"http://127.0.0.1:{self.server.server_address[1]}"
+        return f"{self.scheme}://127.0.0.1:{self.server.server_address[1]}"
 
     def start(self) -> FakeAxisCamera:
         self.thread.start()
@@ -269,10 +277,13 @@ def main() -> None:
     parser.add_argument("--user", default="root")
     parser.add_argument("--password-file", required=True)
     parser.add_argument("--sha256", action="store_true", help="offer Digest SHA-256 besides MD5")
+    parser.add_argument("--basic", action="store_true", help="offer only HTTP Basic")
+    parser.add_argument("--tls", nargs=2, metavar=("CERT", "KEY"), help="serve HTTPS with this certificate")
     args = parser.parse_args()
     password = open(args.password_file, encoding="utf-8").read().strip()
-    camera = FakeAxisCamera(args.user, password, port=args.port,
-                            algorithms=("SHA-256", "MD5") if args.sha256 else ("MD5",)).start()
+    camera = FakeAxisCamera(args.user, password, port=args.port, basic_only=args.basic,
+                            algorithms=("SHA-256", "MD5") if args.sha256 else ("MD5",),
+                            tls=tuple(args.tls) if args.tls else None).start()
     print(f"fake Axis camera at {camera.url} (user {args.user!r})", flush=True)
     try:
         camera.thread.join()

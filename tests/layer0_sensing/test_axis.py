@@ -2,7 +2,9 @@
 against response bodies recorded from real Axis cameras."""
 
 import asyncio
+import pathlib
 import socket
+import ssl
 import urllib.request
 
 import pytest
@@ -162,6 +164,35 @@ def test_basic_only_over_plain_http_is_refused_before_the_password_leaves(axis_c
         client(camera).request({"query": "position"})
     assert err.value.code == "auth"
     assert [r["auth"] for r in camera.requests] == [None]
+
+
+TLS = (str(pathlib.Path(__file__).with_name("tls") / "cert.pem"), str(pathlib.Path(__file__).with_name("tls") / "key.pem"))
+"""A self-signed certificate for 127.0.0.1, valid 2000 … 2100 (made with ``openssl ca -selfsign``)."""
+
+
+def test_basic_over_https_with_the_cameras_certificate(axis_camera):
+    camera = axis_camera(basic_only=True, tls=TLS)
+    assert camera.url.startswith("https://")
+    vapix = client(camera, ssl_context=ssl.create_default_context(cafile=TLS[0]))
+    assert parse_position(vapix.request({"query": "position"})).pan == 0.0
+    assert vapix.request({"pan": "10", "tilt": "-5", "zoom": 100}) == ""
+    assert [r["auth"] for r in camera.requests] == [None, "basic", "basic"]  # challenged once, then Basic
+
+
+def test_digest_over_https(axis_camera):
+    camera = axis_camera(tls=TLS)
+    vapix = client(camera, ssl_context=ssl.create_default_context(cafile=TLS[0]))
+    assert parse_position(vapix.request({"query": "position"})).tilt == 0.0
+    assert camera.requests[-1]["auth"] == "digest"
+
+
+def test_an_unverified_certificate_is_a_clear_error_not_retried(axis_camera):
+    camera = axis_camera(basic_only=True, tls=TLS)
+    vapix = client(camera, ssl_context=ssl.create_default_context())  # the system's CAs: not this one
+    with pytest.raises(VapixError, match="TLS certificate was not accepted .* --ca-file, or --insecure") as err:
+        vapix.request({"query": "position"})
+    assert err.value.code == "auth"
+    assert vapix.requests_sent == 1 and camera.requests == []  # no retry, and no password sent
 
 
 def test_error_body_with_status_200_is_an_error(axis_camera):
