@@ -50,6 +50,11 @@ def test_grid_flags_refused_by_name(tmp_path):
     assert result.returncode == 2 and "3by3" in result.stderr
 
 
+def test_a_bad_grid_flag_says_what_is_wrong():
+    result = acn("sim", "--grid", "3x4")
+    assert result.returncode == 2 and "--grid: grid '3x4' is not square" in result.stderr, result.stderr
+
+
 def test_ci_runs_the_readme_test_command():
     readme = (ROOT / "README.md").read_text()
     quick = readme.split("## Quick start", 1)[1].split("## ", 1)[0]

@@ -15,9 +15,17 @@ from pydantic import ValidationError
 from acn_mw.config.base import ConfigError, problems_of
 from acn_mw.config.scenario import ScenarioConfig, parse_grid
 
+def _grid(text: str) -> int:
+    """``NxN`` for argparse: its own message (not argparse's "invalid value") on a bad one."""
+    try:
+        return parse_grid(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 # flag → (scenario field, argparse type, metavar, help)
 SCENARIO_FLAGS: dict[str, tuple[str, Any, str, str]] = {
-    "--grid": ("grid", parse_grid, "NxN", "camera grid, e.g. 10x10"),
+    "--grid": ("grid", _grid, "NxN", "camera grid, e.g. 10x10"),
     "--area": ("area_m", float, "M", "side of the square surveillance area, m"),
     "--rate": ("rate", float, "R", "ToI arrival rate, ToIs/s"),
     "--duration": ("duration_s", float, "S", "whole simulated span, warm-up included, s"),
