@@ -141,7 +141,8 @@ class Node:
     def _open_source(self) -> FrameSource:
         f = self.cfg.frames
         if f.source != "file":
-            source = open_source(f.source, f.uri, _Monotonic(), f.fps)
+            source = open_source(f.source, f.uri, _Monotonic(), f.fps, reconnect_max_s=f.reconnect_max_s,
+                                 wait=self._frames_stop.wait)
             log.info("frames from %s%s", f.source, "" if f.source == "synthetic" else f" {f.uri}")
             return source
         host = HostClock()
@@ -339,6 +340,7 @@ class Node:
         out = self.manager.clock_sync.report()
         out["frames_dropped"] = self.frames_dropped
         out["frames_skipped"] = getattr(self.source, "skipped", 0)
+        out["frames_reconnects"] = getattr(self.source, "reconnects", 0)
         out["frames_published"] = self.frame_publisher.stats.published if self.frame_publisher else 0
         return out
 

@@ -182,6 +182,11 @@ class FramesSection(Strict):
     queue_frames: int = Field(
         50, ge=1, le=10000, description="frames waiting for the cores at most; a newer frame beyond is dropped, counted"
     )
+    reconnect_max_s: float = Field(
+        30.0, ge=0, le=3600,
+        description="url/device: a stream that stops is reopened after 1 s, 2 s, … up to this many seconds "
+                    "between tries; 0: the frames end at the first failure"
+    )
     publish: bool = Field(
         True, description="publish every frame once on acn/<net>/cam/<id>/frame through Zenoh shared memory "
                           "(the cross-layer frame bus), for components of any layer in any process"

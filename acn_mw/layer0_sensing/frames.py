@@ -11,21 +11,34 @@ benchmarks and nodes without a camera. :func:`open_source` builds one from the n
 Capture time is read from the clock right after OpenCV hands over the frame — the node's
 local clock (:class:`~acn_mw.layer0_sensing.clock.LocalClock`, DESIGN.md §6), so ACFSync
 compares frames of different nodes on their own clocks. A file is read as fast as asked
-unless ``realtime`` paces it at its frame rate; a live stream is paced by the camera.
+unless ``realtime`` paces it at its frame rate; a live stream is paced by the camera. A live
+stream or device that stops delivering (the camera rebooted, the network dropped) is
+reopened with backoff when ``reconnect_max_s`` is set — the node's frames resume by
+themselves; the frame index goes on counting.
 """
 
 from __future__ import annotations
 
 import abc
+import logging
 import math
 import os
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Protocol
 
 import cv2
 import numpy as np
+
+
+log = logging.getLogger(__name__)
+
+
+def sleep(seconds: float) -> bool:
+    """The default abortable wait: sleeps, never aborts (returns False)."""
+    time.sleep(seconds)
+    return False
 
 
 class Clock(Protocol):
@@ -90,11 +103,15 @@ class VideoSource(FrameSource):
     ``uri``: a path, a URL, or an int / decimal string for a device. ``fps`` overrides the
     rate the container reports (used for pacing; 25 fps if neither is known). ``realtime``
     paces a file at that rate; ``loop`` restarts a file at its end. ``max_frames`` stops
-    after that many frames.
+    after that many frames. ``reconnect_max_s`` (a URL or device): when the stream stops,
+    reopen it after 1 s, 2 s, … up to that many seconds between tries, until it delivers again
+    or ``wait(seconds)`` returns True (the owner stops: ``threading.Event.wait``); 0 ends the
+    frames at the first failure. :attr:`reconnects` counts the streams reopened.
     """
 
     def __init__(self, uri: str | int, clock: Clock, *, fps: float | None = None, realtime: bool = False,
-                 loop: bool = False, max_frames: int | None = None):
+                 loop: bool = False, max_frames: int | None = None, reconnect_max_s: float = 0.0,
+                 wait: Callable[[float], bool] = sleep):
         self.clock = clock
         self.uri = uri
         self.is_device = isinstance(uri, int) or (isinstance(uri, str) and uri.isdigit())
@@ -109,6 +126,9 @@ class VideoSource(FrameSource):
         self.max_frames = max_frames
         self._pacer = _Pacer(self.fps) if realtime and self.is_file else None
         self._index = 0
+        self.reconnect_max_s = 0.0 if self.is_file else reconnect_max_s
+        self._wait = wait
+        self.reconnects = 0
 
     def _open(self) -> cv2.VideoCapture:
         if self.is_device:
@@ -131,11 +151,34 @@ class VideoSource(FrameSource):
         if not ok and self.loop and self._index > 0:
             self._cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
             ok, image = self._cap.read()
+        while not ok and self.reconnect_max_s > 0:
+            if not self._reopen():
+                return None
+            ok, image = self._cap.read()
         if not ok:
             return None
         frame = Frame(self._index, self.clock.now(), image)
         self._index += 1
         return frame
+
+    def _reopen(self) -> bool:
+        """The stream stopped: reopen it with backoff; False if the owner stopped meanwhile."""
+        self._cap.release()
+        log.warning("frames from %s stopped after frame %d: reopening", self.uri, self._index - 1)
+        backoff, waited = 1.0, 0.0
+        while True:
+            if self._wait(backoff):
+                return False
+            waited += backoff
+            try:
+                self._cap = self._open()
+            except FrameSourceError as exc:
+                backoff = min(2 * backoff, self.reconnect_max_s)
+                log.warning("%s; next try in %.0f s", exc, backoff)
+                continue
+            self.reconnects += 1
+            log.info("frames from %s again after %.0f s", self.uri, waited)
+            return True
 
     def close(self) -> None:
         self._cap.release()
@@ -179,11 +222,13 @@ class SyntheticSource(FrameSource):
         return frame
 
 
-def open_source(kind: str, uri: str, clock: Clock, fps: float = 25.0) -> FrameSource:
+def open_source(kind: str, uri: str, clock: Clock, fps: float = 25.0, *, reconnect_max_s: float = 0.0,
+                wait: Callable[[float], bool] = sleep) -> FrameSource:
     """A source from the node config's ``[frames]`` (source = synthetic | file | url | device).
 
     A file plays at its own frame rate, in real time, looping; ``fps`` sets the synthetic
-    source's rate and the pacing rate of a stream whose container reports none.
+    source's rate and the pacing rate of a stream whose container reports none; a stream or
+    device is reopened as :class:`VideoSource` says.
     """
     if kind == "synthetic":
         return SyntheticSource(clock, fps=fps)
@@ -192,9 +237,9 @@ def open_source(kind: str, uri: str, clock: Clock, fps: float = 25.0) -> FrameSo
     if kind == "url":
         if "://" not in uri:
             raise FrameSourceError(f"frames.uri {uri!r} is not a URL (rtsp://…, http://…)")
-        return VideoSource(uri, clock, fps=fps)
+        return VideoSource(uri, clock, fps=fps, reconnect_max_s=reconnect_max_s, wait=wait)
     if kind == "device":
         if not uri.isdigit():
             raise FrameSourceError(f"frames.uri {uri!r} is not a device index")
-        return VideoSource(int(uri), clock, fps=fps)
+        return VideoSource(int(uri), clock, fps=fps, reconnect_max_s=reconnect_max_s, wait=wait)
     raise FrameSourceError(f"frames.source {kind!r} is not synthetic, file, url or device")

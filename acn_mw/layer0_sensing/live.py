@@ -26,7 +26,7 @@ from collections.abc import Callable
 import cv2
 
 from acn_mw.layer0_sensing.clock import SECONDS_PER_DAY
-from acn_mw.layer0_sensing.frames import Clock, Frame, FrameSource, FrameSourceError
+from acn_mw.layer0_sensing.frames import Clock, Frame, FrameSource, FrameSourceError, sleep
 
 
 class HostClock:
@@ -50,11 +50,6 @@ def start_instant(host_now: float, start_at: float | None, align_s: float) -> fl
     return host_now
 
 
-def _sleep(seconds: float) -> bool:
-    time.sleep(seconds)
-    return False
-
-
 class LivePlayback(FrameSource):
     """A video file whose frame i is exposed at host time ``start_s + i/fps`` and stamped by ``clock``.
 
@@ -67,7 +62,7 @@ class LivePlayback(FrameSource):
     """Skip this many frames or fewer by decoding them (a seek may cost more in some containers)."""
 
     def __init__(self, path: str, clock: Clock, start_s: float, fps: float, host: HostClock | None = None, *,
-                 loop: bool = False, wait: Callable[[float], bool] = _sleep, late_limit_s: float = 1.0):
+                 loop: bool = False, wait: Callable[[float], bool] = sleep, late_limit_s: float = 1.0):
         if not os.path.isfile(path):
             raise FrameSourceError(f"video file {path!r} does not exist")
         self._cap = cv2.VideoCapture(path)

@@ -94,3 +94,93 @@ def test_http_url_source_reads_a_stream_from_a_real_server(video):
         server.shutdown()
         server.server_close()
     assert [f.index for f in frames] == list(range(10)) and frames[0].image.shape == (64, 96, 3)
+
+
+@pytest.fixture
+def long_video(tmp_path):
+    """100 frames of 160×120; frame k is grey level 20 + 2k (so a reader can tell them apart)."""
+    path = tmp_path / "long.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 25.0, (160, 120))
+    for k in range(100):
+        writer.write(np.full((120, 160, 3), 20 + 2 * k, np.uint8))
+    writer.release()
+    return str(path)
+
+
+def grey_index(frame):
+    """k of frame k, give or take the codec's constant shift of the grey level."""
+    return int(round((float(frame.image.mean()) - 20) / 2))
+
+
+class DroppingCamera(http.server.BaseHTTPRequestHandler):
+    """Serves the clip; the first ``drops`` connections break off half-way (a camera that
+    reboots, a network that drops), later ones deliver it whole."""
+
+    data = b""
+    drops = 1
+    served: list[int] = []
+
+    def log_message(self, *args):
+        pass
+
+    def do_GET(self):
+        broken = len(self.served) < self.drops
+        self.served.append(len(self.served))
+        self.send_response(200)
+        self.send_header("Content-Type", "video/x-msvideo")
+        self.send_header("Content-Length", str(len(self.data)))
+        self.end_headers()
+        self.wfile.write(self.data[:len(self.data) // 2] if broken else self.data)
+        if broken:
+            self.close_connection = True
+
+
+def dropping_camera(video, drops):
+    handler = type("Handler", (DroppingCamera,), {"data": open(video, "rb").read(), "drops": drops, "served": []})
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    return server, handler, f"http://127.0.0.1:{server.server_address[1]}/camera.avi"
+
+
+def test_a_stream_that_stops_is_reopened_and_the_frames_go_on(long_video, caplog):
+    caplog.set_level("INFO")
+    server, handler, url = dropping_camera(long_video, drops=1)
+    waits = []
+    try:
+        with VideoSource(url, LocalClock(), reconnect_max_s=4.0, max_frames=120,
+                         wait=lambda s: waits.append(s) or False) as source:
+            frames = list(source)
+    finally:
+        server.shutdown()
+        server.server_close()
+    # About half the clip, then the stream breaks off; reopened after 1 s it delivers the clip.
+    assert source.reconnects == 1 and waits == [1.0] and len(handler.served) == 2
+    assert [f.index for f in frames] == list(range(120))
+    seen = [grey_index(f) for f in frames]
+    cut = next(k for k in range(1, 120) if seen[k] < seen[k - 1])  # the clip's first frame again
+    assert 30 <= cut <= 70 and np.all(np.diff(seen[:cut]) == 1) and seen[cut:] == [seen[0] + i for i in range(120 - cut)]
+    assert "stopped after frame" in caplog.text and "again after 1 s" in caplog.text
+
+
+def test_an_unreachable_camera_is_retried_with_backoff_until_the_owner_stops(long_video, caplog):
+    server, handler, url = dropping_camera(long_video, drops=1)
+    waits = []
+    source = VideoSource(url, LocalClock(), reconnect_max_s=4.0, wait=lambda s: waits.append(s) or len(waits) > 4)
+    server.shutdown()
+    server.server_close()  # the camera goes away: the rest of the first answer, then nothing
+    frames = list(source)
+    source.close()
+    assert 0 < len(frames) < 100 and source.reconnects == 0
+    assert waits == [1.0, 2.0, 4.0, 4.0, 4.0]  # doubling up to reconnect_max_s; the 5th wait stops it
+    assert "cannot open stream" in caplog.text
+
+
+def test_without_reconnect_a_stopped_stream_ends_the_frames(long_video):
+    server, handler, url = dropping_camera(long_video, drops=1)
+    try:
+        with VideoSource(url, LocalClock()) as source:
+            frames = list(source)
+    finally:
+        server.shutdown()
+        server.server_close()
+    assert 0 < len(frames) < 100 and len(handler.served) == 1
