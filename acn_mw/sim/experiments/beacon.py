@@ -17,10 +17,7 @@ pool of worker processes, one per core; the results do not depend on the number 
 from __future__ import annotations
 
 import math
-import os
 from collections import Counter
-from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +27,7 @@ from acn_mw.layer3_coordination.acfsync.beacon_code import BEACON_HZ
 from acn_mw.layer3_coordination.acfsync.beacon_receiver import BeaconReceiver, BeaconReceiverConfig
 from acn_mw.progress import Progress
 from acn_mw.sim.beacon_video import BeaconRenderer, BeaconScene, transmitted_frames
-from acn_mw.sim.experiments.common import Experiment, line_plot, markdown_table, write_csv, write_markdown
+from acn_mw.sim.experiments.common import Experiment, line_plot, markdown_table, run_pool, write_csv, write_markdown
 
 REALISTIC = dict(noise=3.0, shot_noise=0.05, ambient=0.35, clutter=0.3, jpeg_quality=75, blur=0.7)
 CRYSTAL_PPM = 100e-6  # camera vs beacon clock rate difference: the sampling phase drifts slowly
@@ -41,18 +38,6 @@ NOON = 43_200.0
 def _scene(rng: np.random.Generator, **overrides) -> BeaconScene:
     values = {**REALISTIC, "fps": 25.0 * (1 + CRYSTAL_PPM), "phase_s": float(rng.random() / 25.0), **overrides}
     return BeaconScene(**values)
-
-
-def _pool(work: Callable[[Any], Any], tasks: Sequence[Any], progress: Progress, done: int = 0) -> list[Any]:
-    """``work`` over ``tasks`` in worker processes (one per core), results in task order."""
-    results: list[Any] = [None] * len(tasks)
-    workers = max(1, min(os.cpu_count() or 1, len(tasks)))
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(work, task): k for k, task in enumerate(tasks)}
-        for finished, future in enumerate(as_completed(futures), done + 1):
-            results[futures[future]] = future.result()
-            progress.update(finished)
-    return results
 
 
 def _decode_video(task: tuple[BeaconScene, int, tuple[int, ...], tuple[str, ...]]) -> dict[str, Any]:
@@ -98,7 +83,7 @@ def run_area(out: Path, quick: bool, seed: int) -> list[Path]:
     tasks = [(_scene(np.random.default_rng([seed, k, v]), area_px=float(area), intensity=0.5), frames,
               (seed, k, v), ("dynamic", "fixed")) for k, area in enumerate(areas) for v in range(videos)]
     progress = Progress(len(tasks), "beacon-area", " videos")
-    results = _pool(_decode_video, tasks, progress)
+    results = run_pool(_decode_video, tasks, progress)
     progress.close()
     rows = []
     for k, area in enumerate(areas):
@@ -149,7 +134,7 @@ def run_intensity(out: Path, quick: bool, seed: int) -> list[Path]:
               frames, (seed, k, m, v), ("fixed",))
              for k, intensity in enumerate(levels) for m, (_, gain) in enumerate(MODES) for v in range(videos)]
     progress = Progress(len(tasks), "beacon-intensity", " videos")
-    results = _pool(_decode_video, tasks, progress)
+    results = run_pool(_decode_video, tasks, progress)
     progress.close()
     rows = []
     for k, intensity in enumerate(levels):
@@ -220,7 +205,7 @@ def run_duration(out: Path, quick: bool, seed: int) -> list[Path]:
               seed * 1000 + 10 * k + m, timeout, spread)
              for k, intensity in enumerate(levels) for m, (_, gain) in enumerate(MODES)]
     progress = Progress(len(tasks), "beacon-duration", " conditions")
-    results = iter(_pool(_durations, tasks, progress))
+    results = iter(run_pool(_durations, tasks, progress))
     progress.close()
     rows = []
     for intensity in levels:
@@ -298,7 +283,7 @@ def _offset_errors(task: tuple[int, float, float, float, int]) -> tuple[list[flo
 
 def _offsets(segments: int, seconds: float, delay: float, delay_edge: float, seed: int, progress: Progress,
              done: int) -> tuple[list[float], list[float]]:
-    results = _pool(_offset_errors, [(k, seconds, delay, delay_edge, seed) for k in range(segments)], progress, done)
+    results = run_pool(_offset_errors, [(k, seconds, delay, delay_edge, seed) for k in range(segments)], progress, done)
     return [e for ours, _ in results for e in ours], [e for _, edge in results for e in edge]
 
 

@@ -7,10 +7,14 @@ thesis reports) so a reader can compare without opening the thesis.
 from __future__ import annotations
 
 import csv
+import os
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from acn_mw.progress import Progress
 
 
 @dataclass(frozen=True)
@@ -19,6 +23,19 @@ class Experiment:
 
     help: str
     run: Callable[[Path, bool, int], list[Path]]
+
+
+def run_pool(work: Callable[[Any], Any], tasks: Sequence[Any], progress: Progress, done: int = 0) -> list[Any]:
+    """``work`` over ``tasks`` in worker processes (one per core), results in task order;
+    ``progress`` advances from ``done`` as tasks finish."""
+    results: list[Any] = [None] * len(tasks)
+    workers = max(1, min(os.cpu_count() or 1, len(tasks)))
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(work, task): k for k, task in enumerate(tasks)}
+        for finished, future in enumerate(as_completed(futures), done + 1):
+            results[futures[future]] = future.result()
+            progress.update(finished)
+    return results
 
 
 def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:

@@ -8,13 +8,12 @@ under a minute — a smoke test, not a result.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from acn_mw.config.scenario import ScenarioConfig
-from acn_mw.sim.experiments.common import Experiment, line_plot, markdown_table, write_csv, write_markdown
+from acn_mw.progress import Progress
+from acn_mw.sim.experiments.common import Experiment, line_plot, markdown_table, run_pool, write_csv, write_markdown
 
 METRICS = ("tar", "detection_time_mean_s", "captures_per_target", "load", "imaging_quality_mean")
 
@@ -40,11 +39,11 @@ def _rate(rate: float, quick: bool) -> float:
     return rate * QUICK_AREA / 250.0 if quick else rate
 
 
-def _sweep(points: list[tuple[dict, ScenarioConfig]]) -> list[dict]:
+def _sweep(name: str, points: list[tuple[dict, ScenarioConfig]]) -> list[dict]:
     """Run every scenario; rows are the point's labels followed by its metrics."""
-    workers = max(1, min(os.cpu_count() or 1, len(points)))
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        results = list(pool.map(_run, [s.model_dump_json() for _, s in points]))
+    progress = Progress(len(points), name, " runs")
+    results = run_pool(_run, [s.model_dump_json() for _, s in points], progress)
+    progress.close()
     return [{**labels, **result} for (labels, _), result in zip(points, results)]
 
 
@@ -61,7 +60,7 @@ def _series(rows: list[dict], group: tuple[str, ...], x: str, y: str) -> dict[st
 def _experiment(name: str, title: str, thesis: str, points: Callable[[bool, int], list[tuple[dict, ScenarioConfig]]],
                 group: tuple[str, ...], x: str, xlabel: str, plots: tuple[tuple[str, str], ...]) -> Experiment:
     def run(out: Path, quick: bool, seed: int) -> list[Path]:
-        rows = _sweep(points(quick, seed))
+        rows = _sweep(name, points(quick, seed))
         files = [write_csv(out / f"{name}.csv", rows)]
         figures = [line_plot(out / f"{name}-{metric}.png", _series(rows, group, x, metric), xlabel, label,
                              f"{title}: {label}") for metric, label in plots]
