@@ -48,7 +48,7 @@ class TargetRecord:
     camera_id: int = NO_CAMERA
     last_heard: float = 0.0
     crossing: tuple[float, float] | None = None  # (t_in, t_out) of the predicted path through A_r
-    version: int = 0  # bumped whenever the prediction changes
+    version: int = 0  # set from the cache's sequence whenever the prediction changes
 
     def position_at(self, t: float) -> tuple[float, float]:
         """Alg. 3 l. 12: linear extrapolation from the latest request."""
@@ -215,7 +215,9 @@ class TargetCache:
             self._moved(rec)
 
     def _moved(self, rec: TargetRecord) -> None:
-        rec.version += 1
+        # One sequence for all records: a record made anew for a target forgotten before must
+        # not match the old record's entries in the exit heap.
+        rec.version = next(self._seq)
         if rec.observed:
             rec.crossing = _disc_crossing(rec, *self.disc)
             if rec.crossing is not None:

@@ -75,3 +75,20 @@ def test_a_neighbours_velocity_fills_in_for_our_missing_one():
     rec = cache.on_request(10.0, request(2, 0.0, 0.0, 10.0))
     cache.on_camera_tim(10.5, request(2, 0.75, 0.0, 10.5, observed=1, scheduled=1, camera_id=4, vx=1.5))
     assert rec.has_velocity and rec.position_at(11.0) == pytest.approx((1.5, 0.0))
+
+
+def test_a_target_forgotten_and_heard_again_is_not_taken_for_its_old_record():
+    """Found by ``acn sweep localization`` (parabolic paths): an observed target's exit from A_r
+    was in the heap under its record's version; the record expired before that exit, the
+    target was heard again, and the new record's version — counted from 0 again — matched the
+    old entry, which then named a record with no crossing at all."""
+    cache = TargetCache(timeout_s=5.0, disc=((0.0, 0.0), 12.5))
+    cache.on_request(0.0, request(4, 1.0, 0.0, 0.0))
+    cache.on_request(1.0, request(4, 1.1, 0.0, 1.0))  # walking out of A_r at 0.1 m/s: exits at t = 115 s
+    cache.on_camera_tim(1.5, request(4, 1.1, 0.0, 1.0, observed=1, scheduled=1, camera_id=2))
+    assert cache.get(4).observed and cache.get(4).crossing[1] == pytest.approx(115.0)
+    assert cache.expire(7.0, (0.0, 0.0)) == [4]  # silent, moving away: forgotten before its exit
+    for t in (8.0, 9.0, 10.0):  # the same id heard again
+        cache.on_request(t, request(4, 30.0 + t, 40.0, t))
+    assert not cache.get(4).observed
+    assert cache.leaving(114.8, 115.3) == []  # the old exit is stale, whatever the versions
