@@ -121,6 +121,12 @@ class DrofacnSection(Strict):
     replan: bool = Field(
         False, description="re-plan the pose of the current target on every tick from its newest requests"
     )
+    velocity_requests: int = Field(
+        2, ge=2, le=32,
+        description="a target's velocity and position are fitted by least squares to its last this many "
+                    "requests; 2 is the thesis's difference of the last two (Alg. 3 l. 12), more averages "
+                    "out the perceivers' localization error (and lags a curving path)"
+    )
 
 
 class NetworkSection(Strict):

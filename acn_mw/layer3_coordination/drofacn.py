@@ -40,7 +40,8 @@ class DRofACN:
         act = cfg.actuation
         sensing = max((p.sensing_radius_m for p in cfg.perceivers), default=2 * act.actuation_radius_m)
         self.cache = TargetCache(cfg.timers.target_timeout_s, sensing, cfg.timers.target_max_silence_s,
-                                 cfg.timers.observed_memory_s, disc=(tuple(act.center), act.actuation_radius_m))
+                                 cfg.timers.observed_memory_s, disc=(tuple(act.center), act.actuation_radius_m),
+                                 fit_requests=cfg.drofacn.velocity_requests)
         self.mapping = MappingEngine(act.center, act.actuation_radius_m, cfg.mapping.grid_step_m,
                                      act.v_max_m_s, act.acceleration_m_s2, mobile=act.kind == "mobile")
         self.poses = PoseManager(self.c1, self.c2, self.q_min, act.pan_rate_deg_s)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +49,7 @@ class TargetRecord:
     camera_id: int = NO_CAMERA
     last_heard: float = 0.0
     crossing: tuple[float, float] | None = None  # (t_in, t_out) of the predicted path through A_r
+    track: deque | None = None  # the last requests (t, x, y) when the velocity is fitted to more than two
     version: int = 0  # set from the cache's sequence whenever the prediction changes
 
     def position_at(self, t: float) -> tuple[float, float]:
@@ -83,6 +85,20 @@ def _disc_crossing(rec: TargetRecord, center: tuple[float, float], radius: float
     return rec.t + (-b - root) / (2 * a), rec.t + (-b + root) / (2 * a)
 
 
+def _fit_track(rec: TargetRecord) -> None:
+    """Least-squares line through the record's last requests (beyond the thesis's last two):
+    its slope is the velocity, its value at the latest request's time the position."""
+    n = len(rec.track)
+    t_mean = sum(p[0] for p in rec.track) / n
+    x_mean = sum(p[1] for p in rec.track) / n
+    y_mean = sum(p[2] for p in rec.track) / n
+    stt = sum((p[0] - t_mean) ** 2 for p in rec.track)
+    rec.vx = sum((p[0] - t_mean) * (p[1] - x_mean) for p in rec.track) / stt
+    rec.vy = sum((p[0] - t_mean) * (p[2] - y_mean) for p in rec.track) / stt
+    rec.x, rec.y = x_mean + rec.vx * (rec.t - t_mean), y_mean + rec.vy * (rec.t - t_mean)
+    rec.has_velocity = True
+
+
 def _approaching(rec: TargetRecord, now: float, center: tuple[float, float]) -> bool:
     """Whether the target's predicted motion still brings it closer to ``center``."""
     x, y = rec.position_at(now)
@@ -109,8 +125,9 @@ class TargetCache:
 
     def __init__(self, timeout_s: float, keep_radius: float = 0.0, max_silence_s: float | None = None,
                  observed_memory_s: float | None = None,
-                 disc: tuple[tuple[float, float], float] = ((0.0, 0.0), 0.0)):
+                 disc: tuple[tuple[float, float], float] = ((0.0, 0.0), 0.0), fit_requests: int = 2):
         self.timeout_s = timeout_s
+        self.fit_requests = fit_requests
         self.keep_radius = keep_radius
         self.max_silence_s = max(max_silence_s or timeout_s, timeout_s)
         self.observed_memory_s = max(observed_memory_s or self.max_silence_s, self.max_silence_s)
@@ -160,9 +177,15 @@ class TargetCache:
         rec.last_heard = now
         if t <= rec.t:
             return rec  # the same sample from another perceiver, or an old one
+        if self.fit_requests > 2:
+            if rec.track is None:
+                rec.track = deque([(rec.t, rec.x, rec.y)], maxlen=self.fit_requests)
+            rec.track.append((t, x, y))
         rec.prev_x, rec.prev_y, rec.prev_t = rec.x, rec.y, rec.t
         rec.x, rec.y, rec.t, rec.t_occ_ms = x, y, t, t_occ_ms
-        if rec.prev_t == rec.prev_t:  # not NaN: two requests with distinct stamps
+        if rec.track is not None and len(rec.track) > 2:
+            _fit_track(rec)
+        elif rec.prev_t == rec.prev_t:  # not NaN: two requests with distinct stamps
             dt = rec.t - rec.prev_t
             rec.vx, rec.vy = (rec.x - rec.prev_x) / dt, (rec.y - rec.prev_y) / dt
             rec.has_velocity = True

@@ -1,3 +1,6 @@
+import math
+
+import numpy as np
 import pytest
 
 from acn_mw.layer3_coordination.target_cache import TargetCache
@@ -92,3 +95,29 @@ def test_a_target_forgotten_and_heard_again_is_not_taken_for_its_old_record():
         cache.on_request(t, request(4, 30.0 + t, 40.0, t))
     assert not cache.get(4).observed
     assert cache.leaving(114.8, 115.3) == []  # the old exit is stale, whatever the versions
+
+
+def test_velocity_fitted_to_more_requests_averages_out_localization_error():
+    """``fit_requests`` > 2 (beyond Alg. 3 l. 12): a least-squares line through the last requests.
+    A target walking +x at 1.5 m/s, each request off by up to 20 cm (a uniform disc)."""
+    rng = np.random.default_rng(4)
+    caches = {n: TargetCache(timeout_s=5.0, fit_requests=n) for n in (2, 8)}
+    errors = {n: [] for n in caches}
+    for k in range(40):
+        r, a = 0.2 * math.sqrt(rng.random()), rng.uniform(0, 2 * math.pi)
+        x, y = 1.5 * k + r * math.cos(a), 10.0 + r * math.sin(a)
+        for n, cache in caches.items():
+            rec = cache.on_request(float(k), request(3, x, y, float(k)))
+            if k >= 10:
+                errors[n].append(math.hypot(rec.vx - 1.5, rec.vy))
+    two, eight = (float(np.sqrt(np.mean(np.square(errors[n])))) for n in (2, 8))
+    assert two > 3 * eight and eight < 0.03, (two, eight)
+    rec = caches[8].get(3)
+    assert rec.position_at(40.0) == pytest.approx((60.0, 10.0), abs=0.15)
+
+
+def test_fitted_velocity_of_an_exact_line_is_the_two_point_one():
+    cache = TargetCache(timeout_s=5.0, fit_requests=5)
+    for k in range(6):
+        rec = cache.on_request(float(k), request(5, 2.0 + 1.2 * k, -0.9 * k, float(k)))
+    assert (rec.vx, rec.vy) == pytest.approx((1.2, -0.9)) and (rec.x, rec.y) == pytest.approx((8.0, -4.5))
