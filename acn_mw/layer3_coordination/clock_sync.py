@@ -17,13 +17,13 @@ cooperative saliency correlation, §5.3.4, Alg. 10–11) with a neighbour sharin
   mode-1 attempt and fed the frames until it decodes a beacon frame.
 
 **Is a beacon in view?** ``[acfsync] beacon_in_view`` says so (``true``/``false``) or, by
-default (``auto``), the task finds out: a *beacon watch*, one more receiver, is fed every frame
-while the camera is Listening (0.2–0.7 ms per CIF frame; saliency costs 3 ms). A beacon frame it decodes — CRC- and
-range-checked, so a scene without a beacon does not produce one — makes the beacon in view
-for ``beacon_lost_s``; a resynchronisation due then is a mode-1 one, and the fix just decoded
-sets the clock at once — a mode-2 attempt that has sent nothing yet gives way to it. A failed
-mode-1 attempt, or ``beacon_lost_s`` without a decoded frame, makes it out of view again:
-mode 2 with a neighbour.
+default (``auto``), the task finds out: a *beacon watch*, one more receiver, is fed every
+frame while the camera is Listening (0.2–0.7 ms per CIF frame; the saliency costs 3 ms). A
+beacon frame it decodes — CRC- and range-checked, so a scene without a beacon does not
+produce one — makes the beacon in view for ``beacon_lost_s``; a resynchronisation due then is
+a mode-1 one, and the fix just decoded sets the clock at once — a mode-2 attempt that has
+sent nothing yet gives way to it. A failed mode-1 attempt, or ``beacon_lost_s`` without a
+decoded frame, makes it out of view again: mode 2 with a neighbour.
 
 Frames in (:meth:`ClockSyncManager.handle_frame`, stamped with the local clock at exposure),
 sync messages in (:meth:`handle_sync`) and out (:class:`SendSync`), clock corrections out
@@ -259,13 +259,11 @@ class ClockSyncManager:
         if not first:
             return
         log.info("ACFSync: beacon frame %s decoded: a beacon is in view", fix.hhmmss)
-        self.scheduler.beacon_in_view = True
         if self.scheduler.mode is Mode.COOPERATIVE and self.coop.state in (CoopState.ARMED, CoopState.EVENT_PENDING):
             log.info("ACFSync: the mode-2 attempt with camera %s gives way to the beacon", self.coop.peer)
             self.coop.disarm(now)
-            self._schedule(now, self.scheduler.cancel(now))
-        else:
-            self._schedule(now, self.scheduler.handle_timer(now))
+            self.scheduler.cancel()
+        self._schedule(now, self.scheduler.set_beacon_in_view(now, True))
         if self.scheduler.mode is Mode.BEACON:
             self._beacon_fix(now, fix)
 

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter, deque
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from itertools import islice
 
@@ -60,6 +61,7 @@ BASELINE_SPAN = 5  # run-interior samples in the running median of the dark leve
 PERIOD_SPAN = 256  # latest stamps the frame period is measured on
 GRID_QUANTILE = 0.25  # of the stamps' delays over a regular capture grid (see _capture_grid)
 DAY = 86_400.0
+BIAS_GRID = np.arange(-0.5, 0.5, 0.01)  # the saturation biases tried, cycles (see SignalDecoder._biases)
 
 
 def wrap_offset(seconds: float) -> float:
@@ -343,8 +345,8 @@ class SignalDecoder:
         (reason, ts or None, its runs, closed), or None while it is still being received."""
         if bias:
             runs = [replace(r, cycles=_cycles(r.area, r.level, spc, bias)) for r in runs]
-            if open_run is not None:
-                open_run = replace(open_run, cycles=int(round(open_run.area / spc - (bias if open_run.level else -bias))))
+            if open_run is not None:  # what is seen of it so far: may be under a cycle
+                open_run = replace(open_run, cycles=_cycles(open_run.area, open_run.level, spc, bias, least=0))
         if runs[k].cycles != MARKER_RUN:
             return "", None, [], True
         total, j = 0, k + 1
@@ -363,7 +365,7 @@ class SignalDecoder:
         return reason, ts, frame_runs, closed
 
     @staticmethod
-    def _biases(runs: list[_Run], k: int, spc: float, plain: bool) -> list[float]:
+    def _biases(runs: list[_Run], k: int, spc: float, plain: bool) -> Iterator[float]:
         """The run-length readings to try for the frame at marker ``runs[k]``, in cycles.
 
         Beyond the thesis: a saturated sensor (over-exposure, an LED brighter than the sensor's
@@ -374,9 +376,11 @@ class SignalDecoder:
         about 0 (|β| < 0.1), then β + 1 (the same fit with one cycle more per high run:
         saturation lengthens high runs, by up to a whole cycle when the camera samples the
         beacon about once a cycle and both edge samples saturate); the RLL, CRC and range
-        checks decide. A stream read right costs nothing more: its frames decode at β = 0.
+        checks decide. A stream read right costs nothing more: its frames decode at β = 0, and
+        the fit is only made when asked for the next reading.
         """
-        out = [0.0] if plain else []
+        if plain:
+            yield 0.0
         area, level, total = [], [], 0
         for r in runs[k:]:
             if total >= CYCLES_PER_FRAME:
@@ -385,13 +389,11 @@ class SignalDecoder:
             level.append(1.0 if r.level else -1.0)
             total += r.cycles
         if len(area) < 4:
-            return out
-        grid = np.arange(-0.5, 0.5, 0.01)
-        residual = np.asarray(area)[None, :] - np.outer(grid, level)
+            return
+        residual = np.asarray(area)[None, :] - np.outer(BIAS_GRID, level)
         cost = np.sum((residual - np.rint(residual)) ** 2, axis=1)
-        beta = float(grid[int(np.argmin(cost))])
-        out += [b for b in (beta, beta + 1.0) if 0.1 <= abs(b) and b <= 1.2]
-        return out
+        beta = float(BIAS_GRID[int(np.argmin(cost))])
+        yield from (b for b in (beta, beta + 1.0) if 0.1 <= abs(b) and b <= 1.2)
 
     def _frame_complete(self, first: int, y: np.ndarray, spc: float) -> bool:
         """Whether a frame not yet decoded may have been received whole: a cheap first look.
@@ -457,9 +459,9 @@ class SignalDecoder:
                          decoded_at=float(t[-1]) + self.config.reception_delay_s)
 
 
-def _cycles(area: float, level: int, spc: float, bias: float) -> int:
-    """A closed run's length in whole cycles (at least 1), a high run read ``bias`` cycles long."""
-    return max(1, int(round(area / spc - (bias if level else -bias))))
+def _cycles(area: float, level: int, spc: float, bias: float, least: int = 1) -> int:
+    """A run's length in whole cycles (at least ``least``), a high run read ``bias`` cycles long."""
+    return max(least, int(round(area / spc - (bias if level else -bias))))
 
 
 def _capture_grid(t: np.ndarray, period: float) -> np.ndarray:

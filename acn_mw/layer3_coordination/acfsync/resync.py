@@ -236,11 +236,10 @@ class ResyncScheduler:
             self.last_sync += delta_s
         self._history = [(t + delta_s, step) for t, step in self._history]
 
-    def cancel(self, now: float) -> list[ResyncAction]:
+    def cancel(self) -> None:
         """The attempt in progress gives way (a beacon came into view during a mode-2 one): the
-        resynchronisation is still due, and is tried at once by what is known now."""
+        resynchronisation is still due; the next input or timer tries it by what is known then."""
         self.mode, self._attempt_ends = None, None
-        return self.handle_timer(now)
 
     def clock_is_reference(self, now: float) -> bool:
         """Set by a beacon (mode 1) less than δ/ρ ago: within δ of the beacon's time, so in mode 2
