@@ -20,7 +20,7 @@ import time
 import cv2
 import numpy as np
 
-from acn_mw.layer3_coordination.acfsync.beacon_receiver import BeaconReceiver, BeaconReceiverConfig
+from acn_mw.layer3_coordination.acfsync.beacon.receiver import BeaconReceiver, BeaconReceiverConfig
 from acn_mw.sim.beacon_video import BeaconRenderer, BeaconScene
 
 

@@ -16,9 +16,9 @@ import time
 import cv2
 import numpy as np
 
-from acn_mw.layer3_coordination.acfsync.correlation import correlate
-from acn_mw.layer3_coordination.acfsync.resync import SyncSection
-from acn_mw.layer3_coordination.acfsync.saliency import SaliencyMeter
+from acn_mw.layer3_coordination.acfsync.cooperative.correlation import correlate
+from acn_mw.config.acfsync import SyncSection
+from acn_mw.layer3_coordination.acfsync.cooperative.saliency import SaliencyMeter
 from acn_mw.sim.scenes import circle_camera, render_frame, watch_scene
 
 

@@ -1,18 +1,10 @@
-"""Configuration: pydantic models for a node and a scenario, loaded from TOML.
+"""Configuration: pydantic models, one per concern, loaded from TOML — the ground floor.
 
-The models are imported on first use: the node's config holds sections that ACFSync's
-modules define on top of :mod:`acn_mw.config.base`, which must import without them.
+Nothing here imports a layer of the camera: every other package may import ``acn_mw.config``.
 """
 
-from importlib import import_module
+from acn_mw.config.base import ConfigError, load_toml
+from acn_mw.config.node import NodeConfig
+from acn_mw.config.scenario import ScenarioConfig, WorldConfig, parse_grid
 
-_WHERE = {"ConfigError": "base", "load_toml": "base", "NodeConfig": "node", "ScenarioConfig": "scenario",
-          "WorldConfig": "scenario", "parse_grid": "scenario"}
-
-__all__ = sorted(_WHERE)
-
-
-def __getattr__(name: str):
-    if name not in _WHERE:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(import_module(f"acn_mw.config.{_WHERE[name]}"), name)
+__all__ = ["ConfigError", "NodeConfig", "ScenarioConfig", "WorldConfig", "load_toml", "parse_grid"]

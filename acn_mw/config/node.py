@@ -13,9 +13,7 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 
 from acn_mw.config.base import Strict
-from acn_mw.layer2_positioning.geometry import max_distance
-from acn_mw.layer3_coordination.acfsync.beacon_config import BeaconReceiverConfig
-from acn_mw.layer3_coordination.acfsync.resync import SyncSection
+from acn_mw.config.acfsync import AcfsyncSection
 
 NAME_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
 """Network names become one Zenoh key chunk: no ``/``, ``*``, ``$``, ``?`` or ``#``."""
@@ -60,16 +58,11 @@ class ActuationSection(Strict):
 
 
 class CameraSection(Strict):
-    """Optics; the maximum distance follows from Eq. 4.1."""
+    """Optics; the maximum distance follows from Eq. 4.1 (``layer2_positioning.geometry.max_distance``)."""
 
     span_angle_deg: float = Field(48.0, gt=0, lt=180, description="horizontal angular field of view α, °")
     image_width_px: int = Field(704, ge=16, le=65536, description="image width w_px (4CIF: 704)")
     required_resolution_m: float = Field(0.01, gt=0, le=1, description="l_res, m per pixel on the target")
-
-    @property
-    def max_distance_m(self) -> float:
-        """Eq. 4.1: 48°, 704 px, 1 cm/px → 7.9 m."""
-        return float(max_distance(self.span_angle_deg, self.image_width_px, self.required_resolution_m))
 
 
 class QualitySection(Strict):
@@ -210,41 +203,6 @@ class ClockSection(Strict):
 
     offset_s: float = Field(0.0, ge=-86400, le=86400, description="offset added to the host clock, s")
     drift_ppm: float = Field(0.0, ge=-1000, le=1000, description="rate error ρ, ppm (§3.1.3: ≤ 10)")
-
-
-class AcfsyncSection(SyncSection):
-    """``[acfsync]``: frame synchronisation of the local clock (§5.3) and its schedule (§3.1.3).
-
-    Every key of ACFSync mode 2 and of the resynchronisation schedule
-    (:class:`~acn_mw.layer3_coordination.acfsync.resync.SyncSection`), the beacon receiver of
-    mode 1 as ``[acfsync.beacon]``, and which cameras share this one's view. A node whose
-    ``[frames] source`` is ``none`` never synchronises, whatever ``enabled`` says.
-    """
-
-    view_neighbours: list[int] = Field(
-        default_factory=list, max_length=256,
-        description="ids of the cameras sharing this camera's field of view (Alg. 11 isNeighbor); "
-                    "empty: every camera heard within transmission range",
-    )
-    beacon_in_view: Literal["auto"] | bool = Field(
-        "auto", description="is an optical beacon in this camera's field of view? true: resynchronise by "
-                            "mode 1, falling back to mode 2 once when it fails; false: never look for one; "
-                            "auto: look for one in every frame while Listening and use mode 1 while one was "
-                            "decoded in the last beacon_lost_s"
-    )
-    beacon_lost_s: float = Field(
-        10.0, ge=2.0, le=86400.0,
-        description="auto: a beacon counts as in view for this long after its last decoded frame, s "
-                    "(the beacon sends a frame every 2 s)")
-    beacon: BeaconReceiverConfig = Field(default_factory=BeaconReceiverConfig)
-
-    @field_validator("view_neighbours")
-    @classmethod
-    def _ids(cls, value: list[int]) -> list[int]:
-        for node_id in value:
-            if not 0 <= node_id <= 0xFFFFFFFE:
-                raise ValueError(f"view neighbour {node_id} is not a camera id (0 … 4294967294)")
-        return value
 
 
 class FaultSection(Strict):

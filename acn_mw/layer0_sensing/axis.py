@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 from acn_mw.layer0_sensing.drive import Drive, DriveError, DriveLimits, DriveState
 from acn_mw.layer0_sensing.vapix import VapixClient, VapixError, parse_kv
-from acn_mw.layer2_positioning.motion import wrap_deg
+from acn_mw.layer0_sensing.motion import wrap_deg
 
 log = logging.getLogger(__name__)
 

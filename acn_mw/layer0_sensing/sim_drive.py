@@ -1,11 +1,11 @@
 """The simulated plant's position drive for one camera (DESIGN.md §2: ``acn world``).
 
 :class:`SimulatedDrive` moves a camera with the motion model of
-:mod:`acn_mw.layer2_positioning.motion` (thesis §4.2.4: v_max, acceleration, and a pan rate
+:mod:`acn_mw.layer0_sensing.motion` (thesis §4.2.4: v_max, acceleration, and a pan rate
 for the head), so the mapping engine's predicted arrival times and the plant agree. It takes
 a ``now()`` callable — the world's clock, seconds — and never reads a clock of its own.
 
-Kinematics are kept in two :class:`~acn_mw.layer2_positioning.motion.Trajectory` objects:
+Kinematics are kept in two :class:`~acn_mw.layer0_sensing.motion.Trajectory` objects:
 the body (straight-line trapezoidal drive; fixed for a ``ptz`` head, which "pans only") and
 the head (turns at ``pan_rate`` the short way round). A pose is reached when both are done —
 the same max(drive, pan) as the mapping engine's prediction. Beyond that model:
@@ -31,7 +31,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from acn_mw.layer0_sensing.drive import Drive, DriveError, DriveLimits, DriveState
-from acn_mw.layer2_positioning.motion import Trajectory, wrap_deg
+from acn_mw.layer0_sensing.motion import Trajectory, wrap_deg
 
 log = logging.getLogger(__name__)
 

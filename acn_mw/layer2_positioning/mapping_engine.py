@@ -5,7 +5,7 @@ can be at each of them.
 range where the Active Camera can travel to before the target leaves." The actuation range is
 sampled on a square grid of ``step`` metres clipped to the disc of radius a_r around the
 center of movement; a ptz head has the single point where it stands. Arrival times come from
-the drive model of :mod:`acn_mw.layer2_positioning.motion`, from the camera's current
+the drive model of :mod:`acn_mw.layer0_sensing.motion`, from the camera's current
 position and velocity. Sans-IO.
 """
 
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from acn_mw.layer2_positioning.motion import travel_times
+from acn_mw.layer0_sensing.motion import travel_times
 
 
 def disc_grid(cx: float, cy: float, radius: float, step: float) -> tuple[np.ndarray, np.ndarray]:

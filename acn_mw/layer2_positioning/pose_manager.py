@@ -21,7 +21,7 @@ import numpy as np
 
 from acn_mw.layer2_positioning.geometry import bearing_deg, view_angle_deg
 from acn_mw.layer2_positioning.mapping_engine import MappingEngine
-from acn_mw.layer2_positioning.motion import pan_time
+from acn_mw.layer0_sensing.motion import pan_time
 
 
 def corridor_half_width(c1: float, c2: float, q_min: float) -> float:

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 from acn_mw.layer1_comm.messages import CaptureReport, CenterOfMovementUpdate
 from acn_mw.layer1_comm.wire import TIM, Heartbeat
-from acn_mw.layer3_coordination.acfsync.sync_messages import SyncReply, SyncRequest
+from acn_mw.layer1_comm.sync_messages import SyncReply, SyncRequest
 
 
 @dataclass(frozen=True, slots=True)

@@ -7,13 +7,13 @@ The Reconfiguration Manager's first system goal is to keep the camera's clock sy
 cooperative saliency correlation, §5.3.4, Alg. 10–11) with a neighbour sharing the view.
 :class:`ClockSyncManager` is that task, sans-IO, built from the ACFSync cores:
 
-- :class:`~acn_mw.layer3_coordination.acfsync.saliency.SaliencyMeter` — every frame: the
+- :class:`~acn_mw.layer3_coordination.acfsync.cooperative.saliency.SaliencyMeter` — every frame: the
   saliency value and the camera's state, Moving or Listening (a Moving camera does not listen
   for events; DRofACN's MOVING state, a movement the node commanded, counts as Moving too);
-- :class:`~acn_mw.layer3_coordination.acfsync.cooperative.CooperativeSync` — the sync
+- :class:`~acn_mw.layer3_coordination.acfsync.cooperative.protocol.CooperativeSync` — the sync
   messages of Alg. 10–11, initiator and responder, and the offset both compute;
 - :class:`~acn_mw.layer3_coordination.acfsync.resync.ResyncScheduler` — when and how;
-- :class:`~acn_mw.layer3_coordination.acfsync.beacon_receiver.BeaconReceiver` — built for a
+- :class:`~acn_mw.layer3_coordination.acfsync.beacon.receiver.BeaconReceiver` — built for a
   mode-1 attempt and fed the frames until it decodes a beacon frame.
 
 **Is a beacon in view?** ``[acfsync] beacon_in_view`` says so (``true``/``false``) or, by
@@ -53,11 +53,11 @@ import math
 
 import numpy as np
 
-from acn_mw.config.node import AcfsyncSection
+from acn_mw.config.acfsync import AcfsyncSection
 from acn_mw.layer1_comm.wire import DecodeError
-from acn_mw.layer3_coordination.acfsync.beacon_receiver import BeaconFix, BeaconReceiver
-from acn_mw.layer3_coordination.acfsync.cooperative import ClockStep, CooperativeSync, Send, SyncResult
-from acn_mw.layer3_coordination.acfsync.cooperative import State as CoopState
+from acn_mw.layer3_coordination.acfsync.beacon.receiver import BeaconFix, BeaconReceiver
+from acn_mw.layer3_coordination.acfsync.cooperative.protocol import ClockStep, CooperativeSync, Send, SyncResult
+from acn_mw.layer3_coordination.acfsync.cooperative.protocol import State as CoopState
 from acn_mw.layer3_coordination.acfsync.resync import (
     Mode,
     ResyncScheduler,
@@ -66,8 +66,8 @@ from acn_mw.layer3_coordination.acfsync.resync import (
     StartCooperativeSync,
     StopSync,
 )
-from acn_mw.layer3_coordination.acfsync.saliency import MotionState, SaliencyMeter
-from acn_mw.layer3_coordination.acfsync.sync_messages import BROADCAST, SyncRequest, decode_sync
+from acn_mw.layer3_coordination.acfsync.cooperative.saliency import MotionState, SaliencyMeter
+from acn_mw.layer1_comm.sync_messages import BROADCAST, SyncRequest, decode_sync
 from acn_mw.layer3_coordination.actions import AdjustClock, ListenSync, SendSync, SetClockRate
 
 log = logging.getLogger(__name__)

@@ -31,7 +31,7 @@ import numpy as np
 from pydantic import Field
 
 from acn_mw.config.base import Strict
-from acn_mw.layer3_coordination.acfsync.beacon_code import BEACON_HZ, CYCLES_PER_FRAME, FRAME_SECONDS, TS_MAX, cycle_levels
+from acn_mw.layer3_coordination.acfsync.beacon.code import BEACON_HZ, CYCLES_PER_FRAME, FRAME_SECONDS, TS_MAX, cycle_levels
 
 LED_SWING = 0.85  # radiance added by the LED at full intensity (1.0 = full scale at gain 1)
 CODECS = {"mp4v": (".mp4", ".avi", ".mkv", ".mov"), "MJPG": (".avi",), "FFV1": (".mkv", ".avi")}

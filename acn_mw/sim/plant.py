@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from acn_mw.config.node import NodeConfig
-from acn_mw.layer2_positioning.geometry import in_field_of_view
-from acn_mw.layer2_positioning.motion import Trajectory
+from acn_mw.layer2_positioning.geometry import in_field_of_view, max_distance
+from acn_mw.layer0_sensing.motion import Trajectory
 from acn_mw.layer2_positioning.quality import quality_of_view
 from acn_mw.sim.targets import TargetPopulation
 
@@ -78,5 +78,6 @@ class CameraOptics:
 
     @classmethod
     def of(cls, cfg: NodeConfig) -> "CameraOptics":
-        return cls(cfg.camera.span_angle_deg, cfg.camera.max_distance_m,
+        return cls(cfg.camera.span_angle_deg, float(max_distance(cfg.camera.span_angle_deg, cfg.camera.image_width_px,
+                                                               cfg.camera.required_resolution_m)),
                    cfg.quality.c1, cfg.quality.c2, cfg.quality.q_min)

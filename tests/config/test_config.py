@@ -4,6 +4,7 @@ import math
 
 import pytest
 
+from acn_mw.layer2_positioning.geometry import max_distance
 from acn_mw.config import ConfigError, NodeConfig, ScenarioConfig, WorldConfig, load_toml, parse_grid
 from acn_mw.config.base import to_toml
 from acn_mw.config.grid import grid_centers, node_config, write_grid
@@ -17,7 +18,8 @@ def test_defaults_are_the_thesis_defaults():
     assert math.exp(s.quality.c2 * 15.0**2) == pytest.approx(0.75)
     assert (s.timers.heartbeat_s, s.timers.ttl_s, s.timers.scheduler_s, s.timers.observation_s) == (2.5, 10.0, 0.5, 1.0)
     assert (s.enra.ttu_s, s.enra.node_distance, s.enra.weight_redundancy, s.enra.weight_coverage) == (10.0, 1.95, 0.9, 0.1)
-    assert s.camera.max_distance_m == pytest.approx(7.9, abs=0.01)
+    assert max_distance(s.camera.span_angle_deg, s.camera.image_width_px, s.camera.required_resolution_m) == \
+        pytest.approx(7.9, abs=0.01)
     assert ScenarioConfig(grid=10).actuation_radius_m == 12.5
 
 

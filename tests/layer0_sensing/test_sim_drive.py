@@ -7,7 +7,7 @@ import pytest
 
 from acn_mw.layer0_sensing.drive import DriveError
 from acn_mw.layer0_sensing.sim_drive import SimulatedDrive
-from acn_mw.layer2_positioning.motion import pan_time, rest_to_rest_time
+from acn_mw.layer0_sensing.motion import pan_time, rest_to_rest_time
 
 
 def run(coroutine):

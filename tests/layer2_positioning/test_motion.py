@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from acn_mw.layer2_positioning.motion import Trajectory, pan_time, rest_to_rest_time, travel_times, wrap_deg
+from acn_mw.layer0_sensing.motion import Trajectory, pan_time, rest_to_rest_time, travel_times, wrap_deg
 
 
 def test_rest_to_rest_profiles():

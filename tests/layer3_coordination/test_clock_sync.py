@@ -8,9 +8,9 @@ import pytest
 from acn_mw.config.node import NodeConfig
 from acn_mw.layer0_sensing.clock import LocalClock
 from acn_mw.layer1_comm.wire import Heartbeat
-from acn_mw.layer3_coordination.acfsync.cooperative import State as CoopState
+from acn_mw.layer3_coordination.acfsync.cooperative.protocol import State as CoopState
 from acn_mw.layer3_coordination.acfsync.resync import Mode
-from acn_mw.layer3_coordination.acfsync.saliency import MotionState
+from acn_mw.layer3_coordination.acfsync.cooperative.saliency import MotionState
 from acn_mw.layer3_coordination.actions import (
     AdjustClock,
     ListenSync,

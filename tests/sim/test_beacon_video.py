@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from acn_mw.layer3_coordination.acfsync.beacon_code import channel_bits, nrzi
+from acn_mw.layer3_coordination.acfsync.beacon.code import channel_bits, nrzi
 from acn_mw.sim.beacon_video import BeaconRenderer, BeaconScene, VideoError, transmitted_frames, write_video
 
 

@@ -76,7 +76,7 @@ def _fail(message: str) -> int:
 
 
 def run_bits(args: argparse.Namespace) -> int:
-    from acn_mw.layer3_coordination.acfsync.beacon_code import (
+    from acn_mw.layer3_coordination.acfsync.beacon.code import (
         channel_bits,
         crc8,
         data_bits,
@@ -107,7 +107,7 @@ def run_bits(args: argparse.Namespace) -> int:
 def _scene_from_args(args: argparse.Namespace):
     from pydantic import ValidationError
 
-    from acn_mw.layer3_coordination.acfsync.beacon_code import BEACON_HZ
+    from acn_mw.layer3_coordination.acfsync.beacon.code import BEACON_HZ
     from acn_mw.sim.beacon_video import BeaconScene
 
     try:
@@ -139,7 +139,7 @@ def _scene_from_args(args: argparse.Namespace):
 def run_render(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from acn_mw.layer3_coordination.acfsync.beacon_code import format_hhmmss, parse_hhmmss
+    from acn_mw.layer3_coordination.acfsync.beacon.code import format_hhmmss, parse_hhmmss
     from acn_mw.progress import Progress
     from acn_mw.sim.beacon_video import BeaconRenderer, VideoError, transmitted_frames, write_video
 

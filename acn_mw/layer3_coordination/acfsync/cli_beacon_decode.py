@@ -54,8 +54,8 @@ def _parse_t0(text: str) -> float:
 def run(args: argparse.Namespace) -> int:
     import cv2
 
-    from acn_mw.layer3_coordination.acfsync.beacon_code import format_hhmmss
-    from acn_mw.layer3_coordination.acfsync.beacon_receiver import BeaconReceiver, BeaconReceiverConfig
+    from acn_mw.layer3_coordination.acfsync.beacon.code import format_hhmmss
+    from acn_mw.layer3_coordination.acfsync.beacon.receiver import BeaconReceiver, BeaconReceiverConfig
     from acn_mw.progress import Progress
 
     try:

@@ -67,7 +67,7 @@ def saliency_curve(path: str, config, max_frames: int, progress_label: str, quie
     """Saliency values, the Listening mask and the file's frame rate, reading ``path`` once."""
     import cv2
 
-    from acn_mw.layer3_coordination.acfsync.saliency import MotionState, SaliencyMeter
+    from acn_mw.layer3_coordination.acfsync.cooperative.saliency import MotionState, SaliencyMeter
     from acn_mw.progress import Progress
 
     capture = _open(path)
@@ -122,8 +122,8 @@ def _threshold(text: str) -> float | None:
 
 
 def measure(args: argparse.Namespace) -> dict:
-    from acn_mw.layer3_coordination.acfsync.correlation import offset_of_curves
-    from acn_mw.layer3_coordination.acfsync.resync import SyncSection
+    from acn_mw.layer3_coordination.acfsync.cooperative.correlation import offset_of_curves
+    from acn_mw.config.acfsync import SyncSection
 
     if not 5 <= args.horizon <= 1000:
         raise UsageError(f"--horizon {args.horizon}: expected 5 … 1000 frames")

@@ -1,5 +1,5 @@
 """ACFSync mode 1 experiments (thesis §6.3): the beacon rendered by :mod:`acn_mw.sim.beacon_video`
-and decoded by :class:`~acn_mw.layer3_coordination.acfsync.beacon_receiver.BeaconReceiver`.
+and decoded by :class:`~acn_mw.layer3_coordination.acfsync.beacon.receiver.BeaconReceiver`.
 
 * ``beacon-area`` — error rate over signal area, dynamic vs fixed mask (Fig. 6.22);
 * ``beacon-intensity`` — error rate over LED intensity, normal vs over-exposed, fixed mask (Fig. 6.23);
@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from acn_mw.layer3_coordination.acfsync.beacon_code import BEACON_HZ
-from acn_mw.layer3_coordination.acfsync.beacon_receiver import BeaconReceiver, BeaconReceiverConfig
+from acn_mw.layer3_coordination.acfsync.beacon.code import BEACON_HZ
+from acn_mw.layer3_coordination.acfsync.beacon.receiver import BeaconReceiver, BeaconReceiverConfig
 from acn_mw.progress import Progress
 from acn_mw.sim.beacon_video import BeaconRenderer, BeaconScene, transmitted_frames
 from acn_mw.sim.experiments.common import Experiment, line_plot, markdown_table, run_pool, write_csv, write_markdown

@@ -4,7 +4,7 @@ Every run renders the scene of §6.4.1 (:func:`acn_mw.sim.scenes.watch_scene`: a
 stops ~2 s to look at his watch) through the reference camera (circle 0°) and another camera
 whose video lags by ``LAG`` frames, 180 frames each at 352×288 and 25 fps with Gaussian noise,
 and runs ``acn sync offset``'s analysis on the two saliency curves
-(:func:`~acn_mw.layer3_coordination.acfsync.correlation.offset_of_curves`: events of A above
+(:func:`~acn_mw.layer3_coordination.acfsync.cooperative.correlation.offset_of_curves`: events of A above
 the 90th percentile, d = 50, Ψ summed over the events). The thesis plots the offset it found
 (0 = right, since its videos are in step); we inject a known lag and plot the **error**
 (found − injected), so 0 is right here too. Two correlations are reported: Eq. 5.9 as
@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from acn_mw.layer3_coordination.acfsync.correlation import offset_of_curves
-from acn_mw.layer3_coordination.acfsync.resync import SyncSection
-from acn_mw.layer3_coordination.acfsync.saliency import SaliencyMeter
+from acn_mw.layer3_coordination.acfsync.cooperative.correlation import offset_of_curves
+from acn_mw.config.acfsync import SyncSection
+from acn_mw.layer3_coordination.acfsync.cooperative.saliency import SaliencyMeter
 from acn_mw.progress import Progress
 from acn_mw.sim.experiments.common import Experiment, line_plot, markdown_table, write_csv, write_markdown
 from acn_mw.sim.scenes import FPS, View, arc_angles, arc_camera, circle_angles, circle_camera, watch_scene

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from acn_mw.layer3_coordination.acfsync.beacon_code import (
+from acn_mw.layer3_coordination.acfsync.beacon.code import (
     MARKER,
     TS_MAX,
     channel_bits,

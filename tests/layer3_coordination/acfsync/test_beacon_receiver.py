@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from acn_mw.layer3_coordination.acfsync.beacon_code import (
+from acn_mw.layer3_coordination.acfsync.beacon.code import (
     MARKER,
     crc8,
     data_bits,
@@ -15,9 +15,9 @@ from acn_mw.layer3_coordination.acfsync.beacon_code import (
     nrzi,
     rll_encode,
 )
-from acn_mw.layer3_coordination.acfsync.beacon_mask import FrameRing, Region
-from acn_mw.layer3_coordination.acfsync.beacon_receiver import BeaconReceiver, BeaconReceiverConfig
-from acn_mw.layer3_coordination.acfsync.beacon_signal import SignalDecoder
+from acn_mw.layer3_coordination.acfsync.beacon.mask import FrameRing, Region
+from acn_mw.layer3_coordination.acfsync.beacon.receiver import BeaconReceiver, BeaconReceiverConfig
+from acn_mw.layer3_coordination.acfsync.beacon.signal import SignalDecoder
 from acn_mw.sim.beacon_video import BeaconRenderer, BeaconScene, transmitted_frames
 
 NOON = 43_200

@@ -4,7 +4,7 @@ import json
 import subprocess
 import sys
 
-from acn_mw.layer3_coordination.acfsync.beacon_code import channel_bits
+from acn_mw.layer3_coordination.acfsync.beacon.code import channel_bits
 
 
 def acn(*args, cwd=None):

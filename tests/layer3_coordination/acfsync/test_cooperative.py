@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from acn_mw.layer3_coordination.acfsync.cooperative import (
+from acn_mw.layer3_coordination.acfsync.cooperative.protocol import (
     TRANSITIONS, ClockStep, CooperativeSync, Event, Send, State, SyncProtocolError, SyncResult)
-from acn_mw.layer3_coordination.acfsync.resync import SyncSection
-from acn_mw.layer3_coordination.acfsync.saliency import MotionState, SaliencyCurve, SaliencySample
-from acn_mw.layer3_coordination.acfsync.sync_messages import SyncReply, SyncRequest, decode_sync
+from acn_mw.config.acfsync import SyncSection
+from acn_mw.layer3_coordination.acfsync.cooperative.saliency import MotionState, SaliencyCurve, SaliencySample
+from acn_mw.layer1_comm.sync_messages import SyncReply, SyncRequest, decode_sync
 
 T = 0.04
 

@@ -4,9 +4,9 @@
 import numpy as np
 import pytest
 
-from acn_mw.layer3_coordination.acfsync.cooperative import ClockStep, CooperativeSync, Send, State, SyncResult
-from acn_mw.layer3_coordination.acfsync.resync import SyncSection
-from acn_mw.layer3_coordination.acfsync.saliency import SaliencyMeter
+from acn_mw.layer3_coordination.acfsync.cooperative.protocol import ClockStep, CooperativeSync, Send, State, SyncResult
+from acn_mw.config.acfsync import SyncSection
+from acn_mw.layer3_coordination.acfsync.cooperative.saliency import SaliencyMeter
 from acn_mw.sim.scenes import circle_camera, render_frame, watch_scene
 
 T = 0.040

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from acn_mw.layer3_coordination.acfsync.correlation import (
+from acn_mw.layer3_coordination.acfsync.cooperative.correlation import (
     certainty, correlate, fit_drift, offset_of_curves, peaks, psi, subframe_peak)
 
 T = 0.04

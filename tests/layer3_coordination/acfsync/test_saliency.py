@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from acn_mw.layer3_coordination.acfsync.resync import SyncSection
-from acn_mw.layer3_coordination.acfsync.saliency import MotionState, SaliencyMeter, flow_histogram, kl_divergence
+from acn_mw.config.acfsync import SyncSection
+from acn_mw.layer3_coordination.acfsync.cooperative.saliency import MotionState, SaliencyMeter, flow_histogram, kl_divergence
 from acn_mw.sim.scenes import CAMERA_HEIGHT_M, circle_camera, look_at, render_frame, watch_scene
 
 

@@ -6,7 +6,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from acn_mw.layer1_comm.wire import DecodeError, EncodeError
-from acn_mw.layer3_coordination.acfsync.sync_messages import BROADCAST, SyncReply, SyncRequest, decode_sync
+from acn_mw.layer1_comm.sync_messages import BROADCAST, SyncReply, SyncRequest, decode_sync
 
 REQUEST = SyncRequest("request", 1, BROADCAST, 5, 1000, 40000, False, (1000, 1040), (0.5, 0.25))
 REPLY = SyncReply("reply", 2, 1, 5, 1100, True, False, -3, (1001,), (0.125,))

@@ -37,7 +37,7 @@ from enum import Enum
 import cv2
 import numpy as np
 
-from acn_mw.layer3_coordination.acfsync.resync import SyncSection
+from acn_mw.config.acfsync import SyncSection
 
 log = logging.getLogger(__name__)
 

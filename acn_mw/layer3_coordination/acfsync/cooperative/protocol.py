@@ -38,10 +38,10 @@ from enum import Enum
 import numpy as np
 
 from acn_mw.layer1_comm.wire import MS_PER_DAY, DecodeError, timestamp_ms
-from acn_mw.layer3_coordination.acfsync.correlation import Correlation, correlate
-from acn_mw.layer3_coordination.acfsync.resync import SyncSection
-from acn_mw.layer3_coordination.acfsync.saliency import MotionState, SaliencyCurve, SaliencySample
-from acn_mw.layer3_coordination.acfsync.sync_messages import BROADCAST, SyncReply, SyncRequest, decode_sync
+from acn_mw.layer3_coordination.acfsync.cooperative.correlation import Correlation, correlate
+from acn_mw.config.acfsync import SyncSection
+from acn_mw.layer3_coordination.acfsync.cooperative.saliency import MotionState, SaliencyCurve, SaliencySample
+from acn_mw.layer1_comm.sync_messages import BROADCAST, SyncReply, SyncRequest, decode_sync
 
 log = logging.getLogger(__name__)
 

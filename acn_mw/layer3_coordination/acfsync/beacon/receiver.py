@@ -23,9 +23,9 @@ import math
 import cv2
 import numpy as np
 
-from acn_mw.layer3_coordination.acfsync.beacon_config import BeaconReceiverConfig
-from acn_mw.layer3_coordination.acfsync.beacon_mask import DynamicMask, FixedMask, FrameRing, Region
-from acn_mw.layer3_coordination.acfsync.beacon_signal import BeaconFix, SignalDecoder
+from acn_mw.config.acfsync import BeaconReceiverConfig
+from acn_mw.layer3_coordination.acfsync.beacon.mask import DynamicMask, FixedMask, FrameRing, Region
+from acn_mw.layer3_coordination.acfsync.beacon.signal import BeaconFix, SignalDecoder
 
 log = logging.getLogger(__name__)
 

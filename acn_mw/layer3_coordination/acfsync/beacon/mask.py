@@ -14,7 +14,7 @@ from collections.abc import Iterator, Sequence
 import cv2
 import numpy as np
 
-from acn_mw.layer3_coordination.acfsync.beacon_config import BeaconReceiverConfig
+from acn_mw.config.acfsync import BeaconReceiverConfig
 
 
 class Region:

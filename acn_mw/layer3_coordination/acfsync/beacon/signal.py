@@ -45,7 +45,7 @@ from itertools import islice
 
 import numpy as np
 
-from acn_mw.layer3_coordination.acfsync.beacon_code import (
+from acn_mw.layer3_coordination.acfsync.beacon.code import (
     CYCLES_PER_FRAME,
     FRAME_SECONDS,
     MARKER_RUN,
@@ -53,7 +53,7 @@ from acn_mw.layer3_coordination.acfsync.beacon_code import (
     format_hhmmss,
     runs_to_bits,
 )
-from acn_mw.layer3_coordination.acfsync.beacon_config import BeaconReceiverConfig
+from acn_mw.config.acfsync import BeaconReceiverConfig
 
 HISTORY = 320  # samples of σ(t) kept: more than one frame at up to 4 camera frames per cycle
 AFTER_MARKER = CYCLES_PER_FRAME - 1 - MARKER_RUN + 1  # cycles 10 … 50: up to the next frame's toggle
