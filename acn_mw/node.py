@@ -2,7 +2,7 @@
 
 The four layers on one asyncio loop:
 
-- Layer 1: a Zenoh session (:class:`~acn_mw.layer1_comm.zenoh_link.NodeLink`) — keys by
+- Layer 1: a Zenoh session (:class:`~acn_mw.layer1_comm.zenoh_io.link.NodeLink`) — keys by
   spatial cell, liveliness token, decoding, fault injection — whose callbacks only enqueue;
 - Layers 2–3: the very :class:`~acn_mw.layer3_coordination.manager.ReconfigurationManager`
   the simulator runs, fed from the queue and its timer, in local-clock time;
@@ -22,21 +22,15 @@ SIGTERM / SIGINT: withdraw the liveliness token, stop the drive, flush the bag, 
 
 from __future__ import annotations
 
-import argparse
 import asyncio
-import json
 import logging
 import math
 import queue
-import signal
-import sys
 import threading
 import time
-from pathlib import Path
 
 import cv2
 
-from acn_mw.config.base import ConfigError, load_toml
 from acn_mw.config.node import NodeConfig
 from acn_mw.layer0_sensing.clock import LocalClock
 from acn_mw.layer0_sensing.frames import FrameSource, open_source
@@ -102,8 +96,8 @@ class Node:
     async def start(self) -> None:
         import zenoh
 
-        from acn_mw.layer1_comm.session import open_session
-        from acn_mw.layer1_comm.zenoh_link import NodeLink
+        from acn_mw.layer1_comm.zenoh_io.session import open_session
+        from acn_mw.layer1_comm.zenoh_io.link import NodeLink
 
         if self.manager.clock_sync is not None:
             # One OpenCV worker: the saliency of a CIF frame takes ~7 ms on one core, and
@@ -376,58 +370,3 @@ class Node:
 
         self.session.get(f"{keys.capture_key(self.cfg.network, self.cfg.id)}?target={target_id}", on_reply,
                          timeout=self.cfg.timers.observation_s / 2)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="acn-node", description="One camera's daemon of an Active Camera Network.")
-    parser.add_argument("--id", type=int, required=True, help="camera id; must match the config's id")
-    parser.add_argument("--config", required=True, help="the node's TOML config (see acn config grid)")
-    parser.add_argument("--stats", metavar="FILE",
-                        help="write the node's message counters, clock and ACFSync measurements here as JSON on exit")
-    parser.add_argument("--trace-latency", action="store_true",
-                        help="stamp camera-to-camera messages and record delivery latency in the stats (same host)")
-    return parser
-
-
-async def _amain(cfg: NodeConfig, stats_path: str | None, trace_latency: bool) -> int:
-    node = Node(cfg, trace_latency)
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        node.loop.add_signal_handler(signum, node.stopping.set)
-    try:
-        await node.start()
-    except Exception as exc:  # every start failure ends in one clear line and exit 1
-        log.error("cannot start: %s", exc)
-        await node.stop()
-        return 1
-    try:
-        await node.run()
-    finally:
-        stats = node.link.stats()
-        stats["dropped_out_of_range"] = node.manager.dropped_out_of_range
-        stats["neighbours_seen"] = sorted(node.neighbours_seen)
-        stats["clock"] = {"offset_s": node.clock.offset_s, "rate": node.clock.rate}
-        stats["sync"] = node.sync_stats()
-        await node.stop()
-        if stats_path:
-            Path(stats_path).write_text(json.dumps(stats), encoding="utf-8")
-        log.info("stopped: %s", json.dumps(stats))
-    return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        cfg = load_toml(NodeConfig, args.config)
-    except ConfigError as exc:
-        print(exc.render(), file=sys.stderr)
-        return 2
-    if cfg.id != args.id:
-        print(f"acn-node: --id {args.id} does not match id = {cfg.id} in {args.config}", file=sys.stderr)
-        return 2
-    logging.basicConfig(level=cfg.log_level, stream=sys.stdout,
-                        format=f"%(asctime)s node {cfg.id} %(levelname)s %(name)s: %(message)s")
-    return asyncio.run(_amain(cfg, args.stats, args.trace_latency))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -35,7 +35,7 @@ import zenoh
 from acn_mw.cross_layer.frame_bus import FramePublisher, FrameSubscriber
 from acn_mw.layer0_sensing.clock import LocalClock
 from acn_mw.layer0_sensing.frames import SyntheticSource
-from acn_mw.layer1_comm.session import free_tcp_port, zenoh_config
+from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, zenoh_config
 
 SIZES = {"cif": (352, 288), "4cif": (704, 576)}
 NET = "bench"

@@ -37,7 +37,7 @@ def node_pids(workdir: str) -> list[int]:
             cmd = (entry / "cmdline").read_bytes().split(b"\0")
         except OSError:
             continue
-        if b"acn_mw.node" in cmd and any(workdir.encode() in part for part in cmd):
+        if b"acn_mw.commands.node" in cmd and any(workdir.encode() in part for part in cmd):
             pids.append(int(entry.name))
     return pids
 
@@ -56,7 +56,7 @@ def run(grid: int, duration: float) -> dict:
     rate = 0.5 * area / 75.0
     duration = max(duration, area / 1.5 + 30.0)  # counted targets must cross the area before the end
     workdir = tempfile.mkdtemp(prefix=f"bench-live-{grid}-")
-    argv = [sys.executable, "-m", "acn_mw.cli", "up", "--grid", f"{grid}x{grid}", "--area", str(area),
+    argv = [sys.executable, "-m", "acn_mw", "up", "--grid", f"{grid}x{grid}", "--area", str(area),
             "--rate", str(rate), "--duration", str(duration), "--warmup", str(min(20.0, duration / 3)),
             "--workdir", workdir, "--trace-latency", "--quiet", "--json"]
     up = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 
-from acn_mw.layer3_coordination.acfsync.cli_offset import build_namespace, measure
+from acn_mw.commands.sync_offset import build_namespace, measure
 from acn_mw.sim.sample_video import make_pair
 
 

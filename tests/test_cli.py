@@ -9,7 +9,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def acn(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "acn_mw.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "acn_mw", *args], capture_output=True, text=True,
                           cwd=cwd, timeout=120)
 
 

@@ -10,7 +10,7 @@ import time
 import pytest
 import zenoh
 
-from acn_mw.layer1_comm.session import free_tcp_port, wait_for_tcp
+from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, wait_for_tcp
 
 
 def plain_subscriber(endpoint: str, seen: list, stop: threading.Event) -> None:
@@ -30,7 +30,7 @@ def test_up_2x2_on_loopback(tmp_path):
     workdir = tmp_path / "run"
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     # 40 m square: a_r = 10 m; targets cross in 27 s, so a 32 s run counts those entering early.
-    argv = [sys.executable, "-m", "acn_mw.cli", "up", "--grid", "2x2", "--area", "40", "--rate", "1.5",
+    argv = [sys.executable, "-m", "acn_mw", "up", "--grid", "2x2", "--area", "40", "--rate", "1.5",
             "--duration", "32", "--warmup", "0", "--seed", "3", "--router", endpoint, "--workdir", str(workdir),
             "--report", str(tmp_path / "report.json"), "--quiet", "--network", "t1"]
     up = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

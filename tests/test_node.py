@@ -14,7 +14,7 @@ from acn_mw.config.base import to_toml
 from acn_mw.config.grid import node_config
 from acn_mw.config.node import ActuatorSection, FaultSection, ZenohSection
 from acn_mw.config.scenario import ScenarioConfig
-from acn_mw.layer1_comm.session import free_tcp_port, wait_for_tcp, zenoh_config
+from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, wait_for_tcp, zenoh_config
 
 
 def write_node(tmp_path, k, endpoint, **faults):
@@ -28,17 +28,17 @@ def write_node(tmp_path, k, endpoint, **faults):
 
 
 def node(path, k, stats):
-    return subprocess.Popen([sys.executable, "-m", "acn_mw.node", "--id", str(k), "--config", str(path),
+    return subprocess.Popen([sys.executable, "-m", "acn_mw.commands.node", "--id", str(k), "--config", str(path),
                              "--stats", str(stats)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
 def test_bad_config_is_named(tmp_path):
     path = write_node(tmp_path, 0, "tcp/127.0.0.1:7447")
     path.write_text(path.read_text().replace("scheduler_s", "schedular_s"))
-    result = subprocess.run([sys.executable, "-m", "acn_mw.node", "--id", "0", "--config", str(path)],
+    result = subprocess.run([sys.executable, "-m", "acn_mw.commands.node", "--id", "0", "--config", str(path)],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and "timers.schedular_s" in result.stderr and "Traceback" not in result.stderr
-    result = subprocess.run([sys.executable, "-m", "acn_mw.node", "--id", "5", "--config",
+    result = subprocess.run([sys.executable, "-m", "acn_mw.commands.node", "--id", "5", "--config",
                              str(write_node(tmp_path, 0, "tcp/127.0.0.1:7447"))], capture_output=True, text=True,
                             timeout=60)
     assert result.returncode == 2 and "--id 5" in result.stderr
@@ -47,7 +47,7 @@ def test_bad_config_is_named(tmp_path):
 @pytest.mark.multiprocess
 def test_liveliness_heartbeats_sigterm_and_loss(tmp_path):
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    router = subprocess.Popen([sys.executable, "-m", "acn_mw.cli", "router", "--listen", endpoint],
+    router = subprocess.Popen([sys.executable, "-m", "acn_mw", "router", "--listen", endpoint],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         assert wait_for_tcp(endpoint, 30.0)

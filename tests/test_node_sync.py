@@ -18,7 +18,7 @@ from acn_mw.config.base import to_toml
 from acn_mw.config.grid import node_config
 from acn_mw.config.node import NodeConfig, ZenohSection
 from acn_mw.config.scenario import ScenarioConfig
-from acn_mw.layer1_comm.session import free_tcp_port, wait_for_tcp
+from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, wait_for_tcp
 from acn_mw.sim.beacon_video import BeaconRenderer, BeaconScene
 
 FPS = 25.0
@@ -51,7 +51,7 @@ def write_config(tmp_path, k, endpoint, view, start_at, offset_s, view_neighbour
 class Node:
     def __init__(self, path, k, stats):
         self.stats_path = stats
-        self.proc = subprocess.Popen([sys.executable, "-m", "acn_mw.node", "--id", str(k), "--config", str(path),
+        self.proc = subprocess.Popen([sys.executable, "-m", "acn_mw.commands.node", "--id", str(k), "--config", str(path),
                                       "--stats", str(stats)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                      text=True)
         self.lines: list[str] = []
@@ -78,7 +78,7 @@ def test_two_nodes_agree_on_seven_frames_and_correct_their_clocks(tmp_path, two_
     for path, frames in zip(views, two_views):
         write_view(path, frames)
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    router = subprocess.Popen([sys.executable, "-m", "acn_mw.cli", "router", "--listen", endpoint],
+    router = subprocess.Popen([sys.executable, "-m", "acn_mw", "router", "--listen", endpoint],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     nodes = []
     try:
@@ -120,7 +120,7 @@ def test_two_nodes_agree_on_seven_frames_and_correct_their_clocks(tmp_path, two_
 
 def test_a_missing_video_file_is_named(tmp_path):
     path = write_config(tmp_path, 0, "tcp/127.0.0.1:7447", tmp_path / "nope.mkv", None, 0.0)
-    result = subprocess.run([sys.executable, "-m", "acn_mw.node", "--id", "0", "--config", str(path)],
+    result = subprocess.run([sys.executable, "-m", "acn_mw.commands.node", "--id", "0", "--config", str(path)],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 1, result.stdout + result.stderr
     assert "nope.mkv" in result.stdout and "does not exist" in result.stdout and "Traceback" not in result.stdout
@@ -136,7 +136,7 @@ def test_a_node_that_sees_a_beacon_sets_its_clock_by_mode_1(tmp_path):
     video = tmp_path / "beacon.mkv"
     write_view(video, [cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR) for frame in renderer])
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    router = subprocess.Popen([sys.executable, "-m", "acn_mw.cli", "router", "--listen", endpoint],
+    router = subprocess.Popen([sys.executable, "-m", "acn_mw", "router", "--listen", endpoint],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     node = watcher = None
     try:
@@ -177,7 +177,7 @@ FRAME_WATCHER = """
 import json, sys
 from acn_mw.config.node import ZenohSection
 from acn_mw.cross_layer.frame_bus import FrameSubscriber
-from acn_mw.layer1_comm.session import open_session
+from acn_mw.layer1_comm.zenoh_io.session import open_session
 endpoint, net, cam = sys.argv[1], sys.argv[2], int(sys.argv[3])
 session = open_session(ZenohSection(connect=[endpoint]))
 subscriber = FrameSubscriber(session, net, cam)

@@ -3,7 +3,8 @@
 "For the Sensors component, an extensive software library for computer vision (OpenCV) is
 used for image acquisition." A source yields :class:`Frame` (index from 0, capture time on
 the node's local clock, an ndarray): :class:`VideoSource` reads a video file, an RTSP/HTTP
-URL or a capture device index through ``cv2.VideoCapture``; :class:`SyntheticSource` renders
+URL or a capture device index through the layer's one video reader
+(:class:`~acn_mw.layer0_sensing.video.VideoReader`); :class:`SyntheticSource` renders
 frames (a disc circling over a gradient, with the frame index written on it) for tests,
 benchmarks and nodes without a camera. :func:`open_source` builds one from the node config's
 ``[frames]`` section.
@@ -22,7 +23,6 @@ from __future__ import annotations
 import abc
 import logging
 import math
-import os
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -31,6 +31,7 @@ from typing import Protocol
 import cv2
 import numpy as np
 
+from acn_mw.layer0_sensing.video import VideoError, VideoReader, source_kind
 
 log = logging.getLogger(__name__)
 
@@ -43,10 +44,6 @@ def sleep(seconds: float) -> bool:
 
 class Clock(Protocol):
     def now(self) -> float: ...
-
-
-class FrameSourceError(Exception):
-    """A source that cannot be opened or read; the text names it."""
 
 
 @dataclass(frozen=True)
@@ -98,7 +95,7 @@ class _Pacer:
 
 
 class VideoSource(FrameSource):
-    """A video file, an RTSP/HTTP(S) URL or a device index, through ``cv2.VideoCapture``.
+    """A video file, an RTSP/HTTP(S) URL or a device index, through the layer's video reader.
 
     ``uri``: a path, a URL, or an int / decimal string for a device. ``fps`` overrides the
     rate the container reports (used for pacing; 25 fps if neither is known). ``realtime``
@@ -114,14 +111,10 @@ class VideoSource(FrameSource):
                  wait: Callable[[float], bool] = sleep):
         self.clock = clock
         self.uri = uri
-        self.is_device = isinstance(uri, int) or (isinstance(uri, str) and uri.isdigit())
-        self.is_url = isinstance(uri, str) and "://" in uri
-        self.is_file = not (self.is_device or self.is_url)
-        if self.is_file and not os.path.isfile(uri):
-            raise FrameSourceError(f"video file {uri!r} does not exist")
-        self._cap = self._open()
-        reported = self._cap.get(cv2.CAP_PROP_FPS)
-        self.fps = fps or (reported if reported and math.isfinite(reported) and 0 < reported < 1000 else 25.0)
+        self.kind = source_kind(uri)
+        self.is_file = self.kind == "file"
+        self._video = VideoReader(uri)
+        self.fps = fps or self._video.fps or 25.0
         self.loop = loop and self.is_file
         self.max_frames = max_frames
         self._pacer = _Pacer(self.fps) if realtime and self.is_file else None
@@ -130,32 +123,20 @@ class VideoSource(FrameSource):
         self._wait = wait
         self.reconnects = 0
 
-    def _open(self) -> cv2.VideoCapture:
-        if self.is_device:
-            cap = cv2.VideoCapture(int(self.uri))
-        elif self.is_url:
-            cap = cv2.VideoCapture(self.uri, cv2.CAP_FFMPEG)
-        else:
-            cap = cv2.VideoCapture(self.uri)
-        if not cap.isOpened():
-            what = "capture device" if self.is_device else ("stream" if self.is_url else "video file")
-            raise FrameSourceError(f"OpenCV cannot open {what} {self.uri!r}")
-        return cap
-
     def read(self) -> Frame | None:
         if self.max_frames is not None and self._index >= self.max_frames:
             return None
         if self._pacer is not None:
             self._pacer.wait(self._index)
-        ok, image = self._cap.read()
-        if not ok and self.loop and self._index > 0:
-            self._cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
-            ok, image = self._cap.read()
-        while not ok and self.reconnect_max_s > 0:
+        image = self._video.read()
+        if image is None and self.loop and self._index > 0:
+            self._video.seek(0)
+            image = self._video.read()
+        while image is None and self.reconnect_max_s > 0:
             if not self._reopen():
                 return None
-            ok, image = self._cap.read()
-        if not ok:
+            image = self._video.read()
+        if image is None:
             return None
         frame = Frame(self._index, self.clock.now(), image)
         self._index += 1
@@ -163,7 +144,7 @@ class VideoSource(FrameSource):
 
     def _reopen(self) -> bool:
         """The stream stopped: reopen it with backoff; False if the owner stopped meanwhile."""
-        self._cap.release()
+        self._video.close()
         log.warning("frames from %s stopped after frame %d: reopening", self.uri, self._index - 1)
         backoff, waited = 1.0, 0.0
         while True:
@@ -171,8 +152,8 @@ class VideoSource(FrameSource):
                 return False
             waited += backoff
             try:
-                self._cap = self._open()
-            except FrameSourceError as exc:
+                self._video = VideoReader(self.uri)
+            except VideoError as exc:
                 backoff = min(2 * backoff, self.reconnect_max_s)
                 log.warning("%s; next try in %.0f s", exc, backoff)
                 continue
@@ -181,7 +162,7 @@ class VideoSource(FrameSource):
             return True
 
     def close(self) -> None:
-        self._cap.release()
+        self._video.close()
 
 
 class SyntheticSource(FrameSource):
@@ -194,7 +175,7 @@ class SyntheticSource(FrameSource):
     def __init__(self, clock: Clock, *, width: int = 704, height: int = 576, fps: float = 25.0,
                  count: int | None = None, realtime: bool = True):
         if width < 16 or height < 16 or fps <= 0:
-            raise FrameSourceError(f"synthetic source {width}×{height} at {fps} fps: need ≥ 16×16 and fps > 0")
+            raise VideoError(f"synthetic source {width}×{height} at {fps} fps: need ≥ 16×16 and fps > 0")
         self.clock, self.width, self.height, self.fps, self.count = clock, width, height, fps, count
         self._pacer = _Pacer(fps) if realtime else None
         self._index = 0
@@ -236,10 +217,10 @@ def open_source(kind: str, uri: str, clock: Clock, fps: float = 25.0, *, reconne
         return VideoSource(uri, clock, realtime=True, loop=True)
     if kind == "url":
         if "://" not in uri:
-            raise FrameSourceError(f"frames.uri {uri!r} is not a URL (rtsp://…, http://…)")
+            raise VideoError(f"frames.uri {uri!r} is not a URL (rtsp://…, http://…)")
         return VideoSource(uri, clock, fps=fps, reconnect_max_s=reconnect_max_s, wait=wait)
     if kind == "device":
         if not uri.isdigit():
-            raise FrameSourceError(f"frames.uri {uri!r} is not a device index")
+            raise VideoError(f"frames.uri {uri!r} is not a device index")
         return VideoSource(int(uri), clock, fps=fps, reconnect_max_s=reconnect_max_s, wait=wait)
-    raise FrameSourceError(f"frames.source {kind!r} is not synthetic, file, url or device")
+    raise VideoError(f"frames.source {kind!r} is not synthetic, file, url or device")

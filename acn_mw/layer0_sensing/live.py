@@ -19,14 +19,12 @@ processes on one host agree on it.
 from __future__ import annotations
 
 import math
-import os
 import time
 from collections.abc import Callable
 
-import cv2
-
 from acn_mw.layer0_sensing.clock import SECONDS_PER_DAY
-from acn_mw.layer0_sensing.frames import Clock, Frame, FrameSource, FrameSourceError, sleep
+from acn_mw.layer0_sensing.frames import Clock, Frame, FrameSource, sleep
+from acn_mw.layer0_sensing.video import VideoError, VideoReader
 
 
 class HostClock:
@@ -63,18 +61,13 @@ class LivePlayback(FrameSource):
 
     def __init__(self, path: str, clock: Clock, start_s: float, fps: float, host: HostClock | None = None, *,
                  loop: bool = False, wait: Callable[[float], bool] = sleep, late_limit_s: float = 1.0):
-        if not os.path.isfile(path):
-            raise FrameSourceError(f"video file {path!r} does not exist")
-        self._cap = cv2.VideoCapture(path)
-        if not self._cap.isOpened():
-            raise FrameSourceError(f"OpenCV cannot open video file {path!r}")
         if fps <= 0:
-            raise FrameSourceError(f"frame rate {fps} is not positive")
+            raise VideoError(f"frame rate {fps} is not positive")
+        self._video = VideoReader(path)
         self.path, self.clock, self.start_s, self.fps = path, clock, start_s, fps
         self.host = host or HostClock()
         self.loop, self._wait, self.late_limit_s = loop, wait, late_limit_s
-        count = int(self._cap.get(cv2.CAP_PROP_FRAME_COUNT))
-        self.count: int | None = count if count > 0 else None
+        self.count: int | None = self._video.frame_count
         self.skipped = 0
         self._next = 0
         self._position = 0
@@ -106,20 +99,19 @@ class LivePlayback(FrameSource):
         elif self.count is not None and index >= self.count:
             return None
         if self._position < index <= self._position + self.SEEK_BEYOND:
-            for _ in range(index - self._position):
-                self._cap.grab()
+            self._video.skip(index - self._position)
         elif index != self._position:
-            self._cap.set(cv2.CAP_PROP_POS_FRAMES, index)
-        ok, image = self._cap.read()
-        if not ok and self.loop and index > 0:  # the container did not say how many frames it has
+            self._video.seek(index)
+        image = self._video.read()
+        if image is None and self.loop and index > 0:  # the container did not say how many frames it has
             self.count = index
-            self._cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+            self._video.seek(0)
             index = 0
-            ok, image = self._cap.read()
-        if not ok:
+            image = self._video.read()
+        if image is None:
             return None
         self._position = index + 1
         return image
 
     def close(self) -> None:
-        self._cap.release()
+        self._video.close()

@@ -31,6 +31,7 @@ import numpy as np
 from pydantic import Field
 
 from acn_mw.config.base import Strict
+from acn_mw.layer0_sensing.video import VideoError
 from acn_mw.layer3_coordination.acfsync.beacon.code import BEACON_HZ, CYCLES_PER_FRAME, FRAME_SECONDS, TS_MAX, cycle_levels
 
 LED_SWING = 0.85  # radiance added by the LED at full intensity (1.0 = full scale at gain 1)
@@ -189,10 +190,6 @@ class BeaconRenderer:
 
     def __iter__(self) -> Iterator[np.ndarray]:
         return (self.frame(j) for j in range(self.frames))
-
-
-class VideoError(RuntimeError):
-    """A video file that cannot be written or read."""
 
 
 def write_video(path: str | Path, frames: Iterable[np.ndarray], fps: float, codec: str = "mp4v",

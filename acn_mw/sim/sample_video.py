@@ -24,6 +24,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from acn_mw.layer0_sensing.video import VideoReader
+
 log = logging.getLogger(__name__)
 
 MEMBER = "./usr/share/doc/opencv-doc/examples/data/vtest.avi"
@@ -79,16 +81,14 @@ def vtest_path() -> Path:
 
 
 def read_frames(path: Path, limit: int = 0) -> tuple[list[np.ndarray], float]:
-    capture = cv2.VideoCapture(str(path))
-    fps = capture.get(cv2.CAP_PROP_FPS) or 25.0
-    frames = []
-    while not limit or len(frames) < limit:
-        ok, frame = capture.read()
-        if not ok:
-            break
-        frames.append(frame)
-    capture.release()
-    return frames, float(fps)
+    with VideoReader(str(path)) as video:
+        frames = []
+        while not limit or len(frames) < limit:
+            frame = video.read()
+            if frame is None:
+                break
+            frames.append(frame)
+        return frames, video.fps or 25.0
 
 
 def write_video(path: Path, frames: list[np.ndarray], fps: float) -> Path:

@@ -33,7 +33,7 @@ def test_sections_round_trip_through_toml(tmp_path):
     path.write_text(to_toml(cfg.model_dump(mode="json")))
     text = path.read_text()
     assert "[acfsync]" in text and "[acfsync.beacon]" in text
-    result = subprocess.run([sys.executable, "-m", "acn_mw.cli", "config", "check", str(path)],
+    result = subprocess.run([sys.executable, "-m", "acn_mw", "config", "check", str(path)],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0 and result.stdout.strip() == "ok", result.stderr
 

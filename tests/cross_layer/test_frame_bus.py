@@ -16,7 +16,7 @@ from acn_mw.cross_layer.frame_bus import FrameMeta, FramePublisher, FrameSubscri
 from acn_mw.layer0_sensing.clock import LocalClock
 from acn_mw.layer0_sensing.frames import SyntheticSource, VideoSource
 from acn_mw.layer1_comm.keys import frame_key
-from acn_mw.layer1_comm.session import free_tcp_port, zenoh_config
+from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, zenoh_config
 from acn_mw.layer1_comm.wire import DecodeError
 
 

@@ -10,9 +10,9 @@ import time
 
 import pytest
 
-from acn_mw.cli import main
+from acn_mw.commands import main
 
-ACN = [sys.executable, "-m", "acn_mw.cli"]
+ACN = [sys.executable, "-m", "acn_mw"]
 
 
 def free_port() -> int:

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from acn_mw.layer0_sensing.clock import LocalClock
-from acn_mw.layer0_sensing.frames import FrameSourceError, SyntheticSource, VideoSource, open_source
+from acn_mw.layer0_sensing.video import VideoError
+from acn_mw.layer0_sensing.frames import SyntheticSource, VideoSource, open_source
 
 
 @pytest.fixture
@@ -48,15 +49,15 @@ def test_loop_and_max_frames(video):
 
 
 def test_sources_that_cannot_open_name_themselves(tmp_path):
-    with pytest.raises(FrameSourceError, match="does not exist"):
+    with pytest.raises(VideoError, match="does not exist"):
         VideoSource(str(tmp_path / "missing.mp4"), LocalClock())
     not_video = tmp_path / "notes.txt"
     not_video.write_text("hello")
-    with pytest.raises(FrameSourceError, match="cannot open video file"):
+    with pytest.raises(VideoError, match="cannot open video file"):
         VideoSource(str(not_video), LocalClock())
-    with pytest.raises(FrameSourceError, match="cannot open capture device 63"):
+    with pytest.raises(VideoError, match="cannot open capture device 63"):
         VideoSource(63, LocalClock())
-    with pytest.raises(FrameSourceError, match="cannot open stream"):
+    with pytest.raises(VideoError, match="cannot open stream"):
         VideoSource("rtsp://127.0.0.1:1/none", LocalClock())
 
 
@@ -76,7 +77,7 @@ def test_open_source_from_the_frames_config(video):
         assert source.read().index == 0 and source.loop
     for kind, uri, text in [("url", "camera.local", "not a URL"), ("device", "front", "not a device index"),
                             ("none", "", "not synthetic, file")]:
-        with pytest.raises(FrameSourceError, match=text):
+        with pytest.raises(VideoError, match=text):
             open_source(kind, uri, clock)
 
 
@@ -88,7 +89,7 @@ def test_http_url_source_reads_a_stream_from_a_real_server(video):
     try:
         url = f"http://127.0.0.1:{server.server_address[1]}/{os.path.basename(video)}"
         with VideoSource(url, LocalClock()) as source:
-            assert source.is_url
+            assert source.kind == "url"
             frames = list(source)
     finally:
         server.shutdown()

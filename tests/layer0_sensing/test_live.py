@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from acn_mw.layer0_sensing.clock import LocalClock
-from acn_mw.layer0_sensing.frames import FrameSourceError
+from acn_mw.layer0_sensing.video import VideoError
 from acn_mw.layer0_sensing.live import HostClock, LivePlayback, start_instant
 
 FPS = 25.0
@@ -95,7 +95,7 @@ def test_stop_while_waiting(video):
 
 
 def test_missing_file_is_named(tmp_path):
-    with pytest.raises(FrameSourceError, match="nope.mkv"):
+    with pytest.raises(VideoError, match="nope.mkv"):
         LivePlayback(str(tmp_path / "nope.mkv"), HostClock(), 0.0, FPS)
 
 

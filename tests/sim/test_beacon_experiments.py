@@ -5,7 +5,7 @@ import csv
 import pytest
 
 from acn_mw.sim.experiments.beacon import EXPERIMENTS, link_arrivals
-from acn_mw.sim.sweep import experiments
+from acn_mw.commands.sweep import experiments
 
 
 def test_registered_with_sweep():

@@ -9,7 +9,7 @@ import pytest
 
 @pytest.mark.parametrize("name", ["packet-loss"])
 def test_quick_sweep_writes_csv_png_and_markdown(tmp_path, name):
-    result = subprocess.run([sys.executable, "-m", "acn_mw.cli", "sweep", name, "--out", str(tmp_path), "--quick"],
+    result = subprocess.run([sys.executable, "-m", "acn_mw", "sweep", name, "--out", str(tmp_path), "--quick"],
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     rows = list(csv.DictReader((tmp_path / f"{name}.csv").open()))
@@ -23,7 +23,7 @@ def test_quick_sweep_writes_csv_png_and_markdown(tmp_path, name):
 
 
 def test_sweep_lists_its_experiments():
-    result = subprocess.run([sys.executable, "-m", "acn_mw.cli", "sweep", "--help"], capture_output=True, text=True)
+    result = subprocess.run([sys.executable, "-m", "acn_mw", "sweep", "--help"], capture_output=True, text=True)
     for name in ("scalability", "packet-loss", "perceiver-loss", "localization", "target-speed", "enra",
                  "beacon-area"):
         assert name in result.stdout

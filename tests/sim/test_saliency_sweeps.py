@@ -4,7 +4,7 @@ find the injected offset where the thesis says the method works."""
 import csv
 
 from acn_mw.sim.experiments.saliency import EXPERIMENTS
-from acn_mw.sim.sweep import experiments
+from acn_mw.commands.sweep import experiments
 
 
 def rows(path):

@@ -8,7 +8,7 @@ from acn_mw.layer3_coordination.acfsync.beacon.code import channel_bits
 
 
 def acn(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "acn_mw.cli", *args], capture_output=True, text=True, cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "acn_mw", *args], capture_output=True, text=True, cwd=cwd,
                           timeout=180)
 
 
@@ -53,10 +53,10 @@ def test_render_mismatched_rate_and_decode_with_t0(tmp_path):
 
 def test_decode_errors(tmp_path):
     missing = acn("sync", "beacon-decode", str(tmp_path / "none.mp4"))
-    assert missing.returncode != 0 and "no such file" in missing.stderr
+    assert missing.returncode != 0 and "does not exist" in missing.stderr
     (tmp_path / "junk.mp4").write_text("not a video")
     junk = acn("sync", "beacon-decode", str(tmp_path / "junk.mp4"))
-    assert junk.returncode != 0 and "cannot be read" in junk.stderr and "Traceback" not in junk.stderr
+    assert junk.returncode != 0 and "cannot open video file" in junk.stderr and "Traceback" not in junk.stderr
     no_roi = acn("sync", "beacon-decode", str(tmp_path / "junk.mp4"), "--mask", "fixed")
     assert no_roi.returncode == 2 and "--roi" in no_roi.stderr
     bad = acn("beacon", "render", "--out", str(tmp_path / "x.mp4"), "--area", "-3")

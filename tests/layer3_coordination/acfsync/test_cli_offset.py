@@ -12,7 +12,7 @@ from acn_mw.sim.scenes import View, circle_camera, watch_scene
 
 
 def acn(*args):
-    return subprocess.run([sys.executable, "-m", "acn_mw.cli", *args], capture_output=True, text=True, timeout=300)
+    return subprocess.run([sys.executable, "-m", "acn_mw", *args], capture_output=True, text=True, timeout=300)
 
 
 def test_missing_file_is_named(tmp_path):
@@ -20,9 +20,9 @@ def test_missing_file_is_named(tmp_path):
     present.write_bytes(b"not a video")
     result = acn("sync", "offset", str(tmp_path / "nope.mp4"), str(present))
     assert result.returncode == 2
-    assert "nope.mp4: no such file" in result.stderr and "Traceback" not in result.stderr
+    assert "nope.mp4' does not exist" in result.stderr and "Traceback" not in result.stderr
     result = acn("sync", "offset", str(present), str(present))
-    assert result.returncode == 2 and "cannot be read as a video" in result.stderr
+    assert result.returncode == 2 and "cannot open video file" in result.stderr
 
 
 def test_bad_options_are_named(tmp_path):

@@ -14,7 +14,6 @@ from acn_mw.config.grid import write_grid
 from acn_mw.config.node import NodeConfig, ZenohSection
 from acn_mw.config.scenario import LOCAL_DEFAULTS, ScenarioConfig, WorldConfig, parse_grid
 
-HELP = "validate a config file, or generate the configs of an n×n network"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -7,7 +7,6 @@ import json
 import sys
 from pathlib import Path
 
-HELP = "the optical beacon: a time stamp's channel bits, or a synthetic video of the beacon"
 
 # render flag → BeaconScene field, for error messages that name the flag the user typed
 _FLAGS = {"width": "--size", "height": "--size", "fps": "--fps/--rate-ratio", "phase_s": "--phase-ms",

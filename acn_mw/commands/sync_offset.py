@@ -12,11 +12,9 @@ import argparse
 import json
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
 
-HELP = "frame offset of two videos of one scene from their visual saliency (B relative to A, + when B lags)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -53,26 +51,22 @@ def build_namespace(a: str, b: str, **options) -> argparse.Namespace:
 
 
 def _open(path: str):
-    import cv2
+    from acn_mw.layer0_sensing.video import VideoError, VideoReader
 
-    if not Path(path).is_file():
-        raise UsageError(f"{path}: no such file")
-    capture = cv2.VideoCapture(path)
-    if not capture.isOpened():
-        raise UsageError(f"{path}: cannot be read as a video (unknown format or damaged file)")
-    return capture
+    try:
+        return VideoReader(path)
+    except VideoError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def saliency_curve(path: str, config, max_frames: int, progress_label: str, quiet: bool) -> tuple[np.ndarray, np.ndarray, float]:
     """Saliency values, the Listening mask and the file's frame rate, reading ``path`` once."""
-    import cv2
-
     from acn_mw.layer3_coordination.acfsync.cooperative.saliency import MotionState, SaliencyMeter
     from acn_mw.progress import Progress
 
-    capture = _open(path)
-    fps = capture.get(cv2.CAP_PROP_FPS) or 0.0
-    total = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+    video = _open(path)
+    fps = video.fps or 0.0
+    total = video.frame_count or 0
     if max_frames:
         total = min(total, max_frames) if total > 0 else max_frames
     period = 1.0 / (config.fps if config.fps else 25.0)
@@ -82,8 +76,8 @@ def saliency_curve(path: str, config, max_frames: int, progress_label: str, quie
     k = 0
     try:
         while not max_frames or k < max_frames:
-            ok, frame = capture.read()
-            if not ok:
+            frame = video.read()
+            if frame is None:
                 break
             sample = meter.feed(frame, k * period)
             values.append(sample.value)
@@ -91,7 +85,7 @@ def saliency_curve(path: str, config, max_frames: int, progress_label: str, quie
             k += 1
             progress.update(k)
     finally:
-        capture.release()
+        video.close()
         progress.close()
     if k == 0:
         raise UsageError(f"{path}: no frame could be decoded")
@@ -99,14 +93,8 @@ def saliency_curve(path: str, config, max_frames: int, progress_label: str, quie
 
 
 def _frame_rate(path: str) -> float:
-    import cv2
-
-    capture = _open(path)
-    try:
-        fps = float(capture.get(cv2.CAP_PROP_FPS) or 0.0)
-    finally:
-        capture.release()
-    return fps if math.isfinite(fps) and 0 < fps <= 1000 else 0.0
+    with _open(path) as video:
+        return video.fps or 0.0
 
 
 def _threshold(text: str) -> float | None:
@@ -135,7 +123,7 @@ def measure(args: argparse.Namespace) -> dict:
         raise UsageError(f"--fps {args.fps}: expected 0 … 1000")
     threshold = _threshold(args.threshold)
     for path in (args.a, args.b):
-        _open(path).release()
+        _open(path).close()
     fps = args.fps or _frame_rate(args.a) or 25.0
     fps_b = _frame_rate(args.b)
     if not args.fps and fps_b and abs(fps_b - fps) > 0.01 * fps:

@@ -14,7 +14,6 @@ import math
 import sys
 from pathlib import Path
 
-HELP = "decode the time stamps of an optical beacon in a video: frame, time, clock offset"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -52,10 +51,11 @@ def _parse_t0(text: str) -> float:
 
 
 def run(args: argparse.Namespace) -> int:
-    import cv2
+    from acn_mw.layer0_sensing.video import VideoError, VideoReader
 
     from acn_mw.layer3_coordination.acfsync.beacon.code import format_hhmmss
-    from acn_mw.layer3_coordination.acfsync.beacon.receiver import BeaconReceiver, BeaconReceiverConfig
+    from acn_mw.config.acfsync import BeaconReceiverConfig
+    from acn_mw.layer3_coordination.acfsync.beacon.receiver import BeaconReceiver
     from acn_mw.progress import Progress
 
     try:
@@ -76,29 +76,26 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         return _fail(str(exc))
     path = Path(args.video)
-    if not path.is_file():
-        return _fail(f"{args.video}: no such file")
-    capture = cv2.VideoCapture(str(path))
-    if not capture.isOpened():
-        return _fail(f"{args.video}: cannot be read as a video")
-    fps = args.fps or capture.get(cv2.CAP_PROP_FPS)
-    if not fps or not math.isfinite(fps) or fps <= 0:
+    try:
+        video = VideoReader(args.video)
+    except VideoError as exc:
+        return _fail(str(exc))
+    fps = args.fps or video.fps
+    if not fps:
+        video.close()
         return _fail(f"{args.video}: the container states no frame rate; give --fps")
-    total = int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) or 0
+    total = video.frame_count or 0
     progress = Progress(max(total, 1), f"decoding {path.name}", " frames", enabled=not args.quiet and total > 250)
     receiver = BeaconReceiver(config)
     index = 0
     try:
-        while True:
-            ok, frame = capture.read()
-            if not ok:
-                break
+        for frame in video:
             receiver.feed(t0 + index / fps, frame)
             index += 1
             progress.update(index)
     finally:
         progress.close()
-        capture.release()
+        video.close()
     if index == 0:
         return _fail(f"{args.video}: no frame could be read")
     rows, previous = [], None

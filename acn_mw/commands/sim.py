@@ -11,7 +11,6 @@ from acn_mw.config.flags import add_scenario_arguments, scenario_from_args
 from acn_mw.config.scenario import ScenarioConfig
 from acn_mw.progress import Progress
 
-HELP = "run one discrete-event simulation and print (or write) the report"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

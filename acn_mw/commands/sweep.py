@@ -10,7 +10,6 @@ from pathlib import Path
 
 from acn_mw.sim.experiments.common import Experiment
 
-HELP = "run an experiment of the thesis's evaluation: CSV + PNG + markdown beside its figure"
 
 # Modules that define EXPERIMENTS: dict[str, Experiment].
 EXPERIMENT_MODULES = (

@@ -28,10 +28,9 @@ from acn_mw.config.flags import add_scenario_arguments, scenario_from_args
 from acn_mw.config.grid import write_grid
 from acn_mw.config.node import NAME_PATTERN, ZenohSection
 from acn_mw.config.scenario import LOCAL_DEFAULTS, ScenarioConfig
-from acn_mw.layer1_comm.session import free_tcp_port, wait_for_tcp
-from acn_mw.sim.cli import summary
+from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, wait_for_tcp
+from acn_mw.commands.sim import summary
 
-HELP = "start router, world and one acn-node per camera on this machine, wait, stop them, print the report"
 
 UNIX_PATH_MAX = 100
 
@@ -148,14 +147,14 @@ def run(args: argparse.Namespace) -> int:
     children: list[Child] = []
     started = time.monotonic()
     try:
-        router_proc = Child("router", [python, "-m", "acn_mw.cli", "router", "--listen", router], workdir / "router.log")
+        router_proc = Child("router", [python, "-m", "acn_mw", "router", "--listen", router], workdir / "router.log")
         children.append(router_proc)
         if not wait_for_tcp(router, 15.0) or not router_proc.alive():
             return _fail(children, router_proc, "the router did not come up")
-        world = Child("world", [python, "-m", "acn_mw.cli", "world", "--config", str(workdir / "world.toml"),
+        world = Child("world", [python, "-m", "acn_mw", "world", "--config", str(workdir / "world.toml"),
                                 "--report", str(report_path), "--quiet", "--linger"], workdir / "world.log")
         children.append(world)
-        nodes = [Child(f"node {k}", [python, "-m", "acn_mw.node", "--id", str(k), "--config",
+        nodes = [Child(f"node {k}", [python, "-m", "acn_mw.commands.node", "--id", str(k), "--config",
                                      str(workdir / f"cam{k}.toml"), "--stats", str(workdir / f"cam{k}.stats.json"),
                                      *(["--trace-latency"] if args.trace_latency else [])],
                        workdir / f"cam{k}.log") for k in range(n)]

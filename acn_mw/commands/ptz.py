@@ -15,7 +15,6 @@ from acn_mw.layer0_sensing.actuator_client import ActuatorError, SyncActuatorCli
 from acn_mw.layer0_sensing.actuator_protocol import parse_address
 from acn_mw.layer0_sensing.drive import DriveState
 
-HELP = "command a position drive over the actuator socket protocol: goto, moveto, move, stop, query"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

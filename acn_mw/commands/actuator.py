@@ -21,7 +21,6 @@ from acn_mw.layer0_sensing.actuator_protocol import parse_address
 from acn_mw.layer0_sensing.actuator_server import ActuatorServer
 from acn_mw.layer0_sensing.drive import Drive, DriveError, DriveLimits
 
-HELP = "serve a position drive (Axis VAPIX PTZ camera or a simulated camera) over the actuator socket protocol"
 
 log = logging.getLogger("acn.actuator")
 

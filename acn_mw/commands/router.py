@@ -14,7 +14,6 @@ import threading
 
 from acn_mw.config.node import ENDPOINT
 
-HELP = "run a Zenoh router (default: listen on tcp/127.0.0.1:7447, multicast scouting off)"
 
 log = logging.getLogger("acn.router")
 
@@ -36,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
             return 2
     import zenoh
 
-    from acn_mw.layer1_comm.session import zenoh_config
+    from acn_mw.layer1_comm.zenoh_io.session import zenoh_config
 
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):

@@ -1,0 +1,71 @@
+"""``acn world --config world.toml``: the simulated plant as its own process (DESIGN.md §2).
+
+The world itself is :class:`acn_mw.sim.world.World`; this is its command line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import logging
+import signal
+import sys
+from pathlib import Path
+
+from acn_mw.config.base import load_toml
+from acn_mw.config.scenario import WorldConfig
+from acn_mw.progress import Progress
+from acn_mw.sim.world import World
+
+log = logging.getLogger("acn.world")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", required=True, help="world.toml (see acn config grid)")
+    parser.add_argument("--report", metavar="FILE", help="write the JSON report here (overrides [world] report)")
+    parser.add_argument("--wait-nodes", type=float, default=30.0, metavar="S",
+                        help="wait up to S seconds for every camera to come up before time starts (default 30)")
+    parser.add_argument("--quiet", action="store_true", help="no progress line")
+    parser.add_argument("--linger", action="store_true",
+                        help="after writing the report keep serving the drives until SIGTERM/SIGINT "
+                             "(so the nodes can stop cleanly; acn up uses it)")
+
+
+def run(args: argparse.Namespace) -> int:
+    logging.basicConfig(level=logging.INFO, stream=sys.stdout, format="%(asctime)s world %(levelname)s %(name)s: %(message)s")
+    cfg = load_toml(WorldConfig, args.config)
+    report_path = args.report or cfg.world.report
+    if report_path and not Path(report_path).resolve().parent.exists():
+        print(f"acn world: --report: directory of {report_path!r} does not exist", file=sys.stderr)
+        return 2
+    world = World(cfg)
+    world.linger = args.linger
+    progress = Progress(cfg.scenario.duration_s, "acn world", " s", enabled=not args.quiet)
+    interrupted = []
+
+    def finished(report: dict) -> None:
+        progress.close()
+        interrupted.append(world.stop.is_set())
+        text = json.dumps(report, indent=2)
+        if report_path:
+            tmp = Path(report_path).with_suffix(".partial")
+            tmp.write_text(text + "\n", encoding="utf-8")
+            tmp.replace(report_path)  # appears whole, for whoever waits for it
+        else:
+            print(text, flush=True)
+        log.info("done: %d targets, observed %d, TAR %.3f, %d requests published",
+                 report["targets"], report["observed"], report["tar"], world.published)
+
+    async def main() -> None:
+        loop = asyncio.get_running_loop()
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(signum, world.stop.set)
+        await world.run(args.wait_nodes, progress, finished)
+
+    try:
+        asyncio.run(main())
+    except (RuntimeError, OSError) as exc:
+        print(f"acn world: {exc}", file=sys.stderr)
+        return 1
+    return 1 if interrupted and interrupted[0] else 0
