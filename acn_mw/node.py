@@ -1,60 +1,58 @@
-"""``acn-node --id N --config camN.toml``: one camera's daemon (thesis ch. 4, DESIGN.md §2).
+"""Driver 1, the daemon of one camera (thesis ch. 4, DESIGN.md §2): glue around its camera core.
 
-The four layers on one asyncio loop:
+:class:`Node` reads inputs, calls the :class:`~acn_mw.camera.CameraCore` and executes its
+actions — the same core the simulator drives — all on one asyncio loop, in local-clock time
+(:class:`~acn_mw.layer0_sensing.clock.LocalClock`, offset and drift from ``[clock]``):
 
-- Layer 1: a Zenoh session (:class:`~acn_mw.layer1_comm.zenoh_io.link.NodeLink`) — keys by
-  spatial cell, liveliness token, decoding, fault injection — whose callbacks only enqueue;
-- Layers 2–3: the very :class:`~acn_mw.layer3_coordination.manager.ReconfigurationManager`
-  the simulator runs, fed from the queue and its timer, in local-clock time;
-- Layer 0: the actuator client of the socket protocol (``[actuator] address``), whose
-  ``arrived`` events reach DRofACN as ``targetDestinationReached``; captures are judged by the
-  simulated plant over Zenoh (``acn/<net>/capture/<id>``) when the driver is ``sim``;
-- the frame source (``[frames]``), read in a thread of its own, for ACFSync: each frame is
-  stamped with the host's monotonic clock when it is exposed and handed to the manager on the
-  loop in local-clock time (the local clock read then, less the frame's age at the clock's
-  rate), so a clock step between exposure and processing moves queued frames with it; the
-  manager's clock corrections (``AdjustClock``, ``SetClockRate``) are applied to the node's
-  :class:`~acn_mw.layer0_sensing.clock.LocalClock` at once and logged. A ``file`` is played
-  as live (:mod:`acn_mw.layer0_sensing.live`). A node without frames never synchronises.
+- Zenoh (:class:`~acn_mw.layer1_comm.zenoh_io.link.NodeLink`): the bytes heard on each
+  channel with the sender of its key, and liveliness tokens withdrawn; its callbacks (Zenoh's
+  threads) only enqueue;
+- the actuator client of the socket protocol (``[actuator] address``): the drive's state with
+  its velocity, and its ``arrived`` events with the ``goal`` (move id) of the motion they end;
+- the frame source (``[frames]``, only for a camera that synchronises its clock), read in a
+  thread of its own: each frame is stamped with the host's monotonic clock when it is exposed,
+  published once on the frame bus, and handed to the core in local-clock time (the local clock
+  read then, less the frame's age at the clock's rate), so a clock step between exposure and
+  processing moves queued frames with it. A ``file`` is played as live
+  (:mod:`acn_mw.layer0_sensing.live`);
+- captures are judged by the simulated plant over Zenoh (``acn/<net>/capture/<id>``) when the
+  driver is ``sim``; a real drive has no judge yet and reports success.
 
-SIGTERM / SIGINT: withdraw the liveliness token, stop the drive, flush the bag, close, exit 0.
+The core's clock corrections (``AdjustClock``, ``SetClockRate``) are applied to the local clock
+at once and logged. ``acn-node`` (:mod:`acn_mw.commands.node`) runs it.
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
-import math
 import queue
 import threading
 import time
 
 import cv2
 
+from acn_mw.camera import CameraCore, CenterMoved, NeighbourFound, NeighbourLost
 from acn_mw.config.node import NodeConfig
 from acn_mw.layer0_sensing.clock import LocalClock
 from acn_mw.layer0_sensing.frames import FrameSource, open_source
 from acn_mw.layer0_sensing.live import HostClock, LivePlayback, start_instant
 from acn_mw.layer1_comm import keys
-from acn_mw.layer1_comm.messages import CaptureJudgement, CenterOfMovementUpdate
-from acn_mw.layer1_comm.wire import TIM, DecodeError, EncodeError, Heartbeat
+from acn_mw.layer1_comm.channels import Transmit
+from acn_mw.layer1_comm.messages import CaptureJudgement
+from acn_mw.layer1_comm.wire import DecodeError
 from acn_mw.layer3_coordination.actions import (
     AdjustClock,
     Capture,
     CaptureDone,
-    CenterMoved,
     ListenSync,
     MoveTo,
-    Send,
-    SendSync,
     SetClockRate,
     Stop,
 )
-from acn_mw.layer3_coordination.manager import ReconfigurationManager
+from acn_mw.logs import camera_log
 
 log = logging.getLogger("acn.node")
-
-ARRIVAL_TOLERANCE_M = 0.05
 
 
 class _Monotonic:
@@ -66,21 +64,19 @@ class _Monotonic:
 
 
 class Node:
-    """The I/O glue around one ReconfigurationManager."""
+    """The I/O glue around one CameraCore."""
 
-    def __init__(self, cfg: NodeConfig, trace_latency: bool = False):
+    def __init__(self, cfg: NodeConfig, trace_latency: bool = False, clock: LocalClock | None = None):
         self.cfg = cfg
         self.trace_latency = trace_latency
-        self.clock = LocalClock(cfg.clock.offset_s, cfg.clock.drift_ppm)
-        self.manager = ReconfigurationManager(cfg)
+        self.clock = clock or LocalClock(cfg.clock.offset_s, cfg.clock.drift_ppm)
+        self.core = CameraCore(cfg, camera_log("acn.camera", cfg.id))
         self.inbox: asyncio.Queue = asyncio.Queue()
         self.stopping = asyncio.Event()
         self.loop = asyncio.get_running_loop()
         self.link = None
         self.actuator = None
         self.session = None
-        self._goal: MoveTo | None = None
-        self._last_pose: tuple[float, float, float] | None = None  # (now, x, y)
         self._tasks: set[asyncio.Task] = set()
         self._drive_lost = False
         self.neighbours_seen: set[int] = set()
@@ -90,16 +86,23 @@ class Node:
         self._frames_stop = threading.Event()
         self._frame_thread: threading.Thread | None = None
         self.frame_publisher = None
+        self._inputs = {"rx": self.core.receive, "left": self.core.neighbour_left, "drive": self._drive_event,
+                        "frame": self._frame, "judged": self.core.capture_result}
+        self._actions = {Transmit: self._transmit, MoveTo: self._move_to, Stop: self._stop_drive,
+                         Capture: self._judge, CaptureDone: self._capture_done, CenterMoved: self._center_moved,
+                         ListenSync: self._listen_sync, AdjustClock: self._adjust_clock,
+                         SetClockRate: self._set_clock_rate, NeighbourFound: self._neighbour_found,
+                         NeighbourLost: self._neighbour_lost}
 
     # --- start and stop -------------------------------------------------------------------
 
     async def start(self) -> None:
         import zenoh
 
-        from acn_mw.layer1_comm.zenoh_io.session import open_session
         from acn_mw.layer1_comm.zenoh_io.link import NodeLink
+        from acn_mw.layer1_comm.zenoh_io.session import open_session
 
-        if self.manager.clock_sync is not None:
+        if self.core.clock_task is not None:
             # One OpenCV worker: the saliency of a CIF frame takes ~7 ms on one core, and
             # OpenCV's pool of spinning workers would compete with the other nodes of the host.
             cv2.setNumThreads(1)
@@ -111,17 +114,17 @@ class Node:
 
             self.actuator = ActuatorClient(self.cfg.actuator.address)
             await self.actuator.connect(retry_for=10.0)
-            self.actuator.on_event(self._on_actuator_event)
+            self.actuator.on_event(lambda event: self.inbox.put_nowait(("drive", event)))
         try:
             self.session = open_session(self.cfg.zenoh)
         except zenoh.ZError as exc:
             raise RuntimeError(f"cannot open the Zenoh session ({self.cfg.zenoh.mode}, "
                                f"connect {self.cfg.zenoh.connect}): {exc}") from None
-        self.link = NodeLink(self.session, self.cfg, self._from_zenoh, self._neighbour_left, self.trace_latency)
-        self.link.place(self.manager.center, self.manager.perceiver_id)
-        self.manager.start(self.clock.now())
+        self.link = NodeLink(self.session, self.cfg, self._enqueue_rx, self._enqueue_left, self.trace_latency)
+        self.link.place(self.core.center, self.core.perceiver_id)
+        self.core.start(self.clock.now())
         log.info("started: center (%.1f, %.1f) m, a_r %.1f m, actuator %s %s",
-                 *self.manager.center, self.cfg.actuation.actuation_radius_m,
+                 *self.core.center, self.cfg.actuation.actuation_radius_m,
                  self.cfg.actuator.driver, self.cfg.actuator.address)
         if self.source is not None:
             if self.cfg.frames.publish:
@@ -169,18 +172,15 @@ class Node:
 
     # --- inputs (other threads only enqueue) ------------------------------------------
 
-    def _from_zenoh(self, channel: str, sender: int | None, message) -> None:
-        self.loop.call_soon_threadsafe(self.inbox.put_nowait, ("msg", channel, sender, message))
+    def _enqueue_rx(self, channel: str, sender: int | None, data: bytes) -> None:
+        self.loop.call_soon_threadsafe(self.inbox.put_nowait, ("rx", channel, sender, data))
 
-    def _neighbour_left(self, node_id: int) -> None:
+    def _enqueue_left(self, node_id: int) -> None:
         self.loop.call_soon_threadsafe(self.inbox.put_nowait, ("left", node_id))
 
-    def _on_actuator_event(self, event) -> None:
-        self.inbox.put_nowait(("drive", event))
-
     def _read_frames(self) -> None:
-        """The frame thread: read, publish on the frame bus, queue for this node's cores (drop
-        when they fall behind; they take the frame from the queue, not a round trip through the
+        """The frame thread: read, publish on the frame bus, queue for this node's core (drop
+        when it falls behind; it takes the frame from the queue, not a round trip through the
         bus), wake the loop."""
         while not self._frames_stop.is_set():
             try:
@@ -198,7 +198,7 @@ class Node:
                 self.frames.put_nowait(frame)
             except queue.Full:
                 if not self.frames_dropped:
-                    log.warning("frames dropped: the cores fall behind (further drops are counted)")
+                    log.warning("frames dropped: the core falls behind (further drops are counted)")
                 self.frames_dropped += 1
                 continue
             try:
@@ -210,72 +210,40 @@ class Node:
         """Local-clock time of a monotonic-clock instant, in the clock's current time base."""
         return self.clock.now() - (time.monotonic() - monotonic_s) * self.clock.rate
 
-    def _dispatch(self, item, now: float) -> None:
-        kind = item[0]
-        m = self.manager
-        if kind == "msg":
-            _, channel, sender, message = item
-            if isinstance(message, Heartbeat):
-                known = message.sender_id in m.neighbours
-                m.handle_heartbeat(now, message)
-                if not known and message.sender_id in m.neighbours:
-                    log.info("neighbour %d found", message.sender_id)
-                    self.neighbours_seen.add(message.sender_id)
-            elif isinstance(message, TIM):
-                m.handle_tim(now, message, sender)
-            elif isinstance(message, CenterOfMovementUpdate):
-                m.handle_com(now, message)
-            elif channel == "sync":
-                m.handle_sync(now, message, sender)
-        elif kind == "frame":  # one token per frame: messages heard meanwhile keep their turn
-            frame = self.frames.get_nowait()
-            m.handle_frame(self._local_time(frame.capture_time), frame.image)
-            self._execute(m.drain_actions(now))  # a clock step applies before the next frame's stamp
-        elif kind == "left":
-            if item[1] in m.neighbours:
-                log.info("neighbour %d left", item[1])
-            m.handle_neighbour_left(now, item[1])
-        elif kind == "drive":
-            event = item[1]
-            state = event.state
-            self._pose(now, state)
-            if event.event == "arrived" and self._goal is not None and math.hypot(
-                    state.x - self._goal.x, state.y - self._goal.y) <= ARRIVAL_TOLERANCE_M:
-                self._goal = None
-                m.handle_arrived(now)
-        elif kind == "judged":
-            _, target_id, success = item
-            m.handle_capture_result(now, target_id, success)
+    def _frame(self, now: float) -> None:
+        """One token per frame, so messages heard meanwhile keep their turn."""
+        frame = self.frames.get_nowait()
+        self.core.frame(self._local_time(frame.capture_time), frame.image)
 
-    def _pose(self, now: float, state) -> None:
-        vx = vy = 0.0
-        if state.moving and self._last_pose is not None and now > self._last_pose[0]:
-            dt = now - self._last_pose[0]
-            vx, vy = (state.x - self._last_pose[1]) / dt, (state.y - self._last_pose[2]) / dt
-        self._last_pose = (now, state.x, state.y)
-        self.manager.handle_pose(now, state.x, state.y, vx, vy, state.orientation_deg)
+    def _drive_event(self, now: float, event) -> None:
+        state = event.state
+        self.core.drive_state(now, state.x, state.y, state.vx, state.vy, state.orientation_deg)
+        if event.event == "arrived" and event.goal is not None:
+            self.core.arrived(now, event.goal)
 
     # --- the loop ---------------------------------------------------------------------------
 
     async def run(self) -> None:
-        m = self.manager
+        core = self.core
         while not self.stopping.is_set():
-            deadline = m.get_timer()
+            deadline = core.get_timer()
             wait = 1.0 if deadline is None else max(0.0, deadline - self.clock.now())
             try:
                 item = await asyncio.wait_for(self.inbox.get(), timeout=wait)
             except TimeoutError:
                 item = None
-            while item is not None:
-                self._dispatch(item, self.clock.now())
+            while item is not None:  # each input's actions at once: a clock step applies before the next stamp
+                now = self.clock.now()
+                self._inputs[item[0]](now, *item[1:])
+                self._execute(core.drain_actions(now))
                 item = self.inbox.get_nowait() if not self.inbox.empty() else None
             now = self.clock.now()
             if deadline is not None and now >= deadline:
                 if self.actuator is not None:
                     await self._query_pose()
                     now = self.clock.now()
-                m.handle_timer(max(now, deadline))
-            self._execute(m.drain_actions(now))
+                core.handle_timer(max(now, deadline))
+            self._execute(core.drain_actions(now))
 
     async def _query_pose(self) -> None:
         try:
@@ -288,60 +256,56 @@ class Node:
         if self._drive_lost:
             log.info("drive answers again")
         self._drive_lost = False
-        self._pose(self.clock.now(), state)
+        self.core.drive_state(self.clock.now(), state.x, state.y, state.vx, state.vy, state.orientation_deg)
+
+    # --- actions ----------------------------------------------------------------------------
 
     def _execute(self, actions) -> None:
         for action in actions:
-            if isinstance(action, Send):
-                self.link.send(action.message)
-            elif isinstance(action, MoveTo):
-                self._goal = action
-                self._spawn(self.actuator.move_to(action.x, action.y, 0.0, action.orientation_deg) if self.actuator
-                            else None, "move_to")
-            elif isinstance(action, Stop):
-                self._goal = None
-                self._spawn(self.actuator.stop() if self.actuator else None, "stop")
-            elif isinstance(action, Capture):
-                self._judge(action.target_id)
-            elif isinstance(action, CaptureDone):
-                self.link.report_capture(action.report)
-                log.info("capture of target %d done (%s)", action.report.target_id,
-                         "success" if action.success else "failed")
-            elif isinstance(action, CenterMoved):
-                self.link.place((action.x, action.y), self.manager.perceiver_id)
-            elif isinstance(action, SendSync):
-                try:
-                    self.link.send_sync(action.message.encode())
-                except EncodeError as exc:
-                    log.warning("sync message not sent: %s", exc)
-            elif isinstance(action, ListenSync):
-                self.link.listen_sync(action.node_ids)
-                log.info("view neighbours: %s", sorted(action.node_ids) or "none")
-            elif isinstance(action, AdjustClock):
-                self.clock.adjust(action.delta_s)
-                peer = f" with camera {action.peer_id}" if action.peer_id is not None else ""
-                log.info("clock stepped %+.4f s (%s%s, offset measured %+.4f s); clock offset now %+.4f s",
-                         action.delta_s, action.mode, peer, action.offset_s, self.clock.offset_s)
-            elif isinstance(action, SetClockRate):
-                self.clock.set_rate(self.clock.rate * action.factor)
-                log.info("clock rate corrected by %+.3f ppm (drift measured %+.3f ppm); rate now %.9f",
-                         (action.factor - 1) * 1e6, action.drift_ppm, self.clock.rate)
+            self._actions[type(action)](action)
 
-    def sync_stats(self) -> dict | None:
-        """The clock task's measurements and the final clock, for ``--stats``; None without one."""
-        if self.manager.clock_sync is None:
-            return None
-        out = self.manager.clock_sync.report()
-        out["frames_dropped"] = self.frames_dropped
-        out["frames_skipped"] = getattr(self.source, "skipped", 0)
-        out["frames_reconnects"] = getattr(self.source, "reconnects", 0)
-        out["frames_published"] = self.frame_publisher.stats.published if self.frame_publisher else 0
-        return out
+    def _transmit(self, action: Transmit) -> None:
+        self.link.send(action.channel, action.data)
+
+    def _move_to(self, action: MoveTo) -> None:
+        if self.actuator is not None:
+            self._spawn(self.actuator.move_to(action.x, action.y, 0.0, action.orientation_deg, goal=action.move_id),
+                        "move_to")
+
+    def _stop_drive(self, action: Stop) -> None:
+        if self.actuator is not None:
+            self._spawn(self.actuator.stop(), "stop")
+
+    def _capture_done(self, action: CaptureDone) -> None:
+        self.link.report_capture(action.report)
+        log.info("capture of target %d done (%s)", action.report.target_id, "success" if action.success else "failed")
+
+    def _center_moved(self, action: CenterMoved) -> None:
+        self.link.place((action.x, action.y), self.core.perceiver_id)
+
+    def _listen_sync(self, action: ListenSync) -> None:
+        self.link.listen_sync(action.node_ids)
+        log.info("view neighbours: %s", sorted(action.node_ids) or "none")
+
+    def _adjust_clock(self, action: AdjustClock) -> None:
+        self.clock.adjust(action.delta_s)
+        peer = f" with camera {action.peer_id}" if action.peer_id is not None else ""
+        log.info("clock stepped %+.4f s (%s%s, offset measured %+.4f s); clock offset now %+.4f s",
+                 action.delta_s, action.mode, peer, action.offset_s, self.clock.offset_s)
+
+    def _set_clock_rate(self, action: SetClockRate) -> None:
+        self.clock.set_rate(self.clock.rate * action.factor)
+        log.info("clock rate corrected by %+.3f ppm (drift measured %+.3f ppm); rate now %.9f",
+                 (action.factor - 1) * 1e6, action.drift_ppm, self.clock.rate)
+
+    def _neighbour_found(self, action: NeighbourFound) -> None:
+        log.info("neighbour %d found", action.node_id)
+        self.neighbours_seen.add(action.node_id)
+
+    def _neighbour_lost(self, action: NeighbourLost) -> None:
+        log.info("neighbour %d %s", action.node_id, "left" if action.why == "left" else "timed out")
 
     def _spawn(self, coroutine, what: str) -> None:
-        if coroutine is None:
-            return
-
         async def guarded():
             try:
                 await coroutine
@@ -352,8 +316,9 @@ class Node:
         self._tasks.add(task)
         task.add_done_callback(self._tasks.discard)
 
-    def _judge(self, target_id: int) -> None:
+    def _judge(self, action: Capture) -> None:
         """Ask the simulated plant what image processing will find; a real drive has no judge."""
+        target_id = action.target_id
         if self.cfg.actuator.driver != "sim":
             self.inbox.put_nowait(("judged", target_id, True))
             return
@@ -370,3 +335,27 @@ class Node:
 
         self.session.get(f"{keys.capture_key(self.cfg.network, self.cfg.id)}?target={target_id}", on_reply,
                          timeout=self.cfg.timers.observation_s / 2)
+
+    # --- stats ------------------------------------------------------------------------------
+
+    def stats(self) -> dict:
+        """The node's counters, clock and ACFSync measurements, for ``--stats``."""
+        out = self.link.stats() if self.link is not None else {"node": self.cfg.id}
+        core = self.core.stats()
+        out["decode_errors"] = core["decode_errors"]
+        out["dropped"] = core["dropped"]
+        out["neighbours_seen"] = sorted(self.neighbours_seen)
+        out["clock"] = {"offset_s": self.clock.offset_s, "rate": self.clock.rate}
+        out["sync"] = self._sync_stats()
+        return out
+
+    def _sync_stats(self) -> dict | None:
+        if self.core.clock_task is None:
+            return None
+        out = self.core.clock_task.report()
+        out["bad_messages"] = self.core.decode_errors.get("sync", 0)
+        out["frames_dropped"] = self.frames_dropped
+        out["frames_skipped"] = getattr(self.source, "skipped", 0)
+        out["frames_reconnects"] = getattr(self.source, "reconnects", 0)
+        out["frames_published"] = self.frame_publisher.stats.published if self.frame_publisher else 0
+        return out

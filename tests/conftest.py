@@ -21,3 +21,15 @@ def two_views():
         camera, rng = circle_camera(angle), np.random.default_rng(seed)
         views.append([render_frame(scene, camera, k / 25.0, 2.0, rng) for k in range(VIEW_FRAMES)])
     return views
+
+
+@pytest.fixture(scope="session")
+def vtest():
+    """OpenCV's vtest.avi: found on this machine, or fetched once (``apt-get download``); a test
+    that needs it skips, saying why, where it cannot be had."""
+    from acn_mw.sim.sample_video import SampleUnavailable, vtest_path
+
+    try:
+        return vtest_path()
+    except SampleUnavailable as exc:
+        pytest.skip(f"vtest.avi cannot be had here: {exc}")

@@ -5,6 +5,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+from acn_mw.commands import COMMANDS, main
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -16,7 +20,24 @@ def acn(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
 def test_help_lists_commands():
     result = acn("--help")
     assert result.returncode == 0
-    assert "config" in result.stdout
+    for name, (first, _) in COMMANDS.items():
+        assert f"    {name} " in result.stdout or f"    {name}\n" in result.stdout, name
+
+
+def every_command() -> list[list[str]]:
+    out = []
+    for name, (first, second) in COMMANDS.items():
+        out += [[name, member] for member in second] if isinstance(second, dict) else [[name]]
+    return out
+
+
+@pytest.mark.parametrize("words", every_command(), ids=" ".join)
+def test_every_command_answers_help(words, capsys):
+    """Each command module builds its arguments: ``acn … --help`` prints its own usage, exit 0."""
+    with pytest.raises(SystemExit) as done:
+        main([*words, "--help"])
+    assert done.value.code == 0
+    assert capsys.readouterr().out.startswith(f"usage: acn {' '.join(words)}")
 
 
 def test_committed_grid3x3_is_valid():

@@ -44,11 +44,7 @@ async def _amain(cfg: NodeConfig, stats_path: str | None, trace_latency: bool) -
     try:
         await node.run()
     finally:
-        stats = node.link.stats()
-        stats["dropped_out_of_range"] = node.manager.dropped_out_of_range
-        stats["neighbours_seen"] = sorted(node.neighbours_seen)
-        stats["clock"] = {"offset_s": node.clock.offset_s, "rate": node.clock.rate}
-        stats["sync"] = node.sync_stats()
+        stats = node.stats()
         await node.stop()
         if stats_path:
             Path(stats_path).write_text(json.dumps(stats), encoding="utf-8")

@@ -167,7 +167,7 @@ class AcfsyncSection(SyncSection):
     """``[acfsync]``: frame synchronisation of the local clock (§5.3) and its schedule (§3.1.3).
 
     Every key of ACFSync mode 2 and of the resynchronisation schedule
-    (:class:`~acn_mw.layer3_coordination.acfsync.resync.SyncSection`), the beacon receiver of
+    (:class:`SyncSection`), the beacon receiver of
     mode 1 as ``[acfsync.beacon]``, and which cameras share this one's view. A node whose
     ``[frames] source`` is ``none`` never synchronises, whatever ``enabled`` says.
     """

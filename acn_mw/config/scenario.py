@@ -41,6 +41,25 @@ def parse_grid(text: str | int) -> int:
     return rows
 
 
+class ClockScenario(Strict):
+    """The cameras' clocks in a simulated run, and what their frames show (DESIGN.md §6, §3.1.3).
+
+    Every camera's local clock starts ``offset`` off true time and runs ``drift`` fast, each drawn
+    uniformly within ± the bounds from the seed; with ``views`` the cameras get frames and run
+    the clock task, resynchronising by the same ACFSync cores as the daemon: ``beacon`` — an
+    optical beacon in every camera's view (mode 1, §5.3.3); ``scene`` — every camera sees one
+    scene of people walking, from its own side (mode 2 with its neighbours, §5.3.4). ``none``:
+    no frames, no clock task (the thesis's DRofACN evaluation)."""
+
+    offset_max_s: float = Field(0.0, ge=0, le=3600, description="bound of each camera's initial clock offset, s")
+    drift_max_ppm: float = Field(0.0, ge=0, le=1000, description="bound of each camera's clock drift ρ, ppm")
+    views: Literal["none", "beacon", "scene"] = Field("none", description="the cameras' frames: none, an optical "
+                                                      "beacon in every view, or one shared scene of people")
+    fps: float = Field(25.0, gt=0, le=100, description="frame rate of the cameras' views (§3.1.3)")
+    width: int = Field(352, ge=32, le=1408, description="width of the rendered views, px (CIF, 352: the size ACFSync's "
+                       "defaults are for; at QCIF a blinking beacon loses enough feature points to read as Moving)")
+
+
 class ScenarioConfig(Strict):
     """One evaluation scenario; defaults are the thesis's headline (§6.2.2)."""
 
@@ -78,6 +97,7 @@ class ScenarioConfig(Strict):
     mapping: MappingSection = Field(default_factory=MappingSection)
     drofacn: DrofacnSection = Field(default_factory=DrofacnSection)
     enra: EnraSection = Field(default_factory=EnraSection)
+    clocks: ClockScenario = Field(default_factory=ClockScenario)
 
     @field_validator("grid", mode="before")
     @classmethod

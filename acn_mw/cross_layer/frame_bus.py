@@ -49,7 +49,8 @@ import numpy as np
 import zenoh
 
 from acn_mw.layer1_comm.keys import frame_key
-from acn_mw.layer1_comm.messages import NODE_ID, Check, Float, Int, List, MsgpackMessage, Str
+from acn_mw.codec import Check, Float, Int, List, MsgpackMessage, Str
+from acn_mw.layer1_comm.messages import NODE_ID
 from acn_mw.layer1_comm.wire import DecodeError
 
 log = logging.getLogger(__name__)

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 from acn_mw.layer0_sensing import actuator_protocol as proto
 from acn_mw.layer0_sensing.drive import DriveLimits, DriveState
-from acn_mw.layer1_comm.wire import DecodeError, EncodeError
+from acn_mw.codec import DecodeError, EncodeError
 
 log = logging.getLogger(__name__)
 
@@ -58,11 +58,13 @@ class ActuatorConnectionError(ActuatorError):
 
 @dataclass(frozen=True)
 class ActuatorEvent:
-    """A pushed event: ``moving``, ``arrived`` or ``stopped``, with the drive's state then."""
+    """A pushed event: ``moving``, ``arrived`` or ``stopped``, with the drive's state then;
+    ``goal`` is the ``goal`` of the ``move_to`` whose motion it reports (None: another command's)."""
 
     event: str
     seq: int
     state: DriveState
+    goal: int | None = None
 
 
 def state_from_wire(msg: proto.Status | proto.Event) -> DriveState:
@@ -73,6 +75,7 @@ def state_from_wire(msg: proto.Status | proto.Event) -> DriveState:
         tilt_deg=msg.tilt_cdeg / 100.0, zoom=msg.zoom, moving=msg.moving, arrived=msg.arrived,
         limits=DriveLimits(msg.pan_min_cdeg / 100.0, msg.pan_max_cdeg / 100.0, msg.tilt_min_cdeg / 100.0,
                            msg.tilt_max_cdeg / 100.0, msg.zoom_min, msg.zoom_max),
+        vx=msg.vx_mm_s / 1000.0, vy=msg.vy_mm_s / 1000.0,
     )
 
 
@@ -180,10 +183,12 @@ class ActuatorClient:
 
     # --- commands ---------------------------------------------------------------------------
 
-    async def move_to(self, x: float, y: float, z: float, orientation_deg: float) -> float | None:
-        """Go to (x, y, z) m facing α (°); returns the expected seconds to arrival."""
+    async def move_to(self, x: float, y: float, z: float, orientation_deg: float,
+                      goal: int | None = None) -> float | None:
+        """Go to (x, y, z) m facing α (°); returns the expected seconds to arrival. The events of
+        this motion carry ``goal``."""
         return await self._command(lambda i: proto.MoveTo(i, _mm(x), _mm(y), _mm(z),
-                                                          _cdeg(((orientation_deg + 180.0) % 360.0) - 180.0)))
+                                                          _cdeg(((orientation_deg + 180.0) % 360.0) - 180.0), goal))
 
     async def absolute(self, pan: float | None = None, tilt: float | None = None,
                        zoom: int | None = None) -> float | None:
@@ -266,7 +271,7 @@ class ActuatorClient:
 
     def _deliver(self, message: proto.ActuatorMessage) -> None:
         if isinstance(message, proto.Event):
-            event = ActuatorEvent(message.event, message.seq, state_from_wire(message))
+            event = ActuatorEvent(message.event, message.seq, state_from_wire(message), message.goal)
             self._push(event)
             for callback in self._callbacks:
                 try:

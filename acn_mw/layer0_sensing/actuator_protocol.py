@@ -6,7 +6,7 @@ and the standalone process that controls its position drive — the Axis VAPIX b
 --driver sim``). The same bytes flow over TCP (``HOST:PORT``) or a Unix socket (a path).
 
 Framing: every message is a 4-byte big-endian unsigned length N, 1 ≤ N ≤
-:data:`MAX_FRAME_BYTES`, then N bytes holding one msgpack map with ``"v"`` (version, 1) and
+:data:`MAX_FRAME_BYTES`, then N bytes holding one msgpack map with ``"v"`` (version, 2) and
 ``"op"`` (the message type), then the message's fields (DESIGN.md §4: variable-size messages
 are msgpack maps with a ``"v"`` key). Units are those of the wire (DESIGN.md §4): positions mm,
 angles centidegrees; zoom is in the device's own steps (Axis: 1 … 9999); continuous speeds
@@ -23,14 +23,20 @@ Client → server, each with a request ``id`` (1 … 2³²−1) echoed by its re
 ``query``       the drive's state: pose, moving / arrived, limits
 =============== ==========================================================================
 
+``move_to`` may carry a ``goal`` (u32, the node's own id of that motion, or nil): every event
+the server pushes carries the ``goal`` of the last ``move_to`` it accepted, nil once another
+command replaced it — so a node tells the arrival of its current motion from a late one of a
+motion it has since replaced (version 2; version 1 had no ``goal`` and no velocity).
+
 Server → client: ``ok`` (with ``eta_ms``, the expected time to the goal, when known),
 ``status`` (the reply to ``query``), ``error`` (``code`` and a ``message`` naming the bad
 value; ``id`` 0 when the request's id could not be read), and ``event`` — pushed to every
 connected client without a request: ``moving`` (a motion started), ``arrived`` (the goal pose
-was reached), ``stopped`` (at rest short of the goal, after ``stop``), with the drive's state.
+was reached), ``stopped`` (at rest short of the goal, after ``stop``), with the drive's state
+(pose, the velocity ``vx_mm_s``/``vy_mm_s`` of a node that translates, head, flags, limits).
 
-Decoding is strict (:class:`~acn_mw.layer1_comm.messages.MsgpackMessage`): a bad frame raises
-:class:`~acn_mw.layer1_comm.wire.DecodeError` naming the field, and nothing else.
+Decoding is strict (:class:`~acn_mw.codec.MsgpackMessage`): a bad frame raises
+:class:`~acn_mw.codec.DecodeError` naming the field, and nothing else.
 """
 
 from __future__ import annotations
@@ -42,29 +48,21 @@ from typing import Any, ClassVar, NamedTuple
 
 import msgpack
 
-from acn_mw.layer1_comm.messages import (
-    MM,
-    Bool,
-    Check,
-    Int,
-    MsgpackMessage,
-    Optional,
-    Str,
-    unpack,
-)
-from acn_mw.layer1_comm.wire import U32, DecodeError
+from acn_mw.codec import I32, U32, Bool, Check, DecodeError, Int, MsgpackMessage, Optional, Str, unpack
 
 MAX_FRAME_BYTES = 64 * 1024
 """Largest frame payload accepted; a bigger length prefix loses the framing and closes the link."""
 
 LENGTH = struct.Struct(">I")
 
+MM = Int(*I32)
 REQUEST_ID = Int(1, U32[1])
 ANGLE = Int(-18000, 18000)
 PAN = Int(-36000, 36000)
 ZOOM = Int(0, 99_999)
 SPEED = Int(-100, 100)
 ETA_MS = Int(0, U32[1])
+GOAL = Optional(Int(*U32))
 
 DRIVERS = ("sim", "axis")
 KINDS = ("mobile", "ptz")
@@ -118,6 +116,8 @@ def parse_address(text: str) -> Address:
 class ActuatorMessage(MsgpackMessage):
     """A protocol message: a msgpack map ``{"v", "op", fields…}``."""
 
+    VERSION: ClassVar[int] = 2
+
     OP: ClassVar[str]
 
     def to_map(self) -> dict[str, Any]:
@@ -144,6 +144,8 @@ STATE_SCHEMA: dict[str, Check] = {
     "zoom": ZOOM,
     "moving": Bool(),
     "arrived": Bool(),
+    "vx_mm_s": MM,
+    "vy_mm_s": MM,
     "pan_min_cdeg": PAN,
     "pan_max_cdeg": PAN,
     "tilt_min_cdeg": ANGLE,
@@ -162,8 +164,9 @@ class MoveTo(ActuatorMessage):
     y_mm: int
     z_mm: int
     orientation_cdeg: int
+    goal: int | None = None
     SCHEMA: ClassVar[dict[str, Check]] = {
-        "id": REQUEST_ID, "x_mm": MM, "y_mm": MM, "z_mm": MM, "orientation_cdeg": ANGLE,
+        "id": REQUEST_ID, "x_mm": MM, "y_mm": MM, "z_mm": MM, "orientation_cdeg": ANGLE, "goal": GOAL,
     }
 
 
@@ -252,6 +255,8 @@ class _State(ActuatorMessage):
     zoom: int
     moving: bool
     arrived: bool
+    vx_mm_s: int
+    vy_mm_s: int
     pan_min_cdeg: int
     pan_max_cdeg: int
     tilt_min_cdeg: int
@@ -272,7 +277,8 @@ class Event(_State):
     OP: ClassVar[str] = "event"
     event: str
     seq: int
-    SCHEMA: ClassVar[dict[str, Check]] = {**STATE_SCHEMA, "event": Str(16, EVENTS), "seq": Int(*U32)}
+    goal: int | None
+    SCHEMA: ClassVar[dict[str, Check]] = {**STATE_SCHEMA, "event": Str(16, EVENTS), "seq": Int(*U32), "goal": GOAL}
 
 
 COMMANDS: dict[str, type[ActuatorMessage]] = {

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 from acn_mw.layer0_sensing import actuator_protocol as proto
 from acn_mw.layer0_sensing.drive import Drive, DriveError, DriveState
-from acn_mw.layer1_comm.wire import DecodeError
+from acn_mw.codec import DecodeError
 
 log = logging.getLogger(__name__)
 
@@ -62,6 +62,7 @@ def state_to_wire(state: DriveState) -> dict:
         "tilt_cdeg": _cdeg(state.tilt_deg, -18000, 18000),
         "zoom": min(max(int(state.zoom), 0), 99_999),
         "moving": bool(state.moving), "arrived": bool(state.arrived),
+        "vx_mm_s": _mm(state.vx), "vy_mm_s": _mm(state.vy),
         "pan_min_cdeg": _cdeg(lim.pan_min, -36000, 36000), "pan_max_cdeg": _cdeg(lim.pan_max, -36000, 36000),
         "tilt_min_cdeg": _cdeg(lim.tilt_min, -18000, 18000), "tilt_max_cdeg": _cdeg(lim.tilt_max, -18000, 18000),
         "zoom_min": min(max(lim.zoom_min, 0), 99_999), "zoom_max": min(max(lim.zoom_max, 0), 99_999),
@@ -100,6 +101,7 @@ class ActuatorServer:
         self._clients: set[_Client] = set()
         self._tasks: set[asyncio.Task] = set()
         self._seq = 0
+        self._goal: int | None = None  # the goal of the last move_to, for the events it leads to
         self._closed = asyncio.Event()
 
     @property
@@ -209,8 +211,11 @@ class ActuatorServer:
 
     async def _dispatch(self, request: proto.ActuatorMessage) -> proto.ActuatorMessage:
         drive = self.drive
+        if not isinstance(request, (proto.MoveTo, proto.Query)):
+            self._goal = None  # another command replaces the motion
         match request:
             case proto.MoveTo():
+                self._goal = request.goal
                 eta = await drive.move_to(request.x_mm / 1000.0, request.y_mm / 1000.0, request.z_mm / 1000.0,
                                           request.orientation_cdeg / 100.0)
             case proto.Absolute():
@@ -232,7 +237,7 @@ class ActuatorServer:
 
     def _on_event(self, event: str, state: DriveState) -> None:
         self._seq = (self._seq + 1) & 0xFFFFFFFF
-        frame = proto.encode_frame(proto.Event(event=event, seq=self._seq, **state_to_wire(state)))
+        frame = proto.encode_frame(proto.Event(event=event, seq=self._seq, goal=self._goal, **state_to_wire(state)))
         self.stats.events += 1
         for client in list(self._clients):
             transport = client.writer.transport

@@ -16,13 +16,12 @@ from collections.abc import Callable
 SECONDS_PER_DAY = 86_400.0
 
 
-def local_time(true_s: float, offset_s: float, drift_ppm: float) -> float:
-    """A clock with rate 1 + ρ and an offset, read at true time ``true_s`` (§3.1.3)."""
-    return true_s * (1.0 + drift_ppm * 1e-6) + offset_s
-
-
 class LocalClock:
-    """``now()``: local-clock seconds since a midnight, for the cores' ``now`` arguments."""
+    """``now()``: local-clock seconds since a midnight, for the cores' ``now`` arguments.
+
+    The daemon's clock reads the host (``time.monotonic``, ``time.time``); the simulator gives
+    each camera one whose ``monotonic`` is the simulated time and whose ``wall`` is midnight.
+    """
 
     def __init__(self, offset_s: float = 0.0, drift_ppm: float = 0.0,
                  monotonic: Callable[[], float] = time.monotonic,
@@ -35,6 +34,10 @@ class LocalClock:
 
     def now(self) -> float:
         return self._base + (self._monotonic() - self._m0) * self.rate + self.offset_s
+
+    def monotonic_at(self, local_s: float) -> float:
+        """The reading of the underlying monotonic clock at which this clock shows ``local_s``."""
+        return (local_s - self._base - self.offset_s) / self.rate + self._m0
 
     def adjust(self, delta_s: float) -> None:
         """Step the clock by ``delta_s`` (a measured offset correction)."""

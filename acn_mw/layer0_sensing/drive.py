@@ -54,7 +54,8 @@ class DriveState:
     the convention of :mod:`acn_mw.layer2_positioning.geometry`); ``pan_deg`` is the head's
     own pan, equal to α for the simulated plant and mapped by the mount calibration for Axis.
     ``moving`` is true while any axis moves; ``arrived`` is true once the last goal was
-    reached and stays true until the next command.
+    reached and stays true until the next command. ``vx``, ``vy`` is the node's velocity in
+    the plane, m/s (0 for a head that does not translate).
     """
 
     driver: str
@@ -69,6 +70,8 @@ class DriveState:
     moving: bool
     arrived: bool
     limits: DriveLimits
+    vx: float = 0.0
+    vy: float = 0.0
 
 
 Listener = Callable[[str, DriveState], None]

@@ -171,6 +171,11 @@ class Trajectory:
             self._phases, self._rest = [], (x, y)
         if not self._phases:
             self._rest = (x, y)
+        return self.turn(t, orientation_deg)
+
+    def turn(self, t: float, orientation_deg: float) -> float:
+        """Turn the head to ``orientation_deg`` from ``t``, the body going on as planned; returns
+        the instant the whole pose is reached."""
         self._pan_from = self.orientation(t)
         self._pan_to = float(wrap_deg(orientation_deg))
         self._pan_t0 = t
@@ -178,6 +183,11 @@ class Trajectory:
         drive_end = self._phases[-1].end if self._phases else t
         self.goal_time = max(drive_end, self._pan_end)
         return self.goal_time
+
+    def hold_heading(self, t: float, orientation_deg: float) -> None:
+        """The head is at rest facing ``orientation_deg`` from ``t`` (after a continuous pan)."""
+        self._pan_from = self._pan_to = float(wrap_deg(orientation_deg))
+        self._pan_t0 = self._pan_end = t
 
     def stop(self, t: float) -> float:
         """Brake to rest along the current direction; returns the instant it is at rest."""

@@ -1,20 +1,25 @@
-"""The simulated plant's position drive for one camera (DESIGN.md §2: ``acn world``).
+"""The simulated plant's position drive for one camera (DESIGN.md §2: ``acn world`` and ``acn sim``).
 
 :class:`SimulatedDrive` moves a camera with the motion model of
-:mod:`acn_mw.layer0_sensing.motion` (thesis §4.2.4: v_max, acceleration, and a pan rate
-for the head), so the mapping engine's predicted arrival times and the plant agree. It takes
-a ``now()`` callable — the world's clock, seconds — and never reads a clock of its own.
+:mod:`acn_mw.layer0_sensing.motion` (thesis §4.2.4: v_max, acceleration, and a pan rate for
+the head), so the mapping engine's predicted arrival times and the plant agree. It is the one
+simulated plant of the project: ``acn world`` serves it over the actuator socket protocol
+(its ``async`` :class:`~acn_mw.layer0_sensing.drive.Drive` methods, on the world's clock
+``now()``), and the discrete-event simulator calls :meth:`SimulatedDrive.go` /
+:meth:`SimulatedDrive.halt` with its own time and schedules the arrival itself. It never
+reads a clock of its own.
 
-Kinematics are kept in two :class:`~acn_mw.layer0_sensing.motion.Trajectory` objects:
-the body (straight-line trapezoidal drive; fixed for a ``ptz`` head, which "pans only") and
-the head (turns at ``pan_rate`` the short way round). A pose is reached when both are done —
-the same max(drive, pan) as the mapping engine's prediction. Beyond that model:
+Kinematics are one :class:`~acn_mw.layer0_sensing.motion.Trajectory`: the body
+(straight-line trapezoidal drive; fixed for a ``ptz`` head, which "pans only") and the head
+(turns at ``pan_rate`` the short way round). A pose is reached when both are done — the same
+max(drive, pan) as the mapping engine's prediction. Beyond that model:
 
 - ``continuous`` pan turns the head at speed% × pan_rate until another command;
 - tilt and zoom are state only: ``absolute`` sets them at once, ``continuous`` ramps them at
   speed% × ``tilt_rate`` °/s and speed% × ``zoom_rate`` steps/s, within the limits;
 - z is the camera's fixed mounting height: the plant is planar, ``move_to`` ignores its z
-  (and a ``ptz`` head ignores x and y); ``state()`` reports where the camera really is.
+  (and a ``ptz`` head ignores x and y); ``state()`` reports where the camera really is and
+  how fast it moves.
 
 Events: ``moving`` when a command starts a motion, ``arrived`` when the goal pose is reached,
 ``stopped`` when the camera is at rest after ``stop``. They fire from a timer on the running
@@ -57,7 +62,7 @@ class _Ramp:
 
 
 class SimulatedDrive(Drive):
-    """One simulated camera, served by an ActuatorServer; ``now`` gives world seconds.
+    """One simulated camera; ``now`` gives world seconds (served by an ActuatorServer).
 
     ``kind`` is "mobile" (drives in the plane) or "ptz" (fixed at (x, y), pans only).
     ``limits`` bounds tilt and zoom; pan is all round. Use :meth:`state_at` for ground
@@ -78,47 +83,55 @@ class SimulatedDrive(Drive):
         self.kind = kind
         self._now = now
         self.z = z
-        self.v_max, self.accel, self.pan_rate = v_max, accel, pan_rate
-        self.tilt_rate, self.zoom_rate = tilt_rate, zoom_rate
+        self.pan_rate, self.tilt_rate, self.zoom_rate = pan_rate, tilt_rate, zoom_rate
         self.limits = limits or DriveLimits(pan_min=-180.0, pan_max=180.0)
         self.time_scale = time_scale
-        self._body = Trajectory(x, y, 0.0, v_max, accel, pan_rate, mobile=kind == "mobile")
-        self._head = self._new_head(orientation_deg)
+        self._motion = Trajectory(x, y, orientation_deg, v_max, accel, pan_rate, mobile=kind == "mobile")
         self._spin: tuple[float, float, float] | None = None  # (t0, angle0, °/s) of a continuous pan
         self._tilt = _Ramp(0.0, self.limits.tilt_min, self.limits.tilt_max)
         self._zoom = _Ramp(float(self.limits.zoom_min), self.limits.zoom_min, self.limits.zoom_max)
-        self._goal_time = 0.0
         self._arrived = True
         self._pending: tuple[float, str] | None = None
         self._timer: asyncio.TimerHandle | None = None
 
     # --- kinematics ---------------------------------------------------------------------
 
-    def _new_head(self, orientation_deg: float) -> Trajectory:
-        return Trajectory(0.0, 0.0, orientation_deg, self.v_max, self.accel, self.pan_rate, mobile=False)
-
     def _orientation(self, t: float) -> float:
         if self._spin is not None:
             t0, angle0, rate = self._spin
             return float(wrap_deg(angle0 + rate * (t - t0)))
-        return self._head.orientation(t)
+        return self._motion.orientation(t)
 
-    def _halt_head(self, t: float) -> None:
-        """End a continuous pan or a turn where the head is now."""
-        self._head = self._new_head(self._orientation(t))
-        self._spin = None
+    def _end_spin(self, t: float) -> None:
+        """A continuous pan ends where the head is now."""
+        if self._spin is not None:
+            self._motion.hold_heading(t, self._orientation(t))
+            self._spin = None
 
     def state_at(self, t: float) -> DriveState:
         """The camera's true state at world time ``t``."""
-        x, y, _, _ = self._body.position(t)
+        x, y, vx, vy = self._motion.position(t)
         orientation = self._orientation(t)
-        moving = (t < self._goal_time or self._spin is not None
+        moving = (self._motion.moving(t) or self._spin is not None
                   or self._tilt.moving(t) or self._zoom.moving(t))
         return DriveState(
             driver=self.driver, kind=self.kind, x=x, y=y, z=self.z, orientation_deg=orientation,
             pan_deg=orientation, tilt_deg=self._tilt.at(t), zoom=round(self._zoom.at(t)),
-            moving=moving, arrived=self._arrived, limits=self.limits,
+            moving=moving, arrived=self._arrived, limits=self.limits, vx=vx, vy=vy,
         )
+
+    def go(self, t: float, x: float, y: float, orientation_deg: float) -> float:
+        """Head for pose (x, y, orientation) from ``t``; returns the instant it is reached."""
+        self._end_spin(t)
+        self._arrived = False
+        return self._motion.move_to(t, x, y, orientation_deg)
+
+    def halt(self, t: float) -> float:
+        """Stop every motion from ``t`` (the body brakes); returns the instant it is at rest."""
+        self._end_spin(t)
+        self._tilt.set(t, self._tilt.at(t))
+        self._zoom.set(t, self._zoom.at(t))
+        return self._motion.stop(t)
 
     # --- events ---------------------------------------------------------------------------
 
@@ -163,7 +176,6 @@ class SimulatedDrive(Drive):
 
     def _begin(self, t: float, arrival: float) -> float:
         """A goal command was accepted: announce the motion and arm the arrival."""
-        self._goal_time = arrival
         self._arrived = False
         if arrival > t:
             self.emit("moving", self.state_at(t))
@@ -183,10 +195,7 @@ class SimulatedDrive(Drive):
 
     async def move_to(self, x, y, z, orientation_deg):
         t = self._now()
-        self._halt_head(t)
-        self._body.move_to(t, x, y, 0.0)
-        head_end = self._head.move_to(t, 0.0, 0.0, orientation_deg)
-        return self._begin(t, max(self._body.goal_time, head_end))
+        return self._begin(t, self.go(t, x, y, orientation_deg))
 
     async def absolute(self, pan, tilt, zoom):
         self._check_tilt_zoom(tilt, zoom)
@@ -195,11 +204,9 @@ class SimulatedDrive(Drive):
             self._tilt.set(t, tilt)
         if zoom is not None:
             self._zoom.set(t, zoom)
-        head_end = t
-        if pan is not None:
-            self._halt_head(t)
-            head_end = self._head.move_to(t, 0.0, 0.0, pan)
-        return self._begin(t, max(self._body.goal_time, head_end))
+        self._end_spin(t)
+        arrival = self._motion.turn(t, pan) if pan is not None else max(self._motion.goal_time, t)
+        return self._begin(t, arrival)
 
     async def relative(self, pan, tilt, zoom):
         t = self._now()
@@ -213,10 +220,11 @@ class SimulatedDrive(Drive):
     async def continuous(self, pan_speed, tilt_speed, zoom_speed):
         """Supersedes the last goal: the body brakes, the head turns at speed% × pan_rate."""
         t = self._now()
-        self._halt_head(t)
-        self._goal_time = self._body.stop(t)
+        self._end_spin(t)
+        heading = self._orientation(t)
+        self._motion.stop(t)
         if pan_speed:
-            self._spin = (t, self._orientation(t), pan_speed / 100.0 * self.pan_rate)
+            self._spin = (t, heading, pan_speed / 100.0 * self.pan_rate)
         self._tilt.set(t, self._tilt.at(t), tilt_speed / 100.0 * self.tilt_rate)
         self._zoom.set(t, self._zoom.at(t), zoom_speed / 100.0 * self.zoom_rate)
         self._arrived = False
@@ -227,11 +235,7 @@ class SimulatedDrive(Drive):
 
     async def stop(self):
         t = self._now()
-        self._halt_head(t)
-        self._tilt.set(t, self._tilt.at(t))
-        self._zoom.set(t, self._zoom.at(t))
-        rest = self._body.stop(t)
-        self._goal_time = rest
+        rest = self.halt(t)
         self._schedule(t, rest, "stopped")
         if rest <= t:
             self.tick()

@@ -17,8 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from acn_mw.layer1_comm.messages import NODE_ID, TIMESTAMP, Bool, Check, Float, Int, List, MsgpackMessage, Str, unpack
-from acn_mw.layer1_comm.wire import U32, DecodeError, EncodeError
+from acn_mw.codec import U32, Bool, Check, DecodeError, EncodeError, Float, Int, List, MsgpackMessage, Str, unpack
+from acn_mw.layer1_comm.messages import NODE_ID, TIMESTAMP
 
 MAX_CURVE = 4096
 SALIENCY = Float(0.0, 1e6)

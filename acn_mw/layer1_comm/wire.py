@@ -19,22 +19,14 @@ import struct
 from dataclasses import dataclass, fields
 from typing import ClassVar, Self
 
+from acn_mw.codec import I32, U32, DecodeError, EncodeError
+
 MS_PER_DAY = 86_400_000
 """Timestamps are ms since midnight: 0 … MS_PER_DAY − 1, compared modulo one day."""
 
 NO_CAMERA = 0xFFFFFFFF
 """TIM camera id meaning "no camera scheduled or observed it" (a perceiver's request)."""
 
-U32 = (0, 0xFFFFFFFF)
-I32 = (-(2**31), 2**31 - 1)
-
-
-class DecodeError(ValueError):
-    """Bytes that are not a valid message; the text names the offending field."""
-
-
-class EncodeError(ValueError):
-    """A field value that cannot be put on the wire; the text names the field."""
 
 
 def _check_ranges(cls: type, values: tuple, error: type[ValueError]) -> None:

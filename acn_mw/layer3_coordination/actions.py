@@ -1,9 +1,11 @@
-"""What the cores ask their driver to do. The daemon executes these over Zenoh, the actuator
-socket and its local clock; the simulator executes them on its virtual network and plant (it
-feeds no frames, so it never gets the clock actions)."""
+"""What the layer-3 cores ask for. The camera core (:mod:`acn_mw.camera`) puts the messages of
+:class:`Send` and :class:`SendSync` on the wire itself; everything else reaches the driver — the
+daemon executes it over the actuator socket and its local clock, the simulator on its plant
+and its cameras' simulated clocks."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from acn_mw.layer1_comm.messages import CaptureReport, CenterOfMovementUpdate
@@ -20,8 +22,11 @@ class Send:
 
 @dataclass(frozen=True, slots=True)
 class MoveTo:
-    """Drive to (x, y) m and face ``orientation_deg`` (Alg. 5 l. 2)."""
+    """Drive to (x, y) m and face ``orientation_deg`` (Alg. 5 l. 2). The drive's arrival is
+    handed back with the same ``move_id`` (``handle_arrived(now, move_id)``), so a late arrival
+    of a motion since replaced is told apart."""
 
+    move_id: int
     x: float
     y: float
     orientation_deg: float
@@ -50,18 +55,24 @@ class CaptureDone:
 
 
 @dataclass(frozen=True, slots=True)
-class CenterMoved:
-    """ENRA moved the center of movement (Alg. 7 l. 34): listen where the camera now is."""
-
-    x: float
-    y: float
-
-
-@dataclass(frozen=True, slots=True)
 class SendSync:
     """Publish an ACFSync mode-2 message on the camera's own ``acn/<net>/sync/<id>`` (Alg. 10–11)."""
 
     message: SyncRequest | SyncReply
+
+
+@dataclass(frozen=True, slots=True)
+class SyncOutcome:
+    """A mode-2 synchronisation with ``peer_id`` ended (Alg. 10–11): ``ok`` with θ = ``offset_s``
+    (the responder's clock minus the initiator's) and its certainty (§6.1), or why not. The clock
+    task keeps it in its measurements; it never reaches a driver."""
+
+    ok: bool
+    peer_id: int
+    role: str
+    offset_s: float = math.nan
+    certainty: float = math.nan
+    reason: str = ""
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,4 +105,4 @@ class SetClockRate:
     drift_ppm: float
 
 
-Action = Send | MoveTo | Stop | Capture | CaptureDone | CenterMoved | SendSync | ListenSync | AdjustClock | SetClockRate
+Action = Send | MoveTo | Stop | Capture | CaptureDone | SendSync | ListenSync | AdjustClock | SetClockRate

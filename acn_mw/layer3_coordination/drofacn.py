@@ -2,7 +2,8 @@
 
 Inputs carry ``now`` (local-clock seconds): target information messages
 (:meth:`DRofACN.handle_tim`, Alg. 2), the camera's pose from its drive, the drive's
-``targetDestinationReached`` (Alg. 5 l. 5), the capture's result, and timer expiries
+``targetDestinationReached`` (Alg. 5 l. 5) for the motion it names (every :class:`MoveTo`
+carries a ``move_id``; an arrival of an older motion is ignored), the capture's result, and timer expiries
 (:meth:`DRofACN.handle_timer`: the scheduling process of Alg. 3 every 0.5 s and the end of
 image processing of Alg. 6). Outputs are :mod:`~acn_mw.layer3_coordination.actions`, drained
 by the driver, and the next deadline from :meth:`DRofACN.get_timer`.
@@ -55,6 +56,7 @@ class DRofACN:
         self._tick_at: float | None = None
         self._observation_ends: float | None = None
         self._capture_ok: bool | None = None
+        self._move_id = 0  # of the last MoveTo
         self._actions: list[Action] = []
         self.expire_every_s = cfg.timers.target_timeout_s / 2
         self._expire_due = 0.0
@@ -84,10 +86,6 @@ class DRofACN:
             self._scheduling_process(now)
             self._tick_at = now + self.scheduler_s  # Alg. 3 l. 27
 
-    def handle_request(self, now: float, target_id: int, x_mm: int, y_mm: int, t_occ_ms: int) -> TargetRecord | None:
-        """Alg. 2 l. 9–14 for a perceiver's target request, given by its fields."""
-        return self.cache.on_position(now, target_id, x_mm, y_mm, t_occ_ms)
-
     def handle_tim(self, now: float, tim: TIM, from_perceiver: bool) -> TargetRecord | None:
         """Alg. 2 l. 9–25: update the target cache; resolve a conflict over tr_cur."""
         if from_perceiver:
@@ -106,10 +104,11 @@ class DRofACN:
                 self._yield(now)  # Alg. 2 l. 17–21: the lower id wins
         return rec
 
-    def handle_arrived(self, now: float) -> None:
-        """Alg. 5 l. 5–7: at the pose — capture (Alg. 6 l. 2) and process for observation_s."""
-        if self.state is not State.MOVING:
-            return  # a late arrival of a motion already abandoned
+    def handle_arrived(self, now: float, move_id: int) -> None:
+        """Alg. 5 l. 5–7: at the pose of motion ``move_id`` — capture (Alg. 6 l. 2) and process
+        for observation_s."""
+        if self.state is not State.MOVING or move_id != self._move_id:
+            return  # a late arrival of a motion already abandoned or replaced
         self.state = next_state(self.state, Event.ARRIVED)
         self._observation_ends = now + self.observation_s
         self._capture_ok = None
@@ -148,8 +147,8 @@ class DRofACN:
         for rec in self.cache.records.values():
             if rec.observed or rec.scheduled or not rec.has_velocity:
                 continue  # Alg. 3 l. 8: a scheduled target has q_i = 0
-            dt = now - rec.t
-            dx, dy = rec.x + rec.vx * dt - cam_x, rec.y + rec.vy * dt - cam_y
+            x, y = rec.position_at(now)
+            dx, dy = x - cam_x, y - cam_y
             if dx * dx + dy * dy < d2_max:
                 candidates.append(rec)
         if self.replan and self.current is not None:
@@ -179,7 +178,7 @@ class DRofACN:
         self.current, self.q_cur, self.goal = rec.target_id, choice.quality, choice
         rec.scheduled, rec.camera_id = True, self.camera_id
         self._send(rec.as_tim(self.camera_id, False, True))
-        self._actions.append(MoveTo(choice.x, choice.y, choice.orientation_deg))
+        self._move(choice)
 
     def _replan_current(self, now: float) -> None:
         rec = self.cache.get(self.current)
@@ -191,7 +190,11 @@ class DRofACN:
         self.q_cur = choice.quality
         if self.goal is None or math.hypot(choice.x - self.goal.x, choice.y - self.goal.y) > self.mapping.step / 2:
             self.goal = choice
-            self._actions.append(MoveTo(choice.x, choice.y, choice.orientation_deg))
+            self._move(choice)
+
+    def _move(self, choice: PoseChoice) -> None:
+        self._move_id = (self._move_id + 1) & 0xFFFFFFFF
+        self._actions.append(MoveTo(self._move_id, choice.x, choice.y, choice.orientation_deg))
 
     # --- Alg. 6: the end of OBSERVATION ---------------------------------------------------
 

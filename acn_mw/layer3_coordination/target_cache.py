@@ -2,7 +2,7 @@
 
 Target requests from perceivers carry a position and its time stamp t_occ; the last two
 requests with distinct stamps give the target's velocity for the linear prediction of
-Alg. 3 l. 12. TIMs from cameras carry the flags ``scheduled`` / ``observed`` and the id of
+Alg. 3 l. 12 (:mod:`acn_mw.layer2_positioning.prediction`). TIMs from cameras carry the flags ``scheduled`` / ``observed`` and the id of
 the camera that scheduled or observed the target; they create the entry when the camera has
 not heard of the target yet, so a neighbour's "observed" arrives before the first request.
 
@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, seconds_from_timestamp
+from acn_mw.layer2_positioning.prediction import extrapolate, fit_track, two_request_velocity
 
 
 @dataclass(slots=True)
@@ -54,7 +55,7 @@ class TargetRecord:
 
     def position_at(self, t: float) -> tuple[float, float]:
         """Alg. 3 l. 12: linear extrapolation from the latest request."""
-        return self.x + self.vx * (t - self.t), self.y + self.vy * (t - self.t)
+        return extrapolate(self.x, self.y, self.vx, self.vy, self.t, t)
 
     def as_tim(self, camera_id: int, observed: bool, scheduled: bool) -> TIM:
         return TIM(
@@ -83,20 +84,6 @@ def _disc_crossing(rec: TargetRecord, center: tuple[float, float], radius: float
         return None
     root = math.sqrt(disc)
     return rec.t + (-b - root) / (2 * a), rec.t + (-b + root) / (2 * a)
-
-
-def _fit_track(rec: TargetRecord) -> None:
-    """Least-squares line through the record's last requests (beyond the thesis's last two):
-    its slope is the velocity, its value at the latest request's time the position."""
-    n = len(rec.track)
-    t_mean = sum(p[0] for p in rec.track) / n
-    x_mean = sum(p[1] for p in rec.track) / n
-    y_mean = sum(p[2] for p in rec.track) / n
-    stt = sum((p[0] - t_mean) ** 2 for p in rec.track)
-    rec.vx = sum((p[0] - t_mean) * (p[1] - x_mean) for p in rec.track) / stt
-    rec.vy = sum((p[0] - t_mean) * (p[2] - y_mean) for p in rec.track) / stt
-    rec.x, rec.y = x_mean + rec.vx * (rec.t - t_mean), y_mean + rec.vy * (rec.t - t_mean)
-    rec.has_velocity = True
 
 
 def _approaching(rec: TargetRecord, now: float, center: tuple[float, float]) -> bool:
@@ -184,10 +171,10 @@ class TargetCache:
         rec.prev_x, rec.prev_y, rec.prev_t = rec.x, rec.y, rec.t
         rec.x, rec.y, rec.t, rec.t_occ_ms = x, y, t, t_occ_ms
         if rec.track is not None and len(rec.track) > 2:
-            _fit_track(rec)
+            rec.x, rec.y, rec.vx, rec.vy = fit_track(rec.track, rec.t)
+            rec.has_velocity = True
         elif rec.prev_t == rec.prev_t:  # not NaN: two requests with distinct stamps
-            dt = rec.t - rec.prev_t
-            rec.vx, rec.vy = (rec.x - rec.prev_x) / dt, (rec.y - rec.prev_y) / dt
+            rec.vx, rec.vy = two_request_velocity(rec.prev_x, rec.prev_y, rec.prev_t, rec.x, rec.y, rec.t)
             rec.has_velocity = True
         self._moved(rec)
         return rec
@@ -291,8 +278,10 @@ class TargetCache:
     def arrays(self, records: list[TargetRecord], now: float) -> tuple[np.ndarray, ...]:
         """Positions predicted to ``now`` and velocities of ``records``, as arrays."""
         n = len(records)
-        x = np.fromiter((r.x + r.vx * (now - r.t) for r in records), float, n)
-        y = np.fromiter((r.y + r.vy * (now - r.t) for r in records), float, n)
+        x = np.fromiter((r.x for r in records), float, n)
+        y = np.fromiter((r.y for r in records), float, n)
         vx = np.fromiter((r.vx for r in records), float, n)
         vy = np.fromiter((r.vy for r in records), float, n)
-        return x, y, vx, vy
+        t = np.fromiter((r.t for r in records), float, n)
+        px, py = extrapolate(x, y, vx, vy, t, now)
+        return px, py, vx, vy

@@ -11,8 +11,8 @@ import itertools
 from collections.abc import Callable
 from typing import Any
 
-# Priorities at equal times: deliveries before drive events before timers before sampling.
-DELIVERY, DRIVE, TIMER, SAMPLE, BOOKKEEPING = range(5)
+# Priorities at equal times: deliveries, drive events, frames, timers, sampling.
+DELIVERY, DRIVE, FRAME, TIMER, SAMPLE, BOOKKEEPING = range(6)
 
 
 class EventLoop:

@@ -3,7 +3,9 @@
 Counted targets became salient after the warm-up and left the area before the end. A capture
 counts when its image processing finished; it is successful when the plant's ground-truth
 judgement at the capture instant said so. Load is each camera's fraction of the counted span
-spent outside IDLE, averaged over cameras.
+spent outside IDLE, averaged over cameras; both runners (``acn sim`` and ``acn world``) tell
+it from the camera's drive commands, which mark every DRofACN transition out of IDLE and back
+(Alg. 4–6): a ``MoveTo`` leaves IDLE, a ``Stop`` or the end of image processing returns to it.
 """
 
 from __future__ import annotations
@@ -31,7 +33,8 @@ class Metrics:
         self.successes: dict[int, list[tuple[float, float]]] = defaultdict(list)  # id → [(done, q)]
         self.captures = 0
         self.failed_captures = 0
-        self._busy_since = [None] * cameras
+        self._busy_since: list[float | None] = [None] * cameras
+        self._ended: list[tuple[float, float] | None] = [None] * cameras  # the last busy span, not yet counted
         self._busy = np.zeros(cameras)
 
     def capture_done(self, camera: int, judgement: Judgement, done: float) -> None:
@@ -42,11 +45,20 @@ class Metrics:
             self.failed_captures += 1
 
     def state_changed(self, camera: int, t: float, busy: bool) -> None:
-        since = self._busy_since[camera]
+        """Camera ``camera`` leaves IDLE (``busy``) or returns to it at ``t``; repeats are no-ops, and
+        an IDLE of no duration (a new task at the instant the last one ended) is no gap: a busy
+        span is counted once it is followed by a real IDLE (or the run ends)."""
+        since, ended = self._busy_since[camera], self._ended[camera]
         if busy and since is None:
-            self._busy_since[camera] = t
+            if ended is not None and ended[1] == t:
+                self._busy_since[camera] = ended[0]  # the same busy span goes on
+            else:
+                if ended is not None:
+                    self._add_busy(camera, *ended)
+                self._busy_since[camera] = t
+            self._ended[camera] = None
         elif not busy and since is not None:
-            self._add_busy(camera, since, t)
+            self._ended[camera] = (since, t)
             self._busy_since[camera] = None
 
     def _add_busy(self, camera: int, a: float, b: float) -> None:
@@ -55,7 +67,9 @@ class Metrics:
             self._busy[camera] += hi - lo
 
     def report(self, wall_seconds: float) -> dict:
-        for camera, since in enumerate(self._busy_since):
+        for camera, (since, ended) in enumerate(zip(self._busy_since, self._ended)):
+            if ended is not None:
+                self._add_busy(camera, *ended)
             if since is not None:
                 self._add_busy(camera, since, self.t1)
         tg = self.targets

@@ -4,7 +4,9 @@ One-hop broadcast between cameras: a message reaches every camera whose center o
 lies within the transmission range of the sender's, each after its own latency drawn from
 δ_lat = U[latency_min, latency_max] (bounded jitter, §3.1), and each receiver loses it with
 probability ``loss_c2c``. The perceiver channel is separate, with its own loss ``loss_perceiver``
-per target request and receiver. Drops are counted.
+per target request and receiver. ACFSync mode-2 messages go, like the daemon's subscriptions
+to ``acn/<net>/sync/<id>``, to the cameras that listen to the sender's sync key (its view
+neighbours), with the camera-to-camera loss. Drops are counted.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from acn_mw.config.scenario import ScenarioConfig
+from acn_mw.layer1_comm.channels import SYNC
 
 
 class VirtualNetwork:
@@ -24,17 +27,28 @@ class VirtualNetwork:
         self.rng = rng
         self.sent = self.delivered = self.dropped_c2c = 0
         self.requests_delivered = self.dropped_perceiver = 0
+        self._sync_listeners: dict[int, set[int]] = {}  # sender → cameras listening to its sync key
 
     def move(self, node: int, x: float, y: float) -> None:
         """A camera's center of movement changed (ENRA)."""
         self.centers[node] = (x, y)
 
-    def broadcast(self, sender: int) -> list[tuple[int, float]]:
-        """Receivers of one broadcast from ``sender`` and each one's latency, after loss."""
-        c = self.centers
-        d2 = (c[:, 0] - c[sender, 0]) ** 2 + (c[:, 1] - c[sender, 1]) ** 2
-        receivers = np.flatnonzero(d2 <= self.range * self.range)
-        receivers = receivers[receivers != sender]
+    def listen_sync(self, node: int, senders: frozenset[int]) -> None:
+        """Camera ``node`` now hears exactly these cameras' sync keys."""
+        for listeners in self._sync_listeners.values():
+            listeners.discard(node)
+        for sender in senders:
+            self._sync_listeners.setdefault(sender, set()).add(node)
+
+    def broadcast(self, sender: int, channel: str) -> list[tuple[int, float]]:
+        """Receivers of one message from ``sender`` on ``channel`` and each one's latency, after loss."""
+        if channel == SYNC:
+            receivers = np.array(sorted(self._sync_listeners.get(sender, ())), dtype=np.int64)
+        else:
+            c = self.centers
+            d2 = (c[:, 0] - c[sender, 0]) ** 2 + (c[:, 1] - c[sender, 1]) ** 2
+            receivers = np.flatnonzero(d2 <= self.range * self.range)
+            receivers = receivers[receivers != sender]
         self.sent += 1
         if receivers.size == 0:
             return []

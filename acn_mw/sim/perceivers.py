@@ -10,7 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from acn_mw.layer1_comm.wire import NO_CAMERA, TIM
 from acn_mw.sim.targets import TargetPopulation
+
+I32_MIN, I32_MAX = -(2**31), 2**31 - 1
 
 
 class Perceivers:
@@ -42,4 +45,14 @@ class Perceivers:
                 mx = mx + r * np.cos(a)
                 my = my + r * np.sin(a)
             out[p] = (sel, mx, my)
+        return out
+
+    def requests(self, t: float, targets: TargetPopulation, wanted: set[int], t_occ_ms: int) -> dict[int, list[bytes]]:
+        """The 30-byte TIMs each perceiver in ``wanted`` publishes at ``t`` (DESIGN.md §4), stamped
+        ``t_occ_ms`` on the perceivers' clock: {perceiver: [payload, …]}."""
+        out = {}
+        for p, (ids, xs, ys) in self.sample(t, targets, wanted).items():
+            x_mm = np.clip(np.round(xs * 1000.0), I32_MIN, I32_MAX).astype(np.int64).tolist()
+            y_mm = np.clip(np.round(ys * 1000.0), I32_MIN, I32_MAX).astype(np.int64).tolist()
+            out[p] = [TIM(i, NO_CAMERA, x, y, 0, 0, t_occ_ms, 0, 0).encode() for i, x, y in zip(ids.tolist(), x_mm, y_mm)]
         return out

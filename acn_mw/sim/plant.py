@@ -1,5 +1,6 @@
-"""The simulated plant's cameras: drives that move as the motion model says, and captures
-judged by ground truth (DESIGN.md §8).
+"""The simulated plant's judgement of captures by ground truth (DESIGN.md §8).
+
+(The plant's drives are :class:`~acn_mw.layer0_sensing.sim_drive.SimulatedDrive`.)
 
 A capture succeeds when the target is in the camera's actual field of view (Eq. 3.1–3.3, the
 view as deep as d_max of Eq. 4.1) and the *true* imaging quality — from the target's true
@@ -13,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from acn_mw.config.node import NodeConfig
+from acn_mw.layer0_sensing.sim_drive import SimulatedDrive
 from acn_mw.layer2_positioning.geometry import in_field_of_view, max_distance
-from acn_mw.layer0_sensing.motion import Trajectory
 from acn_mw.layer2_positioning.quality import quality_of_view
 from acn_mw.sim.targets import TargetPopulation
 
@@ -25,33 +26,6 @@ class Judgement:
     time: float
     quality: float
     success: bool
-
-
-class CameraDrive:
-    """One camera's drive: its trajectory and a token that invalidates stale arrivals."""
-
-    def __init__(self, cfg: NodeConfig):
-        act = cfg.actuation
-        self.trajectory = Trajectory(act.center[0], act.center[1], 0.0, act.v_max_m_s,
-                                     act.acceleration_m_s2, act.pan_rate_deg_s, mobile=act.kind == "mobile")
-        self.token = 0
-        self.camera = CameraOptics.of(cfg)
-
-    def move_to(self, t: float, x: float, y: float, orientation_deg: float) -> tuple[float, int]:
-        self.token += 1
-        return self.trajectory.move_to(t, x, y, orientation_deg), self.token
-
-    def stop(self, t: float) -> None:
-        self.token += 1
-        self.trajectory.stop(t)
-
-    def pose(self, t: float) -> tuple[float, float, float, float, float]:
-        x, y, vx, vy = self.trajectory.position(t)
-        return x, y, vx, vy, self.trajectory.orientation(t)
-
-    def judge(self, t: float, target_id: int, targets: TargetPopulation) -> Judgement:
-        x, y, _, _, orientation = self.pose(t)
-        return judge_capture(self.camera, targets, target_id, t, x, y, orientation)
 
 
 def judge_capture(camera: "CameraOptics", targets: TargetPopulation, target_id: int, t: float,
@@ -81,3 +55,15 @@ class CameraOptics:
         return cls(cfg.camera.span_angle_deg, float(max_distance(cfg.camera.span_angle_deg, cfg.camera.image_width_px,
                                                                cfg.camera.required_resolution_m)),
                    cfg.quality.c1, cfg.quality.c2, cfg.quality.q_min)
+
+
+def drive_settings(cfg: NodeConfig) -> dict:
+    """The plant drive's kinematics for the camera ``cfg`` describes, at its center of movement."""
+    act = cfg.actuation
+    return dict(kind=act.kind, x=act.center[0], y=act.center[1], v_max=act.v_max_m_s,
+                accel=act.acceleration_m_s2, pan_rate=act.pan_rate_deg_s)
+
+
+def simulated_drive(cfg: NodeConfig, now) -> SimulatedDrive:
+    """The plant's drive of camera ``cfg``, on the clock ``now()``."""
+    return SimulatedDrive(now, **drive_settings(cfg))

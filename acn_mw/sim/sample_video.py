@@ -41,17 +41,19 @@ def cache_dir() -> Path:
 
 
 def _apt_download(workdir: Path) -> Path:
+    """``apt-get download opencv-doc`` into ``workdir`` (once, bounded: no package index update
+    here — a machine whose index is stale gets its ``apt-get update`` from its owner or CI)."""
     if shutil.which("apt-get") is None or shutil.which("dpkg-deb") is None:
         raise SampleUnavailable("vtest.avi needs Debian's apt-get and dpkg-deb to fetch opencv-doc")
-    for attempt in range(2):
+    try:
         result = subprocess.run(["apt-get", "download", "opencv-doc"], cwd=workdir, capture_output=True,
-                                text=True, timeout=900)
-        debs = sorted(workdir.glob("opencv-doc_*.deb"))
-        if result.returncode == 0 and debs:
-            return debs[-1]
-        if attempt == 0 and os.geteuid() == 0:
-            subprocess.run(["apt-get", "update", "-qq"], capture_output=True, timeout=900)
-    raise SampleUnavailable(f"apt-get download opencv-doc failed: {result.stderr.strip()[-300:]}")
+                                text=True, timeout=300)
+    except subprocess.TimeoutExpired:
+        raise SampleUnavailable("apt-get download opencv-doc took more than 300 s") from None
+    debs = sorted(workdir.glob("opencv-doc_*.deb"))
+    if result.returncode != 0 or not debs:
+        raise SampleUnavailable(f"apt-get download opencv-doc failed: {result.stderr.strip()[-300:]}")
+    return debs[-1]
 
 
 def vtest_path() -> Path:

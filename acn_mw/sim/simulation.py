@@ -1,34 +1,50 @@
-"""One discrete-event run: the world of DESIGN.md §7 driving the cameras' own cores.
+"""Driver 2, the discrete-event simulator: the world of DESIGN.md §7 driving the cameras' cores.
 
-Each camera is a :class:`~acn_mw.layer3_coordination.manager.ReconfigurationManager` built
-from the same ``NodeConfig`` its daemon would read (``acn config grid``); this module is only
-its I/O glue, like the daemon's. It feeds the manager messages from the virtual network,
-target requests from the perceivers, its drive's pose and arrivals and the plant's judgement
-of its captures, fires its timers, and executes its actions. Time here is true time; every
-camera sees its own local clock (offset and drift, DESIGN.md §6).
+Each camera is a :class:`~acn_mw.camera.CameraCore` built from the same ``NodeConfig`` its
+daemon would read (``acn config grid``); this module is only its I/O glue, like the daemon's:
+it reads inputs — bytes delivered by the virtual network (:mod:`acn_mw.sim.network`: range,
+latency, loss), the perceivers' 30-byte target requests, the drive's state and arrivals
+(:class:`~acn_mw.layer0_sensing.sim_drive.SimulatedDrive`, the plant ``acn world`` serves
+too), the plant's ground-truth judgement of captures (:mod:`acn_mw.sim.plant`) and timers —,
+calls the core, and executes its actions. Time here is true time; every camera sees its own
+local clock (:class:`~acn_mw.layer0_sensing.clock.LocalClock` on simulated time, with an
+offset and a drift, DESIGN.md §6), corrected by the clock actions the core asks for. With
+``[clocks] views`` the cameras also get frames (:mod:`acn_mw.sim.views`) and run their clock
+task — ACFSync, resynchronising those clocks as the daemons would — and the report gains a
+``clocks`` key: how far the cameras' clocks were from true time at the start and at the end.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 
-import numpy as np
-
+from acn_mw.camera import CameraCore, CenterMoved, NeighbourFound, NeighbourLost
 from acn_mw.config.grid import grid_centers, node_config
 from acn_mw.config.node import NodeConfig
 from acn_mw.config.scenario import ScenarioConfig
-from acn_mw.layer1_comm.messages import CenterOfMovementUpdate
-from acn_mw.layer1_comm.wire import TIM, Heartbeat, timestamp_ms
-from acn_mw.layer3_coordination.actions import Capture, CaptureDone, CenterMoved, MoveTo, Send, Stop
-from acn_mw.layer3_coordination.manager import ReconfigurationManager
-from acn_mw.layer3_coordination.states import State
-from acn_mw.sim.engine import DELIVERY, DRIVE, SAMPLE, TIMER, EventLoop
+from acn_mw.layer0_sensing.clock import LocalClock
+from acn_mw.layer1_comm.channels import TARGET_REQUEST, Transmit
+from acn_mw.layer1_comm.wire import timestamp_ms
+from acn_mw.layer3_coordination.actions import (
+    AdjustClock,
+    Capture,
+    CaptureDone,
+    ListenSync,
+    MoveTo,
+    SetClockRate,
+    Stop,
+)
+from acn_mw.logs import camera_log
+from acn_mw.sim.engine import DELIVERY, DRIVE, FRAME, SAMPLE, TIMER, EventLoop
 from acn_mw.sim.metrics import Metrics
 from acn_mw.sim.network import VirtualNetwork
 from acn_mw.sim.perceivers import Perceivers
-from acn_mw.sim.plant import CameraDrive, Judgement
+from acn_mw.sim.plant import CameraOptics, Judgement, judge_capture, simulated_drive
+from acn_mw.sim.seeds import streams
 from acn_mw.sim.targets import TargetPopulation
+from acn_mw.sim.views import CameraViews
 
 
 class Simulation:
@@ -36,59 +52,63 @@ class Simulation:
                  clock_offsets_s: list[float] | None = None, clock_drifts_ppm: list[float] | None = None):
         self.scenario = scenario
         n = scenario.cameras
-        seeds = np.random.SeedSequence(scenario.seed).spawn(4)
-        rng_targets, rng_perceivers, rng_network, rng_phase = (np.random.default_rng(s) for s in seeds)
-        self.targets = TargetPopulation.generate(scenario, rng_targets)
+        rng = streams(scenario.seed)
+        self.targets = TargetPopulation.generate(scenario, rng.targets)
+        clocks = scenario.clocks
         self.configs = configs or [node_config(scenario, k) for k in range(n)]
-        self.managers = [ReconfigurationManager(cfg) for cfg in self.configs]
-        self.drives = [CameraDrive(cfg) for cfg in self.configs]
-        centers = grid_centers(scenario.grid, scenario.area_m)
-        self.network = VirtualNetwork(scenario, centers, rng_network)
-        self.perceivers = Perceivers(centers, scenario.sensing_factor * scenario.actuation_radius_m,
-                                     scenario.loc_error_m, rng_perceivers)
-        self.metrics = Metrics(scenario, self.targets, n)
+        if clocks.views != "none":
+            self.configs = [with_views(cfg, clocks.fps) for cfg in self.configs]
         self.loop = EventLoop()
-        self.offsets = list(clock_offsets_s or [0.0] * n)
-        self.rates = [1.0 + p * 1e-6 for p in (clock_drifts_ppm or [0.0] * n)]
+        now = self._now
+        self.cores = [CameraCore(cfg, camera_log("acn.camera", cfg.id)) for cfg in self.configs]
+        self.drives = [simulated_drive(cfg, now) for cfg in self.configs]
+        self.optics = [CameraOptics.of(cfg) for cfg in self.configs]
+        offsets = clock_offsets_s or rng.clocks.uniform(-clocks.offset_max_s, clocks.offset_max_s, n).tolist()
+        drifts = clock_drifts_ppm or rng.clocks.uniform(-clocks.drift_max_ppm, clocks.drift_max_ppm, n).tolist()
+        self.clocks = [LocalClock(offset, drift, monotonic=now, wall=_midnight) for offset, drift in zip(offsets, drifts)]
+        self._clock_start = list(offsets)
+        self._clock_actions = {"steps": 0, "rate_corrections": 0}
+        centers = grid_centers(scenario.grid, scenario.area_m)
+        self.network = VirtualNetwork(scenario, centers, rng.network)
+        self.perceivers = Perceivers(centers, scenario.sensing_factor * scenario.actuation_radius_m,
+                                     scenario.loc_error_m, rng.perceivers)
+        self.metrics = Metrics(scenario, self.targets, n)
         self._timer_at: list[float | None] = [None] * n
         self._pending: list[Judgement | None] = [None] * n
-        self._busy = [False] * n
-        phases = rng_phase.uniform(0.0, scenario.timers.scheduler_s, n)
+        self._execute_action = {Transmit: self._transmit, MoveTo: self._move_to, Stop: self._stop, Capture: self._capture,
+                                CaptureDone: self._capture_done, CenterMoved: self._center_moved,
+                                ListenSync: self._listen_sync, AdjustClock: self._adjust_clock,
+                                SetClockRate: self._set_clock_rate, NeighbourFound: _ignore, NeighbourLost: _ignore}
+        phases = rng.phase.uniform(0.0, scenario.timers.scheduler_s, n)
         for k in range(n):
             self.loop.schedule(float(phases[k]), TIMER, self._start, k)
         self.loop.schedule(0.0, SAMPLE, self._sample, 0)
+        self.views = CameraViews(clocks, scenario.grid, scenario.duration_s, rng.clocks) if clocks.views != "none" else None
+        if self.views is not None:
+            for k in range(n):  # the first frame exposed after the camera started
+                first = math.floor((phases[k] - self.views.exposure(k, 0)) * clocks.fps) + 1
+                self.loop.schedule(self.views.exposure(k, first), FRAME, self._frame, k, first)
 
-    # --- clocks ---------------------------------------------------------------------------
-
-    def local(self, k: int, t: float) -> float:
-        return t * self.rates[k] + self.offsets[k]
-
-    def true_time(self, k: int, local: float) -> float:
-        return (local - self.offsets[k]) / self.rates[k]
+    def _now(self) -> float:
+        return self.loop.now
 
     # --- driving one camera --------------------------------------------------------------
 
     def _start(self, k: int) -> None:
-        t = self.loop.now
-        self.managers[k].start(self.local(k, t))
-        self._service(k, t)
+        self.cores[k].start(self.clocks[k].now())
+        self._service(k)
 
-    def _service(self, k: int, t: float) -> None:
+    def _service(self, k: int) -> None:
         """Execute what camera ``k`` wants done, then re-arm its timer."""
-        mgr = self.managers[k]
-        local = t * self.rates[k] + self.offsets[k]
-        actions = mgr.drain_actions(local)
+        core, clock = self.cores[k], self.clocks[k]
+        actions = core.drain_actions(clock.now())
         while actions:
             for action in actions:
-                self._execute(k, t, action)
-            actions = mgr.drain_actions(local)
-        busy = mgr.state is not State.IDLE
-        if busy != self._busy[k]:
-            self._busy[k] = busy
-            self.metrics.state_changed(k, t, busy)
-        deadline = mgr.get_timer()
+                self._execute_action[type(action)](k, action)
+            actions = core.drain_actions(clock.now())
+        deadline = core.get_timer()
         if deadline is not None:
-            at = max((deadline - self.offsets[k]) / self.rates[k], t)
+            at = max(clock.monotonic_at(deadline), self.loop.now)
             if at != self._timer_at[k]:
                 self._timer_at[k] = at
                 self.loop.schedule(at, TIMER, self._on_timer, k, at, deadline)
@@ -97,90 +117,142 @@ class Simulation:
         if self._timer_at[k] != at:
             return  # superseded
         self._timer_at[k] = None
-        t = self.loop.now
-        local = max(self.local(k, t), deadline)
-        mgr = self.managers[k]
-        mgr.handle_pose(local, *self.drives[k].pose(t))
-        mgr.handle_timer(local)
-        self._service(k, t)
+        local = max(self.clocks[k].now(), deadline)
+        self._drive_state(k, local)
+        self.cores[k].handle_timer(local)
+        self._service(k)
 
-    def _execute(self, k: int, t: float, action) -> None:
-        mgr = self.managers[k]
-        if isinstance(action, Send):
-            for j, latency in self.network.broadcast(k):
-                self.loop.schedule(t + latency, DELIVERY, self._deliver, j, k, action.message)
-        elif isinstance(action, MoveTo):
-            arrival, token = self.drives[k].move_to(t, action.x, action.y, action.orientation_deg)
-            self.loop.schedule(arrival, DRIVE, self._arrived, k, token)
-        elif isinstance(action, Stop):
-            self.drives[k].stop(t)
-        elif isinstance(action, Capture):
-            judgement = self.drives[k].judge(t, action.target_id, self.targets)
-            self._pending[k] = judgement
-            mgr.handle_capture_result(self.local(k, t), action.target_id, judgement.success)
-        elif isinstance(action, CaptureDone):
-            judgement = self._pending[k]
-            self._pending[k] = None
-            if judgement is not None and judgement.target_id == action.report.target_id:
-                self.metrics.capture_done(k, judgement, t)
-        elif isinstance(action, CenterMoved):
-            self.network.move(k, action.x, action.y)
+    def _drive_state(self, k: int, local: float) -> None:
+        s = self.drives[k].state_at(self.loop.now)
+        self.cores[k].drive_state(local, s.x, s.y, s.vx, s.vy, s.orientation_deg)
 
-    def _deliver(self, j: int, sender: int, message) -> None:
-        t = self.loop.now
-        local = self.local(j, t)
-        mgr = self.managers[j]
-        if isinstance(message, TIM):
-            mgr.handle_tim(local, message, sender)
-        elif isinstance(message, Heartbeat):
-            mgr.handle_heartbeat(local, message)
-        elif isinstance(message, CenterOfMovementUpdate):
-            mgr.handle_com(local, message)
-        self._service(j, t)
+    def _deliver(self, j: int, sender: int, channel: str, data: bytes) -> None:
+        self.cores[j].receive(self.clocks[j].now(), channel, sender, data)
+        self._service(j)
 
-    def _arrived(self, k: int, token: int) -> None:
-        drive = self.drives[k]
-        if token != drive.token:
-            return  # a motion since replaced
+    def _frame(self, k: int, j: int) -> None:
+        """Camera ``k``'s frame ``j``, exposed now, stamped with its local clock (as the daemon's)."""
+        self.cores[k].frame(self.clocks[k].now(), self.views.frame(k, j))
+        self._service(k)
+        nxt = self.views.exposure(k, j + 1)
+        if nxt <= self.scenario.duration_s:
+            self.loop.schedule(nxt, FRAME, self._frame, k, j + 1)
+
+    def _arrived(self, k: int, move_id: int) -> None:
+        local = self.clocks[k].now()
+        self._drive_state(k, local)
+        self.cores[k].arrived(local, move_id)
+        self._service(k)
+
+    # --- actions ---------------------------------------------------------------------------
+
+    def _transmit(self, k: int, action: Transmit) -> None:
         t = self.loop.now
-        local = self.local(k, t)
-        mgr = self.managers[k]
-        mgr.handle_pose(local, *drive.pose(t))
-        mgr.handle_arrived(local)
-        self._service(k, t)
+        for j, latency in self.network.broadcast(k, action.channel):
+            self.loop.schedule(t + latency, DELIVERY, self._deliver, j, k, action.channel, action.data)
+
+    def _move_to(self, k: int, action: MoveTo) -> None:
+        t = self.loop.now
+        arrival = self.drives[k].go(t, action.x, action.y, action.orientation_deg)
+        self.loop.schedule(arrival, DRIVE, self._arrived, k, action.move_id)
+        self.metrics.state_changed(k, t, True)
+
+    def _stop(self, k: int, action: Stop) -> None:
+        t = self.loop.now
+        self.drives[k].halt(t)
+        self.metrics.state_changed(k, t, False)
+
+    def _capture(self, k: int, action: Capture) -> None:
+        t = self.loop.now
+        s = self.drives[k].state_at(t)
+        judgement = judge_capture(self.optics[k], self.targets, action.target_id, t, s.x, s.y, s.orientation_deg)
+        self._pending[k] = judgement
+        self.cores[k].capture_result(self.clocks[k].now(), action.target_id, judgement.success)
+
+    def _capture_done(self, k: int, action: CaptureDone) -> None:
+        t = self.loop.now
+        judgement, self._pending[k] = self._pending[k], None
+        if judgement is not None and judgement.target_id == action.report.target_id:
+            self.metrics.capture_done(k, judgement, t)
+        self.metrics.state_changed(k, t, False)
+
+    def _center_moved(self, k: int, action: CenterMoved) -> None:
+        self.network.move(k, action.x, action.y)
+
+    def _listen_sync(self, k: int, action: ListenSync) -> None:
+        self.network.listen_sync(k, action.node_ids)
+
+    def _adjust_clock(self, k: int, action: AdjustClock) -> None:
+        self.clocks[k].adjust(action.delta_s)
+        self._clock_actions["steps"] += 1
+
+    def _set_clock_rate(self, k: int, action: SetClockRate) -> None:
+        self.clocks[k].set_rate(self.clocks[k].rate * action.factor)
+        self._clock_actions["rate_corrections"] += 1
 
     # --- perceivers ---------------------------------------------------------------------
 
     def _sample(self, tick: int) -> None:
         t = self.loop.now
         listeners: dict[int, list[int]] = {}
-        for k, mgr in enumerate(self.managers):
-            listeners.setdefault(mgr.perceiver_id, []).append(k)
+        for k, core in enumerate(self.cores):
+            listeners.setdefault(core.perceiver_id, []).append(k)
         t_occ = timestamp_ms(t)  # perceivers keep true time (NTP, §3.2)
-        for p, (ids, xs, ys) in self.perceivers.sample(t, self.targets, set(listeners)).items():
-            # The TIM fields, in wire units (DESIGN.md §4), without building TIM objects.
-            x_mm = np.clip(np.round(xs * 1000.0), -(2**31), 2**31 - 1).astype(np.int64)
-            y_mm = np.clip(np.round(ys * 1000.0), -(2**31), 2**31 - 1).astype(np.int64)
+        for p, payloads in self.perceivers.requests(t, self.targets, set(listeners), t_occ).items():
             for k in listeners[p]:
-                kept = self.network.keep_requests(ids.size)
+                kept = self.network.keep_requests(len(payloads))
                 if kept.any():
-                    batch = (ids[kept].tolist(), x_mm[kept].tolist(), y_mm[kept].tolist(), t_occ)
-                    self.loop.schedule(t + self.network.request_latency(), DELIVERY, self._deliver_requests, k, batch)
+                    batch = [data for data, keep in zip(payloads, kept.tolist()) if keep]
+                    self.loop.schedule(t + self.network.request_latency(), DELIVERY, self._deliver_requests, k, p,
+                                       batch)
         nxt = (tick + 1) / self.scenario.perceiver_rate_hz
         if nxt <= self.scenario.duration_s:
             self.loop.schedule(nxt, SAMPLE, self._sample, tick + 1)
 
-    def _deliver_requests(self, k: int, batch: tuple) -> None:
-        t = self.loop.now
-        self.managers[k].handle_requests(self.local(k, t), *batch)
-        self._service(k, t)
+    def _deliver_requests(self, k: int, perceiver: int, batch: list[bytes]) -> None:
+        """One sampling instant's requests of one perceiver, as the daemon drains them from its inbox."""
+        core, now = self.cores[k], self.clocks[k].now()
+        for data in batch:
+            core.receive(now, TARGET_REQUEST, perceiver, data)
+        self._service(k)
 
     # --- running --------------------------------------------------------------------------
 
     def run(self, on_progress: Callable[[float], None] | None = None) -> dict:
         started = time.perf_counter()
         self.loop.run(self.scenario.duration_s, on_progress)
-        return self.metrics.report(time.perf_counter() - started)
+        report = self.metrics.report(time.perf_counter() - started)
+        c = self.scenario.clocks
+        if c.views != "none" or c.offset_max_s or c.drift_max_ppm or any(self._clock_start):
+            report["clocks"] = self._clock_report()
+        return report
+
+    def _clock_report(self) -> dict:
+        """How far the cameras' clocks were from true time at the start and at the end, ms."""
+        end = [clock.now() - self.loop.now for clock in self.clocks]
+        start = self._clock_start
+        return {"error_start_max_ms": 1000 * max(abs(e) for e in start),
+                "error_end_max_ms": 1000 * max(abs(e) for e in end),
+                "error_end_rms_ms": 1000 * math.sqrt(sum(e * e for e in end) / len(end)),
+                "spread_start_ms": 1000 * (max(start) - min(start)), "spread_end_ms": 1000 * (max(end) - min(end)),
+                **self._clock_actions}
+
+
+def with_views(cfg: NodeConfig, fps: float) -> NodeConfig:
+    """A camera of the grid given frames (rendered by the simulator at ``fps``): it runs the clock task."""
+    data = cfg.model_dump()
+    data["frames"].update(source="synthetic", fps=fps)
+    data["acfsync"].update(fps=fps, process_width=0)
+    return NodeConfig.model_validate(data)
+
+
+def _midnight() -> float:
+    """The simulated wall clock at the start: every camera's local clock counts from 00:00."""
+    return 0.0
+
+
+def _ignore(k: int, action) -> None:
+    """The simulator keeps no log of the neighbourhood's changes."""
 
 
 def simulate(scenario: ScenarioConfig, on_progress: Callable[[float], None] | None = None) -> dict:

@@ -25,7 +25,6 @@ import asyncio
 import logging
 import time
 
-import numpy as np
 import zenoh
 
 from acn_mw.config.grid import grid_centers, node_config
@@ -37,11 +36,12 @@ from acn_mw.layer0_sensing.sim_drive import SimulatedDrive
 from acn_mw.layer1_comm import keys
 from acn_mw.layer1_comm.messages import CaptureJudgement, CaptureReport
 from acn_mw.layer1_comm.zenoh_io.session import open_session
-from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, DecodeError, timestamp_ms
+from acn_mw.layer1_comm.wire import DecodeError, timestamp_ms
 from acn_mw.progress import Progress
 from acn_mw.sim.metrics import Metrics
 from acn_mw.sim.perceivers import Perceivers
-from acn_mw.sim.plant import CameraOptics, Judgement, judge_capture
+from acn_mw.sim.plant import CameraOptics, Judgement, drive_settings, judge_capture
+from acn_mw.sim.seeds import streams
 from acn_mw.sim.targets import TargetPopulation
 
 log = logging.getLogger("acn.world")
@@ -52,10 +52,10 @@ class World:
         self.cfg = cfg
         s = cfg.scenario
         self.scenario = s
-        seeds = np.random.SeedSequence(s.seed).spawn(4)  # the simulator's streams: same targets per seed
-        self.targets = TargetPopulation.generate(s, np.random.default_rng(seeds[0]))
+        rng = streams(s.seed)  # the simulator's streams: the same targets per seed
+        self.targets = TargetPopulation.generate(s, rng.targets)
         self.perceivers = Perceivers(grid_centers(s.grid, s.area_m), s.sensing_factor * s.actuation_radius_m,
-                                     s.loc_error_m, np.random.default_rng(seeds[1]))
+                                     s.loc_error_m, rng.perceivers)
         self.metrics = Metrics(s, self.targets, s.cameras)
         self.cameras = [node_config(s, k) for k in range(s.cameras)]
         self.optics = [CameraOptics.of(c) for c in self.cameras]
@@ -66,7 +66,6 @@ class World:
         self.servers = []
         self.alive: set[int] = set()
         self._pending: dict[tuple[int, int], Judgement] = {}
-        self._busy = [False] * s.cameras
         self.stop = asyncio.Event()
         self.linger = False
         self.published = 0
@@ -80,8 +79,7 @@ class World:
     # --- load: read off the drive commands -------------------------------------------------
 
     def _set_busy(self, camera: int, busy: bool) -> None:
-        if self._busy[camera] != busy and self.begin is not None:
-            self._busy[camera] = busy
+        if self.begin is not None:
             self.metrics.state_changed(camera, self.scenario_now(), busy)
 
     # --- Zenoh callbacks (Zenoh's threads: hand over to the loop) ---------------------------
@@ -181,11 +179,10 @@ class World:
                 except TimeoutError:
                     pass
             t_occ = timestamp_ms(self.perceiver_clock.now())
-            for p, (ids, xs, ys) in self.perceivers.sample(t_sample, self.targets, everyone).items():
-                pub = publishers[p]
-                for i, x, y in zip(ids.tolist(), xs.tolist(), ys.tolist()):
-                    pub.put(TIM(i, NO_CAMERA, round(x * 1000), round(y * 1000), 0, 0, t_occ, 0, 0).encode())
-                    self.published += 1
+            for p, payloads in self.perceivers.requests(t_sample, self.targets, everyone, t_occ).items():
+                for data in payloads:
+                    publishers[p].put(data)
+                self.published += len(payloads)
             progress.update(t_sample)
             tick += 1
         remaining = self.scenario.duration_s - self.scenario_now()
@@ -216,9 +213,7 @@ class LoadTrackingDrive(SimulatedDrive):
     """A simulated drive whose commands also tell the world when its camera leaves IDLE."""
 
     def __init__(self, world: World, camera: int, cfg: NodeConfig):
-        act = cfg.actuation
-        super().__init__(world.world_now, kind=act.kind, x=act.center[0], y=act.center[1],
-                         v_max=act.v_max_m_s, accel=act.acceleration_m_s2, pan_rate=act.pan_rate_deg_s)
+        super().__init__(world.world_now, **drive_settings(cfg))
         self._world, self._camera = world, camera
 
     async def move_to(self, x, y, z, orientation_deg):

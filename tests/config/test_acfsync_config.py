@@ -62,3 +62,24 @@ def test_no_frames_no_fps_check():
     data = base()
     data["acfsync"]["fps"] = 30.0  # irrelevant: the node has no frames
     assert NodeConfig.model_validate(data).acfsync.fps == 30.0
+
+
+def test_resynchronisation_period_is_delta_over_rho():
+    from acn_mw.config.acfsync import SyncSection
+
+    assert SyncSection().resync_period_s == pytest.approx(4000.0)
+    assert SyncSection(max_deviation_s=0.02, max_drift_ppm=1.0).resync_period_s == pytest.approx(20_000.0)
+
+
+def test_sync_section_is_strict():
+    from pydantic import ValidationError
+
+    from acn_mw.config.acfsync import SyncSection
+
+    with pytest.raises(ValidationError, match="extra"):
+        SyncSection(horizon=50)
+    with pytest.raises(ValidationError, match="loss_threshold"):
+        SyncSection(loss_threshold=1.5)
+    with pytest.raises(ValidationError, match="send_delay_frames"):
+        SyncSection(horizon_frames=20, send_delay_frames=25)
+    assert SyncSection().history_frames == 148

@@ -14,10 +14,11 @@ def s(text: str) -> str:
 
 MOVE_TO = proto.MoveTo(id=1, x_mm=1500, y_mm=-2, z_mm=0, orientation_cdeg=9000)
 MOVE_TO_PAYLOAD = bytes.fromhex(
-    "87" + s("v") + "01" + s("op") + s("move_to") + s("id") + "01"
+    "88" + s("v") + "02" + s("op") + s("move_to") + s("id") + "01"
     + s("x_mm") + "cd05dc" + s("y_mm") + "fe" + s("z_mm") + "00" + s("orientation_cdeg") + "cd2328"
+    + s("goal") + "c0"
 )
-STOP_FRAME = bytes.fromhex("00000010" "83" + s("v") + "01" + s("op") + s("stop") + s("id") + "07")
+STOP_FRAME = bytes.fromhex("00000010" "83" + s("v") + "02" + s("op") + s("stop") + s("id") + "07")
 
 
 def test_move_to_golden_bytes_both_ways():
@@ -34,7 +35,7 @@ def test_stop_golden_frame_both_ways():
 
 def test_optional_fields_are_nil_and_golden():
     payload = bytes.fromhex(
-        "86" + s("v") + "01" + s("op") + s("absolute") + s("id") + "02"
+        "86" + s("v") + "02" + s("op") + s("absolute") + s("id") + "02"
         + s("pan_cdeg") + "cd03e8" + s("tilt_cdeg") + "d1fe0c" + s("zoom") + "c0"
     )
     message = proto.Absolute(2, pan_cdeg=1000, tilt_cdeg=-500)
@@ -43,14 +44,14 @@ def test_optional_fields_are_nil_and_golden():
 
 
 STATE = dict(driver="axis", kind="ptz", x_mm=1, y_mm=2, z_mm=3000, orientation_cdeg=-4500, pan_cdeg=1000,
-             tilt_cdeg=-500, zoom=100, moving=False, arrived=True, pan_min_cdeg=-17000, pan_max_cdeg=17000,
+             tilt_cdeg=-500, zoom=100, moving=False, arrived=True, vx_mm_s=0, vy_mm_s=-1500, pan_min_cdeg=-17000, pan_max_cdeg=17000,
              tilt_min_cdeg=-2000, tilt_max_cdeg=9000, zoom_min=1, zoom_max=9999)
 
 
 @pytest.mark.parametrize("message", [
     proto.Relative(3, pan_cdeg=-100), proto.Continuous(4, 50, -50, 0), proto.Query(5),
     proto.Ok(6, eta_ms=1234), proto.Ok(6), proto.Error(0, "bad_request", "x_mm: missing"),
-    proto.Status(id=9, **STATE), proto.Event(event="arrived", seq=1, **STATE),
+    proto.Status(id=9, **STATE), proto.Event(event="arrived", seq=1, goal=17, **STATE),
 ])
 def test_round_trips(message):
     frames = proto.FrameDecoder().feed(proto.encode_frame(message))
@@ -60,7 +61,7 @@ def test_round_trips(message):
 @pytest.mark.parametrize("mutate, field", [
     (lambda m: m.pop("x_mm"), "x_mm"),
     (lambda m: m.update(extra=1), "extra"),
-    (lambda m: m.update(v=2), "v"),
+    (lambda m: m.update(v=1), "v"),
     (lambda m: m.update(op="fly"), "op"),
     (lambda m: m.update(id=0), "id"),
     (lambda m: m.update(orientation_cdeg=18001), "orientation_cdeg"),
@@ -124,9 +125,9 @@ def test_bad_addresses_name_the_text(text):
 
 
 def test_reply_golden_bytes_both_ways():
-    ok = bytes.fromhex("84" + s("v") + "01" + s("op") + s("ok") + s("id") + "05" + s("eta_ms") + "cd04d2")
+    ok = bytes.fromhex("84" + s("v") + "02" + s("op") + s("ok") + s("id") + "05" + s("eta_ms") + "cd04d2")
     assert proto.Ok(5, 1234).encode() == ok and proto.decode_message(ok) == proto.Ok(5, 1234)
-    error = bytes.fromhex("85" + s("v") + "01" + s("op") + s("error") + s("id") + "00" + s("code")
+    error = bytes.fromhex("85" + s("v") + "02" + s("op") + s("error") + s("id") + "00" + s("code")
                           + s("auth") + s("message") + s("401"))
     assert proto.Error(0, "auth", "401").encode() == error
     assert proto.decode_message(error) == proto.Error(0, "auth", "401")

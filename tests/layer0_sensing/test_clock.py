@@ -1,6 +1,6 @@
 import pytest
 
-from acn_mw.layer0_sensing.clock import LocalClock, local_time
+from acn_mw.layer0_sensing.clock import LocalClock
 
 
 class FakeHost:
@@ -38,5 +38,13 @@ def test_set_rate_does_not_step():
         clock.set_rate(3.0)
 
 
-def test_local_time():
-    assert local_time(4000.0, 0.5, 10.0) == pytest.approx(4000.54)
+def test_a_simulated_clock_and_its_inverse():
+    """The simulator's clocks: simulated time as the monotonic clock, midnight as the wall."""
+    t = [0.0]
+    clock = LocalClock(offset_s=0.5, drift_ppm=10.0, monotonic=lambda: t[0], wall=lambda: 0.0)
+    t[0] = 4000.0
+    assert clock.now() == pytest.approx(4000.54)
+    assert clock.monotonic_at(clock.now()) == pytest.approx(4000.0, abs=1e-9)
+    clock.adjust(-0.54)
+    assert clock.now() == pytest.approx(4000.0)
+    assert clock.monotonic_at(4010.0) == pytest.approx((4010.0 + 0.04) / 1.00001, abs=1e-9)

@@ -5,7 +5,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from acn_mw.layer1_comm.messages import CaptureReport, CenterOfMovementUpdate, unpack
+from acn_mw.codec import unpack
+from acn_mw.layer1_comm.messages import CaptureReport, CenterOfMovementUpdate
 from acn_mw.layer1_comm.wire import DecodeError, EncodeError
 
 COM = CenterOfMovementUpdate(sender_id=3, timestamp_ms=1000, com_x_mm=-5, com_y_mm=70_000, actuation_radius_mm=12_500)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from acn_mw.layer2_positioning.geometry import in_field_of_view, max_distance, view_angle_deg
-from acn_mw.layer2_positioning.prediction import predict_from_requests, velocity_from_requests
+from acn_mw.layer2_positioning.prediction import extrapolate, fit_track, two_request_velocity
 from acn_mw.layer2_positioning.quality import coefficient, distance_quality, imaging_quality, quality_of_view
 
 
@@ -58,8 +58,20 @@ def test_imaging_quality_eq_5_4():
 
 def test_linear_prediction_alg_3():
     # Requests at t = 10 s (0, 0) and t = 11 s (1.5, 0): at t = 13 s the target is at (4.5, 0).
-    x, y = predict_from_requests(0.0, 0.0, 10.0, 1.5, 0.0, 11.0, 13.0)
-    assert (float(x), float(y)) == pytest.approx((4.5, 0.0))
-    vx, vy = velocity_from_requests(np.array([0.0, 1.0]), np.array([0.0, 1.0]), np.array([0.0, 5.0]),
-                                    np.array([3.0, 1.0]), np.array([4.0, 1.0]), np.array([2.0, 5.0]))
-    assert vx.tolist() == [1.5, 0.0] and vy.tolist() == [2.0, 0.0]
+    vx, vy = two_request_velocity(0.0, 0.0, 10.0, 1.5, 0.0, 11.0)
+    assert (vx, vy) == (1.5, 0.0)
+    assert extrapolate(1.5, 0.0, vx, vy, 11.0, 13.0) == pytest.approx((4.5, 0.0))
+    # Arrays alike: two targets at once.
+    x, y = extrapolate(np.array([0.0, 1.0]), np.array([0.0, 1.0]), np.array([1.5, 0.0]), np.array([2.0, 0.0]),
+                       np.array([0.0, 5.0]), 2.0)
+    assert x.tolist() == [3.0, 1.0] and y.tolist() == [4.0, 1.0]
+
+
+def test_least_squares_track_averages_out_noise():
+    # A target at 1.5 m/s along x, requests ±0.2 m off: the fit is nearer the truth than two requests.
+    track = [(float(k), 1.5 * k + (0.2 if k % 2 else -0.2), 3.0) for k in range(6)]
+    x, y, vx, vy = fit_track(track, 5.0)
+    assert abs(vx - 1.5) < abs(two_request_velocity(*track[-2][1:], track[-2][0], *track[-1][1:], track[-1][0])[0] - 1.5)
+    assert (x, y, vy) == pytest.approx((7.5, 3.0, 0.0), abs=0.2)
+
+

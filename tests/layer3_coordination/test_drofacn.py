@@ -9,7 +9,7 @@ from acn_mw.layer3_coordination.actions import Capture, CaptureDone, MoveTo, Sen
 from acn_mw.layer3_coordination.drofacn import DRofACN
 from acn_mw.layer3_coordination.states import State
 
-from .helpers import config, request
+from ..harness import advance, config, request
 
 
 def walk(t, x0=-2.0, y=12.5, vx=1.5):
@@ -20,15 +20,6 @@ def walk(t, x0=-2.0, y=12.5, vx=1.5):
 def feed(core, tid, t, **kw):
     x, y = walk(t, **kw)
     core.handle_tim(t, request(tid, x, y, t), from_perceiver=True)
-
-
-def advance(core, until):
-    """Fire every timer of ``core`` up to ``until``; returns the actions they produced."""
-    out = []
-    while core.get_timer() is not None and core.get_timer() <= until:
-        core.handle_timer(core.get_timer())
-        out += core.drain_actions()
-    return out
 
 
 def sent(actions):
@@ -54,7 +45,9 @@ def test_schedule_move_observe_done():
     assert abs(move.y - 12.5) <= 1.1 and move.x > walk(1.0)[0]
     assert abs(abs(move.orientation_deg) - 180.0) < 20.0
     assert core.q_cur > 0.75
-    core.handle_arrived(core.goal.capture_time)
+    core.handle_arrived(core.goal.capture_time, move.move_id - 1)  # an older motion's arrival
+    assert core.state is State.MOVING
+    core.handle_arrived(core.goal.capture_time, move.move_id)
     assert core.state is State.OBSERVATION
     (capture,) = core.drain_actions()
     assert isinstance(capture, Capture) and capture.target_id == 1
@@ -78,8 +71,8 @@ def test_failed_capture_releases_the_target():
     feed(core, 1, 0.0)
     feed(core, 1, 1.0)
     core.handle_timer(1.0)
-    core.drain_actions()
-    core.handle_arrived(2.0)
+    (move,) = [a for a in core.drain_actions() if isinstance(a, MoveTo)]
+    core.handle_arrived(2.0, move.move_id)
     core.handle_capture_result(2.0, 1, False)
     core.drain_actions()
     actions = advance(core, 3.0)
@@ -131,7 +124,8 @@ def test_conflict_resolved_even_in_observation():
     feed(cam1, 1, 0.0)
     feed(cam1, 1, 1.0)
     cam1.handle_timer(1.0)
-    cam1.handle_arrived(1.2)
+    (move,) = [a for a in cam1.drain_actions() if isinstance(a, MoveTo)]
+    cam1.handle_arrived(1.2, move.move_id)
     assert cam1.state is State.OBSERVATION
     cam1.drain_actions()
     x, y = walk(1.0)

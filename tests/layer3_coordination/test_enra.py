@@ -2,7 +2,7 @@ import pytest
 
 from acn_mw.layer3_coordination.enra import Enra
 
-from .helpers import config
+from ..harness import config
 
 
 def enra_cfg():

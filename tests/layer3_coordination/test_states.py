@@ -1,22 +1,33 @@
+"""The DRofACN state machine (Fig. 5.3, Alg. 4–6): every entry of its table is one a run takes,
+and an event the table does not allow is refused by name."""
+
 import pytest
 
+from acn_mw.config.scenario import ScenarioConfig
+from acn_mw.layer3_coordination import drofacn
 from acn_mw.layer3_coordination.states import TRANSITIONS, Event, IllegalTransition, State, next_state
+from acn_mw.sim.simulation import simulate
 
 
-def test_table_is_the_thesis_state_machine():
-    assert next_state(State.IDLE, Event.SCHEDULE) is State.MOVING
-    assert next_state(State.MOVING, Event.SCHEDULE) is State.MOVING
-    assert next_state(State.MOVING, Event.ARRIVED) is State.OBSERVATION
-    assert next_state(State.OBSERVATION, Event.PROCESSED) is State.IDLE
-    assert next_state(State.MOVING, Event.YIELD) is State.IDLE
-    assert next_state(State.OBSERVATION, Event.YIELD) is State.IDLE
-    assert len(TRANSITIONS) == 6
+def test_every_transition_of_the_table_is_taken_by_a_loaded_network(monkeypatch):
+    """A loaded 4×4 network with ENRA (overlapping actuation ranges) losing 30 % of its
+    camera-to-camera messages: cameras schedule, reschedule to better targets, arrive, finish
+    processing, and yield — while moving, and while observing a target another camera (which
+    had not heard of them) captured or scheduled meanwhile."""
+    taken = set()
+
+    def recording(state, event):
+        taken.add((state, event))
+        return next_state(state, event)
+
+    monkeypatch.setattr(drofacn, "next_state", recording)
+    simulate(ScenarioConfig(grid=4, area_m=100.0, rate=6.0, duration_s=150.0, warmup_s=10.0, seed=2,
+                            loss_c2c=0.3, enra={"enabled": True}))
+    assert taken == set(TRANSITIONS), f"never taken: {set(TRANSITIONS) - taken}"
 
 
-@pytest.mark.parametrize("state, event", [(State.IDLE, Event.ARRIVED), (State.IDLE, Event.PROCESSED),
-                                          (State.OBSERVATION, Event.SCHEDULE), (State.IDLE, Event.YIELD),
-                                          (State.MOVING, Event.PROCESSED), (State.OBSERVATION, Event.ARRIVED)])
+@pytest.mark.parametrize("state, event", [(s, e) for s in State for e in Event if (s, e) not in TRANSITIONS])
 def test_illegal_transitions_name_state_and_event(state, event):
     with pytest.raises(IllegalTransition) as err:
         next_state(state, event)
-    assert state.value in str(err.value) and event.value in str(err.value)
+    assert f"event {event.value!r} is not allowed in state {state.value}" == str(err.value)

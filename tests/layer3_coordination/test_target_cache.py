@@ -5,7 +5,7 @@ import pytest
 
 from acn_mw.layer3_coordination.target_cache import TargetCache
 
-from .helpers import request
+from ..harness import request
 
 
 def test_velocity_from_the_last_two_requests():

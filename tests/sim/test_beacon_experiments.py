@@ -20,8 +20,17 @@ def test_quick_run_writes_results(tmp_path, name):
     assert rows
     md = next(p for p in written if p.suffix == ".md").read_text()
     assert "**Thesis:** Fig. 6.2" in md and "| " in md
+    # The receiver may miss a beacon frame but never reads a wrong time.
+    assert all(int(row[key]) == 0 for row in rows for key in row if key.endswith("_wrong"))
     if name == "beacon-area":  # a large LED with the fixed mask decodes everything
         assert float(rows[-1]["fixed_error_rate"]) == 0.0
+    elif name == "beacon-intensity":  # a bright beacon, normally exposed: every frame
+        assert float(rows[-1]["normal_error_rate"]) == 0.0
+    elif name == "beacon-duration":  # a bright beacon is received in about one frame period (2 s) plus the marker
+        assert 2.0 <= float(rows[-1]["normal_mean_s"]) <= 5.0 and int(rows[-1]["normal_timeouts"]) == 0
+    elif name == "beacon-accuracy":  # once calibrated, fixes fall within ±20 ms (half a frame)
+        errors = sorted(abs(float(row["error_ms"])) for row in rows if row["estimator"] == "ours")
+        assert errors and errors[len(errors) // 2] < 20.0
 
 
 def test_link_keeps_order():

@@ -66,8 +66,24 @@ def test_successful_captures_really_exceed_q_min():
                   if sim.targets.salient[i] >= 10.0 and sim.targets.exit[i] <= 80.0]))
 
 
-def test_clock_offsets_are_seen_by_the_cores():
-    scenario = ScenarioConfig(grid=2, area_m=50.0, rate=0.5, duration_s=40.0, warmup_s=5.0)
-    sim = Simulation(scenario, clock_offsets_s=[0.0, 0.0, 0.0, 0.25])
-    assert sim.local(3, 10.0) == 10.25 and sim.true_time(3, 10.25) == 10.0
-    sim.run()
+def test_cameras_with_a_beacon_in_view_resynchronise_their_clocks():
+    """ACFSync in the simulator: four cameras up to 0.3 s off and drifting, a beacon in every
+    view (mode 1, found by the clock task's beacon watch): after 12 s each clock is within a
+    millisecond of true time — the same clock task as the daemon's, stepping the simulated clocks."""
+    scenario = ScenarioConfig(grid=2, area_m=50.0, rate=0.0, duration_s=12.0, warmup_s=1.0, seed=1,
+                              clocks={"offset_max_s": 0.3, "drift_max_ppm": 10.0, "views": "beacon"})
+    sim = Simulation(scenario)
+    report = sim.run()
+    clocks = report["clocks"]
+    assert clocks["error_start_max_ms"] > 100.0
+    assert clocks["steps"] == 4 and clocks["error_end_max_ms"] < 1.0, clocks
+    assert all(core.clock_task.last_mode == "beacon" for core in sim.cores)
+
+
+def test_given_clock_offsets_are_the_cameras_local_time():
+    scenario = ScenarioConfig(grid=2, area_m=50.0, rate=0.5, duration_s=20.0, warmup_s=5.0)
+    sim = Simulation(scenario, clock_offsets_s=[0.0, 0.0, 0.0, 0.25], clock_drifts_ppm=[0.0, 0.0, 0.0, 100.0])
+    report = sim.run()
+    assert sim.clocks[3].now() == pytest.approx(20.0 * (1 + 100e-6) + 0.25)
+    assert sim.cores[3].clock_task is None  # no views: the offset stays
+    assert report["clocks"]["error_end_max_ms"] == pytest.approx(252.0)

@@ -10,11 +10,11 @@ publishes ACFSync mode 2 messages on ``acn/<net>/sync/<id>`` and hears its view 
 as the neighbourhood); those are handed over as bytes, for the cooperative core decodes and
 counts them itself.
 
-Received bytes are decoded here (Zenoh's threads) and handed to ``deliver`` as
-``(channel, sender, message)``; bad bytes are counted and logged once per sender, never
-raised. The fault-injection harness lives here too: each received message of a channel is
-dropped with that channel's loss probability (sync messages: the camera-to-camera one), drawn
-from a seeded generator, and counted.
+Received samples are handed to ``deliver`` as ``(channel, sender, payload bytes)`` from
+Zenoh's threads — the sender being the id at the end of the key (the perceiver's for ``tr``);
+the camera core decodes and checks them. The fault-injection harness lives here too: each
+received message of a channel is dropped with that channel's loss probability (sync
+messages: the camera-to-camera one), drawn from a seeded generator, and counted.
 
 With ``trace_latency`` every camera-to-camera message carries the host's monotonic send time
 (ns) as a Zenoh attachment — beside the payload, which stays 40 or 30 bytes — and receivers on
@@ -35,25 +35,18 @@ import zenoh
 
 from acn_mw.config.node import NodeConfig
 from acn_mw.layer1_comm import keys
-from acn_mw.layer1_comm.messages import CaptureReport, CenterOfMovementUpdate
-from acn_mw.layer1_comm.wire import TIM, DecodeError, Heartbeat
+from acn_mw.layer1_comm.channels import CAMERA_TO_CAMERA, SYNC, TARGET_REQUEST
+from acn_mw.layer1_comm.messages import CaptureReport
 
 log = logging.getLogger("acn.link")
 
 SEND_TIME = struct.Struct(">q")  # attachment: host monotonic clock at send, ns
 MAX_LATENCY_SAMPLES = 200_000
 
-def _raw(data: bytes) -> bytes:
-    return data
-
-
-DECODERS = {"hb": Heartbeat.decode, "tim": TIM.decode, "com": CenterOfMovementUpdate.decode, "tr": TIM.decode,
-            "sync": _raw}
-
 
 class NodeLink:
     def __init__(self, session: zenoh.Session, cfg: NodeConfig,
-                 deliver: Callable[[str, int | None, object], None],
+                 deliver: Callable[[str, int | None, bytes], None],
                  neighbour_left: Callable[[int], None], trace_latency: bool = False):
         self.session = session
         self.net, self.node_id = cfg.network, cfg.id
@@ -66,9 +59,7 @@ class NodeLink:
         self._lock = threading.Lock()
         self.received: Counter[str] = Counter()
         self.dropped: Counter[str] = Counter()
-        self.decode_errors: Counter[str] = Counter()
         self.sent: Counter[str] = Counter()
-        self._warned: set[tuple[str, int | None]] = set()
         self.trace_latency = trace_latency
         self.latencies_ms: dict[str, list[float]] = {"hb": [], "tim": [], "com": []}
         self._subscribers: list[zenoh.Subscriber] = []
@@ -94,7 +85,7 @@ class NodeLink:
         for pub in self._publishers.values():
             pub.undeclare()
         self._subscribers, self._publishers = [], {}
-        for channel in keys.CAMERA_CHANNELS:
+        for channel in CAMERA_TO_CAMERA:
             # Express and interactive priority: sent at once, ahead of bulk traffic such as
             # target requests — δ_lat bounds conflict resolution (§5.2.5).
             self._publishers[channel] = self.session.declare_publisher(
@@ -103,29 +94,26 @@ class NodeLink:
             for key in keys.camera_subscriptions(self.net, channel, cell):
                 self._subscribers.append(self.session.declare_subscriber(key, self._handler(channel)))
         self._subscribers.append(self.session.declare_subscriber(
-            keys.perceiver_key(self.net, perceiver), self._handler("tr")))
+            keys.perceiver_key(self.net, perceiver), self._handler(TARGET_REQUEST)))
         self.cell, self.perceiver = cell, perceiver
         log.info("in cell %d_%d, listening to perceiver %d", cell[0], cell[1], perceiver)
 
     # --- sending ---------------------------------------------------------------------------
 
-    def send(self, message: Heartbeat | TIM | CenterOfMovementUpdate) -> None:
-        channel = "hb" if isinstance(message, Heartbeat) else "tim" if isinstance(message, TIM) else "com"
-        if self.trace_latency:
-            self._publishers[channel].put(message.encode(), attachment=SEND_TIME.pack(time.monotonic_ns()))
+    def send(self, channel: str, data: bytes) -> None:
+        """Bytes on one of the node's camera-to-camera publishers, or its sync key."""
+        if channel == SYNC:
+            if self._sync_pub is None:
+                self._sync_pub = self.session.declare_publisher(keys.sync_key(self.net, self.node_id))
+            self._sync_pub.put(data)
+        elif self.trace_latency:
+            self._publishers[channel].put(data, attachment=SEND_TIME.pack(time.monotonic_ns()))
         else:
-            self._publishers[channel].put(message.encode())
+            self._publishers[channel].put(data)
         self.sent[channel] += 1
 
     def report_capture(self, report: CaptureReport) -> None:
         self._capture_pub.put(report.encode())
-
-    def send_sync(self, data: bytes) -> None:
-        """An encoded SyncRequest / SyncReply on the camera's own sync key."""
-        if self._sync_pub is None:
-            self._sync_pub = self.session.declare_publisher(keys.sync_key(self.net, self.node_id))
-        self._sync_pub.put(data)
-        self.sent["sync"] += 1
 
     def listen_sync(self, node_ids: frozenset[int]) -> None:
         """Hear exactly these cameras' sync keys (the view neighbours)."""
@@ -138,12 +126,9 @@ class NodeLink:
     # --- receiving (Zenoh's threads) ---------------------------------------------------------
 
     def _handler(self, channel: str) -> Callable[[zenoh.Sample], None]:
-        decode = DECODERS[channel]
-
         def on_sample(sample: zenoh.Sample) -> None:
-            key = str(sample.key_expr)
-            sender = keys.parse_sender(key)
-            if channel != "tr" and sender == self.node_id:
+            sender = keys.parse_sender(str(sample.key_expr))
+            if channel != TARGET_REQUEST and sender == self.node_id:
                 return  # our own broadcast
             if self.trace_latency and channel in self.latencies_ms and sample.attachment is not None:
                 sent = SEND_TIME.unpack_from(sample.attachment.to_bytes())[0]
@@ -155,18 +140,7 @@ class NodeLink:
                 if self.loss[channel] > 0 and self._rng.random() < self.loss[channel]:
                     self.dropped[channel] += 1
                     return
-            try:
-                message = decode(sample.payload.to_bytes())
-            except DecodeError as exc:
-                with self._lock:
-                    self.decode_errors[channel] += 1
-                    first = (channel, sender) not in self._warned
-                    self._warned.add((channel, sender))
-                if first:
-                    log.warning("dropping bad %s message on %s: %s (further ones from it are counted only)",
-                                channel, key, exc)
-                return
-            self.deliver(channel, None if channel == "tr" else sender, message)
+            self.deliver(channel, sender, sample.payload.to_bytes())
 
         return on_sample
 
@@ -180,7 +154,7 @@ class NodeLink:
     def stats(self) -> dict:
         with self._lock:
             out = {"node": self.node_id, "received": dict(self.received), "dropped_by_loss": dict(self.dropped),
-                   "decode_errors": dict(self.decode_errors), "sent": dict(self.sent)}
+                   "sent": dict(self.sent)}
         if self.trace_latency:
             out["latency_ms"] = {channel: list(v) for channel, v in self.latencies_ms.items()}
         return out

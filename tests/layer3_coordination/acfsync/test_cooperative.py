@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from acn_mw.layer3_coordination.acfsync.cooperative.protocol import (
-    TRANSITIONS, ClockStep, CooperativeSync, Event, Send, State, SyncProtocolError, SyncResult)
+    TRANSITIONS, CooperativeSync, Event, State, SyncProtocolError)
+from acn_mw.layer3_coordination.actions import AdjustClock, SendSync, SyncOutcome
 from acn_mw.config.acfsync import SyncSection
 from acn_mw.layer3_coordination.acfsync.cooperative.saliency import MotionState, SaliencyCurve, SaliencySample
 from acn_mw.layer1_comm.sync_messages import SyncReply, SyncRequest, decode_sync
@@ -42,19 +43,19 @@ def run_pair(config, offset_frames, a_reference=False, b_reference=False, b_movi
             core.curve.append(now, scene[k])
             actions = core.on_frame(now, sample(now, scene[k], event=k == 150, state=state))
             for data in mailbox[core.node_id]:
-                actions += core.on_bytes(now, data)
+                actions += core.on_message(now, decode_sync(data))
             mailbox[core.node_id] = []
             actions += core.handle_timer(now)
             for action in actions:
-                if isinstance(action, Send):
+                if isinstance(action, SendSync):
                     mailbox[other.node_id].append(action.message.encode())
-            out[core.node_id] += [x for x in actions if not isinstance(x, Send)]
+            out[core.node_id] += [x for x in actions if not isinstance(x, SendSync)]
     return a, b, out
 
 
 def test_split_correction_both_measure_the_same_offset():
     a, b, out = run_pair(SyncSection(), 7)
-    steps = {n: [x for x in out[n] if isinstance(x, ClockStep)] for n in (1, 2)}
+    steps = {n: [x for x in out[n] if isinstance(x, AdjustClock)] for n in (1, 2)}
     assert len(steps[1]) == len(steps[2]) == 1
     assert steps[1][0].offset_s == steps[2][0].offset_s == pytest.approx(7 * T, abs=T / 2)
     assert steps[1][0].delta_s == pytest.approx(-steps[2][0].delta_s)
@@ -64,7 +65,7 @@ def test_split_correction_both_measure_the_same_offset():
 
 def test_offset_beyond_the_horizon_found_from_the_send_time():
     _, _, out = run_pair(SyncSection(), 80)  # 3.2 s: more than d − 1 = 49 frames
-    step = next(x for x in out[2] if isinstance(x, ClockStep))
+    step = next(x for x in out[2] if isinstance(x, AdjustClock))
     assert step.offset_s == pytest.approx(80 * T, abs=T / 2)
 
 
@@ -72,7 +73,7 @@ def test_offset_beyond_the_horizon_found_from_the_send_time():
 def test_a_reference_clock_never_steps(a_ref, b_ref, a_share, b_share):
     _, _, out = run_pair(SyncSection(), 7, a_reference=a_ref, b_reference=b_ref)
     for node, share in ((1, a_share), (2, b_share)):
-        steps = [x for x in out[node] if isinstance(x, ClockStep)]
+        steps = [x for x in out[node] if isinstance(x, AdjustClock)]
         if share == 0.0:
             assert steps == []
         else:
@@ -81,9 +82,9 @@ def test_a_reference_clock_never_steps(a_ref, b_ref, a_share, b_share):
 
 def test_a_moving_responder_declines_and_the_initiator_rearms():
     a, _, out = run_pair(SyncSection(), 7, b_moving_at=160)
-    assert [r.reason for r in out[2] if isinstance(r, SyncResult)] == ["moving"]
-    assert [r.reason for r in out[1] if isinstance(r, SyncResult)] == ["declined"]
-    assert not any(isinstance(x, ClockStep) for x in out[1] + out[2])
+    assert [r.reason for r in out[2] if isinstance(r, SyncOutcome)] == ["moving"]
+    assert [r.reason for r in out[1] if isinstance(r, SyncOutcome)] == ["declined"]
+    assert not any(isinstance(x, AdjustClock) for x in out[1] + out[2])
     assert a.state is State.ARMED
 
 
@@ -96,17 +97,10 @@ def test_no_reply_times_out():
         a.curve.append(k * T, 0.1)
         actions += a.on_frame(k * T, sample(k * T, 0.1, event=k == 60))
         actions += a.handle_timer(k * T)
-    request = decode_sync([x for x in actions if isinstance(x, Send)][0].message.encode())
+    request = decode_sync([x for x in actions if isinstance(x, SendSync)][0].message.encode())
     assert isinstance(request, SyncRequest) and len(request.saliency) == config.horizon_frames
     assert a.get_timer() is None and a.state is State.ARMED
-    assert [r.reason for r in actions if isinstance(r, SyncResult)] == ["no reply"]
-
-
-def test_bad_bytes_are_counted_and_dropped():
-    core = CooperativeSync(1, SyncSection(), SaliencyCurve(10))
-    assert core.on_bytes(0.0, b"\xc1garbage", sender_hint=9) == []
-    assert core.on_bytes(0.0, b"\x93\x01\x02\x03", sender_hint=9) == []
-    assert core.dropped == 2
+    assert [r.reason for r in actions if isinstance(r, SyncOutcome)] == ["no reply"]
 
 
 def test_a_stranger_addressing_us_is_declined():

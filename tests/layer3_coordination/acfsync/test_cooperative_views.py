@@ -4,7 +4,9 @@
 import numpy as np
 import pytest
 
-from acn_mw.layer3_coordination.acfsync.cooperative.protocol import ClockStep, CooperativeSync, Send, State, SyncResult
+from acn_mw.layer1_comm.sync_messages import decode_sync
+from acn_mw.layer3_coordination.acfsync.cooperative.protocol import CooperativeSync, State
+from acn_mw.layer3_coordination.actions import AdjustClock, SendSync, SyncOutcome
 from acn_mw.config.acfsync import SyncSection
 from acn_mw.layer3_coordination.acfsync.cooperative.saliency import SaliencyMeter
 from acn_mw.sim.scenes import circle_camera, render_frame, watch_scene
@@ -27,14 +29,14 @@ class Node:
 
     def apply(self, actions, outbox, true_t):
         for action in actions:
-            if isinstance(action, Send):
+            if isinstance(action, SendSync):
                 outbox.append((true_t + 0.004, self.id, action.message.encode()))
-            elif isinstance(action, ClockStep):
+            elif isinstance(action, AdjustClock):
                 self.clock_offset += action.delta_s
                 self.meter.on_clock_step(action.delta_s)
                 self.coop.on_clock_step(action.delta_s)
                 self.steps.append(action)
-            elif isinstance(action, SyncResult):
+            elif isinstance(action, SyncOutcome):
                 self.results.append(action)
 
 
@@ -59,7 +61,7 @@ def test_two_views_agree_on_seven_frames():
             due = [m for m in wire if m[0] <= t and m[1] == other.id]
             for m in due:
                 wire.remove(m)
-                node.apply(node.coop.on_bytes(node.local(t), m[2], sender_hint=m[1]), wire, t)
+                node.apply(node.coop.on_message(node.local(t), decode_sync(m[2])), wire, t)
         if any(r.ok for r in a.results) and any(r.ok for r in b.results):
             break
     # Events of plain walking may correlate too weakly (certainty < min_certainty): the

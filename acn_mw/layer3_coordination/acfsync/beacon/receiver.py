@@ -38,7 +38,9 @@ class BeaconReceiver:
     ``fixed_mask`` (a boolean image) overrides ``config.roi`` in fixed-mask mode.
     """
 
-    def __init__(self, config: BeaconReceiverConfig | None = None, fixed_mask: np.ndarray | None = None):
+    def __init__(self, config: BeaconReceiverConfig | None = None, fixed_mask: np.ndarray | None = None,
+                 log: logging.Logger | logging.LoggerAdapter = log):
+        self.log = log
         self.config = config or BeaconReceiverConfig()
         cfg = self.config
         if cfg.mask == "fixed":
@@ -103,7 +105,7 @@ class BeaconReceiver:
             problem = f"size {frame.shape[1]}x{frame.shape[0]} differs from the first frame's"
         if problem:
             if not self.bad_frames:
-                log.warning("beacon receiver: dropping a frame: %s (further ones counted in bad_frames)", problem)
+                self.log.warning("beacon receiver: dropping a frame: %s (further ones counted in bad_frames)", problem)
             self.bad_frames += 1
             return None
         self._last_now = now

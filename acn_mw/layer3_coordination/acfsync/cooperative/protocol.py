@@ -1,11 +1,13 @@
 """Cooperative frame synchronisation between view neighbours (thesis Alg. 10–11, §5.3.4).
 
-A sans-IO core, one per node. The node feeds it every :class:`SaliencySample` the saliency
-core returns (:meth:`CooperativeSync.on_frame`), every message heard on the view neighbours'
-``acn/<net>/sync/<id>`` (:meth:`on_bytes`) and its timer (:meth:`handle_timer` at
-:meth:`get_timer`); each call returns :class:`Send`, :class:`ClockStep` and :class:`SyncResult`
-actions. The node publishes ``Send.message.encode()`` on its own sync key, applies a
-``ClockStep`` to its local clock and tells the saliency core (``on_clock_step``).
+A sans-IO core, one per camera, run by the clock task. It is fed every :class:`SaliencySample`
+the saliency core returns (:meth:`CooperativeSync.on_frame`), every message heard on the view
+neighbours' ``acn/<net>/sync/<id>``, decoded by the camera core (:meth:`on_message`), and its
+timer (:meth:`handle_timer` at :meth:`get_timer`); each call returns actions of the layer's one
+vocabulary (:mod:`acn_mw.layer3_coordination.actions`): :class:`SendSync` (published on the
+camera's own sync key), :class:`AdjustClock` (mode ``"cooperative"``: the step of the local
+clock, which the clock task also applies to the saliency core's time stamps) and
+:class:`SyncOutcome`.
 
 **Initiator** (Alg. 10). The Reconfiguration Manager :meth:`arm`\\ s it with a neighbour when
 a resynchronisation is due. At the next salient event (S > δ_s while Listening) it waits
@@ -30,20 +32,17 @@ not in it raises :class:`SyncProtocolError` naming state and event (like h11's `
 
 from __future__ import annotations
 
-import logging
-import math
 from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
 
-from acn_mw.layer1_comm.wire import MS_PER_DAY, DecodeError, timestamp_ms
+from acn_mw.layer1_comm.wire import MS_PER_DAY, timestamp_ms
 from acn_mw.layer3_coordination.acfsync.cooperative.correlation import Correlation, correlate
 from acn_mw.config.acfsync import SyncSection
 from acn_mw.layer3_coordination.acfsync.cooperative.saliency import MotionState, SaliencyCurve, SaliencySample
-from acn_mw.layer1_comm.sync_messages import BROADCAST, SyncReply, SyncRequest, decode_sync
-
-log = logging.getLogger(__name__)
+from acn_mw.layer1_comm.sync_messages import BROADCAST, SyncReply, SyncRequest
+from acn_mw.layer3_coordination.actions import AdjustClock, SendSync, SyncOutcome
 
 
 class State(str, Enum):
@@ -95,38 +94,7 @@ class SyncProtocolError(RuntimeError):
         self.state, self.event = state, event
 
 
-# --- actions ------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Send:
-    message: SyncRequest | SyncReply
-
-
-@dataclass(frozen=True)
-class ClockStep:
-    """Step the local clock by ``delta_s``; ``offset_s`` is θ as measured (responder − initiator)."""
-
-    delta_s: float
-    offset_s: float
-    certainty: float
-    peer_id: int
-    sequence: int
-
-
-@dataclass(frozen=True)
-class SyncResult:
-    """A synchronisation with ``peer_id`` ended: ``ok`` with the offset measured, or why not."""
-
-    ok: bool
-    peer_id: int
-    role: str
-    offset_s: float = math.nan
-    certainty: float = math.nan
-    reason: str = ""
-
-
-Action = Send | ClockStep | SyncResult
+Action = SendSync | AdjustClock | SyncOutcome
 
 
 # --- the shared measurement ---------------------------------------------------------------
@@ -178,14 +146,12 @@ class CooperativeSync:
     """This node's clock is a reference (just set by a beacon): it never steps."""
     view_neighbours: set[int] = field(default_factory=set)
     peer: int = BROADCAST
-    dropped: int = 0
     _sequence: int = 0
     _frames_to_send: int = 0
     _sent: SyncRequest | None = None
     _deadline: float | None = None
     _pending: list[_Pending] = field(default_factory=list)
     _listening: bool = False
-    _logged_bad: set = field(default_factory=set)
 
     # --- the table -------------------------------------------------------------------------
 
@@ -236,8 +202,8 @@ class CooperativeSync:
         for pending in list(self._pending):
             if not self._listening:
                 self._pending.remove(pending)
-                actions.append(Send(self._reply(now, pending.request, False, 0)))
-                actions.append(SyncResult(False, pending.request.sender_id, "responder", reason="moving"))
+                actions.append(SendSync(self._reply(now, pending.request, False, 0)))
+                actions.append(SyncOutcome(False, pending.request.sender_id, "responder", reason="moving"))
                 continue
             pending.frames_left -= 1
             if pending.frames_left <= 0:
@@ -252,7 +218,7 @@ class CooperativeSync:
         self._sent = SyncRequest("request", self.node_id, self.peer, self._sequence, timestamp_ms(now),
                                  round(self.config.frame_period_s * 1e6), self.reference, ts, vs)
         self._deadline = now + self.config.reply_timeout_s
-        return [Send(self._sent)]
+        return [SendSync(self._sent)]
 
     def _reply(self, now: float, request: SyncRequest, accepted: bool, centre: int) -> SyncReply:
         ts, vs = _curve_ms(self.curve, self.config.history_frames) if accepted else ((), ())
@@ -260,18 +226,6 @@ class CooperativeSync:
                          self.reference, centre, ts, vs)
 
     # --- messages ---------------------------------------------------------------------------
-
-    def on_bytes(self, now: float, data: bytes, sender_hint: int | None = None) -> list[Action]:
-        """A message heard on a sync key; bad ones are counted, logged once per sender, dropped."""
-        try:
-            message = decode_sync(data)
-        except DecodeError as exc:
-            self.dropped += 1
-            if sender_hint not in self._logged_bad:
-                self._logged_bad.add(sender_hint)
-                log.warning("node %d: dropped a bad sync message from %s: %s", self.node_id, sender_hint, exc)
-            return []
-        return self.on_message(now, message)
 
     def on_message(self, now: float, message: SyncRequest | SyncReply) -> list[Action]:
         if message.sender_id == self.node_id or message.receiver_id not in (self.node_id, BROADCAST):
@@ -283,17 +237,17 @@ class CooperativeSync:
     def _on_request(self, now: float, request: SyncRequest) -> list[Action]:
         addressed = request.receiver_id == self.node_id
         if request.sender_id not in self.view_neighbours:
-            return [Send(self._reply(now, request, False, 0))] if addressed else []
+            return [SendSync(self._reply(now, request, False, 0))] if addressed else []
         actions: list[Action] = []
         if self.state is State.AWAITING_REPLY and self._sent is not None and request.sender_id < self.node_id \
                 and self._sent.receiver_id in (request.sender_id, BROADCAST):
             self._fire(Event.YIELD)
             self._sent, self._deadline = None, None
         elif self.state is State.AWAITING_REPLY and request.sender_id > self.node_id:
-            return [Send(self._reply(now, request, False, 0))]
+            return [SendSync(self._reply(now, request, False, 0))]
         if not self._listening:
-            return actions + [Send(self._reply(now, request, False, 0)),
-                              SyncResult(False, request.sender_id, "responder", reason="moving")]
+            return actions + [SendSync(self._reply(now, request, False, 0)),
+                              SyncOutcome(False, request.sender_id, "responder", reason="moving")]
         centre = 0
         if self.config.coarse_from_message_time:
             sent = (request.sent_ms - timestamp_ms(now) + MS_PER_DAY // 2) % MS_PER_DAY - MS_PER_DAY // 2
@@ -303,7 +257,7 @@ class CooperativeSync:
 
     def _answer(self, now: float, pending: _Pending) -> list[Action]:
         reply = self._reply(now, pending.request, True, pending.centre_frames)
-        actions: list[Action] = [Send(reply)]
+        actions: list[Action] = [SendSync(reply)]
         return actions + self._conclude(pending.request, reply, "responder")
 
     def _on_reply(self, now: float, reply: SyncReply) -> list[Action]:
@@ -315,10 +269,10 @@ class CooperativeSync:
         if not reply.accepted or not reply.timestamps_ms:
             self._fire(Event.DECLINED)
             self._sent, self._deadline = None, None
-            return [SyncResult(False, reply.sender_id, "initiator", reason="declined")]
+            return [SyncOutcome(False, reply.sender_id, "initiator", reason="declined")]
         self._sent, self._deadline = None, None
         actions = self._conclude(sent, reply, "initiator")
-        ok = any(isinstance(a, SyncResult) and a.ok for a in actions)
+        ok = any(isinstance(a, SyncOutcome) and a.ok for a in actions)
         self._fire(Event.REPLY if ok else Event.DECLINED)
         return actions
 
@@ -328,10 +282,10 @@ class CooperativeSync:
         try:
             corr = measure(request, reply, self.config.horizon_frames, self.config.zero_mean, reply.centre_frames)
         except ValueError as exc:
-            return [SyncResult(False, peer, role, reason=f"curves unusable: {exc}")]
+            return [SyncOutcome(False, peer, role, reason=f"curves unusable: {exc}")]
         theta, cert = corr.offset_s, corr.certainty
         if cert < self.config.min_certainty:
-            return [SyncResult(False, peer, role, theta, cert, reason="low certainty")]
+            return [SyncOutcome(False, peer, role, theta, cert, reason="low certainty")]
         initiator_ref, responder_ref = request.reference, reply.reference
         if initiator_ref == responder_ref:
             share = 0.5 if self.config.correction == "split" else (1.0 if role == "responder" else 0.0)
@@ -341,8 +295,8 @@ class CooperativeSync:
         delta = -share * theta if role == "responder" else share * theta
         actions: list[Action] = []
         if share > 0:
-            actions.append(ClockStep(delta, theta, cert, peer, request.sequence))
-        actions.append(SyncResult(True, peer, role, theta, cert))
+            actions.append(AdjustClock(delta, "cooperative", theta, peer))
+        actions.append(SyncOutcome(True, peer, role, theta, cert))
         if role == "responder" and self.state is not State.IDLE:
             self.disarm(0.0)  # synchronised: our own pending request is moot
         return actions
@@ -358,4 +312,4 @@ class CooperativeSync:
         peer = self._sent.receiver_id if self._sent else self.peer
         self._fire(Event.TIMEOUT)
         self._sent, self._deadline = None, None
-        return [SyncResult(False, peer, "initiator", reason="no reply")]
+        return [SyncOutcome(False, peer, "initiator", reason="no reply")]

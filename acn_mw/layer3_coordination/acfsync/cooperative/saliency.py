@@ -112,9 +112,12 @@ def kl_divergence(counts_t: np.ndarray, counts_prev: np.ndarray, pseudo_count: f
 class SaliencyMeter:
     """The saliency core of one camera (Alg. 10 l. 1–14): feed it every captured frame."""
 
-    def __init__(self, config: SyncSection, now: float, listening: bool = False):
+    def __init__(self, config: SyncSection, now: float, listening: bool = False,
+                 log: logging.Logger | logging.LoggerAdapter = log):
         """``listening``: start Listening (a camera known to stand still, e.g. a video file's);
-        otherwise the camera starts Moving and listens after ``listen_after_s`` of calm."""
+        otherwise the camera starts Moving and listens after ``listen_after_s`` of calm. ``log``:
+        the camera's log (its records name the camera); offline tools keep the module's."""
+        self.log = log
         self.config = config
         self.curve = SaliencyCurve(config.history_frames)
         self.state = MotionState.LISTENING if listening else MotionState.MOVING
@@ -198,9 +201,9 @@ class SaliencyMeter:
     def _update_state(self, now: float, moving: bool) -> None:
         if moving:
             if self.state is MotionState.LISTENING:
-                log.debug("saliency: Moving at %.3f", now)
+                self.log.debug("saliency: Moving at %.3f", now)
             self.state = MotionState.MOVING
             self._calm_since = now
         elif self.state is MotionState.MOVING and now - self._calm_since >= self.config.listen_after_s:
-            log.debug("saliency: Listening at %.3f", now)
+            self.log.debug("saliency: Listening at %.3f", now)
             self.state = MotionState.LISTENING

@@ -1,0 +1,290 @@
+"""The camera core: one camera's layers 1–3 wired together, with one input door (DESIGN.md §3).
+
+It is the composition root that both drivers run — the daemon (:mod:`acn_mw.node`) over
+Zenoh, the actuator socket and the host's clock, and the discrete-event simulator
+(:mod:`acn_mw.sim.simulation`) over its virtual network and plant — the very same object,
+driven the same way, as aioquic's ``QuicConnection``::
+
+    core.start(now)
+    core.receive(now, channel, sender, data)    # bytes heard on a channel (DESIGN.md §5)
+    core.neighbour_left(now, node_id)           # a liveliness token withdrawn
+    core.drive_state(now, x, y, vx, vy, orientation_deg)
+    core.arrived(now, move_id)                  # the drive reached the pose of MoveTo(move_id)
+    core.capture_result(now, target_id, success)
+    core.frame(now, image)                      # a camera frame exposed at local time now
+    core.handle_timer(now)                      # when now >= core.get_timer()
+    for action in core.drain_actions(now): execute(action)
+
+``now`` is always local-clock seconds (DESIGN.md §6). Layer 1 lives here: received bytes are
+decoded (:data:`~acn_mw.layer1_comm.channels.DECODERS`; bad bytes are counted per channel and
+logged once per sender, never raised); a heartbeat or ENRA update whose payload names another
+sender than its key is dropped and counted; messages from a known neighbour beyond the
+transmission range are dropped and counted (§5); heartbeats fill the neighbourhood cache
+(Alg. 1); outgoing heartbeats, TIMs and ENRA updates go through the transport manager's
+message bag and come out as :class:`~acn_mw.layer1_comm.channels.Transmit` (bytes for a
+channel). Layer 3 is the :class:`~acn_mw.layer3_coordination.reconfiguration.ReconfigurationManager`.
+
+Actions out: ``Transmit``, and from layer 3 ``MoveTo``, ``Stop``, ``Capture``, ``CaptureDone``,
+``ListenSync``, ``AdjustClock``, ``SetClockRate``; from here ``CenterMoved`` (listen where the
+center of movement now is), ``NeighbourFound`` and ``NeighbourLost`` (for the driver's log).
+
+Sans-IO: no clock, no sockets, no randomness.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass
+
+from acn_mw.config.node import NodeConfig
+from acn_mw.layer1_comm.channels import (
+    CENTER_OF_MOVEMENT,
+    DECODERS,
+    HEARTBEAT,
+    SYNC,
+    TARGET_REQUEST,
+    TIM_CAMERA,
+    Transmit,
+    channel_of,
+)
+from acn_mw.layer1_comm.messages import CenterOfMovementUpdate
+from acn_mw.layer1_comm.neighborhood import NeighborhoodCache
+from acn_mw.layer1_comm.transport import TransportManager
+from acn_mw.layer1_comm.wire import DecodeError, EncodeError, Heartbeat, timestamp_ms, to_cdeg
+from acn_mw.layer3_coordination.actions import Action, Send, SendSync
+from acn_mw.layer3_coordination.reconfiguration import ReconfigurationManager
+from acn_mw.layer3_coordination.states import State
+from acn_mw.logs import CameraLog, camera_log
+
+
+@dataclass(frozen=True, slots=True)
+class CenterMoved:
+    """ENRA moved the center of movement (Alg. 7 l. 34): listen where the camera now is."""
+
+    x: float
+    y: float
+
+
+@dataclass(frozen=True, slots=True)
+class NeighbourFound:
+    """A camera was heard within transmission range for the first time (or again)."""
+
+    node_id: int
+
+
+@dataclass(frozen=True, slots=True)
+class NeighbourLost:
+    """A neighbour is gone: its liveliness token was withdrawn (``left``) or its TTL ran out."""
+
+    node_id: int
+    why: str
+
+
+class CameraCore:
+    def __init__(self, cfg: NodeConfig, log: CameraLog | None = None):
+        self.cfg = cfg
+        self.node_id = cfg.id
+        self.log = log or camera_log("acn.camera", cfg.id)
+        self.transmission_range = cfg.network_reach.transmission_range_m
+        self.neighbours = NeighborhoodCache(cfg.timers.ttl_s)
+        self.transport = TransportManager(cfg.timers.heartbeat_s, cfg.timers.bag_flush_s,
+                                          cfg.timers.ttl_s / 2, self._heartbeat)
+        self.layer3 = ReconfigurationManager(cfg, self.neighbours, self.log)
+        self.x, self.y = cfg.actuation.center
+        self.orientation_deg = 0.0
+        self.received: Counter[str] = Counter()
+        self.decode_errors: Counter[str] = Counter()
+        self.dropped: Counter[str] = Counter()
+        """Messages decoded but not used, by reason: out_of_range, sender_mismatch, disabled, unsendable."""
+        self._logged_bad: set[tuple[str, int | None]] = set()
+        self._message_id = 0
+        self._expire_at: float | None = None
+        self._out: list[Action] = []
+
+    # --- what the drivers read ---------------------------------------------------------
+
+    @property
+    def state(self) -> State:
+        return self.layer3.state
+
+    @property
+    def center(self) -> tuple[float, float]:
+        return self.layer3.center
+
+    @property
+    def clock_task(self):
+        """The clock task (ACFSync), or None for a camera without frames."""
+        return self.layer3.clock_task
+
+    @property
+    def perceiver_id(self) -> int:
+        """The perceiver this camera listens to: the one nearest its center of movement (§3.2)."""
+        if not self.cfg.perceivers:
+            return self.node_id
+        cx, cy = self.center
+        return min(self.cfg.perceivers,
+                   key=lambda p: ((p.position[0] - cx) ** 2 + (p.position[1] - cy) ** 2, p.id)).id
+
+    def stats(self) -> dict:
+        """Counters of layer 1's input, for the node's ``--stats`` and the simulator."""
+        return {"received": dict(self.received), "decode_errors": dict(self.decode_errors),
+                "dropped": dict(self.dropped)}
+
+    # --- timers and actions ------------------------------------------------------------
+
+    def start(self, now: float) -> None:
+        self.layer3.start(now)
+        self.transport.start(now)
+        self._expire_at = now + self.cfg.timers.heartbeat_s  # Alg. 1 l. 17 runs with the heartbeat
+
+    def get_timer(self) -> float | None:
+        times = [t for t in (self._expire_at, self.layer3.get_timer(), self.transport.get_timer()) if t is not None]
+        return min(times, default=None)
+
+    def handle_timer(self, now: float) -> None:
+        if self._expire_at is not None and now >= self._expire_at:
+            gone = self.neighbours.expire(now)
+            self._out.extend(NeighbourLost(node_id, "ttl") for node_id in gone)
+            if gone:
+                self.layer3.neighbourhood_changed(now)
+            self._expire_at = now + self.cfg.timers.heartbeat_s
+        center = self.layer3.handle_timer(now)
+        if center is not None:
+            self._center_moved(now, center)
+        self.transport.handle_timer(now)
+
+    def drain_actions(self, now: float) -> list[Action]:
+        """Everything the cores want done as of ``now``; messages pass through the bag."""
+        for action in self.layer3.drain_actions():
+            if isinstance(action, Send):
+                self.transport.queue(now, action.message)
+            elif isinstance(action, SendSync):
+                self._transmit(SYNC, action.message)
+            else:
+                self._out.append(action)
+        for message in self.transport.drain():
+            self._transmit(channel_of(message), message)
+        out, self._out = self._out, []
+        return out
+
+    # --- inputs ------------------------------------------------------------------------
+
+    def receive(self, now: float, channel: str, sender: int | None, data: bytes) -> None:
+        """Bytes heard on ``channel`` (hb, tim, com, tr, sync) from ``sender`` (the id in the key:
+        a camera, or the perceiver for ``tr``)."""
+        try:
+            decode = DECODERS[channel]
+        except KeyError:
+            raise ValueError(f"channel {channel!r} is not one of {', '.join(DECODERS)}") from None
+        self.received[channel] += 1
+        try:
+            message = decode(data)
+        except DecodeError as exc:
+            self.decode_errors[channel] += 1
+            if (channel, sender) not in self._logged_bad:
+                self._logged_bad.add((channel, sender))
+                self.log.warning("dropping a bad %s message from %s: %s (further ones from it are counted only)",
+                                 channel, sender, exc)
+            return
+        if channel == TARGET_REQUEST:
+            self.layer3.target_information(now, message, from_perceiver=True)
+        elif sender == self.node_id:
+            return  # our own broadcast
+        elif channel == HEARTBEAT:
+            self._heartbeat_heard(now, sender, message)
+        elif channel == TIM_CAMERA:
+            if self._sender_in_range(sender):
+                self.neighbours.touch(now, sender)
+                self.layer3.target_information(now, message, from_perceiver=False)
+        elif channel == CENTER_OF_MOVEMENT:
+            if self.layer3.enra is None:
+                self.dropped["disabled"] += 1  # ENRA is off in this network: nobody moves
+            elif self._sender_is(sender, message.sender_id, channel):
+                self.neighbours.on_center_of_movement(now, message)
+        elif channel == SYNC:
+            if self.clock_task is None:
+                self.dropped["disabled"] += 1
+            elif self._sender_is(sender, message.sender_id, channel):
+                self.layer3.sync_message(now, message)
+
+    def neighbour_left(self, now: float, node_id: int) -> None:
+        """The neighbour's liveliness token was withdrawn: forget it at once."""
+        if self.neighbours.remove(node_id):
+            self._out.append(NeighbourLost(node_id, "left"))
+            self.layer3.neighbourhood_changed(now)
+
+    def drive_state(self, now: float, x: float, y: float, vx: float, vy: float, orientation_deg: float) -> None:
+        """The drive's latest state: where the camera is, how it moves, where it looks."""
+        self.x, self.y, self.orientation_deg = x, y, orientation_deg
+        self.layer3.pose(now, x, y, vx, vy, orientation_deg)
+
+    def arrived(self, now: float, move_id: int) -> None:
+        self.layer3.arrived(now, move_id)
+
+    def capture_result(self, now: float, target_id: int, success: bool) -> None:
+        self.layer3.capture_result(now, target_id, success)
+
+    def frame(self, now: float, image) -> None:
+        self.layer3.frame(now, image)
+
+    # --- layer 1 -----------------------------------------------------------------------
+
+    def _heartbeat_heard(self, now: float, sender: int | None, hb: Heartbeat) -> None:
+        if not self._sender_is(sender, hb.sender_id, HEARTBEAT):
+            return
+        if hb.sender_id == self.node_id or not self._in_range(hb.com_x_mm / 1000.0, hb.com_y_mm / 1000.0):
+            return
+        if self.neighbours.on_heartbeat(now, hb):
+            self._out.append(NeighbourFound(hb.sender_id))
+            self.layer3.neighbourhood_changed(now)
+
+    def _sender_is(self, sender: int | None, claimed: int, channel: str) -> bool:
+        """The payload's sender id must be the key's (a camera speaks only for itself)."""
+        if sender is None or claimed == sender:
+            return True
+        self.dropped["sender_mismatch"] += 1
+        if ("mismatch", sender) not in self._logged_bad:
+            self._logged_bad.add(("mismatch", sender))
+            self.log.warning("dropping a %s message on camera %d's key claiming to be from %d", channel, sender,
+                             claimed)
+        return False
+
+    def _in_range(self, x: float, y: float) -> bool:
+        cx, cy = self.center
+        return math.hypot(x - cx, y - cy) <= self.transmission_range
+
+    def _sender_in_range(self, sender_id: int) -> bool:
+        """DESIGN.md §5: drop messages from senders known to be beyond transmission range."""
+        n = self.neighbours.get(sender_id)
+        if n is None or self._in_range(n.com_x, n.com_y):
+            return True
+        self.dropped["out_of_range"] += 1
+        return False
+
+    def _transmit(self, channel: str, message) -> None:
+        try:
+            self._out.append(Transmit(channel, message.encode()))
+        except EncodeError as exc:
+            self.dropped["unsendable"] += 1
+            self.log.warning("%s message not sent: %s", channel, exc)
+
+    def _center_moved(self, now: float, center: tuple[float, float]) -> None:
+        """Alg. 7 l. 34–35: the new center of movement, told to the neighbours at once."""
+        self._out.append(CenterMoved(*center))
+        self.transport.queue(now, CenterOfMovementUpdate(
+            sender_id=self.node_id, timestamp_ms=timestamp_ms(now),
+            com_x_mm=round(center[0] * 1000), com_y_mm=round(center[1] * 1000),
+            actuation_radius_mm=round(self.cfg.actuation.actuation_radius_m * 1000)))
+
+    def _heartbeat(self, now: float) -> Heartbeat:
+        """Alg. 1 l. 16: the 40-byte heartbeat with the camera's current pose and range."""
+        self._message_id = (self._message_id + 1) & 0xFFFFFFFF
+        return Heartbeat(
+            sender_id=self.node_id, message_id=self._message_id, timestamp_ms=timestamp_ms(now),
+            x_mm=round(self.x * 1000), y_mm=round(self.y * 1000), z_mm=0,
+            orientation_cdeg=to_cdeg(self.orientation_deg),
+            span_cdeg=round(self.cfg.camera.span_angle_deg * 100),
+            actuation_radius_mm=round(self.cfg.actuation.actuation_radius_m * 1000),
+            com_x_mm=round(self.center[0] * 1000), com_y_mm=round(self.center[1] * 1000),
+        )

@@ -1,0 +1,49 @@
+"""The channels a camera hears and speaks on, and their messages (DESIGN.md §4–5).
+
+A driver hands the camera core every message it receives as **bytes** with the channel it
+came on and the sender's id from the key (aioquic's ``receive_datagram(data, addr, now)``);
+the core decodes them itself (:data:`DECODERS`) so the daemon and the simulator exercise the
+same wire formats and count malformed input the same way. What the core wants sent comes out
+as :class:`Transmit` — bytes for a channel — which the daemon puts on its Zenoh publisher of
+that channel and the simulator delivers through its virtual network.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from acn_mw.layer1_comm.messages import CenterOfMovementUpdate
+from acn_mw.layer1_comm.sync_messages import SyncReply, SyncRequest, decode_sync
+from acn_mw.layer1_comm.wire import TIM, Heartbeat
+
+HEARTBEAT, TIM_CAMERA, CENTER_OF_MOVEMENT, TARGET_REQUEST, SYNC = "hb", "tim", "com", "tr", "sync"
+CAMERA_TO_CAMERA = (HEARTBEAT, TIM_CAMERA, CENTER_OF_MOVEMENT)
+"""The one-hop broadcast channels, keyed by the sender's cell (``acn/<net>/<ch>/<cell>/<id>``)."""
+CHANNELS = (*CAMERA_TO_CAMERA, TARGET_REQUEST, SYNC)
+
+Message = Heartbeat | TIM | CenterOfMovementUpdate | SyncRequest | SyncReply
+
+DECODERS: dict[str, Callable[[bytes], Message]] = {
+    HEARTBEAT: Heartbeat.decode,
+    TIM_CAMERA: TIM.decode,
+    CENTER_OF_MOVEMENT: CenterOfMovementUpdate.decode,
+    TARGET_REQUEST: TIM.decode,
+    SYNC: decode_sync,
+}
+"""Bytes → message for each channel; each raises only ``DecodeError``."""
+
+
+def channel_of(message: Heartbeat | TIM | CenterOfMovementUpdate) -> str:
+    """The camera-to-camera channel a message of the camera goes out on."""
+    if isinstance(message, Heartbeat):
+        return HEARTBEAT
+    return TIM_CAMERA if isinstance(message, TIM) else CENTER_OF_MOVEMENT
+
+
+@dataclass(frozen=True, slots=True)
+class Transmit:
+    """Send ``data`` on ``channel`` (a camera-to-camera broadcast, or the camera's sync key)."""
+
+    channel: str
+    data: bytes
