@@ -14,6 +14,7 @@ from pydantic import Field, field_validator, model_validator
 
 from acn_mw.config.base import Strict
 from acn_mw.config.acfsync import AcfsyncSection
+from acn_mw.config.tls import TlsSection, tls_endpoint_problem
 
 NAME_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
 """Network names become one Zenoh key chunk: no ``/``, ``*``, ``$``, ``?`` or ``#``."""
@@ -34,6 +35,9 @@ class ZenohSection(Strict):
     )
     listen: list[str] = Field(default_factory=list, description="endpoints to listen on (peer mode)", max_length=64)
     multicast_scouting: bool = Field(False, description="UDP multicast discovery; off on loopback")
+    tls: TlsSection | None = Field(
+        None, description="[zenoh.tls]: mutual TLS with the network's certificates (DESIGN.md §12); "
+                          "every endpoint is then tls/HOST:PORT")
 
     @field_validator("connect", "listen")
     @classmethod
@@ -42,6 +46,13 @@ class ZenohSection(Strict):
             if not ENDPOINT.match(endpoint):
                 raise ValueError(f"{endpoint!r} is not a Zenoh endpoint like tcp/127.0.0.1:7447")
         return value
+
+    @model_validator(mode="after")
+    def _tls_endpoints(self) -> "ZenohSection":
+        problem = tls_endpoint_problem(self.connect + self.listen, self.tls is not None)
+        if problem:
+            raise ValueError(problem if self.tls else f"{problem}: add a [zenoh.tls] table (ca, certificate, key)")
+        return self
 
 
 class ActuationSection(Strict):

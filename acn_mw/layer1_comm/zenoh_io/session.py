@@ -1,8 +1,11 @@
 """Opening Zenoh sessions the way DESIGN.md §2 says: a router, or clients/peers of it.
 
 Multicast scouting is off unless asked for, so a network on loopback finds exactly the
-endpoints it was given and never a stranger's router. ``wait_for_tcp`` lets a launcher know a
-router is up before it starts the processes that connect to it.
+endpoints it was given and never a stranger's router. With ``[zenoh.tls]`` the links are
+Zenoh's TLS with mutual authentication, and a router may enforce an access control list
+(:mod:`.acl`) on the common names of its clients' certificates (DESIGN.md §12).
+``wait_for_tcp`` lets a launcher know a router is up before it starts the processes that
+connect to it.
 """
 
 from __future__ import annotations
@@ -10,30 +13,61 @@ from __future__ import annotations
 import json
 import socket
 import time
+from pathlib import Path
 
 import zenoh
 
 from acn_mw.config.node import ZenohSection
+from acn_mw.config.tls import TlsSection
+
+
+def zenoh_config_dict(mode: str, listen: list[str] = (), connect: list[str] = (), multicast_scouting: bool = False,
+                      shared_memory: bool | None = None, tls: TlsSection | None = None,
+                      access_control: dict | None = None) -> dict:
+    """The Zenoh configuration (its JSON5 schema, Zenoh ≥ 1.0) of one session, as a dict.
+
+    ``shared_memory``: force Zenoh's shared-memory transport on or off (None: its default);
+    ``tls``: ``transport/link/tls``, the device's certificate serving both the listening and
+    the connecting side; ``access_control``: a router's ACL (:func:`.acl.network_acl`)."""
+    conf: dict = {"mode": mode, "scouting": {"multicast": {"enabled": bool(multicast_scouting)}}}
+    if listen:
+        conf["listen"] = {"endpoints": list(listen)}
+    if connect:
+        conf["connect"] = {"endpoints": list(connect)}
+    transport: dict = {}
+    if shared_memory is not None:
+        transport["shared_memory"] = {"enabled": shared_memory}
+    if tls is not None:
+        link_tls = {"root_ca_certificate": _absolute(tls.ca), "enable_mtls": tls.mutual,
+                    "verify_name_on_connect": tls.verify_name, "close_link_on_expiration": tls.close_on_expiry}
+        if tls.certificate is not None:
+            certificate, key = _absolute(tls.certificate), _absolute(tls.key)
+            link_tls |= {"listen_certificate": certificate, "listen_private_key": key,
+                         "connect_certificate": certificate, "connect_private_key": key}
+        transport["link"] = {"tls": link_tls}
+    if transport:
+        conf["transport"] = transport
+    if access_control is not None:
+        conf["access_control"] = access_control
+    return conf
 
 
 def zenoh_config(mode: str, listen: list[str] = (), connect: list[str] = (), multicast_scouting: bool = False,
-                 shared_memory: bool | None = None) -> zenoh.Config:
-    """``shared_memory``: force Zenoh's shared-memory transport on or off (None: its default)."""
-    conf = zenoh.Config()
-    if shared_memory is not None:
-        conf.insert_json5("transport/shared_memory/enabled", json.dumps(shared_memory))
-    conf.insert_json5("mode", json.dumps(mode))
-    if listen:
-        conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
-    if connect:
-        conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
-    conf.insert_json5("scouting/multicast/enabled", json.dumps(bool(multicast_scouting)))
-    return conf
+                 shared_memory: bool | None = None, tls: TlsSection | None = None,
+                 access_control: dict | None = None) -> zenoh.Config:
+    """:func:`zenoh_config_dict` as a ``zenoh.Config``; ``zenoh.ZError`` names what Zenoh refuses."""
+    return zenoh.Config.from_json5(json.dumps(zenoh_config_dict(
+        mode, listen, connect, multicast_scouting, shared_memory, tls, access_control)))
 
 
 def open_session(section: ZenohSection) -> zenoh.Session:
     """A node's or the world's session, from its ``[zenoh]`` config section."""
-    return zenoh.open(zenoh_config(section.mode, section.listen, section.connect, section.multicast_scouting))
+    return zenoh.open(zenoh_config(section.mode, section.listen, section.connect, section.multicast_scouting,
+                                   tls=section.tls))
+
+
+def _absolute(path: str) -> str:
+    return str(Path(path).absolute())
 
 
 def tcp_host_port(endpoint: str) -> tuple[str, int] | None:

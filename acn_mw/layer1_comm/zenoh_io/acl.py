@@ -1,0 +1,158 @@
+"""The router's access control for one network: who may put, subscribe and query on which keys.
+
+DESIGN.md §12 (security). Zenoh's own ACL (the ``access_control`` section of a router's
+config, Zenoh ≥ 1.0), with subjects matched by the common name of the certificate a device
+presented over mutual TLS (:mod:`.certs`). Default deny: a message passes only where a rule
+allows it, for the flow it takes through the router — *ingress* from the device to the router
+(its puts, declarations, queries), *egress* from the router to the device (the samples,
+tokens and queries delivered to it). A rule's key expression must *include* the key of the
+message (for a subscription: the subscribed expression), so a camera may subscribe to
+``acn/<net>/hb/1_1/*`` (included by ``acn/<net>/hb/*/*``) but not to ``acn/<net>/**``.
+
+Roles (keys of DESIGN.md §5):
+
+- camera ``cam-<id>`` puts only on keys that carry its own id — ``hb|tim|com/*/<id>``,
+  ``sync/<id>``, ``capture/<id>``, ``cam/<id>/frame`` — and holds only the liveliness token
+  ``node/<id>/alive``; it hears every camera channel, the perceivers, the sync keys, its own
+  frames and the liveliness of the others, and may ask the plant's judgement on
+  ``capture/<id>`` (a query, and its reply);
+- perceiver ``perceiver-<id>`` puts on ``tr/<id>`` and nothing else;
+- the simulated plant (``world``) puts on the perceiver keys it plays, serves the capture
+  queryable, hears the capture reports and the cameras' liveliness;
+- a reader such as ``map`` may subscribe to anything of the network and put nothing;
+- a router ``router-<site>`` (another site linked to this one) passes everything of the
+  network, both ways: each router enforces the rules of the devices connected to it.
+
+A message that only tells a device who listens (a subscriber or queryable declaration the
+router sends it, so that its publisher writes only when someone listens) is allowed on the
+keys the device may put or query, and nowhere else.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Iterable
+from pathlib import Path
+
+from acn_mw.layer1_comm.zenoh_io.certs import camera_name, perceiver_name, router_name
+
+ALL_MESSAGES = ("put", "delete", "declare_subscriber", "query", "reply", "declare_queryable",
+                "liveliness_token", "liveliness_query", "declare_liveliness_subscriber")
+
+Grant = tuple[str, str, tuple[str, ...], tuple[str, ...]]
+"""(label, flow, messages, key expressions relative to ``acn/<net>/``, ``{id}`` the device's id)."""
+
+_LIVELINESS_WATCH: tuple[Grant, ...] = (
+    ("alive-watch", "ingress", ("declare_liveliness_subscriber", "liveliness_query"), ("node/*/alive",)),
+    ("alive-hear", "egress", ("liveliness_token",), ("node/*/alive",)),
+)
+
+CAMERA_OWN: tuple[Grant, ...] = (
+    ("put", "ingress", ("put",),
+     ("hb/*/{id}", "tim/*/{id}", "com/*/{id}", "sync/{id}", "capture/{id}", "cam/{id}/frame")),
+    ("alive", "ingress", ("liveliness_token",), ("node/{id}/alive",)),
+    ("judge-ask", "ingress", ("query",), ("capture/{id}",)),
+    ("judge-answer", "egress", ("reply",), ("capture/{id}",)),
+    ("frames-sub", "ingress", ("declare_subscriber",), ("cam/{id}/frame",)),
+    ("frames-hear", "egress", ("put",), ("cam/{id}/frame",)),
+)
+_LISTENERS: tuple[Grant, ...] = (("listeners", "egress", ("declare_subscriber",), ("**",)),)
+
+CAMERA_SHARED: tuple[Grant, ...] = (
+    ("sub", "ingress", ("declare_subscriber",), ("hb/*/*", "tim/*/*", "com/*/*", "tr/*", "sync/*")),
+    ("hear", "egress", ("put",), ("hb/*/*", "tim/*/*", "com/*/*", "tr/*", "sync/*")),
+) + _LIVELINESS_WATCH + _LISTENERS
+PERCEIVER_OWN: tuple[Grant, ...] = (("put", "ingress", ("put",), ("tr/{id}",)),)
+WORLD: tuple[Grant, ...] = (
+    ("capture-serve", "ingress", ("declare_queryable", "reply"), ("capture/*",)),
+    ("capture-asked", "egress", ("query",), ("capture/*",)),
+    ("capture-sub", "ingress", ("declare_subscriber",), ("capture/*",)),
+    ("capture-hear", "egress", ("put",), ("capture/*",)),
+) + _LIVELINESS_WATCH + _LISTENERS
+READER: tuple[Grant, ...] = (
+    ("sub", "ingress", ("declare_subscriber",), ("**",)),
+    ("hear", "egress", ("put",), ("**",)),
+) + _LIVELINESS_WATCH
+
+
+def network_acl(net: str, cameras: Iterable[int] = (), perceivers: Iterable[int] = (), *,
+                world: str | None = None, world_perceivers: Iterable[int] | None = None,
+                readers: Iterable[str] = (), sites: Iterable[str] = ()) -> dict:
+    """Zenoh's ``access_control`` object for network ``net``: ``enabled``, default deny, rules,
+    subjects (by certificate CN) and policies.
+
+    ``world``: the CN of the simulated plant, which plays the perceivers ``world_perceivers``
+    (default: ``perceivers``); ``readers``: CNs of read-only clients; ``sites``: the routers
+    whose links pass everything."""
+    cameras, perceivers = sorted(set(cameras)), sorted(set(perceivers))
+    acl = _Builder(net)
+    if cameras:
+        acl.grant("camera", [camera_name(k) for k in cameras], CAMERA_SHARED)
+    for k in cameras:
+        acl.grant(camera_name(k), [camera_name(k)], CAMERA_OWN, k)
+    if perceivers:
+        acl.grant("perceiver", [perceiver_name(p) for p in perceivers], _LISTENERS)
+    for p in perceivers:
+        acl.grant(perceiver_name(p), [perceiver_name(p)], PERCEIVER_OWN, p)
+    if world is not None:
+        played = perceivers if world_perceivers is None else sorted(set(world_perceivers))
+        grants = WORLD
+        if played:
+            grants += (("perceive", "ingress", ("put",), tuple(f"tr/{p}" for p in played)),)
+        acl.grant(world, [world], grants)
+    readers = list(dict.fromkeys(readers))
+    if readers:
+        acl.grant("reader", readers, READER)
+    sites = list(dict.fromkeys(sites))
+    if sites:
+        acl.grant("router", [router_name(s) for s in sites],
+                  (("all", "ingress", ALL_MESSAGES, ("**",)), ("all-out", "egress", ALL_MESSAGES, ("**",))))
+    return {"enabled": True, "default_permission": "deny", "rules": acl.rules, "subjects": acl.subjects,
+            "policies": acl.policies}
+
+
+def write_acl(path: str | Path, acl: dict) -> Path:
+    """Write an ``access_control`` object as JSON (valid JSON5, what Zenoh's config reads), atomically."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            json.dump(acl, f, indent=1)
+            f.write("\n")
+            os.fchmod(f.fileno(), 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+    return path
+
+
+class _Builder:
+    """Collects rules, one subject per CN, and one policy per group of grants."""
+
+    def __init__(self, net: str):
+        self.net = net
+        self.rules: list[dict] = []
+        self.subjects: list[dict] = []
+        self.policies: list[dict] = []
+        self._subject_ids: dict[str, str] = {}
+
+    def grant(self, group: str, names: list[str], grants: Iterable[Grant], device_id: int | None = None) -> None:
+        if any(p["id"] == group for p in self.policies):
+            raise ValueError(f"{group!r} names both a device and a group of devices")
+        rule_ids = []
+        for label, flow, messages, exprs in grants:
+            rule_id = f"{group}-{label}"
+            keys = [f"acn/{self.net}/" + e.format(id=device_id) for e in exprs]
+            self.rules.append({"id": rule_id, "messages": list(messages), "flows": [flow],
+                               "permission": "allow", "key_exprs": keys})
+            rule_ids.append(rule_id)
+        self.policies.append({"id": group, "rules": rule_ids, "subjects": [self._subject(n) for n in names]})
+
+    def _subject(self, name: str) -> str:
+        if name not in self._subject_ids:
+            self._subject_ids[name] = f"cn-{name}"
+            self.subjects.append({"id": f"cn-{name}", "cert_common_names": [name]})
+        return self._subject_ids[name]
