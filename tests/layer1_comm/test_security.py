@@ -9,6 +9,7 @@ forged one would have been delivered before it.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import stat
@@ -221,7 +222,7 @@ def test_tls_section_becomes_zenohs_link_settings(pki):
 def test_acl_patterns_include_the_keys_the_code_uses():
     """Each key a camera puts on (keys.py) is allowed for it and for no other camera."""
     acl = network_acl(NET, [3, 4], [0], world="world")
-    zenoh.Config.from_json5(f'{{"access_control": {__import__("json").dumps(acl)}}}')
+    zenoh.Config.from_json5(json.dumps({"access_control": acl}))
 
     def allowed(cn: str, message: str, flow: str, key: str) -> bool:
         policies = [p for p in acl["policies"] if f"cn-{cn}" in p["subjects"]]
@@ -426,3 +427,11 @@ def test_acn_router_prints_a_config_zenoh_accepts(pki, capsys):
     conf = zenoh.Config.from_json5(text)
     assert conf.get_json("listen/endpoints") == '["tls/127.0.0.1:7447"]'
     assert '"enabled":true' in conf.get_json("access_control").replace(" ", "")
+
+
+def test_the_example_in_deploy_secure_is_what_the_code_writes():
+    folder = Path(__file__).resolve().parents[2] / "deploy" / "secure"
+    acl = json.loads((folder / "acl.json").read_text())
+    assert acl == network_acl("acn", range(9), range(9), world="world", readers=["map"], sites=["site-a"])
+    router = zenoh.Config.from_json5((folder / "router.json5").read_text())
+    assert json.loads(router.get_json("access_control"))["policies"] == acl["policies"]

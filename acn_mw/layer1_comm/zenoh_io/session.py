@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import socket
 import time
-from pathlib import Path
 
 import zenoh
 
@@ -28,7 +27,8 @@ def zenoh_config_dict(mode: str, listen: list[str] = (), connect: list[str] = ()
 
     ``shared_memory``: force Zenoh's shared-memory transport on or off (None: its default);
     ``tls``: ``transport/link/tls``, the device's certificate serving both the listening and
-    the connecting side; ``access_control``: a router's ACL (:func:`.acl.network_acl`)."""
+    the connecting side (paths as given: Zenoh reads them from the working directory);
+    ``access_control``: a router's ACL (:func:`.acl.network_acl`)."""
     conf: dict = {"mode": mode, "scouting": {"multicast": {"enabled": bool(multicast_scouting)}}}
     if listen:
         conf["listen"] = {"endpoints": list(listen)}
@@ -38,12 +38,11 @@ def zenoh_config_dict(mode: str, listen: list[str] = (), connect: list[str] = ()
     if shared_memory is not None:
         transport["shared_memory"] = {"enabled": shared_memory}
     if tls is not None:
-        link_tls = {"root_ca_certificate": _absolute(tls.ca), "enable_mtls": tls.mutual,
+        link_tls = {"root_ca_certificate": tls.ca, "enable_mtls": tls.mutual,
                     "verify_name_on_connect": tls.verify_name, "close_link_on_expiration": tls.close_on_expiry}
         if tls.certificate is not None:
-            certificate, key = _absolute(tls.certificate), _absolute(tls.key)
-            link_tls |= {"listen_certificate": certificate, "listen_private_key": key,
-                         "connect_certificate": certificate, "connect_private_key": key}
+            link_tls |= {"listen_certificate": tls.certificate, "listen_private_key": tls.key,
+                         "connect_certificate": tls.certificate, "connect_private_key": tls.key}
         transport["link"] = {"tls": link_tls}
     if transport:
         conf["transport"] = transport
@@ -64,10 +63,6 @@ def open_session(section: ZenohSection) -> zenoh.Session:
     """A node's or the world's session, from its ``[zenoh]`` config section."""
     return zenoh.open(zenoh_config(section.mode, section.listen, section.connect, section.multicast_scouting,
                                    tls=section.tls))
-
-
-def _absolute(path: str) -> str:
-    return str(Path(path).absolute())
 
 
 def tcp_host_port(endpoint: str) -> tuple[str, int] | None:
