@@ -79,7 +79,11 @@ def run(args: argparse.Namespace) -> int:
                               world=WORLD if WORLD in clients else None,
                               readers=[c for c in clients if c != WORLD], sites=parsed["--routers"])
             written.append(write_acl(f"{args.out}/acl.json", acl))
-    except (ValueError, OSError) as exc:
+    except FileExistsError as exc:
+        return fail(str(exc), 1)
+    except OSError as exc:
+        return fail(f"cannot write in {args.out}: {exc.strerror or exc}", 1)
+    except ValueError as exc:
         return fail(str(exc), 1)
     if args.json:
         print(json.dumps({"out": args.out, "files": [str(p) for p in written]}))

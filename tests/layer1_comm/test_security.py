@@ -435,3 +435,28 @@ def test_the_example_in_deploy_secure_is_what_the_code_writes():
     assert acl == network_acl("acn", range(9), range(9), world="world", readers=["map"], sites=["site-a"])
     router = zenoh.Config.from_json5((folder / "router.json5").read_text())
     assert json.loads(router.get_json("access_control"))["policies"] == acl["policies"]
+
+
+def test_a_local_secure_network_runs_with_what_prepare_local_writes(tmp_path, client):
+    from acn_mw.layer1_comm.zenoh_io.secure import prepare_local
+
+    net = prepare_local(tmp_path / "certs", NET, range(2))
+    ca = (tmp_path / "certs" / "ca.pem").read_bytes()
+    assert prepare_local(tmp_path / "certs", NET, range(2)) == net  # run again: the same CA
+    assert (tmp_path / "certs" / "ca.pem").read_bytes() == ca
+    flags = net.router_flags()
+    endpoint = f"tls/127.0.0.1:{free_tcp_port()}"
+    acl = json.loads(Path(flags[flags.index("--acl") + 1]).read_text())
+    router_session = zenoh.open(zenoh_config("router", listen=[endpoint], tls=net.tls(net.router),
+                                             access_control=acl))
+    try:
+        inbox = Inbox()
+        cam0 = client(endpoint, net.tls("cam-0"))
+        sub = cam0.declare_subscriber(keys.perceiver_key(NET, 1), inbox)
+        plant = publisher(client(endpoint, net.tls("world")), keys.perceiver_key(NET, 1))
+        assert wait_matching(plant)
+        plant.put(TIM(1, 0xFFFFFFFF, 0, 0, 0, 0, 0, 0, 0).encode())
+        assert inbox.wait_for(keys.perceiver_key(NET, 1))
+        sub.undeclare()
+    finally:
+        router_session.close()
