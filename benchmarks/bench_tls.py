@@ -54,7 +54,7 @@ def start_router(mode: str, pki: Path) -> tuple[subprocess.Popen, str]:
     if mode == "tls+acl":
         cmd += ["--acl", str(pki / "acl.json")]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
-    if not wait_for_tcp(f"tcp/127.0.0.1:{port}", 30.0):
+    if not wait_for_tcp(endpoint, 30.0):
         proc.kill()
         raise RuntimeError(f"router for {mode} did not come up")
     return proc, endpoint

@@ -385,7 +385,7 @@ def test_acn_router_process_admits_only_the_networks_devices(pki, stranger_pki, 
     proc = subprocess.Popen([sys.executable, "-m", "acn_mw", "router", "--listen", endpoint, "--certs", str(pki),
                              "--acl", str(pki / "acl.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
-        assert wait_for_tcp(f"tcp/127.0.0.1:{port}", 20.0)
+        assert wait_for_tcp(endpoint, 20.0)
         inbox = Inbox()
         cam4 = client(endpoint, tls_of(pki, "cam-4"))
         sub = cam4.declare_subscriber(keys.camera_subscriptions(NET, "tim", CELL)[4], inbox)

@@ -66,8 +66,9 @@ def open_session(section: ZenohSection) -> zenoh.Session:
 
 
 def tcp_host_port(endpoint: str) -> tuple[str, int] | None:
-    """``tcp/HOST:PORT`` → (HOST, PORT); None for other protocols."""
-    if not endpoint.startswith("tcp/"):
+    """``tcp/HOST:PORT`` or ``tls/HOST:PORT`` (TLS runs over TCP) → (HOST, PORT); None for other
+    protocols."""
+    if not endpoint.startswith(("tcp/", "tls/")):
         return None
     host, _, port = endpoint[4:].rpartition(":")
     try:
@@ -77,7 +78,8 @@ def tcp_host_port(endpoint: str) -> tuple[str, int] | None:
 
 
 def wait_for_tcp(endpoint: str, timeout_s: float) -> bool:
-    """Whether something accepts connections at a ``tcp/`` endpoint within ``timeout_s``."""
+    """Whether something accepts TCP connections at a ``tcp/`` or ``tls/`` endpoint within
+    ``timeout_s`` (for a ``tls/`` one: the socket only, no handshake)."""
     target = tcp_host_port(endpoint)
     if target is None:
         return True
