@@ -23,9 +23,13 @@ Roles (keys of DESIGN.md §5):
 - a router ``router-<site>`` (another site linked to this one) passes everything of the
   network, both ways: each router enforces the rules of the devices connected to it.
 
-A message that only tells a device who listens (a subscriber or queryable declaration the
-router sends it, so that its publisher writes only when someone listens) is allowed on the
-keys the device may put or query, and nowhere else.
+A device that puts is also told who listens: the router sends it the subscriber
+declarations that match its publishers (egress ``declare_subscriber``), without which a Zenoh
+publisher sends nothing. The router passes on the subscriber's own expression
+(``acn/<net>/hb/1_1/*``, a reader's ``acn/<net>/**``), not the publisher's key, so this is
+allowed on all of ``acn/<net>/**``: it tells which expressions are listened to, never what
+is said on them. Queries need no such grant (a ``get`` is sent whether or not a queryable
+was declared).
 """
 
 from __future__ import annotations
