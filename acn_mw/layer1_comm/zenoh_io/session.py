@@ -1,8 +1,11 @@
 """Opening Zenoh sessions the way DESIGN.md §2 says: a router, or clients/peers of it.
 
 Multicast scouting is off unless asked for, so a network on loopback finds exactly the
-endpoints it was given and never a stranger's router. ``wait_for_tcp`` lets a launcher know a
-router is up before it starts the processes that connect to it.
+endpoints it was given and never a stranger's router. With ``[zenoh.tls]`` the links are
+Zenoh's TLS with mutual authentication, and a router may enforce an access control list
+(:mod:`.acl`) on the common names of its clients' certificates (DESIGN.md §12).
+``wait_for_tcp`` lets a launcher know a router is up before it starts the processes that
+connect to it.
 """
 
 from __future__ import annotations
@@ -14,31 +17,58 @@ import time
 import zenoh
 
 from acn_mw.config.node import ZenohSection
+from acn_mw.config.tls import TlsSection
+
+
+def zenoh_config_dict(mode: str, listen: list[str] = (), connect: list[str] = (), multicast_scouting: bool = False,
+                      shared_memory: bool | None = None, tls: TlsSection | None = None,
+                      access_control: dict | None = None) -> dict:
+    """The Zenoh configuration (its JSON5 schema, Zenoh ≥ 1.0) of one session, as a dict.
+
+    ``shared_memory``: force Zenoh's shared-memory transport on or off (None: its default);
+    ``tls``: ``transport/link/tls``, the device's certificate serving both the listening and
+    the connecting side (paths as given: Zenoh reads them from the working directory);
+    ``access_control``: a router's ACL (:func:`.acl.network_acl`)."""
+    conf: dict = {"mode": mode, "scouting": {"multicast": {"enabled": bool(multicast_scouting)}}}
+    if listen:
+        conf["listen"] = {"endpoints": list(listen)}
+    if connect:
+        conf["connect"] = {"endpoints": list(connect)}
+    transport: dict = {}
+    if shared_memory is not None:
+        transport["shared_memory"] = {"enabled": shared_memory}
+    if tls is not None:
+        link_tls = {"root_ca_certificate": tls.ca, "enable_mtls": tls.mutual,
+                    "verify_name_on_connect": tls.verify_name, "close_link_on_expiration": tls.close_on_expiry}
+        if tls.certificate is not None:
+            link_tls |= {"listen_certificate": tls.certificate, "listen_private_key": tls.key,
+                         "connect_certificate": tls.certificate, "connect_private_key": tls.key}
+        transport["link"] = {"tls": link_tls}
+    if transport:
+        conf["transport"] = transport
+    if access_control is not None:
+        conf["access_control"] = access_control
+    return conf
 
 
 def zenoh_config(mode: str, listen: list[str] = (), connect: list[str] = (), multicast_scouting: bool = False,
-                 shared_memory: bool | None = None) -> zenoh.Config:
-    """``shared_memory``: force Zenoh's shared-memory transport on or off (None: its default)."""
-    conf = zenoh.Config()
-    if shared_memory is not None:
-        conf.insert_json5("transport/shared_memory/enabled", json.dumps(shared_memory))
-    conf.insert_json5("mode", json.dumps(mode))
-    if listen:
-        conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
-    if connect:
-        conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
-    conf.insert_json5("scouting/multicast/enabled", json.dumps(bool(multicast_scouting)))
-    return conf
+                 shared_memory: bool | None = None, tls: TlsSection | None = None,
+                 access_control: dict | None = None) -> zenoh.Config:
+    """:func:`zenoh_config_dict` as a ``zenoh.Config``; ``zenoh.ZError`` names what Zenoh refuses."""
+    return zenoh.Config.from_json5(json.dumps(zenoh_config_dict(
+        mode, listen, connect, multicast_scouting, shared_memory, tls, access_control)))
 
 
 def open_session(section: ZenohSection) -> zenoh.Session:
     """A node's or the world's session, from its ``[zenoh]`` config section."""
-    return zenoh.open(zenoh_config(section.mode, section.listen, section.connect, section.multicast_scouting))
+    return zenoh.open(zenoh_config(section.mode, section.listen, section.connect, section.multicast_scouting,
+                                   tls=section.tls))
 
 
 def tcp_host_port(endpoint: str) -> tuple[str, int] | None:
-    """``tcp/HOST:PORT`` → (HOST, PORT); None for other protocols."""
-    if not endpoint.startswith("tcp/"):
+    """``tcp/HOST:PORT`` or ``tls/HOST:PORT`` (TLS runs over TCP) → (HOST, PORT); None for other
+    protocols."""
+    if not endpoint.startswith(("tcp/", "tls/")):
         return None
     host, _, port = endpoint[4:].rpartition(":")
     try:
@@ -48,7 +78,8 @@ def tcp_host_port(endpoint: str) -> tuple[str, int] | None:
 
 
 def wait_for_tcp(endpoint: str, timeout_s: float) -> bool:
-    """Whether something accepts connections at a ``tcp/`` endpoint within ``timeout_s``."""
+    """Whether something accepts TCP connections at a ``tcp/`` or ``tls/`` endpoint within
+    ``timeout_s`` (for a ``tls/`` one: the socket only, no handshake)."""
     target = tcp_host_port(endpoint)
     if target is None:
         return True
