@@ -19,6 +19,8 @@ COMMANDS: dict[str, tuple] = {
                  "report"),
     "world": ("world", "run the simulated plant: targets, perceivers, camera drives, capture judgement, the report"),
     "router": ("router", "run a Zenoh router (default: listen on tcp/127.0.0.1:7447, multicast scouting off)"),
+    "map": ("map", "serve a live map of the network in a browser: cameras, fields of view, targets and their tracks, "
+                   "captures, over a websocket"),
     "sim": ("sim", "run one discrete-event simulation and print (or write) the report"),
     "sweep": ("sweep", "run an experiment of the thesis's evaluation: CSV + PNG + markdown beside its figure"),
     "config": ("config", "validate a config file, or generate the configs of an n×n network"),
