@@ -4,6 +4,7 @@ Writes the configs of the scenario's n×n grid into a work directory, starts ``a
 ``acn world`` and one ``acn-node`` per camera as separate OS processes, waits for the world
 to finish the scenario, stops the nodes and the router, and prints the report (DESIGN.md §8,
 plus ``faults``: what each node's Layer 1 received and dropped by the injected loss).
+With ``--map`` it also starts ``acn map`` on a free loopback port and prints the page's URL.
 
 Every child gets SIGTERM if ``acn up`` dies (Linux parent-death signal), and ``acn up``
 itself stops them all on Ctrl-C, on a child that exits early, and on a failed start — saying
@@ -46,6 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     parser.add_argument("--trace-latency", action="store_true",
                         help="nodes record camera-to-camera delivery latency in their stats (benchmarks/bench_live.py)")
+    parser.add_argument("--map", action="store_true",
+                        help="also start acn map beside the network and print its URL (http://127.0.0.1:PORT/)")
 
 
 def _die_with_parent() -> None:
@@ -151,6 +154,15 @@ def run(args: argparse.Namespace) -> int:
         children.append(router_proc)
         if not wait_for_tcp(router, 15.0) or not router_proc.alive():
             return _fail(children, router_proc, "the router did not come up")
+        maps: list[Child] = []
+        if args.map:  # the live map: one more child, stopped with the others; the run goes on without it
+            listen = f"127.0.0.1:{free_tcp_port()}"
+            maps.append(Child("map", [python, "-m", "acn_mw", "map", "--router", router, "--network", args.network,
+                                      "--listen", listen], workdir / "map.log"))
+            children.extend(maps)
+            if not wait_for_tcp(f"tcp/{listen}", 15.0) or not maps[0].alive():
+                return _fail(children, maps[0], "did not come up")
+            print(f"acn up: live map at http://{listen}/", file=sys.stderr, flush=True)
         world = Child("world", [python, "-m", "acn_mw", "world", "--config", str(workdir / "world.toml"),
                                 "--report", str(report_path), "--quiet", "--linger"], workdir / "world.log")
         children.append(world)
@@ -173,6 +185,7 @@ def run(args: argparse.Namespace) -> int:
                 last_shown = elapsed
             time.sleep(0.2)
         codes = _stop(nodes)
+        codes.update(_stop(maps))
         codes.update(_stop([world]))
         codes.update(_stop([router_proc]))
     except KeyboardInterrupt:

@@ -103,3 +103,30 @@ def test_it_hears_a_stranger_camera_and_stops_cleanly_on_sigterm(router):
         proc.wait()
         token.undeclare()
         camera.close()
+
+
+@pytest.mark.multiprocess
+def test_acn_up_map_starts_the_map_beside_the_network_and_stops_it(tmp_path):
+    workdir = tmp_path / "run"
+    up = subprocess.Popen([sys.executable, "-m", "acn_mw", "up", "--grid", "2x2", "--area", "40", "--rate", "1",
+                           "--duration", "12", "--warmup", "0", "--seed", "2", "--workdir", str(workdir), "--quiet",
+                           "--network", "t8", "--map"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        lines = []
+        while not (lines and "live map at" in lines[-1]):
+            lines.append(up.stderr.readline())
+            assert lines[-1], lines
+        url = lines[-1].split("live map at ", 1)[1].strip()
+        assert url.startswith("http://127.0.0.1:") and url.endswith("/")
+        deadline = time.monotonic() + 30
+        while len(state(url)["cameras"]) < 4:
+            assert time.monotonic() < deadline, state(url)
+            time.sleep(0.5)
+        out, err = up.communicate(timeout=120)
+    finally:
+        up.kill()
+    assert up.returncode == 0, err
+    assert "TAR" in out
+    assert "closed:" in (workdir / "map.log").read_text()
+    leftovers = subprocess.run(["pgrep", "-f", str(workdir)], capture_output=True, text=True).stdout.split()
+    assert leftovers == []
