@@ -160,6 +160,7 @@ class MapState:
         self.targets: dict[int, TargetView] = {}
         self.captures: deque[CaptureView] = deque(maxlen=cfg.max_captures)
         self.captures_total = 0
+        self.outcomes: Counter[str] = Counter()  # captures confirmed / released, as their TIMs told
         self.departures: deque[tuple[int, int]] = deque()  # (seq, target id)
         self.departures_floor = 0
         self.received: Counter[str] = Counter()
@@ -310,6 +311,7 @@ class MapState:
                 break
             if capture.camera == camera and capture.target == target and capture.outcome is None:
                 capture.outcome = outcome
+                self.outcomes[outcome] += 1
                 self._stamp(capture)
                 return
         self._camera(camera).verdict = (target, outcome, now)
@@ -324,6 +326,7 @@ class MapState:
                               report.expected_quality)
         if cam.verdict is not None and cam.verdict[0] == report.target_id and now - cam.verdict[2] <= VERDICT_WINDOW_S:
             capture.outcome = cam.verdict[1]
+            self.outcomes[capture.outcome] += 1
             cam.verdict = None
         self.captures.append(capture)
         self._stamp(capture)
@@ -368,7 +371,8 @@ class MapState:
         out = self.delta(0, now)
         out["type"] = "snapshot"
         out["config"] = {"network": self.cfg.network, "track_s": self.cfg.track_s,
-                         "view_depth_m": self.cfg.view_depth_m, "observation_s": self.cfg.observation_s}
+                         "view_depth_m": self.cfg.view_depth_m, "observation_s": self.cfg.observation_s,
+                         "capture_store": self.cfg.captures is not None}
         del out["departed"]
         return out
 
@@ -390,7 +394,8 @@ class MapState:
 
     def stats(self) -> dict:
         return {"received": dict(self.received), "messages": sum(self.received.values()),
-                "errors": dict(self.errors), "last_error": self.last_error, "captures": self.captures_total}
+                "errors": dict(self.errors), "last_error": self.last_error, "captures": self.captures_total,
+                "confirmed": self.outcomes[CONFIRMED], "failed": self.outcomes[RELEASED]}
 
     # --- helpers ------------------------------------------------------------------------
 

@@ -108,6 +108,7 @@ def test_a_capture_gets_its_outcome_whichever_arrives_first(s):
     s.receive(2.0 + state_module.VERDICT_WINDOW_S + 1, "acn/acn/tim/0_0/2", tim(7, 2, 1, 1))  # too late to tell
     assert [(c.camera, c.target, c.outcome) for c in s.captures] == [(1, 9, "confirmed"), (2, 8, "released"),
                                                                     (2, 7, None)]
+    assert (s.stats()["captures"], s.stats()["confirmed"], s.stats()["failed"]) == (3, 1, 1)
     first = s.captures[0].to_json()
     assert (first["x"], first["y"], first["heading"], first["expected_quality"]) == (1.0, 2.0, 45.0, 0.9)
 

@@ -9,10 +9,11 @@ const FLASH_MS = 1500;
 const CAPTURES_SHOWN = 40;
 
 const model = {
-  config: { network: "?", track_s: 30, view_depth_m: 7.9, observation_s: 1 },
+  config: { network: "?", track_s: 30, view_depth_m: 7.9, observation_s: 1, capture_store: false },
   cameras: new Map(), targets: new Map(), captures: [], stats: {}, now: 0, seq: 0,
 };
-const counters = { wsMessages: 0, wsBytes: 0, snapshots: 0, frames: 0, wireMessages: 0, connected: false,
+const counters = { wsMessages: 0, wsBytes: 0, snapshots: 0, frames: 0, dataFrames: 0, renderMs: 0, wireMessages: 0,
+                   connected: false,
                    rates: { wsMessages: 0, wireMessages: 0, frames: 0 } };
 window.acnMap = { model, counters };
 
@@ -304,9 +305,8 @@ function drawCounts() {
   document.getElementById("n-targets-detail").textContent =
     `${ts.filter((t) => t.status === "scheduled").length} scheduled, ${ts.filter((t) => t.status === "observed").length} captured`;
   document.getElementById("n-captures").textContent = model.stats.captures ?? 0;
-  const ok = model.captures.filter((c) => c.outcome === "confirmed").length;
-  const failed = model.captures.filter((c) => c.outcome === "released").length;
-  document.getElementById("n-captures-detail").textContent = `${ok} confirmed, ${failed} failed (last ${model.captures.length})`;
+  document.getElementById("n-captures-detail").textContent =
+    `${model.stats.confirmed ?? 0} confirmed, ${model.stats.failed ?? 0} failed`;
 }
 
 function clock(ms) {
@@ -330,7 +330,7 @@ function drawCaptures() {
       img.src = c.thumbnail;
       img.alt = `close-up of target ${c.target} by camera ${c.camera}`;
       item.appendChild(img);
-    } else {
+    } else if (model.config.capture_store) {
       const none = document.createElement("div");
       none.className = "noimg";
       none.textContent = "no close-up stored";
@@ -359,8 +359,11 @@ function drawCaptures() {
 function frame(now) {
   requestAnimationFrame(frame);
   if (!dirty && !flashes.length) return;
+  if (dirty) counters.dataFrames += 1;  // the others only animate capture flashes
   dirty = false;
+  const start = performance.now();
   render(now);
+  counters.renderMs += performance.now() - start;
   counters.frames += 1;
 }
 
