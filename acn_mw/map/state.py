@@ -252,10 +252,12 @@ class MapState:
             target.points.append((self.seq, now, _m(tim.x_mm), _m(tim.y_mm)))
             target.t_occ_ms = tim.t_occ_ms
             target.seq = self.seq
-        if not from_perceiver and (tim.vx_mm_s or tim.vy_mm_s):
-            target.vx, target.vy = _m(tim.vx_mm_s), _m(tim.vy_mm_s)
         if from_perceiver:
             return
+        velocity = (_m(tim.vx_mm_s), _m(tim.vy_mm_s))
+        if velocity != (0.0, 0.0) and velocity != (target.vx, target.vy):  # 0: unknown (DESIGN.md §4)
+            target.vx, target.vy = velocity
+            self._stamp(target)
         actor = tim.camera_id if tim.camera_id != NO_CAMERA else sender
         if tim.observed:
             self._observed(now, target, actor)

@@ -26,6 +26,7 @@ const drawn = { cameras: new Map(), targets: new Map() };
 const flashes = [];
 let dirty = true, capturesDirty = true, all = true;
 let bounds = null, unit = 1;
+const fresh = [];  // new track points, for the bounds: the map only grows
 
 // --- the websocket ------------------------------------------------------------------------
 
@@ -63,6 +64,7 @@ function apply(msg) {
     drawn.cameras.clear();
     drawn.targets.clear();
     bounds = null;
+    fresh.length = 0;
     document.getElementById("legend-depth").textContent = model.config.view_depth_m;
     document.getElementById("legend-track").textContent = model.config.track_s;
     setConnection(true);
@@ -83,7 +85,11 @@ function apply(msg) {
     }
     known.status = t.status;
     known.camera = t.camera;
-    for (const p of t.points) known.points.push(p);
+    known.speed = Math.hypot(t.vx, t.vy);
+    for (const p of t.points) {
+      known.points.push(p);
+      fresh.push([p[1], p[2]]);
+    }
     known.dirty = true;
   }
   for (const id of msg.departed || []) model.targets.delete(id);
@@ -126,8 +132,20 @@ function el(name, attrs, parent) {
   return node;
 }
 
+// Only what changed reaches the DOM: each setAttribute costs Chromium a style invalidation.
 function set(node, attrs) {
-  for (const [k, v] of Object.entries(attrs)) node.setAttribute(k, v);
+  const last = node.lastAttrs || (node.lastAttrs = {});
+  for (const [k, v] of Object.entries(attrs)) {
+    const text = String(v);
+    if (last[k] !== text) {
+      last[k] = text;
+      node.setAttribute(k, text);
+    }
+  }
+}
+
+function setText(node, text) {
+  if (node.textContent !== text) node.textContent = text;
 }
 
 const f = (v) => (Math.round(v * 100) / 100).toString();
@@ -144,7 +162,8 @@ function updateBounds() {
     grow(box, c.cx, c.cy, c.radius);
     grow(box, c.x, c.y, 1);
   }
-  for (const t of model.targets.values()) for (const [, x, y] of t.points) grow(box, x, y, 1);
+  for (const [x, y] of fresh) grow(box, x, y, 1);  // the track points that came since the last frame
+  fresh.length = 0;
   if (!Number.isFinite(box.x0)) return false;
   if (bounds && box.x0 === bounds.x0 && box.x1 === bounds.x1 && box.y0 === bounds.y0 && box.y1 === bounds.y1) {
     return false;
@@ -213,7 +232,7 @@ function drawCamera(c) {
   }
   const state = camState(c);
   const shown = c.pose ? "visible" : "hidden";
-  for (const node of [d.range, d.com, d.tether, d.wedge, d.group]) node.setAttribute("visibility", shown);
+  for (const node of [d.range, d.com, d.tether, d.wedge, d.group]) set(node, { visibility: shown });
   set(d.range, { cx: f(c.cx), cy: f(-c.cy), r: f(c.radius) });
   const s = 0.9 * unit;
   set(d.com, { d: `M${f(c.cx - s)} ${f(-c.cy)}H${f(c.cx + s)}M${f(c.cx)} ${f(-c.cy - s)}V${f(-c.cy + s)}` });
@@ -222,17 +241,17 @@ function drawCamera(c) {
   set(d.group, { "data-state": state, "data-x": c.x, "data-y": c.y });
   set(d.body, { cx: f(c.x), cy: f(-c.y), r: f(1.25 * unit), class: `cam ${state}` });
   set(d.label, { x: f(c.x), y: f(-c.y), "font-size": f(1.35 * unit) });
-  d.label.textContent = c.id;
-  d.title.textContent = `camera ${c.id}: ${state}` + (c.target !== null ? ` → target ${c.target}` : "") +
+  setText(d.label, String(c.id));
+  setText(d.title, `camera ${c.id}: ${state}` + (c.target !== null ? ` → target ${c.target}` : "") +
     `\nat (${c.x.toFixed(1)}, ${c.y.toFixed(1)}) m, heading ${c.heading.toFixed(0)}°` +
-    `\ncenter (${c.cx.toFixed(1)}, ${c.cy.toFixed(1)}) m, actuation radius ${c.radius.toFixed(1)} m`;
+    `\ncenter (${c.cx.toFixed(1)}, ${c.cy.toFixed(1)}) m, actuation radius ${c.radius.toFixed(1)} m`);
 }
 
 function drawLink(c) {
   const d = drawn.cameras.get(c.id);
   const t = c.state === "MOVING" && c.target !== null ? model.targets.get(c.target) : null;
   if (!t || !c.pose || !c.alive || !t.points.length) {
-    d.link.setAttribute("visibility", "hidden");
+    set(d.link, { visibility: "hidden" });
     return;
   }
   const [, x, y] = t.points[t.points.length - 1];
@@ -250,8 +269,8 @@ function drawTarget(t) {
   set(d.track, { points: t.points.map(([, px, py]) => `${f(px)},${f(-py)}`).join(" "), class: `trk ${t.status}` });
   set(d.dot, { cx: f(x), cy: f(-y), r: f(0.6 * unit), class: `target tgt ${t.status}`, "data-x": x, "data-y": y,
                "data-status": t.status });
-  d.title.textContent = `target ${t.id}: ${t.status}` + (t.camera !== null ? ` (camera ${t.camera})` : "") +
-    ` at (${x.toFixed(1)}, ${y.toFixed(1)}) m`;
+  setText(d.title, `target ${t.id}: ${t.status}` + (t.camera !== null ? ` (camera ${t.camera})` : "") +
+    ` at (${x.toFixed(1)}, ${y.toFixed(1)}) m` + (t.speed ? `, ${t.speed.toFixed(1)} m/s` : ""));
 }
 
 function drawFlashes(now) {
