@@ -112,8 +112,8 @@ class AxisDrive(Drive):
         self._lock = asyncio.Lock()
 
     async def _call(self, params: dict[str, object], idempotent: bool = True) -> str:
-        async with self._lock:
-            return await asyncio.to_thread(self.client.request, params, idempotent=idempotent)
+        async with self._lock:  # one request at a time: Digest's nonce count stays in order
+            return await self.client.request(params, idempotent=idempotent)
 
     async def _position(self) -> Position:
         return parse_position(await self._call({"query": "position"}))
@@ -129,7 +129,7 @@ class AxisDrive(Drive):
 
     async def close(self) -> None:
         await self._cancel_watch()
-        await asyncio.to_thread(self.client.close)
+        await self.client.close()
 
     # --- state ------------------------------------------------------------------------------
 

@@ -12,11 +12,13 @@ documentation (developer.axis.com/vapix/network-video/pantiltzoom-api):
 - the head moves toward its goal at ``speed`` °/s (zoom at ``zoom_speed`` steps/s), or
   continuously at percent of that after ``continuouspantiltmove`` until ``move=stop``;
 - requests without valid credentials get **401** with ``WWW-Authenticate: Digest`` (RFC 7616,
-  qop=auth; MD5 and/or SHA-256), or ``Basic`` when configured so; a nonce used more than
+  qop=auth; MD5 and/or SHA-256, one challenge per algorithm in the order given, most preferred
+  first as RFC 7616 §3.7 asks), or ``Basic`` when configured so; a nonce used more than
   ``nonce_uses`` times is answered 401 with ``stale=true``.
 
-The Digest check here is written independently of the client in acn_mw (hashlib, per the
-RFC) and is itself checked against urllib's HTTPDigestAuthHandler in the tests.
+The Digest check here is written independently of the client (aiohttp's DigestAuthMiddleware):
+hashlib, per the RFC, checked against the RFCs' golden vectors and urllib's
+HTTPDigestAuthHandler in the tests.
 
 Run it by hand to try ``acn actuator --driver axis``::
 
@@ -85,6 +87,23 @@ class Head:
                 elif self.rate[axis]:
                     self.rate[axis] = 0.0
                     self.goal[axis] = now[axis]
+
+
+def digest_response(*, algorithm: str, username: str, realm: str, password: str, method: str, uri: str,
+                    nonce: str, nc: str | None = None, cnonce: str | None = None, qop: str | None = None) -> str:
+    """The ``response`` of RFC 7616 §3.4.1 for qop ``auth`` (or none, RFC 2069): what the camera expects."""
+    h = {"MD5": hashlib.md5, "SHA-256": hashlib.sha256}[algorithm.upper().removesuffix("-SESS")]
+
+    def hexh(text: str) -> str:
+        return h(text.encode("utf-8")).hexdigest()
+
+    ha1 = hexh(f"{username}:{realm}:{password}")
+    if algorithm.upper().endswith("-SESS"):
+        ha1 = hexh(f"{ha1}:{nonce}:{cnonce}")
+    ha2 = hexh(f"{method}:{uri}")
+    if qop:
+        return hexh(f"{ha1}:{nonce}:{nc}:{cnonce}:{qop}:{ha2}")
+    return hexh(f"{ha1}:{nonce}:{ha2}")
 
 
 def _parse_auth_params(text: str) -> dict[str, str]:
@@ -162,48 +181,43 @@ class FakeAxisCamera:
         handler.end_headers()
         handler.wfile.write(body)
 
-    def _authorized(self, handler) -> tuple[bool, bool, str | None]:
-        """(ok, stale, scheme) for the request's Authorization header."""
+    def _authorized(self, handler) -> tuple[bool, bool, str | None, str | None]:
+        """(ok, stale, scheme, Digest algorithm) for the request's Authorization header."""
         value = handler.headers.get("Authorization")
         if not value:
-            return False, False, None
+            return False, False, None, None
         scheme, _, rest = value.partition(" ")
         if scheme.lower() == "basic":
             try:
                 user, _, password = base64.b64decode(rest).decode().partition(":")
             except ValueError:
-                return False, False, "basic"
-            return self.basic_only and user == self.user and password == self.password, False, "basic"
+                return False, False, "basic", None
+            return self.basic_only and user == self.user and password == self.password, False, "basic", None
         if scheme.lower() != "digest" or self.basic_only:
-            return False, False, scheme.lower()
+            return False, False, scheme.lower(), None
         p = _parse_auth_params(rest)
         algorithm = p.get("algorithm", "MD5").upper()
         if algorithm not in self.algorithms or p.get("nonce") not in self.nonces:
-            return False, False, "digest"
+            return False, False, "digest", algorithm
         if p.get("username") != self.user or p.get("realm") != self.realm or p.get("uri") != handler.path:
-            return False, False, "digest"
-        h = {"MD5": hashlib.md5, "SHA-256": hashlib.sha256}[algorithm]
-
-        def hexh(text):
-            return h(text.encode()).hexdigest()
-
-        ha1 = hexh(f"{self.user}:{self.realm}:{self.password}")
-        ha2 = hexh(f"GET:{p['uri']}")
-        expected = hexh(f"{ha1}:{p['nonce']}:{p.get('nc')}:{p.get('cnonce')}:{p.get('qop')}:{ha2}")
+            return False, False, "digest", algorithm
+        expected = digest_response(algorithm=algorithm, username=self.user, realm=self.realm, password=self.password,
+                                   method="GET", uri=p["uri"], nonce=p["nonce"], nc=p.get("nc"),
+                                   cnonce=p.get("cnonce"), qop=p.get("qop"))
         if p.get("response") != expected:
-            return False, False, "digest"
+            return False, False, "digest", algorithm
         self.nonces[p["nonce"]] += 1
         if self.nonces[p["nonce"]] > self.nonce_uses:
-            return False, True, "digest"
-        return True, False, "digest"
+            return False, True, "digest", algorithm
+        return True, False, "digest", algorithm
 
     # --- PTZ --------------------------------------------------------------------------------
 
     def handle(self, handler) -> None:
         url = urllib.parse.urlsplit(handler.path)
         params = dict(urllib.parse.parse_qsl(url.query, keep_blank_values=True))
-        ok, stale, scheme = self._authorized(handler)
-        entry = {"path": url.path, "params": params, "auth": scheme, "ok": ok}
+        ok, stale, scheme, algorithm = self._authorized(handler)
+        entry = {"path": url.path, "params": params, "auth": scheme, "ok": ok, "algorithm": algorithm}
         self.requests.append(entry)
         if self.delay:
             time.sleep(self.delay)
@@ -276,7 +290,7 @@ def main() -> None:
     parser.add_argument("--port", type=int, default=8080)
     parser.add_argument("--user", default="root")
     parser.add_argument("--password-file", required=True)
-    parser.add_argument("--sha256", action="store_true", help="offer Digest SHA-256 besides MD5")
+    parser.add_argument("--sha256", action="store_true", help="offer Digest SHA-256 (first) besides MD5")
     parser.add_argument("--basic", action="store_true", help="offer only HTTP Basic")
     parser.add_argument("--tls", nargs=2, metavar=("CERT", "KEY"), help="serve HTTPS with this certificate")
     args = parser.parse_args()

@@ -2,6 +2,7 @@
 against response bodies recorded from real Axis cameras."""
 
 import asyncio
+import importlib.util
 import pathlib
 import socket
 import ssl
@@ -13,13 +14,11 @@ from hypothesis import strategies as st
 
 from acn_mw.layer0_sensing.axis import AxisDrive, MountCalibration, parse_limits, parse_position
 from acn_mw.layer0_sensing.drive import DriveError
-from acn_mw.layer0_sensing.vapix import (
-    VapixClient,
-    VapixError,
-    best_digest,
-    digest_response,
-    parse_www_authenticate,
-)
+from acn_mw.layer0_sensing.vapix import VapixClient, VapixError, challenge_schemes
+
+_spec = importlib.util.spec_from_file_location("fake_axis", pathlib.Path(__file__).with_name("fake_axis.py"))
+fake_axis = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(fake_axis)
 
 # --- recorded bodies -------------------------------------------------------------------------
 
@@ -83,10 +82,11 @@ def test_bodies_without_a_pan_or_with_garbage_are_device_errors():
         parse_limits("MinPan=left")
 
 
-# --- Digest ----------------------------------------------------------------------------------
+# --- Digest: the fake camera's check, which judges aiohttp's client -----------------------
 
 
-def test_digest_golden_vectors_of_rfc_2617_and_rfc_7616():
+def test_the_fake_cameras_digest_check_meets_the_golden_vectors_of_rfc_2617_and_rfc_7616():
+    digest_response = fake_axis.digest_response
     # RFC 2617 §3.5
     assert digest_response(algorithm="MD5", username="Mufasa", realm="testrealm@host.com",
                            password="Circle Of Life", method="GET", uri="/dir/index.html",
@@ -101,15 +101,9 @@ def test_digest_golden_vectors_of_rfc_2617_and_rfc_7616():
         "753927fa0e85d155564e2e272a28d1802ca10daf4496794697cf8db5856cb6c1")
 
 
-def test_www_authenticate_with_several_challenges_and_quoted_commas():
-    challenges = parse_www_authenticate([
-        'Digest realm="AXIS, main", nonce="abc", algorithm=MD5, qop="auth,auth-int", Basic realm="x"',
-        'Digest realm="AXIS, main", nonce="def", algorithm=SHA-256, qop="auth"',
-    ])
-    assert [c.scheme for c in challenges] == ["digest", "basic", "digest"]
-    assert challenges[0].params["realm"] == "AXIS, main" and challenges[0].params["qop"] == "auth,auth-int"
-    assert best_digest(challenges).params["nonce"] == "def"
-    assert best_digest(parse_www_authenticate(['Digest realm="r", nonce="n", qop="auth-int"'])) is None
+def test_challenge_schemes():
+    assert challenge_schemes(['Digest realm="AXIS, main", nonce="abc"', 'Basic realm="x"', " "]) == {
+        "digest", "basic"}
 
 
 def test_the_fake_camera_is_right_by_urllibs_independent_digest_client(axis_camera):
@@ -129,31 +123,48 @@ def client(camera, password="pass", **kw):
     return VapixClient(camera.url, "root", password, timeout=kw.pop("timeout", 2.0), backoff=0.01, **kw)
 
 
+def requests(vapix: VapixClient, *params: dict, idempotent: bool = True) -> list[str]:
+    """Send ``params`` one after the other on one event loop; the bodies."""
+
+    async def scenario():
+        try:
+            return [await vapix.request(p, idempotent=idempotent) for p in params]
+        finally:
+            await vapix.close()
+
+    return asyncio.run(scenario())
+
+
 def test_digest_once_then_authenticated_requests(axis_camera):
     camera = axis_camera()
-    vapix = client(camera)
-    assert parse_position(vapix.request({"query": "position"})).pan == 0.0
-    assert vapix.request({"pan": "10", "tilt": "-5", "zoom": 100}) == ""  # 204
-    assert parse_position(vapix.request({"query": "position"})) is not None
+    position, moved, again = requests(client(camera), {"query": "position"}, {"pan": "10", "tilt": "-5", "zoom": 100},
+                                      {"query": "position"})
+    assert parse_position(position).pan == 0.0
+    assert moved == ""  # 204
+    assert parse_position(again) is not None
     assert [r["status"] for r in camera.requests] == [401, 200, 204, 200]
     assert [r["auth"] for r in camera.requests] == [None, "digest", "digest", "digest"]
     assert camera.requests[2]["params"] == {"pan": "10", "tilt": "-5", "zoom": "100"}
 
 
-def test_sha256_is_preferred_and_a_stale_nonce_is_renewed(axis_camera):
-    camera = axis_camera(algorithms=("MD5", "SHA-256"), nonce_uses=2)
-    vapix = client(camera)
-    for _ in range(5):
-        vapix.request({"query": "position"})
+def test_sha256_when_the_camera_prefers_it_and_a_stale_nonce_is_renewed(axis_camera):
+    camera = axis_camera(algorithms=("SHA-256", "MD5"), nonce_uses=2)
+    requests(client(camera), *[{"query": "position"}] * 5)
     statuses = [r["status"] for r in camera.requests]
     assert statuses.count(200) == 5 and statuses.count(401) == 3  # first challenge + two stale nonces
-    assert vapix._digest.algorithm == "SHA-256"
+    assert {r["algorithm"] for r in camera.requests if r["auth"]} == {"SHA-256"}
+
+
+def test_an_md5_only_camera(axis_camera):
+    camera = axis_camera(algorithms=("MD5",))
+    requests(client(camera), {"query": "position"})
+    assert [r["algorithm"] for r in camera.requests] == [None, "MD5"]
 
 
 def test_wrong_password_is_a_clear_auth_error(axis_camera):
     camera = axis_camera("root", "right")
     with pytest.raises(VapixError, match="refused user 'root' \\(HTTP 401\\): wrong user name or password") as err:
-        client(camera, password="wrong").request({"query": "position"})
+        requests(client(camera, password="wrong"), {"query": "position"})
     assert err.value.code == "auth"
     assert [r["status"] for r in camera.requests] == [401, 401]
 
@@ -161,7 +172,7 @@ def test_wrong_password_is_a_clear_auth_error(axis_camera):
 def test_basic_only_over_plain_http_is_refused_before_the_password_leaves(axis_camera):
     camera = axis_camera(basic_only=True)
     with pytest.raises(VapixError, match="only HTTP Basic .* plain HTTP") as err:
-        client(camera).request({"query": "position"})
+        requests(client(camera), {"query": "position"})
     assert err.value.code == "auth"
     assert [r["auth"] for r in camera.requests] == [None]
 
@@ -173,16 +184,25 @@ TLS = (str(pathlib.Path(__file__).with_name("tls") / "cert.pem"), str(pathlib.Pa
 def test_basic_over_https_with_the_cameras_certificate(axis_camera):
     camera = axis_camera(basic_only=True, tls=TLS)
     assert camera.url.startswith("https://")
-    vapix = client(camera, ssl_context=ssl.create_default_context(cafile=TLS[0]))
-    assert parse_position(vapix.request({"query": "position"})).pan == 0.0
-    assert vapix.request({"pan": "10", "tilt": "-5", "zoom": 100}) == ""
+    position, moved = requests(client(camera, ssl_context=ssl.create_default_context(cafile=TLS[0])),
+                               {"query": "position"}, {"pan": "10", "tilt": "-5", "zoom": 100})
+    assert parse_position(position).pan == 0.0 and moved == ""
     assert [r["auth"] for r in camera.requests] == [None, "basic", "basic"]  # challenged once, then Basic
+
+
+def test_wrong_password_over_basic_is_refused(axis_camera):
+    camera = axis_camera(basic_only=True, tls=TLS)
+    with pytest.raises(VapixError, match="refused user 'root'"):
+        requests(client(camera, password="wrong", ssl_context=ssl.create_default_context(cafile=TLS[0])),
+                 {"query": "position"})
+    assert [r["auth"] for r in camera.requests] == [None, "basic"]
 
 
 def test_digest_over_https(axis_camera):
     camera = axis_camera(tls=TLS)
-    vapix = client(camera, ssl_context=ssl.create_default_context(cafile=TLS[0]))
-    assert parse_position(vapix.request({"query": "position"})).tilt == 0.0
+    (position,) = requests(client(camera, ssl_context=ssl.create_default_context(cafile=TLS[0])),
+                           {"query": "position"})
+    assert parse_position(position).tilt == 0.0
     assert camera.requests[-1]["auth"] == "digest"
 
 
@@ -190,7 +210,7 @@ def test_an_unverified_certificate_is_a_clear_error_not_retried(axis_camera):
     camera = axis_camera(basic_only=True, tls=TLS)
     vapix = client(camera, ssl_context=ssl.create_default_context())  # the system's CAs: not this one
     with pytest.raises(VapixError, match="TLS certificate was not accepted .* --ca-file, or --insecure") as err:
-        vapix.request({"query": "position"})
+        requests(vapix, {"query": "position"})
     assert err.value.code == "auth"
     assert vapix.requests_sent == 1 and camera.requests == []  # no retry, and no password sent
 
@@ -198,27 +218,28 @@ def test_an_unverified_certificate_is_a_clear_error_not_retried(axis_camera):
 def test_error_body_with_status_200_is_an_error(axis_camera):
     camera = axis_camera()
     with pytest.raises(VapixError, match="Error:query: unknown value: speedy") as err:
-        client(camera).request({"query": "speedy"})
+        requests(client(camera), {"query": "speedy"})
     assert err.value.code == "device"
     assert camera.requests[-1]["status"] == 200
 
 
 def test_server_errors_are_retried_with_backoff(axis_camera):
     camera = axis_camera(fail_first=[503, 503])
-    assert parse_position(client(camera, retries=2).request({"query": "position"})).zoom == 1
+    (position,) = requests(client(camera, retries=2), {"query": "position"})
+    assert parse_position(position).zoom == 1
     with pytest.raises(VapixError, match="HTTP 503") as err:
-        client(axis_camera(fail_first=[503] * 5), retries=1).request({"query": "position"})
+        requests(client(axis_camera(fail_first=[503] * 5), retries=1), {"query": "position"})
     assert err.value.code == "device"
 
 
 def test_timeouts_are_bounded_and_relative_moves_are_not_repeated(axis_camera):
     camera = axis_camera(delay=0.4)
     with pytest.raises(VapixError, match="did not answer") as err:
-        client(camera, timeout=0.1, retries=2).request({"query": "position"})
+        requests(client(camera, timeout=0.1, retries=2), {"query": "position"})
     assert err.value.code == "timeout" and len(camera.requests) == 3
     slow = axis_camera(delay=0.4)
     with pytest.raises(VapixError, match="did not answer"):
-        client(slow, timeout=0.1, retries=2).request({"rpan": "10"}, idempotent=False)
+        requests(client(slow, timeout=0.1, retries=2), {"rpan": "10"}, idempotent=False)
     assert len(slow.requests) == 1
 
 
@@ -227,9 +248,10 @@ def test_nobody_listening_is_unreachable():
     probe.bind(("127.0.0.1", 0))
     port = probe.getsockname()[1]
     probe.close()
+    vapix = VapixClient(f"http://127.0.0.1:{port}", "root", "x", retries=1, backoff=0.01)
     with pytest.raises(VapixError, match="cannot reach camera") as err:
-        VapixClient(f"http://127.0.0.1:{port}", "root", "x", retries=1, backoff=0.01).request({"query": "position"})
-    assert err.value.code == "unreachable"
+        requests(vapix, {"query": "position"})
+    assert err.value.code == "unreachable" and vapix.requests_sent == 2  # refused connections are retried
 
 
 @pytest.mark.parametrize("url, text", [
@@ -238,6 +260,11 @@ def test_nobody_listening_is_unreachable():
 def test_bad_urls_are_refused(url, text):
     with pytest.raises(ValueError, match=text):
         VapixClient(url, "root", "x")
+
+
+def test_a_colon_in_the_user_name_is_refused():
+    with pytest.raises(ValueError, match="--user 'a:b'"):
+        VapixClient("http://cam", "a:b", "x")
 
 
 # --- the drive -------------------------------------------------------------------------------
