@@ -28,34 +28,11 @@ import contextlib
 import logging
 from dataclasses import dataclass
 
-from acn_mw.layer0_sensing.drive import Drive, DriveError, DriveLimits, DriveState
-from acn_mw.layer0_sensing.vapix import VapixClient, VapixError, parse_kv
+from acn_mw.layer0_sensing.drive import Drive, DriveError, DriveLimits, DriveState, MountCalibration
 from acn_mw.layer0_sensing.motion import wrap_deg
+from acn_mw.layer0_sensing.vapix import VapixClient, VapixError, parse_kv
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class MountCalibration:
-    """Where the camera is in the world and how its pan relates to the world heading α."""
-
-    x: float = 0.0
-    y: float = 0.0
-    z: float = 0.0
-    pan_zero_heading_deg: float = 0.0
-    pan_sign: int = -1
-
-    def __post_init__(self) -> None:
-        if self.pan_sign not in (-1, 1):
-            raise ValueError(f"pan_sign {self.pan_sign} is not -1 or +1")
-
-    def to_pan(self, heading_deg: float) -> float:
-        """World heading α (°) → camera pan (°, in [−180, 180))."""
-        return float(wrap_deg(self.pan_sign * (heading_deg - self.pan_zero_heading_deg)))
-
-    def to_heading(self, pan_deg: float) -> float:
-        """Camera pan (°) → world heading α (°, in [−180, 180))."""
-        return float(wrap_deg(self.pan_zero_heading_deg + self.pan_sign * pan_deg))
 
 
 @dataclass(frozen=True)
@@ -143,29 +120,19 @@ class AxisDrive(Drive):
     async def state(self) -> DriveState:
         return self._state(await self._position())
 
-    def _check(self, pan: float | None, tilt: float | None, zoom: int | None) -> None:
-        lim = self.limits
-        if pan is not None and not lim.pan_min <= pan <= lim.pan_max:
-            raise DriveError("out_of_range", f"pan {pan:g}° outside the camera's {lim.pan_min:g} … {lim.pan_max:g}°")
-        if tilt is not None and not lim.tilt_min <= tilt <= lim.tilt_max:
-            raise DriveError("out_of_range",
-                             f"tilt {tilt:g}° outside the camera's {lim.tilt_min:g} … {lim.tilt_max:g}°")
-        if zoom is not None and not lim.zoom_min <= zoom <= lim.zoom_max:
-            raise DriveError("out_of_range", f"zoom {zoom} outside the camera's {lim.zoom_min} … {lim.zoom_max}")
-
     # --- commands ---------------------------------------------------------------------------
 
     async def move_to(self, x, y, z, orientation_deg):
         pan = self.mount.to_pan(orientation_deg)
         try:
-            self._check(pan, None, None)
+            self.limits.check(pan, None, None)
         except DriveError:
             raise DriveError("out_of_range", f"orientation {orientation_deg:g}° maps to pan {pan:g}°, outside the "
                                              f"camera's {self.limits.pan_min:g} … {self.limits.pan_max:g}°") from None
         return await self.absolute(pan, None, None)
 
     async def absolute(self, pan, tilt, zoom):
-        self._check(pan, tilt, zoom)
+        self.limits.check(pan, tilt, zoom)
         params = {k: v for k, v in (("pan", _num(pan)), ("tilt", _num(tilt)), ("zoom", zoom)) if v is not None}
         if not params:
             return 0.0
@@ -178,7 +145,7 @@ class AxisDrive(Drive):
         now = await self._position()
         target = Position(None if pan is None else now.pan + pan, None if tilt is None else now.tilt + tilt,
                           None if zoom is None else now.zoom + zoom)
-        self._check(target.pan, target.tilt, target.zoom)
+        self.limits.check(target.pan, target.tilt, target.zoom)
         params = {k: v for k, v in (("rpan", _num(pan)), ("rtilt", _num(tilt)), ("rzoom", zoom)) if v is not None}
         if not params:
             return 0.0

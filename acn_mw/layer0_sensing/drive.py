@@ -1,8 +1,9 @@
 """The position drive behind an actuator server (thesis §4.2.2: the Actuators component).
 
 A :class:`Drive` is what :class:`~acn_mw.layer0_sensing.actuator_server.ActuatorServer`
-serves over the actuator socket protocol. Two exist: the Axis VAPIX bridge
-(:class:`~acn_mw.layer0_sensing.axis.AxisDrive`) and the simulated plant's camera
+serves over the actuator socket protocol. Three exist: the Axis VAPIX bridge
+(:class:`~acn_mw.layer0_sensing.axis.AxisDrive`), the ONVIF PTZ bridge
+(:class:`~acn_mw.layer0_sensing.onvif.OnvifDrive`) and the simulated plant's camera
 (:class:`~acn_mw.layer0_sensing.sim_drive.SimulatedDrive`). Its methods take and return SI
 units and degrees (m, °, device zoom steps, speed in percent); the server converts to the
 wire's mm and centidegrees.
@@ -17,6 +18,8 @@ import abc
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass
+
+from acn_mw.layer0_sensing.motion import wrap_deg
 
 log = logging.getLogger(__name__)
 
@@ -44,6 +47,56 @@ class DriveLimits:
     tilt_max: float = 90.0
     zoom_min: int = 1
     zoom_max: int = 9999
+
+    def check(self, pan: float | None, tilt: float | None, zoom: int | None) -> None:
+        """Refuse a goal outside the limits (``out_of_range``, naming the value); None is no goal."""
+        if pan is not None and not self.pan_min <= pan <= self.pan_max:
+            raise DriveError("out_of_range", f"pan {pan:g}° outside the camera's {self.pan_min:g} … {self.pan_max:g}°")
+        if tilt is not None and not self.tilt_min <= tilt <= self.tilt_max:
+            raise DriveError("out_of_range",
+                             f"tilt {tilt:g}° outside the camera's {self.tilt_min:g} … {self.tilt_max:g}°")
+        if zoom is not None and not self.zoom_min <= zoom <= self.zoom_max:
+            raise DriveError("out_of_range", f"zoom {zoom} outside the camera's {self.zoom_min} … {self.zoom_max}")
+
+
+@dataclass(frozen=True)
+class MountCalibration:
+    """Where a PTZ camera is in the world and how its pan relates to the world heading α.
+
+    ``pan_zero_heading_deg`` is the world heading the camera looks along at pan 0;
+    ``pan_sign`` is −1 for an upright mount (pan grows to the right, i.e. clockwise seen from
+    above, as Axis and ONVIF's generic spaces have it) or +1 for a ceiling mount. A PTZ head
+    cannot translate, so (x, y, z) is fixed.
+    """
+
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+    pan_zero_heading_deg: float = 0.0
+    pan_sign: int = -1
+
+    def __post_init__(self) -> None:
+        if self.pan_sign not in (-1, 1):
+            raise ValueError(f"pan_sign {self.pan_sign} is not -1 or +1")
+
+    def to_pan(self, heading_deg: float) -> float:
+        """World heading α (°) → camera pan (°, in [−180, 180))."""
+        return float(wrap_deg(self.pan_sign * (heading_deg - self.pan_zero_heading_deg)))
+
+    def to_heading(self, pan_deg: float) -> float:
+        """Camera pan (°) → world heading α (°, in [−180, 180))."""
+        return float(wrap_deg(self.pan_zero_heading_deg + self.pan_sign * pan_deg))
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A stored camera position: the device's token, its name, and where it points (None: unknown)."""
+
+    token: str
+    name: str
+    pan_deg: float | None = None
+    tilt_deg: float | None = None
+    zoom: int | None = None
 
 
 @dataclass(frozen=True)
@@ -124,3 +177,15 @@ class Drive(abc.ABC):
     @abc.abstractmethod
     async def state(self) -> DriveState:
         """The current state (a query of the device for Axis)."""
+
+    async def presets(self) -> list[Preset]:
+        """The camera's stored presets; a drive without presets refuses (``unsupported``)."""
+        raise DriveError("unsupported", f"the {self.driver} drive has no presets")
+
+    async def goto_preset(self, token: str) -> float | None:
+        """Go to the preset ``token``; ``arrived`` / ``stopped`` follow as for a move."""
+        raise DriveError("unsupported", f"the {self.driver} drive has no presets")
+
+    async def set_preset(self, name: str, token: str | None = None) -> str:
+        """Store the current position as preset ``name`` (overwriting ``token`` if given); its token."""
+        raise DriveError("unsupported", f"the {self.driver} drive has no presets")
