@@ -22,9 +22,10 @@ COMMANDS: dict[str, tuple] = {
     "sim": ("sim", "run one discrete-event simulation and print (or write) the report"),
     "sweep": ("sweep", "run an experiment of the thesis's evaluation: CSV + PNG + markdown beside its figure"),
     "config": ("config", "validate a config file, or generate the configs of an n×n network"),
-    "actuator": ("actuator", "serve a position drive (Axis VAPIX PTZ camera or a simulated camera) over the "
-                             "actuator socket protocol"),
-    "ptz": ("ptz", "command a position drive over the actuator socket protocol: goto, moveto, move, stop, query"),
+    "actuator": ("actuator", "serve a position drive (Axis VAPIX or ONVIF PTZ camera, or a simulated camera) "
+                             "over the actuator socket protocol"),
+    "ptz": ("ptz", "command a position drive over the actuator socket protocol: goto, moveto, move, stop, query, "
+                   "preset"),
     "beacon": ("beacon", "the optical beacon: a time stamp's channel bits, or a synthetic video of the beacon"),
     "sync": ("clock synchronisation tools on video files (ACFSync)", {
         "beacon-decode": ("sync_beacon_decode", "decode the time stamps of an optical beacon in a video: frame, "

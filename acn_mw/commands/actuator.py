@@ -1,10 +1,11 @@
-"""``acn actuator --driver {axis,sim} --listen ADDR …``: the standalone Actuators process (§4.2.2).
+"""``acn actuator --driver {axis,onvif,sim} --listen ADDR …``: the standalone Actuators process (§4.2.2).
 
 ``--driver axis`` bridges the actuator socket protocol to an Axis camera's VAPIX PTZ API;
-``--driver sim`` serves one simulated camera (the same drive ``acn world`` runs per camera),
-handy for trying ``acn ptz``. The process checks the device first (an Axis camera's
-credentials and limits), prints one ``serving …`` line when it accepts clients, and runs until
-SIGINT / SIGTERM, then closes its clients and the socket and exits 0.
+``--driver onvif`` to an ONVIF camera's PTZ service; ``--driver sim`` serves one simulated
+camera (the same drive ``acn world`` runs per camera), handy for trying ``acn ptz``. The
+process checks the device first (a camera's credentials, PTZ node and limits), prints one
+``serving …`` line when it accepts clients, and runs until SIGINT / SIGTERM, then closes its
+clients and the socket and exits 0.
 """
 
 from __future__ import annotations
@@ -36,28 +37,43 @@ def _floats(text: str, n_min: int, n_max: int, name: str) -> tuple[float, ...]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--driver", choices=("axis", "sim"), required=True, help="which drive to serve")
+    parser.add_argument("--driver", choices=("axis", "onvif", "sim"), required=True, help="which drive to serve")
     parser.add_argument("--listen", required=True, metavar="ADDR",
                         help="HOST:PORT (TCP) or a Unix socket path to serve the protocol on")
     parser.add_argument("--position", default="0,0,0", metavar="X,Y[,Z]",
                         help="the camera's position in the world, m (default 0,0,0)")
     parser.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    camera = parser.add_argument_group("--driver axis and --driver onvif")
+    camera.add_argument("--url", help="the camera, http://HOST[:PORT] or https://HOST[:PORT]")
+    camera.add_argument("--user", help="a camera user allowed to control PTZ")
+    camera.add_argument("--password-file", metavar="FILE", help="file holding the user's password (first line)")
+    camera.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for the camera (default 3)")
+    camera.add_argument("--poll-interval", type=float, default=0.2,
+                        help="seconds between position polls while moving (default 0.2)")
+    camera.add_argument("--pan-zero-heading", type=float, default=0.0, metavar="DEG",
+                        help="world heading α (° counter-clockwise from +x) the camera looks along at pan 0")
+    camera.add_argument("--pan-sign", type=int, choices=(-1, 1), default=-1,
+                        help="-1: upright mount (pan grows clockwise seen from above), +1: ceiling mount")
+    camera.add_argument("--insecure", action="store_true",
+                        help="do not verify an https camera's certificate (self-signed); --driver onvif: "
+                             "required for https, as onvif-zeep-async never verifies")
     axis = parser.add_argument_group("--driver axis")
-    axis.add_argument("--url", help="the camera, http://HOST[:PORT] or https://HOST[:PORT]")
-    axis.add_argument("--user", help="a camera user allowed to control PTZ")
-    axis.add_argument("--password-file", metavar="FILE", help="file holding the user's password (first line)")
     axis.add_argument("--camera", type=int, help="video channel of a multi-channel device (VAPIX camera=)")
-    axis.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for the camera (default 3)")
     axis.add_argument("--retries", type=int, default=2, help="retries of a failed request (default 2)")
-    axis.add_argument("--poll-interval", type=float, default=0.2,
-                      help="seconds between position polls while moving (default 0.2)")
-    axis.add_argument("--pan-zero-heading", type=float, default=0.0, metavar="DEG",
-                      help="world heading α (° counter-clockwise from +x) the camera looks along at pan 0")
-    axis.add_argument("--pan-sign", type=int, choices=(-1, 1), default=-1,
-                      help="-1: upright mount (pan grows clockwise seen from above), +1: ceiling mount")
     axis.add_argument("--ca-file", help="CA bundle to verify an https camera's certificate")
-    axis.add_argument("--insecure", action="store_true",
-                      help="do not verify an https camera's certificate (self-signed)")
+    onvif = parser.add_argument_group("--driver onvif")
+    onvif.add_argument("--profile", metavar="TOKEN",
+                       help="media profile to drive (default: the first one with a PTZ configuration)")
+    onvif.add_argument("--pan-range", default="-180,180", metavar="MIN,MAX",
+                       help="degrees the generic pan space −1 … 1 spans (default -180,180; unused where the "
+                            "camera offers spherical degrees)")
+    onvif.add_argument("--tilt-range", default="-90,90", metavar="MIN,MAX",
+                       help="degrees the generic tilt space −1 … 1 spans (default -90,90)")
+    onvif.add_argument("--zoom-steps", default="1,9999", metavar="MIN,MAX",
+                       help="zoom steps the generic zoom space 0 … 1 spans (default 1,9999, as Axis)")
+    onvif.add_argument("--adjust-time", action="store_true",
+                       help="sign requests with the camera's clock (read by GetSystemDateAndTime) when it is "
+                            "far from this host's")
     sim = parser.add_argument_group("--driver sim")
     sim.add_argument("--kind", choices=("mobile", "ptz"), default="ptz",
                      help="mobile: drives in the plane; ptz: fixed, pans only (default ptz)")
@@ -100,12 +116,21 @@ def build_drive(args: argparse.Namespace) -> Drive:
                                   pan_rate=args.pan_rate, limits=DriveLimits())
         except ValueError as exc:
             raise UsageError(str(exc)) from None
-    from acn_mw.layer0_sensing.axis import AxisDrive, MountCalibration
-    from acn_mw.layer0_sensing.vapix import VapixClient
     missing = [flag for flag, value in (("--url", args.url), ("--user", args.user),
                                         ("--password-file", args.password_file)) if not value]
     if missing:
-        raise UsageError(f"--driver axis needs {', '.join(missing)}")
+        raise UsageError(f"--driver {args.driver} needs {', '.join(missing)}")
+    if args.poll_interval <= 0:
+        raise UsageError(f"--poll-interval {args.poll_interval}: must be > 0")
+    if args.timeout <= 0:
+        raise UsageError(f"--timeout {args.timeout}: must be > 0")
+    from acn_mw.layer0_sensing.drive import MountCalibration
+    mount = MountCalibration(x=x, y=y, z=z, pan_zero_heading_deg=args.pan_zero_heading, pan_sign=args.pan_sign)
+    password = _read_password(args.password_file)
+    if args.driver == "onvif":
+        return _onvif_drive(args, password, mount)
+    from acn_mw.layer0_sensing.axis import AxisDrive
+    from acn_mw.layer0_sensing.vapix import VapixClient
     context = None
     if args.url.startswith("https:"):
         context = ssl.create_default_context(cafile=args.ca_file)
@@ -113,14 +138,40 @@ def build_drive(args: argparse.Namespace) -> Drive:
             context.check_hostname = False
             context.verify_mode = ssl.CERT_NONE
     try:
-        client = VapixClient(args.url, args.user, _read_password(args.password_file), timeout=args.timeout,
-                             retries=args.retries, camera=args.camera, ssl_context=context)
-        if args.poll_interval <= 0:
-            raise ValueError(f"--poll-interval {args.poll_interval}: must be > 0")
+        client = VapixClient(args.url, args.user, password, timeout=args.timeout, retries=args.retries,
+                             camera=args.camera, ssl_context=context)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    mount = MountCalibration(x=x, y=y, z=z, pan_zero_heading_deg=args.pan_zero_heading, pan_sign=args.pan_sign)
     return AxisDrive(client, mount, poll_interval=args.poll_interval)
+
+
+def _onvif_drive(args: argparse.Namespace, password: str, mount) -> Drive:
+    for flag, value in (("--camera", args.camera), ("--ca-file", args.ca_file)):
+        if value is not None:
+            raise UsageError(f"{flag} is for --driver axis" + (
+                "; onvif-zeep-async does not verify certificates, so --driver onvif takes --insecure instead"
+                if flag == "--ca-file" else ""))
+    if args.url.startswith("https:") and not args.insecure:
+        raise UsageError(f"--url {args.url}: onvif-zeep-async does not verify an https camera's certificate; "
+                         "pass --insecure to go on without that check (the password is sent as a digest)")
+    try:
+        ranges = {flag: _floats(text, 2, 2, flag) for flag, text in (
+            ("--pan-range", args.pan_range), ("--tilt-range", args.tilt_range), ("--zoom-steps", args.zoom_steps))}
+    except argparse.ArgumentTypeError as exc:
+        raise UsageError(str(exc)) from None
+    zoom = tuple(int(v) for v in ranges["--zoom-steps"])
+    for flag, (lo, hi) in ranges.items():
+        if not hi > lo:
+            raise UsageError(f"{flag} {lo:g},{hi:g}: the maximum must be above the minimum")
+    if not 0 <= zoom[0] < zoom[1] <= 99_999:
+        raise UsageError(f"--zoom-steps {args.zoom_steps}: expected 0 ≤ MIN < MAX ≤ 99999")
+    from acn_mw.layer0_sensing.onvif import OnvifDrive
+    try:
+        return OnvifDrive(args.url, args.user, password, mount, profile=args.profile, timeout=args.timeout,
+                          poll_interval=args.poll_interval, pan_range=ranges["--pan-range"],
+                          tilt_range=ranges["--tilt-range"], zoom_steps=zoom, adjust_time=args.adjust_time)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 async def serve(drive: Drive, listen: str) -> int:
@@ -141,7 +192,8 @@ async def serve(drive: Drive, listen: str) -> int:
     stopping = asyncio.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stopping.set)
-    where = getattr(drive.client, "url", "simulated") if drive.driver == "axis" else f"simulated {drive.kind}"
+    where = {"axis": lambda: drive.client.url, "onvif": lambda: f"{drive.url}, profile {drive.profile_token}"}.get(
+        drive.driver, lambda: f"simulated {drive.kind}")()
     print(f"acn actuator: serving the {drive.driver} drive ({where}) on {server.address}", flush=True)
     await stopping.wait()
     log.info("stopping: %s", server.stats)

@@ -1,8 +1,9 @@
-"""``acn ptz --connect ADDR {goto,moveto,move,stop,query}``: an operator client of the actuator protocol.
+"""``acn ptz --connect ADDR {goto,moveto,move,stop,query,preset}``: an operator client of the actuator protocol.
 
 ``goto`` sends an absolute pan/tilt/zoom, ``moveto`` a pose (x, y, z, α), ``move`` continuous
 speeds, ``stop`` stops; ``--wait`` waits for the drive's ``arrived`` (or ``stopped``) event and
 prints where it ended. ``query`` prints the drive's state, ``--json`` for programs.
+``preset list`` / ``preset goto TOKEN`` / ``preset set NAME`` use the camera's presets (ONVIF).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import sys
 
 from acn_mw.layer0_sensing.actuator_client import ActuatorError, SyncActuatorClient
 from acn_mw.layer0_sensing.actuator_protocol import parse_address
-from acn_mw.layer0_sensing.drive import DriveState
+from acn_mw.layer0_sensing.drive import DriveState, Preset
 
 
 
@@ -21,7 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--connect", required=True, metavar="ADDR",
                         help="the actuator server, HOST:PORT or a Unix socket path")
     parser.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for a reply (default 5)")
-    sub = parser.add_subparsers(dest="ptz_command", required=True, metavar="{goto,moveto,move,stop,query}")
+    sub = parser.add_subparsers(dest="ptz_command", required=True, metavar="{goto,moveto,move,stop,query,preset}")
     goto = sub.add_parser("goto", help="absolute pan (°), tilt (°) and zoom (device steps)")
     goto.add_argument("--pan", type=float, help="pan, °")
     goto.add_argument("--tilt", type=float, help="tilt, °")
@@ -31,7 +32,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     moveto.add_argument("--y", type=float, required=True, help="y, m")
     moveto.add_argument("--z", type=float, default=0.0, help="z, m (default 0)")
     moveto.add_argument("--orientation", type=float, required=True, help="α, ° counter-clockwise from +x")
-    for command in (goto, moveto):
+    preset = sub.add_parser("preset", help="the camera's presets: list, goto, set")
+    preset_sub = preset.add_subparsers(dest="preset_command", required=True, metavar="{list,goto,set}")
+    listing = preset_sub.add_parser("list", help="print every preset: token, name, where it points")
+    listing.add_argument("--json", action="store_true", help="print JSON")
+    preset_goto = preset_sub.add_parser("goto", help="go to a preset")
+    preset_goto.add_argument("token", help="the preset's token (as `preset list` prints it)")
+    preset_set = preset_sub.add_parser("set", help="store the current position as a preset; prints its token")
+    preset_set.add_argument("name", help="the preset's name (at most 64 characters)")
+    preset_set.add_argument("--token", help="overwrite this existing preset instead of making a new one")
+    for command in (goto, moveto, preset_goto):
         command.add_argument("--wait", action="store_true", help="wait until the drive reports arrival")
         command.add_argument("--json", action="store_true", help="with --wait: print the final state as JSON")
     move = sub.add_parser("move", help="continuous pan/tilt/zoom at speeds in percent, until stop")
@@ -63,6 +73,33 @@ def state_text(state: DriveState) -> str:
             f"  pan {state.pan_deg:.2f}°  tilt {state.tilt_deg:.2f}°  zoom {state.zoom}\n"
             f"  limits       pan {lim.pan_min:g} … {lim.pan_max:g}°, tilt {lim.tilt_min:g} … {lim.tilt_max:g}°, "
             f"zoom {lim.zoom_min} … {lim.zoom_max}")
+
+
+def preset_json(preset: Preset) -> dict:
+    return {"token": preset.token, "name": preset.name, "pan_deg": preset.pan_deg, "tilt_deg": preset.tilt_deg,
+            "zoom": preset.zoom}
+
+
+def preset_text(preset: Preset) -> str:
+    where = "  ".join(f"{label} {value}" for label, value in (
+        ("pan", None if preset.pan_deg is None else f"{preset.pan_deg:.2f}°"),
+        ("tilt", None if preset.tilt_deg is None else f"{preset.tilt_deg:.2f}°"),
+        ("zoom", preset.zoom)) if value is not None)
+    return f"{preset.token}\t{preset.name}" + (f"\t{where}" if where else "")
+
+
+def _preset(client: SyncActuatorClient, args: argparse.Namespace) -> int:
+    if args.preset_command == "list":
+        presets = client.presets()
+        if args.json:
+            print(json.dumps([preset_json(p) for p in presets]))
+        else:
+            print("\n".join(preset_text(p) for p in presets) if presets else "no presets")
+        return 0
+    if args.preset_command == "goto":
+        return _finish(client, client.goto_preset(args.token), args)
+    print(client.set_preset(args.name, args.token))
+    return 0
 
 
 def _print_state(state: DriveState, as_json: bool) -> None:
@@ -111,8 +148,11 @@ def run(args: argparse.Namespace) -> int:
                 client.stop()
                 print("ok")
                 return 0
+            if args.ptz_command == "preset":
+                return _preset(client, args)
             _print_state(client.query(), args.json)
             return 0
     except ActuatorError as exc:
-        print(f"acn ptz {args.ptz_command}: {exc.code}: {exc.message}", file=sys.stderr)
+        command = args.ptz_command + (f" {args.preset_command}" if args.ptz_command == "preset" else "")
+        print(f"acn ptz {command}: {exc.code}: {exc.message}", file=sys.stderr)
         return 1

@@ -12,6 +12,7 @@ Use::
     client.on_event(lambda ev: print(ev.event, ev.state.orientation_deg))
     eta = await client.move_to(10.0, 20.0, 0.0, 90.0)   # s to the goal, or None
     state = await client.query()
+    presets = await client.presets()                     # goto_preset(token), set_preset(name)
     event = await client.next_event(timeout=eta + 1)     # or: async for ev in client.events()
     await client.close()
 
@@ -31,7 +32,7 @@ from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 
 from acn_mw.layer0_sensing import actuator_protocol as proto
-from acn_mw.layer0_sensing.drive import DriveLimits, DriveState
+from acn_mw.layer0_sensing.drive import DriveLimits, DriveState, Preset
 from acn_mw.layer1_comm.wire import DecodeError, EncodeError
 
 log = logging.getLogger(__name__)
@@ -78,6 +79,10 @@ def state_from_wire(msg: proto.Status | proto.Event) -> DriveState:
 
 def _cdeg(value: float | None) -> int | None:
     return None if value is None else int(round(value * 100.0))
+
+
+def _deg(cdeg: int | None) -> float | None:
+    return None if cdeg is None else cdeg / 100.0
 
 
 def _mm(value: float) -> int:
@@ -203,6 +208,25 @@ class ActuatorClient:
     async def query(self) -> DriveState:
         reply = await self._request(lambda i: proto.Query(i))
         return state_from_wire(reply)
+
+    async def presets(self) -> list[Preset]:
+        """The camera's stored presets (ActuatorError ``unsupported`` for a drive without any)."""
+        reply = await self._request(lambda i: proto.Presets(i))
+        if not isinstance(reply, proto.PresetList):
+            raise ActuatorError("bad_request", f"unexpected reply {reply.OP!r} from {self.address}")
+        return [Preset(p["token"], p["name"], _deg(p["pan_cdeg"]), _deg(p["tilt_cdeg"]), p["zoom"])
+                for p in reply.presets]
+
+    async def goto_preset(self, token: str) -> float | None:
+        """Go to the preset ``token``; returns the expected seconds to arrival, or None."""
+        return await self._command(lambda i: proto.GotoPreset(i, token))
+
+    async def set_preset(self, name: str, token: str | None = None) -> str:
+        """Store the current position as preset ``name`` (overwriting ``token``); its token."""
+        reply = await self._request(lambda i: proto.SetPreset(i, name, token))
+        if not isinstance(reply, proto.PresetSet):
+            raise ActuatorError("bad_request", f"unexpected reply {reply.OP!r} from {self.address}")
+        return reply.token
 
     async def _command(self, build) -> float | None:
         reply = await self._request(build)
@@ -335,6 +359,15 @@ class SyncActuatorClient:
 
     def query(self) -> DriveState:
         return self._run(self._client.query())
+
+    def presets(self) -> list[Preset]:
+        return self._run(self._client.presets())
+
+    def goto_preset(self, token: str) -> float | None:
+        return self._run(self._client.goto_preset(token))
+
+    def set_preset(self, name: str, token: str | None = None) -> str:
+        return self._run(self._client.set_preset(name, token))
 
     def drain_events(self) -> list[ActuatorEvent]:
         return self._client.drain_events()

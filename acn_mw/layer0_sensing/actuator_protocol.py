@@ -2,8 +2,8 @@
 
 "A socket-based communication scheme is used as unified interface" between a node's Layer 0
 and the standalone process that controls its position drive — the Axis VAPIX bridge
-(``acn actuator --driver axis``) or the simulated plant (``acn world``, ``acn actuator
---driver sim``). The same bytes flow over TCP (``HOST:PORT``) or a Unix socket (a path).
+(``acn actuator --driver axis``), the ONVIF bridge (``--driver onvif``) or the simulated
+plant (``acn world``, ``acn actuator --driver sim``). The same bytes flow over TCP (``HOST:PORT``) or a Unix socket (a path).
 
 Framing: every message is a 4-byte big-endian unsigned length N, 1 ≤ N ≤
 :data:`MAX_FRAME_BYTES`, then N bytes holding one msgpack map with ``"v"`` (version, 1) and
@@ -21,10 +21,17 @@ Client → server, each with a request ``id`` (1 … 2³²−1) echoed by its re
 ``continuous``  pan / tilt / zoom at a speed until ``stop`` or another command
 ``stop``        stop every motion
 ``query``       the drive's state: pose, moving / arrived, limits
+``presets``     the camera's stored presets (answered by ``preset_list``)
+``goto_preset`` go to a preset by its ``token``
+``set_preset``  store the current position as preset ``name`` (over ``token`` if given;
+                answered by ``preset_set`` with the preset's token)
 =============== ==========================================================================
 
+A drive without presets (Axis, sim) answers the preset ops with ``error`` code
+``unsupported``.
+
 Server → client: ``ok`` (with ``eta_ms``, the expected time to the goal, when known),
-``status`` (the reply to ``query``), ``error`` (``code`` and a ``message`` naming the bad
+``status`` (the reply to ``query``), ``preset_list``, ``preset_set``, ``error`` (``code`` and a ``message`` naming the bad
 value; ``id`` 0 when the request's id could not be read), and ``event`` — pushed to every
 connected client without a request: ``moving`` (a motion started), ``arrived`` (the goal pose
 was reached), ``stopped`` (at rest short of the goal, after ``stop``), with the drive's state.
@@ -47,6 +54,7 @@ from acn_mw.layer1_comm.messages import (
     Bool,
     Check,
     Int,
+    List,
     MsgpackMessage,
     Optional,
     Str,
@@ -65,8 +73,12 @@ PAN = Int(-36000, 36000)
 ZOOM = Int(0, 99_999)
 SPEED = Int(-100, 100)
 ETA_MS = Int(0, U32[1])
+TOKEN = Str(64)  # ONVIF's ReferenceToken and Name are at most 64 characters
+NAME = Str(64)
+MAX_PRESETS = 128
+"""Presets one ``preset_list`` carries: 128 of the longest entries still fit in a frame."""
 
-DRIVERS = ("sim", "axis")
+DRIVERS = ("sim", "axis", "onvif")
 KINDS = ("mobile", "ptz")
 EVENTS = ("moving", "arrived", "stopped")
 ERROR_CODES = ("bad_request", "unsupported", "out_of_range", "device", "auth", "timeout", "unreachable", "internal")
@@ -219,6 +231,67 @@ class Query(ActuatorMessage):
 
 
 @dataclass(frozen=True)
+class Presets(ActuatorMessage):
+    OP: ClassVar[str] = "presets"
+    id: int
+    SCHEMA: ClassVar[dict[str, Check]] = {"id": REQUEST_ID}
+
+
+@dataclass(frozen=True)
+class GotoPreset(ActuatorMessage):
+    OP: ClassVar[str] = "goto_preset"
+    id: int
+    token: str
+    SCHEMA: ClassVar[dict[str, Check]] = {"id": REQUEST_ID, "token": TOKEN}
+
+
+@dataclass(frozen=True)
+class SetPreset(ActuatorMessage):
+    OP: ClassVar[str] = "set_preset"
+    id: int
+    name: str
+    token: str | None = None
+    SCHEMA: ClassVar[dict[str, Check]] = {"id": REQUEST_ID, "name": NAME, "token": Optional(TOKEN)}
+
+
+@dataclass(frozen=True)
+class PresetEntry(Check):
+    """One preset of a ``preset_list``: a map ``{token, name, pan_cdeg, tilt_cdeg, zoom}``
+    (the last three nil where the camera does not say where the preset points)."""
+
+    FIELDS: ClassVar[dict[str, Check]] = {
+        "token": TOKEN, "name": NAME, "pan_cdeg": Optional(PAN), "tilt_cdeg": Optional(ANGLE), "zoom": Optional(ZOOM),
+    }
+
+    def __call__(self, value, where, error):
+        if type(value) is not dict:
+            raise error(f"{where}: expected a map, got {type(value).__name__}")
+        unknown = sorted(str(k) for k in value if k not in self.FIELDS)
+        if unknown:
+            raise error(f"{where}: unknown field {unknown[0]!r}")
+        missing = [k for k in self.FIELDS if k not in value]
+        if missing:
+            raise error(f"{where}.{missing[0]}: missing")
+        return {k: check(value[k], f"{where}.{k}", error) for k, check in self.FIELDS.items()}
+
+
+@dataclass(frozen=True)
+class PresetList(ActuatorMessage):
+    OP: ClassVar[str] = "preset_list"
+    id: int
+    presets: tuple[dict, ...]
+    SCHEMA: ClassVar[dict[str, Check]] = {"id": REQUEST_ID, "presets": List(PresetEntry(), max_len=MAX_PRESETS)}
+
+
+@dataclass(frozen=True)
+class PresetSet(ActuatorMessage):
+    OP: ClassVar[str] = "preset_set"
+    id: int
+    token: str
+    SCHEMA: ClassVar[dict[str, Check]] = {"id": REQUEST_ID, "token": TOKEN}
+
+
+@dataclass(frozen=True)
 class Ok(ActuatorMessage):
     OP: ClassVar[str] = "ok"
     id: int
@@ -276,9 +349,11 @@ class Event(_State):
 
 
 COMMANDS: dict[str, type[ActuatorMessage]] = {
-    cls.OP: cls for cls in (MoveTo, Absolute, Relative, Continuous, Stop, Query)
+    cls.OP: cls for cls in (MoveTo, Absolute, Relative, Continuous, Stop, Query, Presets, GotoPreset, SetPreset)
 }
-REPLIES: dict[str, type[ActuatorMessage]] = {cls.OP: cls for cls in (Ok, Error, Status, Event)}
+REPLIES: dict[str, type[ActuatorMessage]] = {
+    cls.OP: cls for cls in (Ok, Error, Status, Event, PresetList, PresetSet)
+}
 MESSAGES: dict[str, type[ActuatorMessage]] = {**COMMANDS, **REPLIES}
 
 

@@ -32,7 +32,7 @@ import stat
 from dataclasses import dataclass
 
 from acn_mw.layer0_sensing import actuator_protocol as proto
-from acn_mw.layer0_sensing.drive import Drive, DriveError, DriveState
+from acn_mw.layer0_sensing.drive import Drive, DriveError, DriveState, Preset
 from acn_mw.layer1_comm.wire import DecodeError
 
 log = logging.getLogger(__name__)
@@ -66,6 +66,14 @@ def state_to_wire(state: DriveState) -> dict:
         "tilt_min_cdeg": _cdeg(lim.tilt_min, -18000, 18000), "tilt_max_cdeg": _cdeg(lim.tilt_max, -18000, 18000),
         "zoom_min": min(max(lim.zoom_min, 0), 99_999), "zoom_max": min(max(lim.zoom_max, 0), 99_999),
     }
+
+
+def preset_to_wire(preset: Preset) -> dict:
+    """Preset (°) → a ``preset_list`` entry (cdeg); names and tokens cut to the protocol's 64 characters."""
+    return {"token": preset.token[:64], "name": preset.name[:64],
+            "pan_cdeg": None if preset.pan_deg is None else _cdeg(preset.pan_deg, -36000, 36000),
+            "tilt_cdeg": None if preset.tilt_deg is None else _cdeg(preset.tilt_deg, -18000, 18000),
+            "zoom": None if preset.zoom is None else min(max(int(preset.zoom), 0), 99_999)}
 
 
 @dataclass
@@ -223,6 +231,16 @@ class ActuatorServer:
                 eta = await drive.stop()
             case proto.Query():
                 return proto.Status(id=request.id, **state_to_wire(await drive.state()))
+            case proto.Presets():
+                presets = await drive.presets()
+                if len(presets) > proto.MAX_PRESETS:
+                    raise DriveError("device", f"the camera has {len(presets)} presets; a preset_list carries at "
+                                               f"most {proto.MAX_PRESETS}")
+                return proto.PresetList(request.id, [preset_to_wire(p) for p in presets])
+            case proto.GotoPreset():
+                eta = await drive.goto_preset(request.token)
+            case proto.SetPreset():
+                return proto.PresetSet(request.id, await drive.set_preset(request.name, request.token))
             case _:
                 raise DriveError("unsupported", f"op {request.OP!r} is not a command")
         eta_ms = None if eta is None else min(max(int(round(eta * 1000.0)), 0), 0xFFFFFFFF)

@@ -130,3 +130,46 @@ def test_reply_golden_bytes_both_ways():
                           + s("auth") + s("message") + s("401"))
     assert proto.Error(0, "auth", "401").encode() == error
     assert proto.decode_message(error) == proto.Error(0, "auth", "401")
+
+
+# --- presets ------------------------------------------------------------------------------
+
+GATE = {"token": "1", "name": "gate", "pan_cdeg": 4500, "tilt_cdeg": None, "zoom": 2000}
+PRESET_LIST_PAYLOAD = bytes.fromhex(
+    "84" + s("v") + "01" + s("op") + s("preset_list") + s("id") + "03" + s("presets") + "91"
+    + "85" + s("token") + s("1") + s("name") + s("gate") + s("pan_cdeg") + "cd1194" + s("tilt_cdeg") + "c0"
+    + s("zoom") + "cd07d0"
+)
+
+
+def test_preset_ops_golden_bytes_both_ways():
+    goto = bytes.fromhex("84" + s("v") + "01" + s("op") + s("goto_preset") + s("id") + "05" + s("token") + s("1"))
+    assert proto.GotoPreset(5, "1").encode() == goto and proto.decode_message(goto) == proto.GotoPreset(5, "1")
+    store = bytes.fromhex("85" + s("v") + "01" + s("op") + s("set_preset") + s("id") + "06" + s("name") + s("gate")
+                          + s("token") + "c0")
+    assert proto.SetPreset(6, "gate").encode() == store and proto.decode_message(store) == proto.SetPreset(6, "gate")
+    listing = proto.PresetList(3, [GATE])
+    assert listing.encode() == PRESET_LIST_PAYLOAD and proto.decode_message(PRESET_LIST_PAYLOAD) == listing
+    assert proto.decode_message(proto.Presets(4).encode(), proto.COMMANDS) == proto.Presets(4)
+    assert proto.decode_message(proto.PresetSet(6, "7").encode(), proto.REPLIES) == proto.PresetSet(6, "7")
+
+
+@pytest.mark.parametrize("entry, field", [
+    ({**GATE, "pan_cdeg": 36001}, r"presets\[0\].pan_cdeg"),
+    ({k: v for k, v in GATE.items() if k != "zoom"}, r"presets\[0\].zoom: missing"),
+    ({**GATE, "colour": 1}, "unknown field 'colour'"),
+    ({**GATE, "token": "x" * 65}, r"presets\[0\].token"),
+    ("gate", r"presets\[0\]: expected a map"),
+])
+def test_a_bad_preset_entry_names_its_field(entry, field):
+    payload = msgpack.packb({"v": 1, "op": "preset_list", "id": 3, "presets": [entry]})
+    with pytest.raises(DecodeError, match=field):
+        proto.decode_message(payload)
+
+
+def test_too_many_presets_are_refused_on_encode_and_the_longest_list_fits_a_frame():
+    longest = {"token": "t" * 64, "name": "é" * 64, "pan_cdeg": -36000, "tilt_cdeg": -18000, "zoom": 99_999}
+    assert len(proto.encode_frame(proto.PresetList(1, [longest] * proto.MAX_PRESETS))) <= proto.MAX_FRAME_BYTES
+    with pytest.raises(EncodeError, match="presets"):
+        proto.PresetList(1, [GATE] * (proto.MAX_PRESETS + 1))
+    assert proto.decode_message(proto.Status(id=9, **{**STATE, "driver": "onvif"}).encode()).driver == "onvif"

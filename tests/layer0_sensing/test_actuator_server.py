@@ -295,3 +295,24 @@ def test_event_iteration_ends_when_the_server_goes_and_a_reconnect_works():
 
     seen, state = asyncio.run(scenario())
     assert seen == ["moving", "arrived"] and state.kind == "ptz"
+
+
+def test_preset_ops_reach_the_drive_and_a_drive_without_presets_says_so():
+    async def scenario():
+        server = await started(sim_drive())
+        client = ActuatorClient(server.address)
+        await client.connect()
+        errors = []
+        for call in (client.presets(), client.goto_preset("1"), client.set_preset("gate")):
+            with pytest.raises(ActuatorError) as err:
+                await call
+            errors.append((err.value.code, err.value.message))
+        with pytest.raises(ActuatorError, match="name") as too_long:
+            await client.set_preset("x" * 65)
+        await client.close()
+        await server.close()
+        return errors, too_long.value.code
+
+    errors, too_long = asyncio.run(scenario())
+    assert errors == [("unsupported", "the sim drive has no presets")] * 3
+    assert too_long == "out_of_range"

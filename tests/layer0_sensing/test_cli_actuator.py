@@ -113,3 +113,71 @@ def test_sim_drive_over_a_unix_socket(tmp_path, capsys):
 def test_usage_errors_name_the_bad_value(args, text, capsys):
     result = acn_here(capsys, *args)
     assert result.returncode == 2 and text in result.stderr and "Traceback" not in result.stderr
+
+
+# --- ONVIF ----------------------------------------------------------------------------------
+
+
+@pytest.mark.multiprocess
+def test_ptz_goto_and_presets_on_an_onvif_camera(onvif_camera, tmp_path):
+    camera = onvif_camera("admin", "s3cret", speed=2.0)
+    password = tmp_path / "password"
+    password.write_text("s3cret\n")
+    address = f"127.0.0.1:{free_port()}"
+    server = start_actuator("--driver", "onvif", "--url", camera.url, "--user", "admin", "--password-file",
+                            str(password), "--listen", address, "--pan-zero-heading", "90", "--poll-interval", "0.05")
+    try:
+        goto = acn("ptz", "--connect", address, "goto", "--pan", "10", "--tilt", "-5", "--zoom", "100", "--wait",
+                   "--json")
+        assert goto.returncode == 0, goto.stderr
+        state = json.loads(goto.stdout)
+        assert (state["pan_deg"], state["tilt_deg"], state["zoom"], state["driver"]) == (10.0, -5.0, 100, "onvif")
+        assert state["orientation_deg"] == 80.0
+        stored = acn("ptz", "--connect", address, "preset", "set", "gate")
+        assert stored.returncode == 0 and stored.stdout.strip() == "1", stored.stderr
+        assert acn("ptz", "--connect", address, "goto", "--pan", "-30", "--wait").returncode == 0
+        listed = acn("ptz", "--connect", address, "preset", "list", "--json")
+        assert json.loads(listed.stdout) == [{"token": "1", "name": "gate", "pan_deg": 10.0, "tilt_deg": -5.0,
+                                              "zoom": 100}]
+        back = acn("ptz", "--connect", address, "preset", "goto", "1", "--wait")
+        assert back.returncode == 0 and back.stdout.startswith("arrived") and "pan 10.00°" in back.stdout
+        unknown = acn("ptz", "--connect", address, "preset", "goto", "9")
+        assert unknown.returncode == 1 and unknown.stderr.strip() == (
+            f"acn ptz preset goto: out_of_range: camera at {camera.url} has no preset '9' (its presets: 1 (gate))")
+        assert "GotoPreset" in camera.operations("ptz")
+    finally:
+        assert stop(server) == 0
+
+
+def onvif_actuator(capsys, camera, password_text, tmp_path, *extra):
+    password = tmp_path / "password"
+    password.write_text(password_text + "\n")
+    return acn_here(capsys, "actuator", "--driver", "onvif", "--url", camera.url, "--user", "admin",
+                    "--password-file", str(password), "--listen", f"127.0.0.1:{free_port()}", *extra)
+
+
+@pytest.mark.parametrize("options, password, text", [
+    ({}, "guess", "refused user 'admin' (GetProfiles: Sender not Authorized): wrong user name or password"),
+    ({"no_ptz": True}, "pass", "has no PTZ service (it offers: device, media)"),
+    ({"delay": 1.0}, "pass", "did not answer GetServices within 0.6 s"),
+])
+def test_a_bad_onvif_camera_is_one_line_and_exit_1(onvif_camera, tmp_path, capsys, options, password, text):
+    camera = onvif_camera("admin", "pass", **options)
+    result = onvif_actuator(capsys, camera, password, tmp_path, "--timeout", "0.2")
+    assert result.returncode == 1
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"acn actuator: camera at {camera.url}") and text in lines[0]
+    assert "Traceback" not in result.stderr + result.stdout
+
+
+@pytest.mark.parametrize("args, text", [
+    (["--url", "http://cam"], "--driver onvif needs --user, --password-file"),
+    (["--url", "https://cam", "--user", "u", "--password-file", __file__], "pass --insecure"),
+    (["--url", "http://cam", "--user", "u", "--password-file", __file__, "--ca-file", "x"], "takes --insecure"),
+    (["--url", "http://cam", "--user", "u", "--password-file", __file__, "--pan-range", "10,-10"],
+     "--pan-range 10,-10: the maximum must be above the minimum"),
+    (["--url", "http://cam/x", "--user", "u", "--password-file", __file__], "/onvif/device_service"),
+])
+def test_onvif_usage_errors_name_the_bad_value(args, text, capsys):
+    result = acn_here(capsys, "actuator", "--driver", "onvif", "--listen", "127.0.0.1:1", *args)
+    assert result.returncode == 2 and text in result.stderr and "Traceback" not in result.stderr
