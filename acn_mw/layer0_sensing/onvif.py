@@ -48,7 +48,11 @@ are ``out_of_range``; other faults are ``device``.
 
 onvif-zeep-async builds its HTTP sessions with TLS certificate verification off, so for an
 ``https://`` camera ``acn actuator`` asks for ``--insecure`` to say so out loud; the
-password never crosses the wire in clear either way (PasswordDigest).
+password never crosses the wire in clear either way (PasswordDigest). Two more habits of the
+library, which matter only in the process that uses this module: importing it calls
+``logging.basicConfig(level=INFO)`` (a no-op once logging is set up, as ``acn actuator``
+does first), and opening a camera removes ``http_proxy`` / ``https_proxy`` from the
+environment (cameras are reached directly).
 """
 
 from __future__ import annotations
@@ -585,6 +589,11 @@ class OnvifDrive(Drive):
                 at = status.pose
                 if servo:
                     servo = await self._servo(target, at, servo, gain, sign, sent)
+                elif target == Pose(None, None, None):  # a preset that does not say where: wait for rest
+                    if last is not None and at == last and status.moving is not True:
+                        self._moving, self._arrived = False, True
+                        self.emit("arrived", self._state())
+                        return
                 elif not self._off(target, at) and (at == last or not self._off(target, at, settled=True)):
                     self._moving, self._arrived = False, True
                     self.emit("arrived", self._state())

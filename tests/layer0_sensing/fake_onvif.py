@@ -23,7 +23,8 @@ AbsoluteMove, RelativeMove, ContinuousMove, Stop, GetPresets, GotoPreset, SetPre
 - behaviours seen on real cameras, as options: ``continuous_only`` (the node lists only
   velocity spaces), ``frozen_move_status`` (MoveStatus says IDLE even while moving),
   ``no_ptz`` (no PTZ service), ``delay`` (seconds before every answer), ``clock_offset``
-  (seconds the device's clock is ahead).
+  (seconds the device's clock is ahead), ``preset_positions=False`` (GetPresets does not say
+  where a preset points, which the schema allows).
 
 The head moves at ``speed`` generic units per second (pan and tilt; ``zoom_speed`` for zoom).
 Every request is recorded in ``requests`` (service, operation, whether it authenticated, the
@@ -183,13 +184,15 @@ class FakeOnvifCamera:
     def __init__(self, user: str = "admin", password: str = "pass", *, port: int = 0, speed: float = 2.0,
                  zoom_speed: float = 2.0, continuous_only: bool = False, frozen_move_status: bool = False,
                  spherical: bool = False, no_ptz: bool = False, delay: float = 0.0, clock_offset: float = 0.0,
-                 created_window: float = 300.0, pan_tilt_limits: tuple | None = None):
+                 created_window: float = 300.0, pan_tilt_limits: tuple | None = None,
+                 preset_positions: bool = True):
         bindings()
         self.user, self.password = user, password
         self.continuous_only, self.frozen_move_status = continuous_only, frozen_move_status
         self.spherical, self.no_ptz, self.delay = spherical, no_ptz, delay
         self.clock_offset, self.created_window = clock_offset, created_window
         self.pan_tilt_limits = pan_tilt_limits
+        self.preset_positions = preset_positions
         self.head = Head(speed, zoom_speed)
         self.presets: dict[str, tuple[str, list[float]]] = {}
         self.requests: list[dict] = []
@@ -484,7 +487,8 @@ class FakeOnvifCamera:
 
     def op_GetPresets(self, params):
         self._profile(params)
-        return {"Preset": [{"token": token, "Name": name, "PTZPosition": self._position(xyz)}
+        return {"Preset": [{"token": token, "Name": name,
+                            "PTZPosition": self._position(xyz) if self.preset_positions else None}
                            for token, (name, xyz) in self.presets.items()]}
 
     def op_SetPreset(self, params):

@@ -307,3 +307,16 @@ def test_nobody_listening_is_unreachable():
     with pytest.raises(DriveError, match=f"cannot reach camera at http://127.0.0.1:{port}") as err:
         asyncio.run(main())
     assert err.value.code == "unreachable"
+
+
+def test_a_preset_that_does_not_say_where_it_points_arrives_once_the_head_rests(onvif_camera):
+    camera = onvif_camera(speed=0.5, preset_positions=False)
+    camera.presets["home"] = ("home", [0.5, 0.0, 0.0])  # pan 90°, 0.5 s away at this speed
+
+    async def scenario(drive, events):
+        assert (await drive.presets())[0].pan_deg is None
+        await drive.goto_preset("home")
+        return await at_rest(events)
+
+    event, state = run(camera, scenario)
+    assert event == "arrived" and state.pan_deg == pytest.approx(90.0)
