@@ -152,7 +152,7 @@ class EnraSection(Strict):
 class ActuatorSection(Strict):
     """Where the node's Layer 0 reaches its position drive (DESIGN.md §10)."""
 
-    driver: Literal["sim", "axis", "none"] = Field("sim", description="which server speaks for the drive")
+    driver: Literal["sim", "axis", "onvif", "none"] = Field("sim", description="which server speaks for the drive")
     address: str = Field("127.0.0.1:7600", min_length=1, description="HOST:PORT (TCP) or a Unix socket path")
 
 

@@ -102,3 +102,13 @@ def test_cross_field_rules():
         )
     with pytest.raises(ValueError, match="endpoint"):
         NodeConfig.model_validate({**node_config(ScenarioConfig(grid=2), 0).model_dump(), "zenoh": {"connect": ["127.0.0.1"]}})
+
+
+def test_a_node_may_name_every_drive_acn_actuator_serves():
+    from acn_mw.config.node import ActuatorSection
+    from acn_mw.layer0_sensing.actuator_protocol import DRIVERS
+
+    for driver in DRIVERS:
+        assert ActuatorSection(driver=driver).driver == driver
+    with pytest.raises(ValueError, match="driver"):
+        ActuatorSection(driver="visca")
