@@ -607,8 +607,7 @@ class OnvifDrive(Drive):
                 last = at
                 if still >= self.settle_polls or loop.time() > deadline:
                     if self._servoing:
-                        await self._soap("Stop", {"ProfileToken": self.profile_token, "PanTilt": True, "Zoom": True})
-                        self._servoing = False
+                        await self._stop_servo(sent)
                     log.warning("ONVIF camera at %s came to rest at pan %s° tilt %s° zoom %s, short of the goal",
                                 self.url, _fmt(at.pan), _fmt(at.tilt), _fmt(at.zoom))
                     self._moving = False
@@ -619,6 +618,13 @@ class OnvifDrive(Drive):
         except DriveError as exc:
             self._moving = False
             log.warning("lost track of the ONVIF camera's motion: %s", exc.message)
+
+    async def _stop_servo(self, sent: dict[str, float]) -> None:
+        """Stop the groups the servo moved (not a zoom an AbsoluteMove is driving meanwhile)."""
+        await self._soap("Stop", {"ProfileToken": self.profile_token, "PanTilt": bool({"pan", "tilt"} & set(sent)),
+                                  "Zoom": "zoom" in sent})
+        self._servoing = False
+        sent.clear()
 
     def _servoing_axes(self, target: Pose) -> set[str]:
         """The axes of ``target`` that only continuous moves can reach on this node."""
@@ -648,9 +654,7 @@ class OnvifDrive(Drive):
             speed = min(1.0, max(self.servo_min_speed, abs(error) / slow) * gain[axis])
             fractions[axis] = direction * speed
         if not axes:
-            await self._soap("Stop", {"ProfileToken": self.profile_token, "PanTilt": True, "Zoom": True})
-            self._servoing = False
-            sent.clear()
+            await self._stop_servo(sent)
             return axes
         changed = {a for a, v in fractions.items() if sent.get(a) != v}
         send = {a: fractions.get(a, sent.get(a, 0.0)) for a in ("pan", "tilt") if changed & {"pan", "tilt"}}

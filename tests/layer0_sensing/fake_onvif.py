@@ -21,7 +21,7 @@ AbsoluteMove, RelativeMove, ContinuousMove, Stop, GetPresets, GotoPreset, SetPre
   ``ter:InvalidArgVal`` / ``ter:NoToken``, an operation the node has no space for is
   ``ter:ActionNotSupported``;
 - behaviours seen on real cameras, as options: ``continuous_only`` (the node lists only
-  velocity spaces), ``frozen_move_status`` (MoveStatus says IDLE even while moving),
+  velocity spaces), ``continuous_zoom`` (only the zoom is continuous-only), ``frozen_move_status`` (MoveStatus says IDLE even while moving),
   ``no_ptz`` (no PTZ service), ``delay`` (seconds before every answer), ``clock_offset``
   (seconds the device's clock is ahead), ``preset_positions=False`` (GetPresets does not say
   where a preset points, which the schema allows).
@@ -185,7 +185,7 @@ class FakeOnvifCamera:
                  zoom_speed: float = 2.0, continuous_only: bool = False, frozen_move_status: bool = False,
                  spherical: bool = False, no_ptz: bool = False, delay: float = 0.0, clock_offset: float = 0.0,
                  created_window: float = 300.0, pan_tilt_limits: tuple | None = None,
-                 preset_positions: bool = True):
+                 preset_positions: bool = True, continuous_zoom: bool = False):
         bindings()
         self.user, self.password = user, password
         self.continuous_only, self.frozen_move_status = continuous_only, frozen_move_status
@@ -193,6 +193,7 @@ class FakeOnvifCamera:
         self.clock_offset, self.created_window = clock_offset, created_window
         self.pan_tilt_limits = pan_tilt_limits
         self.preset_positions = preset_positions
+        self.continuous_zoom = continuous_zoom or continuous_only
         self.head = Head(speed, zoom_speed)
         self.presets: dict[str, tuple[str, list[float]]] = {}
         self.requests: list[dict] = []
@@ -360,10 +361,10 @@ class FakeOnvifCamera:
                   "DefaultContinuousZoomVelocitySpace": ZOOM_VELOCITY, "DefaultPTZTimeout": "PT10S"}
         if absolute:
             config.update(DefaultAbsolutePantTiltPositionSpace=PT_DEGREES if self.spherical else PT_POSITION,
-                          DefaultAbsoluteZoomPositionSpace=ZOOM_POSITION,
+                          DefaultAbsoluteZoomPositionSpace=None if self.continuous_zoom else ZOOM_POSITION,
                           DefaultRelativePanTiltTranslationSpace=(PT_TRANSLATION_DEGREES if self.spherical
                                                                   else PT_TRANSLATION),
-                          DefaultRelativeZoomTranslationSpace=ZOOM_TRANSLATION,
+                          DefaultRelativeZoomTranslationSpace=None if self.continuous_zoom else ZOOM_TRANSLATION,
                           DefaultPTZSpeed={"PanTilt": {"x": 1.0, "y": 1.0, "space": PT_SPEED},
                                            "Zoom": {"x": 1.0, "space": ZOOM_SPEED}})
         if self.pan_tilt_limits is not None:
@@ -388,11 +389,13 @@ class FakeOnvifCamera:
             spaces.update(
                 AbsolutePanTiltPositionSpace=[space2(PT_POSITION)] + (
                     [space2(PT_DEGREES, -180.0, 180.0, -90.0, 90.0)] if self.spherical else []),
-                AbsoluteZoomPositionSpace=[space1(ZOOM_POSITION, 0.0, 1.0)],
                 RelativePanTiltTranslationSpace=[space2(PT_TRANSLATION)] + (
                     [space2(PT_TRANSLATION_DEGREES, -360.0, 360.0, -180.0, 180.0)] if self.spherical else []),
-                RelativeZoomTranslationSpace=[space1(ZOOM_TRANSLATION, -1.0, 1.0)],
-                PanTiltSpeedSpace=[space1(PT_SPEED, 0.0, 1.0)], ZoomSpeedSpace=[space1(ZOOM_SPEED, 0.0, 1.0)])
+                PanTiltSpeedSpace=[space1(PT_SPEED, 0.0, 1.0)])
+        if not self.continuous_zoom:
+            spaces.update(AbsoluteZoomPositionSpace=[space1(ZOOM_POSITION, 0.0, 1.0)],
+                          RelativeZoomTranslationSpace=[space1(ZOOM_TRANSLATION, -1.0, 1.0)],
+                          ZoomSpeedSpace=[space1(ZOOM_SPEED, 0.0, 1.0)])
         return {"PTZNode": [{"token": "ptz_node_1", "FixedHomePosition": False, "Name": "head",
                              "SupportedPTZSpaces": spaces, "MaximumNumberOfPresets": 64, "HomeSupported": False}]}
 
@@ -421,6 +424,11 @@ class FakeOnvifCamera:
             raise Fault("Receiver", ["ter:ActionNotSupported", "ter:PTZNotSupported"],
                         f"{name} is not supported by this PTZ node")
 
+    def _refuse_continuous_zoom(self, name: str) -> None:
+        if self.continuous_zoom:
+            raise Fault("Sender", ["ter:InvalidArgVal", "ter:SpaceNotSupported"],
+                        f"{name}: this PTZ node has no zoom position space")
+
     def _speeds(self, speed) -> list[float]:
         pan_tilt = (speed or {}).get("PanTilt") or {}
         zoom = (speed or {}).get("Zoom") or {}
@@ -441,6 +449,7 @@ class FakeOnvifCamera:
             goals[0] = self._from_space(position["PanTilt"], PT_DEGREES, 0)
             goals[1] = self._from_space(position["PanTilt"], PT_DEGREES, 1)
         if position.get("Zoom"):
+            self._refuse_continuous_zoom("AbsoluteMove")
             goals[2] = position["Zoom"]["x"]
         self._within_limits(goals)
         self.head.move(goals, self._speeds(params.get("Speed")))
@@ -461,6 +470,7 @@ class FakeOnvifCamera:
             goals[0] = at[0] + self._from_space(translation["PanTilt"], PT_TRANSLATION_DEGREES, 0)
             goals[1] = at[1] + self._from_space(translation["PanTilt"], PT_TRANSLATION_DEGREES, 1)
         if translation.get("Zoom"):
+            self._refuse_continuous_zoom("RelativeMove")
             goals[2] = at[2] + translation["Zoom"]["x"]
         self.head.move(goals, self._speeds(params.get("Speed")))  # clamped at the limits, as cameras do
         return {}

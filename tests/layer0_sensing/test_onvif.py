@@ -320,3 +320,19 @@ def test_a_preset_that_does_not_say_where_it_points_arrives_once_the_head_rests(
 
     event, state = run(camera, scenario)
     assert event == "arrived" and state.pan_deg == pytest.approx(90.0)
+
+
+def test_absolute_pan_tilt_with_a_continuous_only_zoom(onvif_camera):
+    camera = onvif_camera(continuous_zoom=True, speed=1.0, zoom_speed=0.3)  # the zoom outlasts the pan
+
+    async def scenario(drive, events):
+        await drive.absolute(20.0, 5.0, 4000)
+        return await at_rest(events)
+
+    event, state = run(camera, scenario)
+    assert event == "arrived" and state.pan_deg == pytest.approx(20.0) and state.zoom == pytest.approx(4000, abs=20)
+    (absolute,) = sent(camera, "AbsoluteMove")
+    assert absolute["Position"]["Zoom"] is None and absolute["Position"]["PanTilt"]["x"] == pytest.approx(20 / 180)
+    assert all(v["PanTilt"] is None for v in (m["Velocity"] for m in sent(camera, "ContinuousMove")))
+    stops = {(s["PanTilt"], s["Zoom"]) for s in sent(camera, "Stop")}
+    assert stops == {(False, True)}  # the servo halts its zoom, never the pan/tilt AbsoluteMove drives
