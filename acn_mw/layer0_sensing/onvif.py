@@ -67,7 +67,7 @@ from typing import Any, NamedTuple
 
 import aiohttp
 import zeep.exceptions
-from onvif import ONVIFCamera, ONVIFError
+from onvif import ONVIFCamera
 
 from acn_mw.layer0_sensing.drive import Drive, DriveError, DriveLimits, DriveState, MountCalibration, Preset
 
