@@ -1,0 +1,310 @@
+"""People in frames: Layer 0's person detectors (thesis §3.2 perceivers, §4.2.2 Sensors; DESIGN.md §12).
+
+Frames in (BGR ndarrays, as :class:`~acn_mw.layer0_sensing.video.VideoReader` and the frame
+sources of :mod:`~acn_mw.layer0_sensing.frames` deliver them), :class:`Detection` out: a box
+around the person in the frame's pixels, the foot point (bottom centre of the box: where the
+person stands, the point a ground-plane homography maps) and a score.
+
+**The choice, measured** (``benchmarks/bench_perceiver.py``; OpenCV's ``vtest.avi``: people
+60–150 px tall in 768×576, 10 fps). OpenCV 5 moved the HOG people detector and the cascade
+classifiers out of the main module into contrib's ``xobjdetect``; the candidates were a
+pinned OpenCV 4.x, background subtraction, and a person detector shipped inside a wheel.
+
+- :class:`MotionDetector` — MOG2 background subtraction and blob analysis, for a **fixed
+  camera** (a perceiver's overview). It sees every person who moves, however small (the
+  background model is learnt at CIF even from 4CIF frames), keeps up with 4CIF on one core
+  with a wide margin, and needs no model file. It misses people who stand still for longer
+  than its ``background_s`` (they become background) and sees a group walking shoulder to
+  shoulder as one blob until it can split it at a gap in the silhouette (its column
+  profile), and it cannot run on a moving camera. It is the perceiver's default.
+- :class:`HogDetector` — Dalal & Triggs's HOG people detector (CVPR 2005) with OpenCV's
+  trained linear SVM, **frame by frame**: it works on a moving camera, so it is the
+  detector for confirming a target in a camera's close-up (:meth:`HogDetector.confirm`).
+  It needs a person ≥ 96 px tall (smaller ones only by upscaling, at a steep cost), took
+  ~0.6 s per 4CIF frame on one core, and found fewer than half of vtest's people at that
+  scale. It comes from ``opencv-contrib-python-headless`` 5.1 — the same OpenCV version as
+  the rest of the project, plus contrib — rather than a pinned OpenCV 4.x, so the beacon
+  receiver, the saliency and the frame bus keep the OpenCV they were tested with.
+- A CNN person detector (YOLO-class, via ``cv2.dnn`` or onnxruntime) would find standing
+  people too, but no PyPI wheel found here ships such weights (the common ones download
+  them at run time, which a deployment must not depend on), and a 640-px CNN costs tens to
+  hundreds of ms per frame on one CPU core. A third-party perceiver can bring one: the
+  contract is the TIM on ``acn/<net>/tr/<P>`` (README, "Perceivers").
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+HOG_WINDOW = (64, 128)
+"""Detection window of OpenCV's default people detector (w, h)."""
+HOG_PERSON = (32, 96)
+"""The person inside that window: the INRIA training set centres a ~96 px person in 64×128."""
+
+
+class DetectorError(Exception):
+    """A detector that cannot be built (a missing or unreadable model file); the text names it."""
+
+
+@dataclass(frozen=True, slots=True)
+class Detection:
+    """A person in one frame: box (x, y, w, h) in the frame's pixels and a score."""
+
+    x: float
+    y: float
+    w: float
+    h: float
+    score: float
+
+    @property
+    def foot(self) -> tuple[float, float]:
+        """Bottom centre of the box: where the person stands."""
+        return self.x + self.w / 2.0, self.y + self.h
+
+    @property
+    def box(self) -> tuple[float, float, float, float]:
+        return self.x, self.y, self.w, self.h
+
+
+def _scale_for(width: int, work_width: int) -> float:
+    return min(1.0, work_width / width)
+
+
+class MotionDetector:
+    """People as moving blobs: MOG2 background subtraction, morphology, connected components.
+
+    One instance per camera: it learns that camera's background from the frames it is given,
+    starting from the first. ``background_s``: what stands still this long at ``fps`` becomes
+    background — a person who stops for longer is lost, and the "ghost" left where someone
+    stood in the first frame fades as fast. The learning rate is fixed from the second frame
+    on (MOG2's own rate starts at 1 and falls as 1/frames, which for the first hundreds of
+    frames absorbs anyone walking slowly across the image, or towards the camera).
+    A blob whose outline is an edge of the background model rather than of the frame is such
+    a ghost (or a parked thing that left) and is dropped: ``ghost_edge_share`` is the least
+    share of the gradient along a blob's outline that the current frame must hold against the
+    background image (people score 0.55 … 0.95 in vtest, the ghosts of its first frame 0.1 … 0.2).
+    ``work_width_px``: frames wider than this are shrunk to it first. Heights are in the
+    source frame's pixels. The score is the share of the box that is foreground.
+    """
+
+    def __init__(self, *, fps: float = 25.0, background_s: float = 10.0, work_width_px: int = 352,
+                 var_threshold: float = 25.0, detect_shadows: bool = True, min_height_px: float = 20.0,
+                 max_height_px: float = 10000.0, min_fill: float = 0.25, ghost_edge_share: float = 0.35):
+        if fps <= 0 or background_s <= 0:
+            raise ValueError(f"fps {fps} and background_s {background_s} must be positive")
+        self.work_width = work_width_px
+        self.min_height, self.max_height, self.min_fill = min_height_px, max_height_px, min_fill
+        self.ghost_edge_share = ghost_edge_share
+        self.ghosts = 0
+        frames = background_s * fps
+        # MOG2 counts a mode as background once it holds backgroundRatio (0.9) of the weight: an
+        # old mode decays as (1 − rate)^k, so a new colour takes k = −ln 0.9 / rate frames.
+        self.learning_rate = min(1.0, -math.log(0.9) / frames)
+        self._subtractor = cv2.createBackgroundSubtractorMOG2(history=max(1, round(frames)),
+                                                              varThreshold=var_threshold,
+                                                              detectShadows=detect_shadows)
+        self._frames = 0
+        self._open = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
+        self._close: np.ndarray | None = None
+        self._shape: tuple[int, int] | None = None
+        self.mask: np.ndarray | None = None
+        """The latest foreground mask (work resolution, 0/255), for display and tests."""
+
+    def detect(self, image: np.ndarray) -> list[Detection]:
+        h, w = image.shape[:2]
+        if self._shape is None:
+            self._shape = (h, w)
+        elif self._shape != (h, w):
+            raise ValueError(f"frame of {w}×{h} after frames of {self._shape[1]}×{self._shape[0]}")
+        scale = _scale_for(w, self.work_width)
+        small = image if scale == 1.0 else cv2.resize(image, (round(w * scale), round(h * scale)),
+                                                       interpolation=cv2.INTER_AREA)
+        raw = self._subtractor.apply(small, learningRate=self.learning_rate if self._frames else 1.0)
+        self._frames += 1
+        _, mask = cv2.threshold(raw, 200, 255, cv2.THRESH_BINARY)  # shadows are 127
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, self._open)
+        if self._close is None:
+            # Join a silhouette's parts vertically (head, torso, legs), not neighbours side by side.
+            tall = max(3, int(self.min_height * scale / 3) | 1)
+            self._close = cv2.getStructuringElement(cv2.MORPH_RECT, (3, tall))
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self._close)
+        self.mask = mask
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        out: list[Detection] = []
+        edges = None
+        for k in range(1, count):
+            x, y, bw, bh, _ = stats[k]
+            if bh / scale < self.min_height or bh / scale > self.max_height:
+                continue
+            component = labels[y:y + bh, x:x + bw] == k
+            if self.ghost_edge_share > 0:
+                if edges is None:
+                    edges = self._edges(small, mask)
+                if _edge_share(component, edges, x, y) < self.ghost_edge_share:
+                    self.ghosts += 1
+                    continue
+            for x0, x1 in _split_columns(component):
+                part = component[:, x0:x1]
+                rows = np.flatnonzero(part.any(axis=1))
+                top, bottom = int(rows[0]), int(rows[-1]) + 1
+                ph, pw = bottom - top, x1 - x0
+                if ph / scale < self.min_height:
+                    continue
+                fill = float(part[top:bottom].sum()) / (ph * pw)
+                if fill < self.min_fill:
+                    continue
+                # pixel edges → OpenCV's pixel-centre coordinates of the source frame
+                out.append(Detection((x + x0) / scale - 0.5, (y + top) / scale - 0.5, pw / scale, ph / scale, fill))
+        return out
+
+
+    def _edges(self, small: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Gradient magnitude of the frame and of the background image, and the mask's outline."""
+        background = self._subtractor.getBackgroundImage()
+        outline = cv2.subtract(mask, cv2.erode(mask, self._open)) > 0
+        return _gradient(small), _gradient(background), outline
+
+
+def _gradient(image: np.ndarray) -> np.ndarray:
+    gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
+    gx = cv2.convertScaleAbs(cv2.Sobel(gray, cv2.CV_16S, 1, 0))
+    gy = cv2.convertScaleAbs(cv2.Sobel(gray, cv2.CV_16S, 0, 1))
+    return cv2.add(gx, gy, dtype=cv2.CV_32F)
+
+
+def _edge_share(component: np.ndarray, edges: tuple[np.ndarray, np.ndarray, np.ndarray], x: int, y: int) -> float:
+    """Share of the gradient along the component's outline that is the frame's, not the background's."""
+    now, background, outline = edges
+    h, w = component.shape
+    on = outline[y:y + h, x:x + w] & component
+    frame_edges = float(now[y:y + h, x:x + w][on].sum())
+    background_edges = float(background[y:y + h, x:x + w][on].sum())
+    total = frame_edges + background_edges
+    return 1.0 if total == 0 else frame_edges / total
+
+
+def _split_columns(component: np.ndarray, person_aspect: float = 0.6, valley: float = 0.35) -> list[tuple[int, int]]:
+    """Column ranges of the people in a blob: a blob wider than ``person_aspect``·height
+    (a group side by side) is cut where its column profile drops below ``valley`` of its
+    peak, each part at least a quarter of the height wide."""
+    h, w = component.shape
+    if w <= person_aspect * h:
+        return [(0, w)]
+    profile = component.sum(axis=0).astype(float)
+    window = max(1, h // 10)
+    smooth = np.convolve(profile, np.ones(window) / window, mode="same")
+    low = smooth < valley * smooth.max()
+    min_part = max(2, h // 4)
+    cuts, start, k = [], 0, 0
+    while k < w:
+        if low[k]:
+            end = k
+            while end < w and low[end]:
+                end += 1
+            middle = (k + end) // 2
+            if middle - start >= min_part and w - middle >= min_part:
+                cuts.append(middle)
+                start = middle
+            k = end
+        else:
+            k += 1
+    edges = [0, *cuts, w]
+    return list(zip(edges[:-1], edges[1:]))
+
+
+class HogDetector:
+    """People frame by frame: OpenCV's HOG descriptor with its people SVM, or one from ``model``.
+
+    ``min_height_px``: the smallest person to find, px of the frame; the frame is scaled so
+    that such a person fills the detector's window (enlarging costs the square). Boxes are the
+    person inside the detection window; the score is the SVM's output.
+    """
+
+    def __init__(self, *, model: str | None = None, min_height_px: float = 96.0, max_scale: float = 2.0,
+                 hit_threshold: float = 0.0, win_stride: int = 8, scale_step: float = 1.05):
+        if not hasattr(cv2, "HOGDescriptor"):
+            raise DetectorError("this OpenCV has no HOGDescriptor (OpenCV 5 keeps it in contrib: install "
+                                "opencv-contrib-python-headless)")
+        if model is None:
+            self._hog = cv2.HOGDescriptor()
+            self._hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
+        else:
+            if not os.path.isfile(model):
+                raise DetectorError(f"HOG model file {model!r} does not exist")
+            self._hog = cv2.HOGDescriptor()
+            try:
+                loaded = self._hog.load(model) and self._hog.getDescriptorSize() > 0
+            except cv2.error:
+                loaded = False
+            if not loaded:
+                raise DetectorError(f"HOG model file {model!r} is not a HOG descriptor OpenCV can load")
+        self.window = tuple(self._hog.winSize)
+        self.person_height = HOG_PERSON[1] * self.window[1] / HOG_WINDOW[1]
+        self.min_height, self.max_scale = min_height_px, max_scale
+        self.hit_threshold, self.win_stride, self.scale_step = hit_threshold, win_stride, scale_step
+
+    def _run(self, image: np.ndarray, factor: float) -> list[Detection]:
+        h, w = image.shape[:2]
+        work = image if factor == 1.0 else cv2.resize(image, (max(1, round(w * factor)), max(1, round(h * factor))),
+                                                      interpolation=cv2.INTER_LINEAR if factor > 1 else cv2.INTER_AREA)
+        if work.shape[0] < self.window[1] or work.shape[1] < self.window[0]:
+            return []
+        rects, weights = self._hog.detectMultiScale(work, hitThreshold=self.hit_threshold,
+                                                    winStride=(self.win_stride, self.win_stride), padding=(8, 8),
+                                                    scale=self.scale_step)
+        mx = (1 - HOG_PERSON[0] / HOG_WINDOW[0]) / 2
+        my = (1 - HOG_PERSON[1] / HOG_WINDOW[1]) / 2
+        out = []
+        for (x, y, rw, rh), score in zip(np.reshape(rects, (-1, 4)), np.ravel(weights)):
+            out.append(Detection((x + mx * rw) / factor, (y + my * rh) / factor, rw * (1 - 2 * mx) / factor,
+                                 rh * (1 - 2 * my) / factor, float(score)))
+        return out
+
+    def detect(self, image: np.ndarray) -> list[Detection]:
+        return self._run(image, min(self.max_scale, self.person_height / self.min_height))
+
+    def confirm(self, image: np.ndarray, box: tuple[float, float, float, float], margin: float = 0.5,
+                size_tolerance: float = 1.6) -> Detection | None:
+        """A person where one is expected: ``box`` (x, y, w, h) is the predicted person in
+        ``image``. The crop around it (``margin`` of its height on every side) is scaled so
+        that the expected person fills the detector's window; the best detection whose foot
+        point lies within half a height of the expected one and whose height is within a
+        factor ``size_tolerance`` of it is returned, or None."""
+        x, y, w, h = box
+        if h <= 0 or w <= 0:
+            raise ValueError(f"expected box {box}: width and height must be positive")
+        ih, iw = image.shape[:2]
+        pad = margin * h
+        x0, y0 = max(0, int(x - pad)), max(0, int(y - pad))
+        x1, y1 = min(iw, int(x + w + pad + 1)), min(ih, int(y + h + pad + 1))
+        if x1 <= x0 or y1 <= y0:
+            return None
+        factor = self.person_height / h
+        found = self._run(image[y0:y1, x0:x1], factor)
+        fx, fy = x + w / 2, y + h
+        best = None
+        for d in found:
+            d = Detection(d.x + x0, d.y + y0, d.w, d.h, d.score)
+            u, v = d.foot
+            if (u - fx) ** 2 + (v - fy) ** 2 > (h / 2) ** 2 or not 1 / size_tolerance <= d.h / h <= size_tolerance:
+                continue
+            if best is None or d.score > best.score:
+                best = d
+        return best
+
+
+def open_detector(kind: str, **settings) -> MotionDetector | HogDetector:
+    """A detector from the perceiver config's ``[detector]`` fields (``DetectorSection``)."""
+    if kind == "motion":
+        keys = ("fps", "background_s", "work_width_px", "var_threshold", "detect_shadows", "min_height_px",
+                "max_height_px", "min_fill", "ghost_edge_share")
+        return MotionDetector(**{k: settings[k] for k in keys if k in settings})
+    if kind == "hog":
+        keys = ("model", "min_height_px", "hit_threshold")
+        return HogDetector(**{k: settings[k] for k in keys if k in settings})
+    raise DetectorError(f"detector kind {kind!r} is not motion or hog")

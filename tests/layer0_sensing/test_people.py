@@ -1,0 +1,115 @@
+"""The people detectors on rendered walkers and on OpenCV's vtest.avi (read through the layer's video reader)."""
+
+import cv2
+import numpy as np
+import pytest
+
+from acn_mw.layer0_sensing.people import DetectorError, HogDetector, MotionDetector, open_detector
+from acn_mw.layer0_sensing.video import VideoReader
+from acn_mw.layer2_positioning.homography import GroundHomography
+from acn_mw.sim.people_video import crossing_scene
+from acn_mw.sim.sample_video import SampleUnavailable, vtest_path
+
+# Foot points of the people in vtest frames 250 and 550 (768×576), counted by eye on the
+# frames; at 250 two walk shoulder to shoulder (645 and 665).
+VTEST_PEOPLE = {
+    250: [(50, 244), (207, 224), (399, 327), (561, 264), (645, 185), (665, 185), (617, 353)],
+    550: [(139, 229), (420, 200), (613, 242), (656, 408), (196, 512), (260, 510)],
+}
+WARMUP = 100
+
+
+@pytest.fixture(scope="module")
+def vtest_detections():
+    try:
+        path = vtest_path()
+    except SampleUnavailable as exc:
+        pytest.skip(str(exc))
+    out = {}
+    with VideoReader(str(path)) as video:
+        for frame in VTEST_PEOPLE:
+            # 10 s of background learning, starting on a frame with people in it: their
+            # ghosts must not count either
+            detector = MotionDetector(fps=10.0)
+            video.seek(frame - WARMUP)
+            for _ in range(WARMUP + 1):
+                image = video.read()
+                found = detector.detect(image)
+            out[frame] = (image, found)
+    return out
+
+
+def covers(d, point, slack=6):
+    u, v = point
+    return d.x - slack <= u <= d.x + d.w + slack and abs(d.y + d.h - v) <= 0.3 * d.h
+
+
+def test_rendered_walkers_are_found_where_they_stand():
+    scene = crossing_scene()
+    ground = GroundHomography(scene.camera.homography)
+    detector = MotionDetector(fps=10.0, min_height_px=12)
+    rng = np.random.default_rng(1)
+    found = missed = extra = 0
+    errors = []
+    for k in range(80):
+        t = k / 10
+        detections = detector.detect(scene.render(t, rng))
+        if t < 1.0:
+            continue
+        truth = np.array(list(scene.truth(t).values()))
+        feet = ground.to_ground(np.array([d.foot for d in detections]).reshape(-1, 2))
+        dist = np.linalg.norm(truth[:, None, :] - feet[None, :, :], axis=2) if len(feet) else np.full((len(truth), 1), 9.0)
+        near = dist.min(axis=1)
+        found += int((near < 0.5).sum())
+        missed += int((near >= 0.5).sum())
+        extra += int((dist.min(axis=0) >= 0.5).sum()) if len(feet) else 0
+        errors.extend(near[near < 0.5])
+    # the two cross at t ≈ 3.5 s: for a few frames they are one blob
+    assert found / (found + missed) > 0.85, (found, missed)
+    assert extra / (found + extra) < 0.1, (found, extra)
+    assert np.median(errors) < 0.25  # m on the ground, at ~13 m from a CIF camera
+
+
+def test_vtest_people_found(vtest_detections):
+    for k, people in VTEST_PEOPLE.items():
+        image, found = vtest_detections[k]
+        hits = sum(any(covers(d, p) for d in found) for p in people)
+        strays = [d for d in found if not any(covers(d, p) for p in people)]
+        assert hits >= len(people) - 1, (k, hits, found)
+        assert len(strays) <= 1, (k, strays)
+        assert all(0 < d.score <= 1 for d in found)
+
+
+def test_hog_confirms_people_and_not_grass(vtest_detections):
+    image, found = vtest_detections[550]
+    hog = HogDetector()
+    big = [d for d in found if d.h > 90]  # the three nearest: a camera's close-up is larger still
+    confirmed = [hog.confirm(image, d.box) for d in big]
+    assert sum(c is not None for c in confirmed) >= 2
+    for c, d in zip(confirmed, big):
+        if c is not None:
+            assert abs(c.foot[0] - d.foot[0]) < d.h / 2 and abs(c.foot[1] - d.foot[1]) < d.h / 2
+    assert hog.confirm(image, (430.0, 420.0, 50.0, 130.0)) is None  # the grass by the tripod
+
+
+def test_bad_model_files_are_named(tmp_path):
+    with pytest.raises(DetectorError, match="does not exist"):
+        HogDetector(model=str(tmp_path / "people.yml"))
+    junk = tmp_path / "junk.yml"
+    junk.write_text("%YAML:1.0\nnothing: 1\n")
+    with pytest.raises(DetectorError, match="not a HOG descriptor"):
+        HogDetector(model=str(junk))
+    saved = tmp_path / "hog.yml"
+    reference = cv2.HOGDescriptor()
+    reference.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
+    reference.save(str(saved))
+    assert HogDetector(model=str(saved)).window == (64, 128)
+    with pytest.raises(DetectorError, match="not motion or hog"):
+        open_detector("yolo")
+
+
+def test_frames_must_keep_their_size():
+    detector = MotionDetector()
+    detector.detect(np.zeros((288, 352, 3), np.uint8))
+    with pytest.raises(ValueError, match="704×576 after frames of 352×288"):
+        detector.detect(np.zeros((576, 704, 3), np.uint8))
