@@ -25,6 +25,8 @@ COMMANDS: dict[str, tuple] = {
     "actuator": ("actuator", "serve a position drive (Axis VAPIX PTZ camera or a simulated camera) over the "
                              "actuator socket protocol"),
     "ptz": ("ptz", "command a position drive over the actuator socket protocol: goto, moveto, move, stop, query"),
+    "perceiver": ("perceiver", "a perceiver from video: detect and track people, publish their ground positions as "
+                               "30-byte TIMs on acn/<net>/tr/<P>; 'calibrate' fits its homography"),
     "beacon": ("beacon", "the optical beacon: a time stamp's channel bits, or a synthetic video of the beacon"),
     "sync": ("clock synchronisation tools on video files (ACFSync)", {
         "beacon-decode": ("sync_beacon_decode", "decode the time stamps of an optical beacon in a video: frame, "

@@ -1,0 +1,116 @@
+"""The perceiver's sans-IO core: detections per frame in, 30-byte TIMs once per f_p period out."""
+
+import numpy as np
+import pytest
+
+from acn_mw.config.perceiver import PerceiverConfig
+from acn_mw.layer0_sensing.people import Detection
+from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, timestamp_ms
+from acn_mw.layer2_positioning.homography import GroundHomography
+from acn_mw.perceiver.core import PerceiverCore, first_track_number, inside
+from acn_mw.sim.people_video import PERSON_HEIGHT_M, OverviewCamera, Walker
+
+CAMERA = OverviewCamera()
+FPS = 10.0
+
+
+def config(**changes):
+    data = {"id": 5, "f_p_hz": 2.0, "source": {"uri": "clip.avi"},
+            "homography": {"matrix": CAMERA.homography.tolist()}}
+    data.update(changes)
+    return PerceiverConfig.model_validate(data)
+
+
+def detections(walkers, t, rng, noise_px=0.7):
+    out = []
+    for w in walkers:
+        if not w.present(t):
+            continue
+        x, y = w.position(t)
+        (foot, head), _ = CAMERA.project(np.array([[x, y, 0.0], [x, y, PERSON_HEIGHT_M]]))
+        h = foot[1] - head[1]
+        u, v = foot + rng.normal(0, noise_px, 2)
+        out.append(Detection(u - 0.15 * h, v - h, 0.3 * h, h, 0.8))
+    return out
+
+
+WALKERS = [Walker((-4.0, 4.0), (1.2, 0.4)), Walker((4.0, 6.0), (-1.0, 0.0))]
+
+
+def run(core, walkers, seconds, t0=1000.0, seed=1):
+    rng = np.random.default_rng(seed)
+    sent = []
+    for k in range(int(seconds * FPS)):
+        t = t0 + k / FPS
+        core.on_frame(t, detections(walkers, k / FPS, rng))
+        tims = core.requests()
+        sent.append((t, k / FPS, tims))
+    return sent
+
+
+def test_requests_once_per_period_with_ids_positions_and_velocities():
+    core = PerceiverCore(config(), GroundHomography(CAMERA.homography), first_track=77)
+    sent = run(core, WALKERS, 4.0)
+    periods = [(t, tims) for t, _, tims in sent if tims]
+    assert len(periods) == core.periods == 7  # every 0.5 s from the first frame + 0.5 s, until 4 s
+    assert np.allclose(np.diff([t for t, _ in periods]), 0.5)
+    ids = set()
+    for t, tims in periods:
+        for tim in tims:
+            assert TIM.decode(tim.encode()) == tim and len(tim.encode()) == 30
+            assert tim.camera_id == NO_CAMERA and tim.observed == 0 and tim.scheduled == 0
+            assert tim.t_occ_ms == timestamp_ms(t)
+            ids.add(tim.target_id)
+    assert ids == {(5 << 20) | 77, (5 << 20) | 78}
+    last_t, last_rel, last = next((t, rel, tims) for t, rel, tims in reversed(sent) if tims)
+    for tim in last:
+        truth = min(WALKERS, key=lambda w: np.hypot(tim.x_mm / 1000 - w.position(last_rel)[0],
+                                                    tim.y_mm / 1000 - w.position(last_rel)[1]))
+        x, y = truth.position(last_rel)
+        assert np.hypot(tim.x_mm / 1000 - x, tim.y_mm / 1000 - y) < 0.25
+        assert np.hypot(tim.vx_mm_s / 1000 - truth.velocity[0], tim.vy_mm_s / 1000 - truth.velocity[1]) < 0.4
+    assert core.published == sum(len(tims) for _, tims in periods) and core.salient_ids == ids
+
+
+def test_unconfirmed_and_unsalient_tracks_are_not_requested():
+    region = [(-10.0, 5.0), (10.0, 5.0), (10.0, 20.0), (-10.0, 20.0)]  # only y ≥ 5: the second walker
+    core = PerceiverCore(config(salience={"region": region}), GroundHomography(CAMERA.homography))
+    sent = run(core, WALKERS, 2.0)
+    xs = {tim.y_mm for _, _, tims in sent for tim in tims}
+    assert xs and all(y >= 5000 for y in xs)
+    standing = [Walker((0.0, 5.0), (0.0, 0.0))]
+    core = PerceiverCore(config(salience={"min_speed_m_s": 0.5}), GroundHomography(CAMERA.homography))
+    assert all(not tims for _, _, tims in run(core, standing, 3.0))
+    assert len(core.tracker.confirmed()) == 1
+    # a detection seen once is no request
+    core = PerceiverCore(config(), GroundHomography(CAMERA.homography))
+    core.on_frame(0.0, detections(WALKERS[:1], 0.0, np.random.default_rng(0)))
+    for k in range(1, 20):
+        core.on_frame(k / FPS, [])
+        assert core.requests() == []
+
+
+def test_above_the_horizon_is_counted_not_tracked():
+    core = PerceiverCore(config(), GroundHomography(CAMERA.homography))
+    core.on_frame(0.0, [Detection(100, -400, 10, 30, 0.9)])  # its foot is far above the horizon
+    assert core.off_ground == 1 and core.tracker.tracks == []
+
+
+def test_track_numbers_and_polygons():
+    assert first_track_number(0.0) == 0
+    assert first_track_number(86_399.95) == 863_999 & ((1 << 20) - 1)
+    square = np.array([[0, 0], [2, 0], [2, 2], [0, 2]], float)
+    assert inside(square, 1, 1) and not inside(square, 3, 1) and not inside(square, 1, -0.1)
+
+
+def test_config_refuses_what_cannot_work():
+    with pytest.raises(ValueError, match="exactly one of matrix"):
+        config(homography={})
+    with pytest.raises(ValueError, match="3 rows of 3"):
+        config(homography={"matrix": [[1, 0], [0, 1]]})
+    with pytest.raises(ValueError, match=r"point 2 has 3 numbers"):
+        config(homography={"points": [[0, 0, 0, 0], [1, 1, 1]]})
+    with pytest.raises(ValueError, match="less than or equal to 4095"):
+        config(id=4096)
+    with pytest.raises(ValueError, match="not a URL"):
+        config(source={"kind": "url", "uri": "camera.local"})
