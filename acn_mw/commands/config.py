@@ -12,16 +12,18 @@ from acn_mw.config.base import ConfigError, load_toml
 from acn_mw.config.flags import add_scenario_arguments, scenario_from_args
 from acn_mw.config.grid import write_grid
 from acn_mw.config.node import NodeConfig, ZenohSection
+from acn_mw.config.perceiver import PerceiverConfig
 from acn_mw.config.scenario import LOCAL_DEFAULTS, ScenarioConfig, WorldConfig, parse_grid
 
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="config_command", required=True, metavar="{check,grid}")
-    check = sub.add_parser("check", help="validate a node or world config: prints ok or every error")
-    check.add_argument("file", help="a camN.toml or world.toml")
-    check.add_argument("--kind", choices=("auto", "node", "world"), default="auto",
-                       help="what the file is (auto: a [world] or [scenario] table means world)")
+    check = sub.add_parser("check", help="validate a node, world or perceiver config: prints ok or every error")
+    check.add_argument("file", help="a camN.toml, world.toml or perceiver config")
+    check.add_argument("--kind", choices=("auto", "node", "world", "perceiver"), default="auto",
+                       help="what the file is (auto: a [world] or [scenario] table means world, a [homography] "
+                            "table perceiver)")
     check.add_argument("--json", action="store_true", help="print the result as JSON")
     grid = sub.add_parser("grid", help="write cam0.toml … camK.toml and world.toml for an n×n grid")
     grid.add_argument("size", metavar="NxN", help="grid size, e.g. 3x3")
@@ -37,13 +39,15 @@ def _kind_of(path: Path) -> str:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         return "node"  # load_toml reports the reading problem itself
+    if "homography" in data:
+        return "perceiver"
     return "world" if "world" in data or "scenario" in data else "node"
 
 
 def run_check(args: argparse.Namespace) -> int:
     path = Path(args.file)
     kind = _kind_of(path) if args.kind == "auto" else args.kind
-    model = WorldConfig if kind == "world" else NodeConfig
+    model = {"world": WorldConfig, "perceiver": PerceiverConfig}.get(kind, NodeConfig)
     try:
         load_toml(model, path)
     except ConfigError as exc:

@@ -10,6 +10,7 @@ perceiver starts (``acn_mw.layer2_positioning.homography``), which names the pro
 from __future__ import annotations
 
 import math
+import os
 from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
@@ -39,6 +40,11 @@ class SourceSection(Strict):
     reconnect_max_s: float = Field(30.0, ge=0, le=3600,
                                    description="url/device: reopen a stream that stops, backing off up to this "
                                                "many seconds; 0: stop at the first failure")
+
+    @field_validator("uri")
+    @classmethod
+    def _home(cls, value: str) -> str:
+        return os.path.expanduser(value) if value.startswith("~") else value
 
     @model_validator(mode="after")
     def _uri_matches(self) -> "SourceSection":

@@ -134,6 +134,14 @@ def test_config_round_trips_through_toml(tmp_path):
     assert cfg.salience.region == [(0, 0), (1, 0), (1, 1)] and cfg.detector.kind == "motion"
 
 
+def test_config_check_knows_perceiver_configs(tmp_path, capsys):
+    path = write_config(tmp_path)
+    assert main(["config", "check", str(path), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["kind"] == "perceiver"
+    path.write_text("fp_hz = 1.0\n" + path.read_text())
+    assert main(["config", "check", str(path)]) == 1 and "fp_hz" in capsys.readouterr().err
+
+
 def test_no_traceback_from_a_real_process(tmp_path):
     result = subprocess.run([sys.executable, "-m", "acn_mw", "perceiver", "--id", "3", "--config",
                              str(write_config(tmp_path, source={"uri": str(tmp_path / "gone.avi")}))],

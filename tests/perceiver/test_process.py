@@ -7,6 +7,7 @@ import sys
 import threading
 import time
 from collections import Counter
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ import zenoh
 
 from acn_mw.config.base import to_toml
 from acn_mw.layer0_sensing.live import HostClock
-from acn_mw.layer1_comm.wire import NO_CAMERA, TIM
+from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, seconds_from_timestamp
 from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, wait_for_tcp, zenoh_config
 from acn_mw.sim.people_video import crossing_scene, write_clip
 
@@ -27,11 +28,24 @@ def since(start_at: float) -> float:
     return (HostClock().now() - start_at + 43200) % 86400 - 43200
 
 
+@pytest.fixture(scope="module")
+def router():
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    process = subprocess.Popen([sys.executable, "-m", "acn_mw", "router", "--listen", endpoint],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        assert wait_for_tcp(endpoint, 30.0)
+        yield endpoint
+    finally:
+        process.terminate()
+        process.wait(timeout=10)
+
+
 @pytest.mark.multiprocess
-def test_perceiver_publishes_tims_of_the_walkers(tmp_path):
+def test_perceiver_publishes_tims_of_the_walkers(tmp_path, router):
     scene = crossing_scene()
     clip = write_clip(scene, tmp_path / "walkers.avi", FPS, SECONDS)
-    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    endpoint = router
     config = tmp_path / "p7.toml"
     config.write_text(to_toml({
         "id": 7, "network": "tp", "f_p_hz": 2.0, "log_level": "INFO",
@@ -40,11 +54,8 @@ def test_perceiver_publishes_tims_of_the_walkers(tmp_path):
         "homography": {"matrix": scene.camera.homography.tolist()},
         "detector": {"min_height_px": 12.0},
     }))
-    router = subprocess.Popen([sys.executable, "-m", "acn_mw", "router", "--listen", endpoint],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     perceiver = None
     try:
-        assert wait_for_tcp(endpoint, 30.0)
         session = zenoh.open(zenoh_config("client", connect=[endpoint]))
         received, lock = [], threading.Lock()
 
@@ -79,8 +90,6 @@ def test_perceiver_publishes_tims_of_the_walkers(tmp_path):
     finally:
         if perceiver is not None and perceiver.poll() is None:
             perceiver.kill()
-        router.terminate()
-        router.wait(timeout=10)
 
     assert received, output
     assert {key for key, _ in received} == {"acn/tp/tr/7"}
@@ -108,3 +117,29 @@ def test_perceiver_publishes_tims_of_the_walkers(tmp_path):
     counters = json.loads(stats.read_text())
     assert counters["published"] == len(tims) and counters["tracks_salient"] >= 3 and counters["frames"] > 40
     assert "stopped:" in output
+
+
+@pytest.mark.multiprocess
+def test_the_readmes_third_party_perceiver_is_heard(router):
+    """The ten lines of the README's "Perceivers" section, run as they are."""
+    session = zenoh.open(zenoh_config("client", connect=[router]))
+    received, lock = [], threading.Lock()
+
+    def on_sample(sample):
+        with lock:
+            received.append((str(sample.key_expr), bytes(sample.payload.to_bytes())))
+
+    subscriber = session.declare_subscriber("acn/acn/tr/*", on_sample)
+    try:
+        script = Path(__file__).parents[2] / "deploy" / "perceiver" / "third_party.py"
+        result = subprocess.run([sys.executable, str(script), router, "3"], capture_output=True, text=True,
+                                timeout=60)
+        assert result.returncode == 0, result.stderr
+        time.sleep(0.5)
+    finally:
+        subscriber.undeclare()
+        session.close()
+    assert len(received) >= 2 and {key for key, _ in received} == {"acn/acn/tr/42"}
+    tims = [TIM.decode(payload) for _, payload in received]
+    assert all(t.target_id == (42 << 20) | 1 and t.camera_id == NO_CAMERA and t.y_mm == 20000 for t in tims)
+    assert abs(seconds_from_timestamp(tims[-1].t_occ_ms, HostClock().now()) - HostClock().now()) < 10
