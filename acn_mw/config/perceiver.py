@@ -129,7 +129,8 @@ class TrackerSection(Strict):
                                                          "its track (χ²₂ 0.999: 13.8)")
     confirm_hits: int = Field(3, ge=1, le=100, description="a track is confirmed after this many hits …")
     confirm_window: int = Field(5, ge=1, le=100, description="… within its first this many frames")
-    max_coast_s: float = Field(1.0, gt=0, le=60, description="a track not detected for this long ends")
+    max_coast_s: float = Field(1.5, gt=0, le=60, description="a track not detected for this long ends (a person "
+                                                             "hidden behind another or a post keeps the id)")
     foot_std_frac: tuple[float, float] = Field(
         (0.15, 0.1), description="foot point standard deviation across, along the box, as shares of its width "
                                  "and height (px), carried onto the ground through the homography")
@@ -147,7 +148,9 @@ class TrackerSection(Strict):
 class SalienceSection(Strict):
     """Which confirmed tracks are salient, i.e. requested from the cameras (thesis §3.2, §6.2.1)."""
 
-    min_age_s: float = Field(0.0, ge=0, le=3600, description="a track must be this old")
+    min_age_s: float = Field(1.0, ge=0, le=3600,
+                             description="a track must be this old (fragments of a person or a ghost rarely are: "
+                                         "on vtest 1 s cuts the ids requested from 55 to 45)")
     min_speed_m_s: float = Field(0.0, ge=0, le=100, description="and move at least this fast (0: standing too)")
     max_coast_s: float = Field(0.5, ge=0, le=60, description="and have been detected within this long")
     max_position_std_m: float = Field(2.0, gt=0, le=1000,

@@ -52,7 +52,9 @@ def test_requests_once_per_period_with_ids_positions_and_velocities():
     core = PerceiverCore(config(), GroundHomography(CAMERA.homography), first_track=77)
     sent = run(core, WALKERS, 4.0)
     periods = [(t, tims) for t, _, tims in sent if tims]
-    assert len(periods) == core.periods == 7  # every 0.5 s from the first frame + 0.5 s, until 4 s
+    # every 0.5 s from the first frame + 0.5 s until 4 s: 7 periods, the first before any
+    # track is min_age_s = 1 s old
+    assert core.periods == 7 and len(periods) == 6
     assert np.allclose(np.diff([t for t, _ in periods]), 0.5)
     ids = set()
     for t, tims in periods:
