@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -147,3 +148,10 @@ def test_no_traceback_from_a_real_process(tmp_path):
                              str(write_config(tmp_path, source={"uri": str(tmp_path / "gone.avi")}))],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and "Traceback" not in result.stderr and result.stderr.count("\n") == 1
+
+
+def test_the_deploy_example_is_valid():
+    root = Path(__file__).resolve().parents[2]
+    cfg = load_toml(PerceiverConfig, root / "deploy" / "perceiver" / "vtest.toml")
+    assert cfg.source.uri.endswith(".cache/acn_mw/vtest.avi") and not cfg.source.uri.startswith("~")
+    assert len(cfg.homography.points) == 4
