@@ -13,8 +13,10 @@ For CIF (352×288) and 4CIF (704×576) — vtest's 768×576 frames resized to ea
 
 ``--look DIR`` writes the sampled frames (100, 250, 400, 550, 700) at 4CIF with the motion
 detector's boxes (green) and the tracker's confirmed tracks (ids) — to count the people by
-eye against what was found. Figures are medians over the frames; the machine's other load
-shows in them, so run it on an idle machine.
+eye against what was found. Figures are medians over the frames of the CPU time of the one
+thread that does the work (OpenCV runs in it with one thread), so other load on the machine
+stretches them less than wall time would (it still costs cache); the line "wall" gives the
+wall-clock figure of the whole pass for comparison.
 """
 
 from __future__ import annotations
@@ -65,14 +67,15 @@ def bench_perceiver(images: list[np.ndarray], size: tuple[int, int], look: Path 
     detector = MotionDetector(fps=FPS, min_height_px=20 * size[1] / 576)
     core = PerceiverCore(cfg, vtest_homography(*size))
     detect, whole, found = [], [], {}
+    wall = time.perf_counter()
     for k, image in enumerate(images):
         frame = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         dets = detector.detect(frame)
-        t1 = time.perf_counter()
+        t1 = time.thread_time()
         core.on_frame(k / FPS, dets)
         core.requests()
-        t2 = time.perf_counter()
+        t2 = time.thread_time()
         detect.append(t1 - t0)
         whole.append(t2 - t0)
         if k in SAMPLES:
@@ -80,7 +83,8 @@ def bench_perceiver(images: list[np.ndarray], size: tuple[int, int], look: Path 
             if look is not None and size == SIZES["4CIF"]:
                 draw(frame, dets, core, k, look)
     return {"detect_ms": 1000 * statistics.median(detect), "frame_ms": 1000 * statistics.median(whole),
-            "found": found, "tracks": core.tracker.confirmed_total}
+            "wall_ms": 1000 * (time.perf_counter() - wall) / len(images), "found": found,
+            "tracks": core.tracker.confirmed_total, "salient": len(core.salient_ids)}
 
 
 def draw(frame, dets, core, k, look: Path) -> None:
@@ -102,9 +106,9 @@ def bench_hog(images: list[np.ndarray], size: tuple[int, int], count: int) -> fl
     costs = []
     for image in images[:count]:
         frame = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         hog.detect(frame)
-        costs.append(time.perf_counter() - t0)
+        costs.append(time.thread_time() - t0)
     return 1000 * statistics.median(costs)
 
 
@@ -120,9 +124,9 @@ def bench_confirm(images: list[np.ndarray]) -> tuple[float, int, int]:
         if k < 100 or k % 25:
             continue
         for d in dets:
-            t0 = time.perf_counter()
+            t0 = time.thread_time()
             hit = hog.confirm(frame, d.box)
-            costs.append(time.perf_counter() - t0)
+            costs.append(time.thread_time() - t0)
             asked += 1
             confirmed += hit is not None
     return 1000 * statistics.median(costs), confirmed, asked
@@ -141,12 +145,14 @@ def main() -> None:
         r = bench_perceiver(images, size, args.look)
         print(f"{name:>4} perceiver (motion + ground + tracker): {r['frame_ms']:6.2f} ms/frame = "
               f"{1000 / r['frame_ms']:6.1f} fps ({r['frame_ms'] / 100:.0%} of 10 fps); detector alone "
-              f"{r['detect_ms']:.2f} ms; confirmed tracks {r['tracks']}")
+              f"{r['detect_ms']:.2f} ms; confirmed tracks {r['tracks']}, requested ids {r['salient']}")
+        print(f"      wall: {r['wall_ms']:.2f} ms per frame over the pass, resizing included")
         print("      sampled frames (boxes, salient tracks): "
               + ", ".join(f"{k}: {b}/{s}" for k, (b, s) in r["found"].items()))
     for name, size in SIZES.items():
         ms = bench_hog(images, size, args.hog_frames)
-        print(f"{name:>4} HOG on whole frames: {ms:7.1f} ms/frame = {1000 / ms:5.2f} fps")
+        print(f"{name:>4} HOG on whole frames at their own scale (people ≥ 96 px tall): {ms:7.1f} ms/frame = "
+              f"{1000 / ms:5.2f} fps")
     ms, confirmed, asked = bench_confirm(images)
     print(f"confirmation (HOG on a 4CIF crop around a person): {ms:.1f} ms each; "
           f"{confirmed} of {asked} motion-detected people confirmed")

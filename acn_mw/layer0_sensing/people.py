@@ -21,8 +21,8 @@ pinned OpenCV 4.x, background subtraction, and a person detector shipped inside 
   trained linear SVM, **frame by frame**: it works on a moving camera, so it is the
   detector for confirming a target in a camera's close-up (:meth:`HogDetector.confirm`).
   It needs a person ≥ 96 px tall (smaller ones only by upscaling, at a steep cost), took
-  ~0.6 s per 4CIF frame on one core, and found fewer than half of vtest's people at that
-  scale. It comes from ``opencv-contrib-python-headless`` 5.1 — the same OpenCV version as
+  0.4 s per 4CIF frame on one core (the motion detector 11 ms), and found 14 of the 31
+  people of five vtest frames at that scale (the motion detector boxed all 31). It comes from ``opencv-contrib-python-headless`` 5.1 — the same OpenCV version as
   the rest of the project, plus contrib — rather than a pinned OpenCV 4.x, so the beacon
   receiver, the saliency and the frame bus keep the OpenCV they were tested with.
 - A CNN person detector (YOLO-class, via ``cv2.dnn`` or onnxruntime) would find standing
