@@ -60,7 +60,7 @@ HISTORY = 16
 GATE_CHI2_2DOF_999 = 13.8
 """χ²(2) quantile 0.999: a detection this far (squared Mahalanobis) from a track is not its."""
 
-F_POSITION = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
+H_POSITION = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
 """The measurement matrix: a measurement is the position."""
 
 
@@ -118,7 +118,7 @@ def update(x: ArrayLike, p: ArrayLike, z: ArrayLike, r: ArrayLike) -> tuple[NDAr
     nu, s = innovation(x, p, z, r)
     k = p[..., :, :2] @ np.linalg.inv(s)  # P Hᵀ S⁻¹, (..., 4, 2)
     x_new = x + np.einsum("...ij,...j->...i", k, nu)
-    i_kh = np.eye(4) - k @ F_POSITION
+    i_kh = np.eye(4) - k @ H_POSITION
     p_new = i_kh @ p @ np.swapaxes(i_kh, -1, -2) + k @ np.asarray(r, dtype=float) @ np.swapaxes(k, -1, -2)
     return x_new, 0.5 * (p_new + np.swapaxes(p_new, -1, -2))
 
