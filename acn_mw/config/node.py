@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import dataclass
 from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
@@ -119,18 +120,77 @@ class MappingSection(Strict):
     grid_step_m: float = Field(0.5, gt=0, le=100, description="spacing of the candidate points p_j, m")
 
 
-class DrofacnSection(Strict):
-    """Options of DRofACN beyond the thesis's Alg. 2–6 (off reproduces the thesis)."""
+PROFILES: dict[str, dict[str, object]] = {
+    "thesis": dict(prediction="two_requests", replan=False, value="quality", enra_separation=0.0),
+    "robust": dict(prediction="kalman", replan=True, value="throughput", enra_separation=1.0),
+}
+"""What each ``drofacn.profile`` sets where a key is not given: ``thesis`` is Alg. 2–6 as the thesis
+writes them (the figures of docs/results.md's "thesis" columns), ``robust`` the options built for
+a noisy world (issue 12)."""
 
-    replan: bool = Field(
-        False, description="re-plan the pose of the current target on every tick from its newest requests"
+
+@dataclass(frozen=True)
+class DrofacnSettings:
+    """The DRofACN options a camera runs with: the section's keys, the profile filling the gaps."""
+
+    profile: str
+    prediction: str
+    replan: bool
+    observed_by_perceivers: bool
+    value: str
+    enra_separation: float
+    velocity_requests: int
+    process_noise_m2_s3: float
+    replan_horizon_s: float
+    success_probability: float
+
+
+class DrofacnSection(Strict):
+    """Options of DRofACN beyond the thesis's Alg. 2–6. ``profile`` sets every key left out
+    (None): ``thesis`` reproduces the thesis, ``robust`` is built for noisy perceivers, real
+    drives and ENRA."""
+
+    profile: Literal["thesis", "robust"] = Field(
+        "thesis", description="thesis: Alg. 2-6 as written; robust: Kalman tracking, planning for its "
+                              "uncertainty, throughput scheduling, ENRA centers kept apart")
+    prediction: Literal["two_requests", "kalman"] | None = Field(
+        None, description="two_requests: velocity from the last two requests (Alg. 3 l. 12, or the fit of "
+                          "velocity_requests); kalman: a constant-velocity Kalman filter per target fed by "
+                          "every request, planned for its uncertainty")
+    replan: bool | None = Field(
+        None, description="re-plan the pose of the current target on every tick from its newest requests"
     )
+    observed_by_perceivers: bool = Field(
+        True, description="perceivers hear cameras' observed TIMs and mark their requests observed, so the "
+                          "observed state travels with the target (Theorem 2 across the gaps ENRA opens)")
+    value: Literal["quality", "throughput"] | None = Field(
+        None, description="quality: the best imaging quality wins (Alg. 3 l. 18-21); throughput: the earliest "
+                          "capture likely to succeed (any capture above q_min counts; the camera is free sooner)")
+    enra_separation: float | None = Field(
+        None, ge=0, le=10, description="ENRA keeps a new center of movement at least this many actuation radii "
+                                       "from every neighbour's (0: Alg. 7 as written)")
     velocity_requests: int = Field(
         2, ge=2, le=32,
-        description="a target's velocity and position are fitted by least squares to its last this many "
-                    "requests; 2 is the thesis's difference of the last two (Alg. 3 l. 12), more averages "
-                    "out the perceivers' localization error (and lags a curving path)"
+        description="two_requests only: a target's velocity and position are fitted by least squares to its "
+                    "last this many requests; 2 is the thesis's difference of the last two (Alg. 3 l. 12), more "
+                    "averages out the perceivers' localization error (and lags a curving path)"
     )
+    process_noise_m2_s3: float = Field(
+        0.02, ge=0, le=100,
+        description="kalman: acceleration power spectral density q of the targets' motion, m²/s³")
+    replan_horizon_s: float = Field(
+        1.0, gt=0, le=60,
+        description="kalman with replan: a pose is planned for the uncertainty of a prediction at most this far "
+                    "ahead of the newest request (the request period: the camera re-plans as requests arrive)")
+    success_probability: float = Field(
+        0.9, gt=0, lt=1,
+        description="kalman: a pose is taken only if the capture succeeds with at least this probability "
+                    "over the prediction's uncertainty")
+
+    def settings(self) -> DrofacnSettings:
+        """The options in force: the keys given, the profile's for the others."""
+        chosen = {**PROFILES[self.profile], **{k: v for k, v in self.model_dump().items() if v is not None}}
+        return DrofacnSettings(**chosen)
 
 
 class NetworkSection(Strict):
@@ -230,6 +290,9 @@ class PerceiverRef(Strict):
     id: int = Field(ge=0, le=0xFFFFFFFE, description="perceiver id")
     position: tuple[float, float] = Field(description="perceiver position (x, y), m")
     sensing_radius_m: float = Field(gt=0, description="sensing radius, m")
+    localization_error_m: float = Field(
+        0.3, ge=0, le=100, description="radius h of its localization error, m (§3.2.2): the target tracker's "
+                                       "measurement noise (the grid generator writes the scenario's)")
 
 
 class NodeConfig(Strict):

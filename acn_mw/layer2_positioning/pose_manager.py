@@ -10,6 +10,25 @@ Exact pruning, so the heat map need not be computed where it cannot matter: Q > 
 target within a lateral distance L = max_d d·sin β_max(d) of its predicted path (about 1.05 m
 for the defaults). Points outside that corridor are skipped; the result is the same as
 evaluating all points, for every pose the scheduler could accept.
+
+Beyond the thesis, for a target tracked by a Kalman filter (``cov`` given): the pose manager
+plans for the *distribution* of the prediction. At each pose's capture instant the predicted
+position and velocity carry the filter's covariance carried forward to that instant
+(:func:`~acn_mw.layer2_positioning.prediction.covariance_at`); the distance d and the view
+angle β then vary with their first-order sensitivities (σ_d² = σ_p²; σ_β² = σ_p²/d² + σ_v²/|v|²
++ 2 cos β · c_pv/(d·|v|), the bearing of the target seen from the camera and its heading both
+move), and the success probability is P(c1·d² + c2·β² > ln q_min), i.e. P(|β| < B·√(1 − (d/D)²))
+for a Gaussian β, averaged over d's Gaussian error by five-point Gauss–Hermite quadrature, times
+the probability that the target lies inside the view's span (α/2 against the bearing's σ_p/d). A pose counts
+only with a success probability of at least ``success_probability``; a prediction far ahead
+is uncertain, so captures are taken where it is still good. A camera that re-plans its pose as
+requests arrive captures with a prediction at most one request period old: ``horizon_s``
+caps how far ahead of the covariance's time the uncertainty is carried. Without ``cov`` every pose's
+probability is 1 where the predicted Q exceeds q_min — the thesis's rule.
+
+Which pose is a target's (``value``): ``quality`` — the highest predicted Q (Alg. 3 l. 15–17,
+ties: the earliest capture); ``throughput`` — the earliest capture that is likely enough (ties:
+the likelier), since any capture above q_min counts and a shorter drive frees the camera sooner.
 """
 
 from __future__ import annotations
@@ -19,9 +38,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scipy.special import ndtr
+
 from acn_mw.layer2_positioning.geometry import bearing_deg, view_angle_deg
 from acn_mw.layer2_positioning.mapping_engine import MappingEngine
+from acn_mw.layer2_positioning.prediction import covariance_at
 from acn_mw.layer0_sensing.motion import pan_time
+
+DEG = 180.0 / math.pi
+_NODES, _WEIGHTS = np.polynomial.hermite_e.hermegauss(5)
+_WEIGHTS = _WEIGHTS / _WEIGHTS.sum()  # expectations over N(0, 1)
 
 
 def corridor_half_width(c1: float, c2: float, q_min: float) -> float:
@@ -43,20 +69,50 @@ class PoseChoice:
     y: float
     orientation_deg: float
     capture_time: float
+    probability: float = 1.0
 
 
 class PoseManager:
-    def __init__(self, c1: float, c2: float, q_min: float, pan_rate: float):
+    def __init__(self, c1: float, c2: float, q_min: float, pan_rate: float, span_deg: float = 48.0,
+                 value: str = "quality", success_probability: float = 0.9, process_noise: float = 0.0,
+                 horizon_s: float = math.inf):
         self.c1, self.c2, self.q_min, self.pan_rate = c1, c2, q_min, pan_rate
+        self.horizon_s = horizon_s
+        self.half_span_rad = math.radians(span_deg) / 2
+        self.value, self.p_min, self.q = value, success_probability, process_noise
         self.corridor = corridor_half_width(c1, c2, q_min)
+        self.distance_limit = math.sqrt(math.log(q_min) / c1)  # D: Q = q_min at β = 0
+        self.angle_limit = math.sqrt(math.log(q_min) / c2)  # B: Q = q_min at d = 0
+
+    def success_probability(self, d2, beta_deg, speed, tau, cov) -> np.ndarray:
+        """P(capture succeeds) for targets whose predicted (d², β) at the capture instant, τ s after
+        ``cov``'s time, are given; ``cov``: (p00, p01, p11) per target (see the module's doc)."""
+        pp, pv, vv = covariance_at(cov[0], cov[1], cov[2], tau, self.q)
+        d = np.sqrt(np.maximum(d2, 1e-6))
+        v = np.maximum(speed, 1e-3)
+        cos_b = np.cos(np.radians(beta_deg))
+        sigma_b = np.sqrt(np.maximum(pp / (d * d) + vv / (v * v) + 2.0 * cos_b * pv / (d * v), 1e-18)) * DEG
+        sigma_p = np.sqrt(np.maximum(pp, 1e-18))
+        # Q > q_min ⇔ (d/D)² + (β/B)² < 1; over the distance's error (Gauss–Hermite), the view
+        # angle must stay within ±B·√(1 − (d/D)²).
+        p_quality = np.zeros(np.shape(d))
+        for node, weight in zip(_NODES, _WEIGHTS):
+            dk = d + node * sigma_p
+            limit = self.angle_limit * np.sqrt(np.maximum(1.0 - dk * dk / self.distance_limit**2, 0.0))
+            p_quality += weight * (ndtr((limit - beta_deg) / sigma_b) - ndtr((-limit - beta_deg) / sigma_b))
+        p_view = 2.0 * ndtr(self.half_span_rad * d / sigma_p) - 1.0
+        return p_quality * p_view
 
     def best_poses(self, now: float, camera: tuple[float, float, float, float, float], mapping: MappingEngine,
-                   tx: np.ndarray, ty: np.ndarray, tvx: np.ndarray, tvy: np.ndarray) -> list[PoseChoice]:
+                   tx: np.ndarray, ty: np.ndarray, tvx: np.ndarray, tvy: np.ndarray,
+                   cov: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+                   p_min: float | None = None) -> list[PoseChoice]:
         """Best pose per target with Q > q_min, targets given by their position at ``now``.
 
         ``camera``: (x, y, vx, vy, orientation) of the camera now; ``mapping``: its candidate
         points and drive model; ``tx, ty, tvx, tvy``: targets' predicted positions at ``now``
-        and velocities (m/s).
+        and velocities (m/s); ``cov``: their Kalman covariance blocks at ``now``, to plan for the
+        uncertainty (``p_min`` instead of ``success_probability`` as the least probability).
         """
         (cx, cy), radius = mapping.center, mapping.actuation_radius
         speed = np.hypot(tvx, tvy)
@@ -98,11 +154,22 @@ class PoseManager:
             return []
         ti, q, cam_x, cam_y, t_cap = ti[ok], q[ok], cam_x[ok], cam_y[ok], t_cap[ok]
         facing = bearing_deg(cam_x, cam_y, fx[ok], fy[ok])
-        # Highest quality per target (ties: the earliest capture).
-        order = np.lexsort((t_cap, -q, ti))
+        if cov is None:
+            prob = np.ones(q.size)
+        else:
+            prob = self.success_probability(d2[ok], beta[ok], np.hypot(vx[ok], vy[ok]),
+                                            np.minimum(t_cap, self.horizon_s), tuple(c[ti] for c in cov))
+            likely = prob >= (self.p_min if p_min is None else p_min)
+            if not likely.any():
+                return []
+            ti, q, cam_x, cam_y, t_cap, facing, prob = (a[likely] for a in (ti, q, cam_x, cam_y, t_cap, facing, prob))
+        if self.value == "throughput":
+            order = np.lexsort((-prob, t_cap, ti))  # the earliest likely capture (ties: the likelier)
+        else:
+            order = np.lexsort((t_cap, -q, ti))  # the highest quality (ties: the earliest capture)
         first = order[np.r_[True, ti[order][1:] != ti[order][:-1]]]
         return [
             PoseChoice(int(ti[k]), float(q[k]), float(cam_x[k]), float(cam_y[k]), float(facing[k]),
-                       now + float(t_cap[k]))
+                       now + float(t_cap[k]), float(prob[k]))
             for k in first
         ]

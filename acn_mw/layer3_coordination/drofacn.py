@@ -30,6 +30,12 @@ from acn_mw.layer3_coordination.states import Event, State, next_state
 from acn_mw.layer3_coordination.target_cache import TargetCache, TargetRecord
 
 
+RESCHEDULE_GAIN_S = 1.0
+"""throughput: a camera on its way drops its target for another only if it captures that one this much sooner."""
+KEEP_PROBABILITY = 0.5
+"""kalman: the current target is kept while its re-planned pose still succeeds with this probability."""
+
+
 class DRofACN:
     def __init__(self, cfg: NodeConfig):
         self.camera_id = cfg.id
@@ -37,15 +43,24 @@ class DRofACN:
         self.c1, self.c2, self.q_min = cfg.quality.c1, cfg.quality.c2, cfg.quality.q_min
         self.scheduler_s = cfg.timers.scheduler_s
         self.observation_s = cfg.timers.observation_s
-        self.replan = cfg.drofacn.replan
+        self.settings = cfg.drofacn.settings()
+        self.replan = self.settings.replan
         act = cfg.actuation
         sensing = max((p.sensing_radius_m for p in cfg.perceivers), default=2 * act.actuation_radius_m)
+        settings = self.settings
+        self.kalman = settings.prediction == "kalman"
+        self.throughput = settings.value == "throughput"
+        # A perceiver's error is uniform in a disc of radius h: h/2 per axis (the worst perceiver's).
+        h = max((p.localization_error_m for p in cfg.perceivers), default=0.0)
         self.cache = TargetCache(cfg.timers.target_timeout_s, sensing, cfg.timers.target_max_silence_s,
                                  cfg.timers.observed_memory_s, disc=(tuple(act.center), act.actuation_radius_m),
-                                 fit_requests=cfg.drofacn.velocity_requests)
+                                 fit_requests=settings.velocity_requests, kalman=self.kalman,
+                                 process_noise=settings.process_noise_m2_s3, measurement_std=h / 2)
         self.mapping = MappingEngine(act.center, act.actuation_radius_m, cfg.mapping.grid_step_m,
                                      act.v_max_m_s, act.acceleration_m_s2, mobile=act.kind == "mobile")
-        self.poses = PoseManager(self.c1, self.c2, self.q_min, act.pan_rate_deg_s)
+        self.poses = PoseManager(self.c1, self.c2, self.q_min, act.pan_rate_deg_s, cfg.camera.span_angle_deg,
+                                 settings.value, settings.success_probability, settings.process_noise_m2_s3,
+                                 settings.replan_horizon_s if settings.replan else math.inf)
         self.state = State.IDLE
         self.current: int | None = None  # tr_cur
         self.q_cur = 0.0
@@ -89,6 +104,12 @@ class DRofACN:
     def handle_tim(self, now: float, tim: TIM, from_perceiver: bool) -> TargetRecord | None:
         """Alg. 2 l. 9–25: update the target cache; resolve a conflict over tr_cur."""
         if from_perceiver:
+            if not (tim.observed and self.settings.observed_by_perceivers):
+                return self.cache.on_request(now, tim)
+            # The perceiver relays that a camera observed the target: as a neighbour's TIM would.
+            self.cache.on_camera_tim(now, tim)
+            if self.current == tim.target_id and tim.camera_id != self.camera_id:
+                self._yield(now)
             return self.cache.on_request(now, tim)
         rec = self.cache.on_camera_tim(now, tim)
         if tim.scheduled and not tim.observed:
@@ -140,9 +161,11 @@ class DRofACN:
         scheduling = self.state is not State.OBSERVATION
         if not scheduling:
             return
+        if self.replan and self.current is not None:
+            self._replan_current(now)
         candidates: list[TargetRecord] = []
         # Alg. 3 l. 9 compares exp(c1·d²) with q_cur, i.e. d² with ln(q_cur)/c1.
-        d2_max = math.log(self.q_cur) / self.c1 if self.q_cur > 0 else math.inf
+        d2_max = math.log(self.q_cur) / self.c1 if self.q_cur > 0 and not self.throughput else math.inf
         cam_x, cam_y = self.x, self.y
         for rec in self.cache.records.values():
             if rec.observed or rec.scheduled or not rec.has_velocity:
@@ -151,24 +174,28 @@ class DRofACN:
             dx, dy = x - cam_x, y - cam_y
             if dx * dx + dy * dy < d2_max:
                 candidates.append(rec)
-        if self.replan and self.current is not None:
-            self._replan_current(now)
         if not candidates:
             return
         choices = self._evaluate(now, candidates)
         if not choices:
             return
-        best = max(choices, key=lambda c: (c.quality, -c.capture_time))
+        if self.throughput:
+            best = min(choices, key=lambda c: (c.capture_time, -c.probability))
+            better = self.goal is None or best.capture_time < self.goal.capture_time - RESCHEDULE_GAIN_S
+        else:
+            best = max(choices, key=lambda c: (c.quality, -c.capture_time))
+            better = best.quality > self.q_cur and best.quality > self.q_min
         rec = candidates[best.target_index]
         # Alg. 3 l. 21: the final check on the (up-to-date) target cache.
-        if best.quality > self.q_cur and best.quality > self.q_min and not rec.scheduled:
+        if better and not rec.scheduled:
             self._schedule(now, rec, best)
 
-    def _evaluate(self, now: float, records: list[TargetRecord]) -> list[PoseChoice]:
+    def _evaluate(self, now: float, records: list[TargetRecord], p_min: float | None = None) -> list[PoseChoice]:
         """Alg. 3 l. 10–17 for many targets at once: the pose manager's heat map."""
         tx, ty, tvx, tvy = self.cache.arrays(records, now)
         camera = (self.x, self.y, self.vx, self.vy, self.orientation_deg)
-        return self.poses.best_poses(now, camera, self.mapping, tx, ty, tvx, tvy)
+        cov = self.cache.covariances(records, now) if self.kalman else None
+        return self.poses.best_poses(now, camera, self.mapping, tx, ty, tvx, tvy, cov, p_min)
 
     def _schedule(self, now: float, rec: TargetRecord, choice: PoseChoice) -> None:
         """Alg. 3 l. 22–25."""
@@ -182,7 +209,8 @@ class DRofACN:
 
     def _replan_current(self, now: float) -> None:
         rec = self.cache.get(self.current)
-        choices = self._evaluate(now, [rec]) if rec is not None and rec.has_velocity else []
+        keep = KEEP_PROBABILITY if self.kalman else None
+        choices = self._evaluate(now, [rec], keep) if rec is not None and rec.has_velocity else []
         if not choices:
             self._abandon(now)
             return

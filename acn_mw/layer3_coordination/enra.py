@@ -8,9 +8,19 @@ accumulated into U, the weighted mean of each row and of each column of U is tak
 new center of movement is (mean of the row means, mean of the column means) (l. 24–33);
 Fig. 5.6. As Alg. 7 is written, the row (column) means are averaged with equal weight over
 the rows (columns) that hold any events, and U keeps accumulating over the whole run.
+
+Beyond the thesis (``drofacn.enra_separation`` > 0): the new center keeps at least that many
+actuation radii from every neighbour's center of movement. Two cameras that see the same events
+— the two columns of an even grid on either side of a narrow band — otherwise both move onto
+it and sit on top of each other, leaving the band's stretches between rows uncovered (measured:
+6×6 at a 2.5 m band, TAR 0.703 → 0.471). The center is pushed out of each neighbour's disc of
+that radius, along the line from the neighbour through the camera's current center, and kept
+within the potential range n_d·a_r of its deployment point.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -36,6 +46,7 @@ class Enra:
         self.E = np.zeros_like(gx)
         self.U = np.zeros_like(gx)
         self._due: float | None = None
+        self.separation = cfg.drofacn.settings().enra_separation * cfg.actuation.actuation_radius_m
 
     def start(self, now: float) -> None:
         self._due = now + self.ttu_s  # Alg. 7 l. 2
@@ -51,8 +62,9 @@ class Enra:
         if 0 <= row < size and 0 <= col < size and self.inside[row, col]:
             self.E[row, col] += self.w_redundancy if in_neighbour_range else self.w_coverage
 
-    def handle_timer(self, now: float) -> tuple[float, float] | None:
-        """Alg. 7 l. 23–36; returns the new center of movement, or None if there were no events."""
+    def handle_timer(self, now: float, neighbours: list[tuple[float, float]] = ()) -> tuple[float, float] | None:
+        """Alg. 7 l. 23–36; returns the new center of movement, or None if there were no events.
+        ``neighbours``: their centers of movement, kept apart from by ``enra_separation``."""
         if self._due is None or now < self._due:
             return None
         self._due = now + self.ttu_s
@@ -65,5 +77,35 @@ class Enra:
             return None
         X = (self.U[rows] @ self.xs) / row_w[rows]  # l. 27–29: weighted mean x of each row
         Y = (self.U[:, cols].T @ self.ys) / col_w[cols]  # l. 30–32: weighted mean y of each column
-        self.center = (float(X.mean()), float(Y.mean()))  # l. 33
+        center = (float(X.mean()), float(Y.mean()))  # l. 33
+        if self.separation > 0 and neighbours:
+            center = self._apart(center, neighbours)
+        self.center = center
         return self.center
+
+    def _apart(self, center: tuple[float, float], neighbours: list[tuple[float, float]]) -> tuple[float, float]:
+        """Push ``center`` out of each neighbour's disc of radius ``separation`` (a few rounds, for
+        several neighbours), kept within the potential range of the deployment point."""
+        x, y = center
+        for _ in range(4):
+            moved = False
+            for nx, ny in neighbours:
+                dx, dy = x - nx, y - ny
+                d = math.hypot(dx, dy)
+                if d >= self.separation:
+                    continue
+                if d < 1e-9:  # on top of it: step away toward where the camera is now, or its home
+                    dx, dy = self.center[0] - nx, self.center[1] - ny
+                    if math.hypot(dx, dy) < 1e-9:
+                        dx, dy = self.home[0] - nx, self.home[1] - ny
+                    d = math.hypot(dx, dy)
+                    if d < 1e-9:
+                        continue
+                x, y = nx + dx / d * self.separation, ny + dy / d * self.separation
+                moved = True
+            r = math.hypot(x - self.home[0], y - self.home[1])
+            if r > self.radius:
+                x, y = self.home[0] + (x - self.home[0]) / r * self.radius, self.home[1] + (y - self.home[1]) / r * self.radius
+            if not moved:
+                break
+        return (x, y)

@@ -65,7 +65,9 @@ class ReconfigurationManager:
         """Run what is due; returns ENRA's new center of movement when it moved (Alg. 7 l. 33)."""
         if self.clock_task is not None:
             self.clock_task.handle_timer(now)
-        center = self.enra.handle_timer(now) if self.enra is not None else None
+        center = None
+        if self.enra is not None and self.enra.get_timer() is not None and now >= self.enra.get_timer():
+            center = self.enra.handle_timer(now, [(n.com_x, n.com_y) for n in self.neighbours.neighbours()])
         if center is not None:
             self.drofacn.set_center(center)
         self.drofacn.handle_timer(now)

@@ -2,7 +2,11 @@
 
 Target requests from perceivers carry a position and its time stamp t_occ; the last two
 requests with distinct stamps give the target's velocity for the linear prediction of
-Alg. 3 l. 12 (:mod:`acn_mw.layer2_positioning.prediction`). TIMs from cameras carry the flags ``scheduled`` / ``observed`` and the id of
+Alg. 3 l. 12 (:mod:`acn_mw.layer2_positioning.prediction`). Beyond the thesis
+(``drofacn.prediction = "kalman"``), every request is fused instead by a constant-velocity
+Kalman filter per target, whose covariance the pose manager plans for; a record then holds the
+filter's posterior at its newest request (x, y, vx, vy at t, and the covariance block p00, p01,
+p11 per axis). TIMs from cameras carry the flags ``scheduled`` / ``observed`` and the id of
 the camera that scheduled or observed the target; they create the entry when the camera has
 not heard of the target yet, so a neighbour's "observed" arrives before the first request.
 
@@ -27,7 +31,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, seconds_from_timestamp
-from acn_mw.layer2_positioning.prediction import extrapolate, fit_track, two_request_velocity
+from acn_mw.layer2_positioning.prediction import (
+    covariance_at,
+    extrapolate,
+    fit_track,
+    kalman_predict,
+    kalman_update,
+    two_request_velocity,
+)
+
+UNKNOWN_SPEED_STD = 1.5
+"""Standard deviation of a new target's unknown velocity per axis, m/s (the Kalman filter's prior)."""
+NEIGHBOUR_VELOCITY_STD = 0.3
+"""What a neighbour's velocity is taken to be worth per axis, m/s: TIMs carry no covariance."""
+MIN_MEASUREMENT_STD = 0.05
+"""The filter's least measurement error per axis, m (positions are sent in mm; a perceiver is never exact)."""
 
 
 @dataclass(slots=True)
@@ -52,6 +70,9 @@ class TargetRecord:
     crossing: tuple[float, float] | None = None  # (t_in, t_out) of the predicted path through A_r
     track: deque | None = None  # the last requests (t, x, y) when the velocity is fitted to more than two
     version: int = 0  # set from the cache's sequence whenever the prediction changes
+    p00: float = 0.0  # Kalman: position variance per axis at t, m²
+    p01: float = 0.0  # position–velocity covariance, m²/s
+    p11: float = 0.0  # velocity variance, m²/s²
 
     def position_at(self, t: float) -> tuple[float, float]:
         """Alg. 3 l. 12: linear extrapolation from the latest request."""
@@ -112,9 +133,13 @@ class TargetCache:
 
     def __init__(self, timeout_s: float, keep_radius: float = 0.0, max_silence_s: float | None = None,
                  observed_memory_s: float | None = None,
-                 disc: tuple[tuple[float, float], float] = ((0.0, 0.0), 0.0), fit_requests: int = 2):
+                 disc: tuple[tuple[float, float], float] = ((0.0, 0.0), 0.0), fit_requests: int = 2,
+                 kalman: bool = False, process_noise: float = 0.0, measurement_std: float = MIN_MEASUREMENT_STD):
         self.timeout_s = timeout_s
         self.fit_requests = fit_requests
+        self.kalman = kalman
+        self.q = process_noise
+        self.r = max(measurement_std, MIN_MEASUREMENT_STD) ** 2
         self.keep_radius = keep_radius
         self.max_silence_s = max(max_silence_s or timeout_s, timeout_s)
         self.observed_memory_s = max(observed_memory_s or self.max_silence_s, self.max_silence_s)
@@ -158,12 +183,21 @@ class TargetCache:
         x, y = x_mm / 1000.0, y_mm / 1000.0
         rec = self.records.get(tid)
         if rec is None:
-            rec = TargetRecord(tid, x, y, t, t_occ_ms, last_heard=now)
+            rec = TargetRecord(tid, x, y, t, t_occ_ms, last_heard=now, p00=self.r, p11=UNKNOWN_SPEED_STD**2)
             self.records[tid] = rec
             return rec
         rec.last_heard = now
         if t <= rec.t:
             return rec  # the same sample from another perceiver, or an old one
+        if self.kalman:
+            dt = t - rec.t
+            p00, p01, p11 = kalman_predict(rec.p00, rec.p01, rec.p11, dt, self.q)
+            rec.x, rec.y, rec.vx, rec.vy, rec.p00, rec.p01, rec.p11 = kalman_update(
+                rec.x + rec.vx * dt, rec.y + rec.vy * dt, rec.vx, rec.vy, p00, p01, p11, x, y, self.r)
+            rec.t, rec.t_occ_ms = t, t_occ_ms
+            rec.has_velocity = True
+            self._moved(rec)
+            return rec
         if self.fit_requests > 2:
             if rec.track is None:
                 rec.track = deque([(rec.t, rec.x, rec.y)], maxlen=self.fit_requests)
@@ -189,9 +223,12 @@ class TargetCache:
         rec = self.records.get(tid)
         if rec is None:
             t = seconds_from_timestamp(tim.t_occ_ms, now)
-            rec = TargetRecord(tid, tim.x_mm / 1000.0, tim.y_mm / 1000.0, t, tim.t_occ_ms, last_heard=now)
+            rec = TargetRecord(tid, tim.x_mm / 1000.0, tim.y_mm / 1000.0, t, tim.t_occ_ms, last_heard=now,
+                               p00=self.r, p11=UNKNOWN_SPEED_STD**2)
             rec.vx, rec.vy = tim.vx_mm_s / 1000.0, tim.vy_mm_s / 1000.0
             rec.has_velocity = tim.vx_mm_s != 0 or tim.vy_mm_s != 0
+            if rec.has_velocity:
+                rec.p11 = NEIGHBOUR_VELOCITY_STD**2
             self.records[tid] = rec
         elif not rec.has_velocity and (tim.vx_mm_s or tim.vy_mm_s):
             # Our own requests gave no velocity yet (one request, or lost ones): take theirs.
@@ -200,6 +237,7 @@ class TargetCache:
                 rec.x, rec.y, rec.t, rec.t_occ_ms = tim.x_mm / 1000.0, tim.y_mm / 1000.0, t, tim.t_occ_ms
             rec.vx, rec.vy = tim.vx_mm_s / 1000.0, tim.vy_mm_s / 1000.0
             rec.has_velocity = True
+            rec.p01, rec.p11 = 0.0, NEIGHBOUR_VELOCITY_STD**2
             self._moved(rec)
         rec.last_heard = now
         if rec.observed:
@@ -285,3 +323,12 @@ class TargetCache:
         t = np.fromiter((r.t for r in records), float, n)
         px, py = extrapolate(x, y, vx, vy, t, now)
         return px, py, vx, vy
+
+    def covariances(self, records: list[TargetRecord], now: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Kalman: the covariance blocks (position, position–velocity, velocity) of ``records`` at ``now``."""
+        n = len(records)
+        p00 = np.fromiter((r.p00 for r in records), float, n)
+        p01 = np.fromiter((r.p01 for r in records), float, n)
+        p11 = np.fromiter((r.p11 for r in records), float, n)
+        tau = now - np.fromiter((r.t for r in records), float, n)
+        return covariance_at(p00, p01, p11, tau, self.q)

@@ -19,8 +19,9 @@ class Streams:
     network: np.random.Generator  # latency and loss of the simulator's virtual network
     phase: np.random.Generator  # the cameras' start phases in the simulator
     clocks: np.random.Generator  # the cameras' clock offsets and drifts, and their views (sim/views.py)
+    relay: np.random.Generator  # loss and latency of the observed TIMs the perceivers hear (sim/perceivers.py)
 
 
 def streams(seed: int) -> Streams:
     """The streams of ``seed``; adding one at the end leaves the others as they were."""
-    return Streams(*(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(5)))
+    return Streams(*(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(6)))

@@ -25,8 +25,8 @@ from acn_mw.config.grid import grid_centers, node_config
 from acn_mw.config.node import NodeConfig
 from acn_mw.config.scenario import ScenarioConfig
 from acn_mw.layer0_sensing.clock import LocalClock
-from acn_mw.layer1_comm.channels import TARGET_REQUEST, Transmit
-from acn_mw.layer1_comm.wire import timestamp_ms
+from acn_mw.layer1_comm.channels import TARGET_REQUEST, TIM_CAMERA, Transmit
+from acn_mw.layer1_comm.wire import TIM, timestamp_ms
 from acn_mw.layer3_coordination.actions import (
     AdjustClock,
     Capture,
@@ -70,8 +70,10 @@ class Simulation:
         self._clock_actions = {"steps": 0, "rate_corrections": 0}
         centers = grid_centers(scenario.grid, scenario.area_m)
         self.network = VirtualNetwork(scenario, centers, rng.network)
+        self._relay_rng = rng.relay
+        relay = scenario.drofacn.observed_by_perceivers
         self.perceivers = Perceivers(centers, scenario.sensing_factor * scenario.actuation_radius_m,
-                                     scenario.loc_error_m, rng.perceivers)
+                                     scenario.loc_error_m, rng.perceivers, len(self.targets) if relay else 0)
         self.metrics = Metrics(scenario, self.targets, n)
         self._timer_at: list[float | None] = [None] * n
         self._pending: list[Judgement | None] = [None] * n
@@ -150,6 +152,22 @@ class Simulation:
         t = self.loop.now
         for j, latency in self.network.broadcast(k, action.channel):
             self.loop.schedule(t + latency, DELIVERY, self._deliver, j, k, action.channel, action.data)
+        if self.perceivers.relay and action.channel == TIM_CAMERA:
+            self._relay_to_perceivers(k, action.data)
+
+    def _relay_to_perceivers(self, k: int, data: bytes) -> None:
+        """The perceivers within transmission range of camera ``k`` hear its observed TIM, as
+        cameras do: after a latency, lost with the camera-to-camera loss (draws of their own
+        stream, so the network's draws stay those of a run without the relay)."""
+        tim = TIM.decode(data)
+        if not tim.observed:
+            return
+        net = self.network
+        if net.loss_c2c > 0 and self._relay_rng.random() < net.loss_c2c:
+            return
+        x, y = net.centers[k]
+        self.loop.schedule(self.loop.now + float(self._relay_rng.uniform(*net.latency)), DELIVERY,
+                           self.perceivers.hear_observed, tim.target_id, tim.camera_id, float(x), float(y), net.range)
 
     def _move_to(self, k: int, action: MoveTo) -> None:
         t = self.loop.now

@@ -36,7 +36,7 @@ from acn_mw.layer0_sensing.sim_drive import SimulatedDrive
 from acn_mw.layer1_comm import keys
 from acn_mw.layer1_comm.messages import CaptureJudgement, CaptureReport
 from acn_mw.layer1_comm.zenoh_io.session import open_session
-from acn_mw.layer1_comm.wire import DecodeError, timestamp_ms
+from acn_mw.layer1_comm.wire import TIM, DecodeError, Heartbeat, timestamp_ms
 from acn_mw.progress import Progress
 from acn_mw.sim.metrics import Metrics
 from acn_mw.sim.perceivers import Perceivers
@@ -54,8 +54,10 @@ class World:
         self.scenario = s
         rng = streams(s.seed)  # the simulator's streams: the same targets per seed
         self.targets = TargetPopulation.generate(s, rng.targets)
+        relay = s.drofacn.observed_by_perceivers
         self.perceivers = Perceivers(grid_centers(s.grid, s.area_m), s.sensing_factor * s.actuation_radius_m,
-                                     s.loc_error_m, rng.perceivers)
+                                     s.loc_error_m, rng.perceivers, len(self.targets) if relay else 0)
+        self.camera_centers = {k: tuple(c) for k, c in enumerate(grid_centers(s.grid, s.area_m).tolist())}
         self.metrics = Metrics(s, self.targets, s.cameras)
         self.cameras = [node_config(s, k) for k in range(s.cameras)]
         self.optics = [CameraOptics.of(c) for c in self.cameras]
@@ -114,6 +116,30 @@ class World:
         return CaptureJudgement(camera_id=camera, target_id=target, success=j.success,
                                 quality=min(max(j.quality, 0.0), 1.0))
 
+    def _on_camera_tim(self, sample) -> None:
+        """Perceivers hear the cameras' observed TIMs (``drofacn.observed_by_perceivers``)."""
+        sender = keys.parse_sender(str(sample.key_expr))
+        try:
+            tim = TIM.decode(sample.payload.to_bytes())
+        except DecodeError:
+            return  # the cameras count bad TIMs; the world only listens for observed ones
+        if tim.observed and sender is not None:
+            self.loop.call_soon_threadsafe(self._heard_observed, sender, tim)
+
+    def _heard_observed(self, sender: int, tim: TIM) -> None:
+        x, y = self.camera_centers.get(sender, (float("nan"), float("nan")))
+        s = self.scenario
+        self.perceivers.hear_observed(tim.target_id, tim.camera_id, x, y, s.transmission_factor * s.actuation_radius_m)
+
+    def _on_heartbeat(self, sample) -> None:
+        """Where each camera's center of movement is now (ENRA moves it): who hears its TIMs."""
+        try:
+            hb = Heartbeat.decode(sample.payload.to_bytes())
+        except DecodeError:
+            return
+        self.loop.call_soon_threadsafe(self.camera_centers.__setitem__, hb.sender_id,
+                                       (hb.com_x_mm / 1000.0, hb.com_y_mm / 1000.0))
+
     def _on_capture_report(self, sample) -> None:
         try:
             report = CaptureReport.decode(sample.payload.to_bytes())
@@ -153,6 +179,9 @@ class World:
             self.session.declare_queryable(f"acn/{net}/capture/*", self._on_capture_query),
             self.session.declare_subscriber(f"acn/{net}/capture/*", self._on_capture_report),
         ]
+        if self.perceivers.relay:
+            subs += [self.session.declare_subscriber(f"acn/{net}/tim/*/*", self._on_camera_tim),
+                     self.session.declare_subscriber(f"acn/{net}/hb/*/*", self._on_heartbeat)]
         publishers = {p: self.session.declare_publisher(keys.perceiver_key(net, p), priority=zenoh.Priority.DATA)
                       for p in range(self.scenario.cameras)}
         log.info("ready: %d drives, waiting for %d camera(s)", len(self.drives), self.scenario.cameras)

@@ -208,3 +208,33 @@ def test_ptz_camera_only_pans_and_waits_for_the_target():
     assert (move.x, move.y) == (12.5, 12.5)
     distance = 12.5 - walk(core.goal.capture_time, x0=-5.0)[0]
     assert 0 < distance < 7.9 and math.exp(core.c1 * distance**2) == pytest.approx(qualities[0], rel=1e-3)
+
+
+def test_a_perceivers_observed_request_tells_a_camera_out_of_the_observers_range():
+    """The observed state travels with the target (``drofacn.observed_by_perceivers``): a
+    request that a perceiver marks observed by camera 7 — a camera this one never hears — makes
+    the target observed here, and a camera on its way to it yields."""
+    core = DRofACN(config(0))
+    core.start(0.0)
+    feed(core, 1, 0.0)
+    feed(core, 1, 1.0)
+    core.handle_timer(1.0)
+    core.drain_actions()
+    assert core.state is State.MOVING and core.current == 1
+    x, y = walk(1.5)
+    core.handle_tim(1.5, request(1, x, y, 1.5, scheduled=1, observed=1, camera_id=7), from_perceiver=True)
+    assert core.state is State.IDLE and core.current is None
+    assert any(isinstance(a, Stop) for a in core.drain_actions())
+    assert core.cache.observed_record(1) is not None or core.cache.get(1).observed
+    advance(core, 3.0)
+    assert core.current is None  # never scheduled again
+
+
+def test_without_the_relay_a_perceivers_observed_flag_is_ignored():
+    core = DRofACN(config(0, drofacn={"observed_by_perceivers": False}))
+    core.start(0.0)
+    feed(core, 1, 0.0)
+    x, y = walk(1.0)
+    core.handle_tim(1.0, request(1, x, y, 1.0, scheduled=1, observed=1, camera_id=7), from_perceiver=True)
+    core.handle_timer(1.0)
+    assert core.state is State.MOVING and core.current == 1

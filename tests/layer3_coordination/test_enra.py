@@ -1,3 +1,5 @@
+import math
+
 import pytest
 
 from acn_mw.layer3_coordination.enra import Enra
@@ -43,3 +45,25 @@ def test_events_outside_the_potential_range_are_ignored_and_u_accumulates():
     assert enra.handle_timer(20.0) == pytest.approx((hx + 10, hy))
     # No new events: U keeps the past, so the center stays.
     assert enra.handle_timer(30.0) == pytest.approx((hx + 10, hy))
+
+
+@pytest.mark.parametrize("separation, expected_dx", [(0.0, 5.0), (1.0, 10.0 - 12.5)])
+def test_separation_keeps_the_new_center_off_a_neighbours(separation, expected_dx):
+    """Alg. 7 would move the center 5 m east, 5 m from a neighbour's center 10 m east of home;
+    with ``enra_separation`` = 1 a_r (12.5 m) it stops 12.5 m short of that neighbour instead."""
+    enra = Enra(config(0, grid=2, area=50.0, enra={"enabled": True}, drofacn={"enra_separation": separation}))
+    hx, hy = enra.home
+    enra.start(0.0)
+    enra.observe(hx + 5, hy, in_neighbour_range=False)
+    x, y = enra.handle_timer(10.0, [(hx + 10.0, hy), (hx + 200.0, hy)])
+    assert (x - hx, y - hy) == pytest.approx((expected_dx, 0.0))
+
+
+def test_a_center_pushed_past_the_potential_range_stays_inside_it():
+    enra = Enra(config(0, grid=2, area=50.0, enra={"enabled": True}, drofacn={"enra_separation": 3.0}))
+    hx, hy = enra.home
+    enra.start(0.0)
+    enra.observe(hx + 1, hy, in_neighbour_range=False)
+    x, y = enra.handle_timer(10.0, [(hx + 2.0, hy)])
+    assert math.hypot(x - hx, y - hy) == pytest.approx(enra.radius)
+    assert x < hx  # away from the neighbour

@@ -1,0 +1,76 @@
+"""The pose manager's plan for an uncertain prediction, against Monte Carlo draws of the target."""
+
+import math
+
+import numpy as np
+import pytest
+
+from acn_mw.layer2_positioning.geometry import bearing_deg, in_field_of_view, view_angle_deg
+from acn_mw.layer2_positioning.mapping_engine import MappingEngine
+from acn_mw.layer2_positioning.pose_manager import PoseManager
+from acn_mw.layer2_positioning.prediction import covariance_at
+from acn_mw.layer2_positioning.quality import coefficient, quality_of_view
+
+C1, C2, Q_MIN = coefficient(7.9), coefficient(15.0), 0.75
+
+
+def monte_carlo(camera, target, velocity, cov, tau, q, span=48.0, draws=200_000, seed=0):
+    """Share of draws of the target's true state at the capture that the plant would accept."""
+    pp, pv, vv = (float(v) for v in covariance_at(*cov, tau, q))
+    block = np.array([[pp, pv], [pv, vv]])
+    rng = np.random.default_rng(seed)
+    ex = rng.multivariate_normal([0, 0], block, draws)  # (position, velocity) error along x
+    ey = rng.multivariate_normal([0, 0], block, draws)
+    tx, ty = target[0] + ex[:, 0], target[1] + ey[:, 0]
+    vx, vy = velocity[0] + ex[:, 1], velocity[1] + ey[:, 1]
+    facing = bearing_deg(camera[0], camera[1], target[0], target[1])
+    depth = 7.9 * 5
+    ok = quality_of_view(camera[0], camera[1], tx, ty, vx, vy, C1, C2) > Q_MIN
+    ok &= in_field_of_view(tx, ty, camera[0], camera[1], facing, span, depth)
+    return ok.mean()
+
+
+CASES = [
+    # camera, predicted target, velocity, covariance block (p00, p01, p11), τ
+    ((5.0, 0.0), (0.0, 0.0), (1.5, 0.0), (0.01, 0.005, 0.01), 1.0),
+    ((6.5, 0.3), (0.0, 0.0), (1.5, 0.0), (0.0025, 0.0, 0.002), 1.0),
+    ((3.0, 0.0), (0.0, 0.0), (1.5, 0.0), (0.06, 0.03, 0.04), 1.0),
+    ((4.0, 0.5), (0.0, 0.0), (0.0, 1.5), (0.02, 0.01, 0.02), 0.5),
+    ((2.0, 0.0), (0.0, 0.0), (1.5, 0.0), (0.25, 0.1, 0.1), 1.0),
+]
+
+
+@pytest.mark.parametrize("camera, target, velocity, cov, tau", CASES)
+def test_success_probability_matches_draws_of_the_target(camera, target, velocity, cov, tau):
+    q = 0.02
+    pm = PoseManager(C1, C2, Q_MIN, 90.0, 48.0, process_noise=q)
+    d2 = (camera[0] - target[0]) ** 2 + (camera[1] - target[1]) ** 2
+    beta = view_angle_deg(target[0], target[1], velocity[0], velocity[1], camera[0], camera[1])
+    p = pm.success_probability(np.array([d2]), np.array([beta]), np.array([math.hypot(*velocity)]),
+                               np.array([tau]), tuple(np.array([c]) for c in cov))[0]
+    assert p == pytest.approx(monte_carlo(camera, target, velocity, cov, tau, q), abs=0.08)
+
+
+def test_without_uncertainty_a_pose_above_q_min_is_certain():
+    pm = PoseManager(C1, C2, Q_MIN, 90.0, 48.0)
+    p = pm.success_probability(np.array([25.0]), np.array([3.0]), np.array([1.5]), np.array([1.0]),
+                               (np.array([1e-9]), np.array([0.0]), np.array([1e-9])))
+    assert p[0] == pytest.approx(1.0)
+
+
+def test_planning_for_uncertainty_takes_safer_poses_and_throughput_the_earliest():
+    """A target walking +x at 1.5 m/s toward a camera's range: the thesis's rule picks the
+    highest Q, throughput the earliest likely capture; a vague prediction has no likely pose
+    far ahead."""
+    mapping = MappingEngine((12.5, 0.0), 12.5, 0.5, 5.0, 2.5, mobile=True)
+    camera = (12.5, 0.0, 0.0, 0.0, 180.0)
+    target = [np.array([v]) for v in (2.0, 0.0, 1.5, 0.0)]
+    quality = PoseManager(C1, C2, Q_MIN, 90.0, 48.0).best_poses(0.0, camera, mapping, *target)[0]
+    fast = PoseManager(C1, C2, Q_MIN, 90.0, 48.0, value="throughput").best_poses(0.0, camera, mapping, *target)[0]
+    assert fast.capture_time < quality.capture_time and fast.quality < quality.quality
+    sure = (np.array([0.0025]), np.array([0.0]), np.array([0.0004]))
+    vague = (np.array([0.25]), np.array([0.0]), np.array([0.2]))
+    planner = PoseManager(C1, C2, Q_MIN, 90.0, 48.0, value="throughput", process_noise=0.001)
+    likely = planner.best_poses(0.0, camera, mapping, *target, cov=sure)[0]
+    assert likely.probability >= 0.9
+    assert planner.best_poses(0.0, camera, mapping, *target, cov=vague) == []
