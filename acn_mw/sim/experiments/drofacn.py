@@ -8,8 +8,11 @@ under a minute — a smoke test, not a result.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from pathlib import Path
+
+import numpy as np
 
 from acn_mw.config.scenario import ScenarioConfig
 from acn_mw.progress import Progress
@@ -151,3 +154,107 @@ EXPERIMENTS = {
         "75 m; odd grids (3×3, 5×5) gain most.",
         _enra, ("grid", "enra"), "spread_m", "spread (m)", (("tar", "TAR"),)),
 }
+
+
+# --- Theorem 2 as a property: random loss-free scenarios, every duplicate counted ------------
+
+THEOREM2_RUNS, THEOREM2_QUICK_RUNS = 300, 12
+
+
+def theorem2_scenario(rng: np.random.Generator, seed: int, quick: bool = False, grid: int | None = None,
+                      enra: bool | None = None, trajectory: str | None = None,
+                      duration_s: float | None = None) -> ScenarioConfig:
+    """One random loss-free scenario (issue 12): grids 2–7 (odd and even), ENRA on and off with
+    narrow or wide entry bands, straight and parabolic paths, localization error 0–1 m, slow to
+    fast targets, loads from light to well past saturation (the ToI rate grows with the grid
+    side, so the load per camera is the same at any size for the same ``per_side``). ``grid``,
+    ``enra``, ``trajectory`` and ``duration_s`` fix what they name (the draws are made anyway,
+    so the rest of the scenario is the same)."""
+    n = int(rng.integers(2, 8))
+    a_r = float(rng.choice([10.0, 12.5, 20.0]))
+    per_side = float(np.exp(rng.uniform(np.log(0.05), np.log(4.0))))  # 1.5: the headline's load
+    with_enra = bool(rng.random() < 0.5)
+    band = rng.random() < 0.7
+    band_share = float(rng.random())
+    path = str(rng.choice(["straight", "parabolic"]))
+    loc_error = 0.0 if rng.random() < 0.3 else round(float(rng.uniform(0.0, 1.0)), 2)
+    speed = 1.5 if rng.random() < 0.7 else round(float(rng.uniform(0.5, 7.0)), 1)
+    sensing = float(rng.choice([2.0, 5.0]))
+    n = n if grid is None else grid
+    with_enra = with_enra if enra is None else enra
+    area = 2 * n * a_r
+    spread = round(2.5 + band_share * (area - 2.5), 1) if with_enra and band else None
+    duration = duration_s if duration_s is not None else 100.0 if quick else 200.0
+    return ScenarioConfig(
+        grid=n, area_m=area, rate=round(per_side * n * 12.5 / a_r, 3), seed=seed,
+        duration_s=duration, warmup_s=duration / 5, enra={"enabled": with_enra}, spread_m=spread,
+        trajectory=path if trajectory is None else trajectory, loc_error_m=loc_error,
+        target_speed_m_s=speed, sensing_factor=sensing)
+
+
+def duplicates_of(scenario: ScenarioConfig) -> dict:
+    """Run ``scenario``; count targets captured more than once — all of them, warm-up included."""
+    from acn_mw.sim.simulation import Simulation
+
+    sim = Simulation(scenario)
+    report = sim.run()
+    twice = sum(1 for caps in sim.metrics.successes.values() if len(caps) > 1)
+    return {"targets": report["targets"], "tar": report["tar"], "duplicate_captures": report["duplicate_captures"],
+            "captured_twice_any": twice, "wall_seconds": report["wall_seconds"]}
+
+
+def _theorem2_run(scenario_json: str) -> dict:
+    return duplicates_of(ScenarioConfig.model_validate_json(scenario_json))
+
+
+def sim_command(s: ScenarioConfig) -> str:
+    """The ``acn sim`` command line of ``s`` (the flags that differ from the defaults)."""
+    from acn_mw.config.flags import SCENARIO_FLAGS
+
+    base = ScenarioConfig()
+    parts = ["acn sim"]
+    for flag, (field, *_rest) in SCENARIO_FLAGS.items():
+        value = getattr(s, field)
+        if value != getattr(base, field):
+            parts.append(f"{flag} {value}x{value}" if field == "grid" else f"{flag} {value:g}"
+                         if isinstance(value, float) else f"{flag} {value}")
+    if s.enra.enabled:
+        parts.append("--enra")
+    for section in ("drofacn", "quality", "camera", "timers", "mapping"):
+        ours, theirs = getattr(s, section).model_dump(), getattr(base, section).model_dump()
+        parts += [f"--set {section}.{k}={json.dumps(v)}" for k, v in ours.items() if v != theirs[k]]
+    for field in ("camera_acceleration_m_s2", "perceiver_rate_hz", "transmission_factor", "parabola_bend"):
+        if getattr(s, field) != getattr(base, field):
+            parts.append(f"--set {field}={getattr(s, field):g}")
+    return " ".join(parts)
+
+
+def _theorem2(out: Path, quick: bool, seed: int) -> list[Path]:
+    rng = np.random.default_rng(seed)
+    count = THEOREM2_QUICK_RUNS if quick else THEOREM2_RUNS
+    scenarios = [theorem2_scenario(rng, int(rng.integers(0, 2**31)), quick) for _ in range(count)]
+    progress = Progress(len(scenarios), "theorem2", " runs")
+    results = run_pool(_theorem2_run, [s.model_dump_json() for s in scenarios], progress)
+    progress.close()
+    rows = [{"run": k, "grid": s.grid, "area_m": s.area_m, "rate": s.rate, "enra": s.enra.enabled,
+             "spread_m": s.spread_m if s.spread_m is not None else "", "trajectory": s.trajectory,
+             "loc_error_m": s.loc_error_m, "target_speed_m_s": s.target_speed_m_s,
+             "sensing_factor": s.sensing_factor, "seed": s.seed, **r}
+            for k, (s, r) in enumerate(zip(scenarios, results))]
+    total = sum(r["captured_twice_any"] for r in rows)
+    worst = max(range(len(rows)), key=lambda k: (rows[k]["captured_twice_any"], -k))
+    files = [write_csv(out / "theorem2.csv", rows)]
+    lines = [f"{len(rows)} random loss-free scenarios (seed {seed}): **{total}** targets captured more than once "
+             f"(goal 0); {sum(1 for r in rows if r['captured_twice_any'])} scenarios with any."]
+    if total:
+        lines.append(f"\nWorst ({rows[worst]['captured_twice_any']}): `{sim_command(scenarios[worst])}`")
+    print("\n".join(lines))
+    body = "\n".join(lines) + "\n\n" + markdown_table(rows)
+    files.append(write_markdown(out / "theorem2.md", "Theorem 2 over random loss-free scenarios",
+                                "Theorem 2 (§5.2.5): without message loss no target is captured twice.", body))
+    return files
+
+
+EXPERIMENTS["theorem2"] = Experiment(
+    "Theorem 2 over a few hundred random loss-free scenarios: duplicate captures (goal 0), the worst one's command",
+    _theorem2)
