@@ -24,6 +24,8 @@ COMMANDS: dict[str, tuple] = {
     "map": ("map", "serve a live map of the network in a browser: cameras, fields of view, targets and their tracks, "
                    "captures, over a websocket"),
     "sim": ("sim", "run one discrete-event simulation and print (or write) the report"),
+    "bound": ("bound", "the bounds of a scenario's TAR: a clairvoyant planner's (achievable) and the reachability "
+                       "bound (no camera could do more), optionally DRofACN between them"),
     "sweep": ("sweep", "run an experiment of the thesis's evaluation: CSV + PNG + markdown beside its figure"),
     "config": ("config", "validate a config file, or generate the configs of an n×n network"),
     "actuator": ("actuator", "serve a position drive (Axis VAPIX or ONVIF PTZ camera, or a simulated camera) "

@@ -32,7 +32,7 @@ def summary(report: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from acn_mw.sim.simulation import Simulation
+    from acn_mw.sim.simulation import runner
 
     scenario = scenario_from_args(args, ScenarioConfig())
     out = None
@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"acn sim: --json: directory {str(out.parent)!r} does not exist", file=sys.stderr)
             return 2
     progress = Progress(scenario.duration_s, "acn sim", " s", enabled=not args.quiet)
-    report = Simulation(scenario).run(progress.update)
+    report = runner(scenario).run(progress.update)
     progress.update(scenario.duration_s)
     progress.close()
     text = json.dumps(report, indent=2)

@@ -128,6 +128,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"acn up: --network {args.network!r}: use letters, digits, '_' or '-'", file=sys.stderr)
         return 2
     scenario = scenario_from_args(args, ScenarioConfig(**LOCAL_DEFAULTS))
+    if scenario.policy == "oracle":
+        print("acn up: --policy oracle: the clairvoyant planner runs in acn sim only", file=sys.stderr)
+        return 2
     router = args.router or f"tcp/127.0.0.1:{free_tcp_port()}"
     try:
         zenoh = ZenohSection(connect=[router])

@@ -31,7 +31,7 @@ SCENARIO_FLAGS: dict[str, tuple[str, Any, str, str]] = {
     "--duration": ("duration_s", float, "S", "whole simulated span, warm-up included, s"),
     "--warmup": ("warmup_s", float, "S", "initial span not counted in the report, s"),
     "--seed": ("seed", int, "N", "seed of every random draw"),
-    "--policy": ("policy", str, "{drofacn,ptz,nocoord}", "coordination policy"),
+    "--policy": ("policy", str, "{drofacn,ptz,nocoord,oracle}", "coordination policy (oracle: acn sim only)"),
     "--target-speed": ("target_speed_m_s", float, "V", "ToI speed, m/s"),
     "--camera-speed": ("camera_speed_m_s", float, "V", "camera maximum speed, m/s"),
     "--trajectory": ("trajectory", str, "{straight,parabolic}", "shape of the ToIs' paths"),

@@ -69,8 +69,9 @@ class ScenarioConfig(Strict):
     duration_s: float = Field(800.0, gt=0, le=86400, description="whole simulated span, warm-up included, s")
     warmup_s: float = Field(200.0, ge=0, le=86400, description="initial span not counted, s")
     seed: int = Field(1, ge=0, le=2**63 - 1, description="seed of every random draw of the run")
-    policy: Literal["drofacn", "ptz", "nocoord"] = Field(
-        "drofacn", description="drofacn; ptz: cameras fixed at their center, pan only; nocoord: no TIMs"
+    policy: Literal["drofacn", "ptz", "nocoord", "oracle"] = Field(
+        "drofacn", description="drofacn; ptz: cameras fixed at their center, pan only; nocoord: no TIMs; "
+                               "oracle: a clairvoyant centralized planner (sim only; an achievable bound)"
     )
     target_speed_m_s: float = Field(1.5, gt=0, le=100, description="ToI speed, m/s")
     camera_speed_m_s: float = Field(5.0, gt=0, le=100, description="camera v_max, m/s")

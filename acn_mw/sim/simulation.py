@@ -273,6 +273,16 @@ def _ignore(k: int, action) -> None:
     """The simulator keeps no log of the neighbourhood's changes."""
 
 
+def runner(scenario: ScenarioConfig):
+    """What runs ``scenario``: the simulator of the cameras' cores, or for ``policy = "oracle"``
+    the clairvoyant planner (:mod:`acn_mw.sim.oracle`); both have ``run(on_progress) -> report``."""
+    if scenario.policy == "oracle":
+        from acn_mw.sim.oracle import ClairvoyantPlanner
+
+        return ClairvoyantPlanner(scenario)
+    return Simulation(scenario)
+
+
 def simulate(scenario: ScenarioConfig, on_progress: Callable[[float], None] | None = None) -> dict:
     """Run ``scenario`` and return the report of DESIGN.md §8."""
-    return Simulation(scenario).run(on_progress)
+    return runner(scenario).run(on_progress)
