@@ -176,14 +176,14 @@ class DrofacnSection(Strict):
                     "averages out the perceivers' localization error (and lags a curving path)"
     )
     process_noise_m2_s3: float = Field(
-        0.02, ge=0, le=100,
+        0.001, ge=0, le=100,
         description="kalman: acceleration power spectral density q of the targets' motion, m²/s³")
     replan_horizon_s: float = Field(
         1.0, gt=0, le=60,
         description="kalman with replan: a pose is planned for the uncertainty of a prediction at most this far "
                     "ahead of the newest request (the request period: the camera re-plans as requests arrive)")
     success_probability: float = Field(
-        0.9, gt=0, lt=1,
+        0.5, gt=0, lt=1,
         description="kalman: a pose is taken only if the capture succeeds with at least this probability "
                     "over the prediction's uncertainty")
 
