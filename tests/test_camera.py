@@ -84,7 +84,7 @@ def test_perceiver_is_the_one_nearest_the_center():
 def test_an_arrival_of_a_replaced_motion_is_ignored():
     """A target walking +x toward camera 0 at (12.5, 12.5): scheduled, then its pose re-planned
     (drofacn.replan) — the first motion's late arrival must not start the capture."""
-    cam = Camera(config(0, drofacn={"replan": True}))
+    cam = Camera(config(0, drofacn={"profile": "thesis", "replan": True}))
     for k in range(3):
         cam.request(float(k), request(1, -2.0 + 1.5 * k + (0.6 if k == 2 else 0.0), 12.5, float(k)))
         cam.run_until(float(k))

@@ -151,7 +151,7 @@ class DrofacnSection(Strict):
     drives and ENRA."""
 
     profile: Literal["thesis", "robust"] = Field(
-        "thesis", description="thesis: Alg. 2-6 as written; robust: Kalman tracking, planning for its "
+        "robust", description="thesis: Alg. 2-6 as written; robust: Kalman tracking, planning for its "
                               "uncertainty, throughput scheduling, ENRA centers kept apart")
     prediction: Literal["two_requests", "kalman"] | None = Field(
         None, description="two_requests: velocity from the last two requests (Alg. 3 l. 12, or the fit of "

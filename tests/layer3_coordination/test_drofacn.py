@@ -11,6 +11,8 @@ from acn_mw.layer3_coordination.states import State
 
 from ..harness import advance, config, request
 
+THESIS = {"profile": "thesis"}  # Alg. 2-6 as the thesis writes them: what these tests check
+
 
 def walk(t, x0=-2.0, y=12.5, vx=1.5):
     """A target walking +x along y = 12.5 m, at x0 at t = 0 (camera 0 is at (12.5, 12.5))."""
@@ -27,7 +29,7 @@ def sent(actions):
 
 
 def test_schedule_move_observe_done():
-    core = DRofACN(config(0))
+    core = DRofACN(config(0, drofacn=THESIS))
     core.start(0.0)
     assert core.get_timer() == 0.5
     feed(core, 1, 0.0)
@@ -66,7 +68,7 @@ def test_schedule_move_observe_done():
 
 
 def test_failed_capture_releases_the_target():
-    core = DRofACN(config(0))
+    core = DRofACN(config(0, drofacn=THESIS))
     core.start(0.0)
     feed(core, 1, 0.0)
     feed(core, 1, 1.0)
@@ -83,7 +85,7 @@ def test_failed_capture_releases_the_target():
 
 
 def test_target_scheduled_by_a_neighbour_is_not_scheduled():
-    core = DRofACN(config(0))
+    core = DRofACN(config(0, drofacn=THESIS))
     core.start(0.0)
     feed(core, 1, 0.0)
     x, y = walk(0.5)
@@ -95,7 +97,7 @@ def test_target_scheduled_by_a_neighbour_is_not_scheduled():
 
 def test_conflict_within_delta_lat_lower_id_keeps_the_target():
     """§5.2.5 case 2(b): both schedule in the same instant; TIMs cross; camera 1 yields."""
-    cam0, cam1 = DRofACN(config(0)), DRofACN(config(1))
+    cam0, cam1 = DRofACN(config(0, drofacn=THESIS)), DRofACN(config(1, drofacn=THESIS))
     # Give camera 1 the same actuation range (overlapping ranges), so both find a pose.
     cam1.handle_pose(0.0, 12.5, 12.5, 0.0, 0.0, 0.0)
     cam1.mapping.set_center((12.5, 12.5))
@@ -117,7 +119,7 @@ def test_conflict_within_delta_lat_lower_id_keeps_the_target():
 
 
 def test_conflict_resolved_even_in_observation():
-    cam1 = DRofACN(config(1))
+    cam1 = DRofACN(config(1, drofacn=THESIS))
     cam1.mapping.set_center((12.5, 12.5))
     cam1.handle_pose(0.0, 12.5, 12.5, 0.0, 0.0, 0.0)
     cam1.start(0.0)
@@ -136,7 +138,7 @@ def test_conflict_resolved_even_in_observation():
 
 
 def test_reschedule_only_to_strictly_better_quality():
-    core = DRofACN(config(0))
+    core = DRofACN(config(0, drofacn=THESIS))
     core.start(0.0)
     feed(core, 1, 0.0)
     feed(core, 1, 1.0)
@@ -152,7 +154,7 @@ def test_reschedule_only_to_strictly_better_quality():
 
 
 def test_observed_target_forwarded_when_about_to_leave():
-    core = DRofACN(config(0))
+    core = DRofACN(config(0, drofacn=THESIS))
     core.start(0.0)
     # A neighbour observed target 5; it walks +x through camera 0's range (x from 0 to 25).
     for t in (20.0, 21.0):
@@ -173,7 +175,7 @@ def test_observed_target_forwarded_when_about_to_leave():
 
 
 def test_scheduled_tim_for_an_observed_target_is_answered():
-    core = DRofACN(config(0))
+    core = DRofACN(config(0, drofacn=THESIS))
     core.handle_tim(1.0, request(6, 0.0, 12.5, 1.0, observed=1, scheduled=1, camera_id=2, vx=1.5), False)
     core.handle_tim(1.1, request(6, 0.0, 12.5, 1.0, scheduled=1, camera_id=4), False)
     (tim,) = sent(core.drain_actions())
@@ -181,7 +183,7 @@ def test_scheduled_tim_for_an_observed_target_is_answered():
 
 
 def test_nocoord_sends_no_tims():
-    core = DRofACN(config(0, policy="nocoord"))
+    core = DRofACN(config(0, policy="nocoord", drofacn=THESIS))
     core.start(0.0)
     feed(core, 1, 0.0)
     feed(core, 1, 1.0)
@@ -192,7 +194,7 @@ def test_nocoord_sends_no_tims():
 
 
 def test_ptz_camera_only_pans_and_waits_for_the_target():
-    core = DRofACN(config(0, policy="ptz"))
+    core = DRofACN(config(0, policy="ptz", drofacn=THESIS))
     core.start(0.0)
     # Walking straight at the ptz head at (12.5, 12.5): captured once close enough, not before.
     qualities = []
@@ -214,7 +216,7 @@ def test_a_perceivers_observed_request_tells_a_camera_out_of_the_observers_range
     """The observed state travels with the target (``drofacn.observed_by_perceivers``): a
     request that a perceiver marks observed by camera 7 — a camera this one never hears — makes
     the target observed here, and a camera on its way to it yields."""
-    core = DRofACN(config(0))
+    core = DRofACN(config(0, drofacn=THESIS))
     core.start(0.0)
     feed(core, 1, 0.0)
     feed(core, 1, 1.0)
@@ -231,10 +233,28 @@ def test_a_perceivers_observed_request_tells_a_camera_out_of_the_observers_range
 
 
 def test_without_the_relay_a_perceivers_observed_flag_is_ignored():
-    core = DRofACN(config(0, drofacn={"observed_by_perceivers": False}))
+    core = DRofACN(config(0, drofacn={**THESIS, "observed_by_perceivers": False}))
     core.start(0.0)
     feed(core, 1, 0.0)
     x, y = walk(1.0)
     core.handle_tim(1.0, request(1, x, y, 1.0, scheduled=1, observed=1, camera_id=7), from_perceiver=True)
     core.handle_timer(1.0)
     assert core.state is State.MOVING and core.current == 1
+
+
+def test_the_robust_profile_tracks_the_target_and_takes_a_likely_pose():
+    """Kalman tracking, throughput value: the camera schedules from the filter's estimate, its
+    pose is likely to succeed, and a faster capture than the thesis's highest-Q one."""
+    robust = DRofACN(config(0))
+    assert (robust.settings.prediction, robust.settings.value, robust.replan) == ("kalman", "throughput", True)
+    thesis = DRofACN(config(0, drofacn=THESIS))
+    for core in (robust, thesis):
+        core.start(0.0)
+        for t in (0.0, 1.0, 2.0):
+            feed(core, 1, t)
+        core.handle_timer(2.0)
+        assert core.state is State.MOVING and core.current == 1
+    assert robust.goal.probability >= robust.settings.success_probability
+    assert robust.goal.capture_time < thesis.goal.capture_time
+    rec = robust.cache.get(1)
+    assert (rec.vx, rec.vy) == pytest.approx((1.5, 0.0), abs=1e-3) and rec.p11 < 0.1
