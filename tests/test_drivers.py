@@ -188,6 +188,10 @@ def test_the_daemon_in_process_over_a_real_router():
         await node.start()
         runner = asyncio.create_task(node.run())
         publisher = client.declare_publisher(keys.perceiver_key("acn", node.core.perceiver_id))
+        for _ in range(100):  # its first heartbeat went out after its subscriptions: the router knows them
+            if heard:
+                break
+            await asyncio.sleep(0.1)
         for k in range(4):
             publisher.put(request(5, -2.0 + 1.5 * k, 12.5, node.clock.now()).encode())
             await asyncio.sleep(1.0)
