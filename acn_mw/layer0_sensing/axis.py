@@ -28,7 +28,7 @@ import contextlib
 import logging
 from dataclasses import dataclass
 
-from acn_mw.layer0_sensing.drive import Drive, DriveError, DriveLimits, DriveState, MountCalibration
+from acn_mw.layer0_sensing.drive import Drive, DriveLimits, DriveState, MountCalibration
 from acn_mw.layer0_sensing.motion import wrap_deg
 from acn_mw.layer0_sensing.vapix import VapixClient, VapixError, parse_kv
 
@@ -123,13 +123,7 @@ class AxisDrive(Drive):
     # --- commands ---------------------------------------------------------------------------
 
     async def move_to(self, x, y, z, orientation_deg):
-        pan = self.mount.to_pan(orientation_deg)
-        try:
-            self.limits.check(pan, None, None)
-        except DriveError:
-            raise DriveError("out_of_range", f"orientation {orientation_deg:g}° maps to pan {pan:g}°, outside the "
-                                             f"camera's {self.limits.pan_min:g} … {self.limits.pan_max:g}°") from None
-        return await self.absolute(pan, None, None)
+        return await self.absolute(self.mount.pan_within(orientation_deg, self.limits), None, None)
 
     async def absolute(self, pan, tilt, zoom):
         self.limits.check(pan, tilt, zoom)

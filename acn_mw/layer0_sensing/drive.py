@@ -15,6 +15,7 @@ A drive pushes state events (``moving``, ``arrived``, ``stopped``) to the listen
 from __future__ import annotations
 
 import abc
+import urllib.parse
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -86,6 +87,33 @@ class MountCalibration:
     def to_heading(self, pan_deg: float) -> float:
         """Camera pan (°) → world heading α (°, in [−180, 180))."""
         return float(wrap_deg(self.pan_zero_heading_deg + self.pan_sign * pan_deg))
+
+    def pan_within(self, heading_deg: float, limits: DriveLimits) -> float:
+        """The pan that faces world heading α, refused (``out_of_range``) beyond the head's limits:
+        a PTZ head's ``move_to`` (it cannot translate)."""
+        pan = self.to_pan(heading_deg)
+        try:
+            limits.check(pan, None, None)
+        except DriveError:
+            raise DriveError("out_of_range", f"orientation {heading_deg:g}° maps to pan {pan:g}°, outside the "
+                                             f"camera's {limits.pan_min:g} … {limits.pan_max:g}°") from None
+        return pan
+
+
+def split_camera_url(url: str) -> urllib.parse.SplitResult:
+    """An IP camera's ``http[s]://HOST[:PORT]…`` URL, checked: the user and password are given
+    apart (``--user``, ``--password-file``), never in the URL; ``ValueError`` names the problem."""
+    parts = urllib.parse.urlsplit(url)
+    if parts.scheme not in ("http", "https") or not parts.hostname:
+        raise ValueError(f"--url {url!r}: expected http://HOST[:PORT] or https://HOST[:PORT]")
+    if parts.username or parts.password:
+        raise ValueError(f"--url {url!r}: give the user with --user and the password with --password-file, "
+                         "not in the URL")
+    try:
+        parts.port
+    except ValueError:
+        raise ValueError(f"--url {url!r}: bad port") from None
+    return parts
 
 
 @dataclass(frozen=True)

@@ -61,7 +61,6 @@ import asyncio
 import contextlib
 import logging
 import math
-import urllib.parse
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -69,7 +68,15 @@ import aiohttp
 import zeep.exceptions
 from onvif import ONVIFCamera
 
-from acn_mw.layer0_sensing.drive import Drive, DriveError, DriveLimits, DriveState, MountCalibration, Preset
+from acn_mw.layer0_sensing.drive import (
+    Drive,
+    DriveError,
+    DriveLimits,
+    DriveState,
+    MountCalibration,
+    Preset,
+    split_camera_url,
+)
 
 log = logging.getLogger(__name__)
 
@@ -161,19 +168,11 @@ def _range(description: Any, axis: str, default: tuple[float, float]) -> tuple[f
 
 def parse_url(url: str) -> tuple[str, int]:
     """``http[s]://HOST[:PORT][/onvif/device_service]`` → (scheme://host, port) for ONVIFCamera."""
-    parts = urllib.parse.urlsplit(url)
-    if parts.scheme not in ("http", "https") or not parts.hostname:
-        raise ValueError(f"--url {url!r}: expected http://HOST[:PORT] or https://HOST[:PORT]")
-    if parts.username or parts.password:
-        raise ValueError(f"--url {url!r}: give the user with --user and the password with --password-file, "
-                         "not in the URL")
+    parts = split_camera_url(url)
     if parts.path.rstrip("/") not in ("", "/onvif/device_service") or parts.query:
         raise ValueError(f"--url {url!r}: ONVIF's device service is at /onvif/device_service; give only "
                          "the scheme, host and port")
-    try:
-        port = parts.port or (443 if parts.scheme == "https" else 80)
-    except ValueError:
-        raise ValueError(f"--url {url!r}: bad port") from None
+    port = parts.port or (443 if parts.scheme == "https" else 80)
     host = f"[{parts.hostname}]" if ":" in parts.hostname else parts.hostname
     return f"{parts.scheme}://{host}", port
 
@@ -398,13 +397,7 @@ class OnvifDrive(Drive):
     # --- commands ---------------------------------------------------------------------------
 
     async def move_to(self, x, y, z, orientation_deg):
-        pan = self.mount.to_pan(orientation_deg)
-        try:
-            self.limits.check(pan, None, None)
-        except DriveError:
-            raise DriveError("out_of_range", f"orientation {orientation_deg:g}° maps to pan {pan:g}°, outside the "
-                                             f"camera's {self.limits.pan_min:g} … {self.limits.pan_max:g}°") from None
-        return await self.absolute(pan, None, None)
+        return await self.absolute(self.mount.pan_within(orientation_deg, self.limits), None, None)
 
     async def absolute(self, pan, tilt, zoom):
         self.limits.check(pan, tilt, zoom)

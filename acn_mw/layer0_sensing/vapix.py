@@ -35,7 +35,7 @@ import urllib.parse
 
 import aiohttp
 
-from acn_mw.layer0_sensing.drive import DriveError
+from acn_mw.layer0_sensing.drive import DriveError, split_camera_url
 
 log = logging.getLogger(__name__)
 
@@ -73,16 +73,7 @@ class VapixClient:
     def __init__(self, url: str, user: str, password: str, *, timeout: float = 3.0, retries: int = 2,
                  backoff: float = 0.2, max_backoff: float = 2.0, camera: int | None = None,
                  ssl_context: ssl.SSLContext | None = None):
-        parts = urllib.parse.urlsplit(url)
-        if parts.scheme not in ("http", "https") or not parts.hostname:
-            raise ValueError(f"--url {url!r}: expected http://HOST[:PORT] or https://HOST[:PORT]")
-        if parts.username or parts.password:
-            raise ValueError(f"--url {url!r}: give the user with --user and the password with --password-file, "
-                             "not in the URL")
-        try:
-            parts.port
-        except ValueError:
-            raise ValueError(f"--url {url!r}: bad port") from None
+        parts = split_camera_url(url)
         if ":" in user:
             raise ValueError(f"--user {user!r}: a user name cannot contain ':' (RFC 7617)")
         if timeout <= 0 or retries < 0 or backoff < 0:
