@@ -96,6 +96,27 @@ def test_over_exposure_with_a_sliding_phase_is_refused_not_misread():
     assert {f.seconds for f in receiver.fixes} <= {int(s) % 86_400 for s in renderer.frame_start_times()}
 
 
+@pytest.mark.parametrize("rate, fps, exposure", [
+    (1.05, 25.0, 0.25), (1.038, 25.0, 0.5), (1.03, 25.0, 0.25), (1.0, 30.0, 0.25),
+], ids=["1.05-exposure-quarter", "1.038-exposure-half", "1.03-exposure-quarter", "30fps-exposure-quarter"])
+def test_off_rate_camera_with_a_short_exposure(rate, fps, exposure):
+    """A camera off the beacon's rate with an exposure shorter than its frame period (issue 16):
+    a run of L cycles covers L·spc ± 1 samples, and the plain reading lost 30 … 100 % of the
+    frames at 1.03 … 1.05. The lattice reading decodes them; none may be wrong. The frames are
+    stamped at the camera's nominal rate (a video file's), not its true one."""
+    true_fps = fps * rate
+    scene = BeaconScene(fps=true_fps, phase_s=0.017, exposure_s=exposure / true_fps, clutter=0.5,
+                        jpeg_quality=75, noise=3.0)
+    renderer = BeaconRenderer(scene, NOON, int(20 * true_fps), np.random.default_rng(11))
+    receiver = BeaconReceiver()
+    for j in range(renderer.frames):
+        receiver.feed(j / fps, renderer.frame(j))
+    sent = {int(s) % 86_400 for s in transmitted_frames(renderer)}
+    got = [fix.seconds for fix in receiver.fixes]
+    assert set(got) <= {int(s) % 86_400 for s in renderer.frame_start_times()}  # none wrong
+    assert len(sent & set(got)) >= len(sent) - 1, (sorted(sent - set(got)), receiver.rejected)
+
+
 def test_round_trip_over_midnight_and_bgr_frames():
     scene = BeaconScene(noise=2.0)
     renderer = BeaconRenderer(scene, 86_394, 250, np.random.default_rng(5))

@@ -51,6 +51,17 @@ def test_render_mismatched_rate_and_decode_with_t0(tmp_path):
     assert all(abs(r["offset_s"]) < 0.03 for r in rows)  # --t0 was the true time of the first frame
 
 
+def test_thirty_fps_camera_with_a_short_exposure_in_an_mjpeg_file(tmp_path):
+    """A 30 fps MJPEG camera exposing 8 ms, clutter in view (issue 16): every whole frame decoded."""
+    render = acn("beacon", "render", "--out", "c.avi", "--codec", "MJPG", "--fps", "30", "--exposure-ms", "8",
+                 "--clutter", "0.5", "--jpeg-quality", "75", "--noise", "3", "--seconds", "12", "--json", cwd=tmp_path)
+    assert render.returncode == 0, render.stderr
+    sent = json.loads(render.stdout)["beacon_frames"]
+    decode = acn("sync", "beacon-decode", "c.avi", "--json", cwd=tmp_path)
+    assert decode.returncode == 0, decode.stderr
+    assert [r["timestamp"] for r in json.loads(decode.stdout)] == sent
+
+
 def test_decode_errors(tmp_path):
     missing = acn("sync", "beacon-decode", str(tmp_path / "none.mp4"))
     assert missing.returncode != 0 and "does not exist" in missing.stderr

@@ -62,6 +62,11 @@ PERIOD_SPAN = 256  # latest stamps the frame period is measured on
 GRID_QUANTILE = 0.25  # of the stamps' delays over a regular capture grid (see _capture_grid)
 DAY = 86_400.0
 BIAS_GRID = np.arange(-0.5, 0.5, 0.01)  # the saturation biases tried, cycles (see SignalDecoder._biases)
+PENDING = object()  # a reading that needs more samples
+LATTICE_STEPS = 97  # cycle lengths tried, over the frame's length ± 1.2 samples ÷ 50 (see SignalDecoder._lattice)
+LATTICE_PHASES = 50  # lattice phases tried per cycle length
+LATTICE_MARGIN = 0.03  # samples: allowance on an edge's interval (see _edge_interval)
+LATTICE_TRIES = 3  # distinct lattice readings tried per frame end
 
 
 def wrap_offset(seconds: float) -> float:
@@ -307,11 +312,19 @@ class SignalDecoder:
         self._due = None
         for k, run in enumerate(runs):
             marker_at = first + run.start
-            if abs(run.cycles - MARKER_RUN) > 1 or marker_at <= self._block_until or marker_at in self._failed:
+            if abs(run.cycles - MARKER_RUN) > 2 or marker_at <= self._block_until or marker_at in self._failed:
                 continue
             reason, decoded, pending, plain = "", None, False, run.cycles == MARKER_RUN
-            for bias in self._biases(runs, k, spc, plain):
-                outcome = self._frame_at(runs, k, open_run, spc, bias)
+            for reading in self._readings(runs, k, open_run, y, spc, plain):
+                if reading is None:
+                    continue
+                if reading is PENDING:  # the lattice waits for the next frame's opening edge
+                    due = marker_at + int(spc * (CYCLES_PER_FRAME + 1))
+                    self._due = due if self._due is None else min(self._due, due)
+                    pending = True
+                    break
+                frame_runs_in, open_in, bias, slope = reading
+                outcome = self._frame_at(frame_runs_in, k, open_in, spc, bias)
                 if outcome is None:  # still being received: look again once its 50th cycle has been seen
                     due = marker_at + int(spc * (CYCLES_PER_FRAME - 1))
                     self._due = due if self._due is None else min(self._due, due)
@@ -319,25 +332,143 @@ class SignalDecoder:
                     break
                 why, ts, frame_runs, closed = outcome
                 if ts is not None:
-                    decoded = (ts, frame_runs, closed, bias)
+                    decoded = (ts, frame_runs, closed, bias, slope)
                     break
-                if bias == 0.0:
+                if bias == 0.0 and slope is None:
                     reason = why  # what refused the plain reading; the others are tries
             if decoded is None:
                 if plain and not pending:  # a run not read as 9 may be, once more is known
                     self.rejected[reason] += 1
                     self._failed.add(marker_at)
                 continue
-            ts, frame_runs, closed, bias = decoded
+            ts, frame_runs, closed, bias, slope = decoded
             fixes.append(self._fix(ts, frame_runs, closed, y, t, first, spc, bias))
             self._block_until = marker_at + int(spc * (CYCLES_PER_FRAME - 5))
-            if self.config.track_rate and closed:
-                measured = sum(r.area for r in frame_runs) / CYCLES_PER_FRAME
-                if abs(measured / spc - 1.0) < 0.1:
+            if self.config.track_rate:
+                measured = slope if slope is not None else (
+                    sum(r.area for r in frame_runs) / CYCLES_PER_FRAME if closed else None)
+                if measured is not None and abs(measured / spc - 1.0) < 0.1:
                     self._tracked_spc = 0.5 * (spc + measured)
         if len(self._failed) > 64:
             self._failed = {m for m in self._failed if m > self.count - 2 * HISTORY}
         return fixes
+
+    def _readings(self, runs: list[_Run], k: int, open_run: _Run | None, y: np.ndarray, spc: float,
+                  plain: bool) -> Iterator[tuple[list[_Run], _Run | None, float, float | None] | None]:
+        """The readings of the frame at marker ``runs[k]`` to try, in order: (runs, open run,
+        saturation bias, fitted samples per cycle or None).
+
+        The plain reading (each run's area ÷ samples per cycle) when the marker reads 9; then
+        the lattice reading (:meth:`_lattice`), which does not add up per-run rounding errors;
+        then the saturation biases of :meth:`_biases` for a marker read 8 … 10.
+        """
+        if plain:
+            yield runs, open_run, 0.0, None
+        yield from self._lattice(runs, k, open_run, y, spc)
+        if abs(runs[k].cycles - MARKER_RUN) <= 1:
+            for bias in self._biases(runs, k, spc, False):
+                yield runs, open_run, bias, None
+
+    def _lattice(self, runs: list[_Run], k: int, open_run: _Run | None, y: np.ndarray,
+                 spc: float) -> Iterator[tuple[list[_Run], _Run | None, float, float] | object]:
+        """Beyond the thesis: the frame read on the beacon's cycle lattice in the camera's frame clock.
+
+        The plain reading rounds each run's area to whole cycles. That fails when the camera's
+        rate is not the beacon's and its exposure is short: a run of L cycles then covers
+        L·spc ± 1 samples, and at 1.03 … 1.05 samples per cycle a run of 8 or 9 cycles reads
+        a cycle long. Here the frame is read as a whole, once the next frame's marker has
+        begun (its opening edge is 50 cycles after this marker's):
+
+        1. each edge gets the interval of sample positions where it can lie, from the two
+           samples around it and the exposure (configured, or estimated from the share of
+           partly lit samples among the window's edges; :func:`_edge_interval`): a point for
+           a partly lit sample, the whole gap between two exposures for a sharp edge;
+        2. the beacon's cycle in samples g is searched over the frame's length ÷ 50 ± 1.2
+           samples, and for each g every lattice phase φ at which the lattice c·g + φ meets the
+           most intervals (exactly: those phases are interval ends, taken modulo g) — the
+           vernier of a rate mismatch pins g and φ down although each edge is known only to a
+           sample;
+        3. each edge gets its lattice cycle, run lengths are differences of those cycles (no
+           rounding errors that add up, and the stamps' frame rate may be off the camera's —
+           a video file's nominal rate), and a reading must give the marker 9 cycles, the
+           frame 50 and no run under 2 (RLL's shortest).
+
+        The distinct readings that meet the most edges are tried, the g nearest ``spc`` first,
+        at most ``LATTICE_TRIES`` per candidate end; RLL, CRC and range decide, as for every
+        reading. Yields :data:`PENDING` last while the frame's closing edge may still come.
+        """
+        # Where the frame ends: the next marker's opening edge, 41 cycles after this marker by
+        # the plain reading give or take 4 (each candidate tried, nearest first).
+        acc, ends, waiting = 0, [], False
+        for j in range(k + 1, len(runs) + 1):
+            if abs(acc - AFTER_MARKER) <= 4:
+                if j < len(runs) and abs(runs[j].cycles - MARKER_RUN) <= 2:
+                    ends.append((abs(acc - AFTER_MARKER), j))
+                elif j == len(runs):
+                    if open_run is None:
+                        waiting = True
+                    else:
+                        ends.append((abs(acc - AFTER_MARKER), j))
+            if j == len(runs) or acc > AFTER_MARKER + 4:
+                waiting = waiting or (j == len(runs) and acc < AFTER_MARKER + 4)
+                break
+            acc += runs[j].cycles
+        for _, end in sorted(ends):
+            yield from self._lattice_to(runs, k, end, open_run, y, spc)
+        if waiting or acc < AFTER_MARKER - 4:
+            yield PENDING
+
+    def _lattice_to(self, runs: list[_Run], k: int, end: int, open_run: _Run | None, y: np.ndarray,
+                    spc: float) -> Iterator[tuple[list[_Run], _Run | None, float, float]]:
+        """:meth:`_lattice` for the frame from marker ``runs[k]`` to the opening edge of run ``end``."""
+        edges = runs[k:end] + ([open_run] if end == len(runs) else [runs[end]])
+        if len(edges) < 6:
+            return
+        u = np.array([_edge_share(y, r) for r in edges])
+        if self.config.exposure_s is not None:
+            period = self.frame_period() or 1.0 / (self.config.beacon_hz * spc)
+            least = most = min(1.0, self.config.exposure_s / period)
+        else:
+            # An edge falls inside an exposure, leaving a sample partly lit, with probability e
+            # (0.85 e with |u − 1| > 0.15): e estimated from every edge in the window.
+            window = np.array([_edge_share(y, r) for r in runs[1:] + ([open_run] if open_run else [])])
+            e = min(1.0, float(np.mean(np.abs(window - 1.0) > 0.15)) / 0.85)
+            least, most = max(0.0, e - 0.1), min(1.0, e + 0.15)
+        lo, hi = np.empty(len(edges)), np.empty(len(edges))
+        for i, r in enumerate(edges):
+            lo[i], hi[i] = _edge_interval(r.start, float(u[i]), least, most)
+        origin = hi[0]
+        lo, hi = lo - origin, hi - origin
+        span = 0.5 * (lo[-1] + hi[-1])
+        g = np.linspace((span - 1.2) / CYCLES_PER_FRAME, (span + 1.2) / CYCLES_PER_FRAME, LATTICE_STEPS)
+        g = g[g > 0.2][:, None, None]
+        # Lattice points c·g + φ: edge i is met when one lies in (lo_i, hi_i], i.e. when φ mod g
+        # is on that arc of the circle of circumference g. The arcs that most overlap meet at
+        # an arc's end, so those ends (φ = hi_j mod g) are the phases tried, exactly.
+        phi = np.mod(hi[None, :, None], g)  # (g, j, 1)
+        top = np.floor((hi[None, None, :] - phi) / g + 1e-9)  # (g, j, i): the lattice cycle of edge i
+        met = top * g + phi > lo[None, None, :]
+        count = met.sum(axis=2)
+        gi, pj = np.nonzero(count == count.max())
+        order = np.argsort(np.abs(g[gi, 0, 0] - spc), kind="stable")
+        # Every assignment of cycles that meets the most edges, the cycle length nearest the
+        # expected one first; the frame's length, the marker and RLL's shortest run sort out
+        # most, RLL, CRC and range the rest.
+        seen: set[tuple[int, ...]] = set()
+        for n in order:
+            cycles = top[gi[n], pj[n]].astype(int)
+            cycles = cycles - cycles[0]
+            key = tuple(cycles.tolist())
+            if key in seen:
+                continue
+            seen.add(key)
+            lengths = np.diff(cycles)
+            if cycles[-1] != CYCLES_PER_FRAME or lengths[0] != MARKER_RUN or np.any(lengths < 2):
+                continue
+            yield (list(runs[:k]) + [replace(r, cycles=int(c)) for r, c in zip(edges, lengths)] + list(runs[end:]),
+                   open_run, 0.0, float(g[gi[n], 0, 0]))
+            if len(seen) >= LATTICE_TRIES:
+                return
 
     def _frame_at(self, runs: list[_Run], k: int, open_run: _Run | None, spc: float,
                   bias: float) -> tuple[str, int | None, list[_Run], bool] | None:
@@ -524,3 +655,23 @@ def _edge_time(t_before: float, t_after: float, u: float, period: float, exposur
     if u < 0.9:
         return t_after + exposure * (1.0 - u)
     return t_after - 0.5 * (period - exposure)
+
+
+def _edge_share(y: np.ndarray, run: _Run) -> float:
+    """u: how much (0 … 2) of the exposures of the two samples around ``run``'s opening edge saw its level."""
+    pair = y[run.start - 1:run.start + 1]
+    return float(np.clip((pair if run.level else 1.0 - pair).sum(), 0.0, 2.0))
+
+
+def _edge_interval(s: int, u: float, least: float, most: float) -> tuple[float, float]:
+    """Where, in samples, an edge between samples s − 1 and s can lie (sample j exposed from j
+    for e of a frame period, e between ``least`` and ``most``), given that ``u`` (0 … 2) of
+    the two exposures saw the new level: between the positions :func:`_edge_time` gives for
+    the shortest and the longest exposure, ± 0.1·e for noise in u; when neither sample was
+    partly lit (|u − 1| ≤ 0.1) and the exposure may be short, anywhere in the gap between
+    the two exposures. ``LATTICE_MARGIN`` is added either side."""
+    if abs(u - 1.0) <= 0.1 and least < 0.95:
+        return s - 1.0 + 0.9 * least - LATTICE_MARGIN, s + 0.1 * most + LATTICE_MARGIN
+    a = _edge_time(s - 1.0, float(s), u, 1.0, max(least, 1e-3))
+    b = _edge_time(s - 1.0, float(s), u, 1.0, most)
+    return min(a, b) - 0.1 * most - LATTICE_MARGIN, max(a, b) + 0.1 * most + LATTICE_MARGIN
