@@ -2,9 +2,12 @@
 
     .venv/bin/python benchmarks/bench_saliency.py [--frames N]
 
-Frames: a rendered view of the thesis's scene (352×288, σ = 2 noise) and, when it can be had,
-OpenCV's vtest.avi scaled to 352×288 (real pedestrians). OpenCV is held to one thread. The
-load average is printed: on a shared machine the figures are upper bounds.
+Frames: a rendered view of the thesis's scene (352×288, σ = 2 noise), the same seen by a
+swaying and shaking camera (up to ~9 px per frame) and, when it can be had, OpenCV's vtest.avi
+scaled to 352×288 (real pedestrians); each with the camera's motion compensated (the default,
+a similarity fitted with RANSAC), and the static ones also without (the thesis's raw flow) and
+with a homography. OpenCV is held to one thread. The load average is printed: on a shared
+machine the figures are upper bounds.
 """
 
 from __future__ import annotations
@@ -19,15 +22,15 @@ import numpy as np
 from acn_mw.layer3_coordination.acfsync.cooperative.correlation import correlate
 from acn_mw.config.acfsync import SyncSection
 from acn_mw.layer3_coordination.acfsync.cooperative.saliency import SaliencyMeter
-from acn_mw.sim.scenes import circle_camera, render_frame, watch_scene
+from acn_mw.sim.scenes import CameraMotion, View, circle_camera, render_frame, watch_scene
 
 
-def time_feed(frames: list[np.ndarray], repeats: int = 3) -> tuple[np.ndarray, np.ndarray]:
+def time_feed(frames: list[np.ndarray], repeats: int = 3, motion: str = "similarity") -> tuple[np.ndarray, np.ndarray]:
     """Per-frame wall time and CPU time of this thread (OpenCV runs in it: one thread), ms;
     the repeat with the lowest median CPU time."""
     best = None
     for _ in range(repeats):
-        meter = SaliencyMeter(SyncSection(), 0.0, listening=True)
+        meter = SaliencyMeter(SyncSection(motion_compensation=motion), 0.0, listening=True)
         wall, cpu = [], []
         for k, frame in enumerate(frames):
             w0, c0 = time.perf_counter(), time.thread_time()
@@ -56,13 +59,17 @@ def main() -> None:
     rng = np.random.default_rng(1)
     scene = watch_scene(1)
     synthetic = [render_frame(scene, circle_camera(0.0), k / 25, 2.0, rng) for k in range(args.frames)]
-    report("synthetic CIF (watch scene)", time_feed(synthetic))
+    for motion in ("similarity", "homography", "none"):
+        report(f"synthetic CIF, {motion}", time_feed(synthetic, motion=motion))
+    moving = list(View(scene, circle_camera(0.0), noise_sigma=2.0, seed=1, motion=CameraMotion(seed=1)).frames(args.frames))
+    report("moving camera CIF, similarity", time_feed(moving))
     try:
         from acn_mw.sim.sample_video import SampleUnavailable, read_frames, vtest_path
 
         frames, _ = read_frames(vtest_path(), args.frames)
         real = [cv2.resize(f, (352, 288), interpolation=cv2.INTER_AREA) for f in frames]
-        report("vtest.avi at CIF (pedestrians)", time_feed(real))
+        report("vtest.avi at CIF, similarity", time_feed(real))
+        report("vtest.avi at CIF, none", time_feed(real, motion="none"))
     except SampleUnavailable as exc:
         print(f"vtest.avi: not measured ({exc})")
     # Correlation of a request (d = 50) against a reply (3d − 2 = 148): O(d²).

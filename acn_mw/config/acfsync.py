@@ -38,6 +38,15 @@ class SyncSection(Strict):
         description="median flow of all feature points above which the camera is Moving (beyond the thesis: "
                     "a slow pan loses few points but moves them all), px per frame at the processing width",
     )
+    motion_compensation: Literal["none", "similarity", "homography"] = Field(
+        "similarity",
+        description="subtract the camera's own motion from the flow before the histogram (beyond the thesis): "
+                    "a global similarity (cv2.estimateAffinePartial2D) or homography fitted with RANSAC; none: "
+                    "the raw flow of Eq. 5.7",
+    )
+    ransac_threshold_px: float = Field(
+        1.0, gt=0, le=20, description="RANSAC reprojection threshold of the global-motion fit, px at the processing width"
+    )
     process_width: int = Field(
         352, ge=0, le=8192, description="frames are scaled to this width before the optical flow (0: as they come)"
     )

@@ -1,10 +1,18 @@
-"""A real video of people walking, and a second view made from it with a known offset (§6.4.5).
+"""Real videos, and a second view made from one with a known offset (§6.4.5).
 
-The video is OpenCV's sample ``vtest.avi`` (pedestrians on a campus, 768×576, 10 fps, 795
-frames; Apache-2.0 AND BSD-3-Clause, as Debian's copyright file of ``opencv-doc`` states).
-It is not in this repository: :func:`vtest_path` finds it in an installed ``opencv-doc``, in
-``$ACN_VTEST``, or in the user cache, and otherwise fetches the ``opencv-doc`` package with
-``apt-get download`` (about 96 MB, once) and extracts that one file.
+The videos are OpenCV's samples in Debian's ``opencv-doc`` (examples/data; Apache-2.0 AND
+BSD-3-Clause, as its copyright file states):
+
+- ``vtest.avi`` — pedestrians on a campus seen by a still camera, 768×576, 10 fps, 795 frames;
+- ``Megamind.avi`` — a film scene, two people talking, the camera moving and cutting,
+  720×528, 24 fps, 270 frames (11 s): footage from a moving camera;
+- ``tree.avi`` — a tree in the wind and a hand coming into view, 320×240, 15 fps, 68
+  decodable frames (4.5 s): a short clip.
+
+They are not in this repository: :func:`sample_path` finds one in an installed
+``opencv-doc``, in ``$ACN_VTEST`` (vtest.avi only), or in the user cache, and otherwise
+fetches the ``opencv-doc`` package with ``apt-get download`` (about 96 MB, once) and
+extracts the three files into the cache.
 
 :func:`second_view` makes another camera's video of the same scene from it: a crop, a
 perspective warp, Gaussian noise, re-encoding (MPEG-4) and a shift by a known number of
@@ -28,8 +36,8 @@ from acn_mw.layer0_sensing.video import VideoReader
 
 log = logging.getLogger(__name__)
 
-MEMBER = "./usr/share/doc/opencv-doc/examples/data/vtest.avi"
-INSTALLED = Path("/usr/share/doc/opencv-doc/examples/data/vtest.avi")
+DATA = "usr/share/doc/opencv-doc/examples/data"
+SAMPLES = ("vtest.avi", "Megamind.avi", "tree.avi")
 
 
 class SampleUnavailable(RuntimeError):
@@ -54,30 +62,40 @@ def _apt_download(workdir: Path) -> Path:
     raise SampleUnavailable(f"apt-get download opencv-doc failed: {result.stderr.strip()[-300:]}")
 
 
-def vtest_path() -> Path:
-    """The path of vtest.avi, fetching it once into the cache when needed."""
-    for candidate in (os.environ.get("ACN_VTEST"), INSTALLED, cache_dir() / "vtest.avi"):
+def sample_path(name: str = "vtest.avi") -> Path:
+    """The path of one of :data:`SAMPLES`, fetching them once into the cache when needed."""
+    if name not in SAMPLES:
+        raise ValueError(f"{name!r} is not one of {', '.join(SAMPLES)}")
+    env = os.environ.get("ACN_VTEST") if name == "vtest.avi" else None
+    for candidate in (env, Path("/") / DATA / name, cache_dir() / name):
         if candidate and Path(candidate).is_file():
             return Path(candidate)
-    target = cache_dir() / "vtest.avi"
+    target = cache_dir() / name
     target.parent.mkdir(parents=True, exist_ok=True)
+    wanted = {f"./{DATA}/{n}": cache_dir() / n for n in SAMPLES}
     with tempfile.TemporaryDirectory() as tmp:
         deb = _apt_download(Path(tmp))
-        log.info("extracting vtest.avi from %s", deb.name)
+        log.info("extracting %s from %s", ", ".join(SAMPLES), deb.name)
         with subprocess.Popen(["dpkg-deb", "--fsys-tarfile", str(deb)], stdout=subprocess.PIPE,
                               stderr=subprocess.DEVNULL) as proc:
             with tarfile.open(fileobj=proc.stdout, mode="r|") as tar:
                 for member in tar:
-                    if member.name == MEMBER and member.isfile():
-                        source = tar.extractfile(member)
-                        partial = target.with_suffix(".part")
-                        with partial.open("wb") as out:
-                            shutil.copyfileobj(source, out)
-                        partial.replace(target)
-                        break
+                    out_path = wanted.get(member.name)
+                    if out_path is None or not member.isfile() or out_path.is_file():
+                        continue
+                    source = tar.extractfile(member)
+                    partial = out_path.with_suffix(".part")
+                    with partial.open("wb") as out:
+                        shutil.copyfileobj(source, out)
+                    partial.replace(out_path)
     if not target.is_file():
-        raise SampleUnavailable("opencv-doc no longer ships examples/data/vtest.avi")
+        raise SampleUnavailable(f"opencv-doc no longer ships examples/data/{name}")
     return target
+
+
+def vtest_path() -> Path:
+    """The path of vtest.avi, fetching it once into the cache when needed."""
+    return sample_path("vtest.avi")
 
 
 def read_frames(path: Path, limit: int = 0) -> tuple[list[np.ndarray], float]:
@@ -130,15 +148,33 @@ def second_view(frames: list[np.ndarray], shift: int, rng: np.random.Generator, 
     return out
 
 
+def lagged_pair(frames: list[np.ndarray], shift: int, rng: np.random.Generator,
+                **view) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Two cameras that started ``shift`` frames apart: A and a :func:`second_view` B of the
+    same length, B lagging ``shift`` frames, both cut from ``frames`` — no frame repeated.
+
+    :func:`second_view` repeats the first frame while B waits, which is harmless for a still
+    camera but, for a moving one, makes B's camera freeze and then start: a saliency spike
+    that no real second camera shows."""
+    n = len(frames)
+    if abs(shift) >= n:
+        raise ValueError(f"shift {shift} is not shorter than the {n} frames")
+    a = frames[shift:] if shift >= 0 else frames[:n + shift]
+    b = frames[:n - shift] if shift >= 0 else frames[-shift:]
+    return a, second_view(b, 0, rng, **view)
+
+
 def make_pair(out_dir: Path, shift: int, seed: int = 1, limit: int = 0, scale: float = 1.0,
-              **view) -> tuple[Path, Path]:
-    """``a.mp4`` (vtest re-encoded) and ``b.mp4`` (its second view, lagging ``shift`` frames;
-    ``view``: the crop, warp and noise of :func:`second_view`); ``scale`` < 1 shrinks both
-    (quicker tests; ``acn sync offset`` scales to 352 px wide anyway)."""
-    frames, fps = read_frames(vtest_path(), limit)
+              source: str = "vtest.avi", trim: bool = False, **view) -> tuple[Path, Path]:
+    """``a.mp4`` (the sample ``source`` re-encoded) and ``b.mp4`` (its second view, lagging
+    ``shift`` frames; ``view``: the crop, warp and noise of :func:`second_view`); ``scale`` < 1
+    shrinks both (quicker tests; ``acn sync offset`` scales to 352 px wide anyway). ``trim``:
+    cut both from the video (:func:`lagged_pair`) instead of padding B's start — for footage
+    from a moving camera."""
+    frames, fps = read_frames(sample_path(source), limit)
     if scale != 1.0:
         frames = [cv2.resize(f, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) for f in frames]
     out_dir.mkdir(parents=True, exist_ok=True)
-    a = write_video(out_dir / "a.mp4", frames, fps)
-    b = write_video(out_dir / "b.mp4", second_view(frames, shift, np.random.default_rng(seed), **view), fps)
-    return a, b
+    rng = np.random.default_rng(seed)
+    a_frames, b_frames = lagged_pair(frames, shift, rng, **view) if trim else (frames, second_view(frames, shift, rng, **view))
+    return write_video(out_dir / "a.mp4", a_frames, fps), write_video(out_dir / "b.mp4", b_frames, fps)

@@ -13,7 +13,11 @@ the videos get Gaussian noise. This module does the same with numpy and OpenCV:
   thesis's circle (every 10°, 6 m up, 15° above the horizon as seen from the scene centre) or
   on one of its two arcs over the scene (15° … 175°);
 - every frame of every camera is rendered at the same true instant (the cameras are
-  genlocked); a clock offset is injected by rendering a view at shifted times.
+  genlocked); a clock offset is injected by rendering a view at shifted times;
+- beyond the thesis's cameras, which stood still, a view may move (:class:`CameraMotion`: a
+  sway of up to ~9 px per frame plus shake, as a hand-held or vehicle camera): the view is
+  rendered wider with the same focal length and a moving window is cut from it (for the
+  narrow field of view a small pan or tilt is an image shift).
 
 World frame: metres, x along the salient walker's path, y across it, z up. Camera 0° of the
 circle stands at −y and sees the walker cross from left to right (the thesis's "vertically to
@@ -353,6 +357,34 @@ def render_frame(scene: Scene, camera: Camera, t: float, noise_sigma: float = 0.
     return img
 
 
+@dataclass(frozen=True)
+class CameraMotion:
+    """A camera's own motion in the image, px: a sway (x and y sinusoids of ``sway_px``
+    amplitude and ``period_frames`` period, so its speed peaks at 2π·sway/period px per frame)
+    plus a random shake (each frame's position ± ``shake_px``, Gaussian σ)."""
+
+    sway_px: tuple[float, float] = (70.0, 20.0)
+    period_frames: float = 50.0
+    shake_px: float = 1.5
+    seed: int = 0
+
+    @property
+    def margin(self) -> int:
+        return int(math.ceil(max(self.sway_px) + 4 * self.shake_px)) + 2
+
+    @property
+    def peak_speed_px(self) -> float:
+        """Bound of the sway's speed, px per frame (the shake adds to it)."""
+        return 2 * math.pi * float(np.hypot(*self.sway_px)) / self.period_frames
+
+    def offsets(self, n: int) -> np.ndarray:
+        """The image window's offset (x, y) at frames 0 … n − 1."""
+        k = np.arange(n)
+        phase = 2 * math.pi * k / self.period_frames
+        sway = np.stack([self.sway_px[0] * np.sin(phase), self.sway_px[1] * np.sin(phase + 0.7)], axis=1)
+        return sway + np.random.default_rng(self.seed).normal(0.0, self.shake_px, (n, 2))
+
+
 @dataclass
 class View:
     """One camera's video of a scene: frame k shows true time ``(k − lag_frames)/fps``, so an
@@ -364,6 +396,9 @@ class View:
     lag_frames: float = 0.0
     noise_sigma: float = 0.0
     seed: int = 0
+    motion: CameraMotion | None = None
+    """The camera's own motion, frame k of the view (not of the scene: a lagging view moves
+    with its frames)."""
     _rng: np.random.Generator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -373,5 +408,22 @@ class View:
         return (k - self.lag_frames) / self.fps
 
     def frames(self, n: int, start: int = 0) -> Iterator[np.ndarray]:
+        if self.motion is None:
+            for k in range(start, start + n):
+                yield render_frame(self.scene, self.camera, self.true_time(k), self.noise_sigma, self._rng)
+            return
+        m = self.motion.margin
+        cam = self.camera
+        wide = Camera(cam.position, cam.rotation, cam.width + 2 * m, cam.height + 2 * m,
+                      math.degrees(2 * math.atan((cam.width / 2 + m) / cam.focal_px)))
+        offsets = self.motion.offsets(start + n)
         for k in range(start, start + n):
-            yield render_frame(self.scene, self.camera, self.true_time(k), self.noise_sigma, self._rng)
+            big = render_frame(self.scene, wide, self.true_time(k), 0.0)
+            dx, dy = offsets[k]
+            shift = np.float32([[1, 0, -(m + dx)], [0, 1, -(m + dy)]])
+            img = cv2.warpAffine(big, shift, (cam.width, cam.height), flags=cv2.INTER_LINEAR)
+            if self.noise_sigma > 0:
+                noisy = img.astype(np.float32) + self._rng.standard_normal(img.shape, dtype=np.float32) * np.float32(
+                    self.noise_sigma)
+                img = np.clip(noisy, 0, 255).astype(np.uint8)
+            yield img

@@ -7,8 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from acn_mw.sim.sample_video import SampleUnavailable, make_pair, write_video
-from acn_mw.sim.scenes import View, circle_camera, watch_scene
+from acn_mw.sim.sample_video import SampleUnavailable, lagged_pair, make_pair, write_video
+from acn_mw.sim.scenes import CameraMotion, View, circle_camera, watch_scene
 
 
 def acn(*args):
@@ -69,3 +69,66 @@ def test_real_video_with_a_known_offset(vtest_pair):
     offsets = np.array([e["offset_frames"] for e in out["events"]])
     assert len(offsets) >= 3
     assert np.mean(np.abs(offsets - 7) <= 1) >= 0.9
+
+
+@pytest.fixture(scope="module")
+def moving_qcif(tmp_path_factory):
+    """A 4 s QCIF clip (100 frames) of a small walker who stops and walks on, filmed by a
+    swaying, shaking camera (up to ~9 px per frame at 352 px wide), and two second views made
+    from it (crop, warp, noise, MPEG-4) lagging 7 and 12 frames (issue 16)."""
+    out = tmp_path_factory.mktemp("qcif")
+    scene = watch_scene(1, stop_at_s=1.2, start_x=-1.8)
+    camera = circle_camera(0.0, width=176, height=144)
+    motion = CameraMotion(sway_px=(35.0, 10.0), period_frames=25.0, shake_px=0.75, seed=2)
+    frames = list(View(scene, camera, noise_sigma=2, seed=2, motion=motion).frames(112))
+    pairs = {}
+    for lag in (7, 12):
+        a, b = lagged_pair(frames, lag, np.random.default_rng(lag))
+        pairs[lag] = (write_video(out / f"a{lag}.mp4", a[:100], 25), write_video(out / f"b{lag}.mp4", b[:100], 25))
+    return pairs
+
+
+@pytest.mark.parametrize("lag", [7, 12])
+def test_short_clip_from_a_moving_camera(moving_qcif, lag):
+    a, b = moving_qcif[lag]
+    result = acn("sync", "offset", str(a), str(b), "--json", "--quiet")
+    assert result.returncode == 0, result.stderr
+    out = json.loads(result.stdout)
+    assert out["offset_frames"] == lag and len(out["events"]) >= 1
+    assert out["offset_subframe"] == pytest.approx(lag, abs=0.5)
+
+
+def test_no_offset_says_why_in_one_line(moving_qcif, tmp_path):
+    a, b = moving_qcif[7]
+    slewing = acn("sync", "offset", str(a), str(b), "--slew-px", "0.5", "--quiet")
+    assert slewing.returncode == 1 and slewing.stdout == ""
+    assert slewing.stderr.count("\n") == 1 and "camera A was moving throughout" in slewing.stderr
+    short = acn("sync", "offset", str(a), str(b), "--horizon", "200", "--quiet", "--json")
+    assert short.returncode == 1 and "fewer than the horizon d = 200" in json.loads(short.stdout)["reason"]
+    still = np.full((144, 176, 3), 128, np.uint8)
+    rng = np.random.default_rng(0)
+    blank = write_video(tmp_path / "still.mp4",
+                        [np.clip(still + rng.normal(0, 2, still.shape), 0, 255).astype(np.uint8) for _ in range(80)], 25)
+    flat = acn("sync", "offset", str(blank), str(blank), "--quiet")
+    assert flat.returncode == 1 and flat.stderr.startswith("acn sync offset: no offset: ")
+    assert "Traceback" not in flat.stderr and flat.stderr.count("\n") == 1
+
+
+@pytest.fixture(scope="module")
+def megamind(tmp_path_factory):
+    try:
+        return {lag: make_pair(tmp_path_factory.mktemp(f"megamind{lag}"), lag, seed=lag, scale=0.5,
+                              source="Megamind.avi", trim=True)
+                for lag in (7, 12)}
+    except SampleUnavailable as exc:
+        pytest.skip(f"Megamind.avi cannot be had here: {exc}")
+
+
+@pytest.mark.parametrize("lag", [7, 12])
+def test_real_footage_from_a_moving_camera(megamind, lag):
+    """OpenCV's Megamind.avi: a film scene whose camera moves and cuts (24 fps, 11 s). The raw
+    flow finds 37 and 42 here; the flow less the camera's motion the right offsets."""
+    a, b = megamind[lag]
+    result = acn("sync", "offset", str(a), str(b), "--json", "--quiet")
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["offset_frames"] == lag

@@ -7,7 +7,7 @@ import pytest
 
 from acn_mw.config.acfsync import SyncSection
 from acn_mw.layer3_coordination.acfsync.cooperative.saliency import MotionState, SaliencyMeter, flow_histogram, kl_divergence
-from acn_mw.sim.scenes import CAMERA_HEIGHT_M, circle_camera, look_at, render_frame, watch_scene
+from acn_mw.sim.scenes import CAMERA_HEIGHT_M, CameraMotion, View, circle_camera, look_at, render_frame, watch_scene
 
 
 def test_kl_of_equal_histograms_is_zero_and_empty_bins_are_finite():
@@ -69,3 +69,27 @@ def test_clock_step_shifts_the_curve():
     meter.curve.append(10.0, 0.1)
     meter.on_clock_step(-0.5)
     assert meter.curve.last()[0][0] == pytest.approx(9.5)
+
+
+def test_a_swaying_camera_still_sees_the_scene_s_motion():
+    """Issue 16: the camera sways up to ~9 px per frame and shakes. With its motion fitted and
+    subtracted, the saliency curve follows the one a still camera gives of the same scene;
+    the raw flow's does not. The fitted motion is reported per frame."""
+    scene = watch_scene(1, stop_at_s=2.0)
+    still = list(View(scene, circle_camera(0.0), noise_sigma=2, seed=1).frames(120))
+    moving = list(View(scene, circle_camera(0.0), noise_sigma=2, seed=1, motion=CameraMotion(seed=1)).frames(120))
+
+    def curve(frames, motion):
+        meter = SaliencyMeter(SyncSection(motion_compensation=motion), 0.0, listening=True)
+        return [meter.feed(frame, k / 25) for k, frame in enumerate(frames)]
+
+    reference = np.array([s.value for s in curve(still, "none")])
+    compensated = curve(moving, "similarity")
+    raw = np.array([s.value for s in curve(moving, "none")])
+    values = np.array([s.value for s in compensated])
+    assert np.corrcoef(reference[3:], values[3:])[0, 1] > 0.7
+    assert np.corrcoef(reference[3:], raw[3:])[0, 1] < 0.5
+    fitted = np.array([s.camera_motion_px for s in compensated[1:]])
+    true = np.hypot(*np.diff(CameraMotion(seed=1).offsets(120), axis=0).T)  # px per frame at 352 px wide
+    assert np.median(np.abs(fitted - true)) < 0.3 and true.max() > 9.0
+    assert min(s.inliers for s in compensated[2:]) > 0.8 * min(s.tracked for s in compensated[2:])

@@ -228,6 +228,37 @@ def auto_threshold(values: np.ndarray, quantile: float = 0.9) -> float:
     return float(np.quantile(np.asarray(values, float), quantile))
 
 
+def event_range(frames: int, horizon: int, send_delay: int) -> tuple[int, int]:
+    """First and last frame of a curve of ``frames`` values that can hold an event: its window
+    of ``horizon`` values, ending ``send_delay`` frames after it, inside the curve."""
+    return horizon - 1 - send_delay, frames - 1 - send_delay
+
+
+def no_offset_reason(s_a: np.ndarray, s_b: np.ndarray, horizon: int, send_delay: int, threshold: float,
+                     listening_a: np.ndarray | None = None, tracked_a: np.ndarray | None = None) -> str:
+    """Why :func:`offset_of_curves` found no event, in one line (for ``acn sync offset``)."""
+    s_a = np.asarray(s_a, float)
+    if len(s_a) < horizon or len(s_b) < horizon:
+        short, n = ("A", len(s_a)) if len(s_a) < horizon else ("B", len(s_b))
+        return f"{short} has {n} frames, fewer than the horizon d = {horizon}: try a smaller --horizon"
+    first, last = event_range(len(s_a), horizon, send_delay)
+    if last < first:
+        return (f"A's {len(s_a)} frames leave no room for an event: one needs {first} frames before it and "
+                f"{send_delay} after (--horizon {horizon})")
+    if tracked_a is not None and np.all(np.asarray(tracked_a)[first:last + 1] == 0):
+        return "A shows no feature points to track (a blank or uniform video?)"
+    span = slice(first, last + 1)
+    if listening_a is not None and not np.any(np.asarray(listening_a, bool)[span]):
+        return (f"camera A was moving throughout (frames {first}–{last}: feature loss or global motion above "
+                "the slew limit), so no frame could hold an event: try a larger --slew-px")
+    values = s_a[span] if listening_a is None else s_a[span][np.asarray(listening_a, bool)[span]]
+    peak = float(values.max()) if values.size else 0.0
+    if peak <= threshold:
+        return (f"no frame pair of A above δ_s = {threshold:.4g} (frames {first}–{last}, highest saliency "
+                f"{peak:.4g}): a scene without motion, or try a lower --threshold")
+    return "every event's window of B was cut off by B's ends"
+
+
 def salient_events(values: np.ndarray, threshold: float, separation: int, first: int = 0,
                    last: int | None = None, allowed: np.ndarray | None = None) -> list[int]:
     """Frames whose saliency exceeds δ_s and is the highest within ±``separation`` frames
@@ -269,14 +300,20 @@ def offset_of_curves(s_a: np.ndarray, s_b: np.ndarray, frame_period_s: float, ho
     Each salient event f of A (above ``threshold``, δ_s; :func:`auto_threshold` when ``None``)
     gives A's window of d = ``horizon`` values ending ``send_delay`` frames after it — the
     values a node sends (Alg. 10) — correlated with B over ±``max_lag`` (d − 1) frames.
+    The automatic δ_s is taken over the frames that can hold an event (a whole window around
+    them, the camera Listening), so a clip of a few seconds still gives one.
     """
     s_a = np.asarray(s_a, float)
     s_b = np.asarray(s_b, float)
     max_lag = horizon - 1 if max_lag is None else max_lag
-    threshold = auto_threshold(s_a) if threshold is None else threshold
+    first, last = event_range(len(s_a), horizon, send_delay)
+    if threshold is None:
+        usable = s_a[first:last + 1]
+        if listening_a is not None:
+            usable = usable[np.asarray(listening_a, bool)[first:last + 1]]
+        threshold = auto_threshold(usable) if usable.size else math.inf
+    frames = salient_events(s_a, threshold, horizon // 2, first=first, last=last, allowed=listening_a)
     before = horizon - 1 - send_delay
-    frames = salient_events(s_a, threshold, horizon // 2, first=before, last=len(s_a) - 1 - send_delay,
-                            allowed=listening_a)
     t_b = np.arange(len(s_b)) * frame_period_s
     events = []
     for f in frames:

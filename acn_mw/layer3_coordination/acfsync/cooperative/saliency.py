@@ -6,20 +6,26 @@ captured (``now``) and returns a :class:`SaliencySample`. Per frame c_t it
 1. tracks the feature points of c_{t−1} (``cv2.goodFeaturesToTrack``) into c_t with pyramidal
    Lucas–Kanade flow (``cv2.calcOpticalFlowPyrLK``) and takes each point's spatial offset
    ‖so_p^t‖ (Eq. 5.7);
-2. bins the offsets into the histogram h_t (``histogram_bins`` bins of ``bin_width_px``, the
+2. beyond the thesis, subtracts the camera's own motion: the global motion of the frame pair
+   is fitted to the tracks (``cv2.estimateAffinePartial2D`` — rotation, scale, shift — or a
+   homography, with RANSAC; ``motion_compensation``) and each point's offset is taken from
+   where that motion puts it, so a shaking or moving camera sees the scene's motion, not its
+   own (the thesis's cameras stood still while they listened);
+3. bins the offsets into the histogram h_t (``histogram_bins`` bins of ``bin_width_px``, the
    last one open-ended) and normalises it to P(h_t);
-3. computes S(t) = KL(P(h_t), P(h_{t−1})) = Σ p·(log p − log q) (Eq. 5.8 as the thesis defines
+4. computes S(t) = KL(P(h_t), P(h_{t−1})) = Σ p·(log p − log q) (Eq. 5.8 as the thesis defines
    it, p from h_t, q from h_{t−1}). **Empty bins:** ``pseudo_count`` is added to every bin of
    both histograms before normalising (a symmetric Dirichlet prior), so a bin empty in h_{t−1}
    but not in h_t gives a large but finite term and a bin empty in both gives 0;
-4. appends (now, S) to the FIFO :class:`SaliencyCurve`;
-5. updates the camera's state (§5.3.4, Fig. 5.16): the loss of feature points — the share of
+5. appends (now, S) to the FIFO :class:`SaliencyCurve`;
+6. updates the camera's state (§5.3.4, Fig. 5.16): the loss of feature points — the share of
    c_{t−1}'s points that the flow could not follow into c_t — above ``loss_threshold`` (5 %)
    makes it *Moving*; beyond the thesis, so does a median flow of all points above
-   ``global_motion_px`` (a slow pan moves every point but loses few); it is *Listening* again
+   ``global_motion_px`` (a slow pan moves every point but loses few; the raw flow, before the
+   compensation of step 2: a node that slews does not listen); it is *Listening* again
    once neither held for ``listen_after_s`` (2 s). :meth:`mark_moving` lets the node report a
    movement it commanded (the thesis's accelerometer);
-6. flags the frame as a salient *event* when S > δ_s while Listening (Alg. 10 l. 9); δ_s = 0
+7. flags the frame as a salient *event* when S > δ_s while Listening (Alg. 10 l. 9); δ_s = 0
    means 1.5 × the 95th percentile of the FIFO (§5.3.4 leaves δ_s to the scenario).
 
 A frame identical to its predecessor is skipped (Alg. 10 l. 7). The first two frames give
@@ -66,6 +72,11 @@ class SaliencySample:
     state: MotionState
     event: bool
     duplicate: bool = False
+    camera_motion_px: float = 0.0
+    """How far the fitted global motion moved the image centre, px per frame at the processing
+    width (0 without motion compensation)."""
+    inliers: int = 0
+    """Tracked points that follow the fitted global motion (RANSAC inliers)."""
 
 
 class SaliencyCurve:
@@ -98,6 +109,47 @@ def flow_histogram(magnitudes: np.ndarray, bins: int, bin_width: float) -> np.nd
     """Counts of ‖so_p^t‖ per bin; the last bin holds everything beyond (bins−1)·width."""
     index = np.minimum((magnitudes / bin_width).astype(np.int64), bins - 1)
     return np.bincount(index, minlength=bins).astype(float)
+
+
+def camera_motion(points: np.ndarray, moved: np.ndarray, model: str, centre: tuple[float, float],
+                  threshold_px: float) -> tuple[np.ndarray, float, int]:
+    """The offsets of ``points`` → ``moved`` (N, 2) less the camera's own motion.
+
+    The global motion of the frame pair is fitted with RANSAC (reprojection threshold
+    ``threshold_px``): ``"similarity"`` is ``cv2.estimateAffinePartial2D`` (rotation, uniform
+    scale, shift: a camera that pans, tilts, zooms or shakes, seen from afar), ``"homography"``
+    ``cv2.findHomography`` (a plane seen by a camera that also moves sideways). Returns the
+    residual offsets, how far the fit moved ``centre`` (px) and its inlier count; with
+    ``"none"``, or when no fit can be made, the raw offsets, 0 and 0.
+    """
+    raw = moved - points
+    if model == "none" or len(points) < (4 if model == "homography" else 3):
+        return raw, 0.0, 0
+    src, dst = points.astype(np.float32), moved.astype(np.float32)
+    centre_xy = np.array(centre, float)
+    if model == "homography":
+        fit, mask = cv2.findHomography(src, dst, cv2.RANSAC, threshold_px, maxIters=200, confidence=0.99)
+        if fit is None:
+            return raw, 0.0, 0
+        mapped = cv2.perspectiveTransform(src[None], fit)[0]
+        moved_centre = cv2.perspectiveTransform(centre_xy[None, None].astype(np.float32), fit)[0, 0]
+        return dst - mapped, float(np.hypot(*(moved_centre - centre_xy))), int(mask.sum())
+    fit, mask = cv2.estimateAffinePartial2D(src, dst, method=cv2.RANSAC, ransacReprojThreshold=threshold_px,
+                                            maxIters=200, confidence=0.99, refineIters=0)
+    if fit is None:
+        return raw, 0.0, 0
+    inlier = mask.ravel() == 1
+    # Least squares over the inliers, z' = a·z + b in complex numbers (OpenCV's refinement, a
+    # Levenberg–Marquardt run, costs 30 times as much).
+    z, w = src[inlier, 0] + 1j * src[inlier, 1], dst[inlier, 0] + 1j * dst[inlier, 1]
+    zm, wm = z.mean(), w.mean()
+    spread = float(np.sum(np.abs(z - zm) ** 2))
+    a = complex(np.sum((w - wm) * np.conj(z - zm)) / spread) if spread > 0 else complex(fit[0, 0], fit[1, 0])
+    b = wm - a * zm
+    mapped = a * (src[:, 0] + 1j * src[:, 1]) + b
+    c = complex(centre_xy[0], centre_xy[1])
+    residual = np.stack([dst[:, 0] - mapped.real, dst[:, 1] - mapped.imag], axis=1)
+    return residual, float(abs(a * c + b - c)), int(inlier.sum())
 
 
 def kl_divergence(counts_t: np.ndarray, counts_prev: np.ndarray, pseudo_count: float) -> float:
@@ -155,7 +207,7 @@ class SaliencyMeter:
         if self._prev_gray is not None and gray.shape == self._prev_gray.shape and np.array_equal(gray, self._prev_gray):
             self.duplicates += 1
             return SaliencySample(now, 0.0, 0, 0, 0.0, 0.0, self.state, False, duplicate=True)
-        value, features, tracked, loss, motion = 0.0, 0, 0, 0.0, 0.0
+        value, features, tracked, loss, motion, camera, inliers = 0.0, 0, 0, 0.0, 0.0, 0.0, 0
         points = self._prev_points
         if self._prev_gray is not None and points is not None and len(points) >= MIN_FEATURES \
                 and gray.shape == self._prev_gray.shape:
@@ -168,9 +220,11 @@ class SaliencyMeter:
             ok &= inside
             features, tracked = len(points), int(ok.sum())
             loss = 1.0 - tracked / features
-            offsets = moved[ok, 0, :] - points[ok, 0, :]
-            magnitudes = np.hypot(offsets[:, 0], offsets[:, 1])  # Eq. 5.7
-            motion = float(np.median(magnitudes)) if tracked else 0.0
+            raw = moved[ok, 0, :] - points[ok, 0, :]
+            motion = float(np.median(np.hypot(raw[:, 0], raw[:, 1]))) if tracked else 0.0
+            offsets, camera, inliers = camera_motion(points[ok, 0, :], moved[ok, 0, :], c.motion_compensation,
+                                                     (w / 2.0, h / 2.0), c.ransac_threshold_px)
+            magnitudes = np.hypot(offsets[:, 0], offsets[:, 1])  # Eq. 5.7, of the scene's own motion
             hist = flow_histogram(magnitudes, c.histogram_bins, c.bin_width_px)
             if self._prev_hist is not None:
                 value = kl_divergence(hist, self._prev_hist, c.pseudo_count)
@@ -182,9 +236,11 @@ class SaliencyMeter:
         self._prev_points = self._detect(gray)
         if not math.isfinite(value):
             value = 0.0
+        threshold = self.threshold()  # over the values before this one: a spike does not raise its own bar
         self.curve.append(now, value)
-        event = self.state is MotionState.LISTENING and value > self.threshold()
-        return SaliencySample(now, value, features, tracked, loss, motion, self.state, event)
+        event = self.state is MotionState.LISTENING and value > threshold
+        return SaliencySample(now, value, features, tracked, loss, motion, self.state, event,
+                              camera_motion_px=camera, inliers=inliers)
 
     def threshold(self) -> float:
         """δ_s: the configured one, or (0 = auto) 1.5 × the 95th percentile of the FIFO once it holds
