@@ -16,6 +16,7 @@ EXPERIMENT_MODULES = (
     "acn_mw.sim.experiments.drofacn",
     "acn_mw.sim.experiments.beacon",
     "acn_mw.sim.experiments.saliency",
+    "acn_mw.sim.experiments.sync_accuracy",
 )
 
 

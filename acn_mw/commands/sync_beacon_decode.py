@@ -28,6 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--t0", default="0", metavar="SECONDS|HH:MM:SS[.fff]",
                         help="local time of the first frame (default 0)")
     parser.add_argument("--fps", type=float, default=None, help="frame rate, overriding the container's")
+    parser.add_argument("--exposure-ms", type=float, default=None,
+                        help="the camera's exposure time, for timing the edges (default: the whole frame period; "
+                             "a shorter exposure left unsaid makes the offsets up to half the gap late)")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
 
 
@@ -72,7 +75,10 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError("--mask fixed needs --roi X,Y,W,H")
         if not 0 <= args.delay_ms <= 10_000:
             raise ValueError(f"--delay-ms {args.delay_ms}: must be 0 … 10000")
-        config = BeaconReceiverConfig(mask=args.mask, roi=roi, reception_delay_s=args.delay_ms / 1000.0)
+        if args.exposure_ms is not None and not 0 < args.exposure_ms <= 1000:
+            raise ValueError(f"--exposure-ms {args.exposure_ms}: must be > 0 and at most 1000")
+        config = BeaconReceiverConfig(mask=args.mask, roi=roi, reception_delay_s=args.delay_ms / 1000.0,
+                                      exposure_s=None if args.exposure_ms is None else args.exposure_ms / 1000.0)
     except ValueError as exc:
         return _fail(str(exc))
     path = Path(args.video)

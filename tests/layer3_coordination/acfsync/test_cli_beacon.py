@@ -57,9 +57,13 @@ def test_thirty_fps_camera_with_a_short_exposure_in_an_mjpeg_file(tmp_path):
                  "--clutter", "0.5", "--jpeg-quality", "75", "--noise", "3", "--seconds", "12", "--json", cwd=tmp_path)
     assert render.returncode == 0, render.stderr
     sent = json.loads(render.stdout)["beacon_frames"]
-    decode = acn("sync", "beacon-decode", "c.avi", "--json", cwd=tmp_path)
+    decode = acn("sync", "beacon-decode", "c.avi", "--json", "--exposure-ms", "8", cwd=tmp_path)
     assert decode.returncode == 0, decode.stderr
-    assert [r["timestamp"] for r in json.loads(decode.stdout)] == sent
+    rows = json.loads(decode.stdout)
+    assert [r["timestamp"] for r in rows] == sent
+    assert all(abs(r["offset_s"] - 43_200) < 0.005 for r in rows)  # the video starts at 12:00:00
+    bad = acn("sync", "beacon-decode", "c.avi", "--exposure-ms", "0", cwd=tmp_path)
+    assert bad.returncode == 2 and "--exposure-ms 0" in bad.stderr
 
 
 def test_decode_errors(tmp_path):

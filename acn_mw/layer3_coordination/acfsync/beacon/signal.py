@@ -167,6 +167,8 @@ class SignalDecoder:
         self._due: int | None = None  # sample at which a pending frame's 50th cycle is complete
         self._period: float | None = None
         self._period_at = 0
+        self._edges_seen = 0  # edges of the decoded frames, and of those the partly lit ones
+        self._edges_partial = 0
 
     # --- input -------------------------------------------------------------------------
 
@@ -237,6 +239,19 @@ class SignalDecoder:
             return None
         self._period, self._period_at = float(np.median(ratios)), self.count
         return self._period
+
+    def exposure_share(self) -> float:
+        """The camera's exposure as a share of its frame period, estimated from the edges of
+        every frame decoded so far (:func:`_exposure_share`); the configured one if set.
+
+        The lattice reading uses the estimate; the timing of a fix does not (it takes the
+        configured exposure, or the whole period): over-exposure and the first frames' few
+        edges mislead it by up to a frame, where a whole-period guess errs by at most half the
+        gap between exposures — so set ``exposure_s`` for a camera with a short exposure."""
+        if self.config.exposure_s is not None:
+            period = self.frame_period()
+            return min(1.0, self.config.exposure_s / period) if period else 1.0
+        return _exposure_share([], self._edges_seen, self._edges_partial)
 
     def samples_per_cycle(self) -> float | None:
         if self._tracked_spc is not None:
@@ -429,10 +444,9 @@ class SignalDecoder:
             period = self.frame_period() or 1.0 / (self.config.beacon_hz * spc)
             least = most = min(1.0, self.config.exposure_s / period)
         else:
-            # An edge falls inside an exposure, leaving a sample partly lit, with probability e
-            # (0.85 e with |u − 1| > 0.15): e estimated from every edge in the window.
-            window = np.array([_edge_share(y, r) for r in runs[1:] + ([open_run] if open_run else [])])
-            e = min(1.0, float(np.mean(np.abs(window - 1.0) > 0.15)) / 0.85)
+            # e estimated from every edge in the window (see _exposure_share).
+            e = _exposure_share([_edge_share(y, r) for r in runs[1:] + ([open_run] if open_run else [])],
+                                self._edges_seen, self._edges_partial)
             least, most = max(0.0, e - 0.1), min(1.0, e + 0.15)
         lo, hi = np.empty(len(edges)), np.empty(len(edges))
         for i, r in enumerate(edges):
@@ -563,6 +577,9 @@ class SignalDecoder:
     def _fix(self, ts: int, runs: list[_Run], closed: bool, y: np.ndarray, t: np.ndarray, first: int,
              spc: float, bias: float = 0.0) -> BeaconFix:
         period = self.frame_period() or 1.0 / (self.config.beacon_hz * spc)
+        shares = np.array([_edge_share(y, r) for r in runs[1:]])
+        self._edges_seen += shares.size
+        self._edges_partial += int(np.sum(np.abs(shares - 1.0) > 0.15))
         exposure = self.config.exposure_s or period
         grid = _capture_grid(t, period)
         cycle_s = 1.0 / self.config.beacon_hz  # beacon seconds are local seconds to the clock's drift
@@ -655,6 +672,21 @@ def _edge_time(t_before: float, t_after: float, u: float, period: float, exposur
     if u < 0.9:
         return t_after + exposure * (1.0 - u)
     return t_after - 0.5 * (period - exposure)
+
+
+def _exposure_share(shares: list[float], seen: int = 0, partial: int = 0) -> float:
+    """The exposure as a share of the frame period, estimated from edges' ``u`` (see
+    :func:`_edge_share`) and ``partial`` of ``seen`` edges counted before. An edge falls
+    inside an exposure, leaving a sample partly lit, with probability e; the lit share of
+    that sample is uniform, and it shows as |u − 1| > 0.15 unless within 0.15 of 0 or 1, so
+    70 % of such edges count. A saturating sensor shows no partly lit sample either; for the
+    edge's time it then reads as a short exposure, which puts the edge mid-sample — where a
+    saturated sample leaves it too. 0.9 and above, and with no edges: the whole period."""
+    total = seen + len(shares)
+    if not total:
+        return 1.0
+    e = (partial + float(np.sum(np.abs(np.asarray(shares, float) - 1.0) > 0.15))) / total / 0.7
+    return 1.0 if e >= 0.9 else max(0.05, e)
 
 
 def _edge_share(y: np.ndarray, run: _Run) -> float:
