@@ -21,7 +21,7 @@ import numpy as np
 
 from acn_mw.layer3_coordination.acfsync.cooperative.correlation import correlate
 from acn_mw.config.acfsync import SyncSection
-from acn_mw.layer3_coordination.acfsync.cooperative.saliency import SaliencyMeter
+from acn_mw.layer3_coordination.acfsync.cooperative.saliency import SaliencyMeter, camera_motion
 from acn_mw.sim.scenes import CameraMotion, View, circle_camera, render_frame, watch_scene
 
 
@@ -63,6 +63,7 @@ def main() -> None:
         report(f"synthetic CIF, {motion}", time_feed(synthetic, motion=motion))
     moving = list(View(scene, circle_camera(0.0), noise_sigma=2.0, seed=1, motion=CameraMotion(seed=1)).frames(args.frames))
     report("moving camera CIF, similarity", time_feed(moving))
+    report("moving camera CIF, none", time_feed(moving, motion="none"))
     try:
         from acn_mw.sim.sample_video import SampleUnavailable, read_frames, vtest_path
 
@@ -72,6 +73,16 @@ def main() -> None:
         report("vtest.avi at CIF, none", time_feed(real, motion="none"))
     except SampleUnavailable as exc:
         print(f"vtest.avi: not measured ({exc})")
+    # The motion compensation alone, on 480 tracks (30 of them a moving target): what it adds per frame.
+    points = rng.uniform(0, 352, (480, 2)).astype(np.float32)
+    turn = np.array([[np.cos(0.01), -np.sin(0.01)], [np.sin(0.01), np.cos(0.01)]]) * 1.01
+    moved = (points @ turn.T + [3.0, 1.0]).astype(np.float32) + rng.normal(0, 0.2, points.shape).astype(np.float32)
+    moved[:30] += 5.0
+    for model in ("similarity", "homography"):
+        c0 = time.thread_time()
+        for _ in range(300):
+            camera_motion(points, moved, model, (176.0, 144.0), 1.0)
+        print(f"{'compensation alone, ' + model:<32} CPU {(time.thread_time() - c0) / 300 * 1e3:8.3f} ms per frame")
     # Correlation of a request (d = 50) against a reply (3d − 2 = 148): O(d²).
     s = rng.exponential(0.01, 200)
     ts = np.arange(200) * 0.04
