@@ -9,7 +9,7 @@ from acn_mw.commands.sweep import experiments
 
 
 def test_registered_with_sweep():
-    assert {"beacon-area", "beacon-intensity", "beacon-duration", "beacon-accuracy"} <= set(experiments())
+    assert {"beacon-area", "beacon-intensity", "beacon-duration", "beacon-accuracy", "beacon-rate"} <= set(experiments())
 
 
 @pytest.mark.parametrize("name", sorted(EXPERIMENTS))
@@ -19,9 +19,11 @@ def test_quick_run_writes_results(tmp_path, name):
     rows = list(csv.DictReader(open(next(p for p in written if p.suffix == ".csv"))))
     assert rows
     md = next(p for p in written if p.suffix == ".md").read_text()
-    assert "**Thesis:** Fig. 6.2" in md and "| " in md
+    assert f"**Thesis:** Fig. {'5.10' if name == 'beacon-rate' else '6.2'}" in md and "| " in md
     if name == "beacon-area":  # a large LED with the fixed mask decodes everything
         assert float(rows[-1]["fixed_error_rate"]) == 0.0
+    if name == "beacon-rate":  # 3.8 % off the beacon's rate, and 30 fps, exposure whole and ¼: none lost or wrong
+        assert all(int(r["wrong"]) == 0 and int(r["decoded"]) == int(r["frames_sent"]) > 0 for r in rows), rows
 
 
 def test_link_keeps_order():

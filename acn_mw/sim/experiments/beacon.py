@@ -4,7 +4,9 @@ and decoded by :class:`~acn_mw.layer3_coordination.acfsync.beacon.receiver.Beaco
 * ``beacon-area`` — error rate over signal area, dynamic vs fixed mask (Fig. 6.22);
 * ``beacon-intensity`` — error rate over LED intensity, normal vs over-exposed, fixed mask (Fig. 6.23);
 * ``beacon-duration`` — reception duration from a random arrival, over LED intensity (Fig. 6.25/6.26);
-* ``beacon-accuracy`` — clock-offset error with a modelled camera-link delay (Fig. 6.21).
+* ``beacon-accuracy`` — clock-offset error with a modelled camera-link delay (Fig. 6.21);
+* ``beacon-rate`` — beyond the thesis: error rate over the camera's rate against the beacon's
+  (1.00 … 1.05, and a 30 fps camera) and its exposure (the whole frame period … a quarter).
 
 The error rate is the thesis's: the fraction of beacon frames sent while the camera watched
 that did not come out decoded (CRC-valid, in range and with the right time). Every scene is
@@ -353,6 +355,70 @@ def _histogram(path: Path, series: dict[str, np.ndarray], edges: np.ndarray, xla
     return path
 
 
+# --- beyond the thesis: the camera's rate and exposure ------------------------------------
+
+RATES = (("1.00", 25.0, 1.0), ("1.01", 25.0, 1.01), ("1.02", 25.0, 1.02), ("1.03", 25.0, 1.03),
+         ("1.038", 25.0, 1.038), ("1.05", 25.0, 1.05), ("30 fps", 30.0, 1.0))
+EXPOSURES = (1.0, 0.75, 0.5, 0.25)
+
+
+def _rate_video(task: tuple[float, float, float, int, float]) -> dict[str, Any]:
+    """One video of a camera at ``base`` × ``ratio`` fps exposing ``share`` of its frame period,
+    stamped at its nominal rate ``base`` (a video file's), decoded with the dynamic mask."""
+    base, ratio, share, seed, seconds = task
+    fps = base * ratio
+    rng = np.random.default_rng(seed)
+    scene = BeaconScene(**{**REALISTIC, "clutter": 0.5, "fps": fps, "phase_s": float(rng.random() / 25.0),
+                           "exposure_s": share / fps})
+    renderer = BeaconRenderer(scene, NOON, int(seconds * fps), rng)
+    receiver = BeaconReceiver(BeaconReceiverConfig())
+    for j in range(renderer.frames):
+        receiver.feed(j / base, renderer.frame(j))
+    sent = {int(s) % 86_400 for s in transmitted_frames(renderer)}
+    shown = {int(s) % 86_400 for s in renderer.frame_start_times()}
+    got = [fix.seconds for fix in receiver.fixes]
+    return {"sent": len(sent), "ok": len(sent & set(got)), "wrong": sum(1 for s in got if s not in shown)}
+
+
+def run_rate(out: Path, quick: bool, seed: int) -> list[Path]:
+    rates = [RATES[4], RATES[6]] if quick else list(RATES)
+    exposures = (1.0, 0.25) if quick else EXPOSURES
+    videos, seconds = (1, 8.0) if quick else (2, 20.0)
+    tasks = [(base, ratio, share, seed * 1000 + 100 * k + 10 * e + v, seconds)
+             for k, (_, base, ratio) in enumerate(rates) for e, share in enumerate(exposures) for v in range(videos)]
+    progress = Progress(len(tasks), "beacon-rate", " videos")
+    results = iter(run_pool(_rate_video, tasks, progress))
+    progress.close()
+    rows = []
+    for label, base, ratio in rates:
+        for share in exposures:
+            mine = [next(results) for _ in range(videos)]
+            sent = sum(r["sent"] for r in mine)
+            ok = sum(r["ok"] for r in mine)
+            rows.append({"camera": label if base == 25.0 else "30 fps", "rate_ratio": base * ratio / 25.0,
+                         "exposure_share": share, "frames_sent": sent, "decoded": ok,
+                         "decoded_share": ok / sent if sent else math.nan, "wrong": sum(r["wrong"] for r in mine)})
+    csv = write_csv(out / "beacon-rate.csv", rows)
+    series = {f"exposure {share:g} of the frame period": (
+        [r["rate_ratio"] for r in rows if r["exposure_share"] == share],
+        [r["decoded_share"] for r in rows if r["exposure_share"] == share]) for share in exposures}
+    png = line_plot(out / "beacon-rate.png", series, "camera rate ÷ beacon rate (30 fps = 1.2)",
+                    "beacon frames decoded", "Beacon frames decoded over the camera's rate and exposure",
+                    hlines={"95 %": 0.95})
+    worst = min(rows, key=lambda r: r["decoded_share"])
+    body = (f"Scene: CIF, LED 200 px, {_describe().replace('camera clock 100 ppm off the beacon' + chr(39) + 's, ', '')}, "
+            f"clutter 0.5; the camera runs at the rate given (camera ÷ beacon clock) and exposes the share of its "
+            f"frame period given; its frames are stamped at its nominal rate (25 or 30 fps: a video file's), so "
+            f"the receiver must find the true rate itself; dynamic mask; per point {videos} videos of {seconds:g} s. "
+            f"Goal (issue 16): ≥ 95 % decoded and none wrong for ratios 1.00 … 1.05 and a 30 fps camera. Worst "
+            f"point: {worst['camera']}, exposure {worst['exposure_share']:g}: {worst['decoded']}/{worst['frames_sent']}; "
+            f"wrong: {sum(r['wrong'] for r in rows)} in all.\n\n" + markdown_table(rows, digits=3))
+    md = write_markdown(out / "beacon-rate.md", "Beacon decoding over the camera's rate and exposure (ACFSync mode 1)",
+                        "Fig. 5.10 samples the beacon at 1.0377 camera frames per cycle; the thesis gives no error "
+                        "rate over the rate or the exposure.", body, [png])
+    return [csv, png, md]
+
+
 EXPERIMENTS = {
     "beacon-area": Experiment("ACFSync beacon: error rate over signal area, dynamic vs fixed mask (Fig. 6.22)",
                               run_area),
@@ -362,4 +428,6 @@ EXPERIMENTS = {
                                   run_duration),
     "beacon-accuracy": Experiment("ACFSync beacon: clock offset error with a camera-link delay (Fig. 6.21)",
                                   run_accuracy),
+    "beacon-rate": Experiment("ACFSync beacon: frames decoded over the camera's rate (1.00-1.05, 30 fps) and "
+                              "exposure (issue 16)", run_rate),
 }
