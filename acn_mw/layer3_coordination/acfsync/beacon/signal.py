@@ -374,15 +374,16 @@ class SignalDecoder:
         saturation bias, fitted samples per cycle or None).
 
         The plain reading (each run's area ÷ samples per cycle) when the marker reads 9; then
-        the lattice reading (:meth:`_lattice`), which does not add up per-run rounding errors;
-        then the saturation biases of :meth:`_biases` for a marker read 8 … 10.
+        the saturation biases of :meth:`_biases` for a marker read 8 … 10 (both can decode at
+        the frame's 50th cycle); then the lattice reading (:meth:`_lattice`), which does not
+        add up per-run rounding errors but waits for the next frame's marker.
         """
         if plain:
             yield runs, open_run, 0.0, None
-        yield from self._lattice(runs, k, open_run, y, spc)
         if abs(runs[k].cycles - MARKER_RUN) <= 1:
             for bias in self._biases(runs, k, spc, False):
                 yield runs, open_run, bias, None
+        yield from self._lattice(runs, k, open_run, y, spc)
 
     def _lattice(self, runs: list[_Run], k: int, open_run: _Run | None, y: np.ndarray,
                  spc: float) -> Iterator[tuple[list[_Run], _Run | None, float, float] | object]:
