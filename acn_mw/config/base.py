@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import tomllib
 from pathlib import Path
 from typing import Any, TypeVar
@@ -17,6 +18,17 @@ from typing import Any, TypeVar
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 M = TypeVar("M", bound=BaseModel)
+
+
+LISTEN = re.compile(r"^(?P<host>[^:\s]+|\[[0-9A-Fa-f:]+\]):(?P<port>\d{1,5})$")
+
+
+def split_listen(address: str) -> tuple[str, int]:
+    """``HOST:PORT`` (``[v6]:PORT`` too) → (host, port); ValueError naming the address."""
+    match = LISTEN.match(address)
+    if match is None or not 0 <= int(match["port"]) <= 65535:
+        raise ValueError(f"{address!r} is not HOST:PORT, e.g. 127.0.0.1:8080")
+    return match["host"].strip("[]"), int(match["port"])
 
 
 class Strict(BaseModel):

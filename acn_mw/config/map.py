@@ -8,22 +8,10 @@ defaults follow the node's own timers (DESIGN.md §7).
 
 from __future__ import annotations
 
-import re
-
 from pydantic import Field, field_validator
 
-from acn_mw.config.base import Strict
+from acn_mw.config.base import Strict, split_listen
 from acn_mw.config.node import NAME_PATTERN, ZenohSection
-
-LISTEN = re.compile(r"^(?P<host>[^:\s]+|\[[0-9A-Fa-f:]+\]):(?P<port>\d{1,5})$")
-
-
-def split_listen(address: str) -> tuple[str, int]:
-    """``HOST:PORT`` (``[v6]:PORT`` too) → (host, port); ValueError naming the address."""
-    match = LISTEN.match(address)
-    if match is None or not 0 <= int(match["port"]) <= 65535:
-        raise ValueError(f"{address!r} is not HOST:PORT, e.g. 127.0.0.1:8080")
-    return match["host"].strip("[]"), int(match["port"])
 
 
 class MapConfig(Strict):

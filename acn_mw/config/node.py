@@ -14,6 +14,7 @@ from pydantic import Field, field_validator, model_validator
 
 from acn_mw.config.base import Strict
 from acn_mw.config.acfsync import AcfsyncSection
+from acn_mw.config.metrics import MetricsSection
 from acn_mw.config.tls import TlsSection, tls_endpoint_problem
 
 NAME_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
@@ -256,6 +257,7 @@ class NodeConfig(Strict):
     acfsync: AcfsyncSection = Field(default_factory=AcfsyncSection)
     faults: FaultSection = Field(default_factory=FaultSection)
     perceivers: list[PerceiverRef] = Field(default_factory=list, description="perceivers near this camera")
+    metrics: MetricsSection = Field(default_factory=MetricsSection, description="[metrics]: Prometheus endpoint (off)")
 
     @model_validator(mode="after")
     def _sync_at_the_frame_rate(self) -> "NodeConfig":

@@ -16,6 +16,7 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 
 from acn_mw.config.base import Strict
+from acn_mw.config.metrics import MetricsSection
 from acn_mw.config.node import NAME_PATTERN, ClockSection, ZenohSection
 
 PERCEIVER_ID_BITS = 12
@@ -183,3 +184,4 @@ class PerceiverConfig(Strict):
     detector: DetectorSection = Field(default_factory=DetectorSection)
     tracker: TrackerSection = Field(default_factory=TrackerSection)
     salience: SalienceSection = Field(default_factory=SalienceSection)
+    metrics: MetricsSection = Field(default_factory=MetricsSection, description="[metrics]: Prometheus endpoint (off)")
