@@ -52,7 +52,7 @@ from acn_mw.layer1_comm.messages import CenterOfMovementUpdate
 from acn_mw.layer1_comm.neighborhood import NeighborhoodCache
 from acn_mw.layer1_comm.transport import TransportManager
 from acn_mw.layer1_comm.wire import DecodeError, EncodeError, Heartbeat, timestamp_ms, to_cdeg
-from acn_mw.layer3_coordination.actions import Action, Send, SendSync
+from acn_mw.layer3_coordination.actions import Action, CaptureDone, Send, SendSync
 from acn_mw.layer3_coordination.reconfiguration import ReconfigurationManager
 from acn_mw.layer3_coordination.states import State
 from acn_mw.logs import CameraLog, camera_log
@@ -97,6 +97,10 @@ class CameraCore:
         self.decode_errors: Counter[str] = Counter()
         self.dropped: Counter[str] = Counter()
         """Messages decoded but not used, by reason: out_of_range, sender_mismatch, disabled, unsendable."""
+        self.dropped_by_channel: Counter[tuple[str, str]] = Counter()
+        """The same, by (channel, reason)."""
+        self.captures: Counter[str] = Counter()
+        """Finished observations (``CaptureDone``) by outcome: confirmed (a successful capture) or failed."""
         self._logged_bad: set[tuple[str, int | None]] = set()
         self._message_id = 0
         self._expire_at: float | None = None
@@ -127,9 +131,17 @@ class CameraCore:
                    key=lambda p: ((p.position[0] - cx) ** 2 + (p.position[1] - cy) ** 2, p.id)).id
 
     def stats(self) -> dict:
-        """Counters of layer 1's input, for the node's ``--stats`` and the simulator."""
+        """Counters of layer 1's input, for the node's ``--stats`` and the simulator; what layer 3
+        did (captures, scheduler runs) and holds (targets, neighbours), for the node's metrics."""
+        by_channel: dict[str, dict[str, int]] = {}
+        for (channel, reason), n in self.dropped_by_channel.items():
+            by_channel.setdefault(channel, {})[reason] = n
         return {"received": dict(self.received), "decode_errors": dict(self.decode_errors),
-                "dropped": dict(self.dropped)}
+                "dropped": dict(self.dropped), "dropped_by_channel": by_channel,
+                "captures": {"confirmed": self.captures["confirmed"], "failed": self.captures["failed"]},
+                "scheduler_runs": self.layer3.drofacn.scheduler_runs,
+                "targets_known": len(self.layer3.drofacn.cache.records),
+                "neighbours": len(self.neighbours.neighbours())}
 
     # --- timers and actions ------------------------------------------------------------
 
@@ -162,6 +174,8 @@ class CameraCore:
             elif isinstance(action, SendSync):
                 self._transmit(SYNC, action.message)
             else:
+                if isinstance(action, CaptureDone):
+                    self.captures["confirmed" if action.success else "failed"] += 1
                 self._out.append(action)
         for message in self.transport.drain():
             self._transmit(channel_of(message), message)
@@ -199,12 +213,12 @@ class CameraCore:
                 self.layer3.target_information(now, message, from_perceiver=False)
         elif channel == CENTER_OF_MOVEMENT:
             if self.layer3.enra is None:
-                self.dropped["disabled"] += 1  # ENRA is off in this network: nobody moves
+                self._drop(channel, "disabled")  # ENRA is off in this network: nobody moves
             elif self._sender_is(sender, message.sender_id, channel):
                 self.neighbours.on_center_of_movement(now, message)
         elif channel == SYNC:
             if self.clock_task is None:
-                self.dropped["disabled"] += 1
+                self._drop(channel, "disabled")
             elif self._sender_is(sender, message.sender_id, channel):
                 self.layer3.sync_message(now, message)
 
@@ -243,12 +257,16 @@ class CameraCore:
         """The payload's sender id must be the key's (a camera speaks only for itself)."""
         if sender is None or claimed == sender:
             return True
-        self.dropped["sender_mismatch"] += 1
+        self._drop(channel, "sender_mismatch")
         if ("mismatch", sender) not in self._logged_bad:
             self._logged_bad.add(("mismatch", sender))
             self.log.warning("dropping a %s message on camera %d's key claiming to be from %d", channel, sender,
                              claimed)
         return False
+
+    def _drop(self, channel: str, reason: str) -> None:
+        self.dropped[reason] += 1
+        self.dropped_by_channel[channel, reason] += 1
 
     def _in_range(self, x: float, y: float) -> bool:
         cx, cy = self.center
@@ -259,14 +277,14 @@ class CameraCore:
         n = self.neighbours.get(sender_id)
         if n is None or self._in_range(n.com_x, n.com_y):
             return True
-        self.dropped["out_of_range"] += 1
+        self._drop(TIM_CAMERA, "out_of_range")
         return False
 
     def _transmit(self, channel: str, message) -> None:
         try:
             self._out.append(Transmit(channel, message.encode()))
         except EncodeError as exc:
-            self.dropped["unsendable"] += 1
+            self._drop(channel, "unsendable")
             self.log.warning("%s message not sent: %s", channel, exc)
 
     def _center_moved(self, now: float, center: tuple[float, float]) -> None:

@@ -106,6 +106,9 @@ class ActuatorClient:
         self._next_id = 1
         self._callbacks: list[Callable[[ActuatorEvent], None]] = []
         self._events: asyncio.Queue[ActuatorEvent | None] = asyncio.Queue(maxsize=event_queue)
+        self.observe: Callable[[str, float, str | None], None] | None = None
+        """Told of every request: (op, seconds to the reply, None or the failure — an error code,
+        ``timeout`` or ``lost``), e.g. for the node's drive latency metrics."""
 
     @property
     def connected(self) -> bool:
@@ -248,22 +251,34 @@ class ActuatorClient:
             message = build(request_id)
         except EncodeError as exc:
             raise ActuatorError("out_of_range", str(exc)) from None
-        future = asyncio.get_running_loop().create_future()
+        loop = asyncio.get_running_loop()
+        future = loop.create_future()
         self._pending[request_id] = future
+        started = loop.time()
         try:
             self._writer.write(proto.encode_frame(message))
             await self._writer.drain()
             reply = await asyncio.wait_for(future, self.request_timeout)
         except TimeoutError:
+            self._observed(message.OP, loop.time() - started, "timeout")
             raise ActuatorTimeout(f"{message.OP}: no reply from {self.address} within "
                                   f"{self.request_timeout:g} s") from None
         except ConnectionError as exc:
+            self._observed(message.OP, loop.time() - started, "lost")
             raise ActuatorConnectionError(f"{message.OP}: connection to {self.address} lost ({exc})") from None
+        except ActuatorConnectionError:  # the connection closed while waiting for the reply
+            self._observed(message.OP, loop.time() - started, "lost")
+            raise
         finally:
             self._pending.pop(request_id, None)
+        self._observed(message.OP, loop.time() - started, reply.code if isinstance(reply, proto.Error) else None)
         if isinstance(reply, proto.Error):
             raise ActuatorError(reply.code, reply.message)
         return reply
+
+    def _observed(self, op: str, seconds: float, failure: str | None) -> None:
+        if self.observe is not None:
+            self.observe(op, seconds, failure)
 
     # --- reading ----------------------------------------------------------------------------
 

@@ -60,6 +60,8 @@ class DRofACN:
         self._actions: list[Action] = []
         self.expire_every_s = cfg.timers.target_timeout_s / 2
         self._expire_due = 0.0
+        self.scheduler_runs = 0
+        """Runs of the scheduling process (Alg. 3), for the node's metrics."""
 
     # --- driver interface -----------------------------------------------------------
 
@@ -84,6 +86,7 @@ class DRofACN:
             self._finish_observation(now)
         if self._tick_at is not None and now >= self._tick_at:
             self._scheduling_process(now)
+            self.scheduler_runs += 1
             self._tick_at = now + self.scheduler_s  # Alg. 3 l. 27
 
     def handle_tim(self, now: float, tim: TIM, from_perceiver: bool) -> TargetRecord | None:
