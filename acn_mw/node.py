@@ -29,6 +29,7 @@ import logging
 import queue
 import threading
 import time
+from collections.abc import Callable
 
 import cv2
 
@@ -86,6 +87,8 @@ class Node:
         self._frames_stop = threading.Event()
         self._frame_thread: threading.Thread | None = None
         self.frame_publisher = None
+        self.tick: Callable[[], None] = lambda: None
+        """Called on every turn of the loop: the systemd watchdog's ping (a hung loop stops it)."""
         self._inputs = {"rx": self.core.receive, "left": self.core.neighbour_left, "drive": self._drive_event,
                         "frame": self._frame, "judged": self.core.capture_result}
         self._actions = {Transmit: self._transmit, MoveTo: self._move_to, Stop: self._stop_drive,
@@ -226,6 +229,7 @@ class Node:
     async def run(self) -> None:
         core = self.core
         while not self.stopping.is_set():
+            self.tick()
             deadline = core.get_timer()
             wait = 1.0 if deadline is None else max(0.0, deadline - self.clock.now())
             try:

@@ -30,6 +30,7 @@ RANKS = {
     "acn_mw.map": 7,
     "acn_mw.commands": 7,
     "acn_mw.progress": 7,
+    "acn_mw.service": 7,
     "acn_mw.__main__": 7,
 }
 DRIVERS = ("acn_mw.node", "acn_mw.sim", "acn_mw.perceiver", "acn_mw.map")

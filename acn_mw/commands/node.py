@@ -1,6 +1,13 @@
 """``acn-node --id N --config camN.toml``: one camera's daemon (:class:`acn_mw.node.Node`).
 
 SIGTERM / SIGINT: withdraw the liveliness token, stop the drive, flush the bag, close, exit 0.
+
+Under systemd (``Type=notify``, ``deploy/systemd/acn-node@.service``) it tells the service
+manager ``READY=1`` once the Zenoh session is up, the drive answers a query and the metrics
+page (if any) listens; pings the watchdog from the node's loop (``WatchdogSec=``: a loop that
+hangs stops the pings and systemd restarts the node); and says ``STOPPING=1`` on the way out.
+``[metrics] listen`` (or ``--metrics HOST:PORT``) serves Prometheus metrics
+(:mod:`acn_mw.service.metrics`); the URL is logged.
 """
 
 from __future__ import annotations
@@ -14,8 +21,10 @@ import sys
 from pathlib import Path
 
 from acn_mw.config.base import ConfigError, load_toml
+from acn_mw.config.metrics import MetricsSection
 from acn_mw.config.node import NodeConfig
 from acn_mw.node import Node
+from acn_mw.service.sd_notify import Notifier
 
 log = logging.getLogger("acn.node")
 
@@ -28,15 +37,46 @@ def build_parser() -> argparse.ArgumentParser:
                         help="write the node's message counters, clock and ACFSync measurements here as JSON on exit")
     parser.add_argument("--trace-latency", action="store_true",
                         help="stamp camera-to-camera messages and record delivery latency in the stats (same host)")
+    parser.add_argument("--metrics", metavar="HOST:PORT",
+                        help="serve Prometheus metrics at http://HOST:PORT/metrics (overrides [metrics] listen; "
+                             "port 0: any free port)")
     return parser
+
+
+async def _ready(node: Node, cfg: NodeConfig, notifier: Notifier):
+    """After start: the drive answers, the metrics page listens, systemd is told. Returns the
+    metrics server (or None); raises with the reason when the node cannot be ready."""
+    if node.actuator is not None:
+        try:
+            await node.actuator.query()
+        except Exception as exc:  # any failure of the drive's first answer is a failed start
+            raise RuntimeError(f"the drive at {cfg.actuator.address} does not answer: {exc}") from None
+    server = None
+    if cfg.metrics.listen is not None:
+        from acn_mw.service.metrics import MetricsServer, NodeCollector
+
+        server = MetricsServer(cfg.metrics.listen)
+        server.register(NodeCollector(node, server.registry))
+        try:
+            url = server.start()
+        except OSError as exc:
+            raise RuntimeError(f"metrics: cannot listen on {cfg.metrics.listen}: {exc.strerror or exc}") from None
+        log.info("metrics at %s", url)
+    node.tick = notifier.watchdog
+    notifier.ready(f"camera {cfg.id}: connected to {', '.join(cfg.zenoh.connect) or 'peers'}, drive "
+                   f"{cfg.actuator.driver}")
+    return server
 
 
 async def _amain(cfg: NodeConfig, stats_path: str | None, trace_latency: bool) -> int:
     node = Node(cfg, trace_latency)
+    notifier = Notifier()
     for signum in (signal.SIGINT, signal.SIGTERM):
         node.loop.add_signal_handler(signum, node.stopping.set)
+    server = None
     try:
         await node.start()
+        server = await _ready(node, cfg, notifier)
     except Exception as exc:  # every start failure ends in one clear line and exit 1
         log.error("cannot start: %s", exc)
         await node.stop()
@@ -44,8 +84,12 @@ async def _amain(cfg: NodeConfig, stats_path: str | None, trace_latency: bool) -
     try:
         await node.run()
     finally:
+        notifier.stopping()
+        if server is not None:
+            server.close()
         stats = node.stats()
         await node.stop()
+        notifier.close()
         if stats_path:
             Path(stats_path).write_text(json.dumps(stats), encoding="utf-8")
         log.info("stopped: %s", json.dumps(stats))
@@ -62,6 +106,12 @@ def main(argv: list[str] | None = None) -> int:
     if cfg.id != args.id:
         print(f"acn-node: --id {args.id} does not match id = {cfg.id} in {args.config}", file=sys.stderr)
         return 2
+    if args.metrics is not None:
+        try:
+            cfg = cfg.model_copy(update={"metrics": MetricsSection(listen=args.metrics)})
+        except ValueError:
+            print(f"acn-node: --metrics {args.metrics!r}: not HOST:PORT, e.g. 127.0.0.1:9464", file=sys.stderr)
+            return 2
     logging.basicConfig(level=cfg.log_level, stream=sys.stdout,
                         format=f"%(asctime)s node {cfg.id} %(levelname)s %(name)s: %(message)s")
     return asyncio.run(_amain(cfg, args.stats, args.trace_latency))

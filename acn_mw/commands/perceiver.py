@@ -154,6 +154,7 @@ def _perceive(args: argparse.Namespace) -> int:
     from acn_mw.config.base import load_toml
     from acn_mw.config.perceiver import PerceiverConfig
     from acn_mw.perceiver.process import Perceiver, PerceiverError, ZenohUnavailable
+    from acn_mw.service.sd_notify import Notifier
 
     if args.id is None or args.config is None:
         raise UsageError("--id and --config are required (or: acn perceiver calibrate …)")
@@ -172,15 +173,42 @@ def _perceive(args: argparse.Namespace) -> int:
         perceiver.close()
         print(f"acn perceiver: {exc}", file=sys.stderr)
         return 1 if isinstance(exc, ZenohUnavailable) else 2
+    metrics = _serve_metrics(cfg, perceiver)
+    if metrics is False:
+        perceiver.close()
+        return 1
+    notifier = Notifier()
+    notifier.ready(f"perceiver {cfg.id}: publishing on {perceiver.key}")
     try:
         perceiver.run()
     finally:
+        notifier.stopping()
+        if metrics is not None:
+            metrics.close()
         stats = perceiver.stats()
         perceiver.close()
         if args.stats:
             Path(args.stats).write_text(json.dumps(stats), encoding="utf-8")
         log.info("stopped: %s", json.dumps(stats))
     return 0
+
+
+def _serve_metrics(cfg, perceiver):
+    """The perceiver's Prometheus page when ``[metrics] listen`` asks for one: the server, None,
+    or False when it cannot listen (said in one line)."""
+    if cfg.metrics.listen is None:
+        return None
+    from acn_mw.service.metrics import MetricsServer, PerceiverCollector
+
+    server = MetricsServer(cfg.metrics.listen)
+    server.register(PerceiverCollector(cfg.id, cfg.network, perceiver.stats))
+    try:
+        log.info("metrics at %s", server.start())
+    except OSError as exc:
+        print(f"acn perceiver: metrics: cannot listen on {cfg.metrics.listen}: {exc.strerror or exc}",
+              file=sys.stderr)
+        return False
+    return server
 
 
 def run(args: argparse.Namespace) -> int:

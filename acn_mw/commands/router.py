@@ -132,8 +132,13 @@ def run(args: argparse.Namespace) -> int:
         return 1
     log.info("listening on %s (zid %s)%s%s", ", ".join(listen), session.info.zid(),
              ", mutual TLS" if tls else "", f", access control from {args.acl}" if access_control else "")
+    from acn_mw.service.sd_notify import Notifier
+
+    notifier = Notifier()  # systemd (Type=notify): the router is ready once it listens
+    notifier.ready(f"listening on {', '.join(listen)}")
     while not stop.wait(0.5):
         pass
+    notifier.stopping()
     session.close()
     log.info("closed")
     return 0
