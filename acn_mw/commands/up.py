@@ -49,6 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="nodes record camera-to-camera delivery latency in their stats (benchmarks/bench_live.py)")
     parser.add_argument("--map", action="store_true",
                         help="also start acn map beside the network and print its URL (http://127.0.0.1:PORT/)")
+    parser.add_argument("--metrics", action="store_true",
+                        help="give every node a Prometheus metrics port and print each URL "
+                             "(http://127.0.0.1:PORT/metrics) as the node starts")
 
 
 def _die_with_parent() -> None:
@@ -149,6 +152,7 @@ def run(args: argparse.Namespace) -> int:
           file=sys.stderr)
     children: list[Child] = []
     started = time.monotonic()
+    live = LiveSummary(sys.stderr, enabled=not args.quiet)
     try:
         router_proc = Child("router", [python, "-m", "acn_mw", "router", "--listen", router], workdir / "router.log")
         children.append(router_proc)
@@ -163,32 +167,38 @@ def run(args: argparse.Namespace) -> int:
             if not wait_for_tcp(f"tcp/{listen}", 15.0) or not maps[0].alive():
                 return _fail(children, maps[0], "did not come up")
             print(f"acn up: live map at http://{listen}/", file=sys.stderr, flush=True)
+        status_path = workdir / "status.json"
         world = Child("world", [python, "-m", "acn_mw", "world", "--config", str(workdir / "world.toml"),
-                                "--report", str(report_path), "--quiet", "--linger"], workdir / "world.log")
+                                "--report", str(report_path), "--quiet", "--linger", "--status", str(status_path)],
+                      workdir / "world.log")
         children.append(world)
+        metrics_ports = [free_tcp_port() for _ in range(n)] if args.metrics else []
         nodes = [Child(f"node {k}", [python, "-m", "acn_mw.commands.node", "--id", str(k), "--config",
                                      str(workdir / f"cam{k}.toml"), "--stats", str(workdir / f"cam{k}.stats.json"),
-                                     *(["--trace-latency"] if args.trace_latency else [])],
+                                     *(["--trace-latency"] if args.trace_latency else []),
+                                     *(["--metrics", f"127.0.0.1:{metrics_ports[k]}"] if args.metrics else [])],
                        workdir / f"cam{k}.log") for k in range(n)]
         children.extend(nodes)
         budget = scenario.duration_s + 120.0
-        last_shown = -1
+        unannounced = dict(enumerate(metrics_ports))
         while not report_path.exists():
             for child in [router_proc, world, *nodes]:
                 if not child.alive():
+                    live.close()
                     return _fail(children, child, f"exited early with code {child.proc.returncode}")
             if time.monotonic() - started > budget:
+                live.close()
                 return _fail(children, world, f"did not finish within {budget:g} s")
-            elapsed = int(time.monotonic() - started)
-            if not args.quiet and elapsed != last_shown and elapsed % 10 == 0:
-                print(f"acn up: {elapsed} s", file=sys.stderr)
-                last_shown = elapsed
+            _announce_metrics(unannounced, live)
+            live.update(time.monotonic() - started, _read_status(status_path))
             time.sleep(0.2)
+        live.close()
         codes = _stop(nodes)
         codes.update(_stop(maps))
         codes.update(_stop([world]))
         codes.update(_stop([router_proc]))
     except KeyboardInterrupt:
+        live.close()
         _stop(list(reversed(children)))
         print(f"acn up: interrupted; every process stopped; logs in {workdir}", file=sys.stderr)
         return 130
@@ -205,6 +215,74 @@ def run(args: argparse.Namespace) -> int:
     if temporary:
         shutil.rmtree(workdir, ignore_errors=True)
     return 0
+
+
+def _announce_metrics(unannounced: dict[int, int], live: "LiveSummary") -> None:
+    """Print the metrics URL of every node whose port now listens (a node serves it once started)."""
+    for k, port in list(unannounced.items()):
+        if wait_for_tcp(f"tcp/127.0.0.1:{port}", 0.01):
+            live.say(f"acn up: node {k} metrics at http://127.0.0.1:{port}/metrics")
+            del unannounced[k]
+
+
+def _read_status(path: Path) -> dict | None:
+    """The world's run so far (``acn world --status``), or None before its first one."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+def summary_line(elapsed_s: float, status: dict | None) -> str:
+    """One line of a run in progress: scenario time, captures, targets seen, TAR so far."""
+    if status is None:
+        return f"acn up: {elapsed_s:.0f} s, starting"
+    s = status
+    if s["t"] <= 0 and s["cameras_up"] < s["cameras"]:
+        return f"acn up: {elapsed_s:.0f} s, {s['cameras_up']} of {s['cameras']} cameras up"
+    warmup = " (warm-up)" if s["t"] < s["warmup_s"] else ""
+    tar = "– (none has left yet)" if s["tar"] is None else \
+        f"{s['tar']:.3f} ({s['observed_left']} of {s['targets_left']} that left)"
+    return (f"acn up: {s['t']:.0f}/{s['duration_s']:.0f} s{warmup} · captures {s['captures']} "
+            f"({s['failed_captures']} failed, {s['duplicate_captures']} duplicate) · targets seen "
+            f"{s['targets_seen']} · TAR so far {tar}")
+
+
+class LiveSummary:
+    """The run's one-line summary on stderr: redrawn in place on a terminal, a line every 10 s
+    otherwise (a log stays short); :meth:`say` prints a line of its own above it."""
+
+    def __init__(self, stream, enabled: bool = True, every_s: float = 10.0):
+        self.stream, self.enabled, self.every_s = stream, enabled, every_s
+        self.tty = enabled and stream.isatty()
+        self._line = ""
+        self._next = every_s
+
+    def update(self, elapsed_s: float, status: dict | None) -> None:
+        if not self.enabled:
+            return
+        line = summary_line(elapsed_s, status)
+        if self.tty:
+            if line != self._line:
+                self.stream.write(f"\r{line}\x1b[K")
+                self.stream.flush()
+        elif elapsed_s >= self._next:
+            self._next += self.every_s
+            print(line, file=self.stream, flush=True)
+        self._line = line
+
+    def say(self, text: str) -> None:
+        if self.tty and self._line:
+            self.stream.write(f"\r\x1b[K{text}\n{self._line}\x1b[K")
+            self.stream.flush()
+        else:
+            print(text, file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.tty and self._line:
+            self.stream.write("\n")
+            self.stream.flush()
+        self._line = ""
 
 
 def _fail(children: list[Child], culprit: Child, what: str) -> int:

@@ -27,9 +27,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wait-nodes", type=float, default=30.0, metavar="S",
                         help="wait up to S seconds for every camera to come up before time starts (default 30)")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
+    parser.add_argument("--status", metavar="FILE",
+                        help="rewrite FILE every perceiver period with the run so far as JSON (captures, "
+                             "targets seen, TAR so far; acn up shows it)")
     parser.add_argument("--linger", action="store_true",
                         help="after writing the report keep serving the drives until SIGTERM/SIGINT "
                              "(so the nodes can stop cleanly; acn up uses it)")
+
+
+class StatusFile:
+    """The progress line's stand-in that also writes the run so far to a file, whole each time
+    (``acn up`` reads it for its live summary: no Zenoh session, no log parsing, in the launcher)."""
+
+    def __init__(self, path: Path, world: World, progress: Progress):
+        self.path, self.world, self.progress = path, world, progress
+
+    def update(self, t: float) -> None:
+        self.progress.update(t)
+        status = {"t": t, "duration_s": self.world.scenario.duration_s, "warmup_s": self.world.scenario.warmup_s,
+                  "cameras": self.world.scenario.cameras, "cameras_up": len(self.world.alive),
+                  **self.world.metrics.so_far(t)}
+        tmp = self.path.with_suffix(".partial")
+        tmp.write_text(json.dumps(status), encoding="utf-8")
+        tmp.replace(self.path)
+
+    def close(self) -> None:
+        self.progress.close()
 
 
 def run(args: argparse.Namespace) -> int:
@@ -39,9 +62,14 @@ def run(args: argparse.Namespace) -> int:
     if report_path and not Path(report_path).resolve().parent.exists():
         print(f"acn world: --report: directory of {report_path!r} does not exist", file=sys.stderr)
         return 2
+    if args.status and not Path(args.status).resolve().parent.exists():
+        print(f"acn world: --status: directory of {args.status!r} does not exist", file=sys.stderr)
+        return 2
     world = World(cfg)
     world.linger = args.linger
     progress = Progress(cfg.scenario.duration_s, "acn world", " s", enabled=not args.quiet)
+    if args.status:
+        progress = StatusFile(Path(args.status), world, progress)
     interrupted = []
 
     def finished(report: dict) -> None:

@@ -66,6 +66,19 @@ class Metrics:
         if hi > lo:
             self._busy[camera] += hi - lo
 
+    def so_far(self, t: float) -> dict:
+        """The run as of scenario time ``t``, for a live display: every capture finished so far
+        (the warm-up's too), the targets that became salient after the warm-up (seen), and the
+        TAR among those of them that have left the area — the report's ``tar`` once the run ends."""
+        tg = self.targets
+        seen = (tg.salient >= self.t0) & (tg.salient <= t)
+        left = np.flatnonzero(seen & (tg.exit <= t))
+        observed = sum(1 for i in left if self.successes.get(int(i)))
+        return {"captures": self.captures, "failed_captures": self.failed_captures,
+                "targets_seen": int(seen.sum()), "targets_left": int(left.size), "observed_left": observed,
+                "tar": observed / left.size if left.size else None,
+                "duplicate_captures": sum(1 for i in np.flatnonzero(seen) if len(self.successes.get(int(i), ())) > 1)}
+
     def report(self, wall_seconds: float) -> dict:
         for camera, (since, ended) in enumerate(zip(self._busy_since, self._ended)):
             if ended is not None:
