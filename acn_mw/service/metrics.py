@@ -1,11 +1,10 @@
 """Prometheus metrics of a daemon (DESIGN.md §12, Operations), served at ``http://HOST:PORT/metrics``.
 
 :class:`MetricsServer` serves prometheus-client's WSGI app on the standard library's threading
-HTTP server, for a registry of this daemon only (text exposition format, OpenMetrics when
-asked, gzip), with the process's
-CPU, memory and file descriptors (``process_*``). The daemon's own figures are collected at
-scrape time from the counters its parts already keep — nothing is counted twice and the
-sans-IO cores stay untouched by I/O:
+HTTP server, for a registry of this daemon only (Prometheus's text exposition format,
+OpenMetrics when asked, gzip), with the process's CPU, memory and file descriptors
+(``process_*``). The daemon's own figures are collected at scrape time from the counters its
+parts already keep — nothing is counted twice and the sans-IO cores stay untouched by I/O:
 
 - :class:`NodeCollector` reads an ``acn-node``: the camera core's counters
   (:meth:`acn_mw.camera.CameraCore.stats`: what layer 1 received, could not decode and dropped

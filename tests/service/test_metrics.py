@@ -194,3 +194,16 @@ def test_a_taken_port_is_an_oserror():
     finally:
         first.close()
     assert url == f"http://127.0.0.1:{first.port}/metrics"
+
+
+def test_bad_metrics_and_status_flags_are_one_line(capsys):
+    from pathlib import Path
+
+    from acn_mw.commands import main as acn
+    from acn_mw.commands.node import main as acn_node
+
+    grid = Path(__file__).resolve().parents[2] / "deploy" / "grid3x3"
+    assert acn_node(["--id", "0", "--config", str(grid / "cam0.toml"), "--metrics", "nope"]) == 2
+    assert capsys.readouterr().err == "acn-node: --metrics 'nope': not HOST:PORT, e.g. 127.0.0.1:9464\n"
+    assert acn(["world", "--config", str(grid / "world.toml"), "--status", "/nonexistent/status.json"]) == 2
+    assert "--status: directory of '/nonexistent/status.json' does not exist" in capsys.readouterr().err
