@@ -70,7 +70,9 @@ class Notifier:
             return False
         try:
             if self._socket is None:
-                self._socket = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM | socket.SOCK_CLOEXEC)
+                # Non-blocking: a manager that stops reading must not stall the daemon's loop.
+                self._socket = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM | socket.SOCK_CLOEXEC
+                                             | socket.SOCK_NONBLOCK)
             self._socket.sendto("\n".join(assignments).encode(), self.address)
         except OSError as exc:
             if not self._failed:

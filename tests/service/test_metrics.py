@@ -44,27 +44,22 @@ def value(samples, name, **labels) -> float:
     return samples.get((name, tuple(sorted(labels.items()))), 0.0)
 
 
-class Pings(threading.Thread):
-    """systemd's end of the notify socket: the arrival time of every datagram."""
+class Manager:
+    """systemd's end of the notify socket. The node's loop sends its pings itself, so what the
+    socket holds when that loop drains it is exactly what the loop sent until then."""
 
     def __init__(self, path: str):
-        super().__init__(daemon=True)
         self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
         self.sock.bind(path)
-        self.sock.settimeout(0.1)
-        self.got: list[tuple[float, bytes]] = []
-        self.done = threading.Event()
+        self.sock.setblocking(False)
 
-    def run(self):
-        while not self.done.is_set():
+    def drain(self) -> list[bytes]:
+        out = []
+        while True:
             try:
-                self.got.append((time.monotonic(), self.sock.recv(4096)))
-            except TimeoutError:
-                pass
-        self.sock.close()
-
-    def between(self, a: float, b: float) -> int:
-        return sum(1 for t, data in self.got if a <= t < b and data == b"WATCHDOG=1")
+                out.append(self.sock.recv(4096))
+            except BlockingIOError:
+                return out
 
 
 @pytest.mark.multiprocess
@@ -86,8 +81,7 @@ def test_metrics_move_and_a_hung_loop_fails_the_scrape_and_stops_the_watchdog(tm
         "zenoh": base.zenoh.model_copy(update={"connect": [endpoint]}),
         "actuator": ActuatorSection(driver="sim", address=str(tmp_path / "cam0.sock")),
         "metrics": MetricsSection(listen="127.0.0.1:0")})
-    pings = Pings(str(tmp_path / "notify"))
-    pings.start()
+    manager = Manager(str(tmp_path / "notify"))
 
     async def main():
         loop = asyncio.get_running_loop()
@@ -112,31 +106,34 @@ def test_metrics_move_and_a_hung_loop_fails_the_scrape_and_stops_the_watchdog(tm
                 break
             await asyncio.sleep(0.25)
         second = await loop.run_in_executor(None, scrape, url)
+        manager.drain()
+        await asyncio.sleep(2.0)
+        pings = {"turning": manager.drain()}
         # The loop hangs (a blocking call on it): the scrape fails, no watchdog ping goes out.
         failed = []
         scraper = threading.Thread(target=lambda: failed.append(_scrape_error(url)))
-        hung_from = time.monotonic()
         scraper.start()
         time.sleep(SCRAPE_TIMEOUT_S + 1.0)
-        hung_to = time.monotonic()
+        pings["hung"] = manager.drain()
         await loop.run_in_executor(None, scraper.join, 10)
-        await asyncio.sleep(2.0)  # turning again
+        manager.drain()
+        await asyncio.sleep(2.0)
+        pings["again"] = manager.drain()
         node.stopping.set()
         await runner
         server.close()
         await node.stop()
         await drive.close()
         notifier.close()
-        return first, second, failed, (hung_from, hung_to)
+        return first, second, failed, pings
 
     try:
-        first, second, failed, (hung_from, hung_to) = asyncio.run(main())
+        first, second, failed, pings = asyncio.run(main())
     finally:
         judge_q.undeclare()
         client.close()
         router.close()
-        pings.done.set()
-        pings.join(5)
+        manager.sock.close()
     assert value(first, "acn_node_info", camera="0", network="acn", driver="sim", kind="mobile") == 1
     assert sum(value(second, "acn_camera_state", state=s) for s in ("IDLE", "MOVING", "OBSERVATION")) == 1
     for name, labels in [("acn_messages_received_total", {"channel": "tr"}),
@@ -153,9 +150,9 @@ def test_metrics_move_and_a_hung_loop_fails_the_scrape_and_stops_the_watchdog(tm
     assert value(second, "acn_neighbours") == 0 and value(second, "process_resident_memory_bytes") > 0
     assert failed == [503]
     # The loop turns at least every 0.5 s (the scheduler's timer), pinging when 0.1 s have passed.
-    assert pings.between(hung_from + 0.05, hung_to - 0.05) == 0  # a ping may have left as the hang began
-    assert pings.between(hung_to, hung_to + 2.0) >= 3
-    assert pings.between(hung_from - 2.0, hung_from) >= 3
+    assert pings["hung"] == []
+    assert len(pings["turning"]) >= 3 and len(pings["again"]) >= 3
+    assert set(pings["turning"] + pings["again"]) == {b"WATCHDOG=1"}
 
 
 def _scrape_error(url: str) -> int | None:

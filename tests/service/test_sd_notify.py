@@ -92,3 +92,15 @@ def test_a_vanished_manager_is_logged_once_never_raised(tmp_path, caplog):
     assert not notifier.stopping()
     warnings = [r for r in caplog.records if "cannot notify systemd" in r.getMessage()]
     assert len(warnings) == 1
+
+
+def test_a_manager_that_stops_reading_never_blocks_the_daemon(manager):
+    # A datagram socket's queue holds a few messages (net.unix.max_dgram_qlen, 10 by default);
+    # past that a blocking sendto would hang the node's loop.
+    path, sock = manager
+    notifier = Notifier({"NOTIFY_SOCKET": path})
+    started = time.monotonic()
+    sent = [notifier.status(f"turn {k}") for k in range(500)]
+    assert time.monotonic() - started < 2.0
+    assert sent[0] and not sent[-1]
+    notifier.close()
