@@ -1,7 +1,10 @@
-"""``acn actuator --driver {axis,onvif,sim} --listen ADDR …``: the standalone Actuators process (§4.2.2).
+"""``acn actuator --driver {axis,onvif,eptz,sim} --listen ADDR …``: the standalone Actuators process (§4.2.2).
 
 ``--driver axis`` bridges the actuator socket protocol to an Axis camera's VAPIX PTZ API;
-``--driver onvif`` to an ONVIF camera's PTZ service; ``--driver sim`` serves one simulated
+``--driver onvif`` to an ONVIF camera's PTZ service; ``--driver eptz`` serves an electronic
+PTZ head over a real video (:mod:`acn_mw.layer0_sensing.eptz`) and publishes its view on the
+frame bus as camera ``--camera-id`` (``acn/<net>/cam/<id>/frame``), where that camera's node
+takes its capture images from; ``--driver sim`` serves one simulated
 camera (the same drive ``acn world`` runs per camera), handy for trying ``acn ptz``. The
 process checks the device first (a camera's credentials, PTZ node and limits), prints one
 ``serving …`` line when it accepts clients, and runs until SIGINT / SIGTERM, then closes its
@@ -37,7 +40,7 @@ def _floats(text: str, n_min: int, n_max: int, name: str) -> tuple[float, ...]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--driver", choices=("axis", "onvif", "sim"), required=True, help="which drive to serve")
+    parser.add_argument("--driver", choices=("axis", "onvif", "eptz", "sim"), required=True, help="which drive to serve")
     parser.add_argument("--listen", required=True, metavar="ADDR",
                         help="HOST:PORT (TCP) or a Unix socket path to serve the protocol on")
     parser.add_argument("--position", default="0,0,0", metavar="X,Y[,Z]",
@@ -51,7 +54,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     camera.add_argument("--poll-interval", type=float, default=0.2,
                         help="seconds between position polls while moving (default 0.2)")
     camera.add_argument("--pan-zero-heading", type=float, default=0.0, metavar="DEG",
-                        help="world heading α (° counter-clockwise from +x) the camera looks along at pan 0")
+                        help="world heading α (° counter-clockwise from +x) the camera looks along at pan 0 "
+                             "(--driver eptz: the overview camera's heading)")
     camera.add_argument("--pan-sign", type=int, choices=(-1, 1), default=-1,
                         help="-1: upright mount (pan grows clockwise seen from above), +1: ceiling mount")
     camera.add_argument("--insecure", action="store_true",
@@ -80,7 +84,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sim.add_argument("--orientation", type=float, default=0.0, metavar="DEG", help="initial orientation α, °")
     sim.add_argument("--v-max", type=float, default=5.0, help="maximum speed, m/s (default 5)")
     sim.add_argument("--acceleration", type=float, default=2.5, help="acceleration, m/s² (default 2.5)")
-    sim.add_argument("--pan-rate", type=float, default=90.0, help="pan rate of the head, °/s (default 90)")
+    sim.add_argument("--pan-rate", type=float, default=90.0, help="pan rate of the head, °/s (default 90; sim and "
+                                                                   "eptz)")
+    eptz = parser.add_argument_group("--driver eptz (the overview camera is at --position, looking along "
+                                     "--pan-zero-heading)")
+    eptz.add_argument("--video", metavar="FILE", help="the overview camera's video, played as live")
+    eptz.add_argument("--camera-id", type=int, help="the camera id whose frame bus key carries the view")
+    eptz.add_argument("--router", default="tcp/127.0.0.1:7447", metavar="ENDPOINT",
+                      help="Zenoh router to publish the view through (default tcp/127.0.0.1:7447)")
+    eptz.add_argument("--network", default="acn", help="network name, the <net> of the keys (default acn)")
+    eptz.add_argument("--hfov", type=float, default=50.0, metavar="DEG",
+                      help="the overview camera's horizontal field of view, ° (default 50)")
+    eptz.add_argument("--principal", metavar="CX,CY", help="its principal point, px (default: the image centre)")
+    eptz.add_argument("--overview-tilt", type=float, default=0.0, metavar="DEG",
+                      help="its optical axis's elevation, ° (negative looks down; default 0)")
+    eptz.add_argument("--view-size", metavar="WxH", help="size of the rendered view (default: the video's)")
+    eptz.add_argument("--fps", type=float, help="frame rate to play the video at (default: the file's)")
+    eptz.add_argument("--start-at", type=float, metavar="S",
+                      help="host-clock seconds since midnight UTC at which frame 0 is exposed (share it with the "
+                           "perceiver on the same video; default: now)")
+    eptz.add_argument("--loop", action="store_true", help="play the video again at its end")
+    eptz.add_argument("--tilt", type=float, help="the head's initial tilt, ° (default: the overview's image centre)")
+    eptz.add_argument("--zoom", type=int, default=100, help="initial zoom, 1/100 magnification (default 100 = 1×)")
+    eptz.add_argument("--zoom-max", type=int, default=800, help="largest zoom (default 800 = 8×)")
+    eptz.add_argument("--tilt-rate", type=float, default=60.0, help="tilt rate, °/s (default 60)")
+    eptz.add_argument("--zoom-rate", type=float, default=400.0, help="zoom rate, steps/s (default 400 = 4×/s)")
 
 
 class UsageError(Exception):
@@ -107,6 +135,8 @@ def build_drive(args: argparse.Namespace) -> Drive:
     except argparse.ArgumentTypeError as exc:
         raise UsageError(str(exc)) from None
     x, y, z = (*position, 0.0)[:3]
+    if args.driver == "eptz":
+        return _eptz_drive(args, (x, y, z))
     if args.driver == "sim":
         from acn_mw.layer0_sensing.sim_drive import SimulatedDrive
         start = time.monotonic()
@@ -174,7 +204,101 @@ def _onvif_drive(args: argparse.Namespace, password: str, mount) -> Drive:
         raise UsageError(str(exc)) from None
 
 
-async def serve(drive: Drive, listen: str) -> int:
+def _eptz_drive(args: argparse.Namespace, position: tuple[float, float, float]) -> Drive:
+    from acn_mw.layer0_sensing.eptz import EptzDrive
+    from acn_mw.layer0_sensing.pinhole import PinholeCamera
+    from acn_mw.layer0_sensing.video import VideoError, VideoReader
+
+    if not args.video:
+        raise UsageError("--driver eptz needs --video FILE")
+    if args.camera_id is None or not 0 <= args.camera_id <= 0xFFFFFFFE:
+        raise UsageError("--driver eptz needs --camera-id N (0 … 4294967294): the camera whose frames it serves")
+    try:
+        with VideoReader(args.video) as probe:
+            first = probe.read()
+            fps = args.fps or probe.fps
+    except VideoError as exc:
+        raise UsageError(f"--video {args.video}: {exc}") from None
+    if first is None:
+        raise UsageError(f"--video {args.video}: it holds no frame")
+    if not fps or fps <= 0:
+        raise UsageError(f"--video {args.video}: its frame rate is unknown; give --fps")
+    height, width = first.shape[:2]
+    try:
+        cx, cy = _floats(args.principal, 2, 2, "--principal") if args.principal else (None, None)
+        view = None
+        if args.view_size:
+            w, sep, h = args.view_size.partition("x")
+            if not (sep and w.isdigit() and h.isdigit()):
+                raise argparse.ArgumentTypeError(f"--view-size {args.view_size!r}: expected WxH, e.g. 768x576")
+            view = (int(w), int(h))
+    except argparse.ArgumentTypeError as exc:
+        raise UsageError(str(exc)) from None
+    try:
+        base = PinholeCamera.from_fov(width, height, args.hfov, position, args.pan_zero_heading, args.overview_tilt)
+        overview = PinholeCamera(width, height, base.focal_px, position, args.pan_zero_heading, args.overview_tilt,
+                                 cx=cx, cy=cy)
+        drive = EptzDrive(overview, view_size=view, pan_rate=args.pan_rate, tilt_rate=args.tilt_rate,
+                          zoom_rate=args.zoom_rate, zoom_max=args.zoom_max, tilt=args.tilt, zoom=args.zoom)
+    except DriveError as exc:
+        raise UsageError(f"--tilt/--zoom: {exc.message}") from None
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    args.fps = fps  # as resolved from the file
+    return drive
+
+
+class _EptzViews:
+    """The e-PTZ's view thread and its frame bus publisher, for the life of the server."""
+
+    def __init__(self, drive, args: argparse.Namespace):
+        self.drive, self.args = drive, args
+        self.session = self.publisher = self.views = None
+        self.stop_event = None
+
+    def start(self) -> None:
+        import threading
+
+        import zenoh
+
+        from acn_mw.config.node import ZenohSection
+        from acn_mw.cross_layer.frame_bus import FramePublisher
+        from acn_mw.layer0_sensing.eptz import ViewPublisher
+        from acn_mw.layer0_sensing.live import LivePlayback, start_instant
+        from acn_mw.layer1_comm.zenoh_io.session import open_session
+
+        try:
+            section = ZenohSection(connect=[self.args.router])
+        except ValueError as exc:
+            raise UsageError(f"--router {self.args.router!r}: {exc.errors()[0]['msg']}") from None
+        try:
+            self.session = open_session(section)
+        except zenoh.ZError as exc:
+            raise UsageError(f"cannot open the Zenoh session (connect {self.args.router}): {exc}") from None
+        self.publisher = FramePublisher(self.session, self.args.network, self.args.camera_id)
+        self.stop_event = threading.Event()
+        host = self.drive.clock
+        start = start_instant(host.now(), self.args.start_at, 0.0)
+        source = LivePlayback(self.args.video, host, start, self.args.fps, host, loop=self.args.loop,
+                              wait=self.stop_event.wait)
+        self.views = ViewPublisher(self.drive, source, self.publisher.publish, lambda: self.publisher.has_subscribers)
+        self.views.start()
+
+    def where(self) -> str:
+        return f"{self.args.video} at {self.args.fps:g} fps, view on {self.publisher.key}"
+
+    def stop(self) -> None:
+        if self.views is not None:
+            self.views.stop(self.stop_event.set)
+            self.views.source.close()
+            log.info("views: %s", vars(self.views.stats))
+        if self.publisher is not None:
+            self.publisher.close()
+        if self.session is not None:
+            self.session.close()
+
+
+async def serve(drive: Drive, listen: str, views: _EptzViews | None = None) -> int:
     try:
         await drive.open()
     except DriveError as exc:
@@ -188,16 +312,26 @@ async def serve(drive: Drive, listen: str) -> int:
         print(f"acn actuator: cannot listen on {listen}: {exc.strerror or exc}", file=sys.stderr)
         await drive.close()
         return 1
+    if views is not None:
+        try:
+            views.start()
+        except UsageError as exc:
+            print(f"acn actuator: {exc}", file=sys.stderr)
+            views.stop()
+            await server.close()
+            return 1
     loop = asyncio.get_running_loop()
     stopping = asyncio.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stopping.set)
-    where = {"axis": lambda: drive.client.url, "onvif": lambda: f"{drive.url}, profile {drive.profile_token}"}.get(
-        drive.driver, lambda: f"simulated {drive.kind}")()
+    where = {"axis": lambda: drive.client.url, "onvif": lambda: f"{drive.url}, profile {drive.profile_token}",
+             "eptz": lambda: views.where()}.get(drive.driver, lambda: f"simulated {drive.kind}")()
     print(f"acn actuator: serving the {drive.driver} drive ({where}) on {server.address}", flush=True)
     await stopping.wait()
     log.info("stopping: %s", server.stats)
     await server.close()
+    if views is not None:
+        views.stop()
     return 0
 
 
@@ -214,4 +348,4 @@ def run(args: argparse.Namespace) -> int:
     except UsageError as exc:
         print(f"acn actuator: {exc}", file=sys.stderr)
         return 2
-    return asyncio.run(serve(drive, args.listen))
+    return asyncio.run(serve(drive, args.listen, _EptzViews(drive, args) if args.driver == "eptz" else None))

@@ -74,7 +74,7 @@ NAME = Str(64)
 MAX_PRESETS = 128
 """Presets one ``preset_list`` carries: 128 of the longest entries still fit in a frame."""
 
-DRIVERS = ("sim", "axis", "onvif")
+DRIVERS = ("sim", "axis", "onvif", "eptz")
 KINDS = ("mobile", "ptz")
 EVENTS = ("moving", "arrived", "stopped")
 ERROR_CODES = ("bad_request", "unsupported", "out_of_range", "device", "auth", "timeout", "unreachable", "internal")
