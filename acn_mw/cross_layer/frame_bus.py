@@ -157,7 +157,7 @@ class FramePublisher:
     @property
     def has_subscribers(self) -> bool:
         """Whether any subscriber, here or in another process, matches this camera's key."""
-        return bool(self._publisher.matching_status)
+        return self._publisher.matching_status.matching
 
     def close(self) -> None:
         self._publisher.undeclare()
