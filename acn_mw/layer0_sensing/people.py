@@ -268,28 +268,38 @@ class HogDetector:
     def detect(self, image: np.ndarray) -> list[Detection]:
         return self._run(image, min(self.max_scale, self.person_height / self.min_height))
 
+    def detect_region(self, image: np.ndarray, region: tuple[int, int, int, int],
+                      person_height_px: float) -> list[Detection]:
+        """People in ``region`` (x0, y0, x1, y1) of ``image`` expected about ``person_height_px``
+        tall: the crop is scaled so that such a person fills the detector's window (a far one is
+        enlarged, a close-up shrunk, so the cost follows the region, not the zoom). Boxes are in
+        ``image``'s pixels."""
+        if person_height_px <= 0:
+            raise ValueError(f"expected person height {person_height_px} px: must be positive")
+        ih, iw = image.shape[:2]
+        x0, y0 = max(0, int(region[0])), max(0, int(region[1]))
+        x1, y1 = min(iw, int(region[2])), min(ih, int(region[3]))
+        if x1 <= x0 or y1 <= y0:
+            return []
+        found = self._run(image[y0:y1, x0:x1], self.person_height / person_height_px)
+        return [Detection(d.x + x0, d.y + y0, d.w, d.h, d.score) for d in found]
+
     def confirm(self, image: np.ndarray, box: tuple[float, float, float, float], margin: float = 0.5,
                 size_tolerance: float = 1.6) -> Detection | None:
         """A person where one is expected: ``box`` (x, y, w, h) is the predicted person in
-        ``image``. The crop around it (``margin`` of its height on every side) is scaled so
-        that the expected person fills the detector's window; the best detection whose foot
-        point lies within half a height of the expected one and whose height is within a
-        factor ``size_tolerance`` of it is returned, or None."""
+        ``image``. The crop around it (``margin`` of its height on every side) is searched
+        (:meth:`detect_region`); the best detection whose foot point lies within half a height
+        of the expected one and whose height is within a factor ``size_tolerance`` of it is
+        returned, or None. (The network's observation step matches on the ground instead:
+        :func:`acn_mw.layer2_positioning.confirmation.judge`.)"""
         x, y, w, h = box
         if h <= 0 or w <= 0:
             raise ValueError(f"expected box {box}: width and height must be positive")
-        ih, iw = image.shape[:2]
         pad = margin * h
-        x0, y0 = max(0, int(x - pad)), max(0, int(y - pad))
-        x1, y1 = min(iw, int(x + w + pad + 1)), min(ih, int(y + h + pad + 1))
-        if x1 <= x0 or y1 <= y0:
-            return None
-        factor = self.person_height / h
-        found = self._run(image[y0:y1, x0:x1], factor)
+        found = self.detect_region(image, (int(x - pad), int(y - pad), int(x + w + pad + 1), int(y + h + pad + 1)), h)
         fx, fy = x + w / 2, y + h
         best = None
         for d in found:
-            d = Detection(d.x + x0, d.y + y0, d.w, d.h, d.score)
             u, v = d.foot
             if (u - fx) ** 2 + (v - fy) ** 2 > (h / 2) ** 2 or not 1 / size_tolerance <= d.h / h <= size_tolerance:
                 continue
