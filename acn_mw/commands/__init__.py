@@ -26,8 +26,9 @@ COMMANDS: dict[str, tuple] = {
     "sim": ("sim", "run one discrete-event simulation and print (or write) the report"),
     "sweep": ("sweep", "run an experiment of the thesis's evaluation: CSV + PNG + markdown beside its figure"),
     "config": ("config", "validate a config file, or generate the configs of an n×n network"),
-    "actuator": ("actuator", "serve a position drive (Axis VAPIX or ONVIF PTZ camera, or a simulated camera) "
-                             "over the actuator socket protocol"),
+    "actuator": ("actuator", "serve a position drive (Axis VAPIX or ONVIF PTZ camera, an electronic PTZ over a real "
+                             "video, or a simulated camera) over the actuator socket protocol"),
+    "captures": ("captures", "list the close-ups in a capture store, and draw them labelled into one contact sheet"),
     "ptz": ("ptz", "command a position drive over the actuator socket protocol: goto, moveto, move, stop, query, "
                    "preset"),
     "perceiver": ("perceiver", "a perceiver from video: detect and track people, publish their ground positions as "
