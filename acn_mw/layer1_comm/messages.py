@@ -9,12 +9,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from acn_mw.codec import I32, U32, Bool, Check, Float, Int, MsgpackMessage
+from acn_mw.codec import I32, U32, Bool, Bytes, Check, Float, Int, MsgpackMessage, Optional, Str
 from acn_mw.layer1_comm.wire import MS_PER_DAY
 
 TIMESTAMP = Int(0, MS_PER_DAY - 1)
 NODE_ID = Int(*U32)
 MM = Int(*I32)
+MAX_JPEG_BYTES = 900_000
+"""Largest close-up a capture report carries (the message stays under the codec's 1 MB)."""
 
 
 # --- messages shared by several layers --------------------------------------------------
@@ -41,11 +43,17 @@ class CenterOfMovementUpdate(MsgpackMessage):
 
 @dataclass(frozen=True)
 class CaptureReport(MsgpackMessage):
-    """What a camera captured, for evaluation (``acn/<net>/capture/<id>``, DESIGN.md §5).
+    """What a camera captured, for evaluation and for whoever wants the close-ups
+    (``acn/<net>/capture/<id>``, DESIGN.md §5, §12).
 
     The camera's own belief: the world judges the capture by ground truth (DESIGN.md §8).
-    ``expected_quality`` is the imaging quality the camera predicted for this capture.
+    ``expected_quality`` is the imaging quality the camera predicted for this capture. Version
+    2 adds what the daemon's vision found: ``success`` (None where nobody looked, as in the
+    simulator), the detector's ``score``, the close-up's path in the capture store
+    (``image``: ``<camera>/<target>-<ms>.jpg``) and, when the camera is told to, its ``jpeg``.
     """
+
+    VERSION: ClassVar[int] = 2
 
     camera_id: int
     target_id: int
@@ -54,6 +62,10 @@ class CaptureReport(MsgpackMessage):
     y_mm: int
     orientation_cdeg: int
     expected_quality: float
+    success: bool | None = None
+    score: float | None = None
+    image: str | None = None
+    jpeg: bytes | None = None
 
     SCHEMA: ClassVar[dict[str, Check]] = {
         "camera_id": NODE_ID,
@@ -63,6 +75,10 @@ class CaptureReport(MsgpackMessage):
         "y_mm": MM,
         "orientation_cdeg": Int(-18000, 18000),
         "expected_quality": Float(0.0, 1.0),
+        "success": Optional(Bool()),
+        "score": Optional(Float(-1e6, 1e6)),
+        "image": Optional(Str(128)),
+        "jpeg": Optional(Bytes(MAX_JPEG_BYTES)),
     }
 
 
