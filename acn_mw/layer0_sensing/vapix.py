@@ -1,4 +1,4 @@
-"""HTTP side of the Axis VAPIX PTZ API: ``/axis-cgi/com/ptz.cgi`` with Digest authentication.
+"""HTTP side of the Axis VAPIX PTZ API — ``/axis-cgi/com/ptz.cgi`` — and its JPEG snapshots, with Digest authentication.
 
 What Axis documents (VAPIX "Pan/tilt/zoom API", developer.axis.com/vapix/network-video/
 pantiltzoom-api) and what :class:`VapixClient` does with it:
@@ -8,6 +8,8 @@ pantiltzoom-api) and what :class:`VapixClient` does with it:
 - a query (``query=position``, ``query=limits``) answers **200** with ``key=value`` lines;
 - an error answers **200** too, with a body beginning ``Error:`` — so a body beginning
   ``Error:`` is an error whatever the status;
+- a snapshot (VAPIX Video streaming API, ``/axis-cgi/jpg/image.cgi[?resolution=WxH]``, access
+  control "viewer") answers **200 image/jpeg** with the image, or an error;
 - access needs a viewer account with PTZ control; the camera challenges with **401** and
   ``WWW-Authenticate: Digest …`` (RFC 7616; MD5 on older firmware, SHA-256 offered by newer).
 
@@ -40,6 +42,7 @@ from acn_mw.layer0_sensing.drive import DriveError
 log = logging.getLogger(__name__)
 
 PTZ_CGI = "/axis-cgi/com/ptz.cgi"
+IMAGE_CGI = "/axis-cgi/jpg/image.cgi"
 
 
 class VapixError(DriveError):
@@ -62,7 +65,7 @@ def challenge_schemes(values: list[str]) -> set[str]:
 
 
 class VapixClient:
-    """asyncio client of one camera's ``ptz.cgi``; use it from one event loop.
+    """asyncio client of one camera's ``ptz.cgi`` and ``image.cgi``; use it from one event loop.
 
     ``url`` is ``http://HOST[:PORT]`` or ``https://…`` (a path prefix is kept); the password
     comes from the caller (read from a file by ``acn actuator``), never from the URL.
@@ -104,7 +107,7 @@ class VapixClient:
                 connector=aiohttp.TCPConnector(ssl=self.ssl_context if self.ssl_context is not None else True),
                 middlewares=(self._digest,),
                 timeout=aiohttp.ClientTimeout(total=None, sock_connect=self.timeout, sock_read=self.timeout),
-                headers={"Accept": "text/plain", "User-Agent": "acn_mw"},
+                headers={"User-Agent": "acn_mw"},
             )
         return self._session
 
@@ -135,19 +138,42 @@ class VapixClient:
 
     async def request(self, params: dict[str, object], *, idempotent: bool = True) -> str:
         """One ptz.cgi request; returns the body ("" for 204). Raises VapixError."""
+        status, _, body, _ = await self._get(PTZ_CGI, params, idempotent=idempotent)
+        return "" if status == 204 else body.decode("utf-8", "replace")
+
+    async def snapshot(self, resolution: str | None = None) -> bytes:
+        """One JPEG from ``/axis-cgi/jpg/image.cgi`` (VAPIX Video streaming API: "returns the
+        specified JPEG image, or an error"); ``resolution`` is ``WxH`` or None for the camera's
+        default. Raises VapixError: ``device`` for an answer that is not a JPEG."""
+        params: dict[str, object] = {} if resolution is None else {"resolution": resolution}
+        status, content_type, body, query = await self._get(IMAGE_CGI, params, idempotent=True, accept="image/jpeg")
+        if status != 200 or not content_type.startswith("image/jpeg") or body[:2] != b"\xff\xd8":
+            text = body[:200].decode("utf-8", "replace").strip()
+            raise VapixError("device", f"camera at {self.url} answered image.cgi{'?' + query if query else ''} "
+                                       f"with {content_type or 'no content type'}, not a JPEG"
+                                       + (f": {text.splitlines()[0]}" if text else ""))
+        return body
+
+    async def _get(self, path: str, params: dict[str, object], *, idempotent: bool,
+                   accept: str = "text/plain") -> tuple[int, str, bytes, str]:
+        """GET ``path?params`` with the retries and errors of the class docstring:
+        (status 200 or 204, content type, body, query)."""
         if self.camera is not None:
             params = {"camera": self.camera, **params}
         query = urllib.parse.urlencode(params, safe=",")
-        url = f"{self.url}{PTZ_CGI}?{query}"
+        url = f"{self.url}{path}" + (f"?{query}" if query else "")
+        what = f"{path.rsplit('/', 1)[-1]}?{query}" if path != PTZ_CGI else query
         attempt, delay = 0, self.backoff
         while True:
             retriable = idempotent
             self.requests_sent += 1
             try:
-                async with self._client().get(url, headers=self._basic, allow_redirects=False) as response:
+                headers = {**(self._basic or {}), "Accept": accept}
+                async with self._client().get(url, headers=headers, allow_redirects=False) as response:
                     status, reason = response.status, response.reason or ""
                     challenges = response.headers.getall("WWW-Authenticate", [])
-                    text = (await response.read()).decode("utf-8", "replace")
+                    content_type = response.headers.get("Content-Type", "")
+                    body = await response.read()
             except aiohttp.ClientConnectorCertificateError as exc:  # retrying cannot help; the operator can
                 cause = exc.certificate_error
                 raise VapixError("auth", f"camera at {self.url}: its TLS certificate was not accepted "
@@ -158,7 +184,7 @@ class VapixClient:
                 error = VapixError("timeout", f"camera at {self.url} did not accept a connection within "
                                               f"{self.timeout:g} s")
             except TimeoutError:
-                error = VapixError("timeout", f"camera at {self.url} did not answer {query} within "
+                error = VapixError("timeout", f"camera at {self.url} did not answer {what} within "
                                               f"{self.timeout:g} s")
             except aiohttp.ClientConnectorError as exc:
                 retriable = True  # nothing reached the camera
@@ -172,13 +198,14 @@ class VapixClient:
                 if status == 401:
                     self._on_401(challenges)
                     continue
+                text = body[:4096].decode("utf-8", "replace") if not content_type.startswith("image/") else ""
                 if text.lstrip().startswith("Error:"):
-                    raise VapixError("device", f"camera at {self.url} refused {query}: {text.strip()}")
+                    raise VapixError("device", f"camera at {self.url} refused {what}: {text.strip()}")
                 if status in (200, 204):
-                    return "" if status == 204 else text
+                    return status, content_type, body, query
                 first_line = text.strip().splitlines()[0][:200] if text.strip() else ""
                 error = VapixError("auth" if status == 403 else "device",
-                                   f"camera at {self.url} answered {query} with HTTP {status} {reason}"
+                                   f"camera at {self.url} answered {what} with HTTP {status} {reason}"
                                    + (f": {first_line}" if first_line else ""))
                 if status < 500:
                     raise error

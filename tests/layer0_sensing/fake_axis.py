@@ -11,6 +11,11 @@ documentation (developer.axis.com/vapix/network-video/pantiltzoom-api):
   140");
 - the head moves toward its goal at ``speed`` °/s (zoom at ``zoom_speed`` steps/s), or
   continuously at percent of that after ``continuouspantiltmove`` until ``move=stop``;
+- ``GET /axis-cgi/jpg/image.cgi[?resolution=WxH]`` (VAPIX Video streaming API, "JPEG image
+  (snapshot) CGI") answers **200 image/jpeg** with the current image — ``snapshot()``, a BGR
+  frame (a vtest.avi frame, a rendered scene …), JPEG-encoded — resized to ``resolution`` if
+  given; a resolution it does not offer answers **200 text/plain** ``Error: …``; with
+  ``snapshot_fail`` set, it answers that HTTP status instead (a camera whose snapshots fail);
 - requests without valid credentials get **401** with ``WWW-Authenticate: Digest`` (RFC 7616,
   qop=auth; MD5 and/or SHA-256, one challenge per algorithm in the order given, most preferred
   first as RFC 7616 §3.7 asks), or ``Basic`` when configured so; a nonce used more than
@@ -37,6 +42,9 @@ import ssl
 import threading
 import time
 import urllib.parse
+
+import cv2
+import numpy as np
 
 LIMITS = {"MinPan": -170.0, "MaxPan": 170.0, "MinTilt": -20.0, "MaxTilt": 90.0, "MinZoom": 1, "MaxZoom": 9999}
 
@@ -118,13 +126,17 @@ class FakeAxisCamera:
                  algorithms: tuple[str, ...] = ("MD5",), basic_only: bool = False, nonce_uses: int = 10_000,
                  speed: float = 200.0, zoom_speed: float = 20_000.0, limits: dict | None = None,
                  delay: float = 0.0, fail_first: list[int] | None = None, port: int = 0,
-                 tls: tuple[str, str] | None = None):
+                 tls: tuple[str, str] | None = None, snapshot=None, snapshot_fail: int | None = None,
+                 resolutions: tuple[str, ...] = ("1280x720", "768x576", "704x576", "640x480", "352x288")):
         self.user, self.password, self.realm = user, password, realm
         self.algorithms, self.basic_only, self.nonce_uses = algorithms, basic_only, nonce_uses
         self.limits = dict(LIMITS if limits is None else limits)
         self.head = Head(speed, zoom_speed, self.limits)
         self.delay = delay
         self.fail_first = list(fail_first or [])
+        self.snapshot = snapshot or (lambda: np.full((576, 768, 3), 128, np.uint8))
+        self.snapshot_fail = snapshot_fail
+        self.resolutions = resolutions
         self.requests: list[dict] = []
         self.nonces: dict[str, int] = {}
         camera = self
@@ -228,6 +240,10 @@ class FakeAxisCamera:
         if not ok:
             entry["status"] = 401
             return self._challenge(handler, stale)
+        if url.path == "/axis-cgi/jpg/image.cgi":
+            status, body, kind = self.image(params)
+            entry["status"] = status
+            return self._send(handler, status, body, content_type=kind)
         if url.path != "/axis-cgi/com/ptz.cgi":
             entry["status"] = 404
             return self._send(handler, 404, b"Not Found\n")
@@ -235,14 +251,30 @@ class FakeAxisCamera:
         entry["status"] = status
         self._send(handler, status, body.encode())
 
-    def _send(self, handler, status: int, body: bytes, reason: str | None = None) -> None:
+    def _send(self, handler, status: int, body: bytes, reason: str | None = None,
+              content_type: str = "text/plain") -> None:
         handler.send_response(status, reason)
         if status != 204:
-            handler.send_header("Content-Type", "text/plain")
+            handler.send_header("Content-Type", content_type)
             handler.send_header("Content-Length", str(len(body)))
         handler.end_headers()
         if status != 204:
             handler.wfile.write(body)
+
+    def image(self, params: dict[str, str]) -> tuple[int, bytes, str]:
+        """image.cgi: (status, body, content type)."""
+        if self.snapshot_fail is not None:
+            return self.snapshot_fail, b"Service Unavailable\n", "text/plain"
+        params.pop("camera", None)
+        frame = self.snapshot()
+        resolution = params.pop("resolution", None)
+        if resolution is not None:
+            if resolution not in self.resolutions:
+                return 200, f"Error: resolution {resolution} is not supported\n".encode(), "text/plain"
+            w, h = (int(v) for v in resolution.split("x"))
+            frame = cv2.resize(frame, (w, h), interpolation=cv2.INTER_AREA)
+        ok, jpeg = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, 85])
+        return 200, jpeg.tobytes(), "image/jpeg"
 
     def ptz(self, params: dict[str, str]) -> tuple[int, str]:
         params.pop("camera", None)
