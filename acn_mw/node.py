@@ -16,7 +16,10 @@ actions — the same core the simulator drives — all on one asyncio loop, in l
   processing moves queued frames with it. A ``file`` is played as live
   (:mod:`acn_mw.layer0_sensing.live`);
 - captures are judged by the simulated plant over Zenoh (``acn/<net>/capture/<id>``) when the
-  driver is ``sim``; a real drive has no judge yet and reports success.
+  driver is ``sim``; with a real drive the node's vision (:mod:`acn_mw.vision`) takes the
+  camera's image, runs the person detector off the loop and hands what it found back as an
+  input, which layer 2 judges; a confirmed close-up goes to the capture store and into the
+  capture report.
 
 The core's clock corrections (``AdjustClock``, ``SetClockRate``) are applied to the local clock
 at once and logged. ``acn-node`` (:mod:`acn_mw.commands.node`) runs it.
@@ -86,8 +89,9 @@ class Node:
         self._frames_stop = threading.Event()
         self._frame_thread: threading.Thread | None = None
         self.frame_publisher = None
+        self.vision = None
         self._inputs = {"rx": self.core.receive, "left": self.core.neighbour_left, "drive": self._drive_event,
-                        "frame": self._frame, "judged": self.core.capture_result}
+                        "frame": self._frame, "judged": self.core.capture_result, "seen": self._seen}
         self._actions = {Transmit: self._transmit, MoveTo: self._move_to, Stop: self._stop_drive,
                          Capture: self._judge, CaptureDone: self._capture_done, CenterMoved: self._center_moved,
                          ListenSync: self._listen_sync, AdjustClock: self._adjust_clock,
@@ -102,6 +106,8 @@ class Node:
         from acn_mw.layer1_comm.zenoh_io.link import NodeLink
         from acn_mw.layer1_comm.zenoh_io.session import open_session
 
+        if self.cfg.actuator.driver != "sim":
+            self._open_vision()  # first: a missing detector model or capture store fails at once
         if self.core.clock_task is not None:
             # One OpenCV worker: the saliency of a CIF frame takes ~7 ms on one core, and
             # OpenCV's pool of spinning workers would compete with the other nodes of the host.
@@ -121,6 +127,8 @@ class Node:
             raise RuntimeError(f"cannot open the Zenoh session ({self.cfg.zenoh.mode}, "
                                f"connect {self.cfg.zenoh.connect}): {exc}") from None
         self.link = NodeLink(self.session, self.cfg, self._enqueue_rx, self._enqueue_left, self.trace_latency)
+        if self.vision is not None:
+            self._attach_vision()
         self.link.place(self.core.center, self.core.perceiver_id)
         self.core.start(self.clock.now())
         log.info("started: center (%.1f, %.1f) m, a_r %.1f m, actuator %s %s",
@@ -157,6 +165,8 @@ class Node:
             self.source.close()
         if self.frame_publisher is not None:
             self.frame_publisher.close()
+        if self.vision is not None:
+            await self.vision.close()
         if self.link is not None:
             self.link.close()  # the liveliness token goes first
         if self.actuator is not None:
@@ -277,8 +287,15 @@ class Node:
             self._spawn(self.actuator.stop(), "stop")
 
     def _capture_done(self, action: CaptureDone) -> None:
-        self.link.report_capture(action.report)
         log.info("capture of target %d done (%s)", action.report.target_id, "success" if action.success else "failed")
+        if self.vision is None:
+            self.link.report_capture(action.report)
+            return
+
+        async def announce():  # after the close-up is stored, so the report can name it
+            self.link.report_capture(await self.vision.deliver(action.report, action.success))
+
+        self._spawn(announce(), "capture report")
 
     def _center_moved(self, action: CenterMoved) -> None:
         self.link.place((action.x, action.y), self.core.perceiver_id)
@@ -316,11 +333,39 @@ class Node:
         self._tasks.add(task)
         task.add_done_callback(self._tasks.discard)
 
+    # --- the observation step: the plant judges a simulated camera, vision a real one ---------
+
+    def _open_vision(self) -> None:
+        from acn_mw.vision import Vision, VisionError
+
+        try:
+            self.vision = Vision(self.cfg, self.clock)
+        except VisionError as exc:
+            raise RuntimeError(str(exc)) from None
+
+    def _attach_vision(self) -> None:
+        from acn_mw.vision import VisionError
+
+        try:
+            self.vision.attach(self.session)
+        except VisionError as exc:
+            raise RuntimeError(str(exc)) from None
+
+    def _seen(self, now: float, seen) -> None:
+        self.core.capture_result(now, seen.target_id, self.vision.decide(now, seen))
+
     def _judge(self, action: Capture) -> None:
-        """Ask the simulated plant what image processing will find; a real drive has no judge."""
+        """Ask the simulated plant what image processing will find, or look with vision."""
         target_id = action.target_id
         if self.cfg.actuator.driver != "sim":
-            self.inbox.put_nowait(("judged", target_id, True))
+            if self.vision is None or self.actuator is None:
+                self.inbox.put_nowait(("judged", target_id, False))  # nothing to look with
+                return
+
+            async def observe():
+                self.inbox.put_nowait(("seen", await self.vision.observe(action, self.actuator)))
+
+            self._spawn(observe(), "observation")
             return
 
         def on_reply(reply) -> None:
@@ -347,6 +392,7 @@ class Node:
         out["neighbours_seen"] = sorted(self.neighbours_seen)
         out["clock"] = {"offset_s": self.clock.offset_s, "rate": self.clock.rate}
         out["sync"] = self._sync_stats()
+        out["vision"] = self.vision.stats() if self.vision is not None else None
         return out
 
     def _sync_stats(self) -> dict | None:

@@ -15,6 +15,7 @@ from pydantic import Field, field_validator, model_validator
 from acn_mw.config.base import Strict
 from acn_mw.config.acfsync import AcfsyncSection
 from acn_mw.config.tls import TlsSection, tls_endpoint_problem
+from acn_mw.config.vision import CapturesSection, VisionSection
 
 NAME_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
 """Network names become one Zenoh key chunk: no ``/``, ``*``, ``$``, ``?`` or ``#``."""
@@ -163,7 +164,7 @@ class EnraSection(Strict):
 class ActuatorSection(Strict):
     """Where the node's Layer 0 reaches its position drive (DESIGN.md §10)."""
 
-    driver: Literal["sim", "axis", "onvif", "none"] = Field("sim", description="which server speaks for the drive")
+    driver: Literal["sim", "axis", "onvif", "eptz", "none"] = Field("sim", description="which server speaks for the drive")
     address: str = Field("127.0.0.1:7600", min_length=1, description="HOST:PORT (TCP) or a Unix socket path")
 
 
@@ -256,6 +257,8 @@ class NodeConfig(Strict):
     acfsync: AcfsyncSection = Field(default_factory=AcfsyncSection)
     faults: FaultSection = Field(default_factory=FaultSection)
     perceivers: list[PerceiverRef] = Field(default_factory=list, description="perceivers near this camera")
+    vision: VisionSection = Field(default_factory=VisionSection)
+    captures: CapturesSection = Field(default_factory=CapturesSection)
 
     @model_validator(mode="after")
     def _sync_at_the_frame_rate(self) -> "NodeConfig":

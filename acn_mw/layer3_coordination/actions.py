@@ -40,10 +40,17 @@ class Stop:
 @dataclass(frozen=True, slots=True)
 class Capture:
     """Start capturing ``target_id`` now (Alg. 6 l. 2); the result comes back as
-    ``handle_capture_result``."""
+    ``handle_capture_result``. The target cache's prediction comes along — at (x, y) m at
+    local time ``t``, moving at (vx, vy) m/s — for a driver whose image processing looks for
+    the target where it should be (the daemon's vision)."""
 
     target_id: int
     expected_quality: float
+    x: float = math.nan
+    y: float = math.nan
+    vx: float = 0.0
+    vy: float = 0.0
+    t: float = math.nan
 
 
 @dataclass(frozen=True, slots=True)

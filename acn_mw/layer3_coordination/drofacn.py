@@ -112,7 +112,11 @@ class DRofACN:
         self.state = next_state(self.state, Event.ARRIVED)
         self._observation_ends = now + self.observation_s
         self._capture_ok = None
-        self._actions.append(Capture(self.current, self.q_cur))
+        rec = self.cache.get(self.current)
+        if rec is None:
+            self._actions.append(Capture(self.current, self.q_cur))
+        else:
+            self._actions.append(Capture(self.current, self.q_cur, rec.x, rec.y, rec.vx, rec.vy, rec.t))
 
     def handle_capture_result(self, now: float, target_id: int, success: bool) -> None:
         """What image processing will find: the plant's ground-truth judgement."""

@@ -1,0 +1,352 @@
+"""The daemon's vision: the observation step's image, detector and close-up (thesis Alg. 6; DESIGN.md §12).
+
+When the camera core asks for a capture (``Capture``, Alg. 6 l. 2) of a node whose drive is a
+real one, :meth:`Vision.observe` — a coroutine of the node's event loop, its CPU work in the
+loop's executor — does the I/O of the observation:
+
+1. it reads the drive's pose and, with ``[vision] aim``, tilts (and zooms, ``aim_fill``) the
+   head onto the target's predicted position (:func:`~acn_mw.layer2_positioning.confirmation.framing`:
+   the planner pans only), waiting the drive's time to the goal;
+2. it takes one image exposed after that: the newest frame on the camera's frame bus key
+   ``acn/<net>/cam/<id>/frame`` (an e-PTZ drive's view, or the node's own ``[frames]``), or an
+   HTTP snapshot of the camera (Axis ``image.cgi``);
+3. it runs the HOG people detector (:class:`~acn_mw.layer0_sensing.people.HogDetector`) on the
+   region where the target is expected (:func:`~acn_mw.layer2_positioning.confirmation.expect_person`).
+
+The :class:`Seen` comes back to the node as an input; :meth:`Vision.decide` hands it to the
+sans-IO decision (:func:`~acn_mw.layer2_positioning.confirmation.judge`) and keeps a confirmed
+close-up until the core's ``CaptureDone`` says the capture counted; :meth:`Vision.deliver`
+then writes it to the capture store (:mod:`acn_mw.capture_store`, off the loop) and completes
+the capture report the node announces on ``acn/<net>/capture/<id>``.
+
+Clocks: an e-PTZ drive stamps its frames with the host's clock (it plays the video as live on
+it); the node's own frames carry its local clock. Either way the exposure is turned into the
+node's local time to predict the target at that instant. A failure anywhere — no frame in
+``timeout_s``, a snapshot refused, the drive not answering — is counted by what failed,
+logged (the first of a run of failures, and when it ends), and the capture fails: the
+target is released, the node goes on.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from collections import Counter
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from acn_mw.capture_store import CaptureStore, StoreError, encode_jpeg
+from acn_mw.config.node import NodeConfig
+from acn_mw.layer0_sensing.clock import LocalClock
+from acn_mw.layer0_sensing.drive import DriveState
+from acn_mw.layer0_sensing.live import HostClock
+from acn_mw.layer0_sensing.people import DetectorError, HogDetector
+from acn_mw.layer0_sensing.pinhole import PinholeCamera
+from acn_mw.layer0_sensing.snapshot import AxisSnapshots, SnapshotError, Snapshots, decode_jpeg, read_password
+from acn_mw.layer1_comm.messages import CaptureReport
+from acn_mw.layer1_comm.wire import timestamp_ms
+from acn_mw.layer2_positioning.confirmation import (
+    Expectation,
+    Prediction,
+    Verdict,
+    expect_person,
+    framing,
+    judge,
+    magnification,
+    view_camera,
+    zoom_steps,
+)
+from acn_mw.layer3_coordination.actions import Capture
+
+log = logging.getLogger("acn.vision")
+
+
+class VisionError(Exception):
+    """The node's vision cannot start (a missing detector model, an unreadable password file,
+    a capture store it cannot write in); the text names it."""
+
+
+def image_source(cfg: NodeConfig) -> str:
+    """``bus``, ``snapshot`` or ``none``: where this node's capture images come from."""
+    choice = cfg.vision.source
+    if choice != "auto":
+        return choice
+    if cfg.actuator.driver == "eptz" or cfg.frames.source != "none":
+        return "bus"
+    if cfg.actuator.driver in ("axis", "onvif") and cfg.vision.snapshot_url:
+        return "snapshot"
+    return "none"
+
+
+@dataclass
+class Seen:
+    """What the observation found, for :meth:`Vision.decide` on the loop."""
+
+    target_id: int
+    expected_quality: float
+    exposure: float  # local-clock s
+    image: np.ndarray | None = None
+    camera: PinholeCamera | None = None
+    expected: Expectation | None = None
+    detections: list = None
+    pose: DriveState | None = None
+    detect_s: float = 0.0
+    frame_index: int | None = None
+    failure: str | None = None  # the stage that failed: drive, frame, snapshot
+
+
+class Vision:
+    """One node's observation I/O: the detector and the capture store are made at once (a
+    VisionError names what is wrong), the image source by :meth:`attach` once the Zenoh
+    session is up."""
+
+    def __init__(self, cfg: NodeConfig, clock: LocalClock):
+        self.cfg = cfg
+        self.v = cfg.vision
+        self.clock = clock
+        self.source = image_source(cfg)
+        self.host = HostClock()
+        self.uncorrected = LocalClock(cfg.clock.offset_s, cfg.clock.drift_ppm)  # before ACFSync's corrections
+        self.bus_on_host_clock = cfg.actuator.driver == "eptz"
+        self.counts: Counter[str] = Counter()
+        self.detect_s = 0.0
+        self.detector: HogDetector | None = None
+        self.subscriber = None
+        self.snapshots: Snapshots | None = None
+        self.store: CaptureStore | None = None
+        self._size = (cfg.camera.image_width_px, round(cfg.camera.image_width_px * 3 / 4))
+        self._pending: dict[int, tuple[Seen, Verdict]] = {}
+        self._failing: set[str] = set()
+        try:
+            self.detector = HogDetector(model=self.v.detector_model, hit_threshold=self.v.hit_threshold)
+        except DetectorError as exc:
+            raise VisionError(f"[vision] detector: {exc}") from None
+        if cfg.captures.dir:
+            self.store = CaptureStore(cfg.captures.dir)
+            try:
+                self.store.open(cfg.id)
+            except StoreError as exc:
+                raise VisionError(f"[captures] {exc.message}") from None
+
+    def attach(self, session) -> None:
+        """The image source; VisionError naming what is wrong."""
+        v = self.v
+        if self.source == "bus":
+            from acn_mw.cross_layer.frame_bus import FrameSubscriber
+
+            self.subscriber = FrameSubscriber(session, self.cfg.network, self.cfg.id)
+        elif self.source == "snapshot":
+            kind = v.snapshot_kind or self.cfg.actuator.driver
+            if kind != "axis":
+                raise VisionError(f"[vision] snapshot_kind {kind!r}: only Axis image.cgi snapshots are implemented")
+            try:
+                password = read_password(v.password_file)
+                self.snapshots = AxisSnapshots(v.snapshot_url, v.user, password, resolution=v.snapshot_resolution,
+                                               timeout=v.timeout_s)
+            except SnapshotError as exc:
+                raise VisionError(f"[vision] {exc.message}") from None
+            except ValueError as exc:
+                raise VisionError(f"[vision] snapshot_url: {exc}") from None
+        log.info("vision: images from %s, HOG people detector%s; close-ups %s", {
+            "bus": f"the frame bus ({self.subscriber.key if self.subscriber else ''})",
+            "snapshot": f"snapshots of {v.snapshot_url}", "none": "nowhere (every capture fails)"}[self.source],
+            f" ({v.detector_model})" if v.detector_model else "",
+            f"to {self.cfg.captures.dir}" if self.store else "not kept")
+
+    async def close(self) -> None:
+        if self.subscriber is not None:
+            self.subscriber.close()
+        if self.snapshots is not None:
+            await self.snapshots.close()
+
+    # --- the observation (I/O) ------------------------------------------------------------
+
+    def _failed(self, stage: str, text: str) -> None:
+        self.counts[f"{stage}_failures"] += 1
+        if stage not in self._failing:
+            self._failing.add(stage)
+            log.warning("capture image: %s (the capture fails; further %s failures are counted until one "
+                        "succeeds)", text, stage)
+
+    def _recovered(self, stage: str) -> None:
+        if stage in self._failing:
+            self._failing.discard(stage)
+            log.info("capture image: %s works again", stage)
+
+    async def observe(self, action: Capture, actuator) -> Seen:
+        """Aim, take the image, detect; never raises for a failure of the camera."""
+        self._pending.clear()
+        self.counts["observations"] += 1
+        prediction = Prediction(action.x, action.y, action.vx, action.vy, action.t)
+        seen = Seen(action.target_id, action.expected_quality, self.clock.now(), detections=[])
+        if self.source == "none":
+            seen.failure = "image"
+            self._failed("image", "this camera has no images ([vision] source none, or no frames or snapshot_url)")
+            return seen
+        try:
+            pose = await actuator.query()
+            if self.v.aim:
+                pose = await self._aim(actuator, pose, prediction)
+            self._recovered("drive")
+        except Exception as exc:  # the drive's errors: ActuatorError, a lost connection, a timeout
+            seen.failure = "drive"
+            self._failed("drive", f"the drive did not answer ({exc})")
+            return seen
+        seen.pose = pose
+        loop = asyncio.get_running_loop()
+        if self.source == "bus":
+            grabbed = await loop.run_in_executor(None, self._grab_bus, self._bus_now(), self.v.timeout_s)
+            if grabbed is None:
+                seen.failure = "frame"
+                self._failed("frame", f"no frame on {self.subscriber.key} within {self.v.timeout_s:g} s")
+                return seen
+            self._recovered("frame")
+            seen.image, seen.frame_index = grabbed.image, grabbed.index
+            seen.exposure = self._to_local(grabbed.capture_time, self.bus_on_host_clock)
+        else:
+            asked = self.host.now()
+            try:
+                jpeg = await asyncio.wait_for(self.snapshots.fetch(), self.v.timeout_s)
+                answered = self.host.now()
+                seen.image = await loop.run_in_executor(None, decode_jpeg, jpeg, self.snapshots.url)
+            except (SnapshotError, TimeoutError) as exc:
+                seen.failure = "snapshot"
+                self._failed("snapshot", getattr(exc, "message", None) or
+                             f"no snapshot from {self.snapshots.url} within {self.v.timeout_s:g} s")
+                return seen
+            self._recovered("snapshot")
+            seen.exposure = self._to_local((asked + answered) / 2, True)  # mid-request: the best guess
+        h, w = seen.image.shape[:2]
+        self._size = (w, h)
+        seen.camera = view_camera(self.v, w, h, (pose.x, pose.y, pose.z), pose.orientation_deg, pose.tilt_deg,
+                                  pose.zoom)
+        x, y = prediction.at(seen.exposure)
+        seen.expected = expect_person(seen.camera, x, y, self.v)
+        if seen.expected.visible:
+            seen.detections, seen.detect_s = await loop.run_in_executor(None, self._detect, seen.image,
+                                                                        seen.expected)
+            self.detect_s += seen.detect_s
+            self.counts["detections_run"] += 1
+        return seen
+
+    async def _aim(self, actuator, pose: DriveState, prediction: Prediction) -> DriveState:
+        """Tilt (and zoom) onto where the target will be once the head is there."""
+        w, h = self._size
+        unit = PinholeCamera.from_fov(w, h, self.v.hfov_deg, (pose.x, pose.y, pose.z), pose.orientation_deg,
+                                      pose.tilt_deg)
+        lo, hi = (magnification(self.v.zoom_table, z) for z in (pose.limits.zoom_min, pose.limits.zoom_max))
+        x, y = prediction.at(self.clock.now() + self.v.settle_s)
+        _, tilt, m = framing((pose.x, pose.y, pose.z), x, y, unit, self.v, lo, hi)
+        lim = pose.limits
+        tilt = min(max(tilt, lim.tilt_min), lim.tilt_max)
+        zoom = None
+        if self.v.aim_fill is not None:
+            zoom = min(max(zoom_steps(self.v.zoom_table, m), lim.zoom_min), lim.zoom_max)
+        eta = await actuator.absolute(None, tilt, zoom)
+        await asyncio.sleep(self.v.settle_s if eta is None else eta)
+        return await actuator.query()
+
+    def _bus_now(self) -> float:
+        return self.host.now() if self.bus_on_host_clock else self.clock.now()
+
+    def _to_local(self, stamp: float, on_host_clock: bool) -> float:
+        if not on_host_clock:
+            return stamp
+        return self.clock.now() - (self.host.now() - stamp) * self.clock.rate
+
+    def _grab_bus(self, not_before: float, timeout: float):
+        """The first frame exposed at or after ``not_before`` (the bus's clock), or None."""
+        deadline = time.monotonic() + timeout
+        while True:
+            frame = self.subscriber.latest()
+            if frame is not None and frame.capture_time >= not_before - 1e-3:
+                return frame
+            if time.monotonic() > deadline:
+                return None
+            time.sleep(0.005)
+
+    def _detect(self, image: np.ndarray, expected: Expectation) -> tuple[list, float]:
+        start = time.thread_time()
+        found = self.detector.detect_region(image, expected.region, expected.box[3])
+        return found, time.thread_time() - start
+
+    # --- the decision and the close-up -------------------------------------------------------
+
+    def decide(self, now: float, seen: Seen) -> bool:
+        """The layer-2 decision on what :meth:`observe` found; keeps a confirmed close-up."""
+        if seen.failure is not None:
+            self.counts["failed_" + seen.failure] += 1
+            return False
+        verdict = judge(seen.camera, seen.expected, seen.detections, self.v)
+        self.counts[verdict.reason] += 1
+        if verdict.success:
+            self._pending[seen.target_id] = (seen, verdict)
+            log.info("target %d confirmed: a person %.2f m from the prediction, %d px tall, score %.2f",
+                     seen.target_id, verdict.distance_m, round(verdict.detection.h), verdict.detection.score)
+        else:
+            log.info("target %d not confirmed: %s (%d detections)", seen.target_id, verdict.reason.replace("_", " "),
+                     len(seen.detections))
+        return verdict.success
+
+    def _close_up(self, seen: Seen, verdict: Verdict) -> np.ndarray:
+        d = verdict.detection
+        pad = self.v.margin * d.h
+        h, w = seen.image.shape[:2]
+        x0, y0 = max(0, math.floor(d.x - pad)), max(0, math.floor(d.y - pad))
+        x1, y1 = min(w, math.ceil(d.x + d.w + pad)), min(h, math.ceil(d.y + d.h + pad))
+        return seen.image[y0:y1, x0:x1]
+
+    def _sidecar(self, seen: Seen, verdict: Verdict, report: CaptureReport) -> dict:
+        p, d, e = seen.pose, verdict.detection, seen.expected
+        age = self.clock.now() - seen.exposure
+        return {
+            "quality": round(seen.expected_quality, 4), "score": round(d.score, 4),
+            "local_time_ms": timestamp_ms(self.uncorrected.now() - age * self.uncorrected.rate),
+            "report_time_ms": report.timestamp_ms,
+            "pose": {"x": p.x, "y": p.y, "z": p.z, "orientation_deg": round(p.orientation_deg, 3),
+                     "pan_deg": round(p.pan_deg, 3), "tilt_deg": round(p.tilt_deg, 3), "zoom": p.zoom},
+            "box": [round(v, 1) for v in d.box], "expected_box": [round(v, 1) for v in e.box],
+            "predicted": [round(e.x, 3), round(e.y, 3)], "distance_m": round(verdict.distance_m, 3),
+            "image_size": [int(seen.image.shape[1]), int(seen.image.shape[0])],
+            "source": self.source, "frame_index": seen.frame_index, "detector": "hog",
+        }
+
+    def _store(self, seen: Seen, verdict: Verdict, report: CaptureReport) -> tuple[bytes, str | None]:
+        jpeg = encode_jpeg(self._close_up(seen, verdict), self.cfg.captures.jpeg_quality)
+        if self.store is None:
+            return jpeg, None
+        return jpeg, self.store.write(self.cfg.id, seen.target_id, timestamp_ms(seen.exposure), jpeg,
+                                      self._sidecar(seen, verdict, report))
+
+    async def deliver(self, report: CaptureReport, success: bool) -> CaptureReport:
+        """The capture report to announce: with the close-up, stored, when the capture counted."""
+        pending = self._pending.pop(report.target_id, None)
+        if not success or pending is None:
+            return replace(report, success=success)
+        seen, verdict = pending
+        loop = asyncio.get_running_loop()
+        image = None
+        try:
+            jpeg, image = await loop.run_in_executor(None, self._store, seen, verdict, report)
+            self.counts["stored"] += image is not None
+            self._recovered("store")
+        except StoreError as exc:
+            jpeg = None
+            self.counts["store_full"] += exc.full
+            self._failed("store", exc.message)
+        announce = jpeg if self.cfg.captures.announce_image and jpeg and \
+            len(jpeg) <= self.cfg.captures.max_image_bytes else None
+        return replace(report, success=True, score=float(verdict.detection.score), image=image, jpeg=announce)
+
+    def stats(self) -> dict:
+        out = {"source": self.source, **dict(self.counts)}
+        if self.counts["detections_run"]:
+            out["detect_ms_mean"] = round(1000 * self.detect_s / self.counts["detections_run"], 2)
+        if self.store is not None:
+            out["store"] = vars(self.store.stats)
+        if self.subscriber is not None:
+            out["frames_received"] = self.subscriber.stats.received
+        return out

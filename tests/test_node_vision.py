@@ -1,0 +1,322 @@
+"""The daemon's observation step with vision, in process over a real Zenoh router and real sockets:
+an e-PTZ head over a vtest.avi frame on the frame bus, and an Axis camera (the fake VAPIX
+camera serving JPEG snapshots of the same scene) — a person where the target is predicted is
+confirmed, stored and announced; empty ground, or a camera whose snapshots fail, releases the
+target and the node goes on."""
+
+import asyncio
+import importlib.util
+import json
+import pathlib
+import subprocess
+import sys
+import threading
+import time
+
+import cv2
+import numpy as np
+import pytest
+import zenoh
+
+from acn_mw.commands.scene import node_config, overview
+from acn_mw.config.base import to_toml
+from acn_mw.config.node import ActuatorSection, ZenohSection
+from acn_mw.cross_layer.frame_bus import FramePublisher
+from acn_mw.layer0_sensing.actuator_server import ActuatorServer
+from acn_mw.layer0_sensing.axis import AxisDrive
+from acn_mw.layer0_sensing.drive import MountCalibration
+from acn_mw.layer0_sensing.eptz import EptzDrive, ViewPublisher
+from acn_mw.layer0_sensing.frames import Frame, FrameSource
+from acn_mw.layer0_sensing.live import HostClock
+from acn_mw.layer0_sensing.pinhole import PinholeCamera, view_warp
+from acn_mw.layer0_sensing.vapix import VapixClient
+from acn_mw.layer1_comm import keys
+from acn_mw.layer1_comm.messages import CaptureReport
+from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, timestamp_ms
+from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, zenoh_config
+from acn_mw.node import Node
+
+pytestmark = pytest.mark.multiprocess
+
+MAN = (605.0, 312.0)
+"""Frame 150 of vtest.avi: the foot of the man in the striped shirt, in the overview's pixels."""
+GRASS = (250.0, 480.0)
+"""Empty lawn in the same frame."""
+
+
+@pytest.fixture(scope="module")
+def frame150(vtest):
+    capture = cv2.VideoCapture(str(vtest))
+    capture.set(cv2.CAP_PROP_POS_FRAMES, 150)
+    ok, frame = capture.read()
+    assert ok
+    return frame
+
+
+class Still(FrameSource):
+    """One frame, exposed anew every 0.1 s on the host clock, until stopped."""
+
+    fps = 10.0
+
+    def __init__(self, image):
+        self.image, self.host, self.k, self.stop = image, HostClock(), 0, threading.Event()
+
+    def read(self):
+        if self.stop.wait(0.1):
+            return None
+        self.k += 1
+        return Frame(self.k, self.host.now(), self.image)
+
+
+def ground_of(pixel):
+    return tuple(overview().to_ground([pixel])[0])
+
+
+async def requests(session, where, clock, seconds):
+    """Perceiver 1's requests for target 0x100005 standing at ``where`` (drifting 5 cm/s toward the camera)."""
+    publisher = session.declare_publisher(keys.perceiver_key("acn", 1))
+    x, y = where
+    for k in range(int(seconds * 2)):
+        t = clock.now()
+        yy = y - 0.05 * k / 2
+        publisher.put(TIM(0x100005, NO_CAMERA, round(x * 1000), round(yy * 1000), 0, -50, timestamp_ms(t), 0, 0)
+                      .encode())
+        await asyncio.sleep(0.5)
+    publisher.undeclare()
+
+
+def reports_of(session, camera):
+    got = []
+    sub = session.declare_subscriber(keys.capture_key("acn", camera),
+                                     lambda s: got.append(CaptureReport.decode(s.payload.to_bytes())))
+    return got, sub
+
+
+@pytest.fixture
+def network():
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    router = zenoh.open(zenoh_config("router", listen=[endpoint]))
+    session = zenoh.open(zenoh_config("client", connect=[endpoint]))
+    yield endpoint, session
+    session.close()
+    router.close()
+
+
+async def run_node(cfg, session, where, seconds=6.0, until=None):
+    node = Node(cfg)
+    await node.start()
+    runner = asyncio.create_task(node.run())
+    feeding = asyncio.create_task(requests(session, where, node.clock, seconds))
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and not (until and until()):
+        await asyncio.sleep(0.1)
+    feeding.cancel()
+    node.stopping.set()
+    await runner
+    stats = node.stats()
+    await node.stop()
+    return stats
+
+
+def test_an_eptz_close_up_of_the_man_is_confirmed_stored_and_announced(network, frame150, tmp_path):
+    endpoint, session = network
+    reports, sub = reports_of(session, 0)
+
+    async def main():
+        drive = EptzDrive(overview())
+        server = ActuatorServer(drive, str(tmp_path / "eptz.sock"))
+        await server.start()
+        publisher = FramePublisher(session, "acn", 0)
+        still = Still(frame150)
+        views = ViewPublisher(drive, still, publisher.publish, lambda: publisher.has_subscribers)
+        views.start()
+        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                          str(tmp_path / "store"))
+        try:
+            return await run_node(cfg, session, ground_of(MAN), 12.0,
+                                  until=lambda: any(r.success for r in reports))
+        finally:
+            still.stop.set()
+            views.stop()
+            publisher.close()
+            await server.close()
+
+    stats = asyncio.run(main())
+    time.sleep(0.3)
+    sub.undeclare()
+    confirmed = [r for r in reports if r.success]
+    assert confirmed, (reports, stats["vision"])
+    report = confirmed[0]
+    assert report.target_id == 0x100005 and report.image.startswith("0/1048581-") and report.score > 0
+    assert report.jpeg is None  # announce_image is off by default
+    files = sorted((tmp_path / "store" / "0").iterdir())
+    assert [f.suffix for f in files] == [".jpg", ".json"]
+    meta = json.loads(files[1].read_text())
+    assert meta["target_id"] == 0x100005 and meta["camera_id"] == 0 and meta["quality"] > 0.75
+    assert meta["source"] == "bus" and meta["distance_m"] < 1.0 and meta["pose"]["zoom"] > 150
+    close_up = cv2.imread(str(files[0]))
+    assert close_up.shape[0] > 2 * close_up.shape[1] * 0.8  # a standing person's crop: taller than wide
+    vision = stats["vision"]
+    assert vision["confirmed"] >= 1 and vision["stored"] >= 1 and vision["detect_ms_mean"] > 0
+
+
+def test_empty_ground_is_not_confirmed_and_the_target_released(network, frame150, tmp_path):
+    endpoint, session = network
+    reports, sub = reports_of(session, 0)
+    released = []
+    tims = session.declare_subscriber("acn/acn/tim/**", lambda s: released.append(TIM.decode(s.payload.to_bytes())))
+
+    async def main():
+        drive = EptzDrive(overview())
+        server = ActuatorServer(drive, str(tmp_path / "eptz.sock"))
+        await server.start()
+        publisher = FramePublisher(session, "acn", 0)
+        still = Still(frame150)
+        views = ViewPublisher(drive, still, publisher.publish, lambda: publisher.has_subscribers)
+        views.start()
+        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                          str(tmp_path / "store"))
+        try:
+            return await run_node(cfg, session, ground_of(GRASS), 8.0, until=lambda: bool(reports))
+        finally:
+            still.stop.set()
+            views.stop()
+            publisher.close()
+            await server.close()
+
+    stats = asyncio.run(main())
+    time.sleep(0.3)
+    sub.undeclare()
+    tims.undeclare()
+    assert reports and not any(r.success for r in reports)
+    assert any(t.target_id == 0x100005 and not t.scheduled and not t.observed for t in released)
+    assert not (tmp_path / "store" / "0").exists() or not any((tmp_path / "store" / "0").iterdir())
+    assert stats["vision"].get("no_detection", 0) + stats["vision"].get("too_far", 0) >= 1
+
+
+# --- an Axis camera's snapshots ------------------------------------------------------------------
+
+
+def _fake_axis():
+    path = pathlib.Path(__file__).parent / "layer0_sensing" / "fake_axis.py"
+    spec = importlib.util.spec_from_file_location("fake_axis", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture
+def axis_camera():
+    """``axis_camera(**options)`` starts the fake Axis camera of layer0_sensing/fake_axis.py."""
+    started = []
+
+    def start(*args, **kwargs):
+        started.append(_fake_axis().FakeAxisCamera(*args, **kwargs).start())
+        return started[-1]
+
+    yield start
+    for camera in started:
+        camera.stop()
+
+
+def axis_view(fake_head, frame, mount, hfov, size=(768, 576)):
+    """What the fake Axis camera sees: the overview frame through its head's pan, tilt and zoom
+    (magnification 1 + 9·(zoom − 1)/9998), from the overview's centre."""
+
+    def snapshot():
+        pan, tilt, zoom = fake_head.position()
+        m = 1.0 + 9.0 * (zoom - 1) / 9998.0
+        w, h = size
+        camera = PinholeCamera.from_fov(w, h, hfov, (mount.x, mount.y, mount.z), mount.to_heading(pan),
+                                        tilt).zoomed(m)
+        return cv2.warpPerspective(frame, view_warp(overview(), camera), size)
+
+    return snapshot
+
+
+def axis_config(endpoint, tmp_path, url, actuator):
+    password = tmp_path / "password"
+    password.write_text("s3cret\n")
+    cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", actuator, str(tmp_path / "store"))
+    vision = cfg.vision.model_copy(update={"snapshot_url": url, "user": "root", "password_file": str(password),
+                                           "zoom_table": [(1.0, 1.0), (9999.0, 10.0)], "source": "auto"})
+    return cfg.model_copy(update={"actuator": ActuatorSection(driver="axis", address=actuator), "vision": vision})
+
+
+def test_an_axis_snapshot_of_the_man_is_confirmed(network, frame150, tmp_path, axis_camera):
+    endpoint, session = network
+    o = overview()
+    mount = MountCalibration(*o.position, pan_zero_heading_deg=o.heading_deg, pan_sign=-1)
+    camera = axis_camera("root", "s3cret", limits={"MinPan": -170.0, "MaxPan": 170.0, "MinTilt": -90.0,
+                                                   "MaxTilt": 10.0, "MinZoom": 1, "MaxZoom": 9999})
+    camera.snapshot = axis_view(camera.head, frame150, mount, o.hfov_deg)
+    reports, sub = reports_of(session, 0)
+
+    async def main():
+        drive = AxisDrive(VapixClient(camera.url, "root", "s3cret"), mount, poll_interval=0.05)
+        await drive.open()
+        server = ActuatorServer(drive, str(tmp_path / "axis.sock"))
+        await server.start()
+        cfg = axis_config(endpoint, tmp_path, camera.url, str(tmp_path / "axis.sock"))
+        try:
+            return await run_node(cfg, session, ground_of(MAN), 14.0,
+                                  until=lambda: any(r.success for r in reports))
+        finally:
+            await server.close()
+
+    stats = asyncio.run(main())
+    time.sleep(0.3)
+    sub.undeclare()
+    assert any(r.success for r in reports), stats["vision"]
+    assert any(r["path"] == "/axis-cgi/jpg/image.cgi" and r["ok"] for r in camera.requests)
+    meta = json.loads(next((tmp_path / "store" / "0").glob("*.json")).read_text())
+    assert meta["source"] == "snapshot"
+
+
+def test_a_camera_whose_snapshots_fail_releases_its_targets_and_goes_on(network, tmp_path, axis_camera, caplog):
+    endpoint, session = network
+    o = overview()
+    mount = MountCalibration(*o.position, pan_zero_heading_deg=o.heading_deg, pan_sign=-1)
+    camera = axis_camera("root", "s3cret", snapshot_fail=503)
+    reports, sub = reports_of(session, 0)
+
+    async def main():
+        drive = AxisDrive(VapixClient(camera.url, "root", "s3cret"), mount, poll_interval=0.05)
+        await drive.open()
+        server = ActuatorServer(drive, str(tmp_path / "axis.sock"))
+        await server.start()
+        cfg = axis_config(endpoint, tmp_path, camera.url, str(tmp_path / "axis.sock"))
+        try:
+            return await run_node(cfg, session, ground_of(MAN), 12.0,
+                                  until=lambda: len(reports) >= 2)
+        finally:
+            await server.close()
+
+    with caplog.at_level("WARNING", logger="acn.vision"):
+        stats = asyncio.run(main())
+    time.sleep(0.3)
+    sub.undeclare()
+    assert len(reports) >= 2 and not any(r.success for r in reports)  # it tried again: the node went on
+    assert stats["vision"]["snapshot_failures"] >= 2
+    warnings = [r.getMessage() for r in caplog.records if "503" in r.getMessage()]
+    assert len(warnings) == 1  # logged once, then counted
+
+
+@pytest.mark.parametrize("change, says", [
+    ({"vision": {"detector_model": "/no/such/model.yml"}}, "HOG model file '/no/such/model.yml' does not exist"),
+    ({"captures": {"dir": "/proc/no-store"}}, "[captures] capture store /proc/no-store/0: cannot write there"),
+])
+def test_a_missing_model_or_an_unwritable_store_stops_the_node_at_once_in_one_line(tmp_path, change, says):
+    cfg = node_config(0, ZenohSection(connect=["tcp/127.0.0.1:9"]), "acn", str(tmp_path / "none.sock"), None)
+    data = cfg.model_dump(mode="json")
+    for section, values in change.items():
+        data[section].update(values)
+    path = tmp_path / "cam0.toml"
+    path.write_text(to_toml(data))
+    started = time.monotonic()
+    result = subprocess.run([sys.executable, "-m", "acn_mw.commands.node", "--id", "0", "--config", str(path)],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1 and "Traceback" not in result.stdout + result.stderr
+    errors = [line for line in result.stdout.splitlines() if " ERROR " in line]
+    assert len(errors) == 1 and says in errors[0], result.stdout
+    assert time.monotonic() - started < 30  # before waiting for the drive
