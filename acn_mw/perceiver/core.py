@@ -19,6 +19,14 @@ the ids of different perceivers never collide. The first track number is derived
 clock when the perceiver starts (tenths of a second since midnight, mod 2²⁰), so a
 restarted perceiver does not hand out again the ids the cameras still remember.
 
+**Re-association** (beyond the thesis): every new id of a person already requested is a
+target the cameras capture again. A track ends when its person is not detected for
+``max_coast_s`` (hidden behind a sign, stopped long enough to fade into the background, lost
+in a group's blob) and a new track starts when he is seen again. So when a track first
+becomes salient, the requested tracks lost in the last ``[tracker] reassociate_s`` are
+predicted to that instant (their filters' constant velocity); the nearest within
+``reassociate_m`` hands its target id over, and the new track is requested as the old target.
+
 Sans-IO: frames' times and detections in, TIMs out; the process around it is
 :mod:`acn_mw.perceiver.process`.
 """
@@ -36,6 +44,8 @@ from acn_mw.layer2_positioning.homography import GroundHomography
 from acn_mw.layer2_positioning.tracker import MultiTargetTracker, Track, TrackerSettings
 
 TRACK_MASK = (1 << TRACK_ID_BITS) - 1
+OVERLAP_S = 0.5
+"""A lost track seen longer than this after a new one was born is another person's."""
 
 
 def first_track_number(now: float) -> int:
@@ -74,9 +84,15 @@ class PerceiverCore:
         self.periods = 0
         self.published = 0
         self.salient_ids: set[int] = set()
+        self.reassociated = 0
+        self._number: dict[int, int] = {}  # track id → the track number its target id carries
+        self._decided: set[int] = set()  # live tracks already checked for a lost one to take over
+        self._retired: set[int] = set()  # coasting tracks whose id a new track took over
+        self._live: dict[int, Track] = {}
+        self._lost: list[tuple[Track, int]] = []  # requested tracks that ended, with their number
 
     def target_id(self, track: Track) -> int:
-        return (self.cfg.id << TRACK_ID_BITS) | (track.id & TRACK_MASK)
+        return (self.cfg.id << TRACK_ID_BITS) | (self._number.get(track.id, track.id) & TRACK_MASK)
 
     def on_frame(self, t: float, detections: list[Detection]) -> None:
         """The detections of the frame exposed at local time ``t`` (s)."""
@@ -87,6 +103,45 @@ class PerceiverCore:
             self.next_due = t + self.period
         positions, covariances, kept = self._ground(detections)
         self.tracker.step(t, positions, covariances, kept)
+        alive = {track.id: track for track in self.tracker.tracks}
+        for tid, track in self._live.items():
+            if tid not in alive:
+                if self.target_id(track) in self.salient_ids and tid not in self._retired:
+                    self._lost.append((track, self._number.get(tid, tid)))
+                self._number.pop(tid, None)
+                self._decided.discard(tid)
+                self._retired.discard(tid)
+        self._live = alive
+        keep_s = self.cfg.tracker.reassociate_s
+        self._lost = [(track, n) for track, n in self._lost if t - track.last_seen <= keep_s]
+
+    def _reassociate(self, t: float, track: Track) -> None:
+        """A track salient for the first time takes over the id of a requested track lost near
+        it: one that ended, or one still coasting, undetected since before the new one was born."""
+        if track.id in self._decided:
+            return
+        self._decided.add(track.id)
+        coasting = [(other, self._number.get(other.id, other.id)) for other in self.tracker.tracks
+                    if other is not track and other.id not in self._retired
+                    and self.target_id(other) in self.salient_ids]
+        x, _ = track.filter.predict(t)
+        best = None
+        for k, (lost, number) in enumerate(self._lost + coasting):
+            if lost.last_seen > track.born + OVERLAP_S:
+                continue  # still seen after the new one was born: another person
+            (lx, ly), _ = lost.filter.position_at(t)
+            d = math.hypot(x[0] - lx, x[1] - ly)
+            if d <= self.cfg.tracker.reassociate_m and (best is None or d < best[0]):
+                best = (d, k, number, lost)
+        if best is None:
+            return
+        _, k, number, lost = best
+        self._number[track.id] = number
+        if k < len(self._lost):
+            del self._lost[k]
+        else:
+            self._retired.add(lost.id)  # should it be seen again, it no longer speaks for the target
+        self.reassociated += 1
 
     def _ground(self, detections: list[Detection]) -> tuple[np.ndarray, np.ndarray, list[Detection]]:
         if not detections:
@@ -111,6 +166,8 @@ class PerceiverCore:
         for track in self.tracker.tracks:
             if not track.confirmed or t - track.born < s.min_age_s or t - track.last_seen > s.max_coast_s:
                 continue
+            if track.id in self._retired:
+                continue
             x, p = track.filter.predict(t)
             if math.hypot(x[2], x[3]) < s.min_speed_m_s:
                 continue
@@ -130,6 +187,8 @@ class PerceiverCore:
         self.next_due += self.period * max(1, math.floor((t - self.next_due) / self.period) + 1)
         out = []
         for track in self.salient(t):
+            if self.cfg.tracker.reassociate_s > 0:
+                self._reassociate(t, track)
             x, _ = track.filter.predict(t)
             target = self.target_id(track)
             out.append(TIM(target, NO_CAMERA, to_mm(x[0], "x"), to_mm(x[1], "y"), to_mm(x[2], "vx"),
