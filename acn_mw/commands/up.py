@@ -49,6 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="nodes record camera-to-camera delivery latency in their stats (benchmarks/bench_live.py)")
     parser.add_argument("--map", action="store_true",
                         help="also start acn map beside the network and print its URL (http://127.0.0.1:PORT/)")
+    parser.add_argument("--scene", metavar="NAME", help="instead of the simulated world, real footage: 'vtest' runs "
+                        "a perceiver and e-PTZ cameras over vtest.avi (of the scenario flags only --duration applies)")
+    parser.add_argument("--captures", metavar="DIR", help="--scene: the capture store (default: in the work directory)")
 
 
 def _die_with_parent() -> None:
@@ -124,6 +127,10 @@ def _faults(workdir: Path, cameras: int) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.scene is not None:  # real footage: acn_mw.commands.scene
+        from acn_mw.commands.scene import run_scene
+
+        return run_scene(args)
     if not re.match(NAME_PATTERN, args.network):
         print(f"acn up: --network {args.network!r}: use letters, digits, '_' or '-'", file=sys.stderr)
         return 2
