@@ -77,7 +77,7 @@ LEAD_S = 12.0
 """Frame 0 is exposed this long after the launch, so that the processes are up by then (a
 process that comes up later joins the video where it is, as a live camera would: the report's
 ``processes_up_after_s`` says when the last one was there)."""
-SALIENT_REGION = [(-20.0, 5.0), (20.0, 5.0), (20.0, 36.0), (-20.0, 36.0)]
+SALIENT_REGION = [(-20.0, 5.0), (20.0, 5.0), (20.0, 30.0), (-20.0, 30.0)]
 """The walkways (ground m): not the building's doors and the parked cars at the top edge."""
 
 

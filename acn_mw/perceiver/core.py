@@ -26,6 +26,8 @@ in a group's blob) and a new track starts when he is seen again. So when a track
 becomes salient, the requested tracks lost in the last ``[tracker] reassociate_s`` are
 predicted to that instant (their filters' constant velocity); the nearest within
 ``reassociate_m`` hands its target id over, and the new track is requested as the old target.
+"Lost" means not detected since before the new track was born (within ``OVERLAP_S``), so the
+lost track may still be coasting; it then no longer speaks for the target.
 
 Sans-IO: frames' times and detections in, TIMs out; the process around it is
 :mod:`acn_mw.perceiver.process`.
@@ -112,7 +114,8 @@ class PerceiverCore:
                 self._decided.discard(tid)
                 self._retired.discard(tid)
         self._live = alive
-        keep_s = self.cfg.tracker.reassociate_s
+        # kept until a track born within reassociate_s of the loss has had time to become salient
+        keep_s = self.cfg.tracker.reassociate_s + self.cfg.salience.min_age_s + self.period
         self._lost = [(track, n) for track, n in self._lost if t - track.last_seen <= keep_s]
 
     def _reassociate(self, t: float, track: Track) -> None:
@@ -129,6 +132,8 @@ class PerceiverCore:
         for k, (lost, number) in enumerate(self._lost + coasting):
             if lost.last_seen > track.born + OVERLAP_S:
                 continue  # still seen after the new one was born: another person
+            if track.born - lost.last_seen > self.cfg.tracker.reassociate_s:
+                continue
             (lx, ly), _ = lost.filter.position_at(t)
             d = math.hypot(x[0] - lx, x[1] - ly)
             if d <= self.cfg.tracker.reassociate_m and (best is None or d < best[0]):

@@ -116,3 +116,39 @@ def test_config_refuses_what_cannot_work():
         config(id=4096)
     with pytest.raises(ValueError, match="not a URL"):
         config(source={"kind": "url", "uri": "camera.local"})
+
+
+class Hidden(Walker):
+    """A walker not detected while behind an occluder, ``hidden`` = (from, to) s."""
+
+    def __init__(self, start, velocity, hidden):
+        super().__init__(start, velocity)
+        self.hidden = hidden
+
+    def present(self, t):
+        return not self.hidden[0] <= t < self.hidden[1]
+
+
+def ids_of(sent):
+    return {tim.target_id for _, _, tims in sent for tim in tims}
+
+
+@pytest.mark.parametrize("hidden_s, same_id", [(2.5, True), (4.0, False)])
+def test_a_person_lost_behind_an_occluder_keeps_his_target_id_when_found_soon_after(hidden_s, same_id):
+    """The tracker ends a track after max_coast_s (1.5 s) without a detection; the new track of the
+    same walker takes over the lost one's id if it was born ≤ reassociate_s (3 s) after the loss."""
+    walker = Hidden((-4.0, 5.0), (1.2, 0.0), (2.0, 2.0 + hidden_s))
+    core = PerceiverCore(config(), GroundHomography(CAMERA.homography))
+    sent = run(core, [walker], 9.0)
+    assert core.tracker.started >= 2  # the tracker itself lost him
+    assert (len(ids_of(sent)) == 1) == same_id
+    assert core.reassociated == int(same_id)
+    off = PerceiverCore(config(tracker={"reassociate_s": 0}), GroundHomography(CAMERA.homography))
+    assert len(ids_of(run(off, [walker], 9.0))) == 2
+
+
+def test_someone_else_appearing_elsewhere_gets_an_id_of_his_own():
+    lost = Hidden((-4.0, 5.0), (1.2, 0.0), (2.0, 20.0))  # leaves for good at 2 s
+    other = Walker((4.0, 9.0), (-1.0, 0.0), t_in=2.5)     # 4 m away from where the first would be
+    core = PerceiverCore(config(), GroundHomography(CAMERA.homography))
+    assert len(ids_of(run(core, [lost, other], 7.0))) == 2 and core.reassociated == 0
