@@ -29,11 +29,12 @@ import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import cv2
-import numpy as np
+from typing import TYPE_CHECKING
 
 from acn_mw.layer1_comm.wire import MS_PER_DAY
+
+if TYPE_CHECKING:
+    import numpy as np
 
 NAME = re.compile(r"^(?P<target>\d{1,10})-(?P<ms>\d{1,8})\.jpg$")
 CAMERA = re.compile(r"^\d{1,10}$")
@@ -57,6 +58,8 @@ def capture_name(target_id: int, time_ms: int) -> str:
 
 
 def encode_jpeg(image: np.ndarray, quality: int = 90) -> bytes:
+    import cv2  # here, so that the store's readers (the map) need no OpenCV
+
     ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
     if not ok:
         raise ValueError(f"image of shape {image.shape} cannot be encoded as JPEG")
@@ -160,11 +163,11 @@ class StoredCapture:
 
     @property
     def quality(self) -> float | None:
-        return _number(self.sidecar.get("quality"))
+        return finite_number(self.sidecar.get("quality"))
 
     @property
     def score(self) -> float | None:
-        return _number(self.sidecar.get("score"))
+        return finite_number(self.sidecar.get("score"))
 
     def to_json(self) -> dict:
         return {"camera_id": self.camera_id, "target_id": self.target_id, "time_ms": self.time_ms,
@@ -172,10 +175,28 @@ class StoredCapture:
                 "sidecar": self.sidecar}
 
 
-def _number(value: object) -> float | None:
+def finite_number(value: object) -> float | None:
     if type(value) in (int, float) and math.isfinite(value):
         return float(value)
     return None
+
+
+def read_sidecar(image: Path, camera_id: int, target_id: int) -> tuple[dict, str | None]:
+    """The JSON sidecar beside a close-up, and what is wrong with it (None: nothing)."""
+    try:
+        data = json.loads(image.with_suffix(".json").read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return {}, "no sidecar"
+    except (OSError, ValueError) as exc:
+        return {}, f"unreadable sidecar ({exc})"
+    if not isinstance(data, dict):
+        return {}, "sidecar is not a JSON object"
+    missing = [k for k in SIDECAR_KEYS if k not in data]
+    if missing:
+        return data, f"sidecar lacks {', '.join(missing)}"
+    if (data["target_id"], data["camera_id"]) != (target_id, camera_id):
+        return data, "sidecar names another target or camera than the file"
+    return data, None
 
 
 def list_captures(root: str | Path) -> list[StoredCapture]:
@@ -191,22 +212,7 @@ def list_captures(root: str | Path) -> list[StoredCapture]:
             if match is None:
                 continue
             entry = StoredCapture(int(folder.name), int(match["target"]), int(match["ms"]), image)
-            try:
-                data = json.loads(image.with_suffix(".json").read_text(encoding="utf-8"))
-            except FileNotFoundError:
-                entry.problem = "no sidecar"
-            except (OSError, ValueError) as exc:
-                entry.problem = f"unreadable sidecar ({exc})"
-            else:
-                if not isinstance(data, dict):
-                    entry.problem = "sidecar is not a JSON object"
-                else:
-                    entry.sidecar = data
-                    missing = [k for k in SIDECAR_KEYS if k not in data]
-                    if missing:
-                        entry.problem = f"sidecar lacks {', '.join(missing)}"
-                    elif (data["target_id"], data["camera_id"]) != (entry.target_id, entry.camera_id):
-                        entry.problem = "sidecar names another target or camera than the file"
+            entry.sidecar, entry.problem = read_sidecar(image, entry.camera_id, entry.target_id)
             out.append(entry)
     out.sort(key=lambda c: (c.time_ms, c.camera_id, c.target_id))
     return out
@@ -222,6 +228,9 @@ def contact_sheet(captures: list[StoredCapture], *, cell: int = 180, columns: in
     """One BGR picture of every close-up, each fitted into a ``cell`` × ``cell`` square above
     its label (camera, target, time, expected quality, detector score); an image that cannot
     be read is a grey square saying so."""
+    import cv2
+    import numpy as np
+
     n = len(captures)
     columns = columns or max(1, min(8, math.ceil(math.sqrt(n * 1.6)) if n else 1))
     rows = max(1, math.ceil(n / columns))

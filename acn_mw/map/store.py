@@ -11,16 +11,12 @@ opened, so a request cannot reach outside the store.
 
 from __future__ import annotations
 
-import json
-import math
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from acn_mw.capture_store import CAMERA, NAME, finite_number, read_sidecar
 from acn_mw.layer1_comm.wire import MS_PER_DAY
 
-NAME = re.compile(r"^(?P<target>\d{1,10})-(?P<ms>\d{1,8})\.jpg$")
-CAMERA = re.compile(r"^\d{1,10}$")
 MAX_IMAGE_BYTES = 16 << 20
 
 
@@ -52,8 +48,9 @@ class CaptureStore:
                 best = (gap, name)
         if best is None:
             return None
-        quality, score = _sidecar(folder / best[1].replace(".jpg", ".json"))
-        return StoredCapture(f"/captures/{camera}/{best[1]}", quality, score)
+        sidecar, _ = read_sidecar(folder / best[1], camera, target)
+        return StoredCapture(f"/captures/{camera}/{best[1]}", _rounded(sidecar.get("quality")),
+                             _rounded(sidecar.get("score")))
 
     def read(self, camera: str, name: str) -> bytes | None:
         """The JPEG ``<camera>/<name>``; None when the name is not a capture's or it cannot be read."""
@@ -68,18 +65,6 @@ class CaptureStore:
             return None
 
 
-def _sidecar(path: Path) -> tuple[float | None, float | None]:
-    """``quality`` and ``score`` of a sidecar; None for what is missing or not a number."""
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None, None
-    if not isinstance(data, dict):
-        return None, None
-    return _number(data.get("quality")), _number(data.get("score"))
-
-
-def _number(value: object) -> float | None:
-    if type(value) in (int, float) and math.isfinite(value):
-        return round(float(value), 3)
-    return None
+def _rounded(value: object) -> float | None:
+    number = finite_number(value)
+    return None if number is None else round(number, 3)
