@@ -23,13 +23,16 @@ RANKS = {
     "acn_mw.layer2_positioning": 3,
     "acn_mw.layer3_coordination": 4,
     "acn_mw.cross_layer": 5,
+    "acn_mw.capture_store": 5,
     "acn_mw.camera": 6,
+    "acn_mw.vision": 6,
     "acn_mw.node": 7,
     "acn_mw.sim": 7,
     "acn_mw.perceiver": 7,
     "acn_mw.map": 7,
     "acn_mw.commands": 7,
     "acn_mw.progress": 7,
+    "acn_mw.service": 7,
     "acn_mw.__main__": 7,
 }
 DRIVERS = ("acn_mw.node", "acn_mw.sim", "acn_mw.perceiver", "acn_mw.map")

@@ -75,6 +75,8 @@ class DRofACN:
         self._actions: list[Action] = []
         self.expire_every_s = cfg.timers.target_timeout_s / 2
         self._expire_due = 0.0
+        self.scheduler_runs = 0
+        """Runs of the scheduling process (Alg. 3), for the node's metrics."""
 
     # --- driver interface -----------------------------------------------------------
 
@@ -99,6 +101,7 @@ class DRofACN:
             self._finish_observation(now)
         if self._tick_at is not None and now >= self._tick_at:
             self._scheduling_process(now)
+            self.scheduler_runs += 1
             self._tick_at = now + self.scheduler_s  # Alg. 3 l. 27
 
     def handle_tim(self, now: float, tim: TIM, from_perceiver: bool) -> TargetRecord | None:
@@ -133,7 +136,11 @@ class DRofACN:
         self.state = next_state(self.state, Event.ARRIVED)
         self._observation_ends = now + self.observation_s
         self._capture_ok = None
-        self._actions.append(Capture(self.current, self.q_cur))
+        rec = self.cache.get(self.current)
+        if rec is None:
+            self._actions.append(Capture(self.current, self.q_cur))
+        else:
+            self._actions.append(Capture(self.current, self.q_cur, rec.x, rec.y, rec.vx, rec.vy, rec.t))
 
     def handle_capture_result(self, now: float, target_id: int, success: bool) -> None:
         """What image processing will find: the plant's ground-truth judgement."""
