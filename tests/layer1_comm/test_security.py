@@ -241,6 +241,8 @@ def test_acl_patterns_include_the_keys_the_code_uses():
     assert allowed("perceiver-0", "put", "ingress", keys.perceiver_key(NET, 0))
     assert not allowed("cam-3", "put", "ingress", keys.perceiver_key(NET, 0))
     assert allowed("world", "put", "ingress", keys.perceiver_key(NET, 0))
+    assert allowed("world", "declare_subscriber", "ingress", f"acn/{NET}/tim/*/*")  # the perceivers' relay
+    assert not allowed("world", "put", "ingress", keys.camera_key(NET, "tim", CELL, 3))
     for sub in keys.camera_subscriptions(NET, "tim", CELL):
         assert allowed("cam-3", "declare_subscriber", "ingress", sub)
     assert not allowed("cam-3", "declare_subscriber", "ingress", f"acn/{NET}/**")

@@ -74,6 +74,10 @@ WORLD: tuple[Grant, ...] = (
     ("capture-asked", "egress", ("query",), ("capture/*",)),
     ("capture-sub", "ingress", ("declare_subscriber",), ("capture/*",)),
     ("capture-hear", "egress", ("put",), ("capture/*",)),
+    # The perceivers it plays relay the cameras' observed state (drofacn.observed_by_perceivers):
+    # it hears their TIMs and heartbeats (where their centers are now).
+    ("relay-sub", "ingress", ("declare_subscriber",), ("tim/*/*", "hb/*/*")),
+    ("relay-hear", "egress", ("put",), ("tim/*/*", "hb/*/*")),
 ) + _LIVELINESS_WATCH + _LISTENERS
 READER: tuple[Grant, ...] = (
     ("sub", "ingress", ("declare_subscriber",), ("**",)),
