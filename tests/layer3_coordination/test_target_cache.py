@@ -121,3 +121,27 @@ def test_fitted_velocity_of_an_exact_line_is_the_two_point_one():
     for k in range(6):
         rec = cache.on_request(float(k), request(5, 2.0 + 1.2 * k, -0.9 * k, float(k)))
     assert (rec.vx, rec.vy) == pytest.approx((1.2, -0.9)) and (rec.x, rec.y) == pytest.approx((8.0, -4.5))
+
+
+def test_the_kalman_cache_averages_out_localization_error_and_knows_its_uncertainty():
+    """``kalman`` (beyond Alg. 3 l. 12): every request fused by the constant-velocity filter. The
+    same noisy walk as above: the velocity error shrinks well below the two-request rule's, and
+    the covariance it reports shrinks with it and covers the actual error."""
+    rng = np.random.default_rng(4)
+    two = TargetCache(timeout_s=5.0)
+    kalman = TargetCache(timeout_s=5.0, kalman=True, process_noise=0.001, measurement_std=0.1)
+    errors, sigmas, two_errors = [], [], []
+    for k in range(40):
+        r, a = 0.2 * math.sqrt(rng.random()), rng.uniform(0, 2 * math.pi)
+        x, y = 1.5 * k + r * math.cos(a), 10.0 + r * math.sin(a)
+        rec = kalman.on_request(float(k), request(3, x, y, float(k)))
+        old = two.on_request(float(k), request(3, x, y, float(k)))
+        if k >= 10:
+            errors.append(math.hypot(rec.vx - 1.5, rec.vy))
+            two_errors.append(math.hypot(old.vx - 1.5, old.vy))
+            sigmas.append(math.sqrt(rec.p11))
+    rms = float(np.sqrt(np.mean(np.square(errors))))
+    assert float(np.sqrt(np.mean(np.square(two_errors)))) > 3 * rms and rms < 0.05
+    assert sigmas[-1] < sigmas[0] and rms < 3 * sigmas[-1] * math.sqrt(2)
+    p00, p01, p11 = kalman.covariances([rec], 41.0)
+    assert p00[0] > rec.p00 and p11[0] >= rec.p11  # carried forward, the uncertainty grows
