@@ -149,11 +149,11 @@ class DrofacnSettings:
 
 class DrofacnSection(Strict):
     """Options of DRofACN beyond the thesis's Alg. 2–6. ``profile`` sets every key left out
-    (None): ``thesis`` reproduces the thesis, ``robust`` is built for noisy perceivers, real
-    drives and ENRA."""
+    (None): ``thesis`` (the default) reproduces the thesis, ``robust`` is built for noisy
+    perceivers, real drives and ENRA (and costs over three times the CPU on the headline)."""
 
     profile: Literal["thesis", "robust"] = Field(
-        "robust", description="thesis: Alg. 2-6 as written; robust: Kalman tracking, planning for its "
+        "thesis", description="thesis: Alg. 2-6 as written; robust: Kalman tracking, planning for its "
                               "uncertainty, throughput scheduling, ENRA centers kept apart")
     prediction: Literal["two_requests", "kalman"] | None = Field(
         None, description="two_requests: velocity from the last two requests (Alg. 3 l. 12, or the fit of "

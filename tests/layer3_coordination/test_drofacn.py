@@ -245,7 +245,7 @@ def test_without_the_relay_a_perceivers_observed_flag_is_ignored():
 def test_the_robust_profile_tracks_the_target_and_takes_a_likely_pose():
     """Kalman tracking, throughput value: the camera schedules from the filter's estimate, its
     pose is likely to succeed, and a faster capture than the thesis's highest-Q one."""
-    robust = DRofACN(config(0))
+    robust = DRofACN(config(0, drofacn={"profile": "robust"}))
     assert (robust.settings.prediction, robust.settings.value, robust.replan) == ("kalman", "throughput", True)
     thesis = DRofACN(config(0, drofacn=THESIS))
     for core in (robust, thesis):
