@@ -29,14 +29,11 @@ import logging
 import queue
 import threading
 import time
-
-import cv2
+from typing import TYPE_CHECKING
 
 from acn_mw.camera import CameraCore, CenterMoved, NeighbourFound, NeighbourLost
 from acn_mw.config.node import NodeConfig
 from acn_mw.layer0_sensing.clock import LocalClock
-from acn_mw.layer0_sensing.frames import FrameSource, open_source
-from acn_mw.layer0_sensing.live import HostClock, LivePlayback, start_instant
 from acn_mw.layer1_comm import keys
 from acn_mw.layer1_comm.channels import Transmit
 from acn_mw.layer1_comm.messages import CaptureJudgement
@@ -51,6 +48,9 @@ from acn_mw.layer3_coordination.actions import (
     Stop,
 )
 from acn_mw.logs import camera_log
+
+if TYPE_CHECKING:  # OpenCV, the frame sources and the sync stack load only for a camera with frames
+    from acn_mw.layer0_sensing.frames import FrameSource
 
 log = logging.getLogger("acn.node")
 
@@ -103,6 +103,8 @@ class Node:
         from acn_mw.layer1_comm.zenoh_io.session import open_session
 
         if self.core.clock_task is not None:
+            import cv2
+
             # One OpenCV worker: the saliency of a CIF frame takes ~7 ms on one core, and
             # OpenCV's pool of spinning workers would compete with the other nodes of the host.
             cv2.setNumThreads(1)
@@ -136,6 +138,9 @@ class Node:
             self._frame_thread.start()
 
     def _open_source(self) -> FrameSource:
+        from acn_mw.layer0_sensing.frames import open_source
+        from acn_mw.layer0_sensing.live import HostClock, LivePlayback, start_instant
+
         f = self.cfg.frames
         if f.source != "file":
             source = open_source(f.source, f.uri, _Monotonic(), f.fps, reconnect_max_s=f.reconnect_max_s,

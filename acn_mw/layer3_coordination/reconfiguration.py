@@ -27,7 +27,6 @@ from acn_mw.layer1_comm.neighborhood import NeighborhoodCache
 from acn_mw.layer1_comm.sync_messages import SyncReply, SyncRequest
 from acn_mw.layer1_comm.wire import TIM
 from acn_mw.layer3_coordination.actions import Action
-from acn_mw.layer3_coordination.clock_task import ClockTask
 from acn_mw.layer3_coordination.drofacn import DRofACN
 from acn_mw.layer3_coordination.enra import Enra
 from acn_mw.layer3_coordination.states import State
@@ -39,8 +38,12 @@ class ReconfigurationManager:
         self.neighbours = neighbours
         self.drofacn = DRofACN(cfg)
         self.enra = Enra(cfg) if cfg.enra.enabled else None
-        self.clock_task = ClockTask(cfg.id, cfg.acfsync, log.child("acn.acfsync")) \
-            if cfg.acfsync.enabled and cfg.frames.source != "none" else None
+        self.clock_task = None
+        if cfg.acfsync.enabled and cfg.frames.source != "none":
+            # The sync stack (OpenCV among it) loads only for a camera with frames.
+            from acn_mw.layer3_coordination.clock_task import ClockTask
+
+            self.clock_task = ClockTask(cfg.id, cfg.acfsync, log.child("acn.acfsync"))
         self._timed = [c for c in (self.drofacn, self.enra, self.clock_task) if c is not None]
 
     @property
