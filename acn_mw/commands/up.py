@@ -30,6 +30,7 @@ from acn_mw.config.grid import write_grid
 from acn_mw.config.node import NAME_PATTERN, ZenohSection
 from acn_mw.config.scenario import LOCAL_DEFAULTS, ScenarioConfig
 from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, wait_for_tcp
+from acn_mw.commands import up_mesh
 from acn_mw.commands.sim import summary
 
 
@@ -49,6 +50,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="nodes record camera-to-camera delivery latency in their stats (benchmarks/bench_live.py)")
     parser.add_argument("--map", action="store_true",
                         help="also start acn map beside the network and print its URL (http://127.0.0.1:PORT/)")
+    parser.add_argument("--routers", type=int, default=1, metavar="K",
+                        help="a mesh of K linked routers, one per site; cameras split by position (default 1)")
 
 
 def _die_with_parent() -> None:
@@ -127,6 +130,9 @@ def run(args: argparse.Namespace) -> int:
     if not re.match(NAME_PATTERN, args.network):
         print(f"acn up: --network {args.network!r}: use letters, digits, '_' or '-'", file=sys.stderr)
         return 2
+    if not 1 <= args.routers <= up_mesh.MAX_ROUTERS:
+        print(f"acn up: --routers {args.routers}: give 1 … {up_mesh.MAX_ROUTERS}", file=sys.stderr)
+        return 2
     scenario = scenario_from_args(args, ScenarioConfig(**LOCAL_DEFAULTS))
     router = args.router or f"tcp/127.0.0.1:{free_tcp_port()}"
     try:
@@ -142,6 +148,8 @@ def run(args: argparse.Namespace) -> int:
     if any(len(p) > UNIX_PATH_MAX for p in sockets):
         sockets = [f"127.0.0.1:{free_tcp_port()}" for _ in range(n)]
     write_grid(scenario, workdir, network=args.network, zenoh=zenoh, actuator_addresses=sockets)
+    mesh = up_mesh.endpoints(router, args.routers)  # router 0 is `router`
+    up_mesh.write_site_configs(scenario, workdir, args.network, mesh, sockets)
     report_path = workdir / "report.json"
     python = sys.executable
     print(f"acn up: {scenario.grid}x{scenario.grid} cameras on {scenario.area_m:g} m, {scenario.rate:g} ToIs/s, "
@@ -154,6 +162,10 @@ def run(args: argparse.Namespace) -> int:
         children.append(router_proc)
         if not wait_for_tcp(router, 15.0) or not router_proc.alive():
             return _fail(children, router_proc, "the router did not come up")
+        more_routers, failed = up_mesh.start_more_routers(mesh, Child, python, workdir)
+        children.extend(more_routers)
+        if failed is not None:
+            return _fail(children, failed, "did not come up")
         maps: list[Child] = []
         if args.map:  # the live map: one more child, stopped with the others; the run goes on without it
             listen = f"127.0.0.1:{free_tcp_port()}"
@@ -174,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
         budget = scenario.duration_s + 120.0
         last_shown = -1
         while not report_path.exists():
-            for child in [router_proc, world, *nodes]:
+            for child in [router_proc, *more_routers, world, *nodes]:
                 if not child.alive():
                     return _fail(children, child, f"exited early with code {child.proc.returncode}")
             if time.monotonic() - started > budget:
@@ -187,7 +199,7 @@ def run(args: argparse.Namespace) -> int:
         codes = _stop(nodes)
         codes.update(_stop(maps))
         codes.update(_stop([world]))
-        codes.update(_stop([router_proc]))
+        codes.update(_stop([*more_routers, router_proc]))
     except KeyboardInterrupt:
         _stop(list(reversed(children)))
         print(f"acn up: interrupted; every process stopped; logs in {workdir}", file=sys.stderr)
