@@ -1,15 +1,22 @@
-"""``acn sweep NAME --out DIR``: an experiment of the thesis's chapter 6, as CSV + PNG + markdown."""
+"""``acn sweep NAME --out DIR``: an experiment of the thesis's chapter 6, as CSV + PNG + markdown.
+
+Its independent runs go to a local process pool (one worker per core), or with ``--executor dask
+--scheduler ADDRESS`` to the workers of a Dask distributed cluster (``pip install
+'acn_mw[cluster]'`` here and on every worker); the files are the same either way."""
 
 from __future__ import annotations
 
 import argparse
 import importlib
 import importlib.util
+import re
 import sys
 from pathlib import Path
 
-from acn_mw.sim.experiments.common import Experiment
+from acn_mw.sim.experiments.common import ClusterError, Experiment, on_dask_cluster
 
+
+SCHEDULER = re.compile(r"^(?:(?:tcp|tls)://)?(?:\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):\d{1,5}$")
 
 # Modules that define EXPERIMENTS: dict[str, Experiment].
 EXPERIMENT_MODULES = (
@@ -36,12 +43,37 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="directory for the CSV, PNG and markdown")
     parser.add_argument("--quick", action="store_true", help="fewer points and shorter runs (a smoke test)")
     parser.add_argument("--seed", type=int, default=1, help="base seed (default: 1)")
+    parser.add_argument("--executor", choices=("process", "dask"), default="process",
+                        help="where the runs go: a local process pool, one worker per core (default), or a Dask "
+                             "cluster (the extra acn_mw[cluster])")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="the Dask scheduler, e.g. tcp://10.0.0.5:8786 (with --executor dask)")
 
 
 def run(args: argparse.Namespace) -> int:
     experiment = experiments()[args.name]
     out = Path(args.out)
-    written = experiment.run(out, args.quick, args.seed)
+    if args.executor == "process":
+        if args.scheduler is not None:
+            print("acn sweep: --scheduler goes with --executor dask", file=sys.stderr)
+            return 2
+        written = experiment.run(out, args.quick, args.seed)
+    else:
+        if args.scheduler is None:
+            print("acn sweep: --executor dask needs --scheduler ADDRESS (e.g. tcp://HOST:8786)", file=sys.stderr)
+            return 2
+        if not SCHEDULER.match(args.scheduler):
+            print(f"acn sweep: --scheduler {args.scheduler!r} is not a Dask scheduler address like tcp://HOST:8786",
+                  file=sys.stderr)
+            return 2
+        try:
+            with on_dask_cluster(args.scheduler) as client:
+                print(f"acn sweep: {len(client.scheduler_info().get('workers', {}))} Dask workers at "
+                      f"{args.scheduler}", file=sys.stderr)
+                written = experiment.run(out, args.quick, args.seed)
+        except ClusterError as exc:
+            print(f"acn sweep: {exc}", file=sys.stderr)
+            return 1
     for path in written:
         print(path)
     if not written:

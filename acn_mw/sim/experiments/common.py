@@ -1,15 +1,21 @@
-"""What every ``acn sweep`` experiment writes: a CSV, a PNG and a markdown page.
+"""What every ``acn sweep`` experiment writes: a CSV, a PNG and a markdown page, and where its
+independent runs go.
 
 The markdown page puts our measured figure beside the thesis's (figure number and what the
-thesis reports) so a reader can compare without opening the thesis.
+thesis reports) so a reader can compare without opening the thesis. :func:`run_pool` runs a
+sweep's tasks in a local process pool, one worker per core, or — inside
+:func:`on_dask_cluster` (``acn sweep --executor dask --scheduler ADDRESS``) — on the workers of
+a Dask distributed cluster (the optional extra ``acn_mw[cluster]``); either way the results
+come back in task order, so the files are the same.
 """
 
 from __future__ import annotations
 
 import csv
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,10 +31,49 @@ class Experiment:
     run: Callable[[Path, bool, int], list[Path]]
 
 
+_dask_client = None  # the Dask client while a sweep runs inside on_dask_cluster
+
+
+class ClusterError(RuntimeError):
+    """The Dask cluster cannot be used: the extra is missing, or the scheduler does not answer."""
+
+
+@contextmanager
+def on_dask_cluster(scheduler: str, timeout_s: float = 10.0) -> Iterator[Any]:
+    """Inside this block :func:`run_pool` sends its tasks to the workers of the Dask scheduler at
+    ``scheduler`` (``tcp://HOST:8786``). The workers must have acn_mw installed, as the tasks
+    are its functions."""
+    global _dask_client
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ClusterError("the Dask executor needs the cluster extra: pip install 'acn_mw[cluster]'") from None
+    try:
+        client = Client(scheduler, timeout=timeout_s, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ClusterError(f"no Dask scheduler answers at {scheduler!r}: {exc}") from None
+    previous, _dask_client = _dask_client, client
+    try:
+        yield client
+    finally:
+        _dask_client = previous
+        client.close()
+
+
 def run_pool(work: Callable[[Any], Any], tasks: Sequence[Any], progress: Progress, done: int = 0) -> list[Any]:
-    """``work`` over ``tasks`` in worker processes (one per core), results in task order;
-    ``progress`` advances from ``done`` as tasks finish."""
+    """``work`` over ``tasks`` in worker processes (one per core, or the Dask cluster's workers
+    inside :func:`on_dask_cluster`), results in task order; ``progress`` advances from ``done``
+    as tasks finish."""
     results: list[Any] = [None] * len(tasks)
+    if _dask_client is not None:
+        from distributed import as_completed as finished_futures
+
+        futures = [_dask_client.submit(work, task, pure=False) for task in tasks]
+        index = {future.key: k for k, future in enumerate(futures)}
+        for finished, future in enumerate(finished_futures(futures, loop=_dask_client.loop), done + 1):
+            results[index[future.key]] = future.result()
+            progress.update(finished)
+        return results
     workers = max(1, min(os.cpu_count() or 1, len(tasks)))
     with ProcessPoolExecutor(max_workers=workers) as pool:
         futures = {pool.submit(work, task): k for k, task in enumerate(tasks)}
