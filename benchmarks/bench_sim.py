@@ -6,10 +6,14 @@ enter across it, so the number of targets per m² stays the headline's (32×32: 
 ~25,000 targets in the area once the first ones have crossed it) —, 800 s with a 200 s warm-up.
 Every run is its own process; it prints simulated seconds per wall second and per CPU second of
 that process (on a shared machine the CPU figure is the one to compare), its peak resident
-memory, the events processed and the targets in the area at the end; the load average before
+memory, the events processed, the CPU time per event (flat if the work grows linearly with
+the events: the events themselves grow with cameras × targets in reach, not with their
+product) and the targets in the area at the end; the load average before
 and after says what the machine was doing. ``--against DIR`` runs the same scenarios with the
 code of another checkout (``DIR/acn_mw``, e.g. ``git archive main acn_mw | tar -x -C DIR``),
-alternating with this one, and prints the ratios. ``--png FILE`` plots the table.
+alternating with this one, and prints the ratios. ``--png FILE`` plots the table. The TAR counts targets that crossed the whole area
+within the run ("none counted" when ``--duration`` is shorter than a crossing: 333 s at 20×20,
+533 s at 32×32).
 
     .venv/bin/python benchmarks/bench_sim.py --grids 10 20 32 --png sim-scaling.png
     .venv/bin/python benchmarks/bench_sim.py --grids 10 --against /tmp/old      # ratio to the old code
@@ -69,9 +73,11 @@ def measure(code_root: Path, scenario: dict) -> dict:
 
 
 def row(label: str, grid: int, r: dict) -> str:
+    tar = f"{r['tar']:.3f}" if r["targets"] else "none counted"
     return (f"| {label} | {grid}x{grid} | {r['cameras']} | {r['in_area']:,} | {r['events']:,} | {r['wall']:.0f} | "
-            f"{r['cpu']:.0f} | {r['sim_per_wall']:.2f} | {r['sim_per_cpu']:.2f} | {r['rss_mb']:.0f} | "
-            f"{r['tar']:.3f} | {r['duplicate_captures']} | {r['load_before']:.1f}–{r['load_after']:.1f} |")
+            f"{r['cpu']:.0f} | {1e6 * r['cpu'] / r['events']:.0f} | {r['sim_per_wall']:.2f} | {r['sim_per_cpu']:.2f} | "
+            f"{r['rss_mb']:.0f} | "
+            f"{tar} | {r['duplicate_captures']} | {r['load_before']:.1f}–{r['load_after']:.1f} |")
 
 
 def plot(path: Path, results: dict[str, list[dict]]) -> None:
@@ -138,9 +144,9 @@ def main() -> None:
     codes = {"this": ROOT} | ({"against": args.against.resolve()} if args.against else {})
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; {args.duration:g} s simulated "
           f"({args.warmup:g} s warm-up), seed {args.seed}")
-    print("| code | grid | cameras | targets in area | events | wall s | CPU s | sim s / wall s | sim s / CPU s | "
-          "peak RSS MB | TAR | duplicates | load |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| code | grid | cameras | targets in area | events | wall s | CPU s | CPU µs / event | sim s / wall s | "
+          "sim s / CPU s | peak RSS MB | TAR | duplicates | load |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     results: dict[str, list[dict]] = {label: [] for label in codes}
     for grid in args.grids:
         scenario = scenario_of(grid, args.duration, args.warmup, args.seed)
