@@ -8,15 +8,13 @@ per target request and receiver. ACFSync mode-2 messages go, like the daemon's s
 to ``acn/<net>/sync/<id>``, to the cameras that listen to the sender's sync key (its view
 neighbours), with the camera-to-camera loss. Drops are counted.
 
-Who is in range is found on a uniform grid of cells one transmission range wide (the centers
-of the cells around the sender's, then the exact distance test), so a message costs the same
-in a 10×10 as in a 32×32 network; the receivers, their order and the random draws are those of
-testing every camera.
+Who is in range of a sender is found once, by testing every camera, and kept until ENRA moves a
+center that matters to it (issue 17: a heartbeat then costs the same in a 10×10 as in a 32×32
+network); the receivers, their order and the random draws are those of testing every camera
+per message.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -35,35 +33,31 @@ class VirtualNetwork:
         self.sent = self.delivered = self.dropped_c2c = 0
         self.requests_delivered = self.dropped_perceiver = 0
         self._sync_listeners: dict[int, set[int]] = {}  # sender → cameras listening to its sync key
-        self._cell_m = self.range if self.range > 0 else 1.0
-        self._cells: dict[tuple[int, int], set[int]] = {}  # cell → cameras whose center lies in it
-        self._cell_of = [self._cell(x, y) for x, y in self.centers.tolist()]
-        for node, cell in enumerate(self._cell_of):
-            self._cells.setdefault(cell, set()).add(node)
+        self._receivers: dict[int, np.ndarray] = {}  # sender → the other cameras in range, in id order
 
-    def _cell(self, x: float, y: float) -> tuple[int, int]:
-        return math.floor(x / self._cell_m), math.floor(y / self._cell_m)
+    def _within(self, x: float, y: float, reach: float) -> np.ndarray:
+        c = self.centers
+        return np.flatnonzero((c[:, 0] - x) ** 2 + (c[:, 1] - y) ** 2 <= reach * reach)
 
     def move(self, node: int, x: float, y: float) -> None:
-        """A camera's center of movement changed (ENRA)."""
+        """A camera's center of movement changed (ENRA). The senders whose receivers it may change —
+        itself, and those in range of its old or its new center (distance is symmetric) — are
+        found again at their next message."""
+        reach = self.range * 1.001  # a margin: forgetting one more sender costs a scan, missing one a wrong list
+        stale = {node, *self._within(*self.centers[node], reach).tolist(), *self._within(x, y, reach).tolist()}
         self.centers[node] = (x, y)
-        cell = self._cell(x, y)
-        if cell != self._cell_of[node]:
-            self._cells[self._cell_of[node]].discard(node)
-            self._cells.setdefault(cell, set()).add(node)
-            self._cell_of[node] = cell
+        for sender in stale:
+            self._receivers.pop(sender, None)
 
     def _in_range(self, sender: int) -> np.ndarray:
         """The other cameras whose center lies within range of the sender's, in id order."""
-        c = self.centers
-        sx, sy = c[sender]
-        reach = self.range * 1.001  # a margin so that rounding in the cell index never misses one
-        (i0, j0), (i1, j1) = self._cell(sx - reach, sy - reach), self._cell(sx + reach, sy + reach)
-        nearby = [node for i in range(i0, i1 + 1) for j in range(j0, j1 + 1) for node in self._cells.get((i, j), ())]
-        candidates = np.array(sorted(nearby), dtype=np.int64)
-        d2 = (c[candidates, 0] - sx) ** 2 + (c[candidates, 1] - sy) ** 2
-        receivers = candidates[d2 <= self.range * self.range]
-        return receivers[receivers != sender]
+        receivers = self._receivers.get(sender)
+        if receivers is None:
+            c = self.centers
+            d2 = (c[:, 0] - c[sender, 0]) ** 2 + (c[:, 1] - c[sender, 1]) ** 2
+            receivers = np.flatnonzero(d2 <= self.range * self.range)
+            receivers = self._receivers[sender] = receivers[receivers != sender]
+        return receivers
 
     def listen_sync(self, node: int, senders: frozenset[int]) -> None:
         """Camera ``node`` now hears exactly these cameras' sync keys."""

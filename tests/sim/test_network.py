@@ -1,6 +1,6 @@
-"""The virtual network's spatial index (issue 17): the cameras in range of a sender, found on a
-grid of cells, are exactly those a test of every camera finds, in the same order, also after
-ENRA moves centers across cells and for distances at the range itself."""
+"""The virtual network's receivers (issue 17): kept per sender between ENRA's moves, they are
+exactly those a test of every camera at every message finds, in the same order, also after
+moves and for distances at the range itself."""
 
 import numpy as np
 import pytest
@@ -20,7 +20,7 @@ def network(grid: int, area: float, centers: np.ndarray, seed: int = 0, **kw) ->
 
 
 @pytest.mark.parametrize("grid", [3, 10, 32])
-def test_the_grid_of_cells_finds_every_camera_in_range_as_a_full_scan_does(grid):
+def test_the_kept_receivers_are_those_a_scan_of_every_camera_finds_after_any_move(grid):
     rng = np.random.default_rng(grid)
     area = 25.0 * grid
     centers = rng.uniform(-0.1 * area, 1.1 * area, (grid * grid, 2))
@@ -29,7 +29,7 @@ def test_the_grid_of_cells_finds_every_camera_in_range_as_a_full_scan_does(grid)
     net.move(1, centers[0, 0] + net.range, centers[0, 1])
     net.move(2, centers[0, 0] - net.range * 0.6, centers[0, 1] + net.range * 0.8)
     for step in range(300):
-        if step % 3 == 0:  # ENRA moves a center, often into another cell
+        if step % 3 == 0:  # ENRA moves a center, often far
             node = int(rng.integers(3, grid * grid))
             net.move(node, *rng.uniform(-0.1 * area, 1.1 * area, 2))
         sender = int(rng.integers(0, grid * grid)) if step else 0
