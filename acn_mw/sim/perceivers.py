@@ -8,8 +8,6 @@ localization error uniform in a disc of radius h (§3.2.2), drawn per request.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from acn_mw.codec import EncodeError
@@ -34,13 +32,10 @@ class Perceivers:
             return {}
         x, y, _, _ = targets.state(ids, t)
         out: dict[int, tuple[np.ndarray, ...]] = {}
-        r2 = self.sensing_radius**2
-        cells = _Cells(x, y, self.sensing_radius)
+        near_each = _near_each(self.positions, sorted(wanted), x, y, self.sensing_radius)
         for p in sorted(wanted):
-            px, py = self.positions[p]
-            near = cells.around(px, py)
-            near = near[(x[near] - px) ** 2 + (y[near] - py) ** 2 <= r2]
-            if near.size == 0:
+            near = near_each.get(p)
+            if near is None:
                 continue
             sel = ids[near]
             mx, my = x[near], y[near]
@@ -63,33 +58,42 @@ class Perceivers:
         return out
 
 
-class _Cells:
-    """Targets on a grid of square cells one sensing radius wide, so that a perceiver looks only at
-    those of the cells around it (issue 17: at 32×32, 1,024 perceivers and ~13,000 salient
-    targets) rather than at every target; :meth:`around` returns indices in ascending order, a
-    superset of those within the radius, which the exact test then selects as before."""
-
-    def __init__(self, x: np.ndarray, y: np.ndarray, radius: float):
-        self.size = radius if radius > 0 else 1.0
-        self.reach = radius * 1.001  # a margin so that rounding in the cell index never misses one
-        i, j = np.floor(x / self.size).astype(np.int64), np.floor(y / self.size).astype(np.int64)
-        self.i0, self.i1, self.j0, self.j1 = int(i.min()), int(i.max()), int(j.min()), int(j.max())
-        self.columns = self.j1 - self.j0 + 1
-        key = (i - self.i0) * self.columns + (j - self.j0)
-        self.order = np.argsort(key, kind="stable")
-        self.keys = key[self.order]
-
-    def around(self, px: float, py: float) -> np.ndarray:
-        rows = np.arange(max(math.floor((px - self.reach) / self.size), self.i0),
-                         min(math.floor((px + self.reach) / self.size), self.i1) + 1)
-        j_lo = max(math.floor((py - self.reach) / self.size), self.j0)
-        j_hi = min(math.floor((py + self.reach) / self.size), self.j1)
-        if rows.size == 0 or j_lo > j_hi:
-            return np.zeros(0, dtype=np.int64)
-        base = (rows - self.i0) * self.columns
-        starts = np.searchsorted(self.keys, base + (j_lo - self.j0), side="left")
-        ends = np.searchsorted(self.keys, base + (j_hi - self.j0), side="right")
-        return np.sort(np.concatenate([self.order[a:b] for a, b in zip(starts.tolist(), ends.tolist())]))
+def _near_each(positions: np.ndarray, perceivers: list[int], x: np.ndarray, y: np.ndarray,
+                radius: float) -> dict[int, np.ndarray]:
+    """For each perceiver, the indices (ascending) of the targets at (x, y) within ``radius`` of it,
+    perceivers with none left out — the targets a test of every target against every perceiver
+    finds, by the same arithmetic, but found on a grid of square cells one radius wide, all
+    perceivers at once (issue 17: at 32×32, 1,024 perceivers and ~13,000 salient targets)."""
+    size = radius if radius > 0 else 1.0
+    reach = radius * 1.001  # a margin so that rounding in the cell index never misses a target
+    i, j = np.floor(x / size).astype(np.int64), np.floor(y / size).astype(np.int64)
+    i0, j0 = int(i.min()), int(j.min())
+    columns = int(j.max()) - j0 + 1
+    key = (i - i0) * columns + (j - j0)
+    order = np.argsort(key, kind="stable")
+    keys = key[order]
+    px, py = positions[perceivers, 0], positions[perceivers, 1]
+    # Each perceiver's rows of cells (i) and its span of columns (j), clipped to the targets'.
+    i_lo = np.maximum(np.floor((px - reach) / size).astype(np.int64), i0)
+    i_hi = np.minimum(np.floor((px + reach) / size).astype(np.int64), int(i.max()))
+    j_lo = np.maximum(np.floor((py - reach) / size).astype(np.int64), j0)
+    j_hi = np.minimum(np.floor((py + reach) / size).astype(np.int64), int(j.max()))
+    rows = np.where(j_lo <= j_hi, np.maximum(i_hi - i_lo + 1, 0), 0)
+    owner = np.repeat(np.arange(len(perceivers)), rows)  # one entry per (perceiver, row)
+    row = i_lo[owner] + np.arange(owner.size) - np.repeat(np.cumsum(rows) - rows, rows)
+    base = (row - i0) * columns - j0
+    starts = np.searchsorted(keys, base + j_lo[owner], side="left")
+    lengths = np.searchsorted(keys, base + j_hi[owner], side="right") - starts
+    # Every (perceiver, candidate target) pair, then the exact test.
+    pair = np.repeat(owner, lengths)
+    slot = np.repeat(starts - (np.cumsum(lengths) - lengths), lengths) + np.arange(int(lengths.sum()))
+    target = order[slot]
+    inside = (x[target] - px[pair]) ** 2 + (y[target] - py[pair]) ** 2 <= radius**2
+    pair, target = pair[inside], target[inside]
+    ranked = np.lexsort((target, pair))
+    pair, target = pair[ranked], target[ranked]
+    found, first = np.unique(pair, return_index=True)
+    return {perceivers[k]: part for k, part in zip(found.tolist(), np.split(target, first[1:]))}
 
 
 # The TIM's layout (acn_mw.layer1_comm.wire.TIM_STRUCT, ">IIiiiiIBB") as a packed numpy record.
