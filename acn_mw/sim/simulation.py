@@ -73,7 +73,7 @@ class Simulation:
         self._relay_rng = rng.relay
         relay = scenario.drofacn.observed_by_perceivers
         self.perceivers = Perceivers(centers, scenario.sensing_factor * scenario.actuation_radius_m,
-                                     scenario.loc_error_m, rng.perceivers, len(self.targets) if relay else 0)
+                                     scenario.loc_error_m, rng.perceivers, relay=relay)
         self.metrics = Metrics(scenario, self.targets, n)
         self._timer_at: list[float | None] = [None] * n
         self._pending: list[Judgement | None] = [None] * n

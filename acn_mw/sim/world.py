@@ -56,7 +56,7 @@ class World:
         self.targets = TargetPopulation.generate(s, rng.targets)
         relay = s.drofacn.observed_by_perceivers
         self.perceivers = Perceivers(grid_centers(s.grid, s.area_m), s.sensing_factor * s.actuation_radius_m,
-                                     s.loc_error_m, rng.perceivers, len(self.targets) if relay else 0)
+                                     s.loc_error_m, rng.perceivers, relay=relay)
         self.camera_centers = {k: tuple(c) for k, c in enumerate(grid_centers(s.grid, s.area_m).tolist())}
         self.metrics = Metrics(s, self.targets, s.cameras)
         self.cameras = [node_config(s, k) for k in range(s.cameras)]
