@@ -7,7 +7,7 @@ driven the same way, as aioquic's ``QuicConnection``::
 
     core.start(now)
     core.receive(now, channel, sender, data)    # bytes heard on a channel (DESIGN.md §5)
-    core.neighbour_left(now, node_id)           # a liveliness token withdrawn
+    core.neighbour_left(now, node_id)           # a liveliness token withdrawn (another camera's)
     core.drive_state(now, x, y, vx, vy, orientation_deg)
     core.arrived(now, move_id)                  # the drive reached the pose of MoveTo(move_id)
     core.capture_result(now, target_id, success)
@@ -23,6 +23,14 @@ transmission range are dropped and counted (§5); heartbeats fill the neighbourh
 (Alg. 1); outgoing heartbeats, TIMs and ENRA updates go through the transport manager's
 message bag and come out as :class:`~acn_mw.layer1_comm.channels.Transmit` (bytes for a
 channel). Layer 3 is the :class:`~acn_mw.layer3_coordination.reconfiguration.ReconfigurationManager`.
+
+Beyond the thesis, for a network that loses cameras (issue 14): a camera that has gone — its
+liveliness token withdrawn, or its time to live over — is *gone*, and the targets it had
+scheduled are released at once (:meth:`DRofACN.camera_gone`, takeover); a camera that hears a
+neighbour claim its own target and lose the tie says so again (:meth:`DRofACN.reassert`); and a
+camera that finds itself *back* after a gap in ``now`` longer than its neighbours' time to live
+less a heartbeat (its process was stopped; its host starved) gives up the task it held and
+lets its neighbours' times to live start again, since it could not hear them meanwhile.
 
 Actions out: ``Transmit``, and from layer 3 ``MoveTo``, ``Stop``, ``Capture``, ``CaptureDone``,
 ``ListenSync``, ``AdjustClock``, ``SetClockRate``; from here ``CenterMoved`` (listen where the
@@ -98,6 +106,12 @@ class CameraCore:
         self.dropped: Counter[str] = Counter()
         """Messages decoded but not used, by reason: out_of_range, sender_mismatch, disabled, unsendable."""
         self._logged_bad: set[tuple[str, int | None]] = set()
+        self.gone: set[int] = set()
+        """Cameras that left or timed out and have not been heard from since."""
+        self.takeover: Counter[str] = Counter()
+        """Beyond the thesis: released (targets freed when their camera went), came_back."""
+        self._away_after = cfg.timers.ttl_s - cfg.timers.heartbeat_s
+        self._last_now: float | None = None
         self._message_id = 0
         self._expire_at: float | None = None
         self._out: list[Action] = []
@@ -127,13 +141,19 @@ class CameraCore:
                    key=lambda p: ((p.position[0] - cx) ** 2 + (p.position[1] - cy) ** 2, p.id)).id
 
     def stats(self) -> dict:
-        """Counters of layer 1's input, for the node's ``--stats`` and the simulator."""
+        """Counters of layer 1's input, for the node's ``--stats`` and the simulator; ``takeover``:
+        targets released because their camera went, returns after a gap, the targets each other
+        camera holds by this camera's cache (``claims``), and the cameras known gone."""
+        claims = {str(k): n for k, n in sorted(self.layer3.drofacn.claims().items())}
         return {"received": dict(self.received), "decode_errors": dict(self.decode_errors),
-                "dropped": dict(self.dropped)}
+                "dropped": dict(self.dropped),
+                "takeover": {"released": self.takeover["released"], "came_back": self.takeover["came_back"],
+                             "claims": claims, "gone": sorted(self.gone)}}
 
     # --- timers and actions ------------------------------------------------------------
 
     def start(self, now: float) -> None:
+        self._last_now = now
         self.layer3.start(now)
         self.transport.start(now)
         self._expire_at = now + self.cfg.timers.heartbeat_s  # Alg. 1 l. 17 runs with the heartbeat
@@ -143,9 +163,12 @@ class CameraCore:
         return min(times, default=None)
 
     def handle_timer(self, now: float) -> None:
+        self._catch_up(now)
         if self._expire_at is not None and now >= self._expire_at:
             gone = self.neighbours.expire(now)
             self._out.extend(NeighbourLost(node_id, "ttl") for node_id in gone)
+            for node_id in gone:
+                self._camera_gone(now, node_id)
             if gone:
                 self.layer3.neighbourhood_changed(now)
             self._expire_at = now + self.cfg.timers.heartbeat_s
@@ -177,6 +200,7 @@ class CameraCore:
             decode = DECODERS[channel]
         except KeyError:
             raise ValueError(f"channel {channel!r} is not one of {', '.join(DECODERS)}") from None
+        self._catch_up(now)
         self.received[channel] += 1
         try:
             message = decode(data)
@@ -197,6 +221,7 @@ class CameraCore:
             if self._sender_in_range(sender):
                 self.neighbours.touch(now, sender)
                 self.layer3.target_information(now, message, from_perceiver=False)
+                self.layer3.drofacn.reassert(now, message)
         elif channel == CENTER_OF_MOVEMENT:
             if self.layer3.enra is None:
                 self.dropped["disabled"] += 1  # ENRA is off in this network: nobody moves
@@ -209,24 +234,58 @@ class CameraCore:
                 self.layer3.sync_message(now, message)
 
     def neighbour_left(self, now: float, node_id: int) -> None:
-        """The neighbour's liveliness token was withdrawn: forget it at once."""
+        """A camera's liveliness token was withdrawn: forget it at once, and release what it held
+        (whether or not it was heard as a neighbour yet)."""
+        self._catch_up(now)
+        if node_id == self.node_id:
+            return
         if self.neighbours.remove(node_id):
             self._out.append(NeighbourLost(node_id, "left"))
             self.layer3.neighbourhood_changed(now)
+        self._camera_gone(now, node_id)
 
     def drive_state(self, now: float, x: float, y: float, vx: float, vy: float, orientation_deg: float) -> None:
         """The drive's latest state: where the camera is, how it moves, where it looks."""
+        self._catch_up(now)
         self.x, self.y, self.orientation_deg = x, y, orientation_deg
         self.layer3.pose(now, x, y, vx, vy, orientation_deg)
 
     def arrived(self, now: float, move_id: int) -> None:
+        self._catch_up(now)
         self.layer3.arrived(now, move_id)
 
     def capture_result(self, now: float, target_id: int, success: bool) -> None:
+        self._catch_up(now)
         self.layer3.capture_result(now, target_id, success)
 
     def frame(self, now: float, image) -> None:
+        self._catch_up(now)
         self.layer3.frame(now, image)
+
+    # --- cameras that go and come back (beyond the thesis) -----------------------------------
+
+    def _camera_gone(self, now: float, node_id: int) -> None:
+        self.gone.add(node_id)
+        freed = self.layer3.drofacn.camera_gone(now, node_id)
+        if freed:
+            self.takeover["released"] += freed
+            self.log.info("camera %d is gone: released %d target(s) it had scheduled", node_id, freed)
+
+    def _catch_up(self, now: float) -> None:
+        """Notice a gap in ``now`` long enough for the neighbours to have given this camera up."""
+        last = self._last_now
+        if last is None or now <= last:
+            return
+        self._last_now = now
+        gap = now - last
+        if gap <= self._away_after:
+            return
+        self.takeover["came_back"] += 1
+        self.log.warning("back after %.1f s without running: giving up the current task; the neighbours' time "
+                         "to live starts again", gap)
+        for n in self.neighbours.neighbours():
+            n.expires += gap  # they could not be heard meanwhile, which says nothing about them
+        self.layer3.drofacn.came_back(now)
 
     # --- layer 1 -----------------------------------------------------------------------
 
@@ -235,6 +294,7 @@ class CameraCore:
             return
         if hb.sender_id == self.node_id or not self._in_range(hb.com_x_mm / 1000.0, hb.com_y_mm / 1000.0):
             return
+        self.gone.discard(hb.sender_id)
         if self.neighbours.on_heartbeat(now, hb):
             self._out.append(NeighbourFound(hb.sender_id))
             self.layer3.neighbourhood_changed(now)

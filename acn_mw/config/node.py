@@ -14,6 +14,7 @@ from pydantic import Field, field_validator, model_validator
 
 from acn_mw.config.base import Strict
 from acn_mw.config.acfsync import AcfsyncSection
+from acn_mw.config.faults import LINK_KINDS, Fault
 from acn_mw.config.tls import TlsSection, tls_endpoint_problem
 
 NAME_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
@@ -217,11 +218,26 @@ class ClockSection(Strict):
 
 
 class FaultSection(Strict):
-    """Fault injection on receive (DESIGN.md §1: the fault-injection harness)."""
+    """Fault injection on receive (DESIGN.md §1: the fault-injection harness).
+
+    ``loss_c2c`` and ``loss_perceiver`` hold for the whole run; ``[[faults.link]]`` are the link
+    faults of a fault schedule (:mod:`acn_mw.config.faults`: delay, loss, partition), timed in
+    scenario seconds, which the node's Layer 1 learns from the simulated plant
+    (``acn/<net>/world/time``)."""
 
     loss_c2c: float = Field(0.0, ge=0, le=1, description="probability of dropping a camera-to-camera message")
     loss_perceiver: float = Field(0.0, ge=0, le=1, description="probability of dropping a target request")
     seed: int = Field(0, ge=0, le=2**63 - 1, description="seed of the loss draws")
+    link: list[Fault] = Field(default_factory=list, max_length=1000,
+                              description="scheduled delay, loss and partition faults (acn up --faults)")
+
+    @field_validator("link")
+    @classmethod
+    def _link_kinds(cls, value: list[Fault]) -> list[Fault]:
+        for f in value:
+            if f.kind not in LINK_KINDS:
+                raise ValueError(f"a {f.kind} fault is not a link fault (only {', '.join(LINK_KINDS)})")
+        return value
 
 
 class PerceiverRef(Strict):

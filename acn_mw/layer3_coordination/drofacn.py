@@ -124,6 +124,43 @@ class DRofACN:
         self.mapping.set_center(center)
         self.cache.set_disc(self.mapping.center, self.mapping.actuation_radius)
 
+    # --- beyond the thesis: cameras that go and come back (issue 14) -----------------------
+
+    def camera_gone(self, now: float, camera_id: int) -> int:
+        """Camera ``camera_id`` has gone (its liveliness token withdrawn, or its heartbeat's time
+        to live over): the targets it had scheduled are free at once, and the scheduling process
+        runs now, so the neighbour that gains most from one (Alg. 3 l. 21) schedules it; Alg. 2
+        settles two that do so together. Returns how many targets were set free."""
+        freed = self.cache.release_camera(camera_id)
+        if freed and self._tick_at is not None:
+            self._tick_at = min(self._tick_at, now)
+        return len(freed)
+
+    def came_back(self, now: float) -> None:
+        """This camera was away (its process stopped, its host starved) long enough for the
+        neighbours to have given its target to another camera: give the task up, with a release,
+        rather than capture what someone else may hold."""
+        if self.current is not None:
+            self._abandon(now)
+
+    def reassert(self, now: float, tim: TIM) -> None:
+        """A neighbour scheduled the target this camera holds and loses the tie (Alg. 2 l. 17):
+        say so again, in case it never heard this camera's claim (lost, or sent while it was
+        away) — otherwise both would capture it."""
+        if (tim.scheduled and not tim.observed and tim.target_id == self.current
+                and tim.camera_id != NO_CAMERA and tim.camera_id > self.camera_id):
+            rec = self.cache.get(self.current)
+            if rec is not None:
+                self._send(rec.as_tim(self.camera_id, False, True))
+
+    def claims(self) -> dict[int, int]:
+        """How many targets each other camera holds scheduled, as this camera's cache says."""
+        out: dict[int, int] = {}
+        for rec in self.cache.records.values():
+            if rec.scheduled and not rec.observed and rec.camera_id not in (self.camera_id, NO_CAMERA):
+                out[rec.camera_id] = out.get(rec.camera_id, 0) + 1
+        return out
+
     # --- Alg. 3: the asynchronous scheduling process ----------------------------------
 
     def _scheduling_process(self, now: float) -> None:

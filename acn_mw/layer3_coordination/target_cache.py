@@ -218,6 +218,15 @@ class TargetCache:
             rec.camera_id = NO_CAMERA
         return rec
 
+    def release_camera(self, camera_id: int) -> list[TargetRecord]:
+        """Beyond the thesis (issue 14): camera ``camera_id`` has gone, so no target it had
+        scheduled is taken any more; returns the records set free."""
+        freed = [rec for rec in self.records.values()
+                 if rec.scheduled and not rec.observed and rec.camera_id == camera_id]
+        for rec in freed:
+            rec.scheduled, rec.camera_id = False, NO_CAMERA
+        return freed
+
     def set_disc(self, center: tuple[float, float], radius: float) -> None:
         """The actuation range moved (ENRA): watch every observed target against the new one."""
         self.disc = (center, radius)

@@ -1,0 +1,125 @@
+"""Takeover (issue 14): a camera that has gone no longer holds its targets; one that comes back
+after its neighbours gave it up drops its task; a winner of a tie says so again.
+
+Camera 0 of the 2×2 grid on 50 m (center (12.5, 12.5), a_r 12.5 m) and camera 1's messages
+as bytes. Target 5 walks +x along y = 12.5 at 1.5 m/s and passes camera 0's center at t ≈ 9.7 s.
+"""
+
+from acn_mw.layer1_comm.wire import TIM, Heartbeat
+from acn_mw.layer3_coordination.actions import Capture, MoveTo, Stop
+
+from .harness import Camera, config, messages, of_type, request
+
+
+def heartbeat(sender, com_x_mm=37_500, com_y_mm=12_500):
+    return Heartbeat(sender, 1, 0, com_x_mm, com_y_mm, 0, 0, 4800, 12_500, com_x_mm, com_y_mm)
+
+
+def walker(t: float) -> TIM:
+    return request(5, -2.0 + 1.5 * t, 12.5, t)
+
+
+def claims_of(actions, target=5) -> list[TIM]:
+    return [m for m in messages(actions, "tim") if m.target_id == target and m.scheduled and not m.observed]
+
+
+def camera_with_a_claim_of_camera_1(until: float = 2.0) -> Camera:
+    """Camera 0 hears camera 1, then camera 1's claim on target 5 before scheduling it itself."""
+    cam = Camera(config(0))
+    cam.hear(0.05, "hb", heartbeat(1))
+    cam.request(0.1, walker(0.1))
+    cam.hear(0.15, "tim", request(5, -1.8, 12.5, 0.1, scheduled=1, camera_id=1, vx=1.5), sender=1)
+    feed(cam, 0.1, until)
+    return cam
+
+
+def feed(cam: Camera, start: float, until: float) -> list:
+    """Perceiver requests once a second from ``start``, every timer fired on time, up to ``until``."""
+    out = []
+    t = start
+    while t + 1.0 <= until:
+        t += 1.0
+        out += cam.run_until(t)
+        out += cam.request(t, walker(t))
+    return out + cam.run_until(until)
+
+
+def test_a_departed_cameras_target_is_taken_at_once():
+    cam = camera_with_a_claim_of_camera_1(until=3.0)
+    assert claims_of(cam.actions) == []  # camera 1 holds it
+    assert cam.core.stats()["takeover"]["claims"] == {"1": 1}
+    cam.core.neighbour_left(cam.local(3.0), 1)  # its liveliness token is withdrawn
+    taken = cam.run_until(3.0)
+    (claim,) = claims_of(taken)
+    assert claim.camera_id == 0 and of_type(taken, MoveTo)
+    stats = cam.core.stats()["takeover"]
+    assert stats["released"] == 1 and stats["claims"] == {} and stats["gone"] == [1]
+
+
+def test_a_silent_cameras_target_is_taken_when_its_time_to_live_runs_out():
+    cam = camera_with_a_claim_of_camera_1(until=10.0)  # last heard at 0.15 s; TTL 10 s
+    assert claims_of(cam.actions) == []
+    taken = feed(cam, 10.0, 13.0)
+    (claim,) = claims_of(taken)
+    assert claim.camera_id == 0
+    assert cam.core.stats()["takeover"]["gone"] == [1]
+
+
+def test_an_unknown_cameras_claim_is_released_too_and_a_heartbeat_brings_it_back():
+    cam = Camera(config(0))
+    cam.request(0.1, walker(0.1))
+    cam.hear(0.15, "tim", request(5, -1.8, 12.5, 0.1, scheduled=1, camera_id=7, vx=1.5), sender=7)
+    feed(cam, 0.1, 2.0)
+    cam.core.neighbour_left(cam.local(2.0), 7)  # never heard as a neighbour
+    assert claims_of(cam.run_until(2.0))
+    cam.hear(2.5, "hb", heartbeat(7, 30_000, 30_000))
+    assert cam.core.gone == set()
+
+
+def test_its_own_token_is_no_departure():
+    cam = camera_with_a_claim_of_camera_1()
+    cam.core.neighbour_left(cam.local(2.0), 0)
+    assert cam.core.gone == set() and cam.drain(2.0) == []
+
+
+def scheduled_camera() -> tuple[Camera, MoveTo]:
+    cam = Camera(config(0))
+    cam.hear(0.05, "hb", heartbeat(1))
+    cam.request(0.1, walker(0.1))
+    feed(cam, 0.1, 2.0)
+    (move,) = of_type(cam.actions, MoveTo)
+    return cam, move
+
+
+def test_a_camera_back_after_its_neighbours_gave_it_up_drops_its_task():
+    cam, move = scheduled_camera()
+    # Stopped from 2 s to 14 s: more than TTL − heartbeat (7.5 s) without running. Its drive
+    # arrived meanwhile; that arrival is the first thing it sees.
+    after = cam.arrived(14.0, move.move_id)
+    assert of_type(after, Capture) == [] and of_type(after, Stop)
+    (release,) = [m for m in messages(after, "tim") if m.target_id == 5]
+    assert (release.camera_id, release.scheduled, release.observed) == (0, 0, 0)
+    assert cam.core.takeover["came_back"] == 1
+    assert 1 in cam.core.neighbours  # it could not hear camera 1, which says nothing of camera 1
+    assert cam.core.neighbours.get(1).expires > cam.local(14.0)
+
+
+def test_a_short_pause_keeps_the_task():
+    cam, move = scheduled_camera()
+    (capture,) = of_type(cam.arrived(7.0, move.move_id), Capture)
+    assert capture.target_id == 5 and cam.core.takeover["came_back"] == 0
+
+
+def test_the_winner_of_a_tie_says_so_again_and_the_loser_yields():
+    cam, _ = scheduled_camera()  # camera 0 holds target 5
+    again = cam.hear(2.1, "tim", request(5, 1.0, 12.5, 2.0, scheduled=1, camera_id=3, vx=1.5), sender=3)
+    (claim,) = claims_of(again)
+    assert claim.camera_id == 0
+    # Seen from camera 3's side: camera 0's repeated claim makes it yield (Alg. 2 l. 17).
+    loser = Camera(config(1))
+    loser.request(0.1, request(5, 27.0, 12.5, 0.1))
+    loser.request(1.1, request(5, 28.5, 12.5, 1.1))
+    loser.run_until(2.0)
+    assert claims_of(loser.actions)[0].camera_id == 1, "camera 1 schedules target 5 itself"
+    out = loser.hear(2.2, "tim", claim, sender=0)
+    assert of_type(out, Stop) and claims_of(out) == []
