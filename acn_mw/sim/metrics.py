@@ -87,7 +87,7 @@ class Metrics:
             "duplicate_captures": sum(1 for i in observed if len(self.successes[i]) > 1),
             "detection_time_mean_s": float(detection.mean()) if detection.size else 0.0,
             "detection_time_std_s": float(detection.std()) if detection.size else 0.0,
-            "load": float(self._busy.mean() / (self.t1 - self.t0)),
+            "load": float(self._busy.mean() / (self.t1 - self.t0)) if self.t1 > self.t0 else 0.0,
             "imaging_quality_mean": float(np.mean(qualities)) if qualities else 0.0,
             "sim_seconds": self.t1,
             "wall_seconds": wall_seconds,

@@ -6,7 +6,9 @@ lies within the transmission range of the sender's, each after its own latency d
 probability ``loss_c2c``. The perceiver channel is separate, with its own loss ``loss_perceiver``
 per target request and receiver. ACFSync mode-2 messages go, like the daemon's subscriptions
 to ``acn/<net>/sync/<id>``, to the cameras that listen to the sender's sync key (its view
-neighbours), with the camera-to-camera loss. Drops are counted.
+neighbours), with the camera-to-camera loss. Drops are counted. A fault schedule's delay,
+loss and partition (``link_faults``, set by :mod:`acn_mw.sim.faults`) act on each receiver
+after that, as in the daemon's Layer 1.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ class VirtualNetwork:
         self.sent = self.delivered = self.dropped_c2c = 0
         self.requests_delivered = self.dropped_perceiver = 0
         self._sync_listeners: dict[int, set[int]] = {}  # sender → cameras listening to its sync key
+        self.link_faults = None  # a LinkFaults of a fault schedule, or None
 
     def move(self, node: int, x: float, y: float) -> None:
         """A camera's center of movement changed (ENRA)."""
@@ -40,8 +43,9 @@ class VirtualNetwork:
         for sender in senders:
             self._sync_listeners.setdefault(sender, set()).add(node)
 
-    def broadcast(self, sender: int, channel: str) -> list[tuple[int, float]]:
-        """Receivers of one message from ``sender`` on ``channel`` and each one's latency, after loss."""
+    def broadcast(self, sender: int, channel: str, t: float = 0.0) -> list[tuple[int, float]]:
+        """Receivers of one message from ``sender`` on ``channel`` sent at ``t`` and each one's
+        latency, after loss."""
         if channel == SYNC:
             receivers = np.array(sorted(self._sync_listeners.get(sender, ())), dtype=np.int64)
         else:
@@ -57,8 +61,12 @@ class VirtualNetwork:
             self.dropped_c2c += int(receivers.size - kept.sum())
             receivers = receivers[kept]
         latencies = self.rng.uniform(*self.latency, receivers.size)
-        self.delivered += receivers.size
-        return list(zip(receivers.tolist(), latencies.tolist()))
+        out = list(zip(receivers.tolist(), latencies.tolist()))
+        if self.link_faults:
+            out = [(j, latency + extra) for j, latency in out
+                   if (extra := self.link_faults.effect(t, sender, j)) is not None]
+        self.delivered += len(out)
+        return out
 
     def request_latency(self) -> float:
         return float(self.rng.uniform(*self.latency))

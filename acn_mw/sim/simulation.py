@@ -12,6 +12,9 @@ offset and a drift, DESIGN.md §6), corrected by the clock actions the core asks
 ``[clocks] views`` the cameras also get frames (:mod:`acn_mw.sim.views`) and run their clock
 task — ACFSync, resynchronising those clocks as the daemons would — and the report gains a
 ``clocks`` key: how far the cameras' clocks were from true time at the start and at the end.
+With a fault schedule (:mod:`acn_mw.sim.faults`: kill, freeze, delay, loss, partition) the
+report gains ``faults``, ``takeover`` and ``stuck_scheduled``; an interrupted run (Ctrl-C)
+reports what it counted so far, marked ``partial``.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import time
 from collections.abc import Callable
 
 from acn_mw.camera import CameraCore, CenterMoved, NeighbourFound, NeighbourLost
+from acn_mw.config.faults import FaultSchedule
 from acn_mw.config.grid import grid_centers, node_config
 from acn_mw.config.node import NodeConfig
 from acn_mw.config.scenario import ScenarioConfig
@@ -38,6 +42,7 @@ from acn_mw.layer3_coordination.actions import (
 )
 from acn_mw.logs import camera_log
 from acn_mw.sim.engine import DELIVERY, DRIVE, FRAME, SAMPLE, TIMER, EventLoop
+from acn_mw.sim.faults import SimFaults
 from acn_mw.sim.metrics import Metrics
 from acn_mw.sim.network import VirtualNetwork
 from acn_mw.sim.perceivers import Perceivers
@@ -49,7 +54,8 @@ from acn_mw.sim.views import CameraViews
 
 class Simulation:
     def __init__(self, scenario: ScenarioConfig, configs: list[NodeConfig] | None = None,
-                 clock_offsets_s: list[float] | None = None, clock_drifts_ppm: list[float] | None = None):
+                 clock_offsets_s: list[float] | None = None, clock_drifts_ppm: list[float] | None = None,
+                 faults: FaultSchedule | None = None):
         self.scenario = scenario
         n = scenario.cameras
         rng = streams(scenario.seed)
@@ -88,13 +94,21 @@ class Simulation:
             for k in range(n):  # the first frame exposed after the camera started
                 first = math.floor((phases[k] - self.views.exposure(k, 0)) * clocks.fps) + 1
                 self.loop.schedule(self.views.exposure(k, first), FRAME, self._frame, k, first)
+        self.faults = SimFaults(self, faults, scenario.seed) if faults is not None and faults.fault else None
 
     def _now(self) -> float:
         return self.loop.now
 
     # --- driving one camera --------------------------------------------------------------
 
+    def _absent(self, k: int, callback=None, *args) -> bool:
+        """A camera the fault schedule killed or froze takes no input (a frozen one's drive
+        events wait for its thaw: ``callback(*args)``)."""
+        return self.faults is not None and self.faults.absent(k, callback, *args)
+
     def _start(self, k: int) -> None:
+        if self._absent(k, self._start, k):
+            return
         self.cores[k].start(self.clocks[k].now())
         self._service(k)
 
@@ -114,8 +128,8 @@ class Simulation:
                 self.loop.schedule(at, TIMER, self._on_timer, k, at, deadline)
 
     def _on_timer(self, k: int, at: float, deadline: float) -> None:
-        if self._timer_at[k] != at:
-            return  # superseded
+        if self._timer_at[k] != at or self._absent(k):
+            return  # superseded, or no timers run (a thaw re-arms it)
         self._timer_at[k] = None
         local = max(self.clocks[k].now(), deadline)
         self._drive_state(k, local)
@@ -127,18 +141,30 @@ class Simulation:
         self.cores[k].drive_state(local, s.x, s.y, s.vx, s.vy, s.orientation_deg)
 
     def _deliver(self, j: int, sender: int, channel: str, data: bytes) -> None:
+        if self._absent(j):
+            return
         self.cores[j].receive(self.clocks[j].now(), channel, sender, data)
+        self._service(j)
+
+    def _left(self, j: int, node: int) -> None:
+        """Camera ``node``'s liveliness token withdrawn, as camera ``j`` hears it."""
+        if self._absent(j):
+            return
+        self.cores[j].neighbour_left(self.clocks[j].now(), node)
         self._service(j)
 
     def _frame(self, k: int, j: int) -> None:
         """Camera ``k``'s frame ``j``, exposed now, stamped with its local clock (as the daemon's)."""
-        self.cores[k].frame(self.clocks[k].now(), self.views.frame(k, j))
-        self._service(k)
+        if not self._absent(k):
+            self.cores[k].frame(self.clocks[k].now(), self.views.frame(k, j))
+            self._service(k)
         nxt = self.views.exposure(k, j + 1)
         if nxt <= self.scenario.duration_s:
             self.loop.schedule(nxt, FRAME, self._frame, k, j + 1)
 
     def _arrived(self, k: int, move_id: int) -> None:
+        if self._absent(k, self._arrived, k, move_id):
+            return
         local = self.clocks[k].now()
         self._drive_state(k, local)
         self.cores[k].arrived(local, move_id)
@@ -148,7 +174,9 @@ class Simulation:
 
     def _transmit(self, k: int, action: Transmit) -> None:
         t = self.loop.now
-        for j, latency in self.network.broadcast(k, action.channel):
+        if self.faults is not None:
+            self.faults.transmitted(t, k, action)
+        for j, latency in self.network.broadcast(k, action.channel, t):
             self.loop.schedule(t + latency, DELIVERY, self._deliver, j, k, action.channel, action.data)
 
     def _move_to(self, k: int, action: MoveTo) -> None:
@@ -211,6 +239,8 @@ class Simulation:
 
     def _deliver_requests(self, k: int, perceiver: int, batch: list[bytes]) -> None:
         """One sampling instant's requests of one perceiver, as the daemon drains them from its inbox."""
+        if self._absent(k):
+            return
         core, now = self.cores[k], self.clocks[k].now()
         for data in batch:
             core.receive(now, TARGET_REQUEST, perceiver, data)
@@ -220,11 +250,22 @@ class Simulation:
 
     def run(self, on_progress: Callable[[float], None] | None = None) -> dict:
         started = time.perf_counter()
-        self.loop.run(self.scenario.duration_s, on_progress)
+        interrupted = False
+        try:
+            self.loop.run(self.scenario.duration_s, on_progress)
+        except KeyboardInterrupt:
+            interrupted = True
+            self.metrics.t1 = max(self.metrics.t0, min(self.loop.now, self.metrics.t1))
         report = self.metrics.report(time.perf_counter() - started)
+        if interrupted:
+            report.update(sim_seconds=self.loop.now, partial=True,
+                          why=f"interrupted at t = {self.loop.now:.1f} s of {self.scenario.duration_s:g} s; targets "
+                              "counted up to then")
         c = self.scenario.clocks
         if c.views != "none" or c.offset_max_s or c.drift_max_ppm or any(self._clock_start):
             report["clocks"] = self._clock_report()
+        if self.faults is not None:
+            report.update(self.faults.report())
         return report
 
     def _clock_report(self) -> dict:
@@ -255,6 +296,7 @@ def _ignore(k: int, action) -> None:
     """The simulator keeps no log of the neighbourhood's changes."""
 
 
-def simulate(scenario: ScenarioConfig, on_progress: Callable[[float], None] | None = None) -> dict:
-    """Run ``scenario`` and return the report of DESIGN.md §8."""
-    return Simulation(scenario).run(on_progress)
+def simulate(scenario: ScenarioConfig, on_progress: Callable[[float], None] | None = None,
+             faults: FaultSchedule | None = None) -> dict:
+    """Run ``scenario`` (with a fault schedule) and return the report of DESIGN.md §8."""
+    return Simulation(scenario, faults=faults).run(on_progress)
