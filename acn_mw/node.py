@@ -344,6 +344,7 @@ class Node:
         core = self.core.stats()
         out["decode_errors"] = core["decode_errors"]
         out["dropped"] = core["dropped"]
+        out["takeover"] = core["takeover"]
         out["neighbours_seen"] = sorted(self.neighbours_seen)
         out["clock"] = {"offset_s": self.clock.offset_s, "rate": self.clock.rate}
         out["sync"] = self._sync_stats()

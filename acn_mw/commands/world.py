@@ -1,6 +1,9 @@
 """``acn world --config world.toml``: the simulated plant as its own process (DESIGN.md §2).
 
-The world itself is :class:`acn_mw.sim.world.World`; this is its command line.
+The world itself is :class:`acn_mw.sim.world.World`; this is its command line. A run stopped
+before the scenario's end (SIGTERM, Ctrl-C) still writes its report, marked ``partial`` with
+why; ``--started FILE`` writes the host's monotonic clock at scenario t = 0, for a launcher
+that times a fault schedule (``acn up --faults``).
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import signal
 import sys
 from pathlib import Path
 
+from acn_mw.commands.outputs import write_atomic
 from acn_mw.config.base import load_toml
 from acn_mw.config.scenario import WorldConfig
 from acn_mw.progress import Progress
@@ -27,6 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wait-nodes", type=float, default=30.0, metavar="S",
                         help="wait up to S seconds for every camera to come up before time starts (default 30)")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
+    parser.add_argument("--started", metavar="FILE",
+                        help="write {\"monotonic\": T} here when scenario time starts (the host's monotonic clock)")
     parser.add_argument("--linger", action="store_true",
                         help="after writing the report keep serving the drives until SIGTERM/SIGINT "
                              "(so the nodes can stop cleanly; acn up uses it)")
@@ -44,14 +50,20 @@ def run(args: argparse.Namespace) -> int:
     progress = Progress(cfg.scenario.duration_s, "acn world", " s", enabled=not args.quiet)
     interrupted = []
 
+    def started(monotonic: float) -> None:
+        if args.started:
+            write_atomic(args.started, json.dumps({"monotonic": monotonic}) + "\n")
+
     def finished(report: dict) -> None:
         progress.close()
         interrupted.append(world.stop.is_set())
+        reached = world.scenario_now()
+        if world.stop.is_set() and reached < cfg.scenario.duration_s:
+            report.update(partial=True, why=f"stopped at t = {reached:.1f} s of {cfg.scenario.duration_s:g} s; "
+                                           "targets and captures counted up to then")
         text = json.dumps(report, indent=2)
         if report_path:
-            tmp = Path(report_path).with_suffix(".partial")
-            tmp.write_text(text + "\n", encoding="utf-8")
-            tmp.replace(report_path)  # appears whole, for whoever waits for it
+            write_atomic(report_path, text + "\n")  # appears whole, for whoever waits for it
         else:
             print(text, flush=True)
         log.info("done: %d targets, observed %d, TAR %.3f, %d requests published",
@@ -61,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
         loop = asyncio.get_running_loop()
         for signum in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(signum, world.stop.set)
-        await world.run(args.wait_nodes, progress, finished)
+        await world.run(args.wait_nodes, progress, finished, started)
 
     try:
         asyncio.run(main())

@@ -3,15 +3,21 @@
 Camera (i, j) has its center of movement at ((i+½)·A/n, (j+½)·A/n) and id j·n + i (row-major
 from 0, DESIGN.md §7); its actuation radius is A/(2n); a perceiver sits at every center of
 movement with sensing radius ``sensing_factor``·a_r.
+
+A network run with mutual TLS gives each device its own ``[zenoh]`` (its certificate):
+``write_grid(…, zenoh_of=…)`` asks for the section of each device by its certificate name —
+``cam-<id>`` for the cameras, ``world`` for the plant (DESIGN.md §12).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from acn_mw.config.base import to_toml
+from acn_mw.config.faults import Fault
 from acn_mw.config.node import (
     ActuationSection,
     ActuatorSection,
@@ -57,8 +63,10 @@ def node_config(
     network: str = "acn",
     zenoh: ZenohSection | None = None,
     actuator_address: str | None = None,
+    link_faults: Sequence[Fault] = (),
 ) -> NodeConfig:
-    """The config of camera ``camera_id`` in ``scenario``'s grid."""
+    """The config of camera ``camera_id`` in ``scenario``'s grid (``link_faults``: the delay,
+    loss and partition faults of a fault schedule, which its Layer 1 plays)."""
     a_r = scenario.actuation_radius_m
     cx, cy = grid_centers(scenario.grid, scenario.area_m)[camera_id]
     reach = scenario.transmission_factor * a_r
@@ -89,6 +97,7 @@ def node_config(
             loss_c2c=scenario.loss_c2c,
             loss_perceiver=scenario.loss_perceiver,
             seed=(scenario.seed * 1_000_003 + camera_id) % 2**63,
+            link=list(link_faults),
         ),
         perceivers=perceivers_near(scenario, (float(cx), float(cy))),
     )
@@ -119,8 +128,14 @@ def write_grid(
     network: str = "acn",
     zenoh: ZenohSection | None = None,
     actuator_addresses: list[str] | None = None,
+    *,
+    zenoh_of: Callable[[str], ZenohSection] | None = None,
+    link_faults: Sequence[Fault] = (),
 ) -> list[Path]:
-    """Write ``cam0.toml … cam{n²−1}.toml`` and ``world.toml``; returns the paths written."""
+    """Write ``cam0.toml … cam{n²−1}.toml`` and ``world.toml``; returns the paths written.
+
+    ``zenoh_of(name)``: each device's own ``[zenoh]`` (``cam-<id>``, ``world``) instead of
+    ``zenoh`` for all; ``link_faults``: given to every camera."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     n = scenario.grid
@@ -128,11 +143,11 @@ def write_grid(
     header = f"acn_mw: {n}x{n} grid on a {scenario.area_m:g} m square (acn config grid {n}x{n})"
     for k in range(scenario.cameras):
         address = actuator_addresses[k] if actuator_addresses else None
-        cfg = node_config(scenario, k, network, zenoh, address)
+        cfg = node_config(scenario, k, network, zenoh_of(f"cam-{k}") if zenoh_of else zenoh, address, link_faults)
         path = out / f"cam{k}.toml"
         path.write_text(to_toml(cfg.model_dump(mode="json"), f"{header}\ncamera {k}"), encoding="utf-8")
         written.append(path)
-    world = world_config(scenario, network, zenoh, actuator_addresses)
+    world = world_config(scenario, network, zenoh_of("world") if zenoh_of else zenoh, actuator_addresses)
     path = out / "world.toml"
     path.write_text(to_toml(world.model_dump(mode="json"), f"{header}\nthe simulated plant"), encoding="utf-8")
     written.append(path)

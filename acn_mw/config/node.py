@@ -15,7 +15,7 @@ from pydantic import Field, field_validator, model_validator
 from acn_mw.config.base import Strict
 from acn_mw.config.acfsync import AcfsyncSection
 from acn_mw.config.faults import LINK_KINDS, Fault
-from acn_mw.config.tls import TlsSection, tls_endpoint_problem
+from acn_mw.config.tls import TlsSection, certificate_name, tls_endpoint_problem
 
 NAME_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
 """Network names become one Zenoh key chunk: no ``/``, ``*``, ``$``, ``?`` or ``#``."""
@@ -36,6 +36,9 @@ class ZenohSection(Strict):
     )
     listen: list[str] = Field(default_factory=list, description="endpoints to listen on (peer mode)", max_length=64)
     multicast_scouting: bool = Field(False, description="UDP multicast discovery; off on loopback")
+    reconnect_max_s: float = Field(
+        0.5, ge=0.1, le=60,
+        description="a lost router is dialled again after 0.1 s, then doubling up to this many seconds apart")
     tls: TlsSection | None = Field(
         None, description="[zenoh.tls]: mutual TLS with the network's certificates (DESIGN.md §12); "
                           "every endpoint is then tls/HOST:PORT")
@@ -272,6 +275,18 @@ class NodeConfig(Strict):
     acfsync: AcfsyncSection = Field(default_factory=AcfsyncSection)
     faults: FaultSection = Field(default_factory=FaultSection)
     perceivers: list[PerceiverRef] = Field(default_factory=list, description="perceivers near this camera")
+
+    @model_validator(mode="after")
+    def _certificate_is_this_cameras(self) -> "NodeConfig":
+        """The router's ACL grants a camera's keys by its certificate's name (DESIGN.md §12): a
+        node showing another name would be denied everything it publishes."""
+        tls = self.zenoh.tls
+        if tls is not None and tls.certificate is not None:
+            name = certificate_name(tls.certificate)
+            if name != f"cam-{self.id}":
+                raise ValueError(f"zenoh.tls.certificate {tls.certificate} is {name!r}'s, not camera {self.id}'s "
+                                 f"(cam-{self.id})")
+        return self
 
     @model_validator(mode="after")
     def _sync_at_the_frame_rate(self) -> "NodeConfig":

@@ -70,6 +70,20 @@ class TlsSection(Strict):
         return self
 
 
+def certificate_name(path: str) -> str:
+    """The common name (CN) of a PEM certificate, "" when it has none; ValueError when the file
+    is not a certificate."""
+    from cryptography import x509
+    from cryptography.x509.oid import NameOID
+
+    try:
+        cert = x509.load_pem_x509_certificate(Path(path).read_bytes())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"cannot read the certificate {path}: {exc}") from None
+    names = cert.subject.get_attributes_for_oid(NameOID.COMMON_NAME)
+    return str(names[0].value) if names else ""
+
+
 def _check_pem(path: str, kind: str) -> None:
     try:
         head = Path(path).read_bytes()[:4096]

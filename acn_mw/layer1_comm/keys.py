@@ -61,6 +61,11 @@ def alive_key(net: str, node_id: int) -> str:
     return f"acn/{net}/node/{node_id}/alive"
 
 
+def world_time_key(net: str) -> str:
+    """``acn/<net>/world/time``: the simulated plant's scenario clock (fault schedules)."""
+    return f"acn/{net}/world/time"
+
+
 def frame_key(net: str, node_id: int) -> str:
     return f"acn/{net}/cam/{node_id}/frame"
 

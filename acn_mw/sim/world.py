@@ -16,7 +16,11 @@ In real time, the world is authoritative for everything the cameras cannot know:
   out of IDLE and back, Alg. 4–6).
 
 Scenario time starts once every camera's liveliness token is seen (or ``--wait-nodes``
-seconds have passed), so early targets do not cross an empty network.
+seconds have passed), so early targets do not cross an empty network. From then on the world
+publishes its scenario clock once a second on ``acn/<net>/world/time``
+(:class:`~acn_mw.layer1_comm.faults.ScenarioClock`), by which the nodes time the link faults
+of a fault schedule; a camera whose liveliness token goes (killed, or its link lost) counts
+as IDLE from then on.
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from acn_mw.layer0_sensing.actuator_server import ActuatorServer
 from acn_mw.layer0_sensing.clock import LocalClock
 from acn_mw.layer0_sensing.sim_drive import SimulatedDrive
 from acn_mw.layer1_comm import keys
+from acn_mw.layer1_comm.faults import ScenarioClock
 from acn_mw.layer1_comm.messages import CaptureJudgement, CaptureReport
 from acn_mw.layer1_comm.zenoh_io.session import open_session
 from acn_mw.layer1_comm.wire import DecodeError, timestamp_ms
@@ -89,9 +94,15 @@ class World:
 
         node = keys.parse_sender(str(sample.key_expr).removesuffix("/alive"))
         if node is not None:
-            self.loop.call_soon_threadsafe(
-                (self.alive.add if sample.kind == zenoh.SampleKind.PUT else self.alive.discard), node)
+            self.loop.call_soon_threadsafe(self._alive_changed, node, sample.kind == zenoh.SampleKind.PUT)
 
+    def _alive_changed(self, node: int, alive: bool) -> None:
+        if alive:
+            self.alive.add(node)
+        else:
+            self.alive.discard(node)
+            if node < len(self.cameras):
+                self._set_busy(node, False)  # a camera that is gone does no work
     def _on_capture_query(self, query) -> None:
         camera = keys.parse_sender(str(query.key_expr))
         target = query.parameters.get("target")
@@ -132,8 +143,9 @@ class World:
 
     # --- running ---------------------------------------------------------------------------
 
-    async def run(self, wait_nodes: float, progress: Progress, finished=None) -> dict:
-        """Serve the scenario; ``finished(report)`` is called at its end, before the drives
+    async def run(self, wait_nodes: float, progress: Progress, finished=None, started=None) -> dict:
+        """Serve the scenario; ``started(monotonic)`` is called when scenario time starts (with
+        the host's monotonic clock then), ``finished(report)`` at its end, before the drives
         close, and the world then waits for ``stop`` if ``self.linger``."""
         self.loop = asyncio.get_running_loop()
         bindings = {a.camera_id: a.address for a in self.cfg.world.actuators}
@@ -155,6 +167,7 @@ class World:
         ]
         publishers = {p: self.session.declare_publisher(keys.perceiver_key(net, p), priority=zenoh.Priority.DATA)
                       for p in range(self.scenario.cameras)}
+        clock_pub = self.session.declare_publisher(keys.world_time_key(net), express=True)
         log.info("ready: %d drives, waiting for %d camera(s)", len(self.drives), self.scenario.cameras)
         deadline = self.world_now() + wait_nodes
         while len(self.alive) < self.scenario.cameras and self.world_now() < deadline and not self.stop.is_set():
@@ -162,6 +175,8 @@ class World:
         if len(self.alive) < self.scenario.cameras:
             log.warning("starting with %d of %d cameras up", len(self.alive), self.scenario.cameras)
         self.begin = self.world_now()
+        if started is not None:
+            started(self.started + self.begin)
         log.info("scenario started: %g s, %d targets drawn", self.scenario.duration_s, len(self.targets))
         wall0 = time.perf_counter()
         period = 1.0 / self.scenario.perceiver_rate_hz
@@ -178,6 +193,7 @@ class World:
                     break
                 except TimeoutError:
                     pass
+            clock_pub.put(ScenarioClock(self.scenario_now()).encode())
             t_occ = timestamp_ms(self.perceiver_clock.now())
             for p, payloads in self.perceivers.requests(t_sample, self.targets, everyone, t_occ).items():
                 for data in payloads:
@@ -192,6 +208,8 @@ class World:
             except TimeoutError:
                 pass
         elapsed = self.scenario_now()
+        if elapsed < self.scenario.duration_s:  # stopped early: count what could have been seen by then
+            self.metrics.t1 = max(self.metrics.t0, elapsed)
         report = self.metrics.report(time.perf_counter() - wall0)
         if finished is not None:
             finished(report)
@@ -201,6 +219,7 @@ class World:
             sub.undeclare()
         for pub in publishers.values():
             pub.undeclare()
+        clock_pub.undeclare()
         for server in self.servers:
             await server.close()
         self.session.close()

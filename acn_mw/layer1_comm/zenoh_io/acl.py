@@ -14,11 +14,13 @@ Roles (keys of DESIGN.md §5):
 - camera ``cam-<id>`` puts only on keys that carry its own id — ``hb|tim|com/*/<id>``,
   ``sync/<id>``, ``capture/<id>``, ``cam/<id>/frame`` — and holds only the liveliness token
   ``node/<id>/alive``; it hears every camera channel, the perceivers, the sync keys, its own
-  frames and the liveliness of the others, and may ask the plant's judgement on
+  frames, the liveliness of the others and the plant's scenario clock (``world/time``, which
+  times a fault schedule's link faults), and may ask the plant's judgement on
   ``capture/<id>`` (a query, and its reply);
 - perceiver ``perceiver-<id>`` puts on ``tr/<id>`` and nothing else;
-- the simulated plant (``world``) puts on the perceiver keys it plays, serves the capture
-  queryable, hears the capture reports and the cameras' liveliness;
+- the simulated plant (``world``) puts on the perceiver keys it plays and on its scenario
+  clock ``world/time``, serves the capture queryable, hears the capture reports and the
+  cameras' liveliness;
 - a reader such as ``map`` may subscribe to anything of the network and put nothing;
 - a router ``router-<site>`` (another site linked to this one) passes everything of the
   network, both ways: each router enforces the rules of the devices connected to it.
@@ -65,8 +67,8 @@ CAMERA_OWN: tuple[Grant, ...] = (
 _LISTENERS: tuple[Grant, ...] = (("listeners", "egress", ("declare_subscriber",), ("**",)),)
 
 CAMERA_SHARED: tuple[Grant, ...] = (
-    ("sub", "ingress", ("declare_subscriber",), ("hb/*/*", "tim/*/*", "com/*/*", "tr/*", "sync/*")),
-    ("hear", "egress", ("put",), ("hb/*/*", "tim/*/*", "com/*/*", "tr/*", "sync/*")),
+    ("sub", "ingress", ("declare_subscriber",), ("hb/*/*", "tim/*/*", "com/*/*", "tr/*", "sync/*", "world/time")),
+    ("hear", "egress", ("put",), ("hb/*/*", "tim/*/*", "com/*/*", "tr/*", "sync/*", "world/time")),
 ) + _LIVELINESS_WATCH + _LISTENERS
 PERCEIVER_OWN: tuple[Grant, ...] = (("put", "ingress", ("put",), ("tr/{id}",)),)
 WORLD: tuple[Grant, ...] = (
@@ -74,6 +76,7 @@ WORLD: tuple[Grant, ...] = (
     ("capture-asked", "egress", ("query",), ("capture/*",)),
     ("capture-sub", "ingress", ("declare_subscriber",), ("capture/*",)),
     ("capture-hear", "egress", ("put",), ("capture/*",)),
+    ("clock", "ingress", ("put",), ("world/time",)),
 ) + _LIVELINESS_WATCH + _LISTENERS
 READER: tuple[Grant, ...] = (
     ("sub", "ingress", ("declare_subscriber",), ("**",)),

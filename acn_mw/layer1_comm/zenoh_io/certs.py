@@ -32,6 +32,8 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
+from acn_mw.config.tls import certificate_name
+
 CA_FILE = "ca.pem"
 CA_KEY_FILE = "ca.key"
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,62}$")
@@ -200,9 +202,7 @@ def load_ca(out: str | Path) -> tuple[ec.EllipticCurvePrivateKey, x509.Certifica
 
 def common_name(cert_path: str | Path) -> str:
     """The CN of a PEM certificate (what Zenoh's access control matches)."""
-    cert = x509.load_pem_x509_certificate(Path(cert_path).read_bytes())
-    names = cert.subject.get_attributes_for_oid(NameOID.COMMON_NAME)
-    return str(names[0].value) if names else ""
+    return certificate_name(str(cert_path))
 
 
 def _serial() -> int:

@@ -14,7 +14,21 @@ Received samples are handed to ``deliver`` as ``(channel, sender, payload bytes)
 Zenoh's threads — the sender being the id at the end of the key (the perceiver's for ``tr``);
 the camera core decodes and checks them. The fault-injection harness lives here too: each
 received message of a channel is dropped with that channel's loss probability (sync
-messages: the camera-to-camera one), drawn from a seeded generator, and counted.
+messages: the camera-to-camera one), drawn from a seeded generator, and counted; and the
+link faults of a fault schedule (``[[faults.link]]``: delay, loss, partition, timed in
+scenario seconds) act on camera-to-camera messages through
+:class:`~acn_mw.layer1_comm.faults.LinkFaults`, the object the simulator's network asks too.
+The link learns scenario time from the simulated plant's ``acn/<net>/world/time``; a delayed
+message waits in a delay line (a thread of its own) and is handed over when it is due.
+
+Departures and the router (DESIGN.md §12, faults): when the node's own link to the router
+breaks, Zenoh withdraws *every* liveliness token it knew, the node's own included. A
+neighbour's withdrawal is therefore handed over only after a short grace
+(:data:`DEPARTURE_GRACE_S`), and only if the node's own token was not withdrawn meanwhile and a
+router is still connected: a router restart is not taken for the death of every neighbour.
+Zenoh reconnects by itself (:mod:`.session` sets its retry period); the token and the
+subscriptions come back, and the stats record each outage — when the link was lost, when it
+was back, and the first camera-to-camera message of each channel after it.
 
 With ``trace_latency`` every camera-to-camera message carries the host's monotonic send time
 (ns) as a Zenoh attachment — beside the payload, which stays 40 or 30 bytes — and receivers on
@@ -23,6 +37,8 @@ the same host record the delivery latency (``benchmarks/bench_live.py``).
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import logging
 import struct
 import threading
@@ -33,15 +49,21 @@ from collections.abc import Callable
 import numpy as np
 import zenoh
 
+from acn_mw.codec import DecodeError
 from acn_mw.config.node import NodeConfig
 from acn_mw.layer1_comm import keys
 from acn_mw.layer1_comm.channels import CAMERA_TO_CAMERA, SYNC, TARGET_REQUEST
+from acn_mw.layer1_comm.faults import LinkFaults, ScenarioClock
 from acn_mw.layer1_comm.messages import CaptureReport
 
 log = logging.getLogger("acn.link")
 
 SEND_TIME = struct.Struct(">q")  # attachment: host monotonic clock at send, ns
 MAX_LATENCY_SAMPLES = 200_000
+DEPARTURE_GRACE_S = 0.1
+"""How long a neighbour's withdrawn token waits before it is handed over: long enough for the
+node's own token to be withdrawn too when it is the router that went (measured: within 10 ms)."""
+MAX_OUTAGES = 100
 
 
 class NodeLink:
@@ -57,6 +79,15 @@ class NodeLink:
                      "sync": cfg.faults.loss_c2c, "tr": cfg.faults.loss_perceiver}
         self._rng = np.random.default_rng(cfg.faults.seed)
         self._lock = threading.Lock()
+        self.link_faults = LinkFaults(cfg.faults.link, np.random.default_rng([cfg.faults.seed, 1]))
+        self._epoch: float | None = None  # host monotonic time of scenario t = 0
+        self._delay_line = DelayLine(deliver) if self.link_faults else None
+        self._link_down_since: float | None = None
+        self._last_outage = (float("-inf"), float("-inf"))  # (lost, back) of the last one
+        self.outages: list[dict] = []
+        self.departures: list[dict] = []
+        self._pending_departures: set[threading.Timer] = set()
+        self._closing = False
         self.received: Counter[str] = Counter()
         self.dropped: Counter[str] = Counter()
         self.sent: Counter[str] = Counter()
@@ -72,6 +103,9 @@ class NodeLink:
         self._capture_pub = session.declare_publisher(keys.capture_key(self.net, self.node_id))
         self._sync_pub: zenoh.Publisher | None = None
         self._sync_subs: dict[int, zenoh.Subscriber] = {}
+        self._clock_sub = session.declare_subscriber(keys.world_time_key(self.net), self._on_world_time) \
+            if self.link_faults else None
+        self._client = cfg.zenoh.mode == "client"
 
     # --- where the node is ---------------------------------------------------------------
 
@@ -135,32 +169,107 @@ class NodeLink:
                 samples = self.latencies_ms[channel]
                 if len(samples) < MAX_LATENCY_SAMPLES:
                     samples.append((time.monotonic_ns() - sent) / 1e6)
+            delay = 0.0
             with self._lock:
                 self.received[channel] += 1
+                if self.outages and channel != TARGET_REQUEST:
+                    self.outages[-1]["first_rx"].setdefault(channel, time.monotonic())
                 if self.loss[channel] > 0 and self._rng.random() < self.loss[channel]:
                     self.dropped[channel] += 1
                     return
-            self.deliver(channel, sender, sample.payload.to_bytes())
+                if self._epoch is not None and channel != TARGET_REQUEST and sender is not None:
+                    delay = self.link_faults.effect(time.monotonic() - self._epoch, sender, self.node_id)
+                    if delay is None:
+                        return
+            if delay > 0:
+                self._delay_line.put(delay, channel, sender, sample.payload.to_bytes())
+            else:
+                self.deliver(channel, sender, sample.payload.to_bytes())
 
         return on_sample
 
+    def _on_world_time(self, sample: zenoh.Sample) -> None:
+        """The plant's scenario clock: the earliest epoch heard is the least delayed estimate."""
+        try:
+            t_s = ScenarioClock.decode(sample.payload.to_bytes()).t_s
+        except DecodeError:
+            return
+        epoch = time.monotonic() - t_s
+        with self._lock:
+            if self._epoch is None:
+                log.info("scenario time heard: t = %.2f s; the schedule's link faults apply from now", t_s)
+            self._epoch = epoch if self._epoch is None else min(self._epoch, epoch)
+
     def _on_alive(self, sample: zenoh.Sample) -> None:
         node = keys.parse_sender(str(sample.key_expr).removesuffix("/alive"))
-        if node is not None and node != self.node_id and sample.kind == zenoh.SampleKind.DELETE:
+        if node is None:
+            return
+        gone = sample.kind == zenoh.SampleKind.DELETE
+        if node == self.node_id:
+            self._own_token(gone)
+        elif gone and not self._closing:
+            timer = threading.Timer(DEPARTURE_GRACE_S, self._departure, (node, time.monotonic()))
+            timer.daemon = True
+            with self._lock:
+                self._pending_departures.add(timer)
+            timer.start()
+
+    def _own_token(self, withdrawn: bool) -> None:
+        now = time.monotonic()
+        with self._lock:
+            if withdrawn and self._link_down_since is None and not self._closing:
+                self._link_down_since = now
+                log.warning("lost the link to the router; reconnecting")
+            elif not withdrawn and self._link_down_since is not None:
+                if len(self.outages) < MAX_OUTAGES:
+                    self.outages.append({"lost": self._link_down_since, "back": now, "first_rx": {}})
+                self._last_outage = (self._link_down_since, now)
+                log.info("link to the router back after %.2f s", now - self._link_down_since)
+                self._link_down_since = None
+
+    def _departure(self, node: int, heard: float) -> None:
+        """A neighbour's token withdrawn ``DEPARTURE_GRACE_S`` ago: hand it over unless it is the
+        node's own link that broke (now, or around ``heard`` — it may be back already)."""
+        with self._lock:
+            self._pending_departures = {t for t in self._pending_departures if t.is_alive()
+                                        and t is not threading.current_thread()}
+            lost, back = self._last_outage
+            ours = (self._link_down_since is not None or self._closing
+                    or lost - DEPARTURE_GRACE_S <= heard <= back + DEPARTURE_GRACE_S)
+        if ours or (self._client and not self.session.info.routers_zid()):
+            return
+        if len(self.departures) < 10_000:
+            self.departures.append({"node": node, "at": heard})
+        try:
             self.neighbour_left(node)
+        except RuntimeError:  # the node's loop is closed: it is stopping
+            pass
 
     # --- shutdown ------------------------------------------------------------------------------
 
     def stats(self) -> dict:
+        """Counters; host-monotonic times (s) of the outages, departures and scenario epoch."""
         with self._lock:
             out = {"node": self.node_id, "received": dict(self.received), "dropped_by_loss": dict(self.dropped),
-                   "sent": dict(self.sent)}
+                   "sent": dict(self.sent), "outages": [dict(o) for o in self.outages],
+                   "departures": list(self.departures), "epoch": self._epoch}
+            if self.link_faults:
+                out["link_faults"] = self.link_faults.counts()
         if self.trace_latency:
             out["latency_ms"] = {channel: list(v) for channel, v in self.latencies_ms.items()}
         return out
 
     def close(self) -> None:
         """Withdraw the liveliness token first, so neighbours notice at once."""
+        with self._lock:
+            self._closing = True
+            pending, self._pending_departures = self._pending_departures, set()
+        for timer in pending:
+            timer.cancel()
+        if self._delay_line is not None:
+            self._delay_line.close()
+        if self._clock_sub is not None:
+            self._clock_sub.undeclare()
         self._token.undeclare()
         self._alive_sub.undeclare()
         for sub in self._subscribers:
@@ -172,3 +281,41 @@ class NodeLink:
         if self._sync_pub is not None:
             self._sync_pub.undeclare()
         self._capture_pub.undeclare()
+
+
+class DelayLine:
+    """Messages held back by a delay fault, handed to ``deliver`` when due (a thread of its own,
+    so a Zenoh callback never sleeps); messages due together keep their order."""
+
+    def __init__(self, deliver: Callable[[str, int | None, bytes], None]):
+        self.deliver = deliver
+        self._heap: list[tuple[float, int, str, int | None, bytes]] = []
+        self._seq = itertools.count()
+        self._wake = threading.Condition()
+        self._stopped = False
+        self._thread = threading.Thread(target=self._run, name="delay-line", daemon=True)
+        self._thread.start()
+
+    def put(self, delay_s: float, channel: str, sender: int | None, data: bytes) -> None:
+        with self._wake:
+            heapq.heappush(self._heap, (time.monotonic() + delay_s, next(self._seq), channel, sender, data))
+            self._wake.notify()
+
+    def _run(self) -> None:
+        while True:
+            with self._wake:
+                while not self._stopped and (not self._heap or self._heap[0][0] > time.monotonic()):
+                    self._wake.wait(None if not self._heap else self._heap[0][0] - time.monotonic())
+                if self._stopped:
+                    return
+                _, _, channel, sender, data = heapq.heappop(self._heap)
+            try:
+                self.deliver(channel, sender, data)
+            except RuntimeError:  # the node's loop is closed: it is stopping
+                return
+
+    def close(self) -> None:
+        with self._wake:
+            self._stopped = True
+            self._wake.notify()
+        self._thread.join(2.0)

@@ -2,8 +2,8 @@
 
 :func:`prepare_local` writes, in one folder, the CA (kept and reused when it is already
 there), a certificate for each camera ``cam-<id>``, the simulated plant (which plays every
-perceiver), the readers and the one router ``router-<site>``, and ``acl.json`` for the
-network; :class:`SecureNetwork` then hands out each device's ``[zenoh.tls]`` section and the
+perceiver), the readers (the live map, and ``acn up``'s wire observer) and the one router
+``router-<site>``, and ``acl.json`` for the network; :class:`SecureNetwork` then hands out each device's ``[zenoh.tls]`` section and the
 router's command-line flags.
 """
 
@@ -38,7 +38,7 @@ class SecureNetwork:
 
 
 def prepare_local(folder: str | Path, net: str, cameras: Iterable[int], *, world: str = "world",
-                  readers: Iterable[str] = ("map",), site: str = "local") -> SecureNetwork:
+                  readers: Iterable[str] = ("map", "observer"), site: str = "local") -> SecureNetwork:
     """Write the certificates and ACL of a one-router network whose plant plays the perceivers."""
     folder = Path(folder)
     cameras, readers = sorted(set(cameras)), list(readers)

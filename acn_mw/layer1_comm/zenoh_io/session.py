@@ -6,6 +6,12 @@ Zenoh's TLS with mutual authentication, and a router may enforce an access contr
 (:mod:`.acl`) on the common names of its clients' certificates (DESIGN.md §12).
 ``wait_for_tcp`` lets a launcher know a router is up before it starts the processes that
 connect to it.
+
+Reconnection: a session that loses its router (or another router its ``connect`` endpoint)
+keeps dialling it, first after :data:`RETRY_INIT_MS`, then doubling up to ``retry_max_s``
+(Zenoh's ``connect/retry``; its own default, 1 s up to 4 s, left a network deaf for up to 4 s
+after its router was back). Declarations — subscriptions, liveliness tokens — come back with
+the link.
 """
 
 from __future__ import annotations
@@ -20,20 +26,27 @@ from acn_mw.config.node import ZenohSection
 from acn_mw.config.tls import TlsSection
 
 
+RETRY_INIT_MS = 100
+
+
 def zenoh_config_dict(mode: str, listen: list[str] = (), connect: list[str] = (), multicast_scouting: bool = False,
                       shared_memory: bool | None = None, tls: TlsSection | None = None,
-                      access_control: dict | None = None) -> dict:
+                      access_control: dict | None = None, retry_max_s: float = 0.5) -> dict:
     """The Zenoh configuration (its JSON5 schema, Zenoh ≥ 1.0) of one session, as a dict.
 
     ``shared_memory``: force Zenoh's shared-memory transport on or off (None: its default);
     ``tls``: ``transport/link/tls``, the device's certificate serving both the listening and
     the connecting side (paths as given: Zenoh reads them from the working directory);
-    ``access_control``: a router's ACL (:func:`.acl.network_acl`)."""
+    ``access_control``: a router's ACL (:func:`.acl.network_acl`); ``retry_max_s``: the longest
+    wait between two attempts to reach a lost ``connect`` endpoint."""
     conf: dict = {"mode": mode, "scouting": {"multicast": {"enabled": bool(multicast_scouting)}}}
     if listen:
         conf["listen"] = {"endpoints": list(listen)}
     if connect:
-        conf["connect"] = {"endpoints": list(connect)}
+        retry_max_ms = max(RETRY_INIT_MS, round(retry_max_s * 1000))
+        conf["connect"] = {"endpoints": list(connect),
+                           "retry": {"period_init_ms": RETRY_INIT_MS, "period_max_ms": retry_max_ms,
+                                     "period_increase_factor": 2}}
     transport: dict = {}
     if shared_memory is not None:
         transport["shared_memory"] = {"enabled": shared_memory}
@@ -53,16 +66,16 @@ def zenoh_config_dict(mode: str, listen: list[str] = (), connect: list[str] = ()
 
 def zenoh_config(mode: str, listen: list[str] = (), connect: list[str] = (), multicast_scouting: bool = False,
                  shared_memory: bool | None = None, tls: TlsSection | None = None,
-                 access_control: dict | None = None) -> zenoh.Config:
+                 access_control: dict | None = None, retry_max_s: float = 0.5) -> zenoh.Config:
     """:func:`zenoh_config_dict` as a ``zenoh.Config``; ``zenoh.ZError`` names what Zenoh refuses."""
     return zenoh.Config.from_json5(json.dumps(zenoh_config_dict(
-        mode, listen, connect, multicast_scouting, shared_memory, tls, access_control)))
+        mode, listen, connect, multicast_scouting, shared_memory, tls, access_control, retry_max_s)))
 
 
 def open_session(section: ZenohSection) -> zenoh.Session:
     """A node's or the world's session, from its ``[zenoh]`` config section."""
     return zenoh.open(zenoh_config(section.mode, section.listen, section.connect, section.multicast_scouting,
-                                   tls=section.tls))
+                                   tls=section.tls, retry_max_s=section.reconnect_max_s))
 
 
 def tcp_host_port(endpoint: str) -> tuple[str, int] | None:
