@@ -1,12 +1,15 @@
 """``acn-node --id N --config camN.toml``: one camera's daemon (:class:`acn_mw.node.Node`).
 
-SIGTERM / SIGINT: withdraw the liveliness token, stop the drive, flush the bag, close, exit 0.
+SIGTERM / SIGINT: withdraw the liveliness token, stop the drive, flush the bag, close, exit 0 —
+at any time: while the node loads, and while it starts (waiting for its drive or its router),
+it stops at once instead of finishing the start first.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import logging
 import signal
@@ -15,7 +18,6 @@ from pathlib import Path
 
 from acn_mw.config.base import ConfigError, load_toml
 from acn_mw.config.node import NodeConfig
-from acn_mw.node import Node
 
 log = logging.getLogger("acn.node")
 
@@ -31,12 +33,30 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _stop_before_start(signum, frame) -> None:
+    """SIGTERM or SIGINT before the node's loop runs: nothing is declared yet, so just go."""
+    raise SystemExit(0)
+
+
 async def _amain(cfg: NodeConfig, stats_path: str | None, trace_latency: bool) -> int:
+    from acn_mw.node import Node
+
     node = Node(cfg, trace_latency)
     for signum in (signal.SIGINT, signal.SIGTERM):
         node.loop.add_signal_handler(signum, node.stopping.set)
+    starting = asyncio.ensure_future(node.start())
+    stopping = asyncio.ensure_future(node.stopping.wait())
+    await asyncio.wait({starting, stopping}, return_when=asyncio.FIRST_COMPLETED)
+    if not starting.done():
+        starting.cancel()
+        with contextlib.suppress(asyncio.CancelledError, Exception):
+            await starting
+        log.info("stopped while starting")
+        await node.stop()
+        return 0
+    stopping.cancel()
     try:
-        await node.start()
+        starting.result()
     except Exception as exc:  # every start failure ends in one clear line and exit 1
         log.error("cannot start: %s", exc)
         await node.stop()
@@ -53,6 +73,8 @@ async def _amain(cfg: NodeConfig, stats_path: str | None, trace_latency: bool) -
 
 
 def main(argv: list[str] | None = None) -> int:
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, _stop_before_start)
     args = build_parser().parse_args(argv)
     try:
         cfg = load_toml(NodeConfig, args.config)
