@@ -50,7 +50,7 @@ def test_up_2x2_on_loopback(tmp_path):
     # Targets were captured, none twice (no loss).
     assert report["targets"] > 0 and report["observed"] > 0, report
     assert report["duplicate_captures"] == 0 and report["captures_per_target"] == 1.0
-    assert report["faults"]["c2c_dropped"] == 0 and report["faults"]["perceiver_received"] > 0
+    assert report["link"]["c2c_dropped"] == 0 and report["link"]["perceiver_received"] > 0
     # Every node found the other three through heartbeats.
     for k in range(4):
         stats = json.loads((workdir / f"cam{k}.stats.json").read_text())

@@ -35,7 +35,7 @@ def summary(report: dict) -> str:
         f"  detection time {report['detection_time_mean_s']:.2f} ± {report['detection_time_std_s']:.2f} s, "
         f"load {report['load']:.3f}, imaging quality {report['imaging_quality_mean']:.3f}"
     )
-    if isinstance(report.get("faults"), list):
+    if isinstance(report.get("faults"), list) and report["faults"]:
         text += "\n" + fault_summary(report)
     if report.get("partial"):
         text += f"\n  PARTIAL: {report.get('why', 'the run ended early')}"

@@ -3,35 +3,44 @@
 Writes the configs of the scenario's n×n grid into a work directory, starts ``acn router``,
 ``acn world`` and one ``acn-node`` per camera as separate OS processes, waits for the world
 to finish the scenario, stops the nodes and the router, and prints the report (DESIGN.md §8,
-plus ``faults``: what each node's Layer 1 received and dropped by the injected loss).
-With ``--map`` it also starts ``acn map`` on a free loopback port and prints the page's URL.
+plus ``link``: what each node's Layer 1 received and dropped by injected loss, and
+``faults``). With ``--map`` it also starts ``acn map`` on a free loopback port.
 
-Every child gets SIGTERM if ``acn up`` dies (Linux parent-death signal), and ``acn up``
-itself stops them all on Ctrl-C, on a child that exits early, and on a failed start — saying
-which child and showing the end of its log — so no process is left behind.
+Supervision (:mod:`.launcher.supervisor`): a node, the router or the map that dies is started
+again (``Restart=on-failure``: back-off, at most 5 times a minute); nodes and the world
+reconnect to a restarted router by themselves. The world holds the scenario and cannot be
+restarted: if it dies the run ends with a report marked ``partial``, as does Ctrl-C.
+
+``--faults FILE`` plays a fault schedule (:mod:`acn_mw.config.faults`) on the processes
+(:mod:`.launcher.executor`) and in the nodes' Layer 1; a wire observer writes down the TIMs
+and heartbeats, and the report's ``faults`` says what followed each fault
+(:mod:`.launcher.faults_report`).
+
+``--secure`` runs the network with mutual TLS and the router's access control: a CA and a
+certificate per device under ``WORKDIR/certs/`` (kept and reused), ``tls/`` endpoints.
+
+Outputs (``--report``, ``--workdir``) are checked before anything starts and the report is
+written atomically. Every child gets SIGTERM if ``acn up`` itself dies (Linux parent-death
+signal), so no process is left behind.
 """
 
 from __future__ import annotations
 
 import argparse
-import ctypes
 import json
 import re
 import shutil
-import signal
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from acn_mw.config.flags import add_scenario_arguments, scenario_from_args
-from acn_mw.config.grid import write_grid
-from acn_mw.config.node import NAME_PATTERN, ZenohSection
-from acn_mw.config.scenario import LOCAL_DEFAULTS, ScenarioConfig
-from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, wait_for_tcp
+from acn_mw.commands.launcher.children import Child, stop
+from acn_mw.commands.outputs import check_directory, check_writable, write_atomic
 from acn_mw.commands.sim import summary
-
+from acn_mw.config.flags import add_scenario_arguments, scenario_from_args
+from acn_mw.config.node import ENDPOINT, NAME_PATTERN, ZenohSection
+from acn_mw.config.scenario import LOCAL_DEFAULTS, ScenarioConfig
 
 UNIX_PATH_MAX = 100
 
@@ -40,10 +49,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_arguments(parser, ScenarioConfig(**LOCAL_DEFAULTS))
     parser.add_argument("--report", metavar="FILE", help="write the JSON report here")
     parser.add_argument("--json", action="store_true", help="print the JSON report instead of the summary")
-    parser.add_argument("--workdir", metavar="DIR", help="keep configs and logs here (default: a temporary "
-                        "directory, removed after a successful run)")
+    parser.add_argument("--workdir", metavar="DIR", help="keep configs, logs and certificates here (default: a "
+                        "temporary directory, removed after a successful run)")
     parser.add_argument("--network", default="acn", help="network name, the <net> of the keys (default: acn)")
-    parser.add_argument("--router", metavar="ENDPOINT", help="router endpoint (default: tcp/127.0.0.1 on a free port)")
+    parser.add_argument("--router", metavar="ENDPOINT",
+                        help="router endpoint (default: tcp/127.0.0.1, with --secure tls/127.0.0.1, on a free port)")
+    parser.add_argument("--faults", metavar="FILE", help="a fault schedule: TOML [[fault]] tables (kill, freeze, "
+                        "restart, router_restart, delay, loss, partition)")
+    parser.add_argument("--secure", action="store_true",
+                        help="mutual TLS and the router's access control; certificates in WORKDIR/certs/")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     parser.add_argument("--trace-latency", action="store_true",
                         help="nodes record camera-to-camera delivery latency in their stats (benchmarks/bench_live.py)")
@@ -51,66 +65,290 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also start acn map beside the network and print its URL (http://127.0.0.1:PORT/)")
 
 
-def _die_with_parent() -> None:
-    """In the child: get SIGTERM when the launching process dies, however it dies."""
+def _say(text: str) -> None:
+    print(f"acn up: {text}", file=sys.stderr, flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    from acn_mw.config.faults import FaultSchedule, load_schedule
+    from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port
+
+    if not re.match(NAME_PATTERN, args.network):
+        _say(f"--network {args.network!r}: use letters, digits, '_' or '-'")
+        return 2
+    scenario = scenario_from_args(args, ScenarioConfig(**LOCAL_DEFAULTS))
+    schedule = load_schedule(args.faults) if args.faults else FaultSchedule()
     try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except OSError:
-        pass
+        schedule.check(scenario.cameras, duration_s=scenario.duration_s)
+    except ValueError as exc:
+        _say(f"--faults {args.faults}: {exc}")
+        return 2
+    if args.secure and args.map:
+        _say("--map cannot run with --secure yet: acn map takes no certificate")
+        return 2
+    protocol = "tls" if args.secure else "tcp"
+    router = args.router or f"{protocol}/127.0.0.1:{free_tcp_port()}"
+    if args.secure != router.startswith("tls/"):
+        _say(f"--router {router!r}: {'--secure needs a tls/ endpoint' if args.secure else 'a tls/ endpoint needs --secure'}")
+        return 2
+    if not ENDPOINT.match(router):
+        _say(f"--router {router!r} is not a Zenoh endpoint like tcp/127.0.0.1:7447")
+        return 2
+    problems = [check_writable(args.report, "--report") if args.report else None,
+                check_directory(args.workdir, "--workdir") if args.workdir else None]
+    if any(problems):
+        _say(next(p for p in problems if p))
+        return 2
+    temporary = args.workdir is None
+    workdir = Path(args.workdir or tempfile.mkdtemp(prefix="acn-up-"))
+    net = _write_configs(args, scenario, schedule, workdir, router)
+    _say(f"{scenario.grid}x{scenario.grid} cameras on {scenario.area_m:g} m, {scenario.rate:g} ToIs/s, "
+         f"{scenario.duration_s:g} s (warm-up {scenario.warmup_s:g} s), router {router}"
+         f"{', mutual TLS' if args.secure else ''}, logs in {workdir}")
+    run_ = LocalRun(args, scenario, schedule, workdir, router, net)
+    code = run_.main()
+    if code == 0 and temporary:
+        shutil.rmtree(workdir, ignore_errors=True)
+    return code
 
 
-class Child:
-    def __init__(self, name: str, argv: list[str], log_path: Path):
-        self.name, self.log_path = name, log_path
-        self._log = log_path.open("wb")
-        self.proc = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                     preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
+def _write_configs(args, scenario, schedule, workdir: Path, router: str):
+    """The grid's configs (and, with --secure, the certificates): the SecureNetwork or None."""
+    from acn_mw.config.grid import write_grid
+    from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port
 
-    def alive(self) -> bool:
-        return self.proc.poll() is None
+    n = scenario.cameras
+    sockets = [str(workdir / f"cam{k}.sock") for k in range(n)]
+    if any(len(p) > UNIX_PATH_MAX for p in sockets):
+        sockets = [f"127.0.0.1:{free_tcp_port()}" for _ in range(n)]
+    net = None
+    zenoh_of = None
+    if args.secure:
+        from acn_mw.layer1_comm.zenoh_io.secure import prepare_local
 
-    def tail(self, lines: int = 15) -> str:
+        net = prepare_local(workdir / "certs", args.network, range(n))
+        zenoh_of = lambda name: ZenohSection(connect=[router], tls=net.tls(name))  # noqa: E731
+    write_grid(scenario, workdir, network=args.network, zenoh=None if zenoh_of else ZenohSection(connect=[router]),
+               actuator_addresses=sockets, zenoh_of=zenoh_of, link_faults=schedule.link_faults())
+    return net
+
+
+class LocalRun:
+    """One ``acn up`` run: its children, their supervisor, the fault executor, the report."""
+
+    def __init__(self, args, scenario: ScenarioConfig, schedule, workdir: Path, router: str, net):
+        from acn_mw.commands.launcher.supervisor import Supervisor
+
+        self.args, self.scenario, self.schedule = args, scenario, schedule
+        self.workdir, self.router_endpoint, self.net = workdir, router, net
+        self.report_path = workdir / "report.json"
+        self.started_path = workdir / "started.json"
+        self.observed_path = workdir / "observed.jsonl"
+        for stale in (self.report_path, self.started_path, self.observed_path,
+                      *(workdir / f"cam{k}.stats.json" for k in range(scenario.cameras))):
+            stale.unlink(missing_ok=True)  # a former run's, in a kept work directory
+        self.supervisor = Supervisor()
+        self.children: list[Child] = []
+        self.nodes: dict[int, Child] = {}
+        self.executor = None
+        self.epoch: float | None = None
+        self.partial: str | None = None
+
+    # --- the children --------------------------------------------------------------------------
+
+    def _child(self, name: str, argv: list[str], log: str, restart: bool = True) -> Child:
+        child = Child(name, [sys.executable, *argv], self.workdir / log)
+        self.children.append(child)
+        self.supervisor.add(child, restart)
+        return child
+
+    def _tls_flags(self, name: str) -> list[str]:
+        if self.net is None:
+            return []
+        tls = self.net.tls(name)
+        return ["--tls-ca", tls.ca, "--tls-cert", tls.certificate, "--tls-key", tls.key]
+
+    def _start(self) -> str | None:
+        """Start every child; why it failed, or None."""
+        from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, wait_for_tcp
+
+        args, wd = self.args, self.workdir
+        flags = self.net.router_flags() if self.net is not None else []
+        self.router = self._child("router", ["-m", "acn_mw", "router", "--listen", self.router_endpoint, *flags],
+                                  "router.log")
+        if not wait_for_tcp(self.router_endpoint, 15.0) or not self.router.alive():
+            return self._failed(self.router, "did not come up")
+        if args.map:
+            listen = f"127.0.0.1:{free_tcp_port()}"
+            mapper = self._child("map", ["-m", "acn_mw", "map", "--router", self.router_endpoint, "--network",
+                                         args.network, "--listen", listen], "map.log")
+            if not wait_for_tcp(f"tcp/{listen}", 15.0) or not mapper.alive():
+                return self._failed(mapper, "did not come up")
+            _say(f"live map at http://{listen}/")
+        if self.schedule.fault:
+            self._child("observer", ["-m", "acn_mw.commands.launcher.observer", "--router", self.router_endpoint,
+                                     "--network", args.network, "--out", str(self.observed_path),
+                                     *self._tls_flags("observer")], "observer.log")
+        self.world = self._child("world", ["-m", "acn_mw", "world", "--config", str(wd / "world.toml"), "--report",
+                                           str(self.report_path), "--started", str(self.started_path), "--quiet",
+                                           "--linger"], "world.log", restart=False)
+        for k in range(self.scenario.cameras):
+            self.nodes[k] = self._child(f"node {k}", ["-m", "acn_mw.commands.node", "--id", str(k), "--config",
+                                                      str(wd / f"cam{k}.toml"), "--stats",
+                                                      str(wd / f"cam{k}.stats.json"),
+                                                      *(["--trace-latency"] if args.trace_latency else [])],
+                                        f"cam{k}.log")
+        if self.schedule.fault:
+            from acn_mw.commands.launcher.executor import FaultExecutor
+
+            self.executor = FaultExecutor(self.schedule, self.nodes, self.router, self.supervisor,
+                                          self.router_endpoint, _say)
+        return None
+
+    @staticmethod
+    def _failed(child: Child, what: str) -> str:
+        return f"{child.name} {what}. End of its log ({child.log_path}):\n{child.tail()}"
+
+    # --- the run ---------------------------------------------------------------------------------
+
+    def main(self) -> int:
         try:
-            text = self.log_path.read_text(encoding="utf-8", errors="replace").splitlines()
-        except OSError:
-            return ""
-        return "\n".join("    " + line for line in text[-lines:])
+            failure = self._start()
+            if failure is None:
+                self._wait()
+        except KeyboardInterrupt:
+            self.partial = "interrupted (Ctrl-C)"
+            failure = None
+            _say("interrupted; stopping every process")
+        codes = self._stop_all()
+        if failure is not None:
+            _say(f"{failure}\nacn up: every process stopped")
+            return 1
+        return self._finish(codes)
 
-    def terminate(self) -> None:
-        if self.alive():
-            self.proc.send_signal(signal.SIGTERM)
+    def _wait(self) -> None:
+        budget = self.scenario.duration_s + 120.0
+        started = time.monotonic()
+        last_shown = -1
+        while not self.report_path.exists():
+            now = time.monotonic()
+            for event in self.supervisor.poll(now):
+                self._told(event)
+            if not self.world.alive():
+                self.partial = f"the world exited with code {self.world.returncode}; no targets were counted"
+                _say(self._failed(self.world, f"exited early with code {self.world.returncode}"))
+                return
+            if self.epoch is None and self.started_path.exists():
+                self._scenario_started()
+            if self.executor is not None and self.epoch is not None:
+                self.executor.poll(now)
+            if now - started > budget:
+                self.partial = f"the world did not finish within {budget:g} s"
+                _say(self._failed(self.world, f"did not finish within {budget:g} s"))
+                return
+            elapsed = int(now - started)
+            if not self.args.quiet and elapsed != last_shown and elapsed % 10 == 0:
+                _say(f"{elapsed} s")
+                last_shown = elapsed
+            time.sleep(0.1 if self.executor is not None else 0.2)
 
-    def wait(self, timeout: float) -> int | None:
+    def _scenario_started(self) -> None:
         try:
-            return self.proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
-            return None
-        finally:
-            self._log.close()
+            self.epoch = float(json.loads(self.started_path.read_text())["monotonic"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return
+        if self.executor is not None:
+            self.executor.start(self.epoch)
+
+    def _told(self, event) -> None:
+        text = {"died": f"exited with code {event.code}; starting it again",
+                "restarted": "started again", "exited": f"exited with code {event.code}",
+                "gave_up": f"exited with code {event.code} too often; left stopped"}[event.what]
+        _say(f"{event.name} {text}")
+
+    def _stop_all(self) -> dict[str, int | None]:
+        if self.executor is not None:
+            self.executor.thaw_all()
+        nodes = list(self.nodes.values())
+        others = [c for c in self.children if c not in nodes and c.name not in ("world", "router")]
+        codes = stop(nodes)
+        codes.update(stop(others))
+        codes.update(stop([c for c in self.children if c.name == "world"]))
+        codes.update(stop([c for c in self.children if c.name == "router"]))
+        return codes
+
+    # --- the report --------------------------------------------------------------------------------
+
+    def _finish(self, codes: dict[str, int | None]) -> int:
+        report = self._report()
+        text = json.dumps(report, indent=2)
+        code = 0
+        try:
+            if self.args.report:
+                write_atomic(self.args.report, text + "\n")
+        except OSError as exc:
+            _say(f"cannot write --report {self.args.report!r}: {exc.strerror or exc}")
+            code = 1
+        print(text if self.args.json else summary(report))
+        killed = self.executor.killed if self.executor is not None else set()
+        expected = {self.nodes[k].name for k in killed}
+        unclean = {name: c for name, c in codes.items() if c != 0 and name not in expected}
+        if unclean:
+            _say(f"these did not exit cleanly: {unclean}; logs in {self.workdir}")
+            code = 1
+        gave_up = self.supervisor.gave_up()
+        if gave_up:
+            _say(f"gave up restarting {', '.join(gave_up)}; logs in {self.workdir}")
+        if report.get("partial"):
+            _say(f"the run ended early ({report['why']}); logs in {self.workdir}")
+            code = 130 if self.partial and self.partial.startswith("interrupted") else 1
+        return code
+
+    def _report(self) -> dict:
+        from acn_mw.commands.launcher.faults_report import fault_report
+        from acn_mw.commands.launcher.observer import read
+
+        try:
+            report = json.loads(self.report_path.read_text())
+        except (OSError, ValueError):
+            report = {"scenario": self.scenario.model_dump(mode="json"), "targets": 0, "observed": 0, "tar": 0.0,
+                      "captures_per_target": 0.0, "duplicate_captures": 0, "detection_time_mean_s": 0.0,
+                      "detection_time_std_s": 0.0, "load": 0.0, "imaging_quality_mean": 0.0, "sim_seconds": 0.0,
+                      "wall_seconds": 0.0, "partial": True, "why": self.partial or "no report from the world"}
+        if self.partial:
+            report["partial"] = True
+            report["why"] = self.partial + (f"; {report['why']}" if report.get("why") and
+                                            report["why"] != self.partial else "")
+        stats = self._node_stats()
+        report["link"] = _link_counts(stats)
+        records = self.executor.records if self.executor is not None else []
+        killed = self.executor.killed if self.executor is not None else set()
+        observed = read(self.observed_path) if self.schedule.fault else []
+        report.update(fault_report(self.schedule, records, self.epoch, observed, stats, killed, self.scenario))
+        report["supervision"] = [e.as_dict(self.epoch) for e in self.supervisor.events]
+        return report
+
+    def _node_stats(self) -> dict[int, dict]:
+        out = {}
+        for k in range(self.scenario.cameras):
+            try:
+                out[k] = json.loads((self.workdir / f"cam{k}.stats.json").read_text())
+            except (OSError, ValueError):
+                continue
+        return out
 
 
-def _stop(children: list[Child], timeout: float = 10.0) -> dict[str, int | None]:
-    for child in children:
-        child.terminate()
-    return {child.name: child.wait(timeout) for child in children}
-
-
-def _faults(workdir: Path, cameras: int) -> dict:
+def _link_counts(stats: dict[int, dict]) -> dict:
+    """What the nodes' Layer 1 received and dropped by the injected loss, summed over the nodes."""
     received: dict[str, int] = {}
     dropped: dict[str, int] = {}
     decode_errors = 0
-    for k in range(cameras):
-        try:
-            stats = json.loads((workdir / f"cam{k}.stats.json").read_text())
-        except (OSError, ValueError):
-            continue
-        for channel, n in stats.get("received", {}).items():
+    for s in stats.values():
+        for channel, n in s.get("received", {}).items():
             received[channel] = received.get(channel, 0) + n
-        for channel, n in stats.get("dropped_by_loss", {}).items():
+        for channel, n in s.get("dropped_by_loss", {}).items():
             dropped[channel] = dropped.get(channel, 0) + n
-        decode_errors += sum(stats.get("decode_errors", {}).values())
+        decode_errors += sum(s.get("decode_errors", {}).values())
     c2c = ("hb", "tim", "com")
     return {
         "received": received,
@@ -121,94 +359,3 @@ def _faults(workdir: Path, cameras: int) -> dict:
         "perceiver_received": received.get("tr", 0),
         "decode_errors": decode_errors,
     }
-
-
-def run(args: argparse.Namespace) -> int:
-    if not re.match(NAME_PATTERN, args.network):
-        print(f"acn up: --network {args.network!r}: use letters, digits, '_' or '-'", file=sys.stderr)
-        return 2
-    scenario = scenario_from_args(args, ScenarioConfig(**LOCAL_DEFAULTS))
-    router = args.router or f"tcp/127.0.0.1:{free_tcp_port()}"
-    try:
-        zenoh = ZenohSection(connect=[router])
-    except ValueError as exc:
-        print(f"acn up: --router: {exc}", file=sys.stderr)
-        return 2
-    temporary = args.workdir is None
-    workdir = Path(args.workdir or tempfile.mkdtemp(prefix="acn-up-"))
-    workdir.mkdir(parents=True, exist_ok=True)
-    n = scenario.cameras
-    sockets = [str(workdir / f"cam{k}.sock") for k in range(n)]
-    if any(len(p) > UNIX_PATH_MAX for p in sockets):
-        sockets = [f"127.0.0.1:{free_tcp_port()}" for _ in range(n)]
-    write_grid(scenario, workdir, network=args.network, zenoh=zenoh, actuator_addresses=sockets)
-    report_path = workdir / "report.json"
-    python = sys.executable
-    print(f"acn up: {scenario.grid}x{scenario.grid} cameras on {scenario.area_m:g} m, {scenario.rate:g} ToIs/s, "
-          f"{scenario.duration_s:g} s (warm-up {scenario.warmup_s:g} s), router {router}, logs in {workdir}",
-          file=sys.stderr)
-    children: list[Child] = []
-    started = time.monotonic()
-    try:
-        router_proc = Child("router", [python, "-m", "acn_mw", "router", "--listen", router], workdir / "router.log")
-        children.append(router_proc)
-        if not wait_for_tcp(router, 15.0) or not router_proc.alive():
-            return _fail(children, router_proc, "the router did not come up")
-        maps: list[Child] = []
-        if args.map:  # the live map: one more child, stopped with the others; the run goes on without it
-            listen = f"127.0.0.1:{free_tcp_port()}"
-            maps.append(Child("map", [python, "-m", "acn_mw", "map", "--router", router, "--network", args.network,
-                                      "--listen", listen], workdir / "map.log"))
-            children.extend(maps)
-            if not wait_for_tcp(f"tcp/{listen}", 15.0) or not maps[0].alive():
-                return _fail(children, maps[0], "did not come up")
-            print(f"acn up: live map at http://{listen}/", file=sys.stderr, flush=True)
-        world = Child("world", [python, "-m", "acn_mw", "world", "--config", str(workdir / "world.toml"),
-                                "--report", str(report_path), "--quiet", "--linger"], workdir / "world.log")
-        children.append(world)
-        nodes = [Child(f"node {k}", [python, "-m", "acn_mw.commands.node", "--id", str(k), "--config",
-                                     str(workdir / f"cam{k}.toml"), "--stats", str(workdir / f"cam{k}.stats.json"),
-                                     *(["--trace-latency"] if args.trace_latency else [])],
-                       workdir / f"cam{k}.log") for k in range(n)]
-        children.extend(nodes)
-        budget = scenario.duration_s + 120.0
-        last_shown = -1
-        while not report_path.exists():
-            for child in [router_proc, world, *nodes]:
-                if not child.alive():
-                    return _fail(children, child, f"exited early with code {child.proc.returncode}")
-            if time.monotonic() - started > budget:
-                return _fail(children, world, f"did not finish within {budget:g} s")
-            elapsed = int(time.monotonic() - started)
-            if not args.quiet and elapsed != last_shown and elapsed % 10 == 0:
-                print(f"acn up: {elapsed} s", file=sys.stderr)
-                last_shown = elapsed
-            time.sleep(0.2)
-        codes = _stop(nodes)
-        codes.update(_stop(maps))
-        codes.update(_stop([world]))
-        codes.update(_stop([router_proc]))
-    except KeyboardInterrupt:
-        _stop(list(reversed(children)))
-        print(f"acn up: interrupted; every process stopped; logs in {workdir}", file=sys.stderr)
-        return 130
-    report = json.loads(report_path.read_text())
-    report["faults"] = _faults(workdir, n)
-    unclean = {name: code for name, code in codes.items() if code != 0}
-    text = json.dumps(report, indent=2)
-    if args.report:
-        Path(args.report).write_text(text + "\n", encoding="utf-8")
-    print(text if args.json else summary(report))
-    if unclean:
-        print(f"acn up: these did not exit cleanly: {unclean}; logs in {workdir}", file=sys.stderr)
-        return 1
-    if temporary:
-        shutil.rmtree(workdir, ignore_errors=True)
-    return 0
-
-
-def _fail(children: list[Child], culprit: Child, what: str) -> int:
-    _stop(list(reversed(children)))
-    print(f"acn up: {culprit.name} {what}; every process stopped. End of its log ({culprit.log_path}):\n"
-          f"{culprit.tail()}", file=sys.stderr)
-    return 1

@@ -89,7 +89,8 @@ class Fault(Strict):
     @model_validator(mode="after")
     def _fits_its_kind(self) -> "Fault":
         given = self.model_fields_set - {"at_s", "kind"}
-        extra = sorted(given - set(_TAKES[self.kind]))
+        extra = sorted(name for name in given - set(_TAKES[self.kind])
+                       if getattr(self, name) != type(self).model_fields[name].get_default(call_default_factory=True))
         if extra:
             raise ValueError(f"{extra[0]} does not apply to a {self.kind} fault")
         for name in _NEEDS[self.kind]:
