@@ -14,15 +14,28 @@ import tomllib
 from pathlib import Path
 from typing import Any, TypeVar
 
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, ValidationError, ValidationInfo, field_validator
 
 M = TypeVar("M", bound=BaseModel)
 
 
 class Strict(BaseModel):
-    """Base of every config section: unknown keys are refused, values validated on set."""
+    """Base of every config section: unknown keys are refused, values validated on set, numbers
+    finite (TOML's ``nan`` and ``inf`` are refused by key), and an integer field takes no
+    decimal number (``id = 1e3`` is refused, not read as 1000)."""
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False, allow_inf_nan=False)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _integers_are_integers(cls, value: Any, info: ValidationInfo) -> Any:
+        if isinstance(value, float) and info.field_name is not None \
+                and cls.model_fields[info.field_name].annotation in _INTEGER_TYPES:
+            raise ValueError(f"must be an integer, not {value!r}")
+        return value
+
+
+_INTEGER_TYPES = (int, int | None)
 
 
 class ConfigError(ValueError):

@@ -17,6 +17,12 @@ from acn_mw.config.acfsync import AcfsyncSection
 from acn_mw.config.faults import LINK_KINDS, Fault
 from acn_mw.config.tls import TlsSection, certificate_name, tls_endpoint_problem
 
+MAX_CANDIDATE_POINTS = 250_000
+"""Points of the mapping engine's grid (a_r / grid_step_m = 282): each schedule evaluates every
+point for each target, so beyond this a node spends its scheduler period computing."""
+MAX_ENRA_CELLS = 4_000_000
+"""Cells of ENRA's event and update matrices (two float arrays, 64 MB)."""
+
 NAME_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
 """Network names become one Zenoh key chunk: no ``/``, ``*``, ``$``, ``?`` or ``#``."""
 
@@ -66,7 +72,7 @@ class ActuationSection(Strict):
         "mobile", description="mobile: moves in its actuation range; ptz: fixed at its center, pans only"
     )
     center: tuple[float, float] = Field(description="center of movement d (x, y), m")
-    actuation_radius_m: float = Field(gt=0, le=1e5, description="actuation radius a_r, m")
+    actuation_radius_m: float = Field(gt=0, le=2000, description="actuation radius a_r, m (and see mapping.grid_step_m)")
     v_max_m_s: float = Field(5.0, gt=0, le=100, description="maximum speed, m/s (thesis §6.2.5)")
     acceleration_m_s2: float = Field(2.5, gt=0, le=100, description="acceleration, m/s² (our choice)")
     pan_rate_deg_s: float = Field(90.0, gt=0, le=3600, description="pan speed of the head, °/s (our choice)")
@@ -91,10 +97,10 @@ class QualitySection(Strict):
 class TimersSection(Strict):
     """The periods of Alg. 1–3 and the observation time of §6.2.2."""
 
-    heartbeat_s: float = Field(2.5, gt=0, le=3600, description="heartbeat period (Alg. 1)")
-    ttl_s: float = Field(10.0, gt=0, le=36000, description="neighbour time to live (Alg. 1)")
-    scheduler_s: float = Field(0.5, gt=0, le=60, description="scheduling timer (Alg. 2 l. 3)")
-    observation_s: float = Field(1.0, gt=0, le=60, description="capture plus image processing (§6.2.2)")
+    heartbeat_s: float = Field(2.5, ge=0.05, le=3600, description="heartbeat period (Alg. 1); at most 20 a second")
+    ttl_s: float = Field(10.0, ge=0.1, le=36000, description="neighbour time to live (Alg. 1)")
+    scheduler_s: float = Field(0.5, ge=0.01, le=60, description="scheduling timer (Alg. 2 l. 3); at most 100 a second")
+    observation_s: float = Field(1.0, ge=0.01, le=60, description="capture plus image processing (§6.2.2)")
     bag_flush_s: float = Field(
         0.0, ge=0, le=1, description="message bag flush period; 0 flushes after every step of the cores"
     )
@@ -157,7 +163,7 @@ class EnraSection(Strict):
     """ENRA, the center-of-movement reconfiguration (Alg. 7; §5.2.6, §6.2.6)."""
 
     enabled: bool = Field(False, description="run ENRA")
-    ttu_s: float = Field(10.0, gt=0, le=3600, description="time to update TTU")
+    ttu_s: float = Field(10.0, ge=0.1, le=3600, description="time to update TTU")
     node_distance: float = Field(1.95, ge=0, le=10, description="n_d: the COM moves at most n_d·a_r")
     weight_redundancy: float = Field(0.9, ge=0, le=1, description="event weight inside a neighbour's range")
     weight_coverage: float = Field(0.1, ge=0, le=1, description="event weight elsewhere")
@@ -275,6 +281,23 @@ class NodeConfig(Strict):
     acfsync: AcfsyncSection = Field(default_factory=AcfsyncSection)
     faults: FaultSection = Field(default_factory=FaultSection)
     perceivers: list[PerceiverRef] = Field(default_factory=list, description="perceivers near this camera")
+
+    @model_validator(mode="after")
+    def _grids_fit_in_memory(self) -> "NodeConfig":
+        """The mapping engine samples the actuation disc every ``grid_step_m`` and ENRA's event
+        matrix covers n_d·a_r in ``cell_m`` cells (§4.2.4, Alg. 7): bound both, so a config the
+        checker accepts cannot ask for gigabytes (a_r = 3000 m at 0.5 m: 1.2 GB)."""
+        a_r = self.actuation.actuation_radius_m
+        points = math.pi * (a_r / self.mapping.grid_step_m) ** 2
+        if self.actuation.kind == "mobile" and points > MAX_CANDIDATE_POINTS:
+            raise ValueError(f"actuation.actuation_radius_m = {a_r:g} with mapping.grid_step_m = "
+                             f"{self.mapping.grid_step_m:g} gives {points:.3g} candidate points (at most "
+                             f"{MAX_CANDIDATE_POINTS:,}): raise grid_step_m")
+        side = 2 * math.ceil(self.enra.node_distance * a_r / self.enra.cell_m) + 1
+        if self.enra.enabled and side * side > MAX_ENRA_CELLS:
+            raise ValueError(f"ENRA's event matrix would have {side}² cells (at most {MAX_ENRA_CELLS:,}): "
+                             f"raise enra.cell_m above {self.enra.cell_m:g}")
+        return self
 
     @model_validator(mode="after")
     def _certificate_is_this_cameras(self) -> "NodeConfig":
