@@ -77,7 +77,8 @@ MAX_PRESETS = 128
 DRIVERS = ("sim", "axis", "onvif")
 KINDS = ("mobile", "ptz")
 EVENTS = ("moving", "arrived", "stopped")
-ERROR_CODES = ("bad_request", "unsupported", "out_of_range", "device", "auth", "timeout", "unreachable", "internal")
+ERROR_CODES = ("bad_request", "unsupported", "out_of_range", "device", "auth", "timeout", "unreachable", "internal",
+               "busy")
 
 
 class FrameError(ValueError):

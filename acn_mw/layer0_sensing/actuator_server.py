@@ -10,7 +10,12 @@ Robustness: a frame that does not decode is answered with an ``error`` (code ``b
 naming the field) and counted; a length prefix out of range cannot be resynchronised, so the
 server answers and closes that connection. A client that stops reading is disconnected once
 its unsent events pass ``max_write_buffer`` bytes — it never slows the drive or the other
-clients. An exception out of the drive other than DriveError is logged with its traceback,
+clients. At most ``max_clients`` connections are served at once (issue 14; before, 2,000 idle
+connections were all kept open): when all are taken, a newcomer takes the slot of the oldest
+connection that has sent no whole frame in the ``first_frame_s`` since it connected (that one
+is closed), or else is answered with an ``error``, code ``busy``, and closed. So idle
+connections cannot hold the server's slots, while a client that only listens to the events
+keeps its connection as long as there is room. An exception out of the drive other than DriveError is logged with its traceback,
 answered as ``internal`` and the server goes on.
 
 Use::
@@ -87,6 +92,8 @@ class ServerStats:
     errors: int = 0
     events: int = 0
     slow_clients_dropped: int = 0
+    refused_busy: int = 0
+    idle_closed: int = 0
 
 
 class _Client:
@@ -95,15 +102,19 @@ class _Client:
         peer = writer.get_extra_info("peername")
         self.name = f"{peer[0]}:{peer[1]}" if isinstance(peer, tuple) and len(peer) >= 2 else "unix client"
         self.warned = False
+        self.spoken = False
+        self.connected_at = asyncio.get_running_loop().time()
 
 
 class ActuatorServer:
     """An asyncio server of the actuator protocol in front of ``drive``."""
 
-    def __init__(self, drive: Drive, address: str | proto.Address, *, max_write_buffer: int = 1 << 20):
+    def __init__(self, drive: Drive, address: str | proto.Address, *, max_write_buffer: int = 1 << 20,
+                 max_clients: int = 32, first_frame_s: float = 10.0):
         self.drive = drive
         self.requested = address if isinstance(address, proto.Address) else proto.parse_address(address)
         self.max_write_buffer = max_write_buffer
+        self.max_clients, self.first_frame_s = max_clients, first_frame_s
         self.stats = ServerStats()
         self._server: asyncio.base_events.Server | None = None
         self._clients: set[_Client] = set()
@@ -160,6 +171,19 @@ class ActuatorServer:
         task = asyncio.current_task()
         self._tasks.add(task)
         client = _Client(reader, writer)
+        if len(self._clients) >= self.max_clients:
+            self._evict_a_silent_client(client.connected_at)
+        if len(self._clients) >= self.max_clients:
+            self.stats.refused_busy += 1
+            if self.stats.refused_busy == 1:
+                log.warning("actuator server: %d clients already; refusing %s (further ones are only counted)",
+                            self.max_clients, client.name)
+            with contextlib.suppress(Exception):
+                writer.write(proto.encode_frame(proto.Error(0, "busy", f"{self.max_clients} clients already")))
+                writer.close()
+                await writer.wait_closed()
+            self._tasks.discard(task)
+            return
         self._clients.add(client)
         self.stats.connections += 1
         log.debug("actuator client %s connected", client.name)
@@ -176,6 +200,7 @@ class ActuatorServer:
                     await self._send(client, proto.Error(0, "bad_request", f"{exc}; closing the connection"))
                     break
                 for payload in payloads:
+                    client.spoken = True
                     await self._send(client, await self._reply(client, payload))
         except (ConnectionError, asyncio.IncompleteReadError):
             pass
@@ -188,6 +213,16 @@ class ActuatorServer:
             with contextlib.suppress(Exception):
                 await writer.wait_closed()
             log.debug("actuator client %s gone", client.name)
+
+    def _evict_a_silent_client(self, now: float) -> None:
+        """Close the oldest connection that has sent no frame for ``first_frame_s`` since it came."""
+        silent = [c for c in self._clients if not c.spoken and now - c.connected_at >= self.first_frame_s]
+        if silent:
+            oldest = min(silent, key=lambda c: c.connected_at)
+            self._clients.discard(oldest)
+            oldest.writer.close()
+            self.stats.idle_closed += 1
+            log.debug("actuator client %s never spoke; its slot goes to a newcomer", oldest.name)
 
     def _bad(self, client: _Client, text: str) -> None:
         self.stats.bad_frames += 1
