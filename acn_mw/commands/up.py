@@ -4,7 +4,10 @@ Writes the configs of the scenario's n×n grid into a work directory, starts ``a
 ``acn world`` and one ``acn-node`` per camera as separate OS processes, waits for the world
 to finish the scenario, stops the nodes and the router, and prints the report (DESIGN.md §8,
 plus ``link``: what each node's Layer 1 received and dropped by injected loss, and
-``faults``). With ``--map`` it also starts ``acn map`` on a free loopback port.
+``faults``). With ``--map`` it also starts ``acn map`` on a free loopback port; with
+``--metrics`` every node serves Prometheus metrics on a free port, each URL printed once it
+listens. While it runs, one summary line (captures, targets seen, TAR so far, from the world's
+``--status`` file) is redrawn on a terminal, or written every 10 s to a log.
 
 Supervision (:mod:`.launcher.supervisor`): a node, the router or the map that dies is started
 again (``Restart=on-failure``: back-off, at most 5 times a minute); nodes and the world
@@ -63,6 +66,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="nodes record camera-to-camera delivery latency in their stats (benchmarks/bench_live.py)")
     parser.add_argument("--map", action="store_true",
                         help="also start acn map beside the network and print its URL (http://127.0.0.1:PORT/)")
+    parser.add_argument("--metrics", action="store_true",
+                        help="give every node a Prometheus metrics port and print each URL "
+                             "(http://127.0.0.1:PORT/metrics) as the node starts")
 
 
 def _say(text: str) -> None:
@@ -144,7 +150,8 @@ class LocalRun:
         self.report_path = workdir / "report.json"
         self.started_path = workdir / "started.json"
         self.observed_path = workdir / "observed.jsonl"
-        for stale in (self.report_path, self.started_path, self.observed_path,
+        self.status_path = workdir / "status.json"
+        for stale in (self.report_path, self.started_path, self.observed_path, self.status_path,
                       *(workdir / f"cam{k}.stats.json" for k in range(scenario.cameras))):
             stale.unlink(missing_ok=True)  # a former run's, in a kept work directory
         self.supervisor = Supervisor()
@@ -153,6 +160,13 @@ class LocalRun:
         self.executor = None
         self.epoch: float | None = None
         self.partial: str | None = None
+        self.live = LiveSummary(sys.stderr, enabled=not args.quiet)
+        self.metrics_ports: dict[int, int] = {}
+        self._unannounced: dict[int, int] = {}
+
+    def _say(self, text: str) -> None:
+        """A line of its own, above the live summary."""
+        self.live.say(f"acn up: {text}")
 
     # --- the children --------------------------------------------------------------------------
 
@@ -184,25 +198,30 @@ class LocalRun:
                                          args.network, "--listen", listen], "map.log")
             if not wait_for_tcp(f"tcp/{listen}", 15.0) or not mapper.alive():
                 return self._failed(mapper, "did not come up")
-            _say(f"live map at http://{listen}/")
+            self._say(f"live map at http://{listen}/")
         if self.schedule.fault:
             self._child("observer", ["-m", "acn_mw.commands.launcher.observer", "--router", self.router_endpoint,
                                      "--network", args.network, "--out", str(self.observed_path),
                                      *self._tls_flags("observer")], "observer.log")
         self.world = self._child("world", ["-m", "acn_mw", "world", "--config", str(wd / "world.toml"), "--report",
                                            str(self.report_path), "--started", str(self.started_path), "--quiet",
-                                           "--linger"], "world.log", restart=False)
+                                           "--linger", "--status", str(self.status_path)], "world.log", restart=False)
+        if args.metrics:
+            self.metrics_ports = {k: free_tcp_port() for k in range(self.scenario.cameras)}
+            self._unannounced = dict(self.metrics_ports)
         for k in range(self.scenario.cameras):
             self.nodes[k] = self._child(f"node {k}", ["-m", "acn_mw.commands.node", "--id", str(k), "--config",
                                                       str(wd / f"cam{k}.toml"), "--stats",
                                                       str(wd / f"cam{k}.stats.json"),
-                                                      *(["--trace-latency"] if args.trace_latency else [])],
+                                                      *(["--trace-latency"] if args.trace_latency else []),
+                                                      *(["--metrics", f"127.0.0.1:{self.metrics_ports[k]}"]
+                                                        if args.metrics else [])],
                                         f"cam{k}.log")
         if self.schedule.fault:
             from acn_mw.commands.launcher.executor import FaultExecutor
 
             self.executor = FaultExecutor(self.schedule, self.nodes, self.router, self.supervisor,
-                                          self.router_endpoint, _say)
+                                          self.router_endpoint, self._say)
         return None
 
     @staticmethod
@@ -219,7 +238,9 @@ class LocalRun:
         except KeyboardInterrupt:
             self.partial = "interrupted (Ctrl-C)"
             failure = None
-            _say("interrupted; stopping every process")
+            self._say("interrupted; stopping every process")
+        finally:
+            self.live.close()
         codes = self._stop_all()
         if failure is not None:
             _say(f"{failure}\nacn up: every process stopped")
@@ -229,14 +250,13 @@ class LocalRun:
     def _wait(self) -> None:
         budget = self.scenario.duration_s + 120.0
         started = time.monotonic()
-        last_shown = -1
         while not self.report_path.exists():
             now = time.monotonic()
             for event in self.supervisor.poll(now):
                 self._told(event)
             if not self.world.alive():
                 self.partial = f"the world exited with code {self.world.returncode}; no targets were counted"
-                _say(self._failed(self.world, f"exited early with code {self.world.returncode}"))
+                self._say(self._failed(self.world, f"exited early with code {self.world.returncode}"))
                 return
             if self.epoch is None and self.started_path.exists():
                 self._scenario_started()
@@ -244,12 +264,10 @@ class LocalRun:
                 self.executor.poll(now)
             if now - started > budget:
                 self.partial = f"the world did not finish within {budget:g} s"
-                _say(self._failed(self.world, f"did not finish within {budget:g} s"))
+                self._say(self._failed(self.world, f"did not finish within {budget:g} s"))
                 return
-            elapsed = int(now - started)
-            if not self.args.quiet and elapsed != last_shown and elapsed % 10 == 0:
-                _say(f"{elapsed} s")
-                last_shown = elapsed
+            self._announce_metrics()
+            self.live.update(now - started, _read_status(self.status_path))
             time.sleep(0.1 if self.executor is not None else 0.2)
 
     def _scenario_started(self) -> None:
@@ -264,7 +282,7 @@ class LocalRun:
         text = {"died": f"exited with code {event.code}; starting it again",
                 "restarted": "started again", "exited": f"exited with code {event.code}",
                 "gave_up": f"exited with code {event.code} too often; left stopped"}[event.what]
-        _say(f"{event.name} {text}")
+        self._say(f"{event.name} {text}")
 
     def _stop_all(self) -> dict[str, int | None]:
         if self.executor is not None:
@@ -276,6 +294,15 @@ class LocalRun:
         codes.update(stop([c for c in self.children if c.name == "world"]))
         codes.update(stop([c for c in self.children if c.name == "router"]))
         return codes
+
+    def _announce_metrics(self) -> None:
+        """Print the metrics URL of every node whose port now listens (a node serves it once started)."""
+        from acn_mw.layer1_comm.zenoh_io.session import wait_for_tcp
+
+        for k, port in list(self._unannounced.items()):
+            if wait_for_tcp(f"tcp/127.0.0.1:{port}", 0.01):
+                self._say(f"node {k} metrics at http://127.0.0.1:{port}/metrics")
+                del self._unannounced[k]
 
     # --- the report --------------------------------------------------------------------------------
 
@@ -359,3 +386,63 @@ def _link_counts(stats: dict[int, dict]) -> dict:
         "perceiver_received": received.get("tr", 0),
         "decode_errors": decode_errors,
     }
+
+
+def _read_status(path: Path) -> dict | None:
+    """The world's run so far (``acn world --status``), or None before its first one."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+def summary_line(elapsed_s: float, status: dict | None) -> str:
+    """One line of a run in progress: scenario time, captures, targets seen, TAR so far."""
+    if status is None:
+        return f"acn up: {elapsed_s:.0f} s, starting"
+    s = status
+    if s["t"] <= 0 and s["cameras_up"] < s["cameras"]:
+        return f"acn up: {elapsed_s:.0f} s, {s['cameras_up']} of {s['cameras']} cameras up"
+    warmup = " (warm-up)" if s["t"] < s["warmup_s"] else ""
+    tar = "– (none has left yet)" if s["tar"] is None else \
+        f"{s['tar']:.3f} ({s['observed_left']} of {s['targets_left']} that left)"
+    return (f"acn up: {s['t']:.0f}/{s['duration_s']:.0f} s{warmup} · captures {s['captures']} "
+            f"({s['failed_captures']} failed, {s['duplicate_captures']} duplicate) · targets seen "
+            f"{s['targets_seen']} · TAR so far {tar}")
+
+
+class LiveSummary:
+    """The run's one-line summary on stderr: redrawn in place on a terminal, a line every 10 s
+    otherwise (a log stays short); :meth:`say` prints a line of its own above it."""
+
+    def __init__(self, stream, enabled: bool = True, every_s: float = 10.0):
+        self.stream, self.enabled, self.every_s = stream, enabled, every_s
+        self.tty = enabled and stream.isatty()
+        self._line = ""
+        self._next = every_s
+
+    def update(self, elapsed_s: float, status: dict | None) -> None:
+        if not self.enabled:
+            return
+        line = summary_line(elapsed_s, status)
+        if self.tty:
+            if line != self._line:
+                self.stream.write(f"\r{line}\x1b[K")
+                self.stream.flush()
+        elif elapsed_s >= self._next:
+            self._next += self.every_s
+            print(line, file=self.stream, flush=True)
+        self._line = line
+
+    def say(self, text: str) -> None:
+        if self.tty and self._line:
+            self.stream.write(f"\r\x1b[K{text}\n{self._line}\x1b[K")
+            self.stream.flush()
+        else:
+            print(text, file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.tty and self._line:
+            self.stream.write("\n")
+            self.stream.flush()
+        self._line = ""

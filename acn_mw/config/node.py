@@ -15,6 +15,7 @@ from pydantic import Field, field_validator, model_validator
 from acn_mw.config.base import Strict
 from acn_mw.config.acfsync import AcfsyncSection
 from acn_mw.config.faults import LINK_KINDS, Fault
+from acn_mw.config.metrics import MetricsSection
 from acn_mw.config.tls import TlsSection, certificate_name, tls_endpoint_problem
 
 MAX_CANDIDATE_POINTS = 250_000
@@ -281,6 +282,7 @@ class NodeConfig(Strict):
     acfsync: AcfsyncSection = Field(default_factory=AcfsyncSection)
     faults: FaultSection = Field(default_factory=FaultSection)
     perceivers: list[PerceiverRef] = Field(default_factory=list, description="perceivers near this camera")
+    metrics: MetricsSection = Field(default_factory=MetricsSection, description="[metrics]: Prometheus endpoint (off)")
 
     @model_validator(mode="after")
     def _grids_fit_in_memory(self) -> "NodeConfig":
