@@ -115,7 +115,11 @@ class Node:
         if self.cfg.actuator.driver != "none":
             from acn_mw.layer0_sensing.actuator_client import ActuatorClient
 
-            self.actuator = ActuatorClient(self.cfg.actuator.address)
+            from acn_mw.config.node import read_token
+
+            token_file = self.cfg.actuator.token_file
+            self.actuator = ActuatorClient(self.cfg.actuator.address,
+                                           token=read_token(token_file) if token_file else None)
             await self.actuator.connect(retry_for=10.0)
             self.actuator.on_event(lambda event: self.inbox.put_nowait(("drive", event)))
         try:

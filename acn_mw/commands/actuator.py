@@ -42,6 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="HOST:PORT (TCP) or a Unix socket path to serve the protocol on")
     parser.add_argument("--position", default="0,0,0", metavar="X,Y[,Z]",
                         help="the camera's position in the world, m (default 0,0,0)")
+    parser.add_argument("--token-file", metavar="FILE",
+                        help="TCP only: serve a client only after it sent the token on this file's first line "
+                             "(16-256 characters; a node gives it as [actuator] token_file)")
     parser.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
     camera = parser.add_argument_group("--driver axis and --driver onvif")
     camera.add_argument("--url", help="the camera, http://HOST[:PORT] or https://HOST[:PORT]")
@@ -174,14 +177,14 @@ def _onvif_drive(args: argparse.Namespace, password: str, mount) -> Drive:
         raise UsageError(str(exc)) from None
 
 
-async def serve(drive: Drive, listen: str) -> int:
+async def serve(drive: Drive, listen: str, token: str | None = None) -> int:
     try:
         await drive.open()
     except DriveError as exc:
         print(f"acn actuator: {exc.message}", file=sys.stderr)
         await drive.close()
         return 1
-    server = ActuatorServer(drive, listen)
+    server = ActuatorServer(drive, listen, token=token)
     try:
         await server.start()
     except OSError as exc:
@@ -205,13 +208,26 @@ def run(args: argparse.Namespace) -> int:
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(levelname)s %(name)s: %(message)s",
                         stream=sys.stdout)
     try:
-        parse_address(args.listen)
+        address = parse_address(args.listen)
     except ValueError as exc:
         print(f"acn actuator: --listen: {exc}", file=sys.stderr)
         return 2
+    token = None
+    if args.token_file is not None:
+        from acn_mw.config.node import read_token
+
+        if address.kind != "tcp":
+            print(f"acn actuator: --token-file is for a TCP --listen; {args.listen!r} is a Unix socket, whose "
+                  "file permissions (0600) decide who may connect", file=sys.stderr)
+            return 2
+        try:
+            token = read_token(args.token_file)
+        except ValueError as exc:
+            print(f"acn actuator: --token-file: {exc}", file=sys.stderr)
+            return 2
     try:
         drive = build_drive(args)
     except UsageError as exc:
         print(f"acn actuator: {exc}", file=sys.stderr)
         return 2
-    return asyncio.run(serve(drive, args.listen))
+    return asyncio.run(serve(drive, args.listen, token))

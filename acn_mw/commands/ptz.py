@@ -22,6 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--connect", required=True, metavar="ADDR",
                         help="the actuator server, HOST:PORT or a Unix socket path")
     parser.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for a reply (default 5)")
+    parser.add_argument("--token-file", metavar="FILE", help="the token of a TCP server started with one (first line)")
     sub = parser.add_subparsers(dest="ptz_command", required=True, metavar="{goto,moveto,move,stop,query,preset}")
     goto = sub.add_parser("goto", help="absolute pan (°), tilt (°) and zoom (device steps)")
     goto.add_argument("--pan", type=float, help="pan, °")
@@ -133,8 +134,17 @@ def run(args: argparse.Namespace) -> int:
     if args.ptz_command == "goto" and args.pan is None and args.tilt is None and args.zoom is None:
         print("acn ptz goto: give at least one of --pan, --tilt, --zoom", file=sys.stderr)
         return 2
+    token = None
+    if args.token_file is not None:
+        from acn_mw.config.node import read_token
+
+        try:
+            token = read_token(args.token_file)
+        except ValueError as exc:
+            print(f"acn ptz: --token-file: {exc}", file=sys.stderr)
+            return 2
     try:
-        with SyncActuatorClient(args.connect, request_timeout=args.timeout) as client:
+        with SyncActuatorClient(args.connect, request_timeout=args.timeout, token=token) as client:
             client.drain_events()
             if args.ptz_command == "goto":
                 return _finish(client, client.absolute(args.pan, args.tilt, args.zoom), args)

@@ -176,6 +176,29 @@ class ActuatorSection(Strict):
 
     driver: Literal["sim", "axis", "onvif", "none"] = Field("sim", description="which server speaks for the drive")
     address: str = Field("127.0.0.1:7600", min_length=1, description="HOST:PORT (TCP) or a Unix socket path")
+    token_file: str | None = Field(
+        None, description="a file whose first line is the token of a TCP server started with acn actuator "
+                          "--token-file (a Unix socket takes none: its file's permissions decide)")
+
+    @model_validator(mode="after")
+    def _token_is_readable(self) -> "ActuatorSection":
+        if self.token_file is not None:
+            if ":" not in self.address or self.address.startswith(("/", ".")):
+                raise ValueError(f"token_file is for a TCP address; {self.address!r} is a Unix socket")
+            read_token(self.token_file)
+        return self
+
+
+def read_token(path: str) -> str:
+    """The first line of a token file; ValueError naming the file when it cannot be used."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            token = f.readline().rstrip("\r\n")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"token file {path}: cannot read it ({getattr(exc, 'strerror', None) or exc})") from None
+    if not 16 <= len(token) <= 256:
+        raise ValueError(f"token file {path}: the first line must be 16 … 256 characters, not {len(token)}")
+    return token
 
 
 class FramesSection(Strict):

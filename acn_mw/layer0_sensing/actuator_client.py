@@ -95,8 +95,11 @@ def _mm(value: float) -> int:
 class ActuatorClient:
     """asyncio client of one actuator server (TCP ``HOST:PORT`` or a Unix socket path)."""
 
-    def __init__(self, address: str | proto.Address, *, request_timeout: float = 5.0, event_queue: int = 256):
+    def __init__(self, address: str | proto.Address, *, request_timeout: float = 5.0, event_queue: int = 256,
+                 token: str | None = None):
         self.address = address if isinstance(address, proto.Address) else proto.parse_address(address)
+        self.token = token
+        """Sent as the first request of every TCP connection (a server started with a token)."""
         self.request_timeout = request_timeout
         self.bad_frames = 0
         self._reader: asyncio.StreamReader | None = None
@@ -140,6 +143,12 @@ class ActuatorClient:
         for event in self.drain_events():  # drops the end marker of a former connection
             self._push(event)
         self._read_task = asyncio.create_task(self._read_loop())
+        if self.token is not None and self.address.kind == "tcp":
+            try:
+                await self._command(lambda i: proto.Auth(i, self.token))
+            except ActuatorError as exc:
+                await self.close()
+                raise ActuatorConnectionError(f"actuator server {self.address} refused the token: {exc}") from None
 
     async def close(self) -> None:
         if self._writer is not None:
@@ -339,9 +348,10 @@ class ActuatorClient:
 class SyncActuatorClient:
     """Blocking wrapper of :class:`ActuatorClient` on a private event loop (for ``acn ptz``)."""
 
-    def __init__(self, address: str, *, request_timeout: float = 5.0, connect_retry: float = 0.0):
+    def __init__(self, address: str, *, request_timeout: float = 5.0, connect_retry: float = 0.0,
+                 token: str | None = None):
         self._loop = asyncio.new_event_loop()
-        self._client = ActuatorClient(address, request_timeout=request_timeout)
+        self._client = ActuatorClient(address, request_timeout=request_timeout, token=token)
         try:
             self._run(self._client.connect(retry_for=connect_retry))
         except BaseException:

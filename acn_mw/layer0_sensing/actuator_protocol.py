@@ -240,6 +240,17 @@ class Presets(ActuatorMessage):
 
 
 @dataclass(frozen=True)
+class Auth(ActuatorMessage):
+    """The shared secret of a TCP server started with a token: the first request on a
+    connection, answered ``ok`` or ``error`` ``auth`` (and the connection closed)."""
+
+    OP: ClassVar[str] = "auth"
+    id: int
+    token: str
+    SCHEMA: ClassVar[dict[str, Check]] = {"id": REQUEST_ID, "token": Str(256)}
+
+
+@dataclass(frozen=True)
 class GotoPreset(ActuatorMessage):
     OP: ClassVar[str] = "goto_preset"
     id: int
@@ -354,7 +365,7 @@ class Event(_State):
 
 
 COMMANDS: dict[str, type[ActuatorMessage]] = {
-    cls.OP: cls for cls in (MoveTo, Absolute, Relative, Continuous, Stop, Query, Presets, GotoPreset, SetPreset)
+    cls.OP: cls for cls in (MoveTo, Absolute, Relative, Continuous, Stop, Query, Presets, GotoPreset, SetPreset, Auth)
 }
 REPLIES: dict[str, type[ActuatorMessage]] = {
     cls.OP: cls for cls in (Ok, Error, Status, Event, PresetList, PresetSet)

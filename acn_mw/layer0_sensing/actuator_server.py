@@ -15,7 +15,13 @@ connections were all kept open): when all are taken, a newcomer takes the slot o
 connection that has sent no whole frame in the ``first_frame_s`` since it connected (that one
 is closed), or else is answered with an ``error``, code ``busy``, and closed. So idle
 connections cannot hold the server's slots, while a client that only listens to the events
-keeps its connection as long as there is room. An exception out of the drive other than DriveError is logged with its traceback,
+keeps its connection as long as there is room.
+
+A TCP server started with a ``token`` serves a connection only once its first request is an
+``auth`` carrying that token (compared in constant time); any other first request, or a wrong
+token, is answered ``error`` ``auth`` and the connection closed. A Unix socket takes no token:
+its file is made readable and writable by its owner only (mode 0600), and the file system
+decides who may connect. An exception out of the drive other than DriveError is logged with its traceback,
 answered as ``internal`` and the server goes on.
 
 Use::
@@ -30,6 +36,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import hmac
 import logging
 import os
 import socket
@@ -94,6 +101,7 @@ class ServerStats:
     slow_clients_dropped: int = 0
     refused_busy: int = 0
     idle_closed: int = 0
+    auth_refused: int = 0
 
 
 class _Client:
@@ -110,11 +118,12 @@ class ActuatorServer:
     """An asyncio server of the actuator protocol in front of ``drive``."""
 
     def __init__(self, drive: Drive, address: str | proto.Address, *, max_write_buffer: int = 1 << 20,
-                 max_clients: int = 32, first_frame_s: float = 10.0):
+                 max_clients: int = 32, first_frame_s: float = 10.0, token: str | None = None):
         self.drive = drive
         self.requested = address if isinstance(address, proto.Address) else proto.parse_address(address)
         self.max_write_buffer = max_write_buffer
         self.max_clients, self.first_frame_s = max_clients, first_frame_s
+        self.token = token.encode() if token is not None and self.requested.kind == "tcp" else None
         self.stats = ServerStats()
         self._server: asyncio.base_events.Server | None = None
         self._clients: set[_Client] = set()
@@ -137,6 +146,7 @@ class ActuatorServer:
         if self.requested.kind == "unix":
             _remove_stale_socket(self.requested.path)
             self._server = await asyncio.start_unix_server(self._serve_client, path=self.requested.path)
+            os.chmod(self.requested.path, 0o600)
         else:
             self._server = await asyncio.start_server(self._serve_client, self.requested.host, self.requested.port)
         log.info("actuator server (%s drive) listening on %s", self.drive.driver, self.address)
@@ -188,6 +198,7 @@ class ActuatorServer:
         self.stats.connections += 1
         log.debug("actuator client %s connected", client.name)
         decoder = proto.FrameDecoder()
+        authed = self.token is None
         try:
             while True:
                 data = await reader.read(65536)
@@ -201,6 +212,13 @@ class ActuatorServer:
                     break
                 for payload in payloads:
                     client.spoken = True
+                    if not authed:
+                        reply = self._authenticate(payload)
+                        await self._send(client, reply)
+                        if isinstance(reply, proto.Error):
+                            raise ConnectionResetError("refused: no valid token")
+                        authed = True
+                        continue
                     await self._send(client, await self._reply(client, payload))
         except (ConnectionError, asyncio.IncompleteReadError):
             pass
@@ -213,6 +231,19 @@ class ActuatorServer:
             with contextlib.suppress(Exception):
                 await writer.wait_closed()
             log.debug("actuator client %s gone", client.name)
+
+    def _authenticate(self, payload: bytes) -> proto.ActuatorMessage:
+        """The reply to a connection's first request when the server has a token."""
+        try:
+            request = proto.decode_message(payload, proto.COMMANDS)
+        except DecodeError:
+            request = None
+        if isinstance(request, proto.Auth) and hmac.compare_digest(request.token.encode(), self.token):
+            return proto.Ok(request.id)
+        self.stats.auth_refused += 1
+        if self.stats.auth_refused == 1:
+            log.warning("actuator server: a client without the token was refused (further ones are only counted)")
+        return proto.Error(proto.request_id_of(payload), "auth", "this server needs an auth request with its token first")
 
     def _evict_a_silent_client(self, now: float) -> None:
         """Close the oldest connection that has sent no frame for ``first_frame_s`` since it came."""

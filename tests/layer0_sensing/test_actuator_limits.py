@@ -83,3 +83,84 @@ def test_a_newcomer_takes_the_slot_of_a_connection_that_never_spoke():
     silent_frames, replies, stats = asyncio.run(scenario())
     assert silent_frames == [] and replies == {"new": [2], "talker": [1, 3]}
     assert stats.idle_closed == 1 and stats.refused_busy == 0
+
+
+TOKEN = "s3cret-token-of-the-drive"
+
+
+def test_a_tcp_server_with_a_token_serves_only_clients_that_send_it():
+    from acn_mw.layer0_sensing.actuator_client import ActuatorClient, ActuatorConnectionError, ActuatorError
+
+    async def scenario():
+        server = ActuatorServer(sim_drive(), "127.0.0.1:0", token=TOKEN)
+        await server.start()
+        address = server.address
+        good = ActuatorClient(address, token=TOKEN)
+        await good.connect()
+        state = await good.query()
+        outcomes = {}
+        stranger = ActuatorClient(address)  # no token: its first request is refused, the connection closed
+        await stranger.connect()
+        try:
+            await stranger.query()
+        except ActuatorError as exc:
+            outcomes["none"] = exc.code
+        await asyncio.sleep(0.05)
+        outcomes["closed"] = not stranger.connected
+        await stranger.close()
+        wrong = ActuatorClient(address, token="not-the-token-at-all")
+        try:
+            await wrong.connect()
+        except ActuatorConnectionError as exc:
+            outcomes["wrong"] = str(exc)
+        await good.close()
+        await server.close()
+        return state, outcomes, server.stats
+
+    state, outcomes, stats = asyncio.run(scenario())
+    assert state.x == 1.0
+    assert outcomes["none"] == "auth" and outcomes["closed"]
+    assert "refused the token" in outcomes["wrong"]
+    assert stats.auth_refused == 2
+
+
+def test_a_unix_socket_is_its_owners_only(tmp_path):
+    import stat as st
+
+    async def scenario():
+        server = ActuatorServer(sim_drive(), str(tmp_path / "drive.sock"), token=TOKEN)  # no token on Unix
+        await server.start()
+        mode = st.S_IMODE((tmp_path / "drive.sock").stat().st_mode)
+        from acn_mw.layer0_sensing.actuator_client import ActuatorClient
+
+        client = ActuatorClient(str(tmp_path / "drive.sock"))
+        await client.connect()
+        state = await client.query()
+        await client.close()
+        await server.close()
+        return mode, state
+
+    mode, state = asyncio.run(scenario())
+    assert mode == 0o600 and state.y == 2.0
+
+
+def test_token_files_are_checked_by_the_commands_and_the_config(tmp_path, capsys):
+    import pytest
+
+    from acn_mw.commands import main
+    from acn_mw.config.node import ActuatorSection
+
+    short = tmp_path / "short"
+    short.write_text("abc\n")
+    good = tmp_path / "good"
+    good.write_text(TOKEN + "\n")
+    assert main(["actuator", "--driver", "sim", "--listen", str(tmp_path / "s.sock"), "--token-file",
+                 str(good)]) == 2
+    assert "is a Unix socket" in capsys.readouterr().err
+    assert main(["actuator", "--driver", "sim", "--listen", "127.0.0.1:0", "--token-file", str(short)]) == 2
+    assert "16 … 256 characters, not 3" in capsys.readouterr().err
+    assert ActuatorSection(address="10.0.0.5:7600", token_file=str(good)).token_file == str(good)
+    with pytest.raises(ValueError, match="cannot read it"):
+        ActuatorSection(address="10.0.0.5:7600", token_file=str(tmp_path / "missing"))
+    with pytest.raises(ValueError, match="is a Unix socket"):
+        ActuatorSection(address="/run/acn/cam4.sock", token_file=str(good))
