@@ -69,6 +69,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--metrics", action="store_true",
                         help="give every node a Prometheus metrics port and print each URL "
                              "(http://127.0.0.1:PORT/metrics) as the node starts")
+    parser.add_argument("--scene", metavar="NAME", help="instead of the simulated world, real footage: 'vtest' runs "
+                        "a perceiver and e-PTZ cameras over vtest.avi (of the scenario flags only --duration applies)")
+    parser.add_argument("--captures", metavar="DIR", help="--scene: the capture store (default: in the work directory)")
 
 
 def _say(text: str) -> None:
@@ -79,6 +82,14 @@ def run(args: argparse.Namespace) -> int:
     from acn_mw.config.faults import FaultSchedule, load_schedule
     from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port
 
+    if args.scene is not None:  # real footage: acn_mw.commands.scene
+        taken = [flag for flag, given in (("--faults", args.faults), ("--secure", args.secure)) if given]
+        if taken:
+            _say(f"--scene does not take {' or '.join(taken)} yet")
+            return 2
+        from acn_mw.commands.scene import run_scene
+
+        return run_scene(args)
     if not re.match(NAME_PATTERN, args.network):
         _say(f"--network {args.network!r}: use letters, digits, '_' or '-'")
         return 2
@@ -446,3 +457,16 @@ class LiveSummary:
             self.stream.write("\n")
             self.stream.flush()
         self._line = ""
+
+
+_stop = stop
+"""The name acn up --scene (:mod:`acn_mw.commands.scene`) stops its children by."""
+
+
+def _fail(children: list[Child], culprit: Child, what: str) -> int:
+    """Stop every child, say which failed and show the end of its log (acn up --scene,
+    :mod:`acn_mw.commands.scene`, which runs its processes without supervision)."""
+    stop(list(reversed(children)))
+    print(f"acn up: {culprit.name} {what}; every process stopped. End of its log ({culprit.log_path}):\n"
+          f"{culprit.tail()}", file=sys.stderr)
+    return 1

@@ -17,6 +17,7 @@ from acn_mw.config.acfsync import AcfsyncSection
 from acn_mw.config.faults import LINK_KINDS, Fault
 from acn_mw.config.metrics import MetricsSection
 from acn_mw.config.tls import TlsSection, certificate_name, tls_endpoint_problem
+from acn_mw.config.vision import CapturesSection, VisionSection
 
 MAX_CANDIDATE_POINTS = 250_000
 """Points of the mapping engine's grid (a_r / grid_step_m = 282): each schedule evaluates every
@@ -174,7 +175,7 @@ class EnraSection(Strict):
 class ActuatorSection(Strict):
     """Where the node's Layer 0 reaches its position drive (DESIGN.md §10)."""
 
-    driver: Literal["sim", "axis", "onvif", "none"] = Field("sim", description="which server speaks for the drive")
+    driver: Literal["sim", "axis", "onvif", "eptz", "none"] = Field("sim", description="which server speaks for the drive")
     address: str = Field("127.0.0.1:7600", min_length=1, description="HOST:PORT (TCP) or a Unix socket path")
     token_file: str | None = Field(
         None, description="a file whose first line is the token of a TCP server started with acn actuator "
@@ -306,6 +307,8 @@ class NodeConfig(Strict):
     faults: FaultSection = Field(default_factory=FaultSection)
     perceivers: list[PerceiverRef] = Field(default_factory=list, description="perceivers near this camera")
     metrics: MetricsSection = Field(default_factory=MetricsSection, description="[metrics]: Prometheus endpoint (off)")
+    vision: VisionSection = Field(default_factory=VisionSection)
+    captures: CapturesSection = Field(default_factory=CapturesSection)
 
     @model_validator(mode="after")
     def _grids_fit_in_memory(self) -> "NodeConfig":
