@@ -38,6 +38,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from acn_mw.commands import up_mesh
 from acn_mw.commands.launcher.children import Child, stop
 from acn_mw.commands.outputs import check_directory, check_writable, write_atomic
 from acn_mw.commands.sim import summary
@@ -66,6 +67,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="nodes record camera-to-camera delivery latency in their stats (benchmarks/bench_live.py)")
     parser.add_argument("--map", action="store_true",
                         help="also start acn map beside the network and print its URL (http://127.0.0.1:PORT/)")
+    parser.add_argument("--routers", type=int, default=1, metavar="K",
+                        help="a mesh of K linked routers, one per site; cameras split by position (default 1)")
     parser.add_argument("--metrics", action="store_true",
                         help="give every node a Prometheus metrics port and print each URL "
                              "(http://127.0.0.1:PORT/metrics) as the node starts")
@@ -93,6 +96,13 @@ def run(args: argparse.Namespace) -> int:
     if not re.match(NAME_PATTERN, args.network):
         _say(f"--network {args.network!r}: use letters, digits, '_' or '-'")
         return 2
+    if not 1 <= args.routers <= up_mesh.MAX_ROUTERS:
+        _say(f"--routers {args.routers}: give 1 … {up_mesh.MAX_ROUTERS}")
+        return 2
+    if args.routers > 1 and (args.faults or args.secure):
+        _say(f"--routers {args.routers} does not take {'--faults' if args.faults else '--secure'} yet "
+             "(the sites' routers take no certificates, and a fault schedule plays on one router)")
+        return 2
     scenario = scenario_from_args(args, ScenarioConfig(**LOCAL_DEFAULTS))
     schedule = load_schedule(args.faults) if args.faults else FaultSchedule()
     try:
@@ -118,11 +128,11 @@ def run(args: argparse.Namespace) -> int:
         return 2
     temporary = args.workdir is None
     workdir = Path(args.workdir or tempfile.mkdtemp(prefix="acn-up-"))
-    net = _write_configs(args, scenario, schedule, workdir, router)
+    net, mesh = _write_configs(args, scenario, schedule, workdir, router)
     _say(f"{scenario.grid}x{scenario.grid} cameras on {scenario.area_m:g} m, {scenario.rate:g} ToIs/s, "
          f"{scenario.duration_s:g} s (warm-up {scenario.warmup_s:g} s), router {router}"
          f"{', mutual TLS' if args.secure else ''}, logs in {workdir}")
-    run_ = LocalRun(args, scenario, schedule, workdir, router, net)
+    run_ = LocalRun(args, scenario, schedule, workdir, router, net, mesh)
     code = run_.main()
     if code == 0 and temporary:
         shutil.rmtree(workdir, ignore_errors=True)
@@ -130,7 +140,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _write_configs(args, scenario, schedule, workdir: Path, router: str):
-    """The grid's configs (and, with --secure, the certificates): the SecureNetwork or None."""
+    """The grid's configs (and, with --secure, the certificates): the SecureNetwork or None, and
+    the routers' endpoints (``--routers K``: the cameras of site s connect to router s)."""
     from acn_mw.config.grid import write_grid
     from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port
 
@@ -147,17 +158,21 @@ def _write_configs(args, scenario, schedule, workdir: Path, router: str):
         zenoh_of = lambda name: ZenohSection(connect=[router], tls=net.tls(name))  # noqa: E731
     write_grid(scenario, workdir, network=args.network, zenoh=None if zenoh_of else ZenohSection(connect=[router]),
                actuator_addresses=sockets, zenoh_of=zenoh_of, link_faults=schedule.link_faults())
-    return net
+    mesh = up_mesh.endpoints(router, args.routers)  # router 0 is `router`
+    up_mesh.write_site_configs(scenario, workdir, args.network, mesh, sockets)
+    return net, mesh
 
 
 class LocalRun:
     """One ``acn up`` run: its children, their supervisor, the fault executor, the report."""
 
-    def __init__(self, args, scenario: ScenarioConfig, schedule, workdir: Path, router: str, net):
+    def __init__(self, args, scenario: ScenarioConfig, schedule, workdir: Path, router: str, net,
+                 mesh: list[str] | None = None):
         from acn_mw.commands.launcher.supervisor import Supervisor
 
         self.args, self.scenario, self.schedule = args, scenario, schedule
         self.workdir, self.router_endpoint, self.net = workdir, router, net
+        self.mesh = mesh or [router]  # --routers K: every site's router endpoint, router 0 first
         self.report_path = workdir / "report.json"
         self.started_path = workdir / "started.json"
         self.observed_path = workdir / "observed.jsonl"
@@ -203,6 +218,10 @@ class LocalRun:
                                   "router.log")
         if not wait_for_tcp(self.router_endpoint, 15.0) or not self.router.alive():
             return self._failed(self.router, "did not come up")
+        _, failed = up_mesh.start_more_routers(  # --routers K: the other sites' routers, supervised alike
+            self.mesh, lambda name, argv, log_path: self._child(name, argv[1:], log_path.name), sys.executable, wd)
+        if failed is not None:
+            return self._failed(failed, "did not come up")
         if args.map:
             listen = f"127.0.0.1:{free_tcp_port()}"
             mapper = self._child("map", ["-m", "acn_mw", "map", "--router", self.router_endpoint, "--network",
@@ -299,11 +318,12 @@ class LocalRun:
         if self.executor is not None:
             self.executor.thaw_all()
         nodes = list(self.nodes.values())
-        others = [c for c in self.children if c not in nodes and c.name not in ("world", "router")]
+        routers = [c for c in self.children if c.name.startswith("router")]
+        others = [c for c in self.children if c not in nodes and c not in routers and c.name != "world"]
         codes = stop(nodes)
         codes.update(stop(others))
         codes.update(stop([c for c in self.children if c.name == "world"]))
-        codes.update(stop([c for c in self.children if c.name == "router"]))
+        codes.update(stop(list(reversed(routers))))
         return codes
 
     def _announce_metrics(self) -> None:

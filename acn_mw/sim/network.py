@@ -9,6 +9,11 @@ to ``acn/<net>/sync/<id>``, to the cameras that listen to the sender's sync key 
 neighbours), with the camera-to-camera loss. Drops are counted. A fault schedule's delay,
 loss and partition (``link_faults``, set by :mod:`acn_mw.sim.faults`) act on each receiver
 after that, as in the daemon's Layer 1.
+
+Who is in range of a sender is found once, by testing every camera, and kept until ENRA moves a
+center that matters to it (issue 17: a heartbeat then costs the same in a 10×10 as in a 32×32
+network); the receivers, their order and the random draws are those of testing every camera
+per message.
 """
 
 from __future__ import annotations
@@ -31,10 +36,31 @@ class VirtualNetwork:
         self.requests_delivered = self.dropped_perceiver = 0
         self._sync_listeners: dict[int, set[int]] = {}  # sender → cameras listening to its sync key
         self.link_faults = None  # a LinkFaults of a fault schedule, or None
+        self._receivers: dict[int, np.ndarray] = {}  # sender → the other cameras in range, in id order
+
+    def _within(self, x: float, y: float, reach: float) -> np.ndarray:
+        c = self.centers
+        return np.flatnonzero((c[:, 0] - x) ** 2 + (c[:, 1] - y) ** 2 <= reach * reach)
 
     def move(self, node: int, x: float, y: float) -> None:
-        """A camera's center of movement changed (ENRA)."""
+        """A camera's center of movement changed (ENRA). The senders whose receivers it may change —
+        itself, and those in range of its old or its new center (distance is symmetric) — are
+        found again at their next message."""
+        reach = self.range * 1.001  # a margin: forgetting one more sender costs a scan, missing one a wrong list
+        stale = {node, *self._within(*self.centers[node], reach).tolist(), *self._within(x, y, reach).tolist()}
         self.centers[node] = (x, y)
+        for sender in stale:
+            self._receivers.pop(sender, None)
+
+    def _in_range(self, sender: int) -> np.ndarray:
+        """The other cameras whose center lies within range of the sender's, in id order."""
+        receivers = self._receivers.get(sender)
+        if receivers is None:
+            c = self.centers
+            d2 = (c[:, 0] - c[sender, 0]) ** 2 + (c[:, 1] - c[sender, 1]) ** 2
+            receivers = np.flatnonzero(d2 <= self.range * self.range)
+            receivers = self._receivers[sender] = receivers[receivers != sender]
+        return receivers
 
     def listen_sync(self, node: int, senders: frozenset[int]) -> None:
         """Camera ``node`` now hears exactly these cameras' sync keys."""
@@ -49,10 +75,7 @@ class VirtualNetwork:
         if channel == SYNC:
             receivers = np.array(sorted(self._sync_listeners.get(sender, ())), dtype=np.int64)
         else:
-            c = self.centers
-            d2 = (c[:, 0] - c[sender, 0]) ** 2 + (c[:, 1] - c[sender, 1]) ** 2
-            receivers = np.flatnonzero(d2 <= self.range * self.range)
-            receivers = receivers[receivers != sender]
+            receivers = self._in_range(sender)
         self.sent += 1
         if receivers.size == 0:
             return []

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from acn_mw.layer1_comm.wire import NO_CAMERA, TIM
+from acn_mw.codec import EncodeError
+from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, TIM_STRUCT
 from acn_mw.sim.targets import TargetPopulation
 
 I32_MIN, I32_MAX = -(2**31), 2**31 - 1
@@ -31,11 +32,10 @@ class Perceivers:
             return {}
         x, y, _, _ = targets.state(ids, t)
         out: dict[int, tuple[np.ndarray, ...]] = {}
-        r2 = self.sensing_radius**2
+        near_each = _near_each(self.positions, sorted(wanted), x, y, self.sensing_radius)
         for p in sorted(wanted):
-            px, py = self.positions[p]
-            near = (x - px) ** 2 + (y - py) ** 2 <= r2
-            if not near.any():
+            near = near_each.get(p)
+            if near is None:
                 continue
             sel = ids[near]
             mx, my = x[near], y[near]
@@ -52,7 +52,73 @@ class Perceivers:
         ``t_occ_ms`` on the perceivers' clock: {perceiver: [payload, …]}."""
         out = {}
         for p, (ids, xs, ys) in self.sample(t, targets, wanted).items():
-            x_mm = np.clip(np.round(xs * 1000.0), I32_MIN, I32_MAX).astype(np.int64).tolist()
-            y_mm = np.clip(np.round(ys * 1000.0), I32_MIN, I32_MAX).astype(np.int64).tolist()
-            out[p] = [TIM(i, NO_CAMERA, x, y, 0, 0, t_occ_ms, 0, 0).encode() for i, x, y in zip(ids.tolist(), x_mm, y_mm)]
+            x_mm = np.clip(np.round(xs * 1000.0), I32_MIN, I32_MAX).astype(np.int64)
+            y_mm = np.clip(np.round(ys * 1000.0), I32_MIN, I32_MAX).astype(np.int64)
+            out[p] = encode_requests(ids, x_mm, y_mm, t_occ_ms)
         return out
+
+
+def _near_each(positions: np.ndarray, perceivers: list[int], x: np.ndarray, y: np.ndarray,
+                radius: float) -> dict[int, np.ndarray]:
+    """For each perceiver, the indices (ascending) of the targets at (x, y) within ``radius`` of it,
+    perceivers with none left out — the targets a test of every target against every perceiver
+    finds, by the same arithmetic, but found on a grid of square cells one radius wide, all
+    perceivers at once (issue 17: at 32×32, 1,024 perceivers and ~13,000 salient targets)."""
+    size = radius if radius > 0 else 1.0
+    reach = radius * 1.001  # a margin so that rounding in the cell index never misses a target
+    i, j = np.floor(x / size).astype(np.int64), np.floor(y / size).astype(np.int64)
+    i0, j0 = int(i.min()), int(j.min())
+    columns = int(j.max()) - j0 + 1
+    key = (i - i0) * columns + (j - j0)
+    order = np.argsort(key, kind="stable")
+    keys = key[order]
+    px, py = positions[perceivers, 0], positions[perceivers, 1]
+    # Each perceiver's rows of cells (i) and its span of columns (j), clipped to the targets'.
+    i_lo = np.maximum(np.floor((px - reach) / size).astype(np.int64), i0)
+    i_hi = np.minimum(np.floor((px + reach) / size).astype(np.int64), int(i.max()))
+    j_lo = np.maximum(np.floor((py - reach) / size).astype(np.int64), j0)
+    j_hi = np.minimum(np.floor((py + reach) / size).astype(np.int64), int(j.max()))
+    rows = np.where(j_lo <= j_hi, np.maximum(i_hi - i_lo + 1, 0), 0)
+    owner = np.repeat(np.arange(len(perceivers)), rows)  # one entry per (perceiver, row)
+    row = i_lo[owner] + np.arange(owner.size) - np.repeat(np.cumsum(rows) - rows, rows)
+    base = (row - i0) * columns - j0
+    starts = np.searchsorted(keys, base + j_lo[owner], side="left")
+    lengths = np.searchsorted(keys, base + j_hi[owner], side="right") - starts
+    # Every (perceiver, candidate target) pair, then the exact test.
+    pair = np.repeat(owner, lengths)
+    slot = np.repeat(starts - (np.cumsum(lengths) - lengths), lengths) + np.arange(int(lengths.sum()))
+    target = order[slot]
+    inside = (x[target] - px[pair]) ** 2 + (y[target] - py[pair]) ** 2 <= radius**2
+    pair, target = pair[inside], target[inside]
+    ranked = np.lexsort((target, pair))
+    pair, target = pair[ranked], target[ranked]
+    found, first = np.unique(pair, return_index=True)
+    return {perceivers[k]: part for k, part in zip(found.tolist(), np.split(target, first[1:]))}
+
+
+# The TIM's layout (acn_mw.layer1_comm.wire.TIM_STRUCT, ">IIiiiiIBB") as a packed numpy record.
+_TIM_RECORD = np.dtype([(name, code) for name, code in zip(TIM.RANGES, (">u4", ">u4", ">i4", ">i4", ">i4", ">i4",
+                                                                         ">u4", "u1", "u1"))])
+assert _TIM_RECORD.itemsize == TIM_STRUCT.size
+
+
+def encode_requests(ids: np.ndarray, x_mm: np.ndarray, y_mm: np.ndarray, t_occ_ms: int) -> list[bytes]:
+    """The 30-byte TIMs of target requests (no camera, no velocity, not observed or scheduled), in
+    one numpy pass: the bytes ``TIM(id, NO_CAMERA, x, y, 0, 0, t_occ_ms, 0, 0).encode()`` gives,
+    without building a message per request (issue 17: 40,000 requests/s at 32×32)."""
+    values = {"target_id": ids, "x_mm": x_mm, "y_mm": y_mm}
+    for name, v in values.items():
+        lo, hi = TIM.RANGES[name]
+        if v.size and not (lo <= int(v.min()) and int(v.max()) <= hi):
+            raise EncodeError(f"TIM.{name}: a value outside {lo} … {hi}")
+    lo, hi = TIM.RANGES["t_occ_ms"]
+    if not lo <= t_occ_ms <= hi:
+        raise EncodeError(f"TIM.t_occ_ms: {t_occ_ms} outside {lo} … {hi}")
+    records = np.zeros(ids.size, dtype=_TIM_RECORD)
+    for name, v in values.items():
+        records[name] = v
+    records["camera_id"] = NO_CAMERA
+    records["t_occ_ms"] = t_occ_ms
+    raw = records.tobytes()
+    size = _TIM_RECORD.itemsize
+    return [raw[k:k + size] for k in range(0, len(raw), size)]
