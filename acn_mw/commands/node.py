@@ -1,6 +1,8 @@
 """``acn-node --id N --config camN.toml``: one camera's daemon (:class:`acn_mw.node.Node`).
 
-SIGTERM / SIGINT: withdraw the liveliness token, stop the drive, flush the bag, close, exit 0.
+SIGTERM / SIGINT: withdraw the liveliness token, stop the drive, flush the bag, close, exit 0 —
+at any time: while the node loads, and while it starts (waiting for its drive or its router),
+it stops at once instead of finishing the start first.
 
 Under systemd (``Type=notify``, ``deploy/systemd/acn-node@.service``) it tells the service
 manager ``READY=1`` once the Zenoh session is up, the drive answers a query and the metrics
@@ -14,17 +16,21 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import logging
 import signal
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from acn_mw.config.base import ConfigError, load_toml
 from acn_mw.config.metrics import MetricsSection
 from acn_mw.config.node import NodeConfig
-from acn_mw.node import Node
 from acn_mw.service.sd_notify import Notifier
+
+if TYPE_CHECKING:
+    from acn_mw.node import Node  # imported when the node starts: a SIGTERM while loading ends it at once
 
 log = logging.getLogger("acn.node")
 
@@ -41,6 +47,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="serve Prometheus metrics at http://HOST:PORT/metrics (overrides [metrics] listen; "
                              "port 0: any free port)")
     return parser
+
+
+def _stop_before_start(signum, frame) -> None:
+    """SIGTERM or SIGINT before the node's loop runs: nothing is declared yet, so just go."""
+    raise SystemExit(0)
 
 
 async def _ready(node: Node, cfg: NodeConfig, notifier: Notifier):
@@ -69,14 +80,32 @@ async def _ready(node: Node, cfg: NodeConfig, notifier: Notifier):
 
 
 async def _amain(cfg: NodeConfig, stats_path: str | None, trace_latency: bool) -> int:
+    from acn_mw.node import Node
+
     node = Node(cfg, trace_latency)
     notifier = Notifier()
     for signum in (signal.SIGINT, signal.SIGTERM):
         node.loop.add_signal_handler(signum, node.stopping.set)
     server = None
-    try:
+
+    async def start():
         await node.start()
-        server = await _ready(node, cfg, notifier)
+        return await _ready(node, cfg, notifier)
+
+    starting = asyncio.ensure_future(start())
+    stopping = asyncio.ensure_future(node.stopping.wait())
+    await asyncio.wait({starting, stopping}, return_when=asyncio.FIRST_COMPLETED)
+    if not starting.done():
+        starting.cancel()
+        with contextlib.suppress(asyncio.CancelledError, Exception):
+            await starting
+        log.info("stopped while starting")
+        await node.stop()
+        notifier.close()
+        return 0
+    stopping.cancel()
+    try:
+        server = starting.result()
     except Exception as exc:  # every start failure ends in one clear line and exit 1
         log.error("cannot start: %s", exc)
         await node.stop()
@@ -97,6 +126,8 @@ async def _amain(cfg: NodeConfig, stats_path: str | None, trace_latency: bool) -
 
 
 def main(argv: list[str] | None = None) -> int:
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, _stop_before_start)
     args = build_parser().parse_args(argv)
     try:
         cfg = load_toml(NodeConfig, args.config)

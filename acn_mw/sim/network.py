@@ -6,7 +6,9 @@ lies within the transmission range of the sender's, each after its own latency d
 probability ``loss_c2c``. The perceiver channel is separate, with its own loss ``loss_perceiver``
 per target request and receiver. ACFSync mode-2 messages go, like the daemon's subscriptions
 to ``acn/<net>/sync/<id>``, to the cameras that listen to the sender's sync key (its view
-neighbours), with the camera-to-camera loss. Drops are counted.
+neighbours), with the camera-to-camera loss. Drops are counted. A fault schedule's delay,
+loss and partition (``link_faults``, set by :mod:`acn_mw.sim.faults`) act on each receiver
+after that, as in the daemon's Layer 1.
 
 Who is in range of a sender is found once, by testing every camera, and kept until ENRA moves a
 center that matters to it (issue 17: a heartbeat then costs the same in a 10×10 as in a 32×32
@@ -33,6 +35,7 @@ class VirtualNetwork:
         self.sent = self.delivered = self.dropped_c2c = 0
         self.requests_delivered = self.dropped_perceiver = 0
         self._sync_listeners: dict[int, set[int]] = {}  # sender → cameras listening to its sync key
+        self.link_faults = None  # a LinkFaults of a fault schedule, or None
         self._receivers: dict[int, np.ndarray] = {}  # sender → the other cameras in range, in id order
 
     def _within(self, x: float, y: float, reach: float) -> np.ndarray:
@@ -66,8 +69,9 @@ class VirtualNetwork:
         for sender in senders:
             self._sync_listeners.setdefault(sender, set()).add(node)
 
-    def broadcast(self, sender: int, channel: str) -> list[tuple[int, float]]:
-        """Receivers of one message from ``sender`` on ``channel`` and each one's latency, after loss."""
+    def broadcast(self, sender: int, channel: str, t: float = 0.0) -> list[tuple[int, float]]:
+        """Receivers of one message from ``sender`` on ``channel`` sent at ``t`` and each one's
+        latency, after loss."""
         if channel == SYNC:
             receivers = np.array(sorted(self._sync_listeners.get(sender, ())), dtype=np.int64)
         else:
@@ -80,8 +84,12 @@ class VirtualNetwork:
             self.dropped_c2c += int(receivers.size - kept.sum())
             receivers = receivers[kept]
         latencies = self.rng.uniform(*self.latency, receivers.size)
-        self.delivered += receivers.size
-        return list(zip(receivers.tolist(), latencies.tolist()))
+        out = list(zip(receivers.tolist(), latencies.tolist()))
+        if self.link_faults:
+            out = [(j, latency + extra) for j, latency in out
+                   if (extra := self.link_faults.effect(t, sender, j)) is not None]
+        self.delivered += len(out)
+        return out
 
     def request_latency(self) -> float:
         return float(self.rng.uniform(*self.latency))
