@@ -123,7 +123,11 @@ class Node:
         if self.cfg.actuator.driver != "none":
             from acn_mw.layer0_sensing.actuator_client import ActuatorClient
 
-            self.actuator = ActuatorClient(self.cfg.actuator.address)
+            from acn_mw.config.node import read_token
+
+            token_file = self.cfg.actuator.token_file
+            self.actuator = ActuatorClient(self.cfg.actuator.address,
+                                           token=read_token(token_file) if token_file else None)
             await self.actuator.connect(retry_for=10.0)
             self.actuator.on_event(lambda event: self.inbox.put_nowait(("drive", event)))
         try:
@@ -398,6 +402,7 @@ class Node:
         core = self.core.stats()
         out["decode_errors"] = core["decode_errors"]
         out["dropped"] = core["dropped"]
+        out["takeover"] = core["takeover"]
         out["neighbours_seen"] = sorted(self.neighbours_seen)
         out["clock"] = {"offset_s": self.clock.offset_s, "rate": self.clock.rate}
         out["sync"] = self._sync_stats()

@@ -86,7 +86,7 @@ def test_up_2x2_over_two_routers(tmp_path):
     sim = simulate(ScenarioConfig(grid=2, area_m=40.0, rate=1.5, duration_s=32.0, warmup_s=0.0, seed=3))
     assert report["targets"] == sim["targets"] > 0
     assert abs(report["observed"] - sim["observed"]) <= 1, (report, sim)
-    assert report["duplicate_captures"] == 0 and report["faults"]["c2c_dropped"] == 0
+    assert report["duplicate_captures"] == 0 and report["link"]["c2c_dropped"] == 0
     time.sleep(0.5)
     leftovers = subprocess.run(["pgrep", "-f", str(workdir)], capture_output=True, text=True).stdout.split()
     assert leftovers == []

@@ -15,9 +15,16 @@ from pydantic import Field, field_validator, model_validator
 
 from acn_mw.config.base import Strict
 from acn_mw.config.acfsync import AcfsyncSection
+from acn_mw.config.faults import LINK_KINDS, Fault
 from acn_mw.config.metrics import MetricsSection
-from acn_mw.config.tls import TlsSection, tls_endpoint_problem
+from acn_mw.config.tls import TlsSection, certificate_name, tls_endpoint_problem
 from acn_mw.config.vision import CapturesSection, VisionSection
+
+MAX_CANDIDATE_POINTS = 250_000
+"""Points of the mapping engine's grid (a_r / grid_step_m = 282): each schedule evaluates every
+point for each target, so beyond this a node spends its scheduler period computing."""
+MAX_ENRA_CELLS = 4_000_000
+"""Cells of ENRA's event and update matrices (two float arrays, 64 MB)."""
 
 NAME_PATTERN = r"^[A-Za-z0-9_-]{1,64}$"
 """Network names become one Zenoh key chunk: no ``/``, ``*``, ``$``, ``?`` or ``#``."""
@@ -38,6 +45,9 @@ class ZenohSection(Strict):
     )
     listen: list[str] = Field(default_factory=list, description="endpoints to listen on (peer mode)", max_length=64)
     multicast_scouting: bool = Field(False, description="UDP multicast discovery; off on loopback")
+    reconnect_max_s: float = Field(
+        0.5, ge=0.1, le=60,
+        description="a lost router is dialled again after 0.1 s, then doubling up to this many seconds apart")
     tls: TlsSection | None = Field(
         None, description="[zenoh.tls]: mutual TLS with the network's certificates (DESIGN.md §12); "
                           "every endpoint is then tls/HOST:PORT")
@@ -65,7 +75,7 @@ class ActuationSection(Strict):
         "mobile", description="mobile: moves in its actuation range; ptz: fixed at its center, pans only"
     )
     center: tuple[float, float] = Field(description="center of movement d (x, y), m")
-    actuation_radius_m: float = Field(gt=0, le=1e5, description="actuation radius a_r, m")
+    actuation_radius_m: float = Field(gt=0, le=2000, description="actuation radius a_r, m (and see mapping.grid_step_m)")
     v_max_m_s: float = Field(5.0, gt=0, le=100, description="maximum speed, m/s (thesis §6.2.5)")
     acceleration_m_s2: float = Field(2.5, gt=0, le=100, description="acceleration, m/s² (our choice)")
     pan_rate_deg_s: float = Field(90.0, gt=0, le=3600, description="pan speed of the head, °/s (our choice)")
@@ -90,10 +100,10 @@ class QualitySection(Strict):
 class TimersSection(Strict):
     """The periods of Alg. 1–3 and the observation time of §6.2.2."""
 
-    heartbeat_s: float = Field(2.5, gt=0, le=3600, description="heartbeat period (Alg. 1)")
-    ttl_s: float = Field(10.0, gt=0, le=36000, description="neighbour time to live (Alg. 1)")
-    scheduler_s: float = Field(0.5, gt=0, le=60, description="scheduling timer (Alg. 2 l. 3)")
-    observation_s: float = Field(1.0, gt=0, le=60, description="capture plus image processing (§6.2.2)")
+    heartbeat_s: float = Field(2.5, ge=0.05, le=3600, description="heartbeat period (Alg. 1); at most 20 a second")
+    ttl_s: float = Field(10.0, ge=0.1, le=36000, description="neighbour time to live (Alg. 1)")
+    scheduler_s: float = Field(0.5, ge=0.01, le=60, description="scheduling timer (Alg. 2 l. 3); at most 100 a second")
+    observation_s: float = Field(1.0, ge=0.01, le=60, description="capture plus image processing (§6.2.2)")
     bag_flush_s: float = Field(
         0.0, ge=0, le=1, description="message bag flush period; 0 flushes after every step of the cores"
     )
@@ -150,7 +160,7 @@ class DrofacnSettings:
 class DrofacnSection(Strict):
     """Options of DRofACN beyond the thesis's Alg. 2–6. ``profile`` sets every key left out
     (None): ``thesis`` (the default) reproduces the thesis, ``robust`` is built for noisy
-    perceivers, real drives and ENRA (and costs over three times the CPU on the headline)."""
+    perceivers, real drives and ENRA (and costs more CPU: on the headline over 413 s against 306 s)."""
 
     profile: Literal["thesis", "robust"] = Field(
         "thesis", description="thesis: Alg. 2-6 as written; robust: Kalman tracking, planning for its "
@@ -215,7 +225,7 @@ class EnraSection(Strict):
     """ENRA, the center-of-movement reconfiguration (Alg. 7; §5.2.6, §6.2.6)."""
 
     enabled: bool = Field(False, description="run ENRA")
-    ttu_s: float = Field(10.0, gt=0, le=3600, description="time to update TTU")
+    ttu_s: float = Field(10.0, ge=0.1, le=3600, description="time to update TTU")
     node_distance: float = Field(1.95, ge=0, le=10, description="n_d: the COM moves at most n_d·a_r")
     weight_redundancy: float = Field(0.9, ge=0, le=1, description="event weight inside a neighbour's range")
     weight_coverage: float = Field(0.1, ge=0, le=1, description="event weight elsewhere")
@@ -227,6 +237,29 @@ class ActuatorSection(Strict):
 
     driver: Literal["sim", "axis", "onvif", "eptz", "none"] = Field("sim", description="which server speaks for the drive")
     address: str = Field("127.0.0.1:7600", min_length=1, description="HOST:PORT (TCP) or a Unix socket path")
+    token_file: str | None = Field(
+        None, description="a file whose first line is the token of a TCP server started with acn actuator "
+                          "--token-file (a Unix socket takes none: its file's permissions decide)")
+
+    @model_validator(mode="after")
+    def _token_is_readable(self) -> "ActuatorSection":
+        if self.token_file is not None:
+            if ":" not in self.address or self.address.startswith(("/", ".")):
+                raise ValueError(f"token_file is for a TCP address; {self.address!r} is a Unix socket")
+            read_token(self.token_file)
+        return self
+
+
+def read_token(path: str) -> str:
+    """The first line of a token file; ValueError naming the file when it cannot be used."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            token = f.readline().rstrip("\r\n")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"token file {path}: cannot read it ({getattr(exc, 'strerror', None) or exc})") from None
+    if not 16 <= len(token) <= 256:
+        raise ValueError(f"token file {path}: the first line must be 16 … 256 characters, not {len(token)}")
+    return token
 
 
 class FramesSection(Strict):
@@ -279,11 +312,26 @@ class ClockSection(Strict):
 
 
 class FaultSection(Strict):
-    """Fault injection on receive (DESIGN.md §1: the fault-injection harness)."""
+    """Fault injection on receive (DESIGN.md §1: the fault-injection harness).
+
+    ``loss_c2c`` and ``loss_perceiver`` hold for the whole run; ``[[faults.link]]`` are the link
+    faults of a fault schedule (:mod:`acn_mw.config.faults`: delay, loss, partition), timed in
+    scenario seconds, which the node's Layer 1 learns from the simulated plant
+    (``acn/<net>/world/time``)."""
 
     loss_c2c: float = Field(0.0, ge=0, le=1, description="probability of dropping a camera-to-camera message")
     loss_perceiver: float = Field(0.0, ge=0, le=1, description="probability of dropping a target request")
     seed: int = Field(0, ge=0, le=2**63 - 1, description="seed of the loss draws")
+    link: list[Fault] = Field(default_factory=list, max_length=1000,
+                              description="scheduled delay, loss and partition faults (acn up --faults)")
+
+    @field_validator("link")
+    @classmethod
+    def _link_kinds(cls, value: list[Fault]) -> list[Fault]:
+        for f in value:
+            if f.kind not in LINK_KINDS:
+                raise ValueError(f"a {f.kind} fault is not a link fault (only {', '.join(LINK_KINDS)})")
+        return value
 
 
 class PerceiverRef(Strict):
@@ -324,6 +372,35 @@ class NodeConfig(Strict):
     metrics: MetricsSection = Field(default_factory=MetricsSection, description="[metrics]: Prometheus endpoint (off)")
     vision: VisionSection = Field(default_factory=VisionSection)
     captures: CapturesSection = Field(default_factory=CapturesSection)
+
+    @model_validator(mode="after")
+    def _grids_fit_in_memory(self) -> "NodeConfig":
+        """The mapping engine samples the actuation disc every ``grid_step_m`` and ENRA's event
+        matrix covers n_d·a_r in ``cell_m`` cells (§4.2.4, Alg. 7): bound both, so a config the
+        checker accepts cannot ask for gigabytes (a_r = 3000 m at 0.5 m: 1.2 GB)."""
+        a_r = self.actuation.actuation_radius_m
+        points = math.pi * (a_r / self.mapping.grid_step_m) ** 2
+        if self.actuation.kind == "mobile" and points > MAX_CANDIDATE_POINTS:
+            raise ValueError(f"actuation.actuation_radius_m = {a_r:g} with mapping.grid_step_m = "
+                             f"{self.mapping.grid_step_m:g} gives {points:.3g} candidate points (at most "
+                             f"{MAX_CANDIDATE_POINTS:,}): raise grid_step_m")
+        side = 2 * math.ceil(self.enra.node_distance * a_r / self.enra.cell_m) + 1
+        if self.enra.enabled and side * side > MAX_ENRA_CELLS:
+            raise ValueError(f"ENRA's event matrix would have {side}² cells (at most {MAX_ENRA_CELLS:,}): "
+                             f"raise enra.cell_m above {self.enra.cell_m:g}")
+        return self
+
+    @model_validator(mode="after")
+    def _certificate_is_this_cameras(self) -> "NodeConfig":
+        """The router's ACL grants a camera's keys by its certificate's name (DESIGN.md §12): a
+        node showing another name would be denied everything it publishes."""
+        tls = self.zenoh.tls
+        if tls is not None and tls.certificate is not None:
+            name = certificate_name(tls.certificate)
+            if name != f"cam-{self.id}":
+                raise ValueError(f"zenoh.tls.certificate {tls.certificate} is {name!r}'s, not camera {self.id}'s "
+                                 f"(cam-{self.id})")
+        return self
 
     @model_validator(mode="after")
     def _sync_at_the_frame_rate(self) -> "NodeConfig":
