@@ -56,10 +56,13 @@ def fault_summary(report: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     from acn_mw.commands.outputs import check_writable, write_atomic
     from acn_mw.config.faults import SIMULATED_KINDS, load_schedule
-    from acn_mw.sim.simulation import Simulation
+    from acn_mw.sim.simulation import Simulation, runner
 
     scenario = scenario_from_args(args, ScenarioConfig())
     faults = None
+    if args.faults and scenario.policy == "oracle":
+        print("acn sim: --faults: the clairvoyant planner (--policy oracle) takes no fault schedule", file=sys.stderr)
+        return 2
     if args.faults:
         faults = load_schedule(args.faults)
         try:
@@ -74,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"acn sim: {problem}", file=sys.stderr)
             return 2
     progress = Progress(scenario.duration_s, "acn sim", " s", enabled=not args.quiet)
-    report = Simulation(scenario, faults=faults).run(progress.update)
+    sim = runner(scenario) if scenario.policy == "oracle" else Simulation(scenario, faults=faults)
+    report = sim.run(progress.update)
     progress.update(report["sim_seconds"])
     progress.close()
     text = json.dumps(report, indent=2)

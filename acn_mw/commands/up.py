@@ -104,6 +104,9 @@ def run(args: argparse.Namespace) -> int:
              "(the sites' routers take no certificates, and a fault schedule plays on one router)")
         return 2
     scenario = scenario_from_args(args, ScenarioConfig(**LOCAL_DEFAULTS))
+    if scenario.policy == "oracle":
+        _say("--policy oracle: the clairvoyant planner runs in acn sim only")
+        return 2
     schedule = load_schedule(args.faults) if args.faults else FaultSchedule()
     try:
         schedule.check(scenario.cameras, duration_s=scenario.duration_s)

@@ -4,6 +4,14 @@ Every 1/f_p seconds — all perceivers at the same instants, being synchronised 
 each perceiver reports every salient target within its sensing radius as a target request
 TR = (ID, p, t_occ) (Eq. 3.6). Its position estimate is the true position corrupted by a
 localization error uniform in a disc of radius h (§3.2.2), drawn per request.
+
+Beyond the thesis (``drofacn.observed_by_perceivers``): perceivers *relay the observed state*.
+A perceiver hears the observed TIMs of the cameras within transmission range of it
+(:meth:`Perceivers.hear_observed`), and perceivers that sense the same target at a sampling
+instant share what they know of it — the hand-over that gives a target one id across the
+perceivers (DESIGN.md §4) carries its observed flag along. A request of a target known to be
+observed says so (observed = 1, the observer's camera id), so a camera the target walks to next
+learns it was captured even where no chain of cameras connects the two (ENRA opens such gaps).
 """
 
 from __future__ import annotations
@@ -19,11 +27,48 @@ I32_MIN, I32_MAX = -(2**31), 2**31 - 1
 
 class Perceivers:
     def __init__(self, positions: np.ndarray, sensing_radius: float, loc_error: float,
-                 rng: np.random.Generator):
+                 rng: np.random.Generator, relay: bool = False):
         self.positions = np.asarray(positions, dtype=float)
         self.sensing_radius = sensing_radius
         self.loc_error = loc_error
         self.rng = rng
+        self.relay = relay
+        self.known: dict[int, set[int]] = {}  # target → the perceivers that know it is observed
+        self.observer: dict[int, int] = {}  # target → the camera that observed it
+
+    def hear_observed(self, target_id: int, camera_id: int, x: float, y: float, reach: float) -> None:
+        """A camera centred at (x, y) m said ``target_id`` is observed: the perceivers within
+        ``reach`` of it learn so."""
+        if not self.relay:
+            return
+        d2 = (self.positions[:, 0] - x) ** 2 + (self.positions[:, 1] - y) ** 2
+        near = np.flatnonzero(d2 <= reach * reach).tolist()
+        if near:
+            self.known.setdefault(target_id, set()).update(near)
+            self.observer.setdefault(target_id, camera_id)
+
+    def _hand_over(self, ids: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
+        """Perceivers sensing a target one of them knows to be observed learn it too."""
+        hit = np.flatnonzero(np.isin(ids, np.fromiter(self.known, np.int64, len(self.known))))
+        if hit.size == 0:
+            return
+        r2 = self.sensing_radius**2
+        sensing = ((x[hit, None] - self.positions[None, :, 0]) ** 2
+                   + (y[hit, None] - self.positions[None, :, 1]) ** 2) <= r2  # [target, perceiver]
+        for row, k in enumerate(hit.tolist()):
+            knowers = self.known[int(ids[k])]
+            seen_by = np.flatnonzero(sensing[row]).tolist()
+            if knowers.intersection(seen_by):
+                knowers.update(seen_by)
+
+    def _mark_observed(self, p: int, ids: np.ndarray, x_mm: np.ndarray, y_mm: np.ndarray, t_occ_ms: int,
+                       payloads: list[bytes]) -> None:
+        """Re-encode the requests of perceiver ``p`` of targets it knows to be observed."""
+        for k in np.flatnonzero(np.isin(ids, np.fromiter(self.known, np.int64, len(self.known)))).tolist():
+            tid = int(ids[k])
+            if p in self.known[tid]:
+                cam = self.observer[tid]
+                payloads[k] = TIM(tid, cam, int(x_mm[k]), int(y_mm[k]), 0, 0, t_occ_ms, 1, 1).encode()
 
     def sample(self, t: float, targets: TargetPopulation, wanted: set[int]) -> dict[int, tuple[np.ndarray, ...]]:
         """Requests at ``t`` of the perceivers in ``wanted``: {perceiver: (ids, x, y)}."""
@@ -31,6 +76,8 @@ class Perceivers:
         if ids.size == 0 or not wanted:
             return {}
         x, y, _, _ = targets.state(ids, t)
+        if self.relay and self.known:
+            self._hand_over(ids, x, y)
         out: dict[int, tuple[np.ndarray, ...]] = {}
         near_each = _near_each(self.positions, sorted(wanted), x, y, self.sensing_radius)
         for p in sorted(wanted):
@@ -55,6 +102,8 @@ class Perceivers:
             x_mm = np.clip(np.round(xs * 1000.0), I32_MIN, I32_MAX).astype(np.int64)
             y_mm = np.clip(np.round(ys * 1000.0), I32_MIN, I32_MAX).astype(np.int64)
             out[p] = encode_requests(ids, x_mm, y_mm, t_occ_ms)
+            if self.relay and self.known:
+                self._mark_observed(p, ids, x_mm, y_mm, t_occ_ms, out[p])
         return out
 
 

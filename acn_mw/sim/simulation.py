@@ -29,8 +29,8 @@ from acn_mw.config.grid import grid_centers, node_config
 from acn_mw.config.node import NodeConfig
 from acn_mw.config.scenario import ScenarioConfig
 from acn_mw.layer0_sensing.clock import LocalClock
-from acn_mw.layer1_comm.channels import TARGET_REQUEST, Transmit
-from acn_mw.layer1_comm.wire import timestamp_ms
+from acn_mw.layer1_comm.channels import TARGET_REQUEST, TIM_CAMERA, Transmit
+from acn_mw.layer1_comm.wire import TIM, timestamp_ms
 from acn_mw.layer3_coordination.actions import (
     AdjustClock,
     Capture,
@@ -76,8 +76,10 @@ class Simulation:
         self._clock_actions = {"steps": 0, "rate_corrections": 0}
         centers = grid_centers(scenario.grid, scenario.area_m)
         self.network = VirtualNetwork(scenario, centers, rng.network)
+        self._relay_rng = rng.relay
+        relay = scenario.drofacn.observed_by_perceivers
         self.perceivers = Perceivers(centers, scenario.sensing_factor * scenario.actuation_radius_m,
-                                     scenario.loc_error_m, rng.perceivers)
+                                     scenario.loc_error_m, rng.perceivers, relay=relay)
         self.metrics = Metrics(scenario, self.targets, n)
         self._timer_at: list[float | None] = [None] * n
         self._pending: list[Judgement | None] = [None] * n
@@ -178,6 +180,22 @@ class Simulation:
             self.faults.transmitted(t, k, action)
         for j, latency in self.network.broadcast(k, action.channel, t):
             self.loop.schedule(t + latency, DELIVERY, self._deliver, j, k, action.channel, action.data)
+        if self.perceivers.relay and action.channel == TIM_CAMERA:
+            self._relay_to_perceivers(k, action.data)
+
+    def _relay_to_perceivers(self, k: int, data: bytes) -> None:
+        """The perceivers within transmission range of camera ``k`` hear its observed TIM, as
+        cameras do: after a latency, lost with the camera-to-camera loss (draws of their own
+        stream, so the network's draws stay those of a run without the relay)."""
+        tim = TIM.decode(data)
+        if not tim.observed:
+            return
+        net = self.network
+        if net.loss_c2c > 0 and self._relay_rng.random() < net.loss_c2c:
+            return
+        x, y = net.centers[k]
+        self.loop.schedule(self.loop.now + float(self._relay_rng.uniform(*net.latency)), DELIVERY,
+                           self.perceivers.hear_observed, tim.target_id, tim.camera_id, float(x), float(y), net.range)
 
     def _move_to(self, k: int, action: MoveTo) -> None:
         t = self.loop.now
@@ -296,7 +314,18 @@ def _ignore(k: int, action) -> None:
     """The simulator keeps no log of the neighbourhood's changes."""
 
 
+def runner(scenario: ScenarioConfig, faults: FaultSchedule | None = None):
+    """What runs ``scenario``: the simulator of the cameras' cores, or for ``policy = "oracle"``
+    the clairvoyant planner (:mod:`acn_mw.sim.oracle`, no fault schedule); both have
+    ``run(on_progress) -> report``."""
+    if scenario.policy == "oracle":
+        from acn_mw.sim.oracle import ClairvoyantPlanner
+
+        return ClairvoyantPlanner(scenario)
+    return Simulation(scenario, faults=faults)
+
+
 def simulate(scenario: ScenarioConfig, on_progress: Callable[[float], None] | None = None,
              faults: FaultSchedule | None = None) -> dict:
     """Run ``scenario`` (with a fault schedule) and return the report of DESIGN.md §8."""
-    return Simulation(scenario, faults=faults).run(on_progress)
+    return runner(scenario, faults).run(on_progress)
