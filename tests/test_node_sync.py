@@ -72,6 +72,7 @@ class Node:
         return "".join(self.lines)
 
 
+@pytest.mark.slow  # frames play in real time: a busy host (a second test worker) drops them
 @pytest.mark.multiprocess
 def test_two_nodes_agree_on_seven_frames_and_correct_their_clocks(tmp_path, two_views):
     views = [tmp_path / "view0.mkv", tmp_path / "view1.mkv"]
@@ -126,6 +127,7 @@ def test_a_missing_video_file_is_named(tmp_path):
     assert "nope.mkv" in result.stdout and "does not exist" in result.stdout and "Traceback" not in result.stdout
 
 
+@pytest.mark.slow  # frames play in real time: a busy host (a second test worker) drops them
 @pytest.mark.multiprocess
 def test_a_node_that_sees_a_beacon_sets_its_clock_by_mode_1(tmp_path):
     """``beacon_in_view = "auto"`` (the default): nobody said a beacon is in view; the node's

@@ -38,8 +38,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from scipy.special import ndtr
-
 from acn_mw.layer2_positioning.geometry import bearing_deg, view_angle_deg
 from acn_mw.layer2_positioning.mapping_engine import MappingEngine
 from acn_mw.layer2_positioning.prediction import covariance_at
@@ -87,6 +85,8 @@ class PoseManager:
     def success_probability(self, d2, beta_deg, speed, tau, cov) -> np.ndarray:
         """P(capture succeeds) for targets whose predicted (d², β) at the capture instant, τ s after
         ``cov``'s time, are given; ``cov``: (p00, p01, p11) per target (see the module's doc)."""
+        from scipy.special import ndtr  # here: only the uncertainty-aware planning needs SciPy
+
         pp, pv, vv = covariance_at(cov[0], cov[1], cov[2], tau, self.q)
         d = np.sqrt(np.maximum(d2, 1e-6))
         v = np.maximum(speed, 1e-3)

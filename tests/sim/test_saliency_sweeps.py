@@ -1,6 +1,7 @@
 """The three ACFSync mode-2 sweeps in --quick mode: they run, write CSV + PNG + markdown, and
 find the injected offset where the thesis says the method works."""
 
+import pytest
 import csv
 
 from acn_mw.sim.experiments.saliency import EXPERIMENTS
@@ -16,6 +17,7 @@ def test_sweeps_registered():
     assert {"sync-noise", "sync-perspective", "sync-crowd"} <= set(experiments())
 
 
+@pytest.mark.slow
 def test_quick_sweeps_write_their_files(tmp_path):
     written = {}
     for name, experiment in EXPERIMENTS.items():

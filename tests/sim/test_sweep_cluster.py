@@ -17,6 +17,7 @@ def rows_without_wall_time(path):
         return [{k: v for k, v in row.items() if k != "wall_seconds"} for row in csv.DictReader(f)]
 
 
+@pytest.mark.slow
 @pytest.mark.multiprocess
 def test_a_sweep_on_a_local_cluster_writes_the_pools_csv(tmp_path, capsys):
     distributed = pytest.importorskip("distributed", reason=NO_EXTRA)
@@ -55,6 +56,7 @@ def test_without_the_extra_the_dask_executor_says_what_to_install(tmp_path, caps
     assert capsys.readouterr().err == "acn sweep: the Dask executor needs the cluster extra: pip install 'acn_mw[cluster]'\n"
 
 
+@pytest.mark.slow
 def test_a_scheduler_that_does_not_answer_is_one_line(tmp_path, capsys):
     pytest.importorskip("distributed", reason=NO_EXTRA)
     from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port

@@ -26,6 +26,7 @@ def test_event_duration_bridges_short_gaps():
     assert event_duration(values, 3, 1.0, bridge=0) == 2
 
 
+@pytest.mark.slow
 def test_quick_accuracy(tmp_path):
     paths = EXPERIMENTS["sync-accuracy"].run(tmp_path, True, 1)
     assert {p.suffix for p in paths} == {".csv", ".png", ".md"} and all(p.stat().st_size for p in paths)
@@ -39,6 +40,7 @@ def test_quick_accuracy(tmp_path):
     assert "RMSE" in (tmp_path / "sync_accuracy.md").read_text()
 
 
+@pytest.mark.slow
 def test_quick_events(tmp_path):
     try:
         sample_path("vtest.avi")
