@@ -17,7 +17,7 @@ from acn_mw.config.base import Strict
 from acn_mw.config.acfsync import AcfsyncSection
 from acn_mw.config.faults import LINK_KINDS, Fault
 from acn_mw.config.metrics import MetricsSection
-from acn_mw.config.tls import TlsSection, certificate_name, tls_endpoint_problem
+from acn_mw.config.tls import TlsSection, check_certificate_name, tls_endpoint_problem
 from acn_mw.config.vision import CapturesSection, VisionSection
 
 MAX_CANDIDATE_POINTS = 250_000
@@ -394,12 +394,7 @@ class NodeConfig(Strict):
     def _certificate_is_this_cameras(self) -> "NodeConfig":
         """The router's ACL grants a camera's keys by its certificate's name (DESIGN.md §12): a
         node showing another name would be denied everything it publishes."""
-        tls = self.zenoh.tls
-        if tls is not None and tls.certificate is not None:
-            name = certificate_name(tls.certificate)
-            if name != f"cam-{self.id}":
-                raise ValueError(f"zenoh.tls.certificate {tls.certificate} is {name!r}'s, not camera {self.id}'s "
-                                 f"(cam-{self.id})")
+        check_certificate_name(self.zenoh.tls, f"cam-{self.id}", f"camera {self.id}")
         return self
 
     @model_validator(mode="after")

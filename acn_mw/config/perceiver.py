@@ -18,7 +18,7 @@ from pydantic import Field, field_validator, model_validator
 from acn_mw.config.base import Strict
 from acn_mw.config.metrics import MetricsSection
 from acn_mw.config.node import NAME_PATTERN, ClockSection, ZenohSection
-from acn_mw.config.tls import certificate_name
+from acn_mw.config.tls import check_certificate_name
 
 PERCEIVER_ID_BITS = 12
 """A perceiver's id fills the top 12 bits of its target ids; a track's number the low 20."""
@@ -196,10 +196,5 @@ class PerceiverConfig(Strict):
     @model_validator(mode="after")
     def _certificate_is_this_perceivers(self) -> "PerceiverConfig":
         """The ACL lets ``perceiver-<id>`` put on ``tr/<id>`` only (DESIGN.md §12)."""
-        tls = self.zenoh.tls
-        if tls is not None and tls.certificate is not None:
-            name = certificate_name(tls.certificate)
-            if name != f"perceiver-{self.id}":
-                raise ValueError(f"zenoh.tls.certificate {tls.certificate} is {name!r}'s, not perceiver {self.id}'s "
-                                 f"(perceiver-{self.id})")
+        check_certificate_name(self.zenoh.tls, f"perceiver-{self.id}", f"perceiver {self.id}")
         return self

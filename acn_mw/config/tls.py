@@ -84,6 +84,17 @@ def certificate_name(path: str) -> str:
     return str(names[0].value) if names else ""
 
 
+def check_certificate_name(tls: "TlsSection | None", name: str, who: str) -> None:
+    """The router's ACL grants a device's keys by its certificate's name (DESIGN.md §12): a
+    device showing another name than ``name`` (``cam-3``, ``perceiver-0``) would be denied
+    everything it publishes, so the config is refused, naming ``who`` it is for."""
+    if tls is None or tls.certificate is None:
+        return
+    found = certificate_name(tls.certificate)
+    if found != name:
+        raise ValueError(f"zenoh.tls.certificate {tls.certificate} is {found!r}'s, not {who}'s ({name})")
+
+
 def _check_pem(path: str, kind: str) -> None:
     try:
         head = Path(path).read_bytes()[:4096]
