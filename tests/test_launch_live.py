@@ -64,6 +64,7 @@ def test_in_a_log_a_line_every_ten_seconds(tmp_path):
     assert (tmp_path / "log").read_text().count("captures 7") == 2  # at 10 s and 20 s
 
 
+@pytest.mark.slow
 @pytest.mark.multiprocess
 def test_up_with_metrics_prints_urls_and_a_live_summary(tmp_path):
     argv = [sys.executable, "-m", "acn_mw", "up", "--grid", "2x2", "--area", "40", "--rate", "1.5",

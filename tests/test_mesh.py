@@ -43,6 +43,7 @@ def test_bad_router_count_is_refused(capsys):
     assert "--routers 0" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 @pytest.mark.multiprocess
 def test_up_2x2_over_two_routers(tmp_path):
     workdir = tmp_path / "run"

@@ -66,6 +66,7 @@ def test_successful_captures_really_exceed_q_min():
                   if sim.targets.salient[i] >= 10.0 and sim.targets.exit[i] <= 80.0]))
 
 
+@pytest.mark.slow
 def test_cameras_with_a_beacon_in_view_resynchronise_their_clocks():
     """ACFSync in the simulator: four cameras up to 0.3 s off and drifting, a beacon in every
     view (mode 1, found by the clock task's beacon watch): after 12 s each clock is within a
