@@ -28,6 +28,31 @@ CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 PAGE = os.sysconf("SC_PAGE_SIZE")
 
 
+
+class NodeSampler:
+    """Each node process's CPU time and peak RSS from /proc, sampled as ``acn up`` runs."""
+
+    def __init__(self, workdir: str):
+        self.workdir = workdir
+        self.first: dict[int, tuple[float, float]] = {}
+        self.last: dict[int, tuple[float, float]] = {}
+        self.peak_rss: dict[int, int] = {}
+
+    def sample(self, now: float) -> None:
+        for pid in node_pids(self.workdir):
+            sample = cpu_rss(pid)
+            if sample is None:
+                continue
+            cpu, rss = sample
+            self.first.setdefault(pid, (now, cpu))
+            self.last[pid] = (now, cpu)
+            self.peak_rss[pid] = max(self.peak_rss.get(pid, 0), rss)
+
+    def cpu_percent(self) -> list[float]:
+        """Each node's CPU use between its first and last sample, % of one core."""
+        return [100.0 * (self.last[p][1] - self.first[p][1]) / max(self.last[p][0] - self.first[p][0], 1e-9)
+                for p in self.first if p in self.last]
+
 def node_pids(workdir: str) -> list[int]:
     pids = []
     for entry in Path("/proc").iterdir():
@@ -60,19 +85,9 @@ def run(grid: int, duration: float) -> dict:
             "--rate", str(rate), "--duration", str(duration), "--warmup", str(min(20.0, duration / 3)),
             "--workdir", workdir, "--trace-latency", "--quiet", "--json"]
     up = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    first: dict[int, tuple[float, float]] = {}
-    last: dict[int, tuple[float, float]] = {}
-    peak_rss: dict[int, int] = {}
+    nodes = NodeSampler(workdir)
     while up.poll() is None:
-        now = time.monotonic()
-        for pid in node_pids(workdir):
-            sample = cpu_rss(pid)
-            if sample is None:
-                continue
-            cpu, rss = sample
-            first.setdefault(pid, (now, cpu))
-            last[pid] = (now, cpu)
-            peak_rss[pid] = max(peak_rss.get(pid, 0), rss)
+        nodes.sample(time.monotonic())
         time.sleep(1.0)
     out, err = up.communicate()
     if up.returncode != 0:
@@ -84,10 +99,10 @@ def run(grid: int, duration: float) -> dict:
         for channel in lat:
             lat[channel] += stats.get("latency_ms", {}).get(channel, [])
     shutil.rmtree(workdir, ignore_errors=True)
-    cpu_pct = [100.0 * (last[p][1] - first[p][1]) / max(last[p][0] - first[p][0], 1e-9) for p in first if p in last]
+    cpu_pct = nodes.cpu_percent()
     return {
         "grid": grid, "nodes": grid * grid, "report": report, "lat": {c: np.array(v) for c, v in lat.items()},
-        "cpu_pct": np.array(cpu_pct), "rss_mb": np.array(list(peak_rss.values())) / 2**20,
+        "cpu_pct": np.array(cpu_pct), "rss_mb": np.array(list(nodes.peak_rss.values())) / 2**20,
     }
 
 

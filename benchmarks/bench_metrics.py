@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_live import cpu_rss, node_pids  # noqa: E402  (the same /proc sampler)
+from bench_live import NodeSampler  # noqa: E402  (the same /proc sampler)
 
 URL = re.compile(r"acn up: node (\d+) metrics at (http://\S+/metrics)")
 
@@ -41,22 +41,13 @@ def run(metrics: bool, duration: float, seed: int, interval: float) -> dict:
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(iter(up.stderr.readline, "")), daemon=True)
     reader.start()
-    first: dict[int, tuple[float, float]] = {}
-    last: dict[int, tuple[float, float]] = {}
-    peak_rss: dict[int, int] = {}
+    nodes = NodeSampler(workdir)
     scrape_ms: list[float] = []
     scrape_bytes: list[int] = []
     next_scrape = time.monotonic() + interval
     while up.poll() is None:
         now = time.monotonic()
-        for pid in node_pids(workdir):
-            sample = cpu_rss(pid)
-            if sample is None:
-                continue
-            cpu, rss = sample
-            first.setdefault(pid, (now, cpu))
-            last[pid] = (now, cpu)
-            peak_rss[pid] = max(peak_rss.get(pid, 0), rss)
+        nodes.sample(now)
         if metrics and now >= next_scrape:
             next_scrape += interval
             for line in list(lines):
@@ -77,8 +68,8 @@ def run(metrics: bool, duration: float, seed: int, interval: float) -> dict:
         raise SystemExit(f"acn up failed ({up.returncode}):\n{''.join(lines)}")
     report = json.loads(out)
     shutil.rmtree(workdir, ignore_errors=True)
-    cpu_pct = [100.0 * (last[p][1] - first[p][1]) / max(last[p][0] - first[p][0], 1e-9) for p in first if p in last]
-    return {"report": report, "cpu_pct": float(np.mean(cpu_pct)), "rss_mb": float(np.mean(list(peak_rss.values()))) / 2**20,
+    cpu_pct = nodes.cpu_percent()
+    return {"report": report, "cpu_pct": float(np.mean(cpu_pct)), "rss_mb": float(np.mean(list(nodes.peak_rss.values()))) / 2**20,
             "scrapes": len(scrape_ms), "scrape_ms": scrape_ms, "scrape_bytes": scrape_bytes}
 
 
