@@ -133,8 +133,10 @@ class MappingSection(Strict):
 
 
 PROFILES: dict[str, dict[str, object]] = {
-    "thesis": dict(prediction="two_requests", replan=False, value="quality", enra_separation=0.0),
-    "robust": dict(prediction="kalman", replan=True, value="throughput", enra_separation=1.0),
+    "thesis": dict(prediction="two_requests", replan=False, value="quality", enra_separation=0.0,
+                   idle_pose="stay", pickup_released=False, last_chance_s=0.0),
+    "robust": dict(prediction="kalman", replan=True, value="throughput", enra_separation=1.0,
+                   idle_pose="stay", pickup_released=False, last_chance_s=0.0),
 }
 """What each ``drofacn.profile`` sets where a key is not given: ``thesis`` is Alg. 2–6 as the thesis
 writes them (the figures of docs/results.md's "thesis" columns), ``robust`` the options built for
@@ -155,15 +157,18 @@ class DrofacnSettings:
     process_noise_m2_s3: float
     replan_horizon_s: float
     success_probability: float
+    idle_pose: str
+    pickup_released: bool
+    last_chance_s: float
 
 
 class DrofacnSection(Strict):
     """Options of DRofACN beyond the thesis's Alg. 2–6. ``profile`` sets every key left out
-    (None): ``thesis`` (the default) reproduces the thesis, ``robust`` is built for noisy
-    perceivers, real drives and ENRA (and costs more CPU: on the headline over 413 s against 306 s)."""
+    (None): ``robust`` (the default) is built for noisy perceivers, real drives and ENRA (and
+    costs more CPU: on the headline over 413 s against 306 s), ``thesis`` reproduces the thesis."""
 
     profile: Literal["thesis", "robust"] = Field(
-        "thesis", description="thesis: Alg. 2-6 as written; robust: Kalman tracking, planning for its "
+        "robust", description="thesis: Alg. 2-6 as written; robust: Kalman tracking, planning for its "
                               "uncertainty, throughput scheduling, ENRA centers kept apart")
     prediction: Literal["two_requests", "kalman"] | None = Field(
         None, description="two_requests: velocity from the last two requests (Alg. 3 l. 12, or the fit of "
@@ -198,6 +203,17 @@ class DrofacnSection(Strict):
         0.5, gt=0, lt=1,
         description="kalman: a pose is taken only if the capture succeeds with at least this probability "
                     "over the prediction's uncertainty")
+    idle_pose: Literal["stay", "center", "entry"] | None = Field(
+        None, description="where a camera with nothing to schedule waits: stay where it is (the thesis), at its "
+                          "center of movement, or on the path of the next target to enter its actuation range, "
+                          "facing it (else at the center)")
+    pickup_released: bool | None = Field(
+        None, description="a neighbour's release of a target (a TIM scheduled = 0) runs the scheduling process of "
+                          "an idle camera at once instead of at its next period")
+    last_chance_s: float | None = Field(
+        None, ge=0, le=60,
+        description="throughput: a target whose predicted path meets no neighbour's actuation range (its last "
+                    "chance) counts as this many seconds sooner (0: no preference)")
 
     def settings(self) -> DrofacnSettings:
         """The options in force: the keys given, the profile's for the others."""

@@ -173,3 +173,32 @@ class PoseManager:
                        now + float(t_cap[k]), float(prob[k]))
             for k in first
         ]
+
+
+WAIT_SHARE = 0.6
+"""An idle camera waits this share of the distance limit D ahead of a target's entry into A_r
+(Q = q_min^0.36 ≈ 0.90 head-on for the defaults, with room for the prediction's error)."""
+
+
+def waiting_pose(center: tuple[float, float], radius: float, distance_limit: float,
+                 x: float, y: float, vx: float, vy: float) -> tuple[float, float, float, float] | None:
+    """Where an idle camera waits for a target now at (x, y) moving at (vx, vy) that has not yet
+    entered the actuation range (center, radius): on its predicted path, ``WAIT_SHARE``·D past
+    the entry point (at most half the chord), facing the target — head-on (β = 0), captured
+    as it enters. Returns (x, y, orientation°, seconds to the entry), or None when the target
+    is inside already, moving away or passing by."""
+    speed2 = vx * vx + vy * vy
+    dx, dy = x - center[0], y - center[1]
+    c = dx * dx + dy * dy - radius * radius
+    b = dx * vx + dy * vy
+    if speed2 == 0.0 or c <= 0.0 or b >= 0.0:
+        return None
+    disc = b * b - speed2 * c
+    if disc <= 0.0:
+        return None
+    speed = math.sqrt(speed2)
+    t_in = (-b - math.sqrt(disc)) / speed2
+    ux, uy = vx / speed, vy / speed
+    ahead = min(WAIT_SHARE * distance_limit, math.sqrt(disc) / speed)  # the chord is 2·√disc/|v|
+    ex, ey = x + vx * t_in, y + vy * t_in
+    return ex + ux * ahead, ey + uy * ahead, math.degrees(math.atan2(-uy, -ux)), t_in

@@ -13,18 +13,25 @@ Beyond the thesis, and each said where it happens: a camera that gives up a sche
 with a TIM ``scheduled = 0`` so its neighbours may take it; image processing reports success
 only when the capture actually succeeded (the simulated plant judges it by ground truth, as a
 face detector would), and a failed capture releases the target instead of marking it observed;
-``drofacn.replan`` re-plans the current target's pose from its newest requests.
+``drofacn.replan`` re-plans the current target's pose from its newest requests;
+``drofacn.idle_pose`` has an idle camera wait at its center or on the path of the next target
+to enter its actuation range; ``drofacn.pickup_released`` has an idle camera take up a
+target a neighbour released at once; ``drofacn.last_chance_s`` puts first the targets whose predicted path meets no
+neighbour's actuation range.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from acn_mw.config.node import NodeConfig
 from acn_mw.layer1_comm.messages import CaptureReport
+from acn_mw.layer1_comm.neighborhood import NeighborhoodCache
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, timestamp_ms, to_cdeg
 from acn_mw.layer2_positioning.mapping_engine import MappingEngine
-from acn_mw.layer2_positioning.pose_manager import PoseChoice, PoseManager
+from acn_mw.layer2_positioning.pose_manager import PoseChoice, PoseManager, waiting_pose
 from acn_mw.layer3_coordination.actions import Action, Capture, CaptureDone, MoveTo, Send, Stop
 from acn_mw.layer3_coordination.states import Event, State, next_state
 from acn_mw.layer3_coordination.target_cache import TargetCache, TargetRecord
@@ -37,7 +44,7 @@ KEEP_PROBABILITY = 0.5
 
 
 class DRofACN:
-    def __init__(self, cfg: NodeConfig):
+    def __init__(self, cfg: NodeConfig, neighbours: NeighborhoodCache | None = None):
         self.camera_id = cfg.id
         self.coordinated = cfg.coordination == "drofacn"
         self.c1, self.c2, self.q_min = cfg.quality.c1, cfg.quality.c2, cfg.quality.q_min
@@ -45,6 +52,8 @@ class DRofACN:
         self.observation_s = cfg.timers.observation_s
         self.settings = cfg.drofacn.settings()
         self.replan = self.settings.replan
+        self.neighbours = neighbours
+        self._goal_credit = 0.0  # throughput: the current goal's last-chance credit, s
         act = cfg.actuation
         sensing = max((p.sensing_radius_m for p in cfg.perceivers), default=2 * act.actuation_radius_m)
         settings = self.settings
@@ -72,6 +81,7 @@ class DRofACN:
         self._observation_ends: float | None = None
         self._capture_ok: bool | None = None
         self._move_id = 0  # of the last MoveTo
+        self._waiting_at: tuple[float, float, float] | None = None  # an idle camera's pose (idle_pose)
         self._actions: list[Action] = []
         self.expire_every_s = cfg.timers.target_timeout_s / 2
         self._expire_due = 0.0
@@ -115,6 +125,9 @@ class DRofACN:
                 self._yield(now)
             return self.cache.on_request(now, tim)
         rec = self.cache.on_camera_tim(now, tim)
+        if (self.settings.pickup_released and not tim.scheduled and not tim.observed
+                and tim.camera_id != self.camera_id and self.state is State.IDLE and self._tick_at is not None):
+            self._tick_at = min(self._tick_at, now)  # a release: take the target up now if it is ours
         if tim.scheduled and not tim.observed:
             known = self.cache.observed_record(tim.target_id)
             if known is not None:
@@ -207,6 +220,12 @@ class DRofACN:
             return
         if self.replan and self.current is not None:
             self._replan_current(now)
+        if not self._schedule_best(now) and self.state is State.IDLE and self.settings.idle_pose != "stay":
+            self._wait(now)
+
+    def _schedule_best(self, now: float) -> bool:
+        """Alg. 3 l. 7–25: schedule the best target, if one is better than the current; returns
+        whether one was scheduled."""
         candidates: list[TargetRecord] = []
         # Alg. 3 l. 9 compares exp(c1·d²) with q_cur, i.e. d² with ln(q_cur)/c1.
         d2_max = math.log(self.q_cur) / self.c1 if self.q_cur > 0 and not self.throughput else math.inf
@@ -219,13 +238,16 @@ class DRofACN:
             if dx * dx + dy * dy < d2_max:
                 candidates.append(rec)
         if not candidates:
-            return
+            return False
         choices = self._evaluate(now, candidates)
         if not choices:
-            return
+            return False
         if self.throughput:
-            best = min(choices, key=lambda c: (c.capture_time, -c.probability))
-            better = self.goal is None or best.capture_time < self.goal.capture_time - RESCHEDULE_GAIN_S
+            credit = self._last_chance_credit(now, [candidates[c.target_index] for c in choices])
+            keys = [c.capture_time - k for c, k in zip(choices, credit)]
+            i = min(range(len(choices)), key=lambda j: (keys[j], -choices[j].probability))
+            best, best_key = choices[i], keys[i]
+            better = self.goal is None or best_key < self.goal.capture_time - self._goal_credit - RESCHEDULE_GAIN_S
         else:
             best = max(choices, key=lambda c: (c.quality, -c.capture_time))
             better = best.quality > self.q_cur and best.quality > self.q_min
@@ -233,6 +255,56 @@ class DRofACN:
         # Alg. 3 l. 21: the final check on the (up-to-date) target cache.
         if better and not rec.scheduled:
             self._schedule(now, rec, best)
+            if self.throughput:
+                self._goal_credit = best.capture_time - best_key
+            return True
+        return False
+
+    def _last_chance_credit(self, now: float, records: list[TargetRecord]) -> list[float]:
+        """``last_chance_s`` for each target whose predicted path (a ray from where it is now)
+        meets no neighbour's actuation range — no camera after this one will see it — else 0."""
+        bonus = self.settings.last_chance_s
+        if bonus <= 0 or self.neighbours is None:
+            return [0.0] * len(records)
+        nx, ny, nr = self.neighbours.centers()
+        if nx.size == 0:
+            return [bonus] * len(records)
+        tx, ty, tvx, tvy = self.cache.arrays(records, now)
+        speed = np.maximum(np.hypot(tvx, tvy), 1e-9)[:, None]
+        dx, dy = nx[None, :] - tx[:, None], ny[None, :] - ty[:, None]
+        along = (dx * tvx[:, None] + dy * tvy[:, None]) / speed
+        miss2 = dx * dx + dy * dy - along * along
+        r2 = (nr * nr)[None, :]
+        ahead = (miss2 <= r2) & (along + np.sqrt(np.maximum(r2 - miss2, 0.0)) > 0)
+        return [0.0 if hit else bonus for hit in ahead.any(axis=1)]
+
+    def _wait(self, now: float) -> None:
+        """Beyond the thesis (``drofacn.idle_pose``): an idle camera waits where it will catch
+        the next target soonest — on the path of the target that enters its actuation range
+        first (``entry``), facing it, or at its center of movement (``center``, and ``entry``
+        when no target is coming)."""
+        pose = None
+        if self.settings.idle_pose == "entry":
+            soonest = math.inf
+            for rec in self.cache.records.values():
+                if rec.observed or rec.scheduled or not rec.has_velocity:
+                    continue
+                x, y = rec.position_at(now)
+                wait = waiting_pose(self.mapping.center, self.mapping.actuation_radius, self.poses.distance_limit,
+                                    x, y, rec.vx, rec.vy)
+                if wait is not None and wait[3] < soonest:
+                    soonest, pose = wait[3], wait[:3]
+        if pose is None:
+            pose = (*self.mapping.center, self.orientation_deg)
+        here = self._waiting_at or (self.x, self.y, self.orientation_deg)
+        if math.hypot(pose[0] - here[0], pose[1] - here[1]) <= self.mapping.step / 2 and abs(
+                (pose[2] - here[2] + 180.0) % 360.0 - 180.0) < 10.0:
+            return  # there, or on the way
+        if not self.mapping.mobile:
+            pose = (*self.mapping.center, pose[2])
+        self._waiting_at = pose
+        self._move_id = (self._move_id + 1) & 0xFFFFFFFF
+        self._actions.append(MoveTo(self._move_id, *pose))
 
     def _evaluate(self, now: float, records: list[TargetRecord], p_min: float | None = None) -> list[PoseChoice]:
         """Alg. 3 l. 10–17 for many targets at once: the pose manager's heat map."""
@@ -246,6 +318,7 @@ class DRofACN:
         if self.current is not None:
             self._release(now, self.current)  # rescheduling to a strictly better target
         self.state = next_state(self.state, Event.SCHEDULE)
+        self._waiting_at = None
         self.current, self.q_cur, self.goal = rec.target_id, choice.quality, choice
         rec.scheduled, rec.camera_id = True, self.camera_id
         self._send(rec.as_tim(self.camera_id, False, True))

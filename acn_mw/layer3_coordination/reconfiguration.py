@@ -36,7 +36,7 @@ from acn_mw.logs import CameraLog
 class ReconfigurationManager:
     def __init__(self, cfg: NodeConfig, neighbours: NeighborhoodCache, log: CameraLog):
         self.neighbours = neighbours
-        self.drofacn = DRofACN(cfg)
+        self.drofacn = DRofACN(cfg, neighbours)
         self.enra = Enra(cfg) if cfg.enra.enabled else None
         self.clock_task = None
         if cfg.acfsync.enabled and cfg.frames.source != "none":

@@ -258,3 +258,80 @@ def test_the_robust_profile_tracks_the_target_and_takes_a_likely_pose():
     assert robust.goal.capture_time < thesis.goal.capture_time
     rec = robust.cache.get(1)
     assert (rec.vx, rec.vy) == pytest.approx((1.5, 0.0), abs=1e-3) and rec.p11 < 0.1
+
+
+def test_an_idle_camera_waits_on_the_path_of_the_next_target_and_catches_it_as_it_enters():
+    """``idle_pose = "entry"``: a target still outside A_r (walking +x toward camera 0's disc
+    x ∈ [0, 25]) draws the idle camera to its path past the entry, facing it; the camera stays
+    IDLE, sends no TIM, moves once, and captures head-on soon after the target enters."""
+    core = DRofACN(config(0, drofacn={"idle_pose": "entry"}))
+    core.start(0.0)
+    core.handle_pose(0.0, 20.0, 20.0, 0.0, 0.0, 0.0)  # left where the last capture was
+    for t in (0.0, 1.0):
+        feed(core, 1, t, x0=-12.0)
+    core.handle_timer(1.0)
+    actions = core.drain_actions()
+    assert core.state is State.IDLE and sent(actions) == []
+    (move,) = [a for a in actions if isinstance(a, MoveTo)]
+    assert (move.x, move.y) == pytest.approx((0.6 * 7.9, 12.5), abs=0.05) and abs(move.orientation_deg) > 179
+    core.handle_pose(1.5, move.x, move.y, 0.0, 0.0, move.orientation_deg)
+    feed(core, 1, 1.5, x0=-12.0)
+    core.handle_timer(1.5)
+    assert core.drain_actions() == []  # there already: no second motion
+    t = 1.5
+    while core.state is State.IDLE:
+        t += 0.5
+        feed(core, 1, t, x0=-12.0)
+        core.handle_timer(t)
+    assert walk(t, x0=-12.0)[0] <= 1.0  # scheduled as the target enters A_r (x = 0)
+
+
+def test_without_a_target_coming_an_idle_camera_waits_at_its_center():
+    core = DRofACN(config(0, drofacn={"idle_pose": "center"}))
+    core.start(0.0)
+    core.handle_pose(0.0, 20.0, 20.0, 0.0, 0.0, 30.0)
+    core.handle_timer(0.5)
+    (move,) = core.drain_actions()
+    assert (move.x, move.y, move.orientation_deg) == (12.5, 12.5, 30.0) and core.state is State.IDLE
+    core.handle_timer(1.0)
+    assert core.drain_actions() == []
+    stays = DRofACN(config(0, drofacn={"idle_pose": "stay"}))
+    stays.start(0.0)
+    stays.handle_pose(0.0, 20.0, 20.0, 0.0, 0.0, 30.0)
+    stays.handle_timer(0.5)
+    assert stays.drain_actions() == []
+
+
+@pytest.mark.parametrize("pickup", [True, False])
+def test_a_released_target_is_taken_up_at_once_by_an_idle_neighbour(pickup):
+    core = DRofACN(config(0, drofacn={"pickup_released": pickup}))
+    core.start(0.0)
+    feed(core, 1, 0.0)
+    core.handle_tim(0.2, request(1, *walk(0.2), 0.2, scheduled=1, camera_id=3), from_perceiver=False)
+    feed(core, 1, 1.0)
+    core.handle_timer(1.0)
+    assert core.state is State.IDLE  # camera 3 holds it
+    core.handle_tim(1.2, request(1, *walk(1.2), 1.2, scheduled=0, camera_id=3), from_perceiver=False)
+    assert core.get_timer() == (1.2 if pickup else 1.5)
+    core.handle_timer(core.get_timer())
+    assert core.state is State.MOVING and core.current == 1
+
+
+@pytest.mark.parametrize("credit, chosen", [(0.0, 1), (5.0, 2)])
+def test_a_target_on_its_last_chance_comes_first(credit, chosen):
+    """``last_chance_s``: camera 0 (12.5, 12.5) faces −x; target 1 walks +x toward neighbour 1's
+    range (37.5, 12.5) and is the sooner capture; target 2 walks −x, out of the grid, where no
+    neighbour will see it: with the credit it is taken first."""
+    from acn_mw.layer1_comm.neighborhood import NeighborhoodCache
+    from acn_mw.layer1_comm.wire import Heartbeat
+
+    neighbours = NeighborhoodCache(10.0)
+    neighbours.on_heartbeat(0.0, Heartbeat(1, 1, 0, 37_500, 12_500, 0, 0, 4800, 12_500, 37_500, 12_500))
+    core = DRofACN(config(0, drofacn={"last_chance_s": credit, "replan": False}), neighbours)
+    core.start(0.0)
+    core.handle_pose(0.0, 12.5, 12.5, 0.0, 0.0, 180.0)
+    for t in (0.0, 1.0):
+        feed(core, 1, t, x0=4.0)
+        feed(core, 2, t, x0=21.0, vx=-1.5)
+    core.handle_timer(1.0)
+    assert core.state is State.MOVING and core.current == chosen
