@@ -134,9 +134,9 @@ class MappingSection(Strict):
 
 PROFILES: dict[str, dict[str, object]] = {
     "thesis": dict(prediction="two_requests", replan=False, value="quality", enra_separation=0.0,
-                   idle_pose="stay", pickup_released=False, last_chance_s=0.0),
+                   idle_pose="stay", pickup_released=False, last_chance_s=0.0, enra_min_gain=0.0),
     "robust": dict(prediction="kalman", replan=True, value="throughput", enra_separation=1.0,
-                   idle_pose="stay", pickup_released=False, last_chance_s=3.0),
+                   idle_pose="stay", pickup_released=False, last_chance_s=3.0, enra_min_gain=0.0),
 }
 """What each ``drofacn.profile`` sets where a key is not given: ``thesis`` is Alg. 2–6 as the thesis
 writes them (the figures of docs/results.md's "thesis" columns), ``robust`` the options built for
@@ -160,6 +160,7 @@ class DrofacnSettings:
     idle_pose: str
     pickup_released: bool
     last_chance_s: float
+    enra_min_gain: float
 
 
 class DrofacnSection(Strict):
@@ -214,6 +215,10 @@ class DrofacnSection(Strict):
         None, ge=0, le=60,
         description="throughput: a target whose predicted path meets no neighbour's actuation range (its last "
                     "chance) counts as this many seconds sooner (0: no preference)")
+    enra_min_gain: float | None = Field(
+        None, ge=0, le=10,
+        description="ENRA moves the center only if the new actuation range holds this share more of the events "
+                    "counted so far that lie in no neighbour's range than the current one (0: Alg. 7 as written)")
 
     def settings(self) -> DrofacnSettings:
         """The options in force: the keys given, the profile's for the others."""

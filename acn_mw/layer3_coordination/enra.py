@@ -16,6 +16,12 @@ it and sit on top of each other, leaving the band's stretches between rows uncov
 6×6 at a 2.5 m band, TAR 0.703 → 0.471). The center is pushed out of each neighbour's disc of
 that radius, along the line from the neighbour through the camera's current center, and kept
 within the potential range n_d·a_r of its deployment point.
+
+Beyond the thesis (``drofacn.enra_min_gain`` > 0): a move must pay for itself. Alg. 7's
+weights pull a center toward its neighbours' ranges (redundancy), which costs coverage — on a
+uniform 6×6 at 6 ToIs/s, TAR 0.757 → 0.655 with ENRA. The events counted so far (unweighted)
+that fall in the camera's actuation range and in no neighbour's are its *own* coverage; the
+center moves only if the new one's own coverage exceeds the current one's by that share.
 """
 
 from __future__ import annotations
@@ -45,6 +51,10 @@ class Enra:
         self.inside = gx * gx + gy * gy <= self.radius * self.radius + 1e-9
         self.E = np.zeros_like(gx)
         self.U = np.zeros_like(gx)
+        self.N = np.zeros_like(gx)  # the events, unweighted (enra_min_gain)
+        self.cx, self.cy = self.home[0] + gx, self.home[1] + gy
+        self.actuation_radius = cfg.actuation.actuation_radius_m
+        self.min_gain = cfg.drofacn.settings().enra_min_gain
         self._due: float | None = None
         self.separation = cfg.drofacn.settings().enra_separation * cfg.actuation.actuation_radius_m
 
@@ -61,6 +71,7 @@ class Enra:
         size = 2 * self._k + 1
         if 0 <= row < size and 0 <= col < size and self.inside[row, col]:
             self.E[row, col] += self.w_redundancy if in_neighbour_range else self.w_coverage
+            self.N[row, col] += 1.0
 
     def handle_timer(self, now: float, neighbours: list[tuple[float, float]] = ()) -> tuple[float, float] | None:
         """Alg. 7 l. 23–36; returns the new center of movement, or None if there were no events.
@@ -80,8 +91,20 @@ class Enra:
         center = (float(X.mean()), float(Y.mean()))  # l. 33
         if self.separation > 0 and neighbours:
             center = self._apart(center, neighbours)
+        if self.min_gain > 0 and self._own_events(center, neighbours) <= (1.0 + self.min_gain) * self._own_events(
+                self.center, neighbours):
+            return None  # not worth the move
         self.center = center
         return self.center
+
+    def _own_events(self, center: tuple[float, float], neighbours: list[tuple[float, float]]) -> float:
+        """Events counted so far inside the actuation range around ``center`` and in no
+        neighbour's (all taken to have this camera's actuation radius)."""
+        r2 = self.actuation_radius**2
+        mine = (self.cx - center[0]) ** 2 + (self.cy - center[1]) ** 2 <= r2
+        for nx, ny in neighbours:
+            mine &= (self.cx - nx) ** 2 + (self.cy - ny) ** 2 > r2
+        return float(self.N[mine].sum())
 
     def _apart(self, center: tuple[float, float], neighbours: list[tuple[float, float]]) -> tuple[float, float]:
         """Push ``center`` out of each neighbour's disc of radius ``separation`` (a few rounds, for

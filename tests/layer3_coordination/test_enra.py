@@ -67,3 +67,28 @@ def test_a_center_pushed_past_the_potential_range_stays_inside_it():
     x, y = enra.handle_timer(10.0, [(hx + 2.0, hy)])
     assert math.hypot(x - hx, y - hy) == pytest.approx(enra.radius)
     assert x < hx  # away from the neighbour
+
+
+def test_with_a_least_gain_the_center_moves_only_for_more_events_of_its_own():
+    """``enra_min_gain``: events in the overlap with a neighbour 20 m east pull Alg. 7's center
+    toward it, but the camera's own events (in no neighbour's range) would not grow: it stays.
+    Events out in the open, which its current range misses, make the move pay."""
+    cfg = config(0, grid=2, area=50.0, enra={"enabled": True}, drofacn={"enra_min_gain": 0.1, "enra_separation": 0.0})
+    enra = Enra(cfg)
+    hx, hy = enra.home
+    neighbour = [(hx + 20.0, hy)]
+    enra.start(0.0)
+    for _ in range(5):
+        enra.observe(hx - 3.0, hy, in_neighbour_range=False)
+        enra.observe(hx + 10.0, hy, in_neighbour_range=True)  # within both ranges (a_r = 12.5)
+    assert enra.handle_timer(10.0, neighbour) is None and enra.center == enra.home
+    plain = Enra(config(0, grid=2, area=50.0, enra={"enabled": True}, drofacn={"enra_min_gain": 0.0, "enra_separation": 0.0}))
+    plain.start(0.0)
+    for _ in range(5):
+        plain.observe(hx - 3.0, hy, in_neighbour_range=False)
+        plain.observe(hx + 10.0, hy, in_neighbour_range=True)
+    assert plain.handle_timer(10.0, neighbour) is not None  # Alg. 7 as written moves
+    for _ in range(20):
+        enra.observe(hx - 14.0, hy + 3.0, in_neighbour_range=False)  # outside the current range, west
+    moved = enra.handle_timer(20.0, neighbour)
+    assert moved is not None and moved[0] < hx
