@@ -40,11 +40,10 @@ def test_every_command_answers_help(words, capsys):
     assert capsys.readouterr().out.startswith(f"usage: acn {' '.join(words)}")
 
 
-def test_committed_grid3x3_is_valid():
+def test_committed_grid3x3_is_valid(capsys):
     for name in [f"cam{k}.toml" for k in range(9)] + ["world.toml"]:
-        result = acn("config", "check", str(ROOT / "deploy" / "grid3x3" / name))
-        assert result.returncode == 0, result.stderr
-        assert result.stdout.strip() == "ok"
+        assert main(["config", "check", str(ROOT / "deploy" / "grid3x3" / name)]) == 0, capsys.readouterr().err
+        assert capsys.readouterr().out.strip() == "ok"
 
 
 def test_committed_grid3x3_is_the_generator_output(tmp_path):

@@ -12,7 +12,9 @@ def test_registered_with_sweep():
     assert {"beacon-area", "beacon-intensity", "beacon-duration", "beacon-accuracy", "beacon-rate"} <= set(experiments())
 
 
-@pytest.mark.parametrize("name", sorted(EXPERIMENTS))
+# beacon-duration's quick run alone costs as much as the other four: left to `pytest -m slow`.
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n == "beacon-duration" else n
+                                  for n in sorted(EXPERIMENTS)])
 def test_quick_run_writes_results(tmp_path, name):
     written = EXPERIMENTS[name].run(tmp_path, True, 3)
     assert sorted(p.suffix for p in written) == [".csv", ".md", ".png"]

@@ -15,7 +15,8 @@ def without_wall(report):
     return {k: v for k, v in report.items() if k != "wall_seconds"}
 
 
-@pytest.mark.parametrize("seed", range(10))
+# Three seeds in the default run; tests/sim/test_theorem2.py varies grids, ENRA, paths and noise.
+@pytest.mark.parametrize("seed", [*range(3), *(pytest.param(s, marks=pytest.mark.slow) for s in range(3, 10))])
 def test_theorem_2_no_target_captured_twice_without_loss(seed):
     report = simulate(ScenarioConfig(**LOADED_4X4, seed=seed))
     assert report["targets"] > 100 and report["observed"] > 0.6 * report["targets"]

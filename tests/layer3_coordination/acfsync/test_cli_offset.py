@@ -88,7 +88,7 @@ def moving_qcif(tmp_path_factory):
     return pairs
 
 
-@pytest.mark.parametrize("lag", [7, 12])
+@pytest.mark.parametrize("lag", [7, pytest.param(12, marks=pytest.mark.slow)])
 def test_short_clip_from_a_moving_camera(moving_qcif, lag):
     a, b = moving_qcif[lag]
     result = acn("sync", "offset", str(a), str(b), "--json", "--quiet")
@@ -116,19 +116,25 @@ def test_no_offset_says_why_in_one_line(moving_qcif, tmp_path):
 
 @pytest.fixture(scope="module")
 def megamind(tmp_path_factory):
-    try:
-        return {lag: make_pair(tmp_path_factory.mktemp(f"megamind{lag}"), lag, seed=lag, scale=0.5,
-                              source="Megamind.avi", trim=True)
-                for lag in (7, 12)}
-    except SampleUnavailable as exc:
-        pytest.skip(f"Megamind.avi cannot be had here: {exc}")
+    """The pair lagging ``lag`` frames, made on first use (the slow-marked lag is not made in CI)."""
+    pairs = {}
+
+    def pair(lag):
+        if lag not in pairs:
+            try:
+                pairs[lag] = make_pair(tmp_path_factory.mktemp(f"megamind{lag}"), lag, seed=lag, scale=0.5,
+                                       source="Megamind.avi", trim=True)
+            except SampleUnavailable as exc:
+                pytest.skip(f"Megamind.avi cannot be had here: {exc}")
+        return pairs[lag]
+    return pair
 
 
-@pytest.mark.parametrize("lag", [7, 12])
+@pytest.mark.parametrize("lag", [pytest.param(7, marks=pytest.mark.slow), 12])
 def test_real_footage_from_a_moving_camera(megamind, lag):
     """OpenCV's Megamind.avi: a film scene whose camera moves and cuts (24 fps, 11 s). The raw
     flow finds 37 and 42 here; the flow less the camera's motion the right offsets."""
-    a, b = megamind[lag]
+    a, b = megamind(lag)
     result = acn("sync", "offset", str(a), str(b), "--json", "--quiet")
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)["offset_frames"] == lag
