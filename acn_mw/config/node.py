@@ -136,7 +136,7 @@ PROFILES: dict[str, dict[str, object]] = {
     "thesis": dict(prediction="two_requests", replan=False, value="quality", enra_separation=0.0,
                    idle_pose="stay", pickup_released=False, last_chance_s=0.0, enra_min_gain=0.0),
     "robust": dict(prediction="kalman", replan=True, value="throughput", enra_separation=1.0,
-                   idle_pose="stay", pickup_released=False, last_chance_s=3.0, enra_min_gain=0.0),
+                   idle_pose="stay", pickup_released=False, last_chance_s=3.0, enra_min_gain=0.05),
 }
 """What each ``drofacn.profile`` sets where a key is not given: ``thesis`` is Alg. 2–6 as the thesis
 writes them (the figures of docs/results.md's "thesis" columns), ``robust`` the options built for

@@ -14,10 +14,11 @@ with a TIM ``scheduled = 0`` so its neighbours may take it; image processing rep
 only when the capture actually succeeded (the simulated plant judges it by ground truth, as a
 face detector would), and a failed capture releases the target instead of marking it observed;
 ``drofacn.replan`` re-plans the current target's pose from its newest requests;
+``drofacn.last_chance_s`` (throughput) puts first the targets whose predicted path meets no
+neighbour's actuation range — their last chance (issue 12 item 3, measured in docs/results.md);
 ``drofacn.idle_pose`` has an idle camera wait at its center or on the path of the next target
-to enter its actuation range; ``drofacn.pickup_released`` has an idle camera take up a
-target a neighbour released at once; ``drofacn.last_chance_s`` puts first the targets whose predicted path meets no
-neighbour's actuation range.
+to enter its actuation range, and ``drofacn.pickup_released`` has an idle camera take up a
+target a neighbour released at once (both measured without gain; off in both profiles).
 """
 
 from __future__ import annotations

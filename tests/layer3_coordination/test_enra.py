@@ -7,8 +7,11 @@ from acn_mw.layer3_coordination.enra import Enra
 from ..harness import config
 
 
+ALG7 = {"enra_min_gain": 0.0}  # Alg. 7 as written, without the robust profile's gain rule
+
+
 def enra_cfg():
-    return config(0, grid=2, area=50.0, enra={"enabled": True})
+    return config(0, grid=2, area=50.0, enra={"enabled": True}, drofacn=ALG7)
 
 
 def test_center_is_the_mean_of_row_and_column_means():
@@ -51,7 +54,7 @@ def test_events_outside_the_potential_range_are_ignored_and_u_accumulates():
 def test_separation_keeps_the_new_center_off_a_neighbours(separation, expected_dx):
     """Alg. 7 would move the center 5 m east, 5 m from a neighbour's center 10 m east of home;
     with ``enra_separation`` = 1 a_r (12.5 m) it stops 12.5 m short of that neighbour instead."""
-    enra = Enra(config(0, grid=2, area=50.0, enra={"enabled": True}, drofacn={"enra_separation": separation}))
+    enra = Enra(config(0, grid=2, area=50.0, enra={"enabled": True}, drofacn={**ALG7, "enra_separation": separation}))
     hx, hy = enra.home
     enra.start(0.0)
     enra.observe(hx + 5, hy, in_neighbour_range=False)
@@ -60,7 +63,7 @@ def test_separation_keeps_the_new_center_off_a_neighbours(separation, expected_d
 
 
 def test_a_center_pushed_past_the_potential_range_stays_inside_it():
-    enra = Enra(config(0, grid=2, area=50.0, enra={"enabled": True}, drofacn={"enra_separation": 3.0}))
+    enra = Enra(config(0, grid=2, area=50.0, enra={"enabled": True}, drofacn={**ALG7, "enra_separation": 3.0}))
     hx, hy = enra.home
     enra.start(0.0)
     enra.observe(hx + 1, hy, in_neighbour_range=False)

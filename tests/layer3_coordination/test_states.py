@@ -22,7 +22,7 @@ def test_every_transition_of_the_table_is_taken_by_a_loaded_network(monkeypatch)
 
     monkeypatch.setattr(drofacn, "next_state", recording)
     simulate(ScenarioConfig(grid=4, area_m=100.0, rate=6.0, duration_s=150.0, warmup_s=10.0, seed=2,
-                            loss_c2c=0.3, enra={"enabled": True}))
+                            loss_c2c=0.3, enra={"enabled": True}, drofacn={"profile": "thesis"}))
     assert taken == set(TRANSITIONS), f"never taken: {set(TRANSITIONS) - taken}"
 
 
