@@ -133,12 +133,17 @@ class TrackerSection(Strict):
     confirm_window: int = Field(5, ge=1, le=100, description="… within its first this many frames")
     max_coast_s: float = Field(1.5, gt=0, le=60, description="a track not detected for this long ends (a person "
                                                              "hidden behind another or a post keeps the id)")
-    reassociate_s: float = Field(3.0, ge=0, le=60,
+    reassociate_s: float = Field(10.0, ge=0, le=60,
                                  description="a new track that becomes salient where a requested track was lost "
                                              "at most this long ago takes over its target id (0: never)")
-    reassociate_m: float = Field(1.5, gt=0, le=50,
+    reassociate_m: float = Field(6.0, gt=0, le=50,
                                  description="… if it stands within this distance of where the lost track's "
-                                             "motion would have taken it")
+                                             "motion would have taken it, and within the gate of that "
+                                             "prediction's uncertainty (it grows with the time lost)")
+    reassociate_look: float = Field(0.5, gt=0, le=1,
+                                    description="… and its colours are this close to the lost track's (Hellinger "
+                                                "distance of their colour histograms, 0 same … 1 disjoint; 1: "
+                                                "position and time only)")
     foot_std_frac: tuple[float, float] = Field(
         (0.15, 0.1), description="foot point standard deviation across, along the box, as shares of its width "
                                  "and height (px), carried onto the ground through the homography")

@@ -45,6 +45,8 @@ HOG_WINDOW = (64, 128)
 """Detection window of OpenCV's default people detector (w, h)."""
 HOG_PERSON = (32, 96)
 """The person inside that window: the INRIA training set centres a ~96 px person in 64×128."""
+LOOK_BINS = (8, 3, 3)
+"""Hue, saturation, value bins of a person's colour histogram (:func:`colour_histogram`)."""
 
 
 class DetectorError(Exception):
@@ -60,6 +62,8 @@ class Detection:
     w: float
     h: float
     score: float
+    look: tuple[float, ...] = ()
+    """The person's colour histogram (:func:`colour_histogram`, sums to 1), () when not taken."""
 
     @property
     def foot(self) -> tuple[float, float]:
@@ -69,6 +73,19 @@ class Detection:
     @property
     def box(self) -> tuple[float, float, float, float]:
         return self.x, self.y, self.w, self.h
+
+
+def colour_histogram(hsv: np.ndarray, mask: np.ndarray | None = None) -> tuple[float, ...]:
+    """A person's appearance as numbers: the hue × saturation × value histogram
+    (:data:`LOOK_BINS`, 72 bins, sums to 1) of the pixels of ``hsv`` (an OpenCV HSV image, hue
+    0–179) where ``mask`` is set — the colour-histogram descriptor of person re-identification
+    (Gray & Tao, ECCV 2008, use such HSV histograms as their baseline feature). Coarse value
+    bins keep it stable under the shading of a walking body; () when the mask is empty."""
+    h, s, v = LOOK_BINS
+    hist = cv2.calcHist([hsv], [0, 1, 2], None if mask is None else mask.astype(np.uint8),
+                        [h, s, v], [0, 180, 0, 256, 0, 256]).ravel()
+    total = float(hist.sum())
+    return () if total == 0 else tuple((hist / total).tolist())
 
 
 def _scale_for(width: int, work_width: int) -> float:
@@ -89,7 +106,9 @@ class MotionDetector:
     share of the gradient along a blob's outline that the current frame must hold against the
     background image (people score 0.55 … 0.95 in vtest, the ghosts of its first frame 0.1 … 0.2).
     ``work_width_px``: frames wider than this are shrunk to it first. Heights are in the
-    source frame's pixels. The score is the share of the box that is foreground.
+    source frame's pixels. The score is the share of the box that is foreground; the
+    detection's ``look`` is the :func:`colour_histogram` of its foreground pixels (the person,
+    not the ground around him), for the perceiver's re-identification.
     """
 
     def __init__(self, *, fps: float = 25.0, background_s: float = 10.0, work_width_px: int = 352,
@@ -137,6 +156,7 @@ class MotionDetector:
         count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
         out: list[Detection] = []
         edges = None
+        hsv = cv2.cvtColor(small, cv2.COLOR_BGR2HSV) if count > 1 and small.ndim == 3 else None
         for k in range(1, count):
             x, y, bw, bh, _ = stats[k]
             if bh / scale < self.min_height or bh / scale > self.max_height:
@@ -158,8 +178,11 @@ class MotionDetector:
                 fill = float(part[top:bottom].sum()) / (ph * pw)
                 if fill < self.min_fill:
                     continue
+                look = () if hsv is None else colour_histogram(hsv[y + top:y + bottom, x + x0:x + x1],
+                                                               part[top:bottom])
                 # pixel edges → OpenCV's pixel-centre coordinates of the source frame
-                out.append(Detection((x + x0) / scale - 0.5, (y + top) / scale - 0.5, pw / scale, ph / scale, fill))
+                out.append(Detection((x + x0) / scale - 0.5, (y + top) / scale - 0.5, pw / scale, ph / scale, fill,
+                                     look))
         return out
 
 

@@ -39,6 +39,13 @@ tentative track at each unassigned detection, confirms a track after M hits with
 N steps and drops one not seen for ``max_coast_s``. Ids count up from ``first_id`` and are
 never reused within one tracker.
 
+**Appearance** (optional): detections may come with a look — a histogram that sums to 1, such
+as layer 0's colour histogram of the person. A track then keeps the running mean of its looks
+(:data:`LOOK_RATE` per hit), for whoever re-identifies a lost track (:func:`hellinger`
+compares two). The assignment stays the position's alone: adding the looks' distance to its
+cost (as DeepSORT adds its CNN feature's) changed nothing on the rendered crowds of
+``benchmarks/bench_reid.py`` and broke slightly more vtest tracks (122 started against 119).
+
 Sans-IO: every entry point takes the time; nothing reads a clock.
 """
 
@@ -59,6 +66,9 @@ HISTORY = 16
 """Measurements a :class:`TargetFilter` keeps for out-of-sequence updates."""
 GATE_CHI2_2DOF_999 = 13.8
 """χ²(2) quantile 0.999: a detection this far (squared Mahalanobis) from a track is not its."""
+
+LOOK_RATE = 0.2
+"""Weight of a new look in a track's running mean (the last ~5 hits count)."""
 
 H_POSITION = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
 """The measurement matrix: a measurement is the position."""
@@ -258,6 +268,20 @@ class Track:
     """Index of the detection it was updated with in the latest step (None: coasting)."""
     payload: object = field(default=None, repr=False)
     """What the caller attached to that detection (a pixel box, a score …)."""
+    look: NDArray[np.float64] | None = field(default=None, repr=False)
+    """Running mean of the looks of its detections (None: none had one)."""
+
+    def see(self, look: NDArray[np.float64] | None) -> None:
+        """Fold a detection's look (a histogram summing to 1, or None) into :attr:`look`."""
+        if look is None:
+            return
+        self.look = look.copy() if self.look is None else (1 - LOOK_RATE) * self.look + LOOK_RATE * look
+
+
+def hellinger(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
+    """Hellinger distance √(1 − Σ√(aᵢbᵢ)) of histograms summing to 1 (last axis; broadcasting)."""
+    coefficient = np.sum(np.sqrt(np.asarray(a, dtype=float) * np.asarray(b, dtype=float)), axis=-1)
+    return np.sqrt(np.clip(1.0 - coefficient, 0.0, None))
 
 
 class MultiTargetTracker:
@@ -274,12 +298,15 @@ class MultiTargetTracker:
         self.ended = 0
 
     def step(self, t: float, positions: ArrayLike, covariances: ArrayLike,
-             payloads: list[object] | None = None) -> list[Track]:
-        """Associate the detections made at ``t`` (N×2 positions, N×2×2 covariances) and
-        update, start, confirm and end tracks. Returns the live tracks."""
+             payloads: list[object] | None = None, looks: list[ArrayLike | None] | None = None) -> list[Track]:
+        """Associate the detections made at ``t`` (N×2 positions, N×2×2 covariances; optional
+        looks: N histograms, each () or None where there is none) and update, start, confirm
+        and end tracks. Returns the live tracks."""
         z = np.asarray(positions, dtype=float).reshape(-1, 2)
         r = np.asarray(covariances, dtype=float).reshape(-1, 2, 2)
         payloads = payloads if payloads is not None else [None] * len(z)
+        seen = [None if a is None or len(a) == 0 else np.asarray(a, dtype=float)
+                for a in (looks if looks is not None else [None] * len(z))]
         s = self.settings
         pairs: list[tuple[int, int]] = []
         if self.tracks and len(z):
@@ -300,6 +327,7 @@ class MultiTargetTracker:
             track.hits += 1
             track.last_seen = t
             track.payload = payloads[j]
+            track.see(seen[j])
         for track in self.tracks:
             if not track.confirmed and track.steps <= s.confirm_window and track.hits >= s.confirm_hits:
                 track.confirmed = True
@@ -314,13 +342,15 @@ class MultiTargetTracker:
         self.tracks = alive
         for j in range(len(z)):
             if j not in used:
-                self._start(t, z[j], r[j], j, payloads[j])
+                self._start(t, z[j], r[j], j, payloads[j], seen[j])
         return self.tracks
 
-    def _start(self, t: float, z: NDArray[np.float64], r: NDArray[np.float64], j: int, payload: object) -> None:
+    def _start(self, t: float, z: NDArray[np.float64], r: NDArray[np.float64], j: int, payload: object,
+               look: NDArray[np.float64] | None = None) -> None:
         s = self.settings
         track = Track(self.next_id, TargetFilter(t, z, r, q=s.q, speed_std=s.speed_std), t, t, detection=j,
                       payload=payload)
+        track.see(look)
         if s.confirm_hits <= 1:
             track.confirmed = True
             self.confirmed_total += 1

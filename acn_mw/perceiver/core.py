@@ -19,15 +19,33 @@ the ids of different perceivers never collide. The first track number is derived
 clock when the perceiver starts (tenths of a second since midnight, mod 2²⁰), so a
 restarted perceiver does not hand out again the ids the cameras still remember.
 
-**Re-association** (beyond the thesis): every new id of a person already requested is a
-target the cameras capture again. A track ends when its person is not detected for
-``max_coast_s`` (hidden behind a sign, stopped long enough to fade into the background, lost
-in a group's blob) and a new track starts when he is seen again. So when a track first
-becomes salient, the requested tracks lost in the last ``[tracker] reassociate_s`` are
-predicted to that instant (their filters' constant velocity); the nearest within
-``reassociate_m`` hands its target id over, and the new track is requested as the old target.
-"Lost" means not detected since before the new track was born (within ``OVERLAP_S``), so the
-lost track may still be coasting; it then no longer speaks for the target.
+**Re-identification** (beyond the thesis): every new id of a person already requested is a
+target the cameras capture again (Theorem 2 is exactly-once per target id, not per person). A
+track ends when its person is not detected for ``max_coast_s`` (hidden behind a sign or
+another walker, stopped long enough to fade into the background, lost in a group's blob) and
+a new track starts when he is seen again. So when a track first becomes salient, the
+requested tracks lost in the last ``[tracker] reassociate_s`` are predicted to that instant
+(their filters' constant velocity, with the uncertainty grown over the time lost). A lost
+track may hand its target id over if the new track stands within ``reassociate_m`` of that
+prediction *and* within the tracker's gate of its uncertainty (squared Mahalanobis distance
+of the two positions' difference), and its colours — the running colour histogram of its
+detections (layer 0's :func:`~acn_mw.layer0_sensing.people.colour_histogram`, passed in as
+numbers with each detection) — lie within ``reassociate_look`` (Hellinger distance) of the
+lost track's. The candidate with the least d²/gate + h/reassociate_look takes it, and the new
+track is requested as the old target. "Lost" means not detected since before the new track
+was born (within ``OVERLAP_S``), so the lost track may still be coasting; it then no longer
+speaks for the target.
+
+Measured (``benchmarks/bench_reid.py --vtest``): on three rendered crowds of 16 walkers each
+(ground truth), the people requested under more than one id fall from 11 (the previous gate:
+3 s, 1.5 m, no colours) to 1, at the cost of 2 of the 48 walkers handed a wrong id; the same
+wider gates without colours hand 8 walkers a wrong id. On vtest the ids requested fall from
+36 to 26 (by eye on the contact sheets of ``acn up --scene vtest``: see the README).
+
+Why here and not in the cameras: the perceiver alone saw both tracks, their motion and their
+colours in one view at one scale; a camera only has its own close-ups of targets it was
+given, and a camera-side "seen before" gate would also have to trust another camera's
+capture report of a person it never saw — a wrong match there loses a person for good.
 
 Sans-IO: frames' times and detections in, TIMs out; the process around it is
 :mod:`acn_mw.perceiver.process`.
@@ -43,7 +61,7 @@ from acn_mw.config.perceiver import TRACK_ID_BITS, PerceiverConfig
 from acn_mw.layer0_sensing.people import Detection
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, timestamp_ms, to_mm
 from acn_mw.layer2_positioning.homography import GroundHomography
-from acn_mw.layer2_positioning.tracker import MultiTargetTracker, Track, TrackerSettings
+from acn_mw.layer2_positioning.tracker import MultiTargetTracker, Track, TrackerSettings, hellinger, mahalanobis2
 
 TRACK_MASK = (1 << TRACK_ID_BITS) - 1
 OVERLAP_S = 0.5
@@ -104,7 +122,7 @@ class PerceiverCore:
         if self.next_due is None:
             self.next_due = t + self.period
         positions, covariances, kept = self._ground(detections)
-        self.tracker.step(t, positions, covariances, kept)
+        self.tracker.step(t, positions, covariances, kept, [d.look for d in kept])
         alive = {track.id: track for track in self.tracker.tracks}
         for tid, track in self._live.items():
             if tid not in alive:
@@ -127,17 +145,28 @@ class PerceiverCore:
         coasting = [(other, self._number.get(other.id, other.id)) for other in self.tracker.tracks
                     if other is not track and other.id not in self._retired
                     and self.target_id(other) in self.salient_ids]
-        x, _ = track.filter.predict(t)
+        s = self.cfg.tracker
+        here, spread = track.filter.position_at(t)
         best = None
         for k, (lost, number) in enumerate(self._lost + coasting):
             if lost.last_seen > track.born + OVERLAP_S:
                 continue  # still seen after the new one was born: another person
-            if track.born - lost.last_seen > self.cfg.tracker.reassociate_s:
+            if track.born - lost.last_seen > s.reassociate_s:
                 continue
-            (lx, ly), _ = lost.filter.position_at(t)
-            d = math.hypot(x[0] - lx, x[1] - ly)
-            if d <= self.cfg.tracker.reassociate_m and (best is None or d < best[0]):
-                best = (d, k, number, lost)
+            there, lost_spread = lost.filter.position_at(t)
+            if math.dist(here, there) > s.reassociate_m:
+                continue
+            d2 = float(mahalanobis2(np.r_[there, 0.0, 0.0], np.pad(lost_spread, (0, 2)), here, spread))
+            if d2 > s.gate:
+                continue
+            cost = d2 / s.gate
+            if track.look is not None and lost.look is not None:
+                h = float(hellinger(track.look, lost.look))
+                if h > s.reassociate_look:
+                    continue
+                cost += h / s.reassociate_look
+            if best is None or cost < best[0]:
+                best = (cost, k, number, lost)
         if best is None:
             return
         _, k, number, lost = best

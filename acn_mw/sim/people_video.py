@@ -7,11 +7,18 @@ background is a textured ground with a path and a few static objects, and every 
 Gaussian sensor noise, so a background model sees what it sees on a real camera. The
 camera's exact image → ground homography (:attr:`OverviewCamera.homography`) and the true
 positions of the walkers at any instant (:meth:`PeopleScene.truth`) are known.
+
+:func:`crowd_scene` is the hard case for a tracker: people crossing the view both ways, so
+that they pass in front of each other, and an upright :class:`Panel` (a sign) they walk
+behind — the occlusions that break a track into pieces, each a new target id unless the
+perceiver re-identifies the person (``benchmarks/bench_reid.py`` counts them against the
+ground truth).
 """
 
 from __future__ import annotations
 
 import math
+from collections import Counter, defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -83,12 +90,25 @@ class Walker:
         return self.t_in <= t < self.t_out
 
 
+@dataclass(frozen=True)
+class Panel:
+    """A flat upright board across the view from x0 to x1 (m) at ground depth ``y`` (m): a
+    sign or a kiosk. It is part of the background; people behind it are hidden."""
+
+    x0: float
+    x1: float
+    y: float
+    height_m: float = 2.2
+    color: tuple[int, int, int] = (60, 90, 150)
+
+
 @dataclass
 class PeopleScene:
     camera: OverviewCamera
     walkers: list[Walker]
     noise_sigma: float = 2.0
     seed: int = 0
+    panels: list[Panel] = field(default_factory=list)
     _background: np.ndarray | None = field(default=None, repr=False)
 
     def background(self) -> np.ndarray:
@@ -111,6 +131,8 @@ class PeopleScene:
                 cv2.line(image, tuple(np.round(foot[0]).astype(int)), tuple(np.round(top[0]).astype(int)),
                          (30, 60, 200), 3)
             self._background = np.clip(image, 0, 255).astype(np.uint8)
+            for panel in self.panels:
+                self._draw_panel(self._background, panel)
         return self._background
 
     def truth(self, t: float) -> dict[int, tuple[float, float]]:
@@ -127,10 +149,20 @@ class PeopleScene:
         people.sort(key=lambda p: -p[2])  # the farthest first
         for walker, x, y in people:
             self._draw(image, walker, x, y, t)
+            for panel in self.panels:  # a panel nearer than this walker covers him
+                if panel.y < y:
+                    self._draw_panel(image, panel)
         if self.noise_sigma > 0:
             noisy = image.astype(np.float32) + rng.normal(0, self.noise_sigma, image.shape).astype(np.float32)
             image = np.clip(noisy, 0, 255).astype(np.uint8)
         return image
+
+    def _draw_panel(self, image: np.ndarray, panel: Panel) -> None:
+        corners = np.array([[panel.x0, panel.y, 0.0], [panel.x1, panel.y, 0.0], [panel.x1, panel.y, panel.height_m],
+                            [panel.x0, panel.y, panel.height_m]])
+        pix, depth = self.camera.project(corners)
+        if (depth > 0).all():
+            cv2.fillPoly(image, [np.round(pix).astype(np.int32)], panel.color, cv2.LINE_AA)
 
     def _draw(self, image: np.ndarray, walker: Walker, x: float, y: float, t: float) -> None:
         speed = math.hypot(*walker.velocity)
@@ -170,6 +202,55 @@ def crossing_scene(camera: OverviewCamera | None = None, seed: int = 0) -> Peopl
         Walker((1.0, 1.5), (0.0, 1.2), t_in=1.0, color=(30, 30, 30)),
     ]
     return PeopleScene(camera, walkers, seed=seed)
+
+
+CLOTHES = [(40, 40, 110), (90, 50, 30), (30, 30, 30), (30, 100, 40), (120, 120, 120), (20, 70, 120),
+           (100, 30, 90), (60, 60, 60), (20, 20, 80), (110, 90, 40)]
+"""BGR of the walkers' legs (their torsos are 1.6× brighter); some alike, as in a real crowd."""
+
+
+def crowd_scene(seconds: float = 60.0, people: int = 16, camera: OverviewCamera | None = None,
+                seed: int = 0) -> PeopleScene:
+    """``people`` walkers crossing the view from either side at 0.9–1.6 m/s, 1–9 m in front
+    of a 3 m panel at 5.5 m depth, entering over the first 80 % of ``seconds`` (the first
+    second shows the empty ground); each leaves on the far side. Seeded: the same ``seed``
+    gives the same crowd."""
+    camera = camera or OverviewCamera()
+    rng = np.random.default_rng(seed)
+    walkers = []
+    for k, t_in in enumerate(np.sort(rng.uniform(1.0, 0.8 * seconds, people))):
+        side = 1.0 if k % 2 else -1.0
+        speed = rng.uniform(0.9, 1.6)
+        y0 = rng.uniform(1.0, 9.0)
+        vy = rng.uniform(-0.15, 0.15) * speed
+        span = 18.0
+        walkers.append(Walker((-side * span / 2, y0), (side * speed, vy), t_in=float(t_in),
+                              t_out=float(t_in + span / speed), color=CLOTHES[int(rng.integers(len(CLOTHES)))]))
+    return PeopleScene(camera, walkers, seed=seed, panels=[Panel(-1.5, 1.5, 5.5)])
+
+
+def identities(requests: list[tuple[float, object]], scene: PeopleScene, match_m: float = 1.5) -> dict[str, int]:
+    """Target ids against the scene's walkers. ``requests``: (scene time s, TIM) pairs. Each
+    request is about the nearest walker present then (none beyond ``match_m``), each id about
+    the walker most of its requests are. Returns ``people`` (walkers some id is about), ``ids``,
+    ``people_multi_id`` (walkers more than one id is about: each would be captured more than
+    once), ``extra_ids`` (ids beyond one per walker), ``ids_mixed`` (ids ≥ 20 % of whose
+    requests are about another walker or none) and ``ids_not_a_person``."""
+    about: dict[int, Counter] = defaultdict(Counter)
+    for t, tim in requests:
+        truth = scene.truth(t)
+        if not truth:
+            continue
+        x, y = tim.x_mm / 1000, tim.y_mm / 1000
+        k, d = min(((k, math.hypot(x - px, y - py)) for k, (px, py) in truth.items()), key=lambda a: a[1])
+        about[tim.target_id][k if d <= match_m else -1] += 1
+    owner = {tid: c.most_common(1)[0][0] for tid, c in about.items()}
+    per_person = Counter(k for k in owner.values() if k >= 0)
+    mixed = sum(1 for c in about.values() if 1 - c.most_common(1)[0][1] / sum(c.values()) >= 0.2)
+    return {"people": len(per_person), "ids": len(about),
+            "people_multi_id": sum(1 for n in per_person.values() if n > 1),
+            "extra_ids": sum(n - 1 for n in per_person.values()), "ids_mixed": mixed,
+            "ids_not_a_person": sum(1 for k in owner.values() if k < 0)}
 
 
 def write_clip(scene: PeopleScene, path: Path, fps: float, seconds: float, seed: int = 1) -> Path:

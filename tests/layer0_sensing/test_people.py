@@ -113,3 +113,38 @@ def test_frames_must_keep_their_size():
     detector.detect(np.zeros((288, 352, 3), np.uint8))
     with pytest.raises(ValueError, match="704×576 after frames of 352×288"):
         detector.detect(np.zeros((576, 704, 3), np.uint8))
+
+
+def test_a_person_s_colours_are_his_own_and_stay_his():
+    """The motion detector's look of each rendered walker: the same walker's looks 0.5 s apart
+    are close (median 0.12), two walkers dressed differently far apart (median 0.87;
+    Hellinger distances)."""
+    from acn_mw.layer0_sensing.people import LOOK_BINS, colour_histogram
+    from acn_mw.layer2_positioning.tracker import hellinger
+
+    scene = crossing_scene()  # walker 0 in red-brown, 1 in blue, 2 in black
+    ground = GroundHomography(scene.camera.homography)
+    detector = MotionDetector(fps=10.0, min_height_px=12)
+    rng = np.random.default_rng(3)
+    looks: dict[int, list] = {0: [], 1: []}
+    for k in range(40):
+        t = k / 10
+        found = detector.detect(scene.render(t, rng))
+        if t < 2.0:
+            continue
+        truth = scene.truth(t)
+        for d in found:
+            x, y = ground.to_ground(np.array([d.foot]))[0]
+            near = [w for w, (px, py) in truth.items() if w in looks and np.hypot(x - px, y - py) < 0.6]
+            if len(near) == 1:
+                assert len(d.look) == int(np.prod(LOOK_BINS)) and sum(d.look) == pytest.approx(1.0)
+                looks[near[0]].append(np.array(d.look))
+    assert len(looks[0]) > 10 and len(looks[1]) > 10
+    same = [hellinger(a, b) for w in looks for a, b in zip(looks[w], looks[w][5:])]
+    other = [hellinger(a, b) for a in looks[0] for b in looks[1]]
+    # one frame's look can be off (the two overlap where they cross: 0.51 at worst here); the
+    # tracker's running mean of the looks rides that out
+    assert np.percentile(same, 90) < 0.3 and np.percentile(other, 10) > 0.7, (np.percentile(same, 90),
+                                                                              np.percentile(other, 10))
+    hsv = cv2.cvtColor(scene.background(), cv2.COLOR_BGR2HSV)
+    assert colour_histogram(hsv, np.zeros(hsv.shape[:2], bool)) == ()

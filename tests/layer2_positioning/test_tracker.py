@@ -6,9 +6,11 @@ from filterpy.common import Q_continuous_white_noise
 from filterpy.kalman import KalmanFilter
 
 from acn_mw.layer2_positioning.tracker import (
+    LOOK_RATE,
     MultiTargetTracker,
     TargetFilter,
     TrackerSettings,
+    hellinger,
     predict,
     predict_many,
     process_noise,
@@ -165,3 +167,21 @@ def test_birth_confirmation_and_death():
     assert tracker.tracks[0].id == 102  # ids are never reused
     with pytest.raises(ValueError, match="confirm_hits"):
         MultiTargetTracker(TrackerSettings(confirm_hits=6, confirm_window=5))
+
+
+def test_a_track_keeps_the_running_mean_of_its_looks():
+    red, blue = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    assert hellinger(red, red) == pytest.approx(0.0) and hellinger(red, blue) == pytest.approx(1.0)
+    assert hellinger([0.5, 0.5, 0.0], [0.0, 0.5, 0.5]) == pytest.approx(np.sqrt(0.5))
+    assert hellinger(np.stack([red, blue]), red[None, :]).tolist() == pytest.approx([0.0, 1.0])  # broadcasts
+    tracker = MultiTargetTracker(TrackerSettings(confirm_hits=1))
+    cov = np.eye(2) * 0.01
+    tracker.step(0.0, [[0.0, 0.0], [5.0, 0.0]], [cov, cov], looks=[red, None])
+    assert tracker.tracks[0].look.tolist() == red.tolist() and tracker.tracks[1].look is None
+    tracker.step(0.1, [[0.1, 0.0], [5.0, 0.0]], [cov, cov], looks=[blue, ()])
+    first = tracker.tracks[0].look
+    assert first.tolist() == pytest.approx([1 - LOOK_RATE, 0.0, LOOK_RATE]) and first.sum() == pytest.approx(1.0)
+    assert tracker.tracks[1].look is None  # () is no look
+    for k in range(2, 40):
+        tracker.step(0.1 * k, [[0.1 * k, 0.0]], [cov], looks=[blue])
+    assert hellinger(tracker.tracks[0].look, blue) < 0.01  # the old colours fade

@@ -30,7 +30,7 @@ def detections(walkers, t, rng, noise_px=0.7):
         (foot, head), _ = CAMERA.project(np.array([[x, y, 0.0], [x, y, PERSON_HEIGHT_M]]))
         h = foot[1] - head[1]
         u, v = foot + rng.normal(0, noise_px, 2)
-        out.append(Detection(u - 0.15 * h, v - h, 0.3 * h, h, 0.8))
+        out.append(Detection(u - 0.15 * h, v - h, 0.3 * h, h, 0.8, getattr(w, "look", ())))
     return out
 
 
@@ -119,32 +119,62 @@ def test_config_refuses_what_cannot_work():
 
 
 class Hidden(Walker):
-    """A walker not detected while behind an occluder, ``hidden`` = (from, to) s."""
+    """A walker not detected while behind an occluder, ``hidden`` = (from, to) s, whose
+    detections carry ``look`` (a colour histogram) when given."""
 
-    def __init__(self, start, velocity, hidden):
-        super().__init__(start, velocity)
+    def __init__(self, start, velocity, hidden, t_in=0.0, look=()):
+        super().__init__(start, velocity, t_in=t_in)
         self.hidden = hidden
+        self.look = look
 
     def present(self, t):
-        return not self.hidden[0] <= t < self.hidden[1]
+        return t >= self.t_in and not self.hidden[0] <= t < self.hidden[1]
 
 
 def ids_of(sent):
     return {tim.target_id for _, _, tims in sent for tim in tims}
 
 
-@pytest.mark.parametrize("hidden_s, same_id", [(2.5, True), (4.0, False)])
+@pytest.mark.parametrize("hidden_s, same_id", [(2.5, True), (7.0, True), (11.0, False)])
 def test_a_person_lost_behind_an_occluder_keeps_his_target_id_when_found_soon_after(hidden_s, same_id):
     """The tracker ends a track after max_coast_s (1.5 s) without a detection; the new track of the
-    same walker takes over the lost one's id if it was born ≤ reassociate_s (3 s) after the loss."""
-    walker = Hidden((-4.0, 5.0), (1.2, 0.0), (2.0, 2.0 + hidden_s))
+    same walker takes over the lost one's id if it was born ≤ reassociate_s (10 s) after the loss."""
+    walker = Hidden((-4.0, 5.0), (0.4, 0.0), (2.0, 2.0 + hidden_s))
     core = PerceiverCore(config(), GroundHomography(CAMERA.homography))
-    sent = run(core, [walker], 9.0)
+    sent = run(core, [walker], hidden_s + 6.0)
     assert core.tracker.started >= 2  # the tracker itself lost him
     assert (len(ids_of(sent)) == 1) == same_id
     assert core.reassociated == int(same_id)
     off = PerceiverCore(config(tracker={"reassociate_s": 0}), GroundHomography(CAMERA.homography))
-    assert len(ids_of(run(off, [walker], 9.0))) == 2
+    assert len(ids_of(run(off, [walker], hidden_s + 6.0))) == 2
+
+
+RED = (0.7, 0.2, 0.1, 0.0)
+BLUE = (0.0, 0.1, 0.2, 0.7)
+
+
+@pytest.mark.parametrize("colours, handed_over", [((RED, RED), True), ((RED, (0.6, 0.3, 0.1, 0.0)), True),
+                                                  ((RED, BLUE), False), ((RED, ()), True)])
+def test_only_someone_dressed_alike_takes_over_a_lost_target(colours, handed_over):
+    """A walker lost behind an occluder at 2 s and someone who steps out where he would be 3 s
+    later: the id is handed over when their colour histograms are close (Hellinger ≤
+    reassociate_look), or when one has none (position and time only), not otherwise."""
+    lost = Hidden((-4.0, 5.0), (1.0, 0.0), (2.0, 99.0), look=colours[0])
+    found = Hidden((1.0, 5.0), (1.0, 0.0), (0.0, 0.0), t_in=5.0, look=colours[1])  # where the lost one would be
+    core = PerceiverCore(config(), GroundHomography(CAMERA.homography))
+    assert (len(ids_of(run(core, [lost, found], 9.0))) == 1) == handed_over
+    assert core.reassociated == int(handed_over)
+    blind = PerceiverCore(config(tracker={"reassociate_look": 1.0}), GroundHomography(CAMERA.homography))
+    assert len(ids_of(run(blind, [lost, found], 9.0))) == 1  # colours ignored: always handed over
+
+
+def test_a_lost_target_is_not_handed_to_someone_far_from_its_predicted_path():
+    """Within reassociate_m (6 m) but outside the gate of the prediction's uncertainty: a walker
+    lost 0.5 s ago cannot be 4 m across his path."""
+    lost = Hidden((-4.0, 5.0), (1.0, 0.0), (2.0, 99.0), look=RED)
+    across = Hidden((-2.0, 1.0), (1.0, 0.0), (0.0, 0.0), t_in=2.5, look=RED)
+    core = PerceiverCore(config(), GroundHomography(CAMERA.homography))
+    assert len(ids_of(run(core, [lost, across], 7.0))) == 2 and core.reassociated == 0
 
 
 def test_someone_else_appearing_elsewhere_gets_an_id_of_his_own():
