@@ -30,18 +30,25 @@ puts it 39.4 px above row 0 with the camera 6.75 m up (median height error 3.8 p
 do not fix the focal length; 800 px (a 51° lens across the frame) is assumed, so distances
 along the view scale with it. People then walk 9–32 m from the camera, 10 m either side.
 
-**Imaging quality for this scene** (Eq. 5.4's form, our coefficients): the e-PTZ zooms onto
-whoever it captures, so its reach is the overview's resolution, not Eq. 4.1's 7.9 m at the
-thesis's fixed optics — Q = 0.75 at 45 m and the view angle weighs little (Q = 0.75 at 200°):
-a full-body close-up, not a face. (The pose manager still wants the camera ahead of the
-target, so people walking away from the overview are not captured.) The observation takes
-1.5 s rather than the thesis's 1 s: the head tilts and zooms onto the target before the image.
+**Imaging quality** (``--scene-quality``). ``zoom`` (the default): the heads plan with their
+zoom (:mod:`acn_mw.layer2_positioning.quality`): Eq. 4.1 for the e-PTZ's wide view (768 px
+over 51°, l_res = 1 cm: a 20 px face up to 8.0 m) and its 8× zoom range, so the reach at
+q_min is 64 m and the planned zoom holds a target at 4.0 m (Q = 0.93) from 4 m to 32 m — all
+of vtest's walkways. ``scene``: the quality fitted to this scene before the zoom model
+existed, Q = 0.75 at 45 m. Both keep the view angle weighing little (Q = 0.75 at 200°): a
+full-body close-up, not a face — the heads cannot move, and a 15° limit would leave only the
+people walking straight at the overview. The e-PTZ's zoom is digital: beyond the overview's
+own pixels it magnifies, it adds no detail, so the zoom model's 20 px faces at 32 m are 5 px
+of the overview blown up (the confirmation is the HOG person detector, which needs the body,
+not the face). The observation takes 1.5 s rather than the thesis's 1 s: the head tilts and
+zooms onto the target before the image.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import statistics
@@ -77,6 +84,10 @@ LEAD_S = 12.0
 """Frame 0 is exposed this long after the launch, so that the processes are up by then (a
 process that comes up later joins the video where it is, as a live camera would: the report's
 ``processes_up_after_s`` says when the last one was there)."""
+EPTZ_ZOOM_MAX = 8.0
+"""The e-PTZ heads' zoom range (``acn actuator --driver eptz``'s default zoom_max 800 steps)."""
+FACE_RESOLUTION_M = 0.01
+"""Eq. 4.1's l_res: 1 cm of face per pixel, a 20 × 20 cm face on 20 × 20 px (thesis §4.2.4)."""
 SALIENT_REGION = [(-20.0, 5.0), (20.0, 5.0), (20.0, 30.0), (-20.0, 30.0)]
 """The walkways (ground m): not the building's doors and the parked cars at the top edge."""
 
@@ -95,13 +106,23 @@ def perceiver_config(video: str, zenoh: ZenohSection, network: str, start_at: fl
         salience={"region": SALIENT_REGION})
 
 
-def node_config(camera_id: int, zenoh: ZenohSection, network: str, actuator: str, captures: str | None) -> NodeConfig:
+def scene_quality(kind: str) -> QualitySection:
+    """The heads' imaging quality: ``zoom`` (Eq. 4.1 at the wide view, × the zoom range) or ``scene``."""
+    o = overview()
+    if kind == "scene":
+        return QualitySection(c1=LN_075 / 45.0**2, c2=LN_075 / 200.0**2)
+    reach = o.width * FACE_RESOLUTION_M / (2 * math.tan(math.radians(o.hfov_deg) / 2))  # Eq. 4.1
+    return QualitySection(c1=LN_075 / reach**2, c2=LN_075 / 200.0**2, zoom_max=EPTZ_ZOOM_MAX)
+
+
+def node_config(camera_id: int, zenoh: ZenohSection, network: str, actuator: str, captures: str | None,
+                quality: str = "zoom") -> NodeConfig:
     o = overview()
     return NodeConfig(
         id=camera_id, network=network, zenoh=zenoh,
         actuation=ActuationSection(kind="ptz", center=(o.position[0], o.position[1]), actuation_radius_m=45.0,
                                    pan_rate_deg_s=90.0),
-        quality=QualitySection(c1=LN_075 / 45.0**2, c2=LN_075 / 200.0**2),
+        quality=scene_quality(quality),
         timers=TimersSection(observation_s=1.5),
         network_reach=NetworkSection(transmission_range_m=10.0, cell_size_m=10.0),
         actuator=ActuatorSection(driver="eptz", address=actuator),
@@ -169,7 +190,7 @@ class Listener:
 
 
 def scene_report(listener: Listener, perceiver_stats: dict, node_stats: list[dict], store: str,
-                 duration_s: float, cameras: int, video: str, wall_s: float) -> dict:
+                 duration_s: float, cameras: int, video: str, wall_s: float, quality: str = "zoom") -> dict:
     from acn_mw.capture_store import list_captures
     from acn_mw.layer1_comm.wire import MS_PER_DAY
 
@@ -199,7 +220,7 @@ def scene_report(listener: Listener, perceiver_stats: dict, node_stats: list[dic
     runs = sum(n for _, n in detect_ms)
     people = perceiver_stats.get("tracks_salient", len(listener.first_request))
     return {
-        "scene": "vtest", "video": video, "cameras": cameras, "duration_s": duration_s,
+        "scene": "vtest", "video": video, "cameras": cameras, "duration_s": duration_s, "quality": quality,
         "people_tracked": people,
         "targets_requested": len(listener.first_request),
         "captures_attempted": len(listener.reports),
@@ -223,7 +244,8 @@ def scene_report(listener: Listener, perceiver_stats: dict, node_stats: list[dic
 def summary(report: dict) -> str:
     dt = report["detection_time_mean_s"]
     return (
-        f"vtest scene: {report['cameras']} e-PTZ cameras over {report['video']}, {report['duration_s']:g} s\n"
+        f"vtest scene: {report['cameras']} e-PTZ cameras over {report['video']}, {report['duration_s']:g} s, "
+        f"quality {report['quality']}\n"
         f"  people tracked {report['people_tracked']}, captured {report['targets_captured']} "
         f"({100 * report['captured_share']:.0f} %), captures confirmed {report['captures_confirmed']} of "
         f"{report['captures_attempted']}, duplicates {report['duplicate_captures']}\n"
@@ -284,7 +306,7 @@ def run_scene(args: argparse.Namespace, cameras: int = CAMERAS) -> int:
     if any(len(p) > UNIX_PATH_MAX for p in sockets):
         sockets = [f"127.0.0.1:{free_tcp_port()}" for _ in range(cameras)]
     for k in range(cameras):
-        cfg = node_config(k, zenoh, args.network, sockets[k], str(store))
+        cfg = node_config(k, zenoh, args.network, sockets[k], str(store), args.scene_quality)
         (workdir / f"cam{k}.toml").write_text(to_toml(cfg.model_dump(mode="json"), f"vtest scene: camera {k}"),
                                               encoding="utf-8")
     pcfg = perceiver_config(video, zenoh, args.network, start_at % 86400.0)
@@ -364,7 +386,7 @@ def run_scene(args: argparse.Namespace, cameras: int = CAMERAS) -> int:
     perceiver_stats = _read_json(workdir / "perceiver.stats.json")
     node_stats = [_read_json(workdir / f"cam{k}.stats.json") for k in range(cameras)]
     report = scene_report(heard, perceiver_stats, node_stats, str(store), duration, cameras, video,
-                          time.monotonic() - started)
+                          time.monotonic() - started, args.scene_quality)
     report["processes_up_after_s"] = up_after_s
     text = json.dumps(report, indent=2)
     if args.report:

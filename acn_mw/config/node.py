@@ -95,6 +95,19 @@ class QualitySection(Strict):
     c1: float = Field(LN_075 / 7.9**2, lt=0, description="distance coefficient, 1/m² (ln 0.75 / 7.9²)")
     c2: float = Field(LN_075 / 15.0**2, lt=0, description="view-angle coefficient, 1/°² (ln 0.75 / 15²)")
     q_min: float = Field(0.75, gt=0, lt=1, description="minimum imaging quality of a successful capture")
+    zoom_max: float = Field(1.0, ge=1, le=100,
+                            description="kind = ptz: the head's zoom range (magnification at its longest focal "
+                                        "length); Eq. 4.1's reach grows with it and the head plans its zoom "
+                                        "(1: fixed optics, the thesis)")
+    zoom_hold: float = Field(0.5, gt=0, le=1,
+                             description="the planned zoom keeps the target at this share of the fixed-optics "
+                                         "reach √(ln q_min / c1) (0.5: a face twice the least size)")
+
+    def zoom(self) -> tuple[float, float] | None:
+        """(hold_m, zoom_max) of ``layer2_positioning.quality``'s zoom model; None: fixed optics."""
+        if self.zoom_max <= 1.0:
+            return None
+        return self.zoom_hold * math.sqrt(math.log(self.q_min) / self.c1), self.zoom_max
 
 
 class TimersSection(Strict):
@@ -372,6 +385,13 @@ class NodeConfig(Strict):
     metrics: MetricsSection = Field(default_factory=MetricsSection, description="[metrics]: Prometheus endpoint (off)")
     vision: VisionSection = Field(default_factory=VisionSection)
     captures: CapturesSection = Field(default_factory=CapturesSection)
+
+    @model_validator(mode="after")
+    def _zoom_is_a_ptz_head_s(self) -> "NodeConfig":
+        if self.quality.zoom_max > 1.0 and self.actuation.kind != "ptz":
+            raise ValueError(f"quality.zoom_max = {self.quality.zoom_max:g}: only a kind = \"ptz\" head zooms "
+                             f"(actuation.kind is {self.actuation.kind!r})")
+        return self
 
     @model_validator(mode="after")
     def _grids_fit_in_memory(self) -> "NodeConfig":

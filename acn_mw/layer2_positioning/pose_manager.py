@@ -26,6 +26,11 @@ requests arrive captures with a prediction at most one request period old: ``hor
 caps how far ahead of the covariance's time the uncertainty is carried. Without ``cov`` every pose's
 probability is 1 where the predicted Q exceeds q_min — the thesis's rule.
 
+A head with a zoom (``zoom`` = (hold_m, zoom_max), :mod:`~acn_mw.layer2_positioning.quality`)
+is judged at its planned zoom: d becomes the effective distance d/z (Eq. 4.1's reach grows
+z-fold), the corridor is the one of its longest focal length, and a pose carries its planned
+magnification.
+
 Which pose is a target's (``value``): ``quality`` — the highest predicted Q (Alg. 3 l. 15–17,
 ties: the earliest capture); ``throughput`` — the earliest capture that is likely enough (ties:
 the likelier), since any capture above q_min counts and a shorter drive frees the camera sooner.
@@ -41,6 +46,7 @@ import numpy as np
 from acn_mw.layer2_positioning.geometry import bearing_deg, view_angle_deg
 from acn_mw.layer2_positioning.mapping_engine import MappingEngine
 from acn_mw.layer2_positioning.prediction import covariance_at
+from acn_mw.layer2_positioning.quality import planned_zoom, zoomed_distance, zoomed_distance2
 from acn_mw.layer0_sensing.motion import pan_time
 
 DEG = 180.0 / math.pi
@@ -68,17 +74,21 @@ class PoseChoice:
     orientation_deg: float
     capture_time: float
     probability: float = 1.0
+    zoom: float = 1.0
+    """The planned magnification (1: fixed optics)."""
 
 
 class PoseManager:
     def __init__(self, c1: float, c2: float, q_min: float, pan_rate: float, span_deg: float = 48.0,
                  value: str = "quality", success_probability: float = 0.9, process_noise: float = 0.0,
-                 horizon_s: float = math.inf):
+                 horizon_s: float = math.inf, zoom: tuple[float, float] | None = None):
         self.c1, self.c2, self.q_min, self.pan_rate = c1, c2, q_min, pan_rate
         self.horizon_s = horizon_s
         self.half_span_rad = math.radians(span_deg) / 2
         self.value, self.p_min, self.q = value, success_probability, process_noise
-        self.corridor = corridor_half_width(c1, c2, q_min)
+        self.zoom = zoom
+        # the longest focal length reaches furthest: its corridor holds every zoom's
+        self.corridor = corridor_half_width(c1 / (1.0 if zoom is None else zoom[1]) ** 2, c2, q_min)
         self.distance_limit = math.sqrt(math.log(q_min) / c1)  # D: Q = q_min at β = 0
         self.angle_limit = math.sqrt(math.log(q_min) / c2)  # B: Q = q_min at d = 0
 
@@ -97,7 +107,7 @@ class PoseManager:
         # angle must stay within ±B·√(1 − (d/D)²).
         p_quality = np.zeros(np.shape(d))
         for node, weight in zip(_NODES, _WEIGHTS):
-            dk = d + node * sigma_p
+            dk = zoomed_distance(np.maximum(d + node * sigma_p, 0.0), self.zoom)
             limit = self.angle_limit * np.sqrt(np.maximum(1.0 - dk * dk / self.distance_limit**2, 0.0))
             p_quality += weight * (ndtr((limit - beta_deg) / sigma_b) - ndtr((-limit - beta_deg) / sigma_b))
         p_view = 2.0 * ndtr(self.half_span_rad * d / sigma_p) - 1.0
@@ -147,22 +157,24 @@ class PoseManager:
         fx, fy = tx[ti] + vx * t_cap, ty[ti] + vy * t_cap
         d2 = (fx - cam_x) ** 2 + (fy - cam_y) ** 2
         beta = view_angle_deg(fx, fy, vx, vy, cam_x, cam_y)
-        q = np.exp(self.c1 * d2 + self.c2 * beta * beta)
+        q = np.exp(self.c1 * zoomed_distance2(d2, self.zoom) + self.c2 * beta * beta)
         in_range = (fx - cx) ** 2 + (fy - cy) ** 2 <= radius**2
         ok = in_range & (q > self.q_min)
         if not ok.any():
             return []
-        ti, q, cam_x, cam_y, t_cap = ti[ok], q[ok], cam_x[ok], cam_y[ok], t_cap[ok]
+        ti, q, cam_x, cam_y, t_cap, d2 = ti[ok], q[ok], cam_x[ok], cam_y[ok], t_cap[ok], d2[ok]
         facing = bearing_deg(cam_x, cam_y, fx[ok], fy[ok])
         if cov is None:
             prob = np.ones(q.size)
         else:
-            prob = self.success_probability(d2[ok], beta[ok], np.hypot(vx[ok], vy[ok]),
+            prob = self.success_probability(d2, beta[ok], np.hypot(vx[ok], vy[ok]),
                                             np.minimum(t_cap, self.horizon_s), tuple(c[ti] for c in cov))
             likely = prob >= (self.p_min if p_min is None else p_min)
             if not likely.any():
                 return []
-            ti, q, cam_x, cam_y, t_cap, facing, prob = (a[likely] for a in (ti, q, cam_x, cam_y, t_cap, facing, prob))
+            ti, q, cam_x, cam_y, t_cap, facing, prob, d2 = (a[likely] for a in (ti, q, cam_x, cam_y, t_cap, facing,
+                                                                                prob, d2))
+        zoom = planned_zoom(np.sqrt(d2), self.zoom)
         if self.value == "throughput":
             order = np.lexsort((-prob, t_cap, ti))  # the earliest likely capture (ties: the likelier)
         else:
@@ -170,6 +182,6 @@ class PoseManager:
         first = order[np.r_[True, ti[order][1:] != ti[order][:-1]]]
         return [
             PoseChoice(int(ti[k]), float(q[k]), float(cam_x[k]), float(cam_y[k]), float(facing[k]),
-                       now + float(t_cap[k]), float(prob[k]))
+                       now + float(t_cap[k]), float(prob[k]), float(zoom[k]))
             for k in first
         ]

@@ -25,6 +25,7 @@ from acn_mw.layer1_comm.messages import CaptureReport
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, timestamp_ms, to_cdeg
 from acn_mw.layer2_positioning.mapping_engine import MappingEngine
 from acn_mw.layer2_positioning.pose_manager import PoseChoice, PoseManager
+from acn_mw.layer2_positioning.quality import zoomed_reach2
 from acn_mw.layer3_coordination.actions import Action, Capture, CaptureDone, MoveTo, Send, Stop
 from acn_mw.layer3_coordination.states import Event, State, next_state
 from acn_mw.layer3_coordination.target_cache import TargetCache, TargetRecord
@@ -60,7 +61,7 @@ class DRofACN:
                                      act.v_max_m_s, act.acceleration_m_s2, mobile=act.kind == "mobile")
         self.poses = PoseManager(self.c1, self.c2, self.q_min, act.pan_rate_deg_s, cfg.camera.span_angle_deg,
                                  settings.value, settings.success_probability, settings.process_noise_m2_s3,
-                                 settings.replan_horizon_s if settings.replan else math.inf)
+                                 settings.replan_horizon_s if settings.replan else math.inf, zoom=cfg.quality.zoom())
         self.state = State.IDLE
         self.current: int | None = None  # tr_cur
         self.q_cur = 0.0
@@ -210,6 +211,7 @@ class DRofACN:
         candidates: list[TargetRecord] = []
         # Alg. 3 l. 9 compares exp(c1·d²) with q_cur, i.e. d² with ln(q_cur)/c1.
         d2_max = math.log(self.q_cur) / self.c1 if self.q_cur > 0 and not self.throughput else math.inf
+        d2_max = zoomed_reach2(d2_max, self.poses.zoom)  # a zoom head reaches further
         cam_x, cam_y = self.x, self.y
         for rec in self.cache.records.values():
             if rec.observed or rec.scheduled or not rec.has_velocity:

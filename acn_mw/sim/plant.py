@@ -35,7 +35,7 @@ def judge_capture(camera: "CameraOptics", targets: TargetPopulation, target_id: 
         return Judgement(target_id, t, 0.0, False)
     ids = np.array([target_id])
     tx, ty, tvx, tvy = (float(v[0]) for v in targets.state(ids, t))
-    q = float(quality_of_view(x, y, tx, ty, tvx, tvy, camera.c1, camera.c2))
+    q = float(quality_of_view(x, y, tx, ty, tvx, tvy, camera.c1, camera.c2, camera.zoom))
     seen = bool(in_field_of_view(tx, ty, x, y, orientation_deg, camera.span_deg, camera.depth_m))
     return Judgement(target_id, t, q, seen and q > camera.q_min)
 
@@ -49,12 +49,15 @@ class CameraOptics:
     c1: float
     c2: float
     q_min: float
+    zoom: tuple[float, float] | None = None
+    """(hold_m, zoom_max) of a zoom head (its view reaches zoom_max times as deep), None: fixed optics."""
 
     @classmethod
     def of(cls, cfg: NodeConfig) -> "CameraOptics":
-        return cls(cfg.camera.span_angle_deg, float(max_distance(cfg.camera.span_angle_deg, cfg.camera.image_width_px,
-                                                               cfg.camera.required_resolution_m)),
-                   cfg.quality.c1, cfg.quality.c2, cfg.quality.q_min)
+        depth = float(max_distance(cfg.camera.span_angle_deg, cfg.camera.image_width_px,
+                                   cfg.camera.required_resolution_m)) * cfg.quality.zoom_max
+        return cls(cfg.camera.span_angle_deg, depth, cfg.quality.c1, cfg.quality.c2, cfg.quality.q_min,
+                   cfg.quality.zoom())
 
 
 def drive_settings(cfg: NodeConfig) -> dict:
