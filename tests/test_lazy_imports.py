@@ -40,3 +40,11 @@ def test_a_camera_with_frames_still_gets_its_clock_task():
     manager = ReconfigurationManager(NodeConfig.model_validate(data), NeighborhoodCache(10.0), camera_log("t", 1))
     assert manager.clock_task is not None and "cv2" in sys.modules
     assert ReconfigurationManager(plain, NeighborhoodCache(10.0), camera_log("t", 2)).clock_task is None
+
+
+def test_a_node_seeing_through_the_frame_bus_does_not_load_the_axis_http_client():
+    """aiohttp (~0.5 s of CPU at every node's start) only for an Axis snapshot source."""
+    probe = ("import json, sys; import acn_mw.vision; from acn_mw.layer0_sensing.snapshot import AxisSnapshots; "
+             "print(json.dumps(['aiohttp' in sys.modules]))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert json.loads(out) == [False]

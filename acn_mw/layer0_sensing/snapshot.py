@@ -6,7 +6,9 @@ camera's viewer account. :class:`AxisSnapshots` asks VAPIX's ``/axis-cgi/jpg/ima
 through the same client as the PTZ commands (:class:`~acn_mw.layer0_sensing.vapix.VapixClient`:
 Digest, retries, errors naming the camera). A failure is a :class:`SnapshotError` with the
 protocol's error codes (``auth``, ``device``, ``timeout``, ``unreachable``); the node counts
-it, logs it, and the capture fails — the camera is not taken down.
+it, logs it, and the capture fails — the camera is not taken down. The VAPIX client (and
+aiohttp) is imported only when an :class:`AxisSnapshots` is made: a node taking its images
+from the frame bus starts without it.
 """
 
 from __future__ import annotations
@@ -17,7 +19,6 @@ import cv2
 import numpy as np
 
 from acn_mw.layer0_sensing.drive import DriveError
-from acn_mw.layer0_sensing.vapix import VapixClient
 
 
 class SnapshotError(DriveError):
@@ -63,6 +64,8 @@ class AxisSnapshots(Snapshots):
 
     def __init__(self, url: str, user: str, password: str, *, resolution: str | None = None, timeout: float = 2.0,
                  retries: int = 0):
+        from acn_mw.layer0_sensing.vapix import VapixClient  # here: aiohttp costs ~0.5 s CPU at start
+
         self.client = VapixClient(url, user, password, timeout=timeout, retries=retries)
         self.url = self.client.url
         self.resolution = resolution
