@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from acn_mw.capture_store import SIDECAR_KEYS, list_captures
-from acn_mw.commands.scene import overview, perceiver_config
+from acn_mw.commands.scene import node_config, overview, perceiver_config
 from acn_mw.config.node import ZenohSection
 from acn_mw.layer2_positioning.homography import GroundHomography
 
@@ -57,3 +57,16 @@ def test_the_scenes_perceiver_and_cameras_share_one_ground():
     for x, y in [(-6.0, 10.0), (0.0, 18.0), (8.0, 28.0)]:
         pixel = o.project([[x, y, 0.0]])
         assert h.to_ground(pixel)[0] == pytest.approx((x, y), abs=1e-6)
+
+
+def test_the_scene_s_heads_plan_with_their_zoom_or_the_fitted_quality():
+    """--scene-quality zoom: Eq. 4.1 at the e-PTZ's wide view (768 px over its hfov, 1 cm per px:
+    8.0 m) and its 8× range — the planned zoom holds a target at 4.0 m, Q = q_min at 64 m."""
+    from acn_mw.layer2_positioning.quality import quality_of_view
+
+    zoomed = node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None, "zoom").quality
+    hold, zoom_max = zoomed.zoom()
+    assert hold == pytest.approx(4.0, abs=0.05) and zoom_max == 8.0
+    assert quality_of_view(0, 0, 8 * 2 * hold, 0, -1, 0, zoomed.c1, zoomed.c2, zoomed.zoom()) == pytest.approx(0.75)
+    fitted = node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None, "scene").quality
+    assert fitted.zoom() is None and quality_of_view(0, 0, 45.0, 0, -1, 0, fitted.c1, fitted.c2) == pytest.approx(0.75)

@@ -30,12 +30,13 @@ puts it 39.4 px above row 0 with the camera 6.75 m up (median height error 3.8 p
 do not fix the focal length; 800 px (a 51° lens across the frame) is assumed, so distances
 along the view scale with it. People then walk 9–32 m from the camera, 10 m either side.
 
-**Imaging quality** (``--scene-quality``). ``zoom`` (the default): the heads plan with their
-zoom (:mod:`acn_mw.layer2_positioning.quality`): Eq. 4.1 for the e-PTZ's wide view (768 px
-over 51°, l_res = 1 cm: a 20 px face up to 8.0 m) and its 8× zoom range, so the reach at
-q_min is 64 m and the planned zoom holds a target at 4.0 m (Q = 0.93) from 4 m to 32 m — all
-of vtest's walkways. ``scene``: the quality fitted to this scene before the zoom model
-existed, Q = 0.75 at 45 m. Both keep the view angle weighing little (Q = 0.75 at 200°): a
+**Imaging quality** (``--scene-quality``). ``scene`` (the default): the quality fitted to this
+scene, Q = 0.75 at 45 m. ``zoom``: the heads plan with their zoom
+(:mod:`acn_mw.layer2_positioning.quality`): Eq. 4.1 for the e-PTZ's wide view (768 px over
+51°, l_res = 1 cm: a 20 px face up to 8.0 m) and its 8× zoom range, so the reach at q_min is
+64 m and the planned zoom holds a target at 4.0 m (Q = 0.93) from 4 m to 32 m — all of
+vtest's walkways. It stays the option until a run on a quiet machine shows it captures as
+many (the one run of it so far started 59 s late under load and compares nothing). Both keep the view angle weighing little (Q = 0.75 at 200°): a
 full-body close-up, not a face — the heads cannot move, and a 15° limit would leave only the
 people walking straight at the overview. The e-PTZ's zoom is digital: beyond the overview's
 own pixels it magnifies, it adds no detail, so the zoom model's 20 px faces at 32 m are 5 px
@@ -116,7 +117,7 @@ def scene_quality(kind: str) -> QualitySection:
 
 
 def node_config(camera_id: int, zenoh: ZenohSection, network: str, actuator: str, captures: str | None,
-                quality: str = "zoom") -> NodeConfig:
+                quality: str = "scene") -> NodeConfig:
     o = overview()
     return NodeConfig(
         id=camera_id, network=network, zenoh=zenoh,
@@ -190,7 +191,7 @@ class Listener:
 
 
 def scene_report(listener: Listener, perceiver_stats: dict, node_stats: list[dict], store: str,
-                 duration_s: float, cameras: int, video: str, wall_s: float, quality: str = "zoom") -> dict:
+                 duration_s: float, cameras: int, video: str, wall_s: float, quality: str = "scene") -> dict:
     from acn_mw.capture_store import list_captures
     from acn_mw.layer1_comm.wire import MS_PER_DAY
 

@@ -75,9 +75,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scene", metavar="NAME", help="instead of the simulated world, real footage: 'vtest' runs "
                         "a perceiver and e-PTZ cameras over vtest.avi (of the scenario flags only --duration applies)")
     parser.add_argument("--captures", metavar="DIR", help="--scene: the capture store (default: in the work directory)")
-    parser.add_argument("--scene-quality", choices=("zoom", "scene"), default="zoom",
-                        help="--scene: the heads plan with their zoom (Eq. 4.1's reach × zoom range) or with the "
-                             "scene's fitted quality (default zoom)")
+    parser.add_argument("--scene-quality", choices=("scene", "zoom"), default="scene",
+                        help="--scene: the heads plan with the scene's fitted quality or with their zoom (Eq. 4.1's "
+                             "reach × zoom range) (default scene)")
 
 
 def _say(text: str) -> None:
