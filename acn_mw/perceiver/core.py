@@ -39,8 +39,9 @@ speaks for the target.
 Measured (``benchmarks/bench_reid.py --vtest``): on three rendered crowds of 16 walkers each
 (ground truth), the people requested under more than one id fall from 11 (the previous gate:
 3 s, 1.5 m, no colours) to 1, at the cost of 2 of the 48 walkers handed a wrong id; the same
-wider gates without colours hand 8 walkers a wrong id. On vtest the ids requested fall from
-36 to 26 (by eye on the contact sheets of ``acn up --scene vtest``: see the README).
+wider gates without colours hand 8 walkers a wrong id. On vtest (no ground truth) the ids
+requested fall from 36 to 26; live under load, where the perceiver skips most frames, the
+README's runs still show a few people on two close-ups.
 
 Why here and not in the cameras: the perceiver alone saw both tracks, their motion and their
 colours in one view at one scale; a camera only has its own close-ups of targets it was
