@@ -1,13 +1,13 @@
 """One person, one target id? The perceiver's re-identification, counted against ground truth (issue 13).
 
-    python benchmarks/bench_reid.py [--seconds 60] [--people 16] [--seeds 1 2 3] [--vtest]
+    python benchmarks/bench_reid.py [--seconds 60] [--people 16] [--seeds 1 2 3] [--fps 10] [--vtest]
 
 A track that breaks (a person hidden behind a panel or another person for longer than the
 tracker's ``max_coast_s``) comes back as a new track. Unless the perceiver hands the lost
 track's target id to it, the cameras see a new target and capture the same person again
 (Theorem 2 is exactly-once per target id, not per person).
 
-**Rendered crowd** (:func:`acn_mw.sim.people_video.crowd_scene`, CIF at 10 fps, the real
+**Rendered crowd** (:func:`acn_mw.sim.people_video.crowd_scene`, CIF at ``--fps``, the real
 motion detector and :class:`~acn_mw.perceiver.core.PerceiverCore`): every request (TIM) is
 matched to the nearest walker at its t_occ (within 1.5 m), and each target id to the walker
 most of its requests are about. Printed per re-identification mode — ``off``
@@ -48,40 +48,40 @@ MODES = {"off": {"reassociate_s": 0.0}, "previous": {"reassociate_s": 3.0, "reas
          "position": {"reassociate_look": 1.0}, "appearance": {}}
 
 
-def detect_crowd(seconds: float, people: int, seed: int) -> tuple[list[list], object]:
+def detect_crowd(seconds: float, people: int, seed: int, fps: float = FPS) -> tuple[list[list], object]:
     """The motion detector's detections in each frame of a rendered crowd, and the crowd."""
     scene = crowd_scene(seconds, people, seed=seed)
     rng = np.random.default_rng(seed + 100)
-    detector = MotionDetector(fps=FPS)
-    return [detector.detect(scene.render(k / FPS, rng)) for k in range(int(seconds * FPS))], scene
+    detector = MotionDetector(fps=fps)
+    return [detector.detect(scene.render(k / fps, rng)) for k in range(int(seconds * fps))], scene
 
 
-def run(found: list[list], cfg: PerceiverConfig) -> tuple[PerceiverCore, list]:
+def run(found: list[list], cfg: PerceiverConfig, fps: float = FPS) -> tuple[PerceiverCore, list]:
     """The perceiver's core over the detections of each frame; its requests with their video times."""
     core = PerceiverCore(cfg, GroundHomography(cfg.homography.matrix))
     sent = []
     for k, detections in enumerate(found):
-        core.on_frame(T0 + k / FPS, detections)
-        sent.extend((k / FPS, tim) for tim in core.requests())
+        core.on_frame(T0 + k / fps, detections)
+        sent.extend((k / fps, tim) for tim in core.requests())
     return core, sent
 
 
 def crowd(args: argparse.Namespace) -> None:
     totals: dict[str, Counter] = {mode: Counter() for mode in MODES}
     for seed in args.seeds:
-        found, scene = detect_crowd(args.seconds, args.people, seed)
+        found, scene = detect_crowd(args.seconds, args.people, seed, args.fps)
         for mode, change in MODES.items():
             cfg = PerceiverConfig.model_validate({"id": 1, "f_p_hz": 1.0, "source": {"uri": "crowd.avi"},
                                                   "homography": {"matrix": scene.camera.homography.tolist()},
                                                   "tracker": change})
             start = time.perf_counter()
-            core, sent = run(found, cfg)
+            core, sent = run(found, cfg, args.fps)
             s = identities(sent, scene)
             s["handovers"] = core.reassociated
             totals[mode].update(s)
             print(f"seed {seed} {mode:>10}: " + ", ".join(f"{k} {v}" for k, v in s.items())
                   + f" ({time.perf_counter() - start:.1f} s)", flush=True)
-    print(f"crowd: {len(args.seeds)} seeds × {args.people} walkers × {args.seconds:g} s, totals:")
+    print(f"crowd: {len(args.seeds)} seeds × {args.people} walkers × {args.seconds:g} s at {args.fps:g} fps, totals:")
     for mode, c in totals.items():
         print(f"  {mode:>10}: " + ", ".join(f"{k} {c[k]}" for k in ("people", "ids", "people_multi_id", "extra_ids",
                                                                       "ids_mixed", "ids_not_a_person", "handovers")))
@@ -112,6 +112,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=60.0, help="length of each rendered crowd (s)")
     parser.add_argument("--people", type=int, default=16, help="walkers per crowd")
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="crowds to render")
+    parser.add_argument("--fps", type=float, default=FPS, help="frame rate of the rendered crowds (default 10)")
     parser.add_argument("--vtest", action="store_true", help="also run the modes on vtest.avi")
     args = parser.parse_args()
     cv2.setNumThreads(1)
