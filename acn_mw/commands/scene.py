@@ -35,8 +35,8 @@ scene, Q = 0.75 at 45 m. ``zoom``: the heads plan with their zoom
 (:mod:`acn_mw.layer2_positioning.quality`): Eq. 4.1 for the e-PTZ's wide view (768 px over
 51°, l_res = 1 cm: a 20 px face up to 8.0 m) and its 8× zoom range, so the reach at q_min is
 64 m and the planned zoom holds a target at 4.0 m (Q = 0.93) from 4 m to 32 m — all of
-vtest's walkways. It stays the option until a run on a quiet machine shows it captures as
-many (the one run of it so far started 59 s late under load and compares nothing). Both keep the view angle weighing little (Q = 0.75 at 200°): a
+vtest's walkways. It stays the option: its live runs under load (README) are not better than
+the fitted quality's, and do not settle which is. Both keep the view angle weighing little (Q = 0.75 at 200°): a
 full-body close-up, not a face — the heads cannot move, and a 15° limit would leave only the
 people walking straight at the overview. The e-PTZ's zoom is digital: beyond the overview's
 own pixels it magnifies, it adds no detail, so the zoom model's 20 px faces at 32 m are 5 px
