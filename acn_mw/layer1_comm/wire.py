@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass, fields
+from operator import attrgetter, le
 from typing import ClassVar, Self
 
 from acn_mw.codec import I32, U32, DecodeError, EncodeError
@@ -30,6 +32,7 @@ NO_CAMERA = 0xFFFFFFFF
 
 
 def _check_ranges(cls: type, values: tuple, error: type[ValueError]) -> None:
+    """Raise ``error`` naming the first field that is not an int within its bounds."""
     for (name, (lo, hi)), value in zip(cls.RANGES.items(), values):
         if type(value) is not int:
             raise error(f"{cls.__name__}.{name}: expected int, got {type(value).__name__} {value!r}")
@@ -38,19 +41,30 @@ def _check_ranges(cls: type, values: tuple, error: type[ValueError]) -> None:
 
 
 class _FixedMessage:
-    """Shared behaviour; ``RANGES`` lists every field, in wire order, with its bounds."""
+    """Shared behaviour; ``RANGES`` lists every field, in wire order, with its bounds.
+
+    Checking is on every message's path (issue 17: a quarter of the simulator's time went to it),
+    so :func:`_fixed` turns ``RANGES`` into tuples the check runs over in C (``map``); only a
+    message that fails it goes through :func:`_check_ranges` for the error naming the field."""
 
     STRUCT: ClassVar[struct.Struct]
     RANGES: ClassVar[dict[str, tuple[int, int]]]
+    _VALUES: ClassVar[Callable[[object], tuple[int, ...]]]
+    _INTS: ClassVar[tuple[type, ...]]
+    _LOWS: ClassVar[tuple[int, ...]]
+    _HIGHS: ClassVar[tuple[int, ...]]
 
     def __post_init__(self) -> None:
-        _check_ranges(type(self), self.values(), EncodeError)
+        values = self._VALUES(self)
+        if not (tuple(map(type, values)) == self._INTS and all(map(le, self._LOWS, values))
+                and all(map(le, values, self._HIGHS))):
+            _check_ranges(type(self), values, EncodeError)
 
     def values(self) -> tuple[int, ...]:
-        return tuple(getattr(self, name) for name in self.RANGES)
+        return self._VALUES(self)
 
     def encode(self) -> bytes:
-        return self.STRUCT.pack(*self.values())
+        return self.STRUCT.pack(*self._VALUES(self))
 
     @classmethod
     def decode(cls, data: bytes) -> Self:
@@ -58,9 +72,20 @@ class _FixedMessage:
             raise DecodeError(f"{cls.__name__}: expected bytes, got {type(data).__name__}")
         if len(data) != cls.STRUCT.size:
             raise DecodeError(f"{cls.__name__}: length {len(data)} bytes, expected {cls.STRUCT.size}")
-        values = cls.STRUCT.unpack(bytes(data))
-        _check_ranges(cls, values, DecodeError)
-        return cls(*values)
+        try:
+            return cls(*cls.STRUCT.unpack(data))  # construction checks every field's range
+        except EncodeError as exc:
+            raise DecodeError(str(exc)) from None
+
+
+def _fixed(cls: type[_FixedMessage]) -> type[_FixedMessage]:
+    """The per-class tuples of :class:`_FixedMessage`'s check, from ``RANGES`` (applied after
+    ``@dataclass``, which makes a new class for ``slots``)."""
+    cls._VALUES = attrgetter(*cls.RANGES)
+    cls._INTS = (int,) * len(cls.RANGES)
+    cls._LOWS = tuple(lo for lo, _ in cls.RANGES.values())
+    cls._HIGHS = tuple(hi for _, hi in cls.RANGES.values())
+    return cls
 
 
 # Heartbeat, 40 bytes (thesis §4.2.3, Alg. 1):
@@ -70,6 +95,7 @@ class _FixedMessage:
 HEARTBEAT_STRUCT = struct.Struct(">IIIiiihHIii")
 
 
+@_fixed
 @dataclass(frozen=True, slots=True)
 class Heartbeat(_FixedMessage):
     """A camera's liveness and pose, broadcast by the transport manager (Alg. 1)."""
@@ -109,6 +135,7 @@ class Heartbeat(_FixedMessage):
 TIM_STRUCT = struct.Struct(">IIiiiiIBB")
 
 
+@_fixed
 @dataclass(frozen=True, slots=True)
 class TIM(_FixedMessage):
     """Target Information Message: what one sender knows of one target at ``t_occ``."""
