@@ -49,7 +49,8 @@ class Perceivers:
 
     def _hand_over(self, ids: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
         """Perceivers sensing a target one of them knows to be observed learn it too."""
-        hit = np.flatnonzero(np.isin(ids, np.fromiter(self.known, np.int64, len(self.known))))
+        known = self.known
+        hit = np.array([k for k, tid in enumerate(ids.tolist()) if tid in known], dtype=np.int64)
         if hit.size == 0:
             return
         r2 = self.sensing_radius**2
@@ -63,12 +64,15 @@ class Perceivers:
 
     def _mark_observed(self, p: int, ids: np.ndarray, x_mm: np.ndarray, y_mm: np.ndarray, t_occ_ms: int,
                        payloads: list[bytes]) -> None:
-        """Re-encode the requests of perceiver ``p`` of targets it knows to be observed."""
-        for k in np.flatnonzero(np.isin(ids, np.fromiter(self.known, np.int64, len(self.known)))).tolist():
-            tid = int(ids[k])
-            if p in self.known[tid]:
-                cam = self.observer[tid]
-                payloads[k] = TIM(tid, cam, int(x_mm[k]), int(y_mm[k]), 0, 0, t_occ_ms, 1, 1).encode()
+        """Re-encode the requests of perceiver ``p`` of targets it knows to be observed. The values
+        are those :func:`encode_requests` checked (and a camera id heard in a TIM), so they are
+        packed without building a message (issue 17: ``known`` only grows, and this runs per
+        perceiver and sample)."""
+        known, pack = self.known, TIM_STRUCT.pack
+        for k, tid in enumerate(ids.tolist()):
+            knowers = known.get(tid)
+            if knowers is not None and p in knowers:
+                payloads[k] = pack(tid, self.observer[tid], int(x_mm[k]), int(y_mm[k]), 0, 0, t_occ_ms, 1, 1)
 
     def sample(self, t: float, targets: TargetPopulation, wanted: set[int]) -> dict[int, tuple[np.ndarray, ...]]:
         """Requests at ``t`` of the perceivers in ``wanted``: {perceiver: (ids, x, y)}."""
