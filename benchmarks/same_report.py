@@ -1,0 +1,87 @@
+"""Same seed, same report: the simulator's reports of this code and of another checkout (issue 17).
+
+An optimisation of the simulator or of the camera core must not change what a run computes.
+This runs ``acn sim … --json`` for each reference scenario with this checkout's code and with
+``DIR/acn_mw`` (``git archive BASE acn_mw | tar -x -C DIR``), in turn, and compares the two
+reports key by key — every key but ``wall_seconds``. It prints one line per scenario (same, or
+the keys that differ with both values) and exits 1 if any report differs.
+
+    .venv/bin/python benchmarks/same_report.py --against /tmp/base
+    .venv/bin/python benchmarks/same_report.py --against /tmp/base --only headline --duration 300
+
+The scenarios: the headline (10×10, 15 ToIs/s), 6×6 with ENRA (spread 2.5 m), a 3×3 with
+camera-to-camera loss 0.3, and a 5×5 parabolic with localization error, all seed 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+SCENARIOS = {
+    "headline": ["--grid", "10x10", "--rate", "15"],
+    "6x6_enra": ["--grid", "6x6", "--rate", "6", "--enra", "--spread", "2.5"],
+    "3x3_c2c": ["--grid", "3x3", "--area", "75", "--rate", "1.5", "--loss-c2c", "0.3"],
+    "5x5_parabolic": ["--grid", "5x5", "--rate", "4", "--trajectory", "parabolic", "--loc-error", "0.3"],
+}
+
+
+def report(code: Path, args: list[str], out: Path) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(code))
+    subprocess.run([sys.executable, "-m", "acn_mw", "sim", "--quiet", *args, "--json", str(out)], env=env, cwd=code,
+                   check=True)
+    return json.loads(out.read_text(encoding="utf-8"))
+
+
+def differences(a, b, path: str = "") -> list[str]:
+    """Where two reports differ (``wall_seconds`` left out), as ``key: a != b`` lines."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for key in sorted(set(a) | set(b)):
+            if key == "wall_seconds":
+                continue
+            out += differences(a.get(key), b.get(key), f"{path}.{key}" if path else key)
+        return out
+    return [] if a == b else [f"{path}: {a!r} != {b!r}"]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--against", type=Path, required=True, metavar="DIR", help="the other checkout (DIR/acn_mw)")
+    parser.add_argument("--only", nargs="+", choices=sorted(SCENARIOS), help="these scenarios only")
+    parser.add_argument("--duration", type=float, default=400.0, help="simulated span, s (default 400)")
+    parser.add_argument("--warmup", type=float, default=100.0, help="warm-up, s (default 100)")
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args()
+    if not (args.against / "acn_mw").is_dir():
+        print(f"same_report: {args.against}/acn_mw is not a directory", file=sys.stderr)
+        return 2
+    common = ["--duration", f"{args.duration:g}", "--warmup", f"{args.warmup:g}", "--seed", str(args.seed)]
+    failed = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in args.only or SCENARIOS:
+            this = report(ROOT, SCENARIOS[name] + common, Path(tmp) / f"{name}.this.json")
+            other = report(args.against.resolve(), SCENARIOS[name] + common, Path(tmp) / f"{name}.other.json")
+            diff = differences(this, other)
+            speed = other["wall_seconds"] / this["wall_seconds"]
+            if diff:
+                failed += 1
+                print(f"{name}: DIFFERENT in {len(diff)} key(s) (wall {speed:.2f}× the other's speed)")
+                for line in diff[:20]:
+                    print(f"    {line}")
+            else:
+                print(f"{name}: same report (targets {this['targets']}, TAR {this['tar']:.3f}, duplicates "
+                      f"{this['duplicate_captures']}; wall {this['wall_seconds']:.1f} s vs {other['wall_seconds']:.1f} s)",
+                      flush=True)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
