@@ -58,7 +58,7 @@ from acn_mw.layer1_comm.channels import (
 )
 from acn_mw.layer1_comm.messages import CenterOfMovementUpdate
 from acn_mw.layer1_comm.neighborhood import NeighborhoodCache
-from acn_mw.layer1_comm.transport import TransportManager
+from acn_mw.layer1_comm.transport import TransportManager, earliest
 from acn_mw.layer1_comm.wire import DecodeError, EncodeError, Heartbeat, timestamp_ms, to_cdeg
 from acn_mw.layer3_coordination.actions import Action, CaptureDone, Send, SendSync
 from acn_mw.layer3_coordination.reconfiguration import ReconfigurationManager
@@ -172,8 +172,7 @@ class CameraCore:
         self._expire_at = now + self.cfg.timers.heartbeat_s  # Alg. 1 l. 17 runs with the heartbeat
 
     def get_timer(self) -> float | None:
-        times = [t for t in (self._expire_at, self.layer3.get_timer(), self.transport.get_timer()) if t is not None]
-        return min(times, default=None)
+        return earliest(self._expire_at, self.layer3.get_timer(), self.transport.get_timer())
 
     def handle_timer(self, now: float) -> None:
         self._catch_up(now)

@@ -20,6 +20,16 @@ from acn_mw.layer1_comm.wire import TIM, Heartbeat
 Outgoing = Heartbeat | TIM | CenterOfMovementUpdate
 
 
+def earliest(*deadlines: float | None) -> float | None:
+    """The earliest of some timers' deadlines, None for none armed (every core's ``get_timer``
+    asks it after every input, so it builds no list)."""
+    best = None
+    for t in deadlines:
+        if t is not None and (best is None or t < best):
+            best = t
+    return best
+
+
 class TransportManager:
     def __init__(self, heartbeat_s: float, bag_flush_s: float, max_heartbeat_gap_s: float,
                  make_heartbeat: Callable[[float], Heartbeat]):
@@ -53,8 +63,7 @@ class TransportManager:
         self._flush_at = None
 
     def get_timer(self) -> float | None:
-        times = [t for t in (self._heartbeat_at, self._flush_at) if t is not None]
-        return min(times, default=None)
+        return earliest(self._heartbeat_at, self._flush_at)
 
     def handle_timer(self, now: float) -> None:
         if self._flush_at is not None and now >= self._flush_at:

@@ -25,6 +25,7 @@ import math
 from acn_mw.config.node import NodeConfig
 from acn_mw.layer1_comm.neighborhood import NeighborhoodCache
 from acn_mw.layer1_comm.sync_messages import SyncReply, SyncRequest
+from acn_mw.layer1_comm.transport import earliest
 from acn_mw.layer1_comm.wire import TIM
 from acn_mw.layer3_coordination.actions import Action
 from acn_mw.layer3_coordination.drofacn import DRofACN
@@ -61,8 +62,7 @@ class ReconfigurationManager:
             core.start(now)
 
     def get_timer(self) -> float | None:
-        times = [t for t in (core.get_timer() for core in self._timed) if t is not None]
-        return min(times, default=None)
+        return earliest(*[core.get_timer() for core in self._timed])
 
     def handle_timer(self, now: float) -> tuple[float, float] | None:
         """Run what is due; returns ENRA's new center of movement when it moved (Alg. 7 l. 33)."""
