@@ -5,9 +5,16 @@ Runs ``acn up --trace-latency`` at 3×3 and 6×6 (the camera density of ``acn up
 CPU time and resident memory from /proc. Latency is Zenoh delivery from a node's ``put`` to
 another node's subscriber callback, through the router, on the host's monotonic clock.
 
-    .venv/bin/python benchmarks/bench_live.py [--grids 3 6] [--duration 60]
+Beside it, under the same load, a plain eclipse-zenoh pair — two processes of nothing but a
+Zenoh client each, a publisher of 30-byte payloads (the TIM's size) at ``--pair-rate`` and a
+subscriber, on the same router — measures the same delivery the same way (send time in the
+attachment); the ratio of the two is what the middleware adds. The load average is printed
+before and after each run: on a shared machine it says what the figures mean.
 
-Goal (issue 4): p99 TIM latency under 5 ms at 6×6.
+    .venv/bin/python benchmarks/bench_live.py [--grids 3 6] [--duration 60] [--pair-rate 20]
+
+Goals (issue 4, 17): p99 TIM latency under 5 ms at 6×6 (or beside the plain pair's); a node
+without frames ≤ 60 MB RSS and ≤ 1 % of a core.
 """
 
 from __future__ import annotations
@@ -48,6 +55,10 @@ class NodeSampler:
             self.last[pid] = (now, cpu)
             self.peak_rss[pid] = max(self.peak_rss.get(pid, 0), rss)
 
+    def span_s(self) -> float:
+        """The longest span a node was sampled over, s."""
+        return max((self.last[p][0] - self.first[p][0] for p in self.first if p in self.last), default=0.0)
+
     def cpu_percent(self) -> list[float]:
         """Each node's CPU use between its first and last sample, % of one core."""
         return [100.0 * (self.last[p][1] - self.first[p][1]) / max(self.last[p][0] - self.first[p][0], 1e-9)
@@ -76,7 +87,86 @@ def cpu_rss(pid: int) -> tuple[float, int] | None:
     return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS, rss_pages * PAGE
 
 
-def run(grid: int, duration: float) -> dict:
+PAIR_KEY = "bench/plain-pair"
+
+
+def pair_child(role: str, endpoint: str, seconds: float, rate: float) -> None:
+    """One side of the plain eclipse-zenoh pair: ``pub`` puts 30 bytes with the monotonic send
+    time attached ``rate`` times a second; ``sub`` collects each delivery's latency (ms) and
+    prints them as JSON when ``seconds`` are over (or at SIGTERM)."""
+    import signal
+    import struct
+
+    import zenoh
+
+    stamp = struct.Struct(">q")
+    conf = zenoh.Config.from_json5(json.dumps({"mode": "client", "connect": {"endpoints": [endpoint]},
+                                               "scouting": {"multicast": {"enabled": False}}}))
+    session = zenoh.open(conf)
+    end = time.monotonic() + seconds
+    stopped = {"term": False}
+    signal.signal(signal.SIGTERM, lambda *_: stopped.update(term=True))
+
+    def going() -> bool:
+        return time.monotonic() < end and not stopped["term"]
+
+    if role == "pub":
+        publisher = session.declare_publisher(PAIR_KEY)
+        payload = bytes(30)
+        while going():
+            publisher.put(payload, attachment=stamp.pack(time.monotonic_ns()))
+            time.sleep(1.0 / rate)
+    else:
+        latencies: list[float] = []
+
+        def heard(sample) -> None:
+            latencies.append((time.monotonic_ns() - stamp.unpack(sample.attachment.to_bytes())[0]) / 1e6)
+
+        subscriber = session.declare_subscriber(PAIR_KEY, heard)
+        while going():
+            time.sleep(0.2)
+        subscriber.undeclare()
+        print(json.dumps(latencies))
+    session.close()
+
+
+def router_endpoint(workdir: str) -> str | None:
+    """The router the nodes of ``acn up --workdir`` connect to (from camera 0's config)."""
+    import tomllib
+
+    try:
+        cfg = tomllib.loads((Path(workdir) / "cam0.toml").read_text())
+    except (OSError, ValueError):
+        return None
+    connect = cfg.get("zenoh", {}).get("connect") or []
+    return connect[0] if connect else None
+
+
+def start_pair(endpoint: str, seconds: float, rate: float) -> list[subprocess.Popen]:
+    me = str(Path(__file__).resolve())
+    sub = subprocess.Popen([sys.executable, me, "--pair-child", "sub", endpoint, str(seconds), str(rate)],
+                           stdout=subprocess.PIPE, text=True)
+    time.sleep(1.0)  # the subscription declared before the first put
+    pub = subprocess.Popen([sys.executable, me, "--pair-child", "pub", endpoint, str(seconds - 2.0), str(rate)])
+    return [sub, pub]
+
+
+def finish_pair(pair: list[subprocess.Popen]) -> np.ndarray:
+    if not pair:
+        return np.array([])
+    sub, pub = pair
+    for proc in (pub, sub):
+        if proc.poll() is None:
+            proc.terminate()
+    pub.wait(timeout=10)
+    out, _ = sub.communicate(timeout=10)
+    try:
+        return np.array(json.loads(out.splitlines()[-1]))
+    except (IndexError, ValueError):
+        return np.array([])
+
+
+def run(grid: int, duration: float, pair_rate: float = 20.0) -> dict:
     area = 25.0 * grid  # a_r = 12.5 m
     rate = 0.5 * area / 75.0
     duration = max(duration, area / 1.5 + 30.0)  # counted targets must cross the area before the end
@@ -84,12 +174,17 @@ def run(grid: int, duration: float) -> dict:
     argv = [sys.executable, "-m", "acn_mw", "up", "--grid", f"{grid}x{grid}", "--area", str(area),
             "--rate", str(rate), "--duration", str(duration), "--warmup", str(min(20.0, duration / 3)),
             "--workdir", workdir, "--trace-latency", "--quiet", "--json"]
+    load_before = os.getloadavg()[0]
     up = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     nodes = NodeSampler(workdir)
+    pair: list[subprocess.Popen] = []
     while up.poll() is None:
         nodes.sample(time.monotonic())
+        if not pair and pair_rate > 0 and nodes.first and (endpoint := router_endpoint(workdir)):
+            pair = start_pair(endpoint, duration, pair_rate)
         time.sleep(1.0)
     out, err = up.communicate()
+    pair_ms = finish_pair(pair)
     if up.returncode != 0:
         raise SystemExit(f"acn up failed ({up.returncode}):\n{err}")
     report = json.loads(out)
@@ -103,28 +198,42 @@ def run(grid: int, duration: float) -> dict:
     return {
         "grid": grid, "nodes": grid * grid, "report": report, "lat": {c: np.array(v) for c, v in lat.items()},
         "cpu_pct": np.array(cpu_pct), "rss_mb": np.array(list(nodes.peak_rss.values())) / 2**20,
+        "pair_ms": pair_ms, "load": (load_before, os.getloadavg()[0]), "sampled_s": nodes.span_s(),
     }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--grids", type=int, nargs="+", default=[3, 6])
+    parser.add_argument("--pair-rate", type=float, default=20.0,
+                        help="puts per second of the plain eclipse-zenoh pair beside the nodes (0: none; default 20)")
+    parser.add_argument("--pair-child", nargs=4, help=argparse.SUPPRESS)
     parser.add_argument("--duration", type=float, default=60.0,
                         help="scenario seconds per run, at least the crossing time plus 30 s (default 60)")
     args = parser.parse_args()
+    if args.pair_child:
+        role, endpoint, seconds, rate = args.pair_child
+        pair_child(role, endpoint, float(seconds), float(rate))
+        return
     print(f"machine: {os.cpu_count()} cores; every process of a run shares them")
     for grid in args.grids:
-        r = run(grid, args.duration)
+        r = run(grid, args.duration, args.pair_rate)
         print(f"\n{grid}x{grid}: {r['nodes']} node processes, TAR {r['report']['tar']:.3f}, "
-              f"{r['report']['faults']['c2c_received']} camera-to-camera messages received")
-        for channel, values in r["lat"].items():
+              f"{r['report']['link']['c2c_received']} camera-to-camera messages received; load average "
+              f"{r['load'][0]:.1f} before, {r['load'][1]:.1f} after")
+        for channel, values in [*r["lat"].items(), ("plain zenoh pair", r["pair_ms"])]:
             if values.size:
                 print(f"  {channel:>3} latency: n={values.size}, p50 {np.percentile(values, 50):.2f} ms, "
                       f"p99 {np.percentile(values, 99):.2f} ms, max {values.max():.2f} ms")
             else:
                 print(f"  {channel:>3} latency: no samples")
-        print(f"  per-node CPU: mean {r['cpu_pct'].mean():.1f} %, max {r['cpu_pct'].max():.1f} % of one core")
-        print(f"  per-node RSS: mean {r['rss_mb'].mean():.0f} MB, max {r['rss_mb'].max():.0f} MB")
+        tim, pair = r["lat"]["tim"], r["pair_ms"]
+        if tim.size and pair.size:
+            print(f"  TIM / plain pair: p50 {np.percentile(tim, 50) / np.percentile(pair, 50):.2f}×, "
+                  f"p99 {np.percentile(tim, 99) / np.percentile(pair, 99):.2f}×")
+        print(f"  per-node CPU over {r['sampled_s']:.0f} s: mean {r['cpu_pct'].mean():.2f} %, "
+              f"max {r['cpu_pct'].max():.2f} % of one core")
+        print(f"  per-node RSS: mean {r['rss_mb'].mean():.1f} MB, max {r['rss_mb'].max():.1f} MB")
 
 
 if __name__ == "__main__":
