@@ -78,6 +78,10 @@ class ScriptedPlant:
     def state_at(self, t):
         return state()
 
+    def motion_at(self, t):
+        s = state()
+        return s.x, s.y, s.vx, s.vy, s.orientation_deg
+
 
 def simulated(script):
     scenario = ScenarioConfig(grid=2, area_m=50.0, rate=0.0, duration_s=END, warmup_s=0.0)

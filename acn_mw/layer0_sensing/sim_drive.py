@@ -120,6 +120,12 @@ class SimulatedDrive(Drive):
             moving=moving, arrived=self._arrived, limits=self.limits, vx=vx, vy=vy,
         )
 
+    def motion_at(self, t: float) -> tuple[float, float, float, float, float]:
+        """(x, y, vx, vy, orientation_deg) at world time ``t`` — :meth:`state_at`'s pose alone,
+        for the simulator, which asks it at every timer of every camera."""
+        x, y, vx, vy = self._motion.position(t)
+        return x, y, vx, vy, self._orientation(t)
+
     def go(self, t: float, x: float, y: float, orientation_deg: float) -> float:
         """Head for pose (x, y, orientation) from ``t``; returns the instant it is reached."""
         self._end_spin(t)

@@ -139,8 +139,7 @@ class Simulation:
         self._service(k)
 
     def _drive_state(self, k: int, local: float) -> None:
-        s = self.drives[k].state_at(self.loop.now)
-        self.cores[k].drive_state(local, s.x, s.y, s.vx, s.vy, s.orientation_deg)
+        self.cores[k].drive_state(local, *self.drives[k].motion_at(self.loop.now))
 
     def _deliver(self, j: int, sender: int, channel: str, data: bytes) -> None:
         if self._absent(j):
@@ -210,8 +209,8 @@ class Simulation:
 
     def _capture(self, k: int, action: Capture) -> None:
         t = self.loop.now
-        s = self.drives[k].state_at(t)
-        judgement = judge_capture(self.optics[k], self.targets, action.target_id, t, s.x, s.y, s.orientation_deg)
+        x, y, _, _, orientation_deg = self.drives[k].motion_at(t)
+        judgement = judge_capture(self.optics[k], self.targets, action.target_id, t, x, y, orientation_deg)
         self._pending[k] = judgement
         self.cores[k].capture_result(self.clocks[k].now(), action.target_id, judgement.success)
 
