@@ -2,6 +2,7 @@
 
 import struct
 
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -143,3 +144,23 @@ def test_timestamps_compare_modulo_one_day():
     now = 86_400.0 + 1.0
     assert seconds_from_timestamp(MS_PER_DAY - 1_000, now) == pytest.approx(now - 2.0)
     assert seconds_from_timestamp(timestamp_ms(50_000.25), 50_000.0) == pytest.approx(50_000.25)
+
+
+@pytest.mark.parametrize("value", [True, np.int64(1), 1.0])
+def test_the_fast_check_is_as_strict_as_the_field_by_field_one(value):
+    """Only a plain int passes (a bool or a numpy integer is refused, naming the field), and the
+    message names the first bad field even when a later one is also bad."""
+    args = {f: getattr(TIM_VECTOR, f) for f in TIM.RANGES}
+    args["camera_id"], args["scheduled"] = value, 7
+    with pytest.raises(EncodeError, match=r"TIM\.camera_id: expected int"):
+        TIM(**args)
+
+
+def test_decode_takes_any_bytes_like_and_says_decode_error():
+    raw = _bytes(TIM_HEX)
+    assert TIM.decode(bytearray(raw)) == TIM.decode(memoryview(raw)) == TIM_VECTOR
+    bad = bytearray(raw)
+    bad[29] = 9  # scheduled
+    with pytest.raises(DecodeError, match=r"TIM\.scheduled: 9 outside 0 … 1") as caught:
+        TIM.decode(memoryview(bad))
+    assert not isinstance(caught.value, EncodeError)
