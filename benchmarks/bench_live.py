@@ -37,10 +37,14 @@ PAGE = os.sysconf("SC_PAGE_SIZE")
 
 
 class NodeSampler:
-    """Each node process's CPU time and peak RSS from /proc, sampled as ``acn up`` runs."""
+    """Each node process's CPU time and peak RSS from /proc, sampled as ``acn up`` runs. The CPU
+    figure counts from ``settle_s`` after a process is first seen, so that a steady state's is
+    not the start-up's (imports, first connections: about 1.4 s of CPU per node)."""
 
-    def __init__(self, workdir: str):
+    def __init__(self, workdir: str, settle_s: float = 0.0):
         self.workdir = workdir
+        self.settle_s = settle_s
+        self.seen: dict[int, float] = {}
         self.first: dict[int, tuple[float, float]] = {}
         self.last: dict[int, tuple[float, float]] = {}
         self.peak_rss: dict[int, int] = {}
@@ -51,9 +55,11 @@ class NodeSampler:
             if sample is None:
                 continue
             cpu, rss = sample
+            self.peak_rss[pid] = max(self.peak_rss.get(pid, 0), rss)
+            if now - self.seen.setdefault(pid, now) < self.settle_s:
+                continue
             self.first.setdefault(pid, (now, cpu))
             self.last[pid] = (now, cpu)
-            self.peak_rss[pid] = max(self.peak_rss.get(pid, 0), rss)
 
     def span_s(self) -> float:
         """The longest span a node was sampled over, s."""
@@ -88,6 +94,31 @@ def cpu_rss(pid: int) -> tuple[float, int] | None:
 
 
 PAIR_KEY = "bench/plain-pair"
+
+RSS_STEPS = """
+import json, re, sys
+def rss():
+    return int(re.search(r"VmRSS:\\s+(\\d+)", open("/proc/self/status").read()).group(1)) / 1024
+steps = [("python", rss())]
+import numpy; steps.append(("+ numpy", rss()))
+import pydantic; steps.append(("+ pydantic", rss()))
+import zenoh
+session = zenoh.open(zenoh.Config.from_json5(json.dumps({"mode": "peer", "scouting": {"multicast": {"enabled": False}}})))
+steps.append(("+ zenoh, a session open", rss()))
+import acn_mw.commands.node, acn_mw.node; steps.append(("+ the node's modules (asyncio, config models, layers 1-3)", rss()))
+from acn_mw.camera import CameraCore
+from acn_mw.config.grid import node_config
+from acn_mw.config.scenario import ScenarioConfig
+CameraCore(node_config(ScenarioConfig(grid=3), 4)).start(0.0); steps.append(("+ a camera core started", rss()))
+print(json.dumps(steps))
+session.close()
+"""
+
+
+def rss_steps() -> list[tuple[str, float]]:
+    """Where a node's resident memory goes: RSS (MB) of a fresh interpreter after each import."""
+    out = subprocess.run([sys.executable, "-c", RSS_STEPS], capture_output=True, text=True, check=True).stdout
+    return json.loads(out.splitlines()[-1])
 
 
 def pair_child(role: str, endpoint: str, seconds: float, rate: float) -> None:
@@ -176,11 +207,11 @@ def run(grid: int, duration: float, pair_rate: float = 20.0) -> dict:
             "--workdir", workdir, "--trace-latency", "--quiet", "--json"]
     load_before = os.getloadavg()[0]
     up = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    nodes = NodeSampler(workdir)
+    nodes = NodeSampler(workdir, settle_s=15.0)
     pair: list[subprocess.Popen] = []
     while up.poll() is None:
         nodes.sample(time.monotonic())
-        if not pair and pair_rate > 0 and nodes.first and (endpoint := router_endpoint(workdir)):
+        if not pair and pair_rate > 0 and nodes.seen and (endpoint := router_endpoint(workdir)):
             pair = start_pair(endpoint, duration, pair_rate)
         time.sleep(1.0)
     out, err = up.communicate()
@@ -208,12 +239,20 @@ def main() -> None:
     parser.add_argument("--pair-rate", type=float, default=20.0,
                         help="puts per second of the plain eclipse-zenoh pair beside the nodes (0: none; default 20)")
     parser.add_argument("--pair-child", nargs=4, help=argparse.SUPPRESS)
+    parser.add_argument("--rss-steps", action="store_true",
+                        help="instead: where a node's RSS goes, import by import, in a fresh interpreter")
     parser.add_argument("--duration", type=float, default=60.0,
                         help="scenario seconds per run, at least the crossing time plus 30 s (default 60)")
     args = parser.parse_args()
     if args.pair_child:
         role, endpoint, seconds, rate = args.pair_child
         pair_child(role, endpoint, float(seconds), float(rate))
+        return
+    if args.rss_steps:
+        before = 0.0
+        for step, mb in rss_steps():
+            print(f"{step:58s} {mb:6.1f} MB  (+{mb - before:.1f})")
+            before = mb
         return
     print(f"machine: {os.cpu_count()} cores; every process of a run shares them")
     for grid in args.grids:
@@ -231,7 +270,7 @@ def main() -> None:
         if tim.size and pair.size:
             print(f"  TIM / plain pair: p50 {np.percentile(tim, 50) / np.percentile(pair, 50):.2f}×, "
                   f"p99 {np.percentile(tim, 99) / np.percentile(pair, 99):.2f}×")
-        print(f"  per-node CPU over {r['sampled_s']:.0f} s: mean {r['cpu_pct'].mean():.2f} %, "
+        print(f"  per-node CPU over {r['sampled_s']:.0f} s (from 15 s after each node started): mean {r['cpu_pct'].mean():.2f} %, "
               f"max {r['cpu_pct'].max():.2f} % of one core")
         print(f"  per-node RSS: mean {r['rss_mb'].mean():.1f} MB, max {r['rss_mb'].max():.1f} MB")
 
