@@ -281,7 +281,7 @@ class CameraCore:
 
     def _camera_gone(self, now: float, node_id: int) -> None:
         self.gone.add(node_id)
-        freed = self.layer3.drofacn.camera_gone(now, node_id)
+        freed = self.layer3.camera_gone(now, node_id)
         if freed:
             self.takeover["released"] += freed
             self.log.info("camera %d is gone: released %d target(s) it had scheduled", node_id, freed)

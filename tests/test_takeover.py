@@ -123,3 +123,92 @@ def test_the_winner_of_a_tie_says_so_again_and_the_loser_yields():
     assert claims_of(loser.actions)[0].camera_id == 1, "camera 1 schedules target 5 itself"
     out = loser.hear(2.2, "tim", claim, sender=0)
     assert of_type(out, Stop) and claims_of(out) == []
+
+
+# --- claiming a gone camera's target before it arrives (the waiting pose) ---------------------
+# Target 6 walks −x along y = 12.5 from x = 45 (camera 1's disc) at 1.5 m/s and enters camera
+# 0's disc (x < 25) at t ≈ 13.3 s: no pose is reachable just in time before about then.
+
+
+def incomer(t: float) -> TIM:
+    return request(6, 45.0 - 1.5 * t, 12.5, t)
+
+
+def camera_0_with_camera_1_holding_the_incomer(until: float) -> Camera:
+    cam = Camera(config(0))
+    cam.hear(0.05, "hb", heartbeat(1))
+    cam.request(0.1, incomer(0.1))
+    cam.hear(0.15, "tim", request(6, 44.8, 12.5, 0.1, scheduled=1, camera_id=1, vx=-1.5), sender=1)
+    t = 0.1
+    while t + 1.0 <= until:
+        t += 1.0
+        cam.run_until(t)
+        cam.request(t, incomer(t))
+    cam.run_until(until)
+    return cam
+
+
+def test_a_gone_cameras_target_is_claimed_at_once_and_waited_for():
+    cam = camera_0_with_camera_1_holding_the_incomer(until=2.5)
+    cam.core.neighbour_left(cam.local(2.5), 1)
+    taken = cam.run_until(2.5)
+    (claim,) = [m for m in claims_of(taken, target=6)]
+    assert claim.camera_id == 0
+    (wait,) = of_type(taken, MoveTo)
+    assert 0 <= wait.x <= 25 and abs(wait.y - 12.5) < 2, "it waits on the target's path, in its own disc"
+    assert cam.core.layer3.drofacn.waiting
+    assert cam.arrived(6.0, wait.move_id) == [], "no capture at the waiting pose before the target comes"
+    out = []
+    t = 5.1
+    while t + 1.0 <= 20.0 and not of_type(out, Capture):
+        t += 1.0
+        cam.pose(t, wait.x, wait.y)
+        out += cam.run_until(t)
+        out += cam.request(t, incomer(t))
+        for move in of_type(out, MoveTo):
+            out += cam.arrived(t, move.move_id)
+    (capture,) = of_type(out, Capture)
+    assert capture.target_id == 6 and 9.0 < t < 20.0  # when the target came by (it enters at 13.3 s)
+    assert not cam.core.layer3.drofacn.waiting
+
+
+def test_a_waited_for_target_that_turns_away_is_released():
+    cam = camera_0_with_camera_1_holding_the_incomer(until=2.5)
+    cam.core.neighbour_left(cam.local(2.5), 1)
+    cam.run_until(2.5)
+    # It turns north (+y) at x = 40.5 and will never enter camera 0's disc.
+    cam.request(3.1, request(6, 40.4, 12.5, 3.1))
+    out = cam.request(4.1, request(6, 40.4, 14.0, 4.1)) + cam.run_until(4.7)
+    (release,) = [m for m in messages(out, "tim") if m.target_id == 6]
+    assert (release.camera_id, release.scheduled) == (0, 0) and of_type(out, Stop)
+    assert not cam.core.layer3.drofacn.waiting
+
+
+def test_the_camera_the_target_reaches_later_leaves_it_to_the_first():
+    """Camera 1 (disc x ∈ [25, 50]) hears camera 3 go while target 6 walks +x along y = 12.5
+    from x = 2 — through camera 0's disc first: camera 1 is second, so it waits a period and
+    claims only if camera 0 has not."""
+    cam = Camera(config(1))
+    cam.hear(0.05, "hb", heartbeat(0, 12_500, 12_500))
+    cam.hear(0.06, "hb", heartbeat(3, 37_500, 37_500))
+    cam.request(0.1, request(6, 2.0, 12.5, 0.1))
+    cam.request(1.1, request(6, 3.5, 12.5, 1.1))
+    cam.hear(1.15, "tim", request(6, 3.5, 12.5, 1.1, scheduled=1, camera_id=3, vx=1.5), sender=3)
+    cam.run_until(2.0)
+    cam.core.neighbour_left(cam.local(2.0), 3)
+    assert claims_of(cam.run_until(2.0), target=6) == []
+    cam.hear(2.1, "tim", request(6, 5.0, 12.5, 2.0, scheduled=1, camera_id=0, vx=1.5), sender=0)
+    assert claims_of(cam.run_until(4.0), target=6) == [], "camera 0 claimed it: no second claim"
+
+
+def test_the_second_camera_claims_when_the_first_does_not():
+    cam = Camera(config(1))
+    cam.hear(0.05, "hb", heartbeat(0, 12_500, 12_500))
+    cam.hear(0.06, "hb", heartbeat(3, 37_500, 37_500))
+    cam.request(0.1, request(6, 2.0, 12.5, 0.1))
+    cam.request(1.1, request(6, 3.5, 12.5, 1.1))
+    cam.hear(1.15, "tim", request(6, 3.5, 12.5, 1.1, scheduled=1, camera_id=3, vx=1.5), sender=3)
+    cam.run_until(2.0)
+    cam.core.neighbour_left(cam.local(2.0), 3)
+    (claim,) = claims_of(cam.run_until(2.6), target=6)  # one scheduling period later
+    assert claim.camera_id == 1

@@ -27,6 +27,7 @@ from acn_mw.layer2_positioning.mapping_engine import MappingEngine
 from acn_mw.layer2_positioning.pose_manager import PoseChoice, PoseManager
 from acn_mw.layer3_coordination.actions import Action, Capture, CaptureDone, MoveTo, Send, Stop
 from acn_mw.layer3_coordination.states import Event, State, next_state
+from acn_mw.layer3_coordination.takeover import Disc, Offer, crossing, rank, waiting_pose
 from acn_mw.layer3_coordination.target_cache import TargetCache, TargetRecord
 
 
@@ -77,6 +78,9 @@ class DRofACN:
         self._expire_due = 0.0
         self.scheduler_runs = 0
         """Runs of the scheduling process (Alg. 3), for the node's metrics."""
+        self._offers: dict[int, Offer] = {}  # released targets this camera may claim (takeover)
+        self.waiting = False
+        """Takeover: the current target was claimed ahead of time; the camera waits at a waiting pose."""
 
     # --- driver interface -----------------------------------------------------------
 
@@ -133,6 +137,8 @@ class DRofACN:
         for observation_s."""
         if self.state is not State.MOVING or move_id != self._move_id:
             return  # a late arrival of a motion already abandoned or replaced
+        if self.waiting:
+            return  # at the waiting pose of a takeover: the target has not come yet
         self.state = next_state(self.state, Event.ARRIVED)
         self._observation_ends = now + self.observation_s
         self._capture_ok = None
@@ -154,12 +160,20 @@ class DRofACN:
 
     # --- beyond the thesis: cameras that go and come back (issue 14) -----------------------
 
-    def camera_gone(self, now: float, camera_id: int) -> int:
+    def camera_gone(self, now: float, camera_id: int, others: list[Disc] = ()) -> int:
         """Camera ``camera_id`` has gone (its liveliness token withdrawn, or its heartbeat's time
         to live over): the targets it had scheduled are free at once, and the scheduling process
-        runs now, so the neighbour that gains most from one (Alg. 3 l. 21) schedules it; Alg. 2
-        settles two that do so together. Returns how many targets were set free."""
+        runs now. Each freed target is offered to this camera by its rank among the cameras it
+        knows (``others``: the neighbours' actuation discs) that the target will reach
+        (:mod:`~acn_mw.layer3_coordination.takeover`): the first claims it at once and waits for
+        it, the next a scheduling period later if it is still free; Alg. 2 settles two that claim
+        together. Returns how many targets were set free."""
         freed = self.cache.release_camera(camera_id)
+        own = self._disc()
+        for rec in freed:
+            place = rank(rec, now, own, [d for d in others if d.camera_id != camera_id])
+            if place is not None:
+                self._offers[rec.target_id] = Offer(rec.target_id, now + place * self.scheduler_s)
         if freed and self._tick_at is not None:
             self._tick_at = min(self._tick_at, now)
         return len(freed)
@@ -205,7 +219,9 @@ class DRofACN:
         scheduling = self.state is not State.OBSERVATION
         if not scheduling:
             return
-        if self.replan and self.current is not None:
+        if self.waiting:
+            self._wait_for_current(now)
+        elif self.replan and self.current is not None:
             self._replan_current(now)
         candidates: list[TargetRecord] = []
         # Alg. 3 l. 9 compares exp(c1·d²) with q_cur, i.e. d² with ln(q_cur)/c1.
@@ -219,9 +235,11 @@ class DRofACN:
             if dx * dx + dy * dy < d2_max:
                 candidates.append(rec)
         if not candidates:
+            self._claim_offered(now)
             return
         choices = self._evaluate(now, candidates)
         if not choices:
+            self._claim_offered(now)
             return
         if self.throughput:
             best = min(choices, key=lambda c: (c.capture_time, -c.probability))
@@ -233,6 +251,8 @@ class DRofACN:
         # Alg. 3 l. 21: the final check on the (up-to-date) target cache.
         if better and not rec.scheduled:
             self._schedule(now, rec, best)
+        else:
+            self._claim_offered(now)
 
     def _evaluate(self, now: float, records: list[TargetRecord], p_min: float | None = None) -> list[PoseChoice]:
         """Alg. 3 l. 10–17 for many targets at once: the pose manager's heat map."""
@@ -245,6 +265,7 @@ class DRofACN:
         """Alg. 3 l. 22–25."""
         if self.current is not None:
             self._release(now, self.current)  # rescheduling to a strictly better target
+        self.waiting = False
         self.state = next_state(self.state, Event.SCHEDULE)
         self.current, self.q_cur, self.goal = rec.target_id, choice.quality, choice
         rec.scheduled, rec.camera_id = True, self.camera_id
@@ -267,6 +288,46 @@ class DRofACN:
     def _move(self, choice: PoseChoice) -> None:
         self._move_id = (self._move_id + 1) & 0xFFFFFFFF
         self._actions.append(MoveTo(self._move_id, choice.x, choice.y, choice.orientation_deg))
+
+    # --- beyond the thesis: claiming a gone camera's target ahead of time (takeover) -------------
+
+    def _disc(self) -> Disc:
+        (cx, cy), radius = self.mapping.center, self.mapping.actuation_radius
+        return Disc(self.camera_id, cx, cy, radius)
+
+    def _claim_offered(self, now: float) -> None:
+        """An IDLE camera claims the first released target offered to it whose turn has come
+        and that nobody has claimed since; it drives to the target's waiting pose."""
+        if not self._offers or self.state is not State.IDLE:
+            return
+        own = self._disc()
+        camera = (self.x, self.y, self.vx, self.vy, self.orientation_deg)
+        for tid, offer in sorted(self._offers.items(), key=lambda item: item[1].claim_at):
+            rec = self.cache.get(tid)
+            if rec is None or rec.observed or rec.scheduled or crossing(rec, now, own) is None:
+                del self._offers[tid]
+                continue
+            if now < offer.claim_at:
+                continue
+            del self._offers[tid]
+            choice = waiting_pose(self.poses, self.mapping, rec, now, camera, own)
+            if choice is not None:
+                self._schedule(now, rec, choice)
+                self.waiting = True
+                return
+
+    def _wait_for_current(self, now: float) -> None:
+        """At (or on the way to) a waiting pose: once a pose is found just in time (Alg. 3
+        l. 10–17), go on as DRofACN does; a target whose path no longer enters the disc is released."""
+        rec = self.cache.get(self.current)
+        if rec is None or crossing(rec, now, self._disc()) is None:
+            self._abandon(now)
+            return
+        choices = self._evaluate(now, [rec]) if rec.has_velocity else []
+        if choices:
+            self.waiting = False
+            self.q_cur, self.goal = choices[0].quality, choices[0]
+            self._move(choices[0])
 
     # --- Alg. 6: the end of OBSERVATION ---------------------------------------------------
 
@@ -312,6 +373,7 @@ class DRofACN:
 
     def _clear_task(self) -> None:
         self.current, self.q_cur, self.goal = None, 0.0, None
+        self.waiting = False
         self._observation_ends, self._capture_ok = None, None
 
     def _send(self, tim: TIM) -> None:

@@ -30,6 +30,7 @@ from acn_mw.layer3_coordination.actions import Action
 from acn_mw.layer3_coordination.drofacn import DRofACN
 from acn_mw.layer3_coordination.enra import Enra
 from acn_mw.layer3_coordination.states import State
+from acn_mw.layer3_coordination.takeover import Disc
 from acn_mw.logs import CameraLog
 
 
@@ -109,6 +110,13 @@ class ReconfigurationManager:
     def sync_message(self, now: float, message: SyncRequest | SyncReply) -> None:
         if self.clock_task is not None:
             self.clock_task.handle_sync(now, message)
+
+    def camera_gone(self, now: float, camera_id: int) -> int:
+        """A camera has gone: DRofACN releases its targets and offers them by the actuation
+        ranges of the neighbours left (takeover, issue 14); returns how many were released."""
+        discs = [Disc(n.node_id, n.com_x, n.com_y, n.actuation_radius_m)
+                 for n in self.neighbours.neighbours() if n.node_id != camera_id]
+        return self.drofacn.camera_gone(now, camera_id, discs)
 
     def neighbourhood_changed(self, now: float) -> None:
         if self.clock_task is not None:
