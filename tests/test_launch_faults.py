@@ -26,10 +26,11 @@ def up(tmp_path):
     whatever happened (its children follow it: parent-death signal)."""
     started = []
 
-    def start(*extra, duration=24):
-        workdir = tmp_path / "run"
+    def start(*extra, duration=24, name="run"):
+        workdir = tmp_path / name
+        report = tmp_path / ("report.json" if name == "run" else f"{name}.report.json")
         argv = [sys.executable, "-m", "acn_mw", "up", *SCENARIO, "--duration", str(duration), "--workdir",
-                str(workdir), "--report", str(tmp_path / "report.json"), *extra]
+                str(workdir), "--report", str(report), *extra]
         started.append(subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
         return workdir, started[-1]
 
@@ -39,7 +40,7 @@ def up(tmp_path):
         proc.wait()
 
 
-def finish(proc, tmp_path, workdir, timeout=150):
+def finish(proc, tmp_path, workdir, timeout=150, name="run"):
     try:
         out, err = proc.communicate(timeout=timeout)
     finally:
@@ -47,7 +48,8 @@ def finish(proc, tmp_path, workdir, timeout=150):
     time.sleep(0.5)
     leftovers = subprocess.run(["pgrep", "-f", str(workdir)], capture_output=True, text=True).stdout.split()
     assert leftovers == [], "processes left behind"
-    return out, err, json.loads((tmp_path / "report.json").read_text())
+    report = tmp_path / ("report.json" if name == "run" else f"{name}.report.json")
+    return out, err, json.loads(report.read_text())
 
 
 def wait_started(workdir, proc, timeout=60.0):
@@ -126,8 +128,11 @@ def test_a_node_that_dies_is_started_again_and_rejoins(tmp_path, up):
 
 @pytest.mark.multiprocess
 def test_acn_up_secure_runs_the_network_with_mutual_tls_and_keeps_strangers_out(tmp_path, up):
+    """…and gives the report a plain ``acn up`` of the same seed gives (run alongside it)."""
     endpoint = f"tls/127.0.0.1:{free_tcp_port()}"
-    workdir, proc = up("--secure", "--router", endpoint, duration=20)
+    # 32 s: the report counts the targets that have left the area, the first after about 25 s.
+    workdir, proc = up("--secure", "--router", endpoint, duration=32)
+    plain_dir, plain = up("--router", f"tcp/127.0.0.1:{free_tcp_port()}", duration=32, name="plain")
     assert wait_for_tcp(endpoint, 30.0)
     certs = workdir / "certs"
     # A client without a certificate, and one over plain TCP, are refused.
@@ -143,6 +148,15 @@ def test_acn_up_secure_runs_the_network_with_mutual_tls_and_keeps_strangers_out(
         stats = json.loads((workdir / f"cam{k}.stats.json").read_text())
         assert stats["neighbours_seen"] == sorted(set(range(4)) - {k}) and stats["received"].get("tr", 0) > 0
     assert report["link"]["perceiver_received"] > 0 and not report.get("partial")
+    # The same seed, the same world: the same targets exactly. Which of them a camera catches
+    # hangs on real-time races (Zenoh delivery, asyncio timers, two runs sharing the host), so
+    # the observed may differ by one target; neither run captures anything twice.
+    _, plain_err, plain_report = finish(plain, tmp_path, plain_dir, name="plain")
+    assert plain.returncode == 0, plain_err
+    assert report["targets"] == plain_report["targets"] > 0
+    assert abs(report["observed"] - plain_report["observed"]) <= 1, (report["observed"], plain_report["observed"])
+    assert report["observed"] > 0
+    assert report["duplicate_captures"] == plain_report["duplicate_captures"] == 0
 
 
 def test_bad_fault_schedules_and_outputs_are_refused_before_anything_starts(tmp_path):
