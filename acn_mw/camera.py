@@ -57,7 +57,7 @@ from acn_mw.layer1_comm.channels import (
     channel_of,
 )
 from acn_mw.layer1_comm.messages import CenterOfMovementUpdate
-from acn_mw.layer1_comm.neighborhood import NeighborhoodCache
+from acn_mw.layer1_comm.neighborhood import NeighborhoodCache, Neighbour
 from acn_mw.layer1_comm.transport import TransportManager
 from acn_mw.layer1_comm.wire import DecodeError, EncodeError, Heartbeat, timestamp_ms, to_cdeg
 from acn_mw.layer3_coordination.actions import Action, CaptureDone, Send, SendSync
@@ -178,10 +178,11 @@ class CameraCore:
     def handle_timer(self, now: float) -> None:
         self._catch_up(now)
         if self._expire_at is not None and now >= self._expire_at:
+            known = {n.node_id: n for n in self.neighbours.neighbours()}
             gone = self.neighbours.expire(now)
             self._out.extend(NeighbourLost(node_id, "ttl") for node_id in gone)
             for node_id in gone:
-                self._camera_gone(now, node_id)
+                self._camera_gone(now, node_id, known[node_id])
             if gone:
                 self.layer3.neighbourhood_changed(now)
             self._expire_at = now + self.cfg.timers.heartbeat_s
@@ -254,10 +255,11 @@ class CameraCore:
         self._catch_up(now)
         if node_id == self.node_id:
             return
+        neighbour = self.neighbours.get(node_id)
         if self.neighbours.remove(node_id):
             self._out.append(NeighbourLost(node_id, "left"))
             self.layer3.neighbourhood_changed(now)
-        self._camera_gone(now, node_id)
+        self._camera_gone(now, node_id, neighbour)
 
     def drive_state(self, now: float, x: float, y: float, vx: float, vy: float, orientation_deg: float) -> None:
         """The drive's latest state: where the camera is, how it moves, where it looks."""
@@ -279,9 +281,9 @@ class CameraCore:
 
     # --- cameras that go and come back (beyond the thesis) -----------------------------------
 
-    def _camera_gone(self, now: float, node_id: int) -> None:
+    def _camera_gone(self, now: float, node_id: int, neighbour: Neighbour | None = None) -> None:
         self.gone.add(node_id)
-        freed = self.layer3.camera_gone(now, node_id)
+        freed = self.layer3.camera_gone(now, node_id, neighbour)
         if freed:
             self.takeover["released"] += freed
             self.log.info("camera %d is gone: released %d target(s) it had scheduled", node_id, freed)
@@ -309,7 +311,9 @@ class CameraCore:
             return
         if hb.sender_id == self.node_id or not self._in_range(hb.com_x_mm / 1000.0, hb.com_y_mm / 1000.0):
             return
-        self.gone.discard(hb.sender_id)
+        if hb.sender_id in self.gone:
+            self.gone.discard(hb.sender_id)
+            self.layer3.drofacn.camera_back(hb.sender_id)
         if self.neighbours.on_heartbeat(now, hb):
             self._out.append(NeighbourFound(hb.sender_id))
             self.layer3.neighbourhood_changed(now)

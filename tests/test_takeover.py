@@ -212,3 +212,47 @@ def test_the_second_camera_claims_when_the_first_does_not():
     cam.core.neighbour_left(cam.local(2.0), 3)
     (claim,) = claims_of(cam.run_until(2.6), target=6)  # one scheduling period later
     assert claim.camera_id == 1
+
+
+# --- forwarding "observed" for a gone camera (Alg. 3 l. 4–6) ---------------------------------
+# Target 7, observed by camera 2, walks +x along y = 20 from x = 26 at 1.5 m/s: through camera 1's
+# range (x 27.5 … 47.5 on that line), never camera 0's. Camera 1 would tell it observed when it
+# leaves (t ≈ 14.3 s), so that the camera after it does not capture it again.
+
+
+def observed_walker(t: float) -> TIM:
+    return request(7, 26.0 + 1.5 * t, 20.0, t, scheduled=1, observed=1, camera_id=2, vx=1.5)
+
+
+def observed_forwards(actions) -> list[TIM]:
+    return [m for m in messages(actions, "tim") if m.target_id == 7 and m.observed]
+
+
+def test_a_gone_cameras_forward_of_an_observed_target_is_sent_for_it():
+    cam = Camera(config(0))
+    cam.hear(0.05, "hb", heartbeat(1))
+    cam.hear(0.5, "tim", observed_walker(0.5), sender=2)
+    cam.run_until(1.0)
+    cam.core.neighbour_left(cam.local(1.0), 1)
+    assert observed_forwards(cam.run_until(13.5)) == []
+    (forward,) = observed_forwards(cam.run_until(14.5))  # a scheduling run before it leaves
+    assert (forward.camera_id, forward.observed, forward.scheduled) == (2, 1, 1)
+
+
+def test_an_observed_target_heard_after_its_camera_went_is_forwarded_for_it_too():
+    cam = Camera(config(0))
+    cam.hear(0.05, "hb", heartbeat(1))
+    cam.core.neighbour_left(cam.local(0.3), 1)
+    cam.hear(0.5, "tim", observed_walker(0.5), sender=2)
+    cam.hear(0.6, "tim", observed_walker(0.5), sender=3)  # heard twice: forwarded once
+    (forward,) = observed_forwards(cam.run_until(15.0))
+    assert forward.camera_id == 2
+
+
+def test_a_camera_heard_again_forwards_for_itself():
+    cam = Camera(config(0))
+    cam.hear(0.05, "hb", heartbeat(1))
+    cam.core.neighbour_left(cam.local(0.3), 1)
+    cam.hear(0.4, "hb", heartbeat(1))
+    cam.hear(0.5, "tim", observed_walker(0.5), sender=2)
+    assert observed_forwards(cam.run_until(15.0)) == []

@@ -18,6 +18,8 @@ face detector would), and a failed capture releases the target instead of markin
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import math
 
 from acn_mw.config.node import NodeConfig
@@ -79,6 +81,10 @@ class DRofACN:
         self.scheduler_runs = 0
         """Runs of the scheduling process (Alg. 3), for the node's metrics."""
         self._offers: dict[int, Offer] = {}  # released targets this camera may claim (takeover)
+        self._gone_discs: dict[int, Disc] = {}  # the actuation ranges of cameras gone
+        self._forwards: list[tuple[float, int, int, int, TIM]] = []  # (when, seq, target, camera, TIM)
+        self._forwarding: set[tuple[int, int]] = set()  # (target, gone camera) with a forward due
+        self._forward_seq = itertools.count()
         self.waiting = False
         """Takeover: the current target was claimed ahead of time; the camera waits at a waiting pose."""
 
@@ -160,14 +166,24 @@ class DRofACN:
 
     # --- beyond the thesis: cameras that go and come back (issue 14) -----------------------
 
-    def camera_gone(self, now: float, camera_id: int, others: list[Disc] = ()) -> int:
+    def camera_gone(self, now: float, camera_id: int, others: list[Disc] = (), gone: Disc | None = None) -> int:
         """Camera ``camera_id`` has gone (its liveliness token withdrawn, or its heartbeat's time
         to live over): the targets it had scheduled are free at once, and the scheduling process
         runs now. Each freed target is offered to this camera by its rank among the cameras it
         knows (``others``: the neighbours' actuation discs) that the target will reach
         (:mod:`~acn_mw.layer3_coordination.takeover`): the first claims it at once and waits for
         it, the next a scheduling period later if it is still free; Alg. 2 settles two that claim
-        together. Returns how many targets were set free."""
+        together.
+
+        It also forwards for the gone camera (``gone``: its actuation range) what Alg. 3 l. 4–6
+        had it forward: every observed target this camera knows of whose predicted path is in or
+        enters that range is told observed again when it is predicted to leave it — else the
+        chain of forwarded "observed" TIMs breaks there and the camera after it captures the
+        target again. Returns how many targets were set free."""
+        if gone is not None:
+            self._gone_discs[camera_id] = gone
+            for rec in self.cache.known_observed():
+                self._forward_for(now, rec, gone)
         freed = self.cache.release_camera(camera_id)
         own = self._disc()
         for rec in freed:
@@ -177,6 +193,31 @@ class DRofACN:
         if freed and self._tick_at is not None:
             self._tick_at = min(self._tick_at, now)
         return len(freed)
+
+    def observed_heard(self, now: float, target_id: int) -> None:
+        """A TIM said ``target_id`` is observed: if its path is in or enters a gone camera's
+        range, forward it for that camera (:meth:`camera_gone`)."""
+        if self._gone_discs:
+            rec = self.cache.observed_record(target_id)
+            if rec is not None:
+                for disc in self._gone_discs.values():
+                    self._forward_for(now, rec, disc)
+
+    def camera_back(self, camera_id: int) -> None:
+        """A gone camera is heard again: it forwards for itself."""
+        self._gone_discs.pop(camera_id, None)
+
+    def _forward_for(self, now: float, rec: TargetRecord, gone: Disc) -> None:
+        """Tell ``rec`` observed when it is predicted to leave the gone camera's range ``gone``
+        (one scheduling run before, as Alg. 3 l. 4 would have it told)."""
+        key = (rec.target_id, gone.camera_id)
+        if key in self._forwarding:
+            return
+        window = crossing(rec, now, gone)
+        if window is not None and window[1] < math.inf:
+            self._forwarding.add(key)
+            heapq.heappush(self._forwards, (window[1] - self.scheduler_s, next(self._forward_seq), *key,
+                                            rec.as_tim(rec.camera_id, True, True)))
 
     def came_back(self, now: float) -> None:
         """This camera was away (its process stopped, its host starved) long enough for the
@@ -216,6 +257,10 @@ class DRofACN:
         for rec in self.cache.leaving(now, now + self.scheduler_s):
             self._send(rec.as_tim(rec.camera_id, True, True))
             self.cache.delete(now, rec.target_id)
+        while self._forwards and self._forwards[0][0] <= now:
+            _, _, tid, camera_id, tim = heapq.heappop(self._forwards)  # for a gone camera (camera_gone)
+            self._forwarding.discard((tid, camera_id))
+            self._send(tim)
         scheduling = self.state is not State.OBSERVATION
         if not scheduling:
             return

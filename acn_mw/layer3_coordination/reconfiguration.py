@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 
 from acn_mw.config.node import NodeConfig
-from acn_mw.layer1_comm.neighborhood import NeighborhoodCache
+from acn_mw.layer1_comm.neighborhood import NeighborhoodCache, Neighbour
 from acn_mw.layer1_comm.sync_messages import SyncReply, SyncRequest
 from acn_mw.layer1_comm.wire import TIM
 from acn_mw.layer3_coordination.actions import Action
@@ -88,6 +88,8 @@ class ReconfigurationManager:
     def target_information(self, now: float, tim: TIM, from_perceiver: bool) -> None:
         """Alg. 2 l. 9–25 (DRofACN) and Alg. 7 l. 9–20 (ENRA) for one TIM."""
         rec = self.drofacn.handle_tim(now, tim, from_perceiver)
+        if tim.observed:
+            self.drofacn.observed_heard(now, tim.target_id)
         if self.enra is not None and rec is not None:
             x, y = tim.x_mm / 1000.0, tim.y_mm / 1000.0
             self.enra.observe(x, y, self._in_neighbour_range(x, y))
@@ -111,12 +113,13 @@ class ReconfigurationManager:
         if self.clock_task is not None:
             self.clock_task.handle_sync(now, message)
 
-    def camera_gone(self, now: float, camera_id: int) -> int:
+    def camera_gone(self, now: float, camera_id: int, last_known: Neighbour | None = None) -> int:
         """A camera has gone: DRofACN releases its targets and offers them by the actuation
-        ranges of the neighbours left (takeover, issue 14); returns how many were released."""
-        discs = [Disc(n.node_id, n.com_x, n.com_y, n.actuation_radius_m)
-                 for n in self.neighbours.neighbours() if n.node_id != camera_id]
-        return self.drofacn.camera_gone(now, camera_id, discs)
+        ranges of the neighbours left, and forwards for it the observed targets in its range
+        (``last_known``: its entry in the neighbourhood cache, if it was heard); takeover, issue
+        14. Returns how many targets were released."""
+        discs = [_disc(n) for n in self.neighbours.neighbours() if n.node_id != camera_id]
+        return self.drofacn.camera_gone(now, camera_id, discs, None if last_known is None else _disc(last_known))
 
     def neighbourhood_changed(self, now: float) -> None:
         if self.clock_task is not None:
@@ -124,3 +127,7 @@ class ReconfigurationManager:
 
     def _in_neighbour_range(self, x: float, y: float) -> bool:
         return any(math.hypot(x - n.com_x, y - n.com_y) <= n.actuation_radius_m for n in self.neighbours.neighbours())
+
+
+def _disc(n: Neighbour) -> Disc:
+    return Disc(n.node_id, n.com_x, n.com_y, n.actuation_radius_m)

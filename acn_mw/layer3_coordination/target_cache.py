@@ -167,6 +167,10 @@ class TargetCache:
         rec = self.records.get(target_id) or self._tombstones.get(target_id)
         return rec if rec is not None and rec.observed else None
 
+    def known_observed(self) -> list[TargetRecord]:
+        """Every target known to be observed: records and tombstones."""
+        return [rec for rec in (*self.records.values(), *self._tombstones.values()) if rec.observed]
+
     def on_request(self, now: float, tim: TIM) -> TargetRecord | None:
         """A perceiver's target request; returns the updated record, or None if ignored."""
         return self.on_position(now, tim.target_id, tim.x_mm, tim.y_mm, tim.t_occ_ms)
