@@ -282,7 +282,7 @@ class LocalRun:
 
     def _wait(self) -> None:
         budget = self.scenario.duration_s + 120.0
-        started = time.monotonic()
+        started = budget_from = time.monotonic()
         while not self.report_path.exists():
             now = time.monotonic()
             for event in self.supervisor.poll(now):
@@ -293,9 +293,10 @@ class LocalRun:
                 return
             if self.epoch is None and self.started_path.exists():
                 self._scenario_started()
+                budget_from = now  # the budget is the scenario's: a start-up slowed by a busy host is not counted
             if self.executor is not None and self.epoch is not None:
                 self.executor.poll(now)
-            if now - started > budget:
+            if now - budget_from > budget:
                 self.partial = f"the world did not finish within {budget:g} s"
                 self._say(self._failed(self.world, f"did not finish within {budget:g} s"))
                 return
