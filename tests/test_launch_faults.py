@@ -149,12 +149,16 @@ def test_acn_up_secure_runs_the_network_with_mutual_tls_and_keeps_strangers_out(
         assert stats["neighbours_seen"] == sorted(set(range(4)) - {k}) and stats["received"].get("tr", 0) > 0
     assert report["link"]["perceiver_received"] > 0 and not report.get("partial")
     # The same seed, the same world: the same targets exactly. Which of them a camera catches
-    # hangs on real-time races (Zenoh delivery, asyncio timers, two runs sharing the host), so
-    # the observed may differ by one target; neither run captures anything twice.
+    # hangs on real-time races (Zenoh delivery, asyncio timers late on a busy host, two runs
+    # sharing it): two --secure runs of benchmarks/bench_attack.py with nothing else different
+    # observed 18 and 24 of 64 targets at a load average of 16. So the observed may differ by
+    # 2 targets or a fifth, whichever is more — what breaks under --secure (a denied key, a
+    # refused link) costs far more; and neither run captures anything twice.
     _, plain_err, plain_report = finish(plain, tmp_path, plain_dir, name="plain")
     assert plain.returncode == 0, plain_err
     assert report["targets"] == plain_report["targets"] > 0
-    assert abs(report["observed"] - plain_report["observed"]) <= 1, (report["observed"], plain_report["observed"])
+    tolerance = max(2, round(0.2 * plain_report["observed"]))
+    assert abs(report["observed"] - plain_report["observed"]) <= tolerance, (report, plain_report)
     assert report["observed"] > 0
     assert report["duplicate_captures"] == plain_report["duplicate_captures"] == 0
 
