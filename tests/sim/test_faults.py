@@ -135,6 +135,7 @@ def test_an_interrupted_run_reports_what_it_counted_marked_partial():
 
 @pytest.mark.multiprocess
 def test_ctrl_c_on_acn_sim_writes_a_partial_report(tmp_path):
+    import select
     import signal
     import subprocess
     import sys
@@ -143,9 +144,15 @@ def test_ctrl_c_on_acn_sim_writes_a_partial_report(tmp_path):
     out = tmp_path / "r.json"
     proc = subprocess.Popen([sys.executable, "-m", "acn_mw", "sim", "--grid", "10x10", "--duration", "800",
                              "--json", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)
+    # The progress line's first write ("acn sim: 0% …") says the run has started; a fixed
+    # sleep instead let a busy host's SIGINT land during the imports, before any report existed.
+    ready, _, _ = select.select([proc.stderr], [], [], 120.0)
+    assert ready, "acn sim never started"
+    first = proc.stderr.readline()
+    time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
+    stderr = first + stderr
     assert proc.returncode == 130, stderr
     report = json.loads(out.read_text())
     assert report["partial"] is True and report["sim_seconds"] < 800 and "PARTIAL" in stdout
