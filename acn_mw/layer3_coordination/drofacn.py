@@ -23,6 +23,8 @@ target a neighbour released at once (both measured without gain; off in both pro
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import math
 
 import numpy as np
@@ -36,6 +38,7 @@ from acn_mw.layer2_positioning.pose_manager import PoseChoice, PoseManager, wait
 from acn_mw.layer2_positioning.quality import zoomed_reach2
 from acn_mw.layer3_coordination.actions import Action, Capture, CaptureDone, MoveTo, Send, Stop
 from acn_mw.layer3_coordination.states import Event, State, next_state
+from acn_mw.layer3_coordination.takeover import Disc, Offer, crossing, rank, waiting_pose
 from acn_mw.layer3_coordination.target_cache import TargetCache, TargetRecord
 
 
@@ -89,6 +92,13 @@ class DRofACN:
         self._expire_due = 0.0
         self.scheduler_runs = 0
         """Runs of the scheduling process (Alg. 3), for the node's metrics."""
+        self._offers: dict[int, Offer] = {}  # released targets this camera may claim (takeover)
+        self._gone_discs: dict[int, Disc] = {}  # the actuation ranges of cameras gone
+        self._forwards: list[tuple[float, int, int, int, TIM]] = []  # (when, seq, target, camera, TIM)
+        self._forwarding: set[tuple[int, int]] = set()  # (target, gone camera) with a forward due
+        self._forward_seq = itertools.count()
+        self.waiting = False
+        """Takeover: the current target was claimed ahead of time; the camera waits at a waiting pose."""
 
     # --- driver interface -----------------------------------------------------------
 
@@ -148,6 +158,8 @@ class DRofACN:
         for observation_s."""
         if self.state is not State.MOVING or move_id != self._move_id:
             return  # a late arrival of a motion already abandoned or replaced
+        if self.waiting:
+            return  # at the waiting pose of a takeover: the target has not come yet
         self.state = next_state(self.state, Event.ARRIVED)
         self._observation_ends = now + self.observation_s
         self._capture_ok = None
@@ -169,15 +181,58 @@ class DRofACN:
 
     # --- beyond the thesis: cameras that go and come back (issue 14) -----------------------
 
-    def camera_gone(self, now: float, camera_id: int) -> int:
+    def camera_gone(self, now: float, camera_id: int, others: list[Disc] = (), gone: Disc | None = None) -> int:
         """Camera ``camera_id`` has gone (its liveliness token withdrawn, or its heartbeat's time
         to live over): the targets it had scheduled are free at once, and the scheduling process
-        runs now, so the neighbour that gains most from one (Alg. 3 l. 21) schedules it; Alg. 2
-        settles two that do so together. Returns how many targets were set free."""
+        runs now. Each freed target is offered to this camera by its rank among the cameras it
+        knows (``others``: the neighbours' actuation discs) that the target will reach
+        (:mod:`~acn_mw.layer3_coordination.takeover`): the first claims it at once and waits for
+        it, the next a scheduling period later if it is still free; Alg. 2 settles two that claim
+        together.
+
+        It also forwards for the gone camera (``gone``: its actuation range) what Alg. 3 l. 4–6
+        had it forward: every observed target this camera knows of whose predicted path is in or
+        enters that range is told observed again when it is predicted to leave it — else the
+        chain of forwarded "observed" TIMs breaks there and the camera after it captures the
+        target again. Returns how many targets were set free."""
+        if gone is not None:
+            self._gone_discs[camera_id] = gone
+            for rec in self.cache.known_observed():
+                self._forward_for(now, rec, gone)
         freed = self.cache.release_camera(camera_id)
+        own = self._disc()
+        for rec in freed:
+            place = rank(rec, now, own, [d for d in others if d.camera_id != camera_id])
+            if place is not None:
+                self._offers[rec.target_id] = Offer(rec.target_id, now + place * self.scheduler_s)
         if freed and self._tick_at is not None:
             self._tick_at = min(self._tick_at, now)
         return len(freed)
+
+    def observed_heard(self, now: float, target_id: int) -> None:
+        """A TIM said ``target_id`` is observed: if its path is in or enters a gone camera's
+        range, forward it for that camera (:meth:`camera_gone`)."""
+        if self._gone_discs:
+            rec = self.cache.observed_record(target_id)
+            if rec is not None:
+                for disc in self._gone_discs.values():
+                    self._forward_for(now, rec, disc)
+
+    def camera_back(self, camera_id: int) -> None:
+        """A gone camera is heard again: it forwards for itself."""
+        self._gone_discs.pop(camera_id, None)
+
+    def _forward_for(self, now: float, rec: TargetRecord, gone: Disc) -> None:
+        """Tell ``rec`` observed when it is predicted to leave the gone camera's range ``gone``
+        (one scheduling run before, as Alg. 3 l. 4 would have it told)."""
+        key = (rec.target_id, gone.camera_id)
+        if key in self._forwarding:
+            return
+        window = crossing(rec, now, gone)
+        if window is not None and window[1] < math.inf:
+            self._forwarding.add(key)
+            heapq.heappush(self._forwards, (window[1] - self.scheduler_s, next(self._forward_seq), *key,
+                                            rec.as_tim(rec.camera_id, True, True)))
 
     def came_back(self, now: float) -> None:
         """This camera was away (its process stopped, its host starved) long enough for the
@@ -217,10 +272,16 @@ class DRofACN:
         for rec in self.cache.leaving(now, now + self.scheduler_s):
             self._send(rec.as_tim(rec.camera_id, True, True))
             self.cache.delete(now, rec.target_id)
+        while self._forwards and self._forwards[0][0] <= now:
+            _, _, tid, camera_id, tim = heapq.heappop(self._forwards)  # for a gone camera (camera_gone)
+            self._forwarding.discard((tid, camera_id))
+            self._send(tim)
         scheduling = self.state is not State.OBSERVATION
         if not scheduling:
             return
-        if self.replan and self.current is not None:
+        if self.waiting:
+            self._wait_for_current(now)
+        elif self.replan and self.current is not None:
             self._replan_current(now)
         if not self._schedule_best(now) and self.state is State.IDLE and self.settings.idle_pose != "stay":
             self._wait(now)
@@ -241,9 +302,11 @@ class DRofACN:
             if dx * dx + dy * dy < d2_max:
                 candidates.append(rec)
         if not candidates:
+            self._claim_offered(now)
             return False
         choices = self._evaluate(now, candidates)
         if not choices:
+            self._claim_offered(now)
             return False
         if self.throughput:
             credit = self._last_chance_credit(now, [candidates[c.target_index] for c in choices])
@@ -261,6 +324,7 @@ class DRofACN:
             if self.throughput:
                 self._goal_credit = best.capture_time - best_key
             return True
+        self._claim_offered(now)
         return False
 
     def _last_chance_credit(self, now: float, records: list[TargetRecord]) -> list[float]:
@@ -320,6 +384,7 @@ class DRofACN:
         """Alg. 3 l. 22–25."""
         if self.current is not None:
             self._release(now, self.current)  # rescheduling to a strictly better target
+        self.waiting = False
         self.state = next_state(self.state, Event.SCHEDULE)
         self._waiting_at = None
         self.current, self.q_cur, self.goal = rec.target_id, choice.quality, choice
@@ -343,6 +408,46 @@ class DRofACN:
     def _move(self, choice: PoseChoice) -> None:
         self._move_id = (self._move_id + 1) & 0xFFFFFFFF
         self._actions.append(MoveTo(self._move_id, choice.x, choice.y, choice.orientation_deg))
+
+    # --- beyond the thesis: claiming a gone camera's target ahead of time (takeover) -------------
+
+    def _disc(self) -> Disc:
+        (cx, cy), radius = self.mapping.center, self.mapping.actuation_radius
+        return Disc(self.camera_id, cx, cy, radius)
+
+    def _claim_offered(self, now: float) -> None:
+        """An IDLE camera claims the first released target offered to it whose turn has come
+        and that nobody has claimed since; it drives to the target's waiting pose."""
+        if not self._offers or self.state is not State.IDLE:
+            return
+        own = self._disc()
+        camera = (self.x, self.y, self.vx, self.vy, self.orientation_deg)
+        for tid, offer in sorted(self._offers.items(), key=lambda item: item[1].claim_at):
+            rec = self.cache.get(tid)
+            if rec is None or rec.observed or rec.scheduled or crossing(rec, now, own) is None:
+                del self._offers[tid]
+                continue
+            if now < offer.claim_at:
+                continue
+            del self._offers[tid]
+            choice = waiting_pose(self.poses, self.mapping, rec, now, camera, own)
+            if choice is not None:
+                self._schedule(now, rec, choice)
+                self.waiting = True
+                return
+
+    def _wait_for_current(self, now: float) -> None:
+        """At (or on the way to) a waiting pose: once a pose is found just in time (Alg. 3
+        l. 10–17), go on as DRofACN does; a target whose path no longer enters the disc is released."""
+        rec = self.cache.get(self.current)
+        if rec is None or crossing(rec, now, self._disc()) is None:
+            self._abandon(now)
+            return
+        choices = self._evaluate(now, [rec]) if rec.has_velocity else []
+        if choices:
+            self.waiting = False
+            self.q_cur, self.goal = choices[0].quality, choices[0]
+            self._move(choices[0])
 
     # --- Alg. 6: the end of OBSERVATION ---------------------------------------------------
 
@@ -388,6 +493,7 @@ class DRofACN:
 
     def _clear_task(self) -> None:
         self.current, self.q_cur, self.goal = None, 0.0, None
+        self.waiting = False
         self._observation_ends, self._capture_ok = None, None
 
     def _send(self, tim: TIM) -> None:
