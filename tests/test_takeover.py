@@ -83,7 +83,7 @@ def test_its_own_token_is_no_departure():
 
 
 def scheduled_camera() -> tuple[Camera, MoveTo]:
-    cam = Camera(config(0))
+    cam = Camera(config(0, drofacn={"profile": "thesis"}))  # one motion: no re-planning
     cam.hear(0.05, "hb", heartbeat(1))
     cam.request(0.1, walker(0.1))
     feed(cam, 0.1, 2.0)
@@ -116,7 +116,7 @@ def test_the_winner_of_a_tie_says_so_again_and_the_loser_yields():
     (claim,) = claims_of(again)
     assert claim.camera_id == 0
     # Seen from camera 3's side: camera 0's repeated claim makes it yield (Alg. 2 l. 17).
-    loser = Camera(config(1))
+    loser = Camera(config(1, drofacn={"profile": "thesis"}))
     loser.request(0.1, request(5, 27.0, 12.5, 0.1))
     loser.request(1.1, request(5, 28.5, 12.5, 1.1))
     loser.run_until(2.0)

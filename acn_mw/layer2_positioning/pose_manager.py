@@ -192,7 +192,7 @@ WAIT_SHARE = 0.6
 (Q = q_min^0.36 ≈ 0.90 head-on for the defaults, with room for the prediction's error)."""
 
 
-def waiting_pose(center: tuple[float, float], radius: float, distance_limit: float,
+def entry_pose(center: tuple[float, float], radius: float, distance_limit: float,
                  x: float, y: float, vx: float, vy: float) -> tuple[float, float, float, float] | None:
     """Where an idle camera waits for a target now at (x, y) moving at (vx, vy) that has not yet
     entered the actuation range (center, radius): on its predicted path, ``WAIT_SHARE``·D past

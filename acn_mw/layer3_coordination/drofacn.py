@@ -34,7 +34,7 @@ from acn_mw.layer1_comm.messages import CaptureReport
 from acn_mw.layer1_comm.neighborhood import NeighborhoodCache
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, timestamp_ms, to_cdeg
 from acn_mw.layer2_positioning.mapping_engine import MappingEngine
-from acn_mw.layer2_positioning.pose_manager import PoseChoice, PoseManager, waiting_pose
+from acn_mw.layer2_positioning.pose_manager import PoseChoice, PoseManager, entry_pose
 from acn_mw.layer2_positioning.quality import zoomed_reach2
 from acn_mw.layer3_coordination.actions import Action, Capture, CaptureDone, MoveTo, Send, Stop
 from acn_mw.layer3_coordination.states import Event, State, next_state
@@ -357,7 +357,7 @@ class DRofACN:
                 if rec.observed or rec.scheduled or not rec.has_velocity:
                     continue
                 x, y = rec.position_at(now)
-                wait = waiting_pose(self.mapping.center, self.mapping.actuation_radius, self.poses.distance_limit,
+                wait = entry_pose(self.mapping.center, self.mapping.actuation_radius, self.poses.distance_limit,
                                     x, y, rec.vx, rec.vy)
                 if wait is not None and wait[3] < soonest:
                     soonest, pose = wait[3], wait[:3]

@@ -7,7 +7,7 @@ import pytest
 
 from acn_mw.layer2_positioning.geometry import bearing_deg, in_field_of_view, view_angle_deg
 from acn_mw.layer2_positioning.mapping_engine import MappingEngine
-from acn_mw.layer2_positioning.pose_manager import WAIT_SHARE, PoseManager, waiting_pose
+from acn_mw.layer2_positioning.pose_manager import WAIT_SHARE, PoseManager, entry_pose
 from acn_mw.layer2_positioning.prediction import covariance_at
 from acn_mw.layer2_positioning.quality import coefficient, quality_of_view
 
@@ -78,15 +78,15 @@ def test_planning_for_uncertainty_takes_safer_poses_and_throughput_the_earliest(
 
 def test_an_idle_camera_waits_on_the_path_past_the_entry_facing_the_target():
     center, radius, d_limit = (12.5, 12.5), 12.5, 7.9
-    x, y, heading, t_in = waiting_pose(center, radius, d_limit, -10.0, 12.5, 1.5, 0.0)
+    x, y, heading, t_in = entry_pose(center, radius, d_limit, -10.0, 12.5, 1.5, 0.0)
     assert t_in == pytest.approx(10.0 / 1.5)  # enters at x = 0
     assert (x, y) == pytest.approx((WAIT_SHARE * d_limit, 12.5)) and abs(heading) == pytest.approx(180.0)
     # A path grazing the disc: the wait is at most half its chord past the entry, inside A_r.
-    x, y, _, _ = waiting_pose(center, radius, d_limit, -10.0, 24.5, 1.5, 0.0)
+    x, y, _, _ = entry_pose(center, radius, d_limit, -10.0, 24.5, 1.5, 0.0)
     half_chord = math.sqrt(radius**2 - 12.0**2)  # 3.5 m < WAIT_SHARE·D
     assert x == pytest.approx(12.5) and math.hypot(x - 12.5, y - 12.5) <= radius
     assert x - (12.5 - half_chord) == pytest.approx(half_chord)
-    assert waiting_pose(center, radius, d_limit, 5.0, 12.5, 1.5, 0.0) is None  # inside already
-    assert waiting_pose(center, radius, d_limit, -10.0, 12.5, -1.5, 0.0) is None  # walking away
-    assert waiting_pose(center, radius, d_limit, -10.0, 30.0, 1.5, 0.0) is None  # passing by
-    assert waiting_pose(center, radius, d_limit, -10.0, 12.5, 0.0, 0.0) is None  # standing
+    assert entry_pose(center, radius, d_limit, 5.0, 12.5, 1.5, 0.0) is None  # inside already
+    assert entry_pose(center, radius, d_limit, -10.0, 12.5, -1.5, 0.0) is None  # walking away
+    assert entry_pose(center, radius, d_limit, -10.0, 30.0, 1.5, 0.0) is None  # passing by
+    assert entry_pose(center, radius, d_limit, -10.0, 12.5, 0.0, 0.0) is None  # standing
