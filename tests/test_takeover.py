@@ -184,10 +184,9 @@ def test_a_waited_for_target_that_turns_away_is_released():
     assert not cam.core.layer3.drofacn.waiting
 
 
-def test_the_camera_the_target_reaches_later_leaves_it_to_the_first():
-    """Camera 1 (disc x ∈ [25, 50]) hears camera 3 go while target 6 walks +x along y = 12.5
-    from x = 2 — through camera 0's disc first: camera 1 is second, so it waits a period and
-    claims only if camera 0 has not."""
+def camera_1_hears_camera_3_go() -> Camera:
+    """Camera 1 (disc x ∈ [25, 50]) knows cameras 0 and 3; target 6, scheduled by camera 3, walks
+    +x along y = 12.5 from x = 2 (through camera 0's disc first); camera 3 leaves at t = 2 s."""
     cam = Camera(config(1))
     cam.hear(0.05, "hb", heartbeat(0, 12_500, 12_500))
     cam.hear(0.06, "hb", heartbeat(3, 37_500, 37_500))
@@ -196,20 +195,21 @@ def test_the_camera_the_target_reaches_later_leaves_it_to_the_first():
     cam.hear(1.15, "tim", request(6, 3.5, 12.5, 1.1, scheduled=1, camera_id=3, vx=1.5), sender=3)
     cam.run_until(2.0)
     cam.core.neighbour_left(cam.local(2.0), 3)
+    return cam
+
+
+def test_the_camera_the_target_reaches_later_leaves_it_to_the_first():
+    """Camera 1 (disc x ∈ [25, 50]) hears camera 3 go while target 6 walks +x along y = 12.5
+    from x = 2 — through camera 0's disc first: camera 1 is second, so it waits a period and
+    claims only if camera 0 has not."""
+    cam = camera_1_hears_camera_3_go()
     assert claims_of(cam.run_until(2.0), target=6) == []
     cam.hear(2.1, "tim", request(6, 5.0, 12.5, 2.0, scheduled=1, camera_id=0, vx=1.5), sender=0)
     assert claims_of(cam.run_until(4.0), target=6) == [], "camera 0 claimed it: no second claim"
 
 
 def test_the_second_camera_claims_when_the_first_does_not():
-    cam = Camera(config(1))
-    cam.hear(0.05, "hb", heartbeat(0, 12_500, 12_500))
-    cam.hear(0.06, "hb", heartbeat(3, 37_500, 37_500))
-    cam.request(0.1, request(6, 2.0, 12.5, 0.1))
-    cam.request(1.1, request(6, 3.5, 12.5, 1.1))
-    cam.hear(1.15, "tim", request(6, 3.5, 12.5, 1.1, scheduled=1, camera_id=3, vx=1.5), sender=3)
-    cam.run_until(2.0)
-    cam.core.neighbour_left(cam.local(2.0), 3)
+    cam = camera_1_hears_camera_3_go()
     (claim,) = claims_of(cam.run_until(2.6), target=6)  # one scheduling period later
     assert claim.camera_id == 1
 
