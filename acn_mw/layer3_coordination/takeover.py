@@ -33,7 +33,7 @@ import numpy as np
 
 from acn_mw.layer2_positioning.mapping_engine import MappingEngine
 from acn_mw.layer2_positioning.pose_manager import PoseChoice, PoseManager
-from acn_mw.layer3_coordination.target_cache import TargetRecord
+from acn_mw.layer3_coordination.target_cache import TargetRecord, disc_crossing
 
 WAIT_STEP_S = 0.5
 """Spacing of the instants, from the predicted entry to the exit, at which a waiting pose is sought."""
@@ -64,21 +64,14 @@ def crossing(rec: TargetRecord, now: float, disc: Disc) -> tuple[float, float] |
     entry not before ``now``; None if it never is (again)."""
     if not rec.has_velocity:
         return None
-    x, y = rec.position_at(now)
-    a = rec.vx * rec.vx + rec.vy * rec.vy
-    dx, dy = x - disc.x, y - disc.y
-    c = dx * dx + dy * dy - disc.radius * disc.radius
-    if a == 0.0:
-        return (now, math.inf) if c <= 0 else None
-    b = 2 * (dx * rec.vx + dy * rec.vy)
-    det = b * b - 4 * a * c
-    if det < 0:
+    if rec.vx == 0.0 and rec.vy == 0.0:
+        x, y = rec.position_at(now)
+        inside = (x - disc.x) ** 2 + (y - disc.y) ** 2 <= disc.radius * disc.radius
+        return (now, math.inf) if inside else None
+    window = disc_crossing(rec, (disc.x, disc.y), disc.radius)
+    if window is None or window[1] < now:
         return None
-    root = math.sqrt(det)
-    t_in, t_out = (-b - root) / (2 * a), (-b + root) / (2 * a)
-    if t_out < 0:
-        return None
-    return now + max(t_in, 0.0), now + t_out
+    return max(window[0], now), window[1]
 
 
 def rank(rec: TargetRecord, now: float, own: Disc, others: list[Disc]) -> int | None:

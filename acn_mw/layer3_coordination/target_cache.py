@@ -92,8 +92,9 @@ class TargetRecord:
         )
 
 
-def _disc_crossing(rec: TargetRecord, center: tuple[float, float], radius: float) -> tuple[float, float] | None:
-    """Roots of |p + v·(t − t₀) − c| = r for the linear prediction of ``rec``."""
+def disc_crossing(rec: TargetRecord, center: tuple[float, float], radius: float) -> tuple[float, float] | None:
+    """Roots of |p + v·(t − t₀) − c| = r for the linear prediction of ``rec`` (absolute times,
+    entry then exit); None for a standing target or a path that misses the disc."""
     a = rec.vx * rec.vx + rec.vy * rec.vy
     if a == 0.0:
         return None
@@ -280,7 +281,7 @@ class TargetCache:
         # not match the old record's entries in the exit heap.
         rec.version = next(self._seq)
         if rec.observed:
-            rec.crossing = _disc_crossing(rec, *self.disc)
+            rec.crossing = disc_crossing(rec, *self.disc)
             if rec.crossing is not None:
                 heapq.heappush(self._exits, (rec.crossing[1], next(self._seq), rec.target_id, rec.version))
 
