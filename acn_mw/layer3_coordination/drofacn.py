@@ -38,7 +38,7 @@ from acn_mw.layer2_positioning.pose_manager import PoseChoice, PoseManager, entr
 from acn_mw.layer2_positioning.quality import zoomed_reach2
 from acn_mw.layer3_coordination.actions import Action, Capture, CaptureDone, MoveTo, Send, Stop
 from acn_mw.layer3_coordination.states import Event, State, next_state
-from acn_mw.layer3_coordination.takeover import Disc, Offer, crossing, rank, waiting_pose
+from acn_mw.layer3_coordination.takeover import Disc, Offer, crossing, holding_pose, rank
 from acn_mw.layer3_coordination.target_cache import TargetCache, TargetRecord
 
 
@@ -99,6 +99,8 @@ class DRofACN:
         self._forward_seq = itertools.count()
         self.waiting = False
         """Takeover: the current target was claimed ahead of time; the camera waits at a waiting pose."""
+        self.queued: int | None = None
+        """Takeover: a released target claimed while busy, taken up once the current task is done."""
 
     # --- driver interface -----------------------------------------------------------
 
@@ -238,6 +240,9 @@ class DRofACN:
         """This camera was away (its process stopped, its host starved) long enough for the
         neighbours to have given its target to another camera: give the task up, with a release,
         rather than capture what someone else may hold."""
+        if self.queued is not None:
+            self._release(now, self.queued)
+            self.queued = None
         if self.current is not None:
             self._abandon(now)
 
@@ -245,9 +250,9 @@ class DRofACN:
         """A neighbour scheduled the target this camera holds and loses the tie (Alg. 2 l. 17):
         say so again, in case it never heard this camera's claim (lost, or sent while it was
         away) — otherwise both would capture it."""
-        if (tim.scheduled and not tim.observed and tim.target_id == self.current
+        if (tim.scheduled and not tim.observed and tim.target_id in (self.current, self.queued)
                 and tim.camera_id != NO_CAMERA and tim.camera_id > self.camera_id):
-            rec = self.cache.get(self.current)
+            rec = self.cache.get(tim.target_id)
             if rec is not None:
                 self._send(rec.as_tim(self.camera_id, False, True))
 
@@ -267,6 +272,8 @@ class DRofACN:
             for tid in self.cache.expire(now, self.mapping.center):
                 if tid == self.current:
                     self._abandon(now)
+                elif tid == self.queued:
+                    self.queued = None
         # Alg. 3 l. 4–6: observed targets inside A_r now and outside at the next run are
         # forwarded to the neighbours and deleted.
         for rec in self.cache.leaving(now, now + self.scheduler_s):
@@ -276,6 +283,10 @@ class DRofACN:
             _, _, tid, camera_id, tim = heapq.heappop(self._forwards)  # for a gone camera (camera_gone)
             self._forwarding.discard((tid, camera_id))
             self._send(tim)
+        if self.state is not State.IDLE:
+            self._queue_offered(now)
+        elif self.queued is not None:
+            self._start_queued(now)
         scheduling = self.state is not State.OBSERVATION
         if not scheduling:
             return
@@ -430,11 +441,54 @@ class DRofACN:
             if now < offer.claim_at:
                 continue
             del self._offers[tid]
-            choice = waiting_pose(self.poses, self.mapping, rec, now, camera, own)
-            if choice is not None:
-                self._schedule(now, rec, choice)
-                self.waiting = True
-                return
+            self._schedule(now, rec, holding_pose(self.poses, self.mapping, rec, now, camera, own))
+            self.waiting = True
+            return
+
+    def _busy_until(self) -> float | None:
+        """When the current task's capture is predicted to be processed (local s); None when
+        idle, or waiting for a target claimed ahead of time (its capture time is not known)."""
+        if self.state is State.OBSERVATION:
+            return self._observation_ends
+        if self.state is State.MOVING and not self.waiting and self.goal is not None:
+            return self.goal.capture_time + self.observation_s
+        return None
+
+    def _queue_offered(self, now: float) -> None:
+        """A busy camera claims the first released target offered to it whose turn has come and
+        that enters its disc only after the current task is done; it takes it up when idle."""
+        end = self._busy_until()
+        if self.queued is not None or not self._offers or end is None:
+            return
+        own = self._disc()
+        for tid, offer in sorted(self._offers.items(), key=lambda item: item[1].claim_at):
+            rec = self.cache.get(tid)
+            window = None if rec is None or rec.observed or rec.scheduled else crossing(rec, now, own)
+            if window is None:
+                del self._offers[tid]
+                continue
+            if now < offer.claim_at or window[0] <= end:
+                continue
+            del self._offers[tid]
+            rec.scheduled, rec.camera_id = True, self.camera_id
+            self.queued = tid
+            self._send(rec.as_tim(self.camera_id, False, True))
+            return
+
+    def _start_queued(self, now: float) -> None:
+        """Idle again: drive to the queued target's waiting pose — unless another camera won it
+        or it was observed meanwhile (dropped), or its path no longer enters the disc (released)."""
+        tid, self.queued = self.queued, None
+        rec = self.cache.get(tid)
+        if rec is None or rec.observed or not rec.scheduled or rec.camera_id != self.camera_id:
+            return
+        own = self._disc()
+        if crossing(rec, now, own) is None:
+            self._release(now, tid)
+            return
+        camera = (self.x, self.y, self.vx, self.vy, self.orientation_deg)
+        self._schedule(now, rec, holding_pose(self.poses, self.mapping, rec, now, camera, own))
+        self.waiting = True
 
     def _wait_for_current(self, now: float) -> None:
         """At (or on the way to) a waiting pose: once a pose is found just in time (Alg. 3

@@ -20,6 +20,18 @@ that will have the target first claims it at once and waits for it:
   (the ordinary Alg. 3 l. 10–17 evaluation) it goes on exactly as DRofACN does. A claim whose
   target's predicted path no longer enters the disc is released.
 
+A camera ranked first that is busy — on its way to a capture, or capturing — claims the
+target at once too when the target will enter its disc only after its current task is done
+(the capture's predicted end): it *queues* it, says so with the same TIM ``scheduled = 1``,
+finishes its task, then drives to the waiting pose as above. Before, it claimed only once idle —
+seconds after the release while nobody else would take the target (issue 14: the slow
+takeovers of the 6×6 kill runs were such). A queued target another camera wins, or one
+observed meanwhile, is dropped; one whose path no longer enters the disc is released.
+
+When no waiting pose is found yet (the target's predicted entry is beyond the pose manager's
+reach from here), the claim stands and the camera waits where it is: the ordinary evaluation
+runs every scheduling period and drives it once a pose is found just in time.
+
 Two cameras that both claim (each ranked first among the cameras it knows) are settled by
 Alg. 2's rule: the lower id keeps it, the other yields.
 """
@@ -111,3 +123,12 @@ def waiting_pose(poses: PoseManager, mapping: MappingEngine, rec: TargetRecord, 
         t += WAIT_STEP_S
     return None
 
+
+def holding_pose(poses: PoseManager, mapping: MappingEngine, rec: TargetRecord, now: float,
+                 camera: tuple[float, float, float, float, float], own: Disc) -> PoseChoice:
+    """The pose a claiming camera drives to: the waiting pose, or — none found yet — where it
+    is now (it waits there for the ordinary evaluation to find a pose just in time)."""
+    choice = waiting_pose(poses, mapping, rec, now, camera, own)
+    if choice is not None:
+        return choice
+    return PoseChoice(0, 0.0, camera[0], camera[1], camera[4], now)
