@@ -28,9 +28,12 @@ Beyond the thesis, for a network that loses cameras (issue 14): a camera that ha
 liveliness token withdrawn, or its time to live over — is *gone*, and the targets it had
 scheduled are released at once (:meth:`DRofACN.camera_gone`, takeover); a camera that hears a
 neighbour claim its own target and lose the tie says so again (:meth:`DRofACN.reassert`); and a
-camera that finds itself *back* after a gap in ``now`` longer than its neighbours' time to live
-less a heartbeat (its process was stopped; its host starved) gives up the task it held and
-lets its neighbours' times to live start again, since it could not hear them meanwhile.
+camera that finds itself *back* after a gap in ``now`` long enough for its neighbours to have
+given it up (:func:`away_after`: its process was stopped; its host starved) gives up the task it
+held and lets its neighbours' times to live start again, since it could not hear them
+meanwhile; and a camera TIM not newer than the last one from its sender about that target — a
+replay, or one overtaken on the way — is dropped and counted ``stale``
+(:mod:`~acn_mw.layer1_comm.freshness`).
 
 Actions out: ``Transmit``, and from layer 3 ``MoveTo``, ``Stop``, ``Capture``, ``CaptureDone``,
 ``ListenSync``, ``AdjustClock``, ``SetClockRate``; from here ``CenterMoved`` (listen where the
@@ -56,10 +59,11 @@ from acn_mw.layer1_comm.channels import (
     Transmit,
     channel_of,
 )
+from acn_mw.layer1_comm.freshness import Freshness
 from acn_mw.layer1_comm.messages import CenterOfMovementUpdate
 from acn_mw.layer1_comm.neighborhood import NeighborhoodCache, Neighbour
 from acn_mw.layer1_comm.transport import TransportManager, earliest
-from acn_mw.layer1_comm.wire import DecodeError, EncodeError, Heartbeat, timestamp_ms, to_cdeg
+from acn_mw.layer1_comm.wire import TIM, DecodeError, EncodeError, Heartbeat, timestamp_ms, to_cdeg
 from acn_mw.layer3_coordination.actions import Action, CaptureDone, Send, SendSync
 from acn_mw.layer3_coordination.reconfiguration import ReconfigurationManager
 from acn_mw.layer3_coordination.states import State
@@ -89,6 +93,16 @@ class NeighbourLost:
     why: str
 
 
+def away_after(cfg: NodeConfig) -> float:
+    """The longest gap in ``now`` after which the neighbours cannot have given this camera up:
+    its time to live less a heartbeat (Alg. 1), and three quarters of the Zenoh lease less a
+    scheduling period — a router may close a silent session that soon, since the last keep-alive
+    (4 a lease) was sent up to a quarter lease before the silence began (measured:
+    ``benchmarks/bench_lease.py``)."""
+    t = cfg.timers
+    return min(t.ttl_s - t.heartbeat_s, 0.75 * cfg.zenoh.lease_s - t.scheduler_s)
+
+
 class CameraCore:
     def __init__(self, cfg: NodeConfig, log: CameraLog | None = None):
         self.cfg = cfg
@@ -104,7 +118,7 @@ class CameraCore:
         self.received: Counter[str] = Counter()
         self.decode_errors: Counter[str] = Counter()
         self.dropped: Counter[str] = Counter()
-        """Messages decoded but not used, by reason: out_of_range, sender_mismatch, disabled, unsendable."""
+        """Messages decoded but not used, by reason: out_of_range, sender_mismatch, disabled, unsendable, stale."""
         self.dropped_by_channel: Counter[tuple[str, str]] = Counter()
         """The same, by (channel, reason)."""
         self.captures: Counter[str] = Counter()
@@ -114,11 +128,13 @@ class CameraCore:
         """Cameras that left or timed out and have not been heard from since."""
         self.takeover: Counter[str] = Counter()
         """Beyond the thesis: released (targets freed when their camera went), came_back."""
-        self._away_after = cfg.timers.ttl_s - cfg.timers.heartbeat_s
+        self._away_after = away_after(cfg)
         self._last_now: float | None = None
         self._message_id = 0
         self._expire_at: float | None = None
         self._out: list[Action] = []
+        self.freshness = Freshness(cfg.timers.observed_memory_s)
+        """Beyond the thesis: a camera TIM not newer than the last from its sender about its target is stale."""
 
     # --- what the drivers read ---------------------------------------------------------
 
@@ -194,7 +210,10 @@ class CameraCore:
         """Everything the cores want done as of ``now``; messages pass through the bag."""
         for action in self.layer3.drain_actions():
             if isinstance(action, Send):
-                self.transport.queue(now, action.message)
+                message = action.message
+                if type(message) is TIM:
+                    message = self.freshness.stamp(now, message)
+                self.transport.queue(now, message)
             elif isinstance(action, SendSync):
                 self._transmit(SYNC, action.message)
             else:
@@ -233,7 +252,9 @@ class CameraCore:
         elif channel == HEARTBEAT:
             self._heartbeat_heard(now, sender, message)
         elif channel == TIM_CAMERA:
-            if self._sender_in_range(sender):
+            if sender is not None and not self.freshness.fresh(now, sender, message):
+                self._drop(channel, "stale")  # a replay, or overtaken by a newer TIM on the way
+            elif self._sender_in_range(sender):
                 self.neighbours.touch(now, sender)
                 self.layer3.target_information(now, message, from_perceiver=False)
                 self.layer3.drofacn.reassert(now, message)

@@ -106,8 +106,21 @@ def test_a_camera_back_after_its_neighbours_gave_it_up_drops_its_task():
 
 def test_a_short_pause_keeps_the_task():
     cam, move = scheduled_camera()
-    (capture,) = of_type(cam.arrived(7.0, move.move_id), Capture)
+    # 1.5 s without running: less than 3/4 of the lease (3 s) less a period, 1.75 s.
+    (capture,) = of_type(cam.arrived(3.5, move.move_id), Capture)
     assert capture.target_id == 5 and cam.core.takeover["came_back"] == 0
+
+
+def test_a_camera_back_after_its_lease_ran_out_drops_its_task():
+    """Stopped for 3 s — within its neighbours' TTL (10 s) but past the Zenoh lease (3 s): the
+    router withdrew its token and the neighbours released its target and may have taken it, so
+    it must not capture it (a duplicate) but release it."""
+    cam, move = scheduled_camera()
+    after = cam.arrived(5.0, move.move_id)
+    assert of_type(after, Capture) == [] and of_type(after, Stop)
+    (release,) = [m for m in messages(after, "tim") if m.target_id == 5]
+    assert (release.scheduled, release.observed) == (0, 0)
+    assert cam.core.takeover["came_back"] == 1
 
 
 def test_the_winner_of_a_tie_says_so_again_and_the_loser_yields():
@@ -157,6 +170,7 @@ def test_a_gone_cameras_target_is_claimed_at_once_and_waited_for():
     (wait,) = of_type(taken, MoveTo)
     assert 0 <= wait.x <= 25 and abs(wait.y - 12.5) < 2, "it waits on the target's path, in its own disc"
     assert cam.core.layer3.drofacn.waiting
+    cam.run_until(6.0)
     assert cam.arrived(6.0, wait.move_id) == [], "no capture at the waiting pose before the target comes"
     out = []
     t = 5.1
@@ -256,3 +270,26 @@ def test_a_camera_heard_again_forwards_for_itself():
     cam.hear(0.4, "hb", heartbeat(1))
     cam.hear(0.5, "tim", observed_walker(0.5), sender=2)
     assert observed_forwards(cam.run_until(15.0)) == []
+
+
+def test_a_replayed_claim_after_its_release_does_not_take_the_target_again():
+    """Camera 1 claims target 5 and releases it from the same record (no request between: its
+    release goes out 1 ms later in t_occ); the claim's bytes put again afterwards are stale, so
+    camera 0 takes the target."""
+    cam = camera_with_a_claim_of_camera_1(until=2.0)
+    claim = request(5, -1.8, 12.5, 0.1, scheduled=1, camera_id=1, vx=1.5)
+    cam.hear(2.0, "tim", request(5, -1.8, 12.5, 0.101, scheduled=0, camera_id=1, vx=1.5), sender=1)
+    cam.receive(2.1, "tim", 1, claim.encode())  # the replay
+    taken = feed(cam, 2.0, 4.0)
+    assert [m.camera_id for m in claims_of(taken)] == [0]
+    assert cam.core.stats()["dropped_by_channel"]["tim"]["stale"] == 1
+    assert cam.core.stats()["takeover"]["claims"] == {}
+
+
+def test_a_cameras_own_tims_about_a_target_have_increasing_times():
+    """A release and a claim of the same record (the same t_occ) go out 1 ms apart."""
+    cam, _ = scheduled_camera()
+    cam.core.layer3.drofacn.came_back(cam.local(2.0))  # the release, of the record claimed
+    cam.drain(2.0)
+    times = [m.t_occ_ms for m in messages(cam.actions, "tim") if m.target_id == 5]
+    assert len(times) >= 2 and all(b > a for a, b in zip(times, times[1:]))

@@ -48,6 +48,11 @@ class ZenohSection(Strict):
     reconnect_max_s: float = Field(
         0.5, ge=0.1, le=60,
         description="a lost router is dialled again after 0.1 s, then doubling up to this many seconds apart")
+    lease_s: float = Field(
+        3.0, ge=1.0, le=3600,
+        description="Zenoh's lease (transport/link/tx/lease; Zenoh's own default 10 s): the router closes the "
+                    "session of a node silent this long — a frozen one — which withdraws its liveliness token; "
+                    "keep-alives go 4 times a lease")
     tls: TlsSection | None = Field(
         None, description="[zenoh.tls]: mutual TLS with the network's certificates (DESIGN.md §12); "
                           "every endpoint is then tls/HOST:PORT")
@@ -429,6 +434,17 @@ class NodeConfig(Strict):
         if self.enra.enabled and side * side > MAX_ENRA_CELLS:
             raise ValueError(f"ENRA's event matrix would have {side}² cells (at most {MAX_ENRA_CELLS:,}): "
                              f"raise enra.cell_m above {self.enra.cell_m:g}")
+        return self
+
+    @model_validator(mode="after")
+    def _lease_outlasts_the_scheduler(self) -> "NodeConfig":
+        """A camera back after three quarters of a lease takes itself for given up (issue 14,
+        ``camera.away_after``): that must be longer than two scheduling periods, the gaps of a
+        camera that runs."""
+        lease, period = self.zenoh.lease_s, self.timers.scheduler_s
+        if 0.75 * lease - period <= period:
+            raise ValueError(f"zenoh.lease_s ({lease:g}) must exceed 8/3 of timers.scheduler_s ({period:g}), "
+                             f"i.e. {8 * period / 3:g}")
         return self
 
     @model_validator(mode="after")

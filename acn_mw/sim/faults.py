@@ -7,8 +7,9 @@
   camera hears its liveliness token go (``neighbour_left``) one δ_lat later, as Zenoh tells them;
 - ``freeze``: for ``duration_s`` the camera takes no inputs (messages to it are lost, as a
   stopped process loses them) and fires no timers; its drive goes on, and the drive's events
-  wait for the thaw; a freeze longer than Zenoh's lease (:data:`LEASE_S`) withdraws its token
-  then, as the router does. At the thaw the camera catches up: its overdue timers fire, the
+  wait for the thaw; a freeze longer than Zenoh's lease (the camera's ``zenoh.lease_s``)
+  withdraws its token then, as the router does (a real router may do it up to a quarter lease
+  sooner: ``benchmarks/bench_lease.py``). At the thaw the camera catches up: its overdue timers fire, the
   drive's events are delivered;
 - ``delay``, ``loss``, ``partition``: the virtual network asks the same
   :class:`~acn_mw.layer1_comm.faults.LinkFaults` the daemon's Layer 1 asks.
@@ -16,7 +17,7 @@
 :class:`FaultLedger` reads what followed from the camera TIMs of a run (the simulator's, or
 those ``acn up`` hears on the wire): for each camera a kill or freeze hit, the target it held
 (its latest claim not released, observed or lost to a lower id), how long until another camera
-claimed or observed it (``takeover_s``), and, after a freeze or restart, the targets captured
+claimed or observed it (``takeover_s``), whether it was then captured at all (``captured``), and, after a freeze or restart, the targets captured
 twice — by that camera once it ran again, and by another that had taken them meanwhile
 (``duplicates_after``; only neighbours of the frozen camera count as "another": a target taken
 far away and captured again here is the broken chain of forwarded "observed" TIMs, which the
@@ -37,11 +38,6 @@ from acn_mw.layer1_comm.channels import TIM_CAMERA, Transmit
 from acn_mw.layer1_comm.faults import LinkFaults
 from acn_mw.layer1_comm.wire import TIM, DecodeError
 from acn_mw.sim.engine import DELIVERY, DRIVE
-
-LEASE_S = 10.0
-"""Zenoh's default lease (``transport/link/tx/lease``, 10 s): a router closes the session of a
-client silent that long, which withdraws its liveliness token."""
-
 
 def grid_neighbours(scenario: ScenarioConfig) -> dict[int, set[int]]:
     """Each camera of the scenario's grid → the cameras within its transmission range."""
@@ -110,6 +106,8 @@ class FaultLedger:
                     else:
                         entry.update(takeover_s=t - at, by=tim.camera_id, outcome="taken")
                     break
+                entry["captured"] = any(t >= at and tim.target_id == target and tim.observed and tim.camera_id == sender
+                                        for t, sender, tim in events)
                 held.append(entry)
         out["held"] = held
         if back is not None:
@@ -198,8 +196,9 @@ class SimFaults:
                 if k in self.killed:
                     continue
                 self.frozen.add(k)
-                if fault.duration_s > LEASE_S:
-                    self.sim.loop.schedule(t + LEASE_S, DELIVERY, self._lease_over, k)
+                lease = self.sim.configs[k].zenoh.lease_s
+                if fault.duration_s > lease:
+                    self.sim.loop.schedule(t + lease, DELIVERY, self._lease_over, k)
             self.sim.loop.schedule(t + fault.duration_s, DELIVERY, self._thaw, i)
         else:
             self.sim.loop.schedule(t + fault.duration_s, DELIVERY, self._ended, i)

@@ -9,7 +9,8 @@ from acn_mw.config.faults import Fault, FaultSchedule
 from acn_mw.config.scenario import ScenarioConfig
 from acn_mw.layer1_comm.channels import TIM_CAMERA
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM
-from acn_mw.sim.faults import LEASE_S, FaultLedger, grid_neighbours
+from acn_mw.config.node import ZenohSection
+from acn_mw.sim.faults import FaultLedger, grid_neighbours
 from acn_mw.sim.simulation import Simulation
 
 # A loaded 3×3 network (a_r = 12.5 m), 2 ToIs/s.
@@ -33,8 +34,10 @@ def test_the_ledger_finds_who_held_what_and_who_took_it():
     ledger.tim(5.3, 5, tim(10, 5, observed=1))
     kill = Fault(at_s=5, kind="kill", nodes=[4])
     held = ledger.followed(kill, 5.0, None)["held"]
-    assert held[0] == {"camera": 4, "target": 10, "takeover_s": pytest.approx(0.3), "by": 5, "outcome": "taken"}
+    assert held[0] == {"camera": 4, "target": 10, "takeover_s": pytest.approx(0.3), "by": 5, "outcome": "taken",
+                       "captured": True}
     assert held[1]["target"] == 13 and held[1]["outcome"] == "not taken" and held[1]["takeover_s"] is None
+    assert held[1]["captured"] is False
 
 
 def test_the_ledger_counts_targets_captured_twice_around_a_freeze():
@@ -71,16 +74,17 @@ def test_a_killed_camera_is_silent_and_its_neighbours_hear_it_go():
 
 
 def test_a_frozen_camera_catches_up_and_a_long_freeze_withdraws_its_token():
-    schedule = FaultSchedule(fault=[{"at_s": 20, "kind": "freeze", "nodes": [4], "duration_s": 5},
-                                    {"at_s": 35, "kind": "freeze", "nodes": [4], "duration_s": LEASE_S + 5}])
+    lease = ZenohSection().lease_s
+    schedule = FaultSchedule(fault=[{"at_s": 20, "kind": "freeze", "nodes": [4], "duration_s": 1},
+                                    {"at_s": 35, "kind": "freeze", "nodes": [4], "duration_s": lease + 5}])
     sim = Simulation(ScenarioConfig(**LOADED), faults=schedule)
     report = sim.run()
+    end = 35 + lease + 5
     times = [t for t, _ in camera_tims(sim, 4)]
-    assert not any(20.0 <= t < 25.0 or 35.0 <= t < 50.0 for t in times) and any(t >= 50.0 for t in times)
-    assert sim.cores[4].takeover["came_back"] == 1  # after the long one only (15 s > TTL − heartbeat)
-    assert all(core.takeover["released"] >= 0 for core in sim.cores)
+    assert not any(20.0 <= t < 21.0 or 35.0 <= t < end for t in times) and any(t >= end for t in times)
+    assert sim.cores[4].takeover["came_back"] == 1  # after the long one only (> 3/4 lease − a period)
     short, long = report["faults"]
-    assert short["ended_at_s"] == 25.0 and long["ended_at_s"] == 50.0 and long["duplicates_after"] == 0
+    assert short["ended_at_s"] == 21.0 and long["ended_at_s"] == end and long["duplicates_after"] == 0
     assert 4 not in sim.cores[0].gone  # its heartbeats came back
 
 

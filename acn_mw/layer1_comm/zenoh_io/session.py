@@ -31,14 +31,16 @@ RETRY_INIT_MS = 100
 
 def zenoh_config_dict(mode: str, listen: list[str] = (), connect: list[str] = (), multicast_scouting: bool = False,
                       shared_memory: bool | None = None, tls: TlsSection | None = None,
-                      access_control: dict | None = None, retry_max_s: float = 0.5) -> dict:
+                      access_control: dict | None = None, retry_max_s: float = 0.5,
+                      lease_s: float | None = None) -> dict:
     """The Zenoh configuration (its JSON5 schema, Zenoh ≥ 1.0) of one session, as a dict.
 
     ``shared_memory``: force Zenoh's shared-memory transport on or off (None: its default);
     ``tls``: ``transport/link/tls``, the device's certificate serving both the listening and
     the connecting side (paths as given: Zenoh reads them from the working directory);
     ``access_control``: a router's ACL (:func:`.acl.network_acl`); ``retry_max_s``: the longest
-    wait between two attempts to reach a lost ``connect`` endpoint."""
+    wait between two attempts to reach a lost ``connect`` endpoint; ``lease_s``: Zenoh's
+    ``transport/link/tx/lease`` (None: its default, 10 s)."""
     conf: dict = {"mode": mode, "scouting": {"multicast": {"enabled": bool(multicast_scouting)}}}
     if listen:
         conf["listen"] = {"endpoints": list(listen)}
@@ -57,6 +59,8 @@ def zenoh_config_dict(mode: str, listen: list[str] = (), connect: list[str] = ()
             link_tls |= {"listen_certificate": tls.certificate, "listen_private_key": tls.key,
                          "connect_certificate": tls.certificate, "connect_private_key": tls.key}
         transport["link"] = {"tls": link_tls}
+    if lease_s is not None:
+        transport.setdefault("link", {})["tx"] = {"lease": round(lease_s * 1000)}
     if transport:
         conf["transport"] = transport
     if access_control is not None:
@@ -66,16 +70,17 @@ def zenoh_config_dict(mode: str, listen: list[str] = (), connect: list[str] = ()
 
 def zenoh_config(mode: str, listen: list[str] = (), connect: list[str] = (), multicast_scouting: bool = False,
                  shared_memory: bool | None = None, tls: TlsSection | None = None,
-                 access_control: dict | None = None, retry_max_s: float = 0.5) -> zenoh.Config:
+                 access_control: dict | None = None, retry_max_s: float = 0.5,
+                 lease_s: float | None = None) -> zenoh.Config:
     """:func:`zenoh_config_dict` as a ``zenoh.Config``; ``zenoh.ZError`` names what Zenoh refuses."""
     return zenoh.Config.from_json5(json.dumps(zenoh_config_dict(
-        mode, listen, connect, multicast_scouting, shared_memory, tls, access_control, retry_max_s)))
+        mode, listen, connect, multicast_scouting, shared_memory, tls, access_control, retry_max_s, lease_s)))
 
 
 def open_session(section: ZenohSection) -> zenoh.Session:
     """A node's or the world's session, from its ``[zenoh]`` config section."""
     return zenoh.open(zenoh_config(section.mode, section.listen, section.connect, section.multicast_scouting,
-                                   tls=section.tls, retry_max_s=section.reconnect_max_s))
+                                   tls=section.tls, retry_max_s=section.reconnect_max_s, lease_s=section.lease_s))
 
 
 def tcp_host_port(endpoint: str) -> tuple[str, int] | None:
