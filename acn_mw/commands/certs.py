@@ -7,6 +7,14 @@ With ``--network NET`` it also writes ``DIR/acl.json``, the router's access cont
 network: a client named ``world`` is the simulated plant (it plays the perceivers), every
 other client reads only. An existing CA is kept: ``--reuse-ca`` issues the new certificates
 from it, ``--force`` replaces it. The CA key signs certificates only: keep it off the devices.
+
+``acn certs --revoke NAME --out DIR`` (or ``--workdir W``: the certificates of ``acn up
+--secure --workdir W``, in ``W/certs``) revokes a device whose key was stolen: it is listed in
+``DIR/revoked.json`` and taken out of ``DIR/acl.json``, and its key and certificate are deleted,
+so the router refuses it everything at its next start (Zenoh's TLS checks no revocation list:
+the holder of the stolen key still completes the handshake, and then may do nothing). The
+name stays revoked — a new certificate with the same CN is refused too — until the CA is
+replaced (``--force``) and every device given a new certificate.
 """
 
 from __future__ import annotations
@@ -20,7 +28,13 @@ WORLD = "world"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", required=True, metavar="DIR", help="directory to write the CA and certificates in")
+    parser.add_argument("--out", metavar="DIR", help="directory to write the CA and certificates in (required "
+                                                     "unless --workdir)")
+    parser.add_argument("--workdir", metavar="DIR", help="with --revoke: the --workdir of acn up --secure (its "
+                                                         "certificates are in DIR/certs)")
+    parser.add_argument("--revoke", action="append", default=[], metavar="NAME",
+                        help="revoke the device with this certificate name, e.g. cam-3 (repeatable): the router "
+                             "refuses it at its next start")
     parser.add_argument("--cameras", default="", metavar="IDS", help="camera ids, e.g. 0-8,12 (CN cam-<id>)")
     parser.add_argument("--perceivers", default="", metavar="IDS", help="perceiver ids (CN perceiver-<id>)")
     parser.add_argument("--routers", default="", metavar="SITES", help="router sites, e.g. site-a,site-b "
@@ -52,6 +66,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"acn certs: {message}", file=sys.stderr)
         return code
 
+    if args.revoke:
+        return _revoke(args, fail)
+    if args.workdir is not None or args.out is None:
+        return fail("--out DIR is required (--workdir goes with --revoke)")
     parsed = {}
     for flag, value, parse in (("--cameras", args.cameras, certs.parse_ids), ("--perceivers", args.perceivers,
                                certs.parse_ids), ("--routers", args.routers, certs.parse_names),
@@ -90,4 +108,33 @@ def run(args: argparse.Namespace) -> int:
     else:
         names = [p.name for p in written]
         print(f"wrote {len(names)} files in {args.out}: {', '.join(names[:6])}{' …' if len(names) > 6 else ''}")
+    return 0
+
+
+def _revoke(args: argparse.Namespace, fail) -> int:
+    from pathlib import Path
+
+    from acn_mw.layer1_comm.zenoh_io.secure import revoke
+
+    if (args.out is None) == (args.workdir is None):
+        return fail("--revoke takes one of --out DIR (the certificates folder) or --workdir DIR (acn up's)")
+    folder = Path(args.out) if args.out is not None else Path(args.workdir) / "certs"
+    others = [flag for flag, given in (("--cameras", args.cameras), ("--perceivers", args.perceivers),
+                                        ("--routers", args.routers), ("--clients", args.clients),
+                                        ("--network", args.network)) if given]
+    if others:
+        return fail(f"--revoke does not go with {others[0]}")
+    if not (folder / "ca.pem").exists():
+        return fail(f"{folder}: no ca.pem there, not a certificates folder", 1)
+    try:
+        written = revoke(folder, args.revoke)
+    except ValueError as exc:
+        return fail(str(exc), 1)
+    except OSError as exc:
+        return fail(f"cannot write in {folder}: {exc.strerror or exc}", 1)
+    if args.json:
+        print(json.dumps({"out": str(folder), "revoked": args.revoke, "files": [str(p) for p in written]}))
+    else:
+        print(f"revoked {', '.join(args.revoke)} in {folder}: {', '.join(p.name for p in written)} written; "
+              "restart the router for it to take effect")
     return 0

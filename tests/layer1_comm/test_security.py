@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import stat
 import subprocess
@@ -462,3 +463,74 @@ def test_a_local_secure_network_runs_with_what_prepare_local_writes(tmp_path, cl
         sub.undeclare()
     finally:
         router_session.close()
+
+
+# --- revoking a stolen device key ---------------------------------------------------------------
+
+
+def test_revoking_a_device_takes_it_out_of_the_acl_and_keeps_it_out(pki, tmp_path, capsys):
+    folder = tmp_path / "certs"
+    shutil.copytree(pki, folder)
+    assert main(["certs", "--revoke", "cam-3", "--out", str(folder)]) == 0
+    acl = json.loads((folder / "acl.json").read_text())
+    names = {n for s in acl["subjects"] for n in s["cert_common_names"]}
+    assert "cam-3" not in names and "cam-4" in names
+    assert not any(p["id"] == "cam-3" for p in acl["policies"]) and not any(r["id"].startswith("cam-3-")
+                                                                           for r in acl["rules"])
+    assert {s for p in acl["policies"] for s in p["subjects"]} <= {s["id"] for s in acl["subjects"]}
+    assert not (folder / "cam-3.key").exists()
+    (entry,) = json.loads((folder / "revoked.json").read_text())
+    serial = x509.load_pem_x509_certificate((pki / "cam-3.pem").read_bytes()).serial_number
+    assert entry == {"name": "cam-3", "serial": format(serial, "x")}
+    assert main(["certs", "--revoke", "cam-9", "--out", str(folder)]) == 1
+    assert main(["certs", "--revoke", "cam-3", "--workdir", str(tmp_path / "none")]) == 1
+    err = capsys.readouterr().err
+    assert "'cam-9'" in err and "no ca.pem" in err and "Traceback" not in err
+
+
+def test_a_local_secure_network_keeps_a_revoked_camera_out(tmp_path):
+    from acn_mw.layer1_comm.zenoh_io.secure import prepare_local, revoke
+
+    prepare_local(tmp_path / "certs", NET, range(3))
+    revoke(tmp_path / "certs", ["cam-1"])
+    net = prepare_local(tmp_path / "certs", NET, range(3))  # acn up --secure again, same workdir
+    acl = json.loads((net.folder / "acl.json").read_text())
+    names = {n for s in acl["subjects"] for n in s["cert_common_names"]}
+    assert "cam-1" not in names and {"cam-0", "cam-2", "world"} <= names
+
+
+@pytest.mark.multiprocess
+def test_a_stolen_certificate_revoked_is_refused_by_the_next_router(pki, tmp_path, client):
+    """The thief keeps a copy of cam-3's key and certificate; after ``acn certs --revoke cam-3``
+    the restarted router lets it connect (no revocation list in Zenoh's TLS) but tells it of no
+    listener and delivers nothing it puts, while camera 4 still works."""
+    folder, stolen = tmp_path / "certs", tmp_path / "stolen"
+    shutil.copytree(pki, folder)
+    stolen.mkdir()
+    for suffix in (".pem", ".key"):
+        shutil.copy(pki / f"cam-3{suffix}", stolen / f"cam-3{suffix}")
+    assert main(["certs", "--revoke", "cam-3", "--out", str(folder)]) == 0
+    endpoint = f"tls/127.0.0.1:{free_tcp_port()}"
+    proc = subprocess.Popen([sys.executable, "-m", "acn_mw", "router", "--listen", endpoint, "--certs", str(folder),
+                             "--name", "router-site-a", "--acl", str(folder / "acl.json")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        assert wait_for_tcp(endpoint, 20.0)
+        inbox = Inbox()
+        cam4 = client(endpoint, tls_of(folder, "cam-4"))
+        subs = [cam4.declare_subscriber(k, inbox) for k in keys.camera_subscriptions(NET, "tim", CELL)]
+        thief = client(endpoint, tls_of(stolen, "cam-3", ca=folder))
+        forged = publisher(thief, keys.camera_key(NET, "tim", CELL, 3))
+        own = publisher(client(endpoint, tls_of(folder, "cam-4")), keys.camera_key(NET, "tim", CELL, 4))
+        assert wait_matching(own)
+        assert not forged.matching_status.matching  # the router told it of no listener
+        forged.put(b"stolen")
+        own.put(b"own")
+        assert inbox.wait_for(keys.camera_key(NET, "tim", CELL, 4))
+        assert not inbox.wait_for(keys.camera_key(NET, "tim", CELL, 3), timeout=1.0)
+        for s in subs:
+            s.undeclare()
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=20)
+    assert proc.returncode == 0, err.decode()

@@ -124,6 +124,27 @@ def network_acl(net: str, cameras: Iterable[int] = (), perceivers: Iterable[int]
             "policies": acl.policies}
 
 
+def without(acl: dict, names: Iterable[str]) -> dict:
+    """``acl`` with the devices ``names`` (certificate CNs) revoked: no subject matches them any
+    more, so default deny refuses them everything — a stolen device key then connects (Zenoh's
+    TLS checks no revocation list) but may neither put, nor subscribe, nor hold a token.
+    Subjects, policies and rules left without a device go too."""
+    names = set(names)
+    subjects = []
+    for subject in acl["subjects"]:
+        kept = [n for n in subject["cert_common_names"] if n not in names]
+        if kept:
+            subjects.append({**subject, "cert_common_names": kept})
+    alive = {s["id"] for s in subjects}
+    policies = []
+    for policy in acl["policies"]:
+        kept = [s for s in policy["subjects"] if s in alive]
+        if kept:
+            policies.append({**policy, "subjects": kept})
+    used = {r for p in policies for r in p["rules"]}
+    return {**acl, "subjects": subjects, "policies": policies, "rules": [r for r in acl["rules"] if r["id"] in used]}
+
+
 def write_acl(path: str | Path, acl: dict) -> Path:
     """Write an ``access_control`` object as JSON (valid JSON5, what Zenoh's config reads), atomically."""
     path = Path(path)

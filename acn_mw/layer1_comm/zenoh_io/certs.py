@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import datetime as dt
 import ipaddress
+import json
 import os
 import re
 import secrets
@@ -35,6 +36,8 @@ from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 from acn_mw.config.tls import certificate_name
 
 CA_FILE = "ca.pem"
+REVOKED_FILE = "revoked.json"
+"""The devices revoked in a certificates folder (:func:`revoke`)."""
 CA_KEY_FILE = "ca.key"
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,62}$")
 """A device or site name: one DNS label (letters, digits, ``-``; ``_`` allowed for sites)."""
@@ -187,6 +190,22 @@ def write_network(out: str | Path, devices: list[Device], *, force: bool = False
     return written
 
 
+def revoked(out: str | Path) -> list[dict]:
+    """The devices revoked in ``out`` (``revoked.json``): each ``{"name", "serial"}``; [] if none.
+    ValueError names a file that is not such a list."""
+    path = Path(out) / REVOKED_FILE
+    if not path.exists():
+        return []
+    try:
+        entries = json.loads(path.read_text(encoding="utf-8"))
+        if not isinstance(entries, list) or not all(isinstance(e, dict) and isinstance(e.get("name"), str)
+                                                    for e in entries):
+            raise ValueError("expected a list of {\"name\": …, \"serial\": …}")
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    return entries
+
+
 def load_ca(out: str | Path) -> tuple[ec.EllipticCurvePrivateKey, x509.Certificate]:
     """The CA key and certificate kept in ``out``; ValueError when they are missing or unusable."""
     out = Path(out)
@@ -219,14 +238,14 @@ def _general_name(host: str) -> x509.GeneralName:
 def _write_key(path: Path, key: ec.EllipticCurvePrivateKey) -> Path:
     data = key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
                              serialization.NoEncryption())
-    return _write_atomic(path, data, 0o600)
+    return write_atomic(path, data, 0o600)
 
 
 def _write_cert(path: Path, cert: x509.Certificate) -> Path:
-    return _write_atomic(path, cert.public_bytes(serialization.Encoding.PEM), 0o644)
+    return write_atomic(path, cert.public_bytes(serialization.Encoding.PEM), 0o644)
 
 
-def _write_atomic(path: Path, data: bytes, mode: int) -> Path:
+def write_atomic(path: Path, data: bytes, mode: int) -> Path:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")  # created 0600
     try:
         with os.fdopen(fd, "wb") as f:
