@@ -37,6 +37,8 @@ def with_value(tmp_path, key: str, value: str):
     ("actuation.center", "[nan, nan]", "actuation.center.0"),
     ("actuation.v_max_m_s", "inf", "actuation.v_max_m_s"),
     ("id", "1e3", "id"),
+    ("zenoh.lease_s", "0.5", "zenoh.lease_s"),
+    ("zenoh.lease_s", "1.2", "8/3 of timers.scheduler_s"),  # a running camera would take itself for given up
 ])
 def test_config_check_refuses_what_the_node_cannot_run(tmp_path, capsys, key, value, named):
     assert main(["config", "check", str(with_value(tmp_path, key, value))]) == 1
