@@ -293,3 +293,34 @@ def test_a_cameras_own_tims_about_a_target_have_increasing_times():
     cam.drain(2.0)
     times = [m.t_occ_ms for m in messages(cam.actions, "tim") if m.target_id == 5]
     assert len(times) >= 2 and all(b > a for a, b in zip(times, times[1:]))
+
+
+def test_a_release_for_a_gone_camera_offers_a_target_this_camera_never_heard_of():
+    """Camera 2 knew camera 1's target 6, which heads for camera 0's disc; camera 0 never heard
+    of it. Camera 2's release naming camera 1, which camera 0 knows gone, makes camera 0 claim it."""
+    cam = Camera(config(0))
+    cam.hear(0.05, "hb", heartbeat(1))
+    cam.hear(0.06, "hb", heartbeat(2, 12_500, 37_500))
+    cam.run_until(2.0)
+    cam.core.neighbour_left(cam.local(2.0), 1)
+    cam.run_until(2.0)
+    released = request(6, 42.0, 12.5, 2.0, scheduled=0, camera_id=1, vx=-1.5)
+    taken = cam.hear(2.05, "tim", released, sender=2) + cam.run_until(2.1)
+    (claim,) = claims_of(taken, target=6)
+    assert claim.camera_id == 0 and cam.core.layer3.drofacn.waiting
+
+
+def test_a_freed_target_off_this_cameras_path_is_told_released_to_the_neighbour_it_heads_for():
+    """Target 7 walks up x = 34 from camera 1's disc into camera 3's, past camera 0's: when
+    camera 1 goes, camera 0 cannot take it and says it is released, naming camera 1."""
+    cam = Camera(config(0))
+    cam.hear(0.05, "hb", heartbeat(1))
+    cam.hear(0.06, "hb", heartbeat(3, 37_500, 37_500))
+    for t in (0.1, 1.1):
+        cam.request(t, request(7, 34.0, 10.0 + 1.5 * t, t))
+    cam.hear(1.15, "tim", request(7, 34.0, 11.65, 1.1, scheduled=1, camera_id=1, vy=1.5), sender=1)
+    cam.run_until(2.0)
+    cam.core.neighbour_left(cam.local(2.0), 1)
+    told = [m for m in messages(cam.run_until(2.0) + cam.drain(2.0), "tim") if m.target_id == 7]
+    assert [(m.camera_id, m.scheduled, m.observed) for m in told] == [(1, 0, 0)]
+    assert claims_of(cam.actions, target=7) == []

@@ -100,6 +100,7 @@ class DRofACN:
         self.waiting = False
         """Takeover: the current target was claimed ahead of time; the camera waits at a waiting pose."""
         self.queued: int | None = None
+        self._gone: set[int] = set()  # cameras gone and not heard since (takeover)
         """Takeover: a released target claimed while busy, taken up once the current task is done."""
 
     # --- driver interface -----------------------------------------------------------
@@ -139,6 +140,8 @@ class DRofACN:
                 self._yield(now)
             return self.cache.on_request(now, tim)
         rec = self.cache.on_camera_tim(now, tim)
+        if self._gone:
+            self._released_for_gone(now, rec, tim)
         if (self.settings.pickup_released and not tim.scheduled and not tim.observed
                 and tim.camera_id != self.camera_id and self.state is State.IDLE and self._tick_at is not None):
             self._tick_at = min(self._tick_at, now)  # a release: take the target up now if it is ours
@@ -190,7 +193,10 @@ class DRofACN:
         knows (``others``: the neighbours' actuation discs) that the target will reach
         (:mod:`~acn_mw.layer3_coordination.takeover`): the first claims it at once and waits for
         it, the next a scheduling period later if it is still free; Alg. 2 settles two that claim
-        together.
+        together. A freed target whose path misses this camera's disc but enters a neighbour's is
+        told released (a TIM ``scheduled = 0`` naming the gone camera), since that neighbour may
+        not know it yet; a camera that hears such a release for a camera it knows gone offers
+        the target to itself the same way.
 
         It also forwards for the gone camera (``gone``: its actuation range) what Alg. 3 l. 4–6
         had it forward: every observed target this camera knows of whose predicted path is in or
@@ -201,15 +207,37 @@ class DRofACN:
             self._gone_discs[camera_id] = gone
             for rec in self.cache.known_observed():
                 self._forward_for(now, rec, gone)
+        self._gone.add(camera_id)
         freed = self.cache.release_camera(camera_id)
-        own = self._disc()
+        others = [d for d in others if d.camera_id != camera_id]
         for rec in freed:
-            place = rank(rec, now, own, [d for d in others if d.camera_id != camera_id])
-            if place is not None:
-                self._offers[rec.target_id] = Offer(rec.target_id, now + place * self.scheduler_s)
+            if not self._offer(now, rec, others) and any(crossing(rec, now, d) is not None for d in others):
+                # Not on its path, but a neighbour is, which may not know the target: tell it.
+                self._send(rec.as_tim(camera_id, False, False))
         if freed and self._tick_at is not None:
             self._tick_at = min(self._tick_at, now)
         return len(freed)
+
+    def _offer(self, now: float, rec: TargetRecord, others: list[Disc]) -> bool:
+        """Offer a freed target to this camera by its rank among ``others`` (takeover); whether
+        its path enters this camera's disc at all."""
+        place = rank(rec, now, self._disc(), others)
+        if place is None:
+            return False
+        self._offers[rec.target_id] = Offer(rec.target_id, now + place * self.scheduler_s)
+        if self._tick_at is not None:
+            self._tick_at = min(self._tick_at, now)
+        return True
+
+    def _released_for_gone(self, now: float, rec: TargetRecord | None, tim: TIM) -> None:
+        """A neighbour's release of a target for a camera this camera also knows is gone
+        (:meth:`camera_gone`): the target is offered here as if this camera had freed it."""
+        if (rec is None or tim.scheduled or tim.observed or tim.camera_id not in self._gone or rec.scheduled
+                or rec.observed or rec.target_id in self._offers or self.neighbours is None):
+            return
+        others = [Disc(n.node_id, n.com_x, n.com_y, n.actuation_radius_m) for n in self.neighbours.neighbours()
+                  if n.node_id != tim.camera_id]
+        self._offer(now, rec, others)
 
     def observed_heard(self, now: float, target_id: int) -> None:
         """A TIM said ``target_id`` is observed: if its path is in or enters a gone camera's
@@ -223,6 +251,7 @@ class DRofACN:
     def camera_back(self, camera_id: int) -> None:
         """A gone camera is heard again: it forwards for itself."""
         self._gone_discs.pop(camera_id, None)
+        self._gone.discard(camera_id)
 
     def _forward_for(self, now: float, rec: TargetRecord, gone: Disc) -> None:
         """Tell ``rec`` observed when it is predicted to leave the gone camera's range ``gone``

@@ -28,6 +28,12 @@ seconds after the release while nobody else would take the target (issue 14: the
 takeovers of the 6×6 kill runs were such). A queued target another camera wins, or one
 observed meanwhile, is dropped; one whose path no longer enters the disc is released.
 
+A camera that knew the target but whose disc its path misses tells the cameras around that it
+is released (a TIM ``scheduled = 0`` naming the gone camera): the camera the target will reach
+may never have heard of it — it was far from its perceiver — and would take it only when it
+comes near (the slow freeze takeovers of the 6×6 runs, 11–18 s). A camera that hears such a
+release for a camera it knows gone ranks itself as above.
+
 When no waiting pose is found yet (the target's predicted entry is beyond the pose manager's
 reach from here), the claim stands and the camera waits where it is: the ordinary evaluation
 runs every scheduling period and drives it once a pose is found just in time.
