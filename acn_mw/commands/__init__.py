@@ -20,7 +20,8 @@ COMMANDS: dict[str, tuple] = {
     "world": ("world", "run the simulated plant: targets, perceivers, camera drives, capture judgement, the report"),
     "router": ("router", "run a Zenoh router (default: listen on tcp/127.0.0.1:7447, multicast scouting off)"),
     "certs": ("certs", "write a CA and one key + certificate per camera, perceiver, router and client, for "
-                       "mutual TLS (and, with --network, the router's access control)"),
+                       "mutual TLS (and, with --network, the router's access control); --revoke NAME takes a "
+                       "stolen device out"),
     "map": ("map", "serve a live map of the network in a browser: cameras, fields of view, targets and their tracks, "
                    "captures, over a websocket"),
     "sim": ("sim", "run one discrete-event simulation and print (or write) the report"),
