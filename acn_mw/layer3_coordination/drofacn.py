@@ -298,7 +298,8 @@ class DRofACN:
     def _scheduling_process(self, now: float) -> None:
         if now >= self._expire_due:
             self._expire_due = now + self.expire_every_s
-            for tid in self.cache.expire(now, self.mapping.center):
+            held = tuple(t for t in (self.current if self.waiting else None, self.queued) if t is not None)
+            for tid in self.cache.expire(now, self.mapping.center, held):
                 if tid == self.current:
                     self._abandon(now)
                 elif tid == self.queued:

@@ -304,25 +304,27 @@ class TargetCache:
             rec.last_heard = now
             self._tombstones[target_id] = rec
 
-    def expire(self, now: float, center: tuple[float, float]) -> list[int]:
+    def expire(self, now: float, center: tuple[float, float], held: tuple[int, ...] = ()) -> list[int]:
         """Drop what was not heard of for long enough; returns the dropped target ids.
 
-        Observed targets (and tombstones) still predicted to approach ``center`` are kept.
+        Observed targets (and tombstones) still predicted to approach ``center`` are kept, and
+        so are the targets ``held`` (claimed ahead of time by this camera, issue 14's takeover:
+        far from its perceiver, they go unheard until they come).
         """
-        gone = [tid for tid, rec in self.records.items() if self._stale(rec, now, center)]
+        gone = [tid for tid, rec in self.records.items() if self._stale(rec, now, center, tid in held)]
         for tid in gone:
             del self.records[tid]
         for tid in [tid for tid, rec in self._tombstones.items() if self._stale(rec, now, center)]:
             del self._tombstones[tid]
         return gone
 
-    def _stale(self, rec: TargetRecord, now: float, center: tuple[float, float]) -> bool:
+    def _stale(self, rec: TargetRecord, now: float, center: tuple[float, float], held: bool = False) -> bool:
         silence = now - rec.last_heard
         if silence <= self.timeout_s:
             return False
         if not rec.has_velocity or silence > (self.observed_memory_s if rec.observed else self.max_silence_s):
             return True
-        if rec.observed and _approaching(rec, now, center):
+        if (rec.observed or held) and _approaching(rec, now, center):
             return False
         x, y = rec.position_at(now)
         return (x - center[0]) ** 2 + (y - center[1]) ** 2 > self.keep_radius**2

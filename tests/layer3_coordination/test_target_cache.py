@@ -63,6 +63,15 @@ def test_observed_knowledge_is_kept_while_the_target_approaches():
     assert cache.expire(60.0, center=(0.0, 0.0)) == [3]  # it has passed the center: forgotten
 
 
+def test_a_held_target_far_away_is_kept_while_it_approaches():
+    """Takeover (issue 14): a target claimed ahead of time is unheard until it comes near."""
+    cache = TargetCache(timeout_s=5.0, max_silence_s=30.0)
+    for tid in (4, 5):
+        cache.on_camera_tim(0.0, request(tid, -60.0, 0.0, 0.0, scheduled=1, camera_id=1, vx=1.5))
+    assert cache.expire(10.0, center=(0.0, 0.0), held=(4,)) == [5]
+    assert cache.expire(31.0, center=(0.0, 0.0), held=(4,)) == [4]  # beyond max_silence_s
+
+
 def test_silent_target_inside_the_sensing_range_is_kept_for_lost_requests():
     cache = TargetCache(timeout_s=5.0, keep_radius=25.0, max_silence_s=30.0)
     cache.on_request(0.0, request(1, -20.0, 0.0, 0.0))
