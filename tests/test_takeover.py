@@ -324,3 +324,16 @@ def test_a_freed_target_off_this_cameras_path_is_told_released_to_the_neighbour_
     told = [m for m in messages(cam.run_until(2.0) + cam.drain(2.0), "tim") if m.target_id == 7]
     assert [(m.camera_id, m.scheduled, m.observed) for m in told] == [(1, 0, 0)]
     assert claims_of(cam.actions, target=7) == []
+
+
+def test_a_release_for_a_camera_heard_gone_just_after_offers_the_target_too():
+    """The same, with camera 2's release arriving before camera 0 hears camera 1 go."""
+    cam = Camera(config(0))
+    cam.hear(0.05, "hb", heartbeat(1))
+    cam.hear(0.06, "hb", heartbeat(2, 12_500, 37_500))
+    cam.run_until(2.0)
+    released = request(6, 42.0, 12.5, 2.0, scheduled=0, camera_id=1, vx=-1.5)
+    cam.hear(2.0, "tim", released, sender=2)
+    cam.core.neighbour_left(cam.local(2.05), 1)
+    (claim,) = claims_of(cam.drain(2.05) + cam.run_until(2.1), target=6)
+    assert claim.camera_id == 0

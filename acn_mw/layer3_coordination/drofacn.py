@@ -101,6 +101,7 @@ class DRofACN:
         """Takeover: the current target was claimed ahead of time; the camera waits at a waiting pose."""
         self.queued: int | None = None
         self._gone: set[int] = set()  # cameras gone and not heard since (takeover)
+        self._releases: dict[int, tuple[int, float]] = {}  # target → (camera a release named, when)
         """Takeover: a released target claimed while busy, taken up once the current task is done."""
 
     # --- driver interface -----------------------------------------------------------
@@ -140,8 +141,7 @@ class DRofACN:
                 self._yield(now)
             return self.cache.on_request(now, tim)
         rec = self.cache.on_camera_tim(now, tim)
-        if self._gone:
-            self._released_for_gone(now, rec, tim)
+        self._released_for_gone(now, rec, tim)
         if (self.settings.pickup_released and not tim.scheduled and not tim.observed
                 and tim.camera_id != self.camera_id and self.state is State.IDLE and self._tick_at is not None):
             self._tick_at = min(self._tick_at, now)  # a release: take the target up now if it is ours
@@ -196,7 +196,8 @@ class DRofACN:
         together. A freed target whose path misses this camera's disc but enters a neighbour's is
         told released (a TIM ``scheduled = 0`` naming the gone camera), since that neighbour may
         not know it yet; a camera that hears such a release for a camera it knows gone offers
-        the target to itself the same way.
+        the target to itself the same way — also when that release came up to a scheduling period
+        before this camera heard the camera go.
 
         It also forwards for the gone camera (``gone``: its actuation range) what Alg. 3 l. 4–6
         had it forward: every observed target this camera knows of whose predicted path is in or
@@ -210,6 +211,15 @@ class DRofACN:
         self._gone.add(camera_id)
         freed = self.cache.release_camera(camera_id)
         others = [d for d in others if d.camera_id != camera_id]
+        # A neighbour's release for it may have come before this camera heard it go.
+        for tid, (named, at) in list(self._releases.items()):
+            if now - at > self.scheduler_s:
+                del self._releases[tid]
+            elif named == camera_id:
+                del self._releases[tid]
+                rec = self.cache.get(tid)
+                if rec is not None and not rec.scheduled and not rec.observed and tid not in self._offers:
+                    self._offer(now, rec, others)
         for rec in freed:
             if not self._offer(now, rec, others) and any(crossing(rec, now, d) is not None for d in others):
                 # Not on its path, but a neighbour is, which may not know the target: tell it.
@@ -232,8 +242,12 @@ class DRofACN:
     def _released_for_gone(self, now: float, rec: TargetRecord | None, tim: TIM) -> None:
         """A neighbour's release of a target for a camera this camera also knows is gone
         (:meth:`camera_gone`): the target is offered here as if this camera had freed it."""
-        if (rec is None or tim.scheduled or tim.observed or tim.camera_id not in self._gone or rec.scheduled
-                or rec.observed or rec.target_id in self._offers or self.neighbours is None):
+        if rec is None or tim.scheduled or tim.observed:
+            return
+        if tim.camera_id not in self._gone:
+            self._releases[rec.target_id] = (tim.camera_id, now)  # in case the camera is heard gone next
+            return
+        if rec.scheduled or rec.observed or rec.target_id in self._offers or self.neighbours is None:
             return
         others = [Disc(n.node_id, n.com_x, n.com_y, n.actuation_radius_m) for n in self.neighbours.neighbours()
                   if n.node_id != tim.camera_id]
@@ -298,6 +312,7 @@ class DRofACN:
     def _scheduling_process(self, now: float) -> None:
         if now >= self._expire_due:
             self._expire_due = now + self.expire_every_s
+            self._releases = {t: r for t, r in self._releases.items() if now - r[1] <= self.scheduler_s}
             held = tuple(t for t in (self.current if self.waiting else None, self.queued) if t is not None)
             for tid in self.cache.expire(now, self.mapping.center, held):
                 if tid == self.current:
