@@ -105,11 +105,11 @@ class PoseManager:
         sigma_p = np.sqrt(np.maximum(pp, 1e-18))
         # Q > q_min ⇔ (d/D)² + (β/B)² < 1; over the distance's error (Gauss–Hermite), the view
         # angle must stay within ±B·√(1 − (d/D)²).
-        p_quality = np.zeros(np.shape(d))
-        for node, weight in zip(_NODES, _WEIGHTS):
-            dk = zoomed_distance(np.maximum(d + node * sigma_p, 0.0), self.zoom)
-            limit = self.angle_limit * np.sqrt(np.maximum(1.0 - dk * dk / self.distance_limit**2, 0.0))
-            p_quality += weight * (ndtr((limit - beta_deg) / sigma_b) - ndtr((-limit - beta_deg) / sigma_b))
+        # All five nodes in one (5, n) pass; the rows are then summed in node order.
+        dk = zoomed_distance(np.maximum(d + _NODES[:, None] * sigma_p, 0.0), self.zoom)
+        limit = self.angle_limit * np.sqrt(np.maximum(1.0 - dk * dk / self.distance_limit**2, 0.0))
+        terms = _WEIGHTS[:, None] * (ndtr((limit - beta_deg) / sigma_b) - ndtr((-limit - beta_deg) / sigma_b))
+        p_quality = terms[0] + terms[1] + terms[2] + terms[3] + terms[4]
         p_view = 2.0 * ndtr(self.half_span_rad * d / sigma_p) - 1.0
         return p_quality * p_view
 
@@ -179,7 +179,8 @@ class PoseManager:
             order = np.lexsort((-prob, t_cap, ti))  # the earliest likely capture (ties: the likelier)
         else:
             order = np.lexsort((t_cap, -q, ti))  # the highest quality (ties: the earliest capture)
-        first = order[np.r_[True, ti[order][1:] != ti[order][:-1]]]
+        ranked = ti[order]
+        first = order[np.concatenate(([True], ranked[1:] != ranked[:-1]))]
         return [
             PoseChoice(int(ti[k]), float(q[k]), float(cam_x[k]), float(cam_y[k]), float(facing[k]),
                        now + float(t_cap[k]), float(prob[k]), float(zoom[k]))
