@@ -44,17 +44,22 @@ def travel_times(distance: ArrayLike, v0: ArrayLike, v_max: float, accel: float)
     v0 = np.minimum(np.asarray(v0, dtype=float), v_max)
     stop_dist = v0 * np.abs(v0) / (2 * accel)  # signed: how far ahead the camera comes to rest
     must_brake = (v0 < 0) | (d < stop_dist)
-    # Braking first: |v0|/a to stop, then rest-to-rest over what remains.
-    braked = np.abs(v0) / accel + rest_to_rest_time(np.abs(d - stop_dist), v_max, accel)
+    braking = must_brake.any()  # each branch is computed only if some goal takes it
+    if braking:
+        # Braking first: |v0|/a to stop, then rest-to-rest over what remains.
+        braked = np.abs(v0) / accel + rest_to_rest_time(np.abs(d - stop_dist), v_max, accel)
+        if must_brake.all():
+            return braked
     # Otherwise accelerate from v0 to a peak, cruise, brake to rest on the goal.
     v0p = np.maximum(v0, 0.0)
     v_peak = np.minimum(v_max, np.sqrt(accel * d + v0p * v0p / 2))
-    d_acc = (v_peak**2 - v0p**2) / (2 * accel)
-    d_dec = v_peak**2 / (2 * accel)
+    peak2 = v_peak**2
+    d_acc = (peak2 - v0p**2) / (2 * accel)
+    d_dec = peak2 / (2 * accel)
     cruise = np.maximum(d - d_acc - d_dec, 0.0)
     direct = (v_peak - v0p) / accel + v_peak / accel + cruise / np.maximum(v_peak, 1e-12)
     direct = np.where(d <= 0, 0.0, direct)
-    return np.where(must_brake, braked, direct)
+    return np.where(must_brake, braked, direct) if braking else direct
 
 
 def pan_time(from_deg: ArrayLike, to_deg: ArrayLike, pan_rate: float) -> NDArray[np.float64]:

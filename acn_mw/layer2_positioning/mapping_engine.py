@@ -53,6 +53,8 @@ class MappingEngine:
             return np.zeros(px.size)
         dx, dy = px - x, py - y
         dist = np.hypot(dx, dy)
-        safe = np.where(dist > 0, dist, 1.0)
-        v_along = (vx * dx + vy * dy) / safe
-        return travel_times(dist, np.where(dist > 0, v_along, 0.0), self.v_max, self.accel)
+        if vx == 0.0 and vy == 0.0:  # at rest: no speed toward any point
+            return travel_times(dist, np.zeros(dist.shape), self.v_max, self.accel)
+        away = dist > 0
+        v_along = (vx * dx + vy * dy) / np.where(away, dist, 1.0)
+        return travel_times(dist, np.where(away, v_along, 0.0), self.v_max, self.accel)
