@@ -53,6 +53,8 @@ class _FixedMessage:
     _INTS: ClassVar[tuple[type, ...]]
     _LOWS: ClassVar[tuple[int, ...]]
     _HIGHS: ClassVar[tuple[int, ...]]
+    _NARROW: ClassVar[tuple[tuple[int, int, int], ...]]
+    _SETTERS: ClassVar[tuple[Callable[[object, int], None], ...]]
 
     def __post_init__(self) -> None:
         values = self._VALUES(self)
@@ -68,14 +70,25 @@ class _FixedMessage:
 
     @classmethod
     def decode(cls, data: bytes) -> Self:
+        """The message in ``data``. Unpacking already bounds every field by its struct type, so
+        only the fields with narrower bounds (``_NARROW``) are checked, and the message is built
+        without a second check (issue 17: decoding is on every message's path)."""
         if not isinstance(data, (bytes, bytearray, memoryview)):
             raise DecodeError(f"{cls.__name__}: expected bytes, got {type(data).__name__}")
         if len(data) != cls.STRUCT.size:
             raise DecodeError(f"{cls.__name__}: length {len(data)} bytes, expected {cls.STRUCT.size}")
-        try:
-            return cls(*cls.STRUCT.unpack(data))  # construction checks every field's range
-        except EncodeError as exc:
-            raise DecodeError(str(exc)) from None
+        values = cls.STRUCT.unpack(data)
+        for k, lo, hi in cls._NARROW:
+            if not lo <= values[k] <= hi:
+                _check_ranges(cls, values, DecodeError)
+        message = object.__new__(cls)
+        for setter, value in zip(cls._SETTERS, values):
+            setter(message, value)
+        return message
+
+
+_STRUCT_RANGE = {"I": U32, "i": I32, "H": (0, 2**16 - 1), "h": (-(2**15), 2**15 - 1), "B": (0, 255)}
+"""What unpacking can give for each struct format code of the messages here."""
 
 
 def _fixed(cls: type[_FixedMessage]) -> type[_FixedMessage]:
@@ -85,6 +98,11 @@ def _fixed(cls: type[_FixedMessage]) -> type[_FixedMessage]:
     cls._INTS = (int,) * len(cls.RANGES)
     cls._LOWS = tuple(lo for lo, _ in cls.RANGES.values())
     cls._HIGHS = tuple(hi for _, hi in cls.RANGES.values())
+    codes = cls.STRUCT.format.lstrip("<>!=@")
+    assert len(codes) == len(cls.RANGES), cls.__name__
+    cls._NARROW = tuple((k, lo, hi) for k, ((lo, hi), code) in enumerate(zip(cls.RANGES.values(), codes))
+                        if lo > _STRUCT_RANGE[code][0] or hi < _STRUCT_RANGE[code][1])
+    cls._SETTERS = tuple(getattr(cls, name).__set__ for name in cls.RANGES)  # the slots' own setters
     return cls
 
 
