@@ -50,8 +50,12 @@ from acn_mw.layer2_positioning.quality import planned_zoom, zoomed_distance, zoo
 from acn_mw.layer0_sensing.motion import pan_time
 
 DEG = 180.0 / math.pi
-_NODES, _WEIGHTS = np.polynomial.hermite_e.hermegauss(5)
-_WEIGHTS = _WEIGHTS / _WEIGHTS.sum()  # expectations over N(0, 1)
+# Five-point Gauss–Hermite quadrature for expectations over N(0, 1): the float64 values of
+# numpy.polynomial.hermite_e.hermegauss(5), weights divided by their sum (a test checks them),
+# written out so that a node does not load numpy.polynomial and LAPACK for them (1.8 MB).
+_NODES = np.array([-2.8569700138728056, -1.355626179974266, 0.0, 1.355626179974266, 2.8569700138728056])
+_WEIGHTS = np.array([0.011257411327720677, 0.22207592200561257, 0.5333333333333335, 0.22207592200561257,
+                     0.011257411327720677])
 
 
 def corridor_half_width(c1: float, c2: float, q_min: float) -> float:

@@ -90,3 +90,12 @@ def test_an_idle_camera_waits_on_the_path_past_the_entry_facing_the_target():
     assert entry_pose(center, radius, d_limit, -10.0, 12.5, -1.5, 0.0) is None  # walking away
     assert entry_pose(center, radius, d_limit, -10.0, 30.0, 1.5, 0.0) is None  # passing by
     assert entry_pose(center, radius, d_limit, -10.0, 12.5, 0.0, 0.0) is None  # standing
+
+
+def test_quadrature_is_numpys_hermite_gauss_rule():
+    """The pose manager's written-out five-point rule is, bit for bit, numpy's (weights normalised)."""
+    from acn_mw.layer2_positioning import pose_manager
+
+    nodes, weights = np.polynomial.hermite_e.hermegauss(5)
+    assert pose_manager._NODES.tolist() == nodes.tolist()
+    assert pose_manager._WEIGHTS.tolist() == (weights / weights.sum()).tolist()
