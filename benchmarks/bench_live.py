@@ -110,6 +110,7 @@ from acn_mw.camera import CameraCore
 from acn_mw.config.grid import node_config
 from acn_mw.config.scenario import ScenarioConfig
 CameraCore(node_config(ScenarioConfig(grid=3), 4)).start(0.0); steps.append(("+ a camera core started", rss()))
+from scipy.special import ndtr; steps.append(("+ scipy.special (the robust profile's first plan imports it)", rss()))
 print(json.dumps(steps))
 session.close()
 """
