@@ -36,10 +36,23 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def scenario_of(grid: int, duration: float, warmup: float, seed: int) -> dict:
-    """The headline's density on an n×n grid (the ScenarioConfig fields)."""
-    return {"grid": grid, "area_m": 25.0 * grid, "rate": 1.5 * grid, "duration_s": duration,
-            "warmup_s": min(warmup, duration / 2), "seed": seed}
+def scenario_of(grid: int, duration: float, warmup: float, seed: int, settings: list[str] = ()) -> dict:
+    """The headline's density on an n×n grid (the ScenarioConfig fields), with ``settings``
+    (``KEY=VALUE``, e.g. ``drofacn.profile=thesis``; the value is JSON or a string) applied."""
+    scenario = {"grid": grid, "area_m": 25.0 * grid, "rate": 1.5 * grid, "duration_s": duration,
+                "warmup_s": min(warmup, duration / 2), "seed": seed}
+    for item in settings:
+        key, _, raw = item.partition("=")
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        *parents, leaf = key.split(".")
+        section = scenario
+        for part in parents:
+            section = section.setdefault(part, {})
+        section[leaf] = value
+    return scenario
 
 
 def child(scenario_json: str) -> None:
@@ -131,25 +144,30 @@ def main() -> None:
     parser.add_argument("--json", type=Path, metavar="FILE", help="write every run's figures here")
     parser.add_argument("--profile", action="store_true", help="instead: cProfile each grid in this process")
     parser.add_argument("--top", type=int, default=25, help="functions the profile prints (default 25)")
+    parser.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
+                        help="a scenario key for every run, e.g. --set drofacn.profile=thesis")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    for item in args.settings:
+        if "=" not in item:
+            parser.error(f"--set {item!r}: expected KEY=VALUE")
     if args.child:
         child(args.child)
         return
     if args.profile:
         for grid in args.grids:
             print(f"profile of {grid}x{grid}, {args.duration:g} s simulated")
-            profile(scenario_of(grid, args.duration, args.warmup, args.seed), args.top)
+            profile(scenario_of(grid, args.duration, args.warmup, args.seed, args.settings), args.top)
         return
     codes = {"this": ROOT} | ({"against": args.against.resolve()} if args.against else {})
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; {args.duration:g} s simulated "
-          f"({args.warmup:g} s warm-up), seed {args.seed}")
+          f"({args.warmup:g} s warm-up), seed {args.seed}" + "".join(f", --set {item}" for item in args.settings))
     print("| code | grid | cameras | targets in area | events | wall s | CPU s | CPU µs / event | sim s / wall s | "
           "sim s / CPU s | peak RSS MB | TAR | duplicates | load |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     results: dict[str, list[dict]] = {label: [] for label in codes}
     for grid in args.grids:
-        scenario = scenario_of(grid, args.duration, args.warmup, args.seed)
+        scenario = scenario_of(grid, args.duration, args.warmup, args.seed, args.settings)
         for label, code in codes.items():
             r = measure(code, scenario)
             results[label].append(r)
