@@ -164,3 +164,23 @@ def test_decode_takes_any_bytes_like_and_says_decode_error():
     with pytest.raises(DecodeError, match=r"TIM\.scheduled: 9 outside 0 … 1") as caught:
         TIM.decode(memoryview(bad))
     assert not isinstance(caught.value, EncodeError)
+
+
+@given(st.binary(min_size=40, max_size=40))
+def test_forty_arbitrary_bytes(data):
+    """Decoding checks only the fields narrower than their struct type (issue 17), and that is enough:
+    any 40 bytes decode to the heartbeat that encodes back to them, or fail naming such a field."""
+    try:
+        message = Heartbeat.decode(data)
+    except DecodeError as exc:
+        assert any(name in str(exc) for name in ("timestamp_ms", "orientation_cdeg", "span_cdeg"))
+    else:
+        assert message.encode() == data
+        assert message == Heartbeat(*message.values())
+
+
+def test_a_decoded_message_is_as_frozen_as_a_constructed_one():
+    message = TIM.decode(_bytes(TIM_HEX))
+    with pytest.raises(AttributeError):
+        message.observed = 0
+    assert hash(message) == hash(TIM_VECTOR)
