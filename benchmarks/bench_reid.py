@@ -44,13 +44,14 @@ from acn_mw.sim.people_video import crowd_scene, identities
 
 FPS = 10.0
 T0 = 1000.0
-MODES = {"off": {"reassociate_s": 0.0}, "previous": {"reassociate_s": 3.0, "reassociate_m": 1.5, "reassociate_look": 1.0},
-         "position": {"reassociate_look": 1.0}, "appearance": {}}
+MODES = {"off": {"reassociate_s": 0.0, "merge_m": 0.0},
+         "previous": {"reassociate_s": 3.0, "reassociate_m": 1.5, "reassociate_look": 1.0, "merge_m": 0.0},
+         "position": {"reassociate_look": 1.0, "merge_m": 0.0}, "appearance": {"merge_m": 0.0}, "merge": {}}
 
 
-def detect_crowd(seconds: float, people: int, seed: int, fps: float = FPS) -> tuple[list[list], object]:
+def detect_crowd(seconds: float, people: int, seed: int, fps: float = FPS, carts: int = 0) -> tuple[list[list], object]:
     """The motion detector's detections in each frame of a rendered crowd, and the crowd."""
-    scene = crowd_scene(seconds, people, seed=seed)
+    scene = crowd_scene(seconds, people, seed=seed, carts=carts)
     rng = np.random.default_rng(seed + 100)
     detector = MotionDetector(fps=fps)
     return [detector.detect(scene.render(k / fps, rng)) for k in range(int(seconds * fps))], scene
@@ -69,7 +70,7 @@ def run(found: list[list], cfg: PerceiverConfig, fps: float = FPS) -> tuple[Perc
 def crowd(args: argparse.Namespace) -> None:
     totals: dict[str, Counter] = {mode: Counter() for mode in MODES}
     for seed in args.seeds:
-        found, scene = detect_crowd(args.seconds, args.people, seed, args.fps)
+        found, scene = detect_crowd(args.seconds, args.people, seed, args.fps, args.carts)
         for mode, change in MODES.items():
             cfg = PerceiverConfig.model_validate({"id": 1, "f_p_hz": 1.0, "source": {"uri": "crowd.avi"},
                                                   "homography": {"matrix": scene.camera.homography.tolist()},
@@ -78,13 +79,16 @@ def crowd(args: argparse.Namespace) -> None:
             core, sent = run(found, cfg, args.fps)
             s = identities(sent, scene)
             s["handovers"] = core.reassociated
+            s["merged"] = core.merged
             totals[mode].update(s)
             print(f"seed {seed} {mode:>10}: " + ", ".join(f"{k} {v}" for k, v in s.items())
                   + f" ({time.perf_counter() - start:.1f} s)", flush=True)
-    print(f"crowd: {len(args.seeds)} seeds × {args.people} walkers × {args.seconds:g} s at {args.fps:g} fps, totals:")
+    print(f"crowd: {len(args.seeds)} seeds × {args.people} walkers ({args.carts} pushing a trolley) × "
+          f"{args.seconds:g} s at {args.fps:g} fps, totals:")
     for mode, c in totals.items():
         print(f"  {mode:>10}: " + ", ".join(f"{k} {c[k]}" for k in ("people", "ids", "people_multi_id", "extra_ids",
-                                                                      "ids_mixed", "ids_not_a_person", "handovers")))
+                                                                      "ids_mixed", "ids_not_a_person", "handovers",
+                                                                      "merged")))
 
 
 def vtest() -> None:
@@ -104,7 +108,7 @@ def vtest() -> None:
         cfg = PerceiverConfig.model_validate(data)
         core, sent = run(found, cfg)
         print(f"vtest {mode:>10}: ids requested {len({tim.target_id for _, tim in sent})}, handovers "
-              f"{core.reassociated}, tracks started {core.tracker.started}", flush=True)
+              f"{core.reassociated}, merged {core.merged}, tracks started {core.tracker.started}", flush=True)
 
 
 def main() -> None:
@@ -113,6 +117,7 @@ def main() -> None:
     parser.add_argument("--people", type=int, default=16, help="walkers per crowd")
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="crowds to render")
     parser.add_argument("--fps", type=float, default=FPS, help="frame rate of the rendered crowds (default 10)")
+    parser.add_argument("--carts", type=int, default=0, help="walkers per crowd pushing a trolley (default 0)")
     parser.add_argument("--vtest", action="store_true", help="also run the modes on vtest.avi")
     args = parser.parse_args()
     cv2.setNumThreads(1)

@@ -144,6 +144,12 @@ class TrackerSection(Strict):
                                     description="… and its colours are this close to the lost track's (Hellinger "
                                                 "distance of their colour histograms, 0 same … 1 disjoint; 1: "
                                                 "position and time only)")
+    merge_m: float = Field(1.0, ge=0, le=10,
+                           description="two confirmed tracks whose positions stay this close (m) … (0: never merge)")
+    merge_speed_m_s: float = Field(2.0, gt=0, le=10, description="… whose velocities differ by less than this …")
+    merge_s: float = Field(0.5, gt=0, le=10,
+                           description="… for this long, never seen as two people side by side, are one person: "
+                                       "the younger track is absorbed into the older's target id")
     foot_std_frac: tuple[float, float] = Field(
         (0.15, 0.1), description="foot point standard deviation across, along the box, as shares of its width "
                                  "and height (px), carried onto the ground through the homography")

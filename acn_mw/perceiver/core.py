@@ -55,6 +55,7 @@ Sans-IO: frames' times and detections in, TIMs out; the process around it is
 from __future__ import annotations
 
 import math
+from itertools import combinations
 
 import numpy as np
 
@@ -62,11 +63,37 @@ from acn_mw.config.perceiver import TRACK_ID_BITS, PerceiverConfig
 from acn_mw.layer0_sensing.people import Detection
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, timestamp_ms, to_mm
 from acn_mw.layer2_positioning.homography import GroundHomography
-from acn_mw.layer2_positioning.tracker import MultiTargetTracker, Track, TrackerSettings, hellinger, mahalanobis2
+from acn_mw.layer2_positioning.tracker import (MultiTargetTracker, Track, TrackerSettings, hellinger, mahalanobis2,
+                                               predict_many)
 
 TRACK_MASK = (1 << TRACK_ID_BITS) - 1
 OVERLAP_S = 0.5
 """A lost track seen longer than this after a new one was born is another person's."""
+MERGE_FRAMES = 3
+"""Frames two tracks must be seen together, besides ``[tracker] merge_s``, before they merge."""
+SIDE_BY_SIDE_HEIGHT = 0.6
+"""Two detections of one frame are two people side by side if both are person-shaped
+(:data:`PERSON_ASPECT`), the shorter is this share of the taller's height or more, and they
+overlap by less than :data:`SIDE_BY_SIDE_OVERLAP`."""
+PERSON_ASPECT = 1.5
+"""A standing person's box is at least this many times taller than wide (≈ 2.5–4 walking)."""
+SIDE_BY_SIDE_OVERLAP = 0.5
+"""Share of the smaller box the two boxes share."""
+
+
+def two_people(a: Detection, b: Detection) -> bool:
+    """Whether two detections of one frame are two people, not one person in two pieces: boxes
+    of a person's shape and size each (taller than :data:`PERSON_ASPECT` × wide, the shorter ≥
+    :data:`SIDE_BY_SIDE_HEIGHT` of the taller) that overlap by less than
+    :data:`SIDE_BY_SIDE_OVERLAP` of the smaller. A fragment — a bag, a trolley, a piece of a
+    silhouette split off by background subtraction — is squat, much shorter, or lies inside
+    the person's box."""
+    if min(a.h, b.h) < SIDE_BY_SIDE_HEIGHT * max(a.h, b.h) or a.h < PERSON_ASPECT * a.w or b.h < PERSON_ASPECT * b.w:
+        return False
+    across = min(a.x + a.w, b.x + b.w) - max(a.x, b.x)
+    down = min(a.y + a.h, b.y + b.h) - max(a.y, b.y)
+    shared = max(0.0, across) * max(0.0, down)
+    return shared < SIDE_BY_SIDE_OVERLAP * min(a.w * a.h, b.w * b.h)
 
 
 def first_track_number(now: float) -> int:
@@ -111,6 +138,10 @@ class PerceiverCore:
         self._retired: set[int] = set()  # coasting tracks whose id a new track took over
         self._live: dict[int, Track] = {}
         self._lost: list[tuple[Track, int]] = []  # requested tracks that ended, with their number
+        self.merged = 0
+        self._absorbed: dict[int, int] = {}  # live track id → the live track it was merged into
+        self._together: dict[tuple[int, int], tuple[float, int]] = {}  # (older, younger) → (since, frames)
+        self._pending: set[int] = set()  # younger tracks of those pairs: not requested until merged or apart
 
     def target_id(self, track: Track) -> int:
         return (self.cfg.id << TRACK_ID_BITS) | (self._number.get(track.id, track.id) & TRACK_MASK)
@@ -127,15 +158,77 @@ class PerceiverCore:
         alive = {track.id: track for track in self.tracker.tracks}
         for tid, track in self._live.items():
             if tid not in alive:
-                if self.target_id(track) in self.salient_ids and tid not in self._retired:
+                absorbed = self._absorbed.pop(tid, None) is not None
+                if not absorbed and not self._pass_on(tid, alive) and tid not in self._retired \
+                        and self.target_id(track) in self.salient_ids:
                     self._lost.append((track, self._number.get(tid, tid)))
                 self._number.pop(tid, None)
                 self._decided.discard(tid)
                 self._retired.discard(tid)
         self._live = alive
+        self._merge(t)
         # kept until a track born within reassociate_s of the loss has had time to become salient
         keep_s = self.cfg.tracker.reassociate_s + self.cfg.salience.min_age_s + self.period
         self._lost = [(track, n) for track, n in self._lost if t - track.last_seen <= keep_s]
+
+    def _pass_on(self, ended: int, alive: dict[int, Track]) -> bool:
+        """An ended track's target id passes to the live track merged into it that was seen
+        last (it already carries the id); the others merged into it follow that one. False when
+        none is alive."""
+        heirs = [alive[k] for k, into in self._absorbed.items() if into == ended and k in alive]
+        if not heirs:
+            return False
+        heir = max(heirs, key=lambda track: track.last_seen)
+        del self._absorbed[heir.id]
+        for k, into in self._absorbed.items():
+            if into == ended:
+                self._absorbed[k] = heir.id
+        return True
+
+    def _merge(self, t: float) -> None:
+        """One person, one track (beyond the thesis): two confirmed tracks that stay within
+        ``[tracker] merge_m`` of each other, with velocities within ``merge_speed_m_s``, for
+        ``merge_s`` and :data:`MERGE_FRAMES` frames, and are never detected in one frame as two
+        people side by side (:func:`two_people`), are one person — a silhouette that background
+        subtraction split, or one blob two tracks take turns at. The younger is absorbed: it
+        carries the older's target id and is not requested while the older lives; should the
+        older end first, it speaks for the target under that id. While a pair is undecided the
+        younger is not requested either, so it is never a target of its own first."""
+        s = self.cfg.tracker
+        if s.merge_m <= 0:
+            return
+        tracks = [track for track in self.tracker.tracks
+                  if track.confirmed and track.id not in self._absorbed and track.id not in self._retired]
+        together: dict[tuple[int, int], tuple[float, int]] = {}
+        if len(tracks) >= 2:
+            x, _ = predict_many([track.filter for track in tracks], t)
+            for i, j in combinations(range(len(tracks)), 2):
+                a, b = sorted((tracks[i], tracks[j]), key=lambda track: (track.born, track.id))
+                if a.id in self._absorbed or b.id in self._absorbed:
+                    continue  # merged in this very step
+                if math.dist(x[i, :2], x[j, :2]) > s.merge_m or math.dist(x[i, 2:], x[j, 2:]) > s.merge_speed_m_s:
+                    continue
+                if a.detection is not None and b.detection is not None and two_people(a.payload, b.payload):
+                    continue
+                since, frames = self._together.get((a.id, b.id), (t, 0))
+                if t - since >= s.merge_s and frames + 1 >= MERGE_FRAMES:
+                    self._absorb(b, a)
+                else:
+                    together[(a.id, b.id)] = (since, frames + 1)
+        self._together = together
+        self._pending = {b for _, b in together}
+
+    def _absorb(self, younger: Track, older: Track) -> None:
+        self._absorbed[younger.id] = older.id
+        for k, into in self._absorbed.items():
+            if into == younger.id:
+                self._absorbed[k] = older.id
+        number = self._number.get(older.id, older.id)
+        for k, into in self._absorbed.items():
+            if into == older.id:
+                self._number[k] = number
+                self._decided.add(k)  # it carries the older's id: no lost one to take over
+        self.merged += 1
 
     def _reassociate(self, t: float, track: Track) -> None:
         """A track salient for the first time takes over the id of a requested track lost near
@@ -144,7 +237,7 @@ class PerceiverCore:
             return
         self._decided.add(track.id)
         coasting = [(other, self._number.get(other.id, other.id)) for other in self.tracker.tracks
-                    if other is not track and other.id not in self._retired
+                    if other is not track and other.id not in self._retired and other.id not in self._absorbed
                     and self.target_id(other) in self.salient_ids]
         s = self.cfg.tracker
         here, spread = track.filter.position_at(t)
@@ -201,7 +294,7 @@ class PerceiverCore:
         for track in self.tracker.tracks:
             if not track.confirmed or t - track.born < s.min_age_s or t - track.last_seen > s.max_coast_s:
                 continue
-            if track.id in self._retired:
+            if track.id in self._retired or track.id in self._absorbed or track.id in self._pending:
                 continue
             x, p = track.filter.predict(t)
             if math.hypot(x[2], x[3]) < s.min_speed_m_s:

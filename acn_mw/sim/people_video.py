@@ -27,6 +27,10 @@ import numpy as np
 
 PERSON_HEIGHT_M = 1.75
 PERSON_WIDTH_M = 0.45
+CART_AHEAD_M = 0.7
+CART_SIZE_M = (0.6, 1.0)
+"""Width and height of a pushed trolley."""
+CART_COLOR = (150, 60, 30)
 
 
 @dataclass(frozen=True)
@@ -81,6 +85,9 @@ class Walker:
     t_in: float = 0.0
     t_out: float = math.inf
     color: tuple[int, int, int] = (40, 40, 60)
+    cart: bool = False
+    """Pushes a trolley :data:`CART_AHEAD_M` ahead of him: a second moving blob beside the
+    person, shorter than a person — what splits one person into two tracks."""
 
     def position(self, t: float) -> tuple[float, float]:
         dt = t - self.t_in
@@ -148,6 +155,8 @@ class PeopleScene:
                 people.append((walker, x, y))
         people.sort(key=lambda p: -p[2])  # the farthest first
         for walker, x, y in people:
+            if walker.cart:
+                self._draw_cart(image, walker, x, y)
             self._draw(image, walker, x, y, t)
             for panel in self.panels:  # a panel nearer than this walker covers him
                 if panel.y < y:
@@ -163,6 +172,18 @@ class PeopleScene:
         pix, depth = self.camera.project(corners)
         if (depth > 0).all():
             cv2.fillPoly(image, [np.round(pix).astype(np.int32)], panel.color, cv2.LINE_AA)
+
+    def _draw_cart(self, image: np.ndarray, walker: Walker, x: float, y: float) -> None:
+        speed = math.hypot(*walker.velocity)
+        if speed == 0:
+            return
+        cx = x + CART_AHEAD_M * walker.velocity[0] / speed
+        cy = y + CART_AHEAD_M * walker.velocity[1] / speed
+        w, h = CART_SIZE_M
+        corners = np.array([[cx - w / 2, cy, 0.0], [cx + w / 2, cy, 0.0], [cx + w / 2, cy, h], [cx - w / 2, cy, h]])
+        pix, depth = self.camera.project(corners)
+        if (depth > 0).all():
+            cv2.fillPoly(image, [np.round(pix).astype(np.int32)], CART_COLOR, cv2.LINE_AA)
 
     def _draw(self, image: np.ndarray, walker: Walker, x: float, y: float, t: float) -> None:
         speed = math.hypot(*walker.velocity)
@@ -210,14 +231,16 @@ CLOTHES = [(40, 40, 110), (90, 50, 30), (30, 30, 30), (30, 100, 40), (120, 120, 
 
 
 def crowd_scene(seconds: float = 60.0, people: int = 16, camera: OverviewCamera | None = None,
-                seed: int = 0) -> PeopleScene:
+                seed: int = 0, carts: int = 0) -> PeopleScene:
     """``people`` walkers crossing the view from either side at 0.9–1.6 m/s, 1–9 m in front
     of a 3 m panel at 5.5 m depth, entering over the first 80 % of ``seconds`` (the first
-    second shows the empty ground); each leaves on the far side. Seeded: the same ``seed``
-    gives the same crowd."""
+    second shows the empty ground); each leaves on the far side. The first ``carts`` of every
+    ``people`` push a trolley (:attr:`Walker.cart`) — one at every ``people // carts``-th
+    walker. Seeded: the same ``seed`` gives the same crowd."""
     camera = camera or OverviewCamera()
     rng = np.random.default_rng(seed)
     walkers = []
+    every = max(1, people // carts) if carts else 0
     for k, t_in in enumerate(np.sort(rng.uniform(1.0, 0.8 * seconds, people))):
         side = 1.0 if k % 2 else -1.0
         speed = rng.uniform(0.9, 1.6)
@@ -225,7 +248,8 @@ def crowd_scene(seconds: float = 60.0, people: int = 16, camera: OverviewCamera 
         vy = rng.uniform(-0.15, 0.15) * speed
         span = 18.0
         walkers.append(Walker((-side * span / 2, y0), (side * speed, vy), t_in=float(t_in),
-                              t_out=float(t_in + span / speed), color=CLOTHES[int(rng.integers(len(CLOTHES)))]))
+                              t_out=float(t_in + span / speed), color=CLOTHES[int(rng.integers(len(CLOTHES)))],
+                              cart=bool(carts) and k % every == 0 and k // every < carts))
     return PeopleScene(camera, walkers, seed=seed, panels=[Panel(-1.5, 1.5, 5.5)])
 
 

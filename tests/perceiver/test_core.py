@@ -30,7 +30,8 @@ def detections(walkers, t, rng, noise_px=0.7):
         (foot, head), _ = CAMERA.project(np.array([[x, y, 0.0], [x, y, PERSON_HEIGHT_M]]))
         h = foot[1] - head[1]
         u, v = foot + rng.normal(0, noise_px, 2)
-        out.append(Detection(u - 0.15 * h, v - h, 0.3 * h, h, 0.8, getattr(w, "look", ())))
+        tall = getattr(w, "height_share", 1.0) * h
+        out.append(Detection(u - 0.15 * h, v - tall, 0.3 * h, tall, 0.8, getattr(w, "look", ())))
     return out
 
 
@@ -182,3 +183,41 @@ def test_someone_else_appearing_elsewhere_gets_an_id_of_his_own():
     other = Walker((4.0, 9.0), (-1.0, 0.0), t_in=2.5)     # 4 m away from where the first would be
     core = PerceiverCore(config(), GroundHomography(CAMERA.homography))
     assert len(ids_of(run(core, [lost, other], 7.0))) == 2 and core.reassociated == 0
+
+
+class Fragment(Walker):
+    """A piece of a person the detector boxes on its own: ``height_share`` of a person's height
+    at its foot point (a trolley pushed ahead, a bag, a split-off part of the silhouette)."""
+
+    def __init__(self, start, velocity, t_in=0.0, t_out=float("inf"), height_share=0.4):
+        super().__init__(start, velocity, t_in=t_in, t_out=t_out)
+        self.height_share = height_share
+
+
+def test_a_person_split_into_two_tracks_is_one_target_and_two_people_side_by_side_are_two():
+    """One walker and a fragment 0.5 m ahead of him, moving with him: two confirmed tracks the
+    perceiver merges (the younger absorbed) into one target id; without merging they are two
+    targets — the person captured twice. Two walkers side by side 0.7 m apart, each boxed at a
+    person's size, stay two."""
+    person = Walker((-4.0, 5.0), (1.2, 0.0), t_in=0.3)
+    fragment = Fragment((-3.5, 5.0), (1.2, 0.0), t_in=0.3)
+    core = PerceiverCore(config(), GroundHomography(CAMERA.homography))
+    assert len(ids_of(run(core, [person, fragment], 5.0))) == 1 and core.merged == 1
+    apart = PerceiverCore(config(tracker={"merge_m": 0.0}), GroundHomography(CAMERA.homography))
+    assert len(ids_of(run(apart, [person, fragment], 5.0))) == 2
+    couple = [Walker((-0.35, 9.0), (0.0, -1.0)), Walker((0.35, 9.0), (0.0, -1.0))]
+    core = PerceiverCore(config(), GroundHomography(CAMERA.homography))
+    assert len(ids_of(run(core, couple, 5.0))) == 2 and core.merged == 0
+
+
+def test_when_the_older_of_merged_tracks_ends_the_younger_speaks_for_the_target():
+    """The fragment is seen first (its track is the older) and leaves after 3 s while the
+    walker goes on: his requests carry on under the one target id to the end."""
+    fragment = Fragment((-3.76, 5.0), (1.2, 0.0), t_out=3.0)  # 0.5 m ahead of him
+    person = Walker((-4.0, 5.0), (1.2, 0.0), t_in=0.2)
+    core = PerceiverCore(config(), GroundHomography(CAMERA.homography))
+    sent = run(core, [fragment, person], 7.0)
+    assert len(ids_of(sent)) == 1 and core.merged == 1
+    late = [tims for _, rel, tims in sent if rel > 5.0 and tims]
+    assert late and all(len(tims) == 1 for tims in late)
+    assert abs(late[-1][0].x_mm / 1000 - person.position(6.9)[0]) < 0.5

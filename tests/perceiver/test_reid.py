@@ -50,3 +50,20 @@ def test_a_crowd_s_broken_tracks_keep_their_people_s_target_ids(crowd):
     assert on["people"] >= off["people"] - 1  # at most one walker handed another's id
     blind, _ = requests(scene, found, {"reassociate_look": 1.0})
     assert blind["people"] < on["people"]  # without the colours, more walkers get someone else's id
+
+
+@pytest.mark.slow
+def test_a_person_pushing_a_trolley_is_one_target_not_two():
+    """Half of a crowd's walkers push a trolley 0.7 m ahead of them: a second moving blob the
+    tracker follows on its own. Without merging, those walkers are requested under two ids at
+    once; merging the younger of two tracks moving together into the older leaves at most one."""
+    cv2.setNumThreads(1)
+    scene = crowd_scene(60.0, 16, seed=1, carts=8)
+    rng = np.random.default_rng(101)
+    detector = MotionDetector(fps=FPS)
+    found = [detector.detect(scene.render(k / FPS, rng)) for k in range(int(60 * FPS))]
+    apart, _ = requests(scene, found, {"merge_m": 0.0})
+    assert apart["people_multi_id"] >= 5
+    merged, core = requests(scene, found, {})
+    assert merged["people_multi_id"] <= 1 and core.merged >= 4
+    assert merged["people"] >= apart["people"] - 1
