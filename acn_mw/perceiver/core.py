@@ -43,6 +43,15 @@ wider gates without colours hand 8 walkers a wrong id. On vtest (no ground truth
 requested fall from 36 to 26; live under load, where the perceiver skips most frames, the
 README's runs still show a few people on two close-ups.
 
+**Merging** (beyond the thesis): one person may also be two live tracks at once — a trolley,
+a bag or a split-off piece of the silhouette boxed on its own, or two tracks taking turns at
+one blob. :meth:`PerceiverCore._merge` absorbs the younger of two tracks that move together
+into the older's target id. It lives here rather than in the layer-2 tracker because it needs
+the detections' boxes (is this two people side by side, or one in pieces?), which the tracker
+carries only as opaque payloads. Measured (``benchmarks/bench_reid.py --carts 8``: the three
+crowds with every other walker pushing a trolley): walkers requested under more than one id
+21 → 6 of 48.
+
 Why here and not in the cameras: the perceiver alone saw both tracks, their motion and their
 colours in one view at one scale; a camera only has its own close-ups of targets it was
 given, and a camera-side "seen before" gate would also have to trust another camera's

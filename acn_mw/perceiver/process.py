@@ -166,6 +166,7 @@ class Perceiver:
             out.update(detections=core.detections, detections_off_ground=core.off_ground,
                        tracks_started=tracker.started, tracks_confirmed=tracker.confirmed_total,
                        tracks_salient=len(core.salient_ids), tracks_reassociated=core.reassociated,
+                       tracks_merged=core.merged,
                        tracks_live=len(tracker.tracks),
                        periods=core.periods, published=core.published)
         if isinstance(self.source, LivePlayback):
