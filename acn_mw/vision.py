@@ -4,7 +4,8 @@ When the camera core asks for a capture (``Capture``, Alg. 6 l. 2) of a node who
 real one, :meth:`Vision.observe` — a coroutine of the node's event loop, its CPU work in the
 loop's executor — does the I/O of the observation:
 
-1. it reads the drive's pose and, with ``[vision] aim``, tilts (and zooms, ``aim_fill``) the
+1. it reads the drive's pose and, with ``[vision] aim``, tilts (and zooms: to ``aim_fill`` of
+   the image, or with ``aim_zoom = "planned"`` to the pose manager's planned zoom) the
    head onto the target's predicted position (:func:`~acn_mw.layer2_positioning.confirmation.framing`:
    the planner pans only), waiting the drive's time to the goal;
 2. it takes one image exposed after that: the newest frame on the camera's frame bus key
@@ -239,11 +240,11 @@ class Vision:
                                       pose.tilt_deg)
         lo, hi = (magnification(self.v.zoom_table, z) for z in (pose.limits.zoom_min, pose.limits.zoom_max))
         x, y = prediction.at(self.clock.now() + self.v.settle_s)
-        _, tilt, m = framing((pose.x, pose.y, pose.z), x, y, unit, self.v, lo, hi)
+        _, tilt, m = framing((pose.x, pose.y, pose.z), x, y, unit, self.v, lo, hi, self.cfg.quality.zoom())
         lim = pose.limits
         tilt = min(max(tilt, lim.tilt_min), lim.tilt_max)
         zoom = None
-        if self.v.aim_fill is not None:
+        if self.v.aim_fill is not None or self.v.aim_zoom == "planned":
             zoom = min(max(zoom_steps(self.v.zoom_table, m), lim.zoom_min), lim.zoom_max)
         eta = await actuator.absolute(None, tilt, zoom)
         await asyncio.sleep(self.v.settle_s if eta is None else eta)

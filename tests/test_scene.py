@@ -70,3 +70,6 @@ def test_the_scene_s_heads_plan_with_their_zoom_or_the_fitted_quality():
     assert quality_of_view(0, 0, 8 * 2 * hold, 0, -1, 0, zoomed.c1, zoomed.c2, zoomed.zoom()) == pytest.approx(0.75)
     fitted = node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None, "scene").quality
     assert fitted.zoom() is None and quality_of_view(0, 0, 45.0, 0, -1, 0, fitted.c1, fitted.c2) == pytest.approx(0.75)
+    # --scene-zoom planned: the node's vision zooms to that plan on arrival instead of aim_fill
+    assert node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None, "zoom", "planned").vision.aim_zoom == "planned"
+    assert node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None, "zoom").vision.aim_zoom == "fill"

@@ -117,7 +117,7 @@ def scene_quality(kind: str) -> QualitySection:
 
 
 def node_config(camera_id: int, zenoh: ZenohSection, network: str, actuator: str, captures: str | None,
-                quality: str = "scene") -> NodeConfig:
+                quality: str = "scene", aim_zoom: str = "fill") -> NodeConfig:
     o = overview()
     return NodeConfig(
         id=camera_id, network=network, zenoh=zenoh,
@@ -127,7 +127,7 @@ def node_config(camera_id: int, zenoh: ZenohSection, network: str, actuator: str
         timers=TimersSection(observation_s=1.5),
         network_reach=NetworkSection(transmission_range_m=10.0, cell_size_m=10.0),
         actuator=ActuatorSection(driver="eptz", address=actuator),
-        vision=VisionSection(hfov_deg=o.hfov_deg),
+        vision=VisionSection(hfov_deg=o.hfov_deg, aim_zoom=aim_zoom),
         captures=CapturesSection(dir=captures),
         perceivers=[PerceiverRef(id=PERCEIVER_ID, position=(0.0, 20.0), sensing_radius_m=40.0)],
     )
@@ -307,7 +307,8 @@ def run_scene(args: argparse.Namespace, cameras: int = CAMERAS) -> int:
     if any(len(p) > UNIX_PATH_MAX for p in sockets):
         sockets = [f"127.0.0.1:{free_tcp_port()}" for _ in range(cameras)]
     for k in range(cameras):
-        cfg = node_config(k, zenoh, args.network, sockets[k], str(store), args.scene_quality)
+        cfg = node_config(k, zenoh, args.network, sockets[k], str(store), args.scene_quality,
+                          args.scene_zoom)
         (workdir / f"cam{k}.toml").write_text(to_toml(cfg.model_dump(mode="json"), f"vtest scene: camera {k}"),
                                               encoding="utf-8")
     pcfg = perceiver_config(video, zenoh, args.network, start_at % 86400.0)
@@ -389,6 +390,7 @@ def run_scene(args: argparse.Namespace, cameras: int = CAMERAS) -> int:
     report = scene_report(heard, perceiver_stats, node_stats, str(store), duration, cameras, video,
                           time.monotonic() - started, args.scene_quality)
     report["processes_up_after_s"] = up_after_s
+    report["aim_zoom"] = args.scene_zoom
     text = json.dumps(report, indent=2)
     if args.report:
         Path(args.report).write_text(text + "\n", encoding="utf-8")

@@ -78,6 +78,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scene-quality", choices=("scene", "zoom"), default="scene",
                         help="--scene: the heads plan with the scene's fitted quality or with their zoom (Eq. 4.1's "
                              "reach × zoom range) (default scene)")
+    parser.add_argument("--scene-zoom", choices=("fill", "planned"), default="fill",
+                        help="--scene: on arrival the node's vision zooms so the person fills [vision] aim_fill of "
+                             "the image, or to the zoom the heads planned (with --scene-quality zoom) (default fill)")
 
 
 def _say(text: str) -> None:

@@ -46,6 +46,10 @@ class VisionSection(Strict):
                                         "predicted target (the planner pans only)")
     aim_fill: float | None = Field(0.45, gt=0, le=1, description="zoom so that the person fills this share of the "
                                                                  "image height; None: leave the zoom")
+    aim_zoom: Literal["fill", "planned"] = Field(
+        "fill", description="how the aim zooms: 'fill' to aim_fill of the image height; 'planned' to the pose "
+                            "manager's planned zoom for the target's distance ([quality] zoom_max, zoom_hold; "
+                            "1× for fixed optics)")
     settle_s: float = Field(0.3, ge=0, le=10, description="after aiming, wait this long when the drive gives no "
                                                           "time to the goal")
     person_height_m: float = Field(1.7, gt=0.3, le=3, description="height of the person expected at the target")

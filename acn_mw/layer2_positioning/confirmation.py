@@ -40,6 +40,7 @@ from acn_mw.config.vision import VisionSection
 from acn_mw.layer0_sensing.people import Detection
 from acn_mw.layer0_sensing.pinhole import PinholeCamera
 from acn_mw.layer2_positioning.prediction import extrapolate
+from acn_mw.layer2_positioning.quality import planned_zoom
 
 
 @dataclass(frozen=True, slots=True)
@@ -171,11 +172,13 @@ def judge(camera: PinholeCamera, expected: Expectation, detections: Sequence[Det
 
 
 def framing(position: tuple[float, float, float], x: float, y: float, unit: PinholeCamera, cfg: VisionSection,
-            m_min: float, m_max: float) -> tuple[float, float, float]:
+            m_min: float, m_max: float, plan: tuple[float, float] | None = None) -> tuple[float, float, float]:
     """The aim at a person at ground (x, y) from a head at ``position``: (heading °, tilt °,
     magnification). ``unit`` is the head's camera at magnification 1 (any pose): the tilt
-    centres the person's middle, the magnification makes the person ``cfg.aim_fill`` of the
-    image height, within [m_min, m_max]."""
+    centres the person's middle; the magnification makes the person ``cfg.aim_fill`` of the
+    image height or, with ``cfg.aim_zoom = "planned"``, is the pose manager's planned zoom for
+    that distance (:func:`~acn_mw.layer2_positioning.quality.planned_zoom` of ``plan`` =
+    (hold_m, zoom_max), Eq. 4.1's reach × zoom); within [m_min, m_max]."""
     dx, dy = x - position[0], y - position[1]
     distance = math.hypot(dx, dy)
     heading = math.degrees(math.atan2(dy, dx))
@@ -184,5 +187,10 @@ def framing(position: tuple[float, float, float], x: float, y: float, unit: Pinh
     aimed = unit.turned(heading, tilt)
     foot, head = _person(aimed, x, y, cfg.person_height_m)
     height = foot[1] - head[1]
-    m = cfg.aim_fill * unit.height / height if height > 0 else m_max
+    if cfg.aim_zoom == "planned":
+        m = float(planned_zoom(distance, plan))
+    elif cfg.aim_fill is None:
+        m = m_min
+    else:
+        m = cfg.aim_fill * unit.height / height if height > 0 else m_max
     return heading, tilt, min(max(m, m_min), m_max)

@@ -109,6 +109,19 @@ def test_framing_centres_the_person_and_fills_the_image():
     assert framing((0.0, 0.0, 6.75), 0.0, 200.0, unit, CFG, 1.0, 8.0)[2] == 8.0  # the zoom's limit
 
 
+def test_framing_with_the_planned_zoom_zooms_as_the_pose_manager_planned():
+    """aim_zoom = "planned": the magnification is d / hold_m, clipped to 1 … zoom_max and the
+    drive's range — the zoom the pose manager judged the capture's quality at, not aim_fill's."""
+    unit = PinholeCamera.from_fov(768, 576, 51.0, (0.0, 0.0, 6.75), 90.0, -10.0)
+    planned = VisionSection(aim_zoom="planned")
+    for (x, y), m in [((3.0, 15.0), 15.297 / 5.0), ((0.0, 3.0), 1.0), ((0.0, 200.0), 6.0)]:
+        heading, tilt, got = framing((0.0, 0.0, 6.75), x, y, unit, planned, 1.0, 8.0, plan=(5.0, 6.0))
+        assert got == pytest.approx(m, rel=1e-3)
+        assert (heading, tilt) == framing((0.0, 0.0, 6.75), x, y, unit, CFG, 1.0, 8.0)[:2]
+    assert framing((0.0, 0.0, 6.75), 3.0, 15.0, unit, planned, 1.0, 8.0)[2] == 1.0  # fixed optics: 1×
+    assert framing((0.0, 0.0, 6.75), 3.0, 15.0, unit, CFG, 1.0, 8.0, plan=(5.0, 6.0))[2] != pytest.approx(15.297 / 5)
+
+
 def test_a_real_close_up_of_vtest_is_confirmed_where_the_man_walks_and_not_a_metre_off(vtest):
     """Frame 150 of vtest.avi: the man in the striped shirt near (605, 312) in the overview. An
     e-PTZ view aimed at him by framing(), searched by HOG in the expected region, confirms him;
