@@ -1,6 +1,7 @@
 """One person, one target id? The perceiver's re-identification, counted against ground truth (issue 13).
 
-    python benchmarks/bench_reid.py [--seconds 60] [--people 16] [--seeds 1 2 3] [--fps 10] [--vtest]
+    python benchmarks/bench_reid.py [--seconds 60] [--people 16] [--seeds 1 2 3] [--fps 10] [--carts N]
+                                    [--vtest [--every K …]]
 
 A track that breaks (a person hidden behind a panel or another person for longer than the
 tracker's ``max_coast_s``) comes back as a new track. Unless the perceiver hands the lost
@@ -21,7 +22,11 @@ default gates of time and position, no colours: ``reassociate_look = 1``), ``app
   the network would capture more than once (``extra_ids``: how many ids beyond the first);
 - ``ids_mixed``: ids whose requests are about more than one walker (≥ 20 % of them about
   another one) — a hand-over to the wrong person, who then goes uncaptured;
-- ``handovers``: ids handed over by the perceiver (``PerceiverCore.reassociated``).
+- ``handovers``: ids handed over by the perceiver (``PerceiverCore.reassociated``);
+- ``merged``: tracks merged into another of the same person (``PerceiverCore.merged``; the
+  ``merge`` mode is the default, the others have ``merge_m = 0``).
+
+``--carts N``: N of each crowd's walkers push a trolley (a second blob beside the person).
 
 ``--vtest``: the same modes on OpenCV's vtest.avi (the scene's perceiver config; no ground
 truth: ids requested and hand-overs only — compare with the contact sheet by eye).
@@ -91,7 +96,7 @@ def crowd(args: argparse.Namespace) -> None:
                                                                       "merged")))
 
 
-def vtest() -> None:
+def vtest(every: list[int]) -> None:
     from acn_mw.commands.scene import perceiver_config
     from acn_mw.config.node import ZenohSection
     from acn_mw.layer0_sensing.people import open_detector
@@ -102,12 +107,12 @@ def vtest() -> None:
     detector = open_detector("motion", fps=FPS, **base.detector.model_dump(exclude={"kind"}))
     with VideoReader(str(vtest_path())) as video:
         found = [detector.detect(image) for image in video]
-    for mode, change in MODES.items():
+    for step, mode in ((step, mode) for step in every for mode in MODES):
         data = base.model_dump(mode="json")
-        data["tracker"].update(change)
+        data["tracker"].update(MODES[mode])
         cfg = PerceiverConfig.model_validate(data)
-        core, sent = run(found, cfg)
-        print(f"vtest {mode:>10}: ids requested {len({tim.target_id for _, tim in sent})}, handovers "
+        core, sent = run(found[::step], cfg, FPS / step)
+        print(f"vtest every {step}. frame {mode:>10}: ids requested {len({tim.target_id for _, tim in sent})}, handovers "
               f"{core.reassociated}, merged {core.merged}, tracks started {core.tracker.started}", flush=True)
 
 
@@ -115,15 +120,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="length of each rendered crowd (s)")
     parser.add_argument("--people", type=int, default=16, help="walkers per crowd")
-    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="crowds to render")
+    parser.add_argument("--seeds", type=int, nargs="*", default=[1, 2, 3], help="crowds to render (none: no crowd)")
     parser.add_argument("--fps", type=float, default=FPS, help="frame rate of the rendered crowds (default 10)")
     parser.add_argument("--carts", type=int, default=0, help="walkers per crowd pushing a trolley (default 0)")
     parser.add_argument("--vtest", action="store_true", help="also run the modes on vtest.avi")
+    parser.add_argument("--every", type=int, nargs="+", default=[1], metavar="K",
+                        help="--vtest: track every K-th frame only, as a perceiver under load (default 1)")
     args = parser.parse_args()
     cv2.setNumThreads(1)
-    crowd(args)
+    if args.seeds:
+        crowd(args)
     if args.vtest:
-        vtest()
+        vtest(args.every)
 
 
 if __name__ == "__main__":
