@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import os
 import pickle
 import sys
 import time
@@ -66,7 +67,7 @@ def replay(path: Path, repeat: int) -> int:
             poses.best_poses(*args)
         best = min(best, time.process_time() - cpu0)
     print(f"{len(prepared):,} calls, {np.mean([len(c[4]) for c in prepared]):.2f} targets a call; "
-          f"{different} with other poses than recorded; load average {__import__('os').getloadavg()[0]:.1f}")
+          f"{different} with other poses than recorded; load average {os.getloadavg()[0]:.1f}")
     print(f"best_poses: {1e6 * best / len(prepared):.0f} µs CPU a call (best of {repeat})")
     kinds: dict[str, list[float]] = collections.defaultdict(list)
     for poses, *args, _ in prepared:
