@@ -147,9 +147,11 @@ class MappingSection(Strict):
 
 PROFILES: dict[str, dict[str, object]] = {
     "thesis": dict(prediction="two_requests", replan=False, value="quality", enra_separation=0.0,
-                   idle_pose="stay", pickup_released=False, last_chance_s=0.0, enra_min_gain=0.0),
+                   idle_pose="stay", pickup_released=False, last_chance_s=0.0, enra_min_gain=0.0,
+                   repeat_observed=0, repeat_claim=False),
     "robust": dict(prediction="kalman", replan=True, value="throughput", enra_separation=1.0,
-                   idle_pose="stay", pickup_released=False, last_chance_s=3.0, enra_min_gain=0.05),
+                   idle_pose="stay", pickup_released=False, last_chance_s=3.0, enra_min_gain=0.05,
+                   repeat_observed=2, repeat_claim=True),
 }
 """What each ``drofacn.profile`` sets where a key is not given: ``thesis`` is Alg. 2–6 as the thesis
 writes them (the figures of docs/results.md's "thesis" columns), ``robust`` the options built for
@@ -174,6 +176,8 @@ class DrofacnSettings:
     pickup_released: bool
     last_chance_s: float
     enra_min_gain: float
+    repeat_observed: int
+    repeat_claim: bool
 
 
 class DrofacnSection(Strict):
@@ -232,6 +236,13 @@ class DrofacnSection(Strict):
         None, ge=0, le=10,
         description="ENRA moves the center only if the new actuation range holds this share more of the events "
                     "counted so far that lie in no neighbour's range than the current one (0: Alg. 7 as written)")
+    repeat_observed: int | None = Field(
+        None, ge=0, le=10,
+        description="an observed TIM (a capture, Alg. 6 l. 7, or a forward, Alg. 3 l. 5) is sent again on this many "
+                    "following scheduling runs, against camera-to-camera loss (0: once, as the thesis)")
+    repeat_claim: bool | None = Field(
+        None, description="a camera says its claim (the TIM scheduled = 1 of Alg. 3 l. 24) again on every scheduling "
+                          "run while it holds the target, against camera-to-camera loss (false: once, as the thesis)")
 
     def settings(self) -> DrofacnSettings:
         """The options in force: the keys given, the profile's for the others."""

@@ -18,7 +18,11 @@ face detector would), and a failed capture releases the target instead of markin
 neighbour's actuation range — their last chance (issue 12 item 3, measured in docs/results.md);
 ``drofacn.idle_pose`` has an idle camera wait at its center or on the path of the next target
 to enter its actuation range, and ``drofacn.pickup_released`` has an idle camera take up a
-target a neighbour released at once (both measured without gain; off in both profiles).
+target a neighbour released at once (both measured without gain; off in both profiles);
+``drofacn.repeat_observed`` sends an observed TIM again on the next scheduling runs and
+``drofacn.repeat_claim`` says a held target's claim again on every run — against
+camera-to-camera loss, which otherwise makes a second camera capture a target whose one
+"observed" or "scheduled" TIM it missed (issue 12; measured in docs/results.md).
 """
 
 from __future__ import annotations
@@ -97,6 +101,8 @@ class DRofACN:
         self._forwards: list[tuple[float, int, int, int, TIM]] = []  # (when, seq, target, camera, TIM)
         self._forwarding: set[tuple[int, int]] = set()  # (target, gone camera) with a forward due
         self._forward_seq = itertools.count()
+        self._repeats: list[list] = []  # [observed TIM, runs left, sent at] (repeat_observed)
+        self._claim_run = -1  # the scheduling run that made the current claim (repeat_claim)
         self.waiting = False
         """Takeover: the current target was claimed ahead of time; the camera waits at a waiting pose."""
 
@@ -270,8 +276,9 @@ class DRofACN:
         # Alg. 3 l. 4–6: observed targets inside A_r now and outside at the next run are
         # forwarded to the neighbours and deleted.
         for rec in self.cache.leaving(now, now + self.scheduler_s):
-            self._send(rec.as_tim(rec.camera_id, True, True))
+            self._send_observed(now, rec.as_tim(rec.camera_id, True, True))
             self.cache.delete(now, rec.target_id)
+        self._send_repeats(now)
         while self._forwards and self._forwards[0][0] <= now:
             _, _, tid, camera_id, tim = heapq.heappop(self._forwards)  # for a gone camera (camera_gone)
             self._forwarding.discard((tid, camera_id))
@@ -285,6 +292,7 @@ class DRofACN:
             self._replan_current(now)
         if not self._schedule_best(now) and self.state is State.IDLE and self.settings.idle_pose != "stay":
             self._wait(now)
+        self._repeat_claim()
 
     def _schedule_best(self, now: float) -> bool:
         """Alg. 3 l. 7–25: schedule the best target, if one is better than the current; returns
@@ -390,6 +398,7 @@ class DRofACN:
         self.current, self.q_cur, self.goal = rec.target_id, choice.quality, choice
         rec.scheduled, rec.camera_id = True, self.camera_id
         self._send(rec.as_tim(self.camera_id, False, True))
+        self._claim_run = self.scheduler_runs
         self._move(choice)
 
     def _replan_current(self, now: float) -> None:
@@ -458,7 +467,7 @@ class DRofACN:
         if rec is not None:
             if ok:  # Alg. 6 l. 6–9
                 rec.observed = True
-                self._send(rec.as_tim(self.camera_id, True, True))
+                self._send_observed(now, rec.as_tim(self.camera_id, True, True))
                 self.cache.delete(now, tid)
             else:
                 rec.scheduled, rec.camera_id = False, NO_CAMERA
@@ -499,3 +508,31 @@ class DRofACN:
     def _send(self, tim: TIM) -> None:
         if self.coordinated:
             self._actions.append(Send(tim))
+
+    # --- beyond the thesis: saying it again against camera-to-camera loss (issue 12) ---------
+
+    def _send_observed(self, now: float, tim: TIM) -> None:
+        """Send an observed TIM now and again on the next ``repeat_observed`` scheduling runs:
+        with independent loss p a neighbour misses all 1 + n copies with probability p^(1+n)."""
+        self._send(tim)
+        if self.settings.repeat_observed > 0:
+            self._repeats.append([tim, self.settings.repeat_observed, now])
+
+    def _send_repeats(self, now: float) -> None:
+        """The repeats due: one per entry on each scheduling run after the one it was sent in."""
+        for entry in self._repeats:
+            if now > entry[2]:
+                self._send(entry[0])
+                entry[1] -= 1
+        self._repeats = [entry for entry in self._repeats if entry[1] > 0]
+
+    def _repeat_claim(self) -> None:
+        """``repeat_claim``: say the claim on the target held again (not on the run that made
+        it), so a neighbour that missed it does not schedule the target too, and one that
+        scheduled it meanwhile settles the tie by Alg. 2 l. 17."""
+        if (not self.settings.repeat_claim or self.current is None or self.state is not State.MOVING
+                or self._claim_run == self.scheduler_runs):
+            return
+        rec = self.cache.get(self.current)
+        if rec is not None and rec.scheduled and rec.camera_id == self.camera_id:
+            self._send(rec.as_tim(self.camera_id, False, True))

@@ -335,3 +335,27 @@ def test_a_target_on_its_last_chance_comes_first(credit, chosen):
         feed(core, 2, t, x0=21.0, vx=-1.5)
     core.handle_timer(1.0)
     assert core.state is State.MOVING and core.current == chosen
+
+
+def test_against_loss_the_claim_is_said_on_every_run_and_the_observation_three_times():
+    """repeat_claim / repeat_observed (issue 12): a neighbour that lost one TIM hears the next."""
+    core = DRofACN(config(0, drofacn={**THESIS, "repeat_claim": True, "repeat_observed": 2}))
+    core.start(0.0)
+    feed(core, 1, 0.0)
+    feed(core, 1, 1.0)
+    core.handle_timer(1.0)
+    actions = core.drain_actions()
+    flags = lambda tims: [(m.target_id, m.camera_id, m.scheduled, m.observed) for m in tims]  # noqa: E731
+    assert flags(sent(actions)) == [(1, 0, 1, 0)]  # the claim, once on the run that makes it
+    (move,) = [a for a in actions if isinstance(a, MoveTo)]
+    runs = [1.5 + 0.5 * k for k in range(int((core.goal.capture_time - 1.5) / 0.5) + 1)]
+    assert runs, "the drive takes at least one scheduling period"
+    for t in runs:
+        assert flags(sent(advance(core, t))) == [(1, 0, 1, 0)]  # said again on every run while moving
+    core.handle_arrived(runs[-1], move.move_id)
+    core.drain_actions()
+    core.handle_capture_result(runs[-1], 1, True)
+    actions = advance(core, runs[-1] + 1.0)  # the end of image processing (Alg. 6)
+    assert flags(sent(actions)) == [(1, 0, 1, 1)]
+    later = [flags(sent(advance(core, runs[-1] + 1.0 + 0.5 * k))) for k in (1, 2, 3)]
+    assert later == [[(1, 0, 1, 1)], [(1, 0, 1, 1)], []]  # twice more, then no more
