@@ -44,6 +44,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="directory for the CSV, PNG and markdown")
     parser.add_argument("--quick", action="store_true", help="fewer points and shorter runs (a smoke test)")
     parser.add_argument("--seed", type=int, default=1, help="base seed (default: 1)")
+    parser.add_argument("--from-csv", action="store_true",
+                        help="run nothing: redraw the plots and the markdown page from the CSV in --out")
     parser.add_argument("--executor", choices=("process", "dask"), default="process",
                         help="where the runs go: a local process pool, one worker per core (default), or a Dask "
                              "cluster (the extra acn_mw[cluster])")
@@ -54,6 +56,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     experiment = experiments()[args.name]
     out = Path(args.out)
+    if args.from_csv:
+        if experiment.replot is None:
+            print(f"acn sweep: {args.name} cannot be redrawn from its CSV (--from-csv)", file=sys.stderr)
+            return 2
+        if not (out / f"{args.name}.csv").is_file():
+            print(f"acn sweep: no {out / (args.name + '.csv')} to redraw from", file=sys.stderr)
+            return 1
+        for path in experiment.replot(out):
+            print(path)
+        return 0
     if args.executor == "process":
         if args.scheduler is not None:
             print("acn sweep: --scheduler goes with --executor dask", file=sys.stderr)

@@ -13,10 +13,13 @@ def test_quick_sweep_writes_csv_png_and_markdown(tmp_path, name):
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     rows = list(csv.DictReader((tmp_path / f"{name}.csv").open()))
-    assert len(rows) == 4 and {r["loss_c2c"] for r in rows} == {"0.0", "1.0"}
-    by = {(r["grid"], r["loss_c2c"]): r for r in rows}
+    assert len(rows) == 8 and {r["loss_c2c"] for r in rows} == {"0.0", "1.0"}
+    assert {r["profile"] for r in rows} == {"robust", "thesis"}  # the thesis's profile beside the default
+    by = {(r["grid"], r["loss_c2c"], r["profile"]): r for r in rows}
     # Total loss costs captures twice: the sweep measures the effect it is about.
-    assert float(by[("4", "1.0")]["captures_per_target"]) > float(by[("4", "0.0")]["captures_per_target"]) == 1.0
+    for profile in ("robust", "thesis"):
+        assert (float(by[("4", "1.0", profile)]["captures_per_target"])
+                > float(by[("4", "0.0", profile)]["captures_per_target"]) == 1.0)
     assert (tmp_path / f"{name}-tar.png").stat().st_size > 1000
     text = (tmp_path / f"{name}.md").read_text()
     assert "Fig. 6.9" in text and "| grid |" in text
@@ -25,5 +28,42 @@ def test_quick_sweep_writes_csv_png_and_markdown(tmp_path, name):
 def test_sweep_lists_its_experiments():
     result = subprocess.run([sys.executable, "-m", "acn_mw", "sweep", "--help"], capture_output=True, text=True)
     for name in ("scalability", "packet-loss", "perceiver-loss", "localization", "target-speed", "enra",
-                 "beacon-area"):
+                 "unobserved", "beacon-area"):
         assert name in result.stdout
+
+
+def test_unobserved_counts_every_counted_target_once():
+    """Figs. 6.7 / 6.8: each counted target has its distance to the exit, captured or not, and
+    reachable or not; a target no camera could reach is never captured."""
+    import numpy as np
+
+    from acn_mw.config.scenario import ScenarioConfig
+    from acn_mw.sim.experiments.drofacn import _unobserved_run
+
+    scenario = ScenarioConfig(grid=2, area_m=50.0, rate=0.6, duration_s=90.0, warmup_s=20.0, seed=3)
+    r = _unobserved_run(scenario.model_dump_json())
+    d, observed, reachable = (np.asarray(r[k]) for k in ("distance_m", "observed", "reachable"))
+    assert d.size == observed.size == reachable.size > 10
+    assert observed.mean() == pytest.approx(r["tar"])
+    assert not (observed & ~reachable).any()
+    # A straight path from a uniformly drawn salient point: distances spread over the area's width.
+    assert 0 <= d.min() < 10 and 30 < d.max() <= 50 * 1.001
+
+
+def test_from_csv_redraws_an_older_sweep_as_the_thesis_profile(tmp_path):
+    """``acn sweep NAME --from-csv``: the plots and the page from the CSV alone, nothing run; rows
+    of the sweeps made before the profile column are the thesis's profile."""
+    (tmp_path / "scalability.csv").write_text(
+        "grid,cameras,rate,targets,observed,tar,detection_time_mean_s,captures_per_target,load,"
+        "imaging_quality_mean,duplicate_captures,wall_seconds\n"
+        "2,4,0.5,273,133,0.487,40.0,1.0,0.970,0.974,0,2.8\n4,16,0.5,273,241,0.883,13.5,1.0,0.259,0.954,0,4.4\n")
+    result = subprocess.run([sys.executable, "-m", "acn_mw", "sweep", "scalability", "--out", str(tmp_path),
+                             "--from-csv"], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    for metric in ("tar", "detection_time_mean_s", "load", "imaging_quality_mean"):  # Figs. 6.3-6.6
+        assert (tmp_path / f"scalability-{metric}.png").stat().st_size > 1000
+    text = (tmp_path / "scalability.md").read_text()
+    assert "| 4 | 16 | 0.500 | 273 | 241 | 0.883 |" in text and "| thesis |" in text
+    missing = subprocess.run([sys.executable, "-m", "acn_mw", "sweep", "enra", "--out", str(tmp_path), "--from-csv"],
+                             capture_output=True, text=True, timeout=120)
+    assert missing.returncode == 1 and "no " in missing.stderr and "Traceback" not in missing.stderr

@@ -25,10 +25,12 @@ from acn_mw.progress import Progress
 
 @dataclass(frozen=True)
 class Experiment:
-    """One ``acn sweep NAME``: ``run(out_dir, quick, seed)`` returns the files it wrote."""
+    """One ``acn sweep NAME``: ``run(out_dir, quick, seed)`` returns the files it wrote;
+    ``replot(out_dir)``, if given, redraws the plots and the page from the CSV a run wrote there."""
 
     help: str
     run: Callable[[Path, bool, int], list[Path]]
+    replot: Callable[[Path], list[Path]] | None = None
 
 
 _dask_client = None  # the Dask client while a sweep runs inside on_dask_cluster
@@ -92,9 +94,27 @@ def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
     return path
 
 
+def read_csv(path: Path) -> list[dict[str, Any]]:
+    """The rows :func:`write_csv` wrote, numbers as int or float again."""
+
+    def value(text: str) -> Any:
+        for kind in (int, float):
+            try:
+                return kind(text)
+            except ValueError:
+                pass
+        return {"True": True, "False": False}.get(text, text)
+
+    with path.open(newline="", encoding="utf-8") as f:
+        return [{k: value(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
 def line_plot(path: Path, series: dict[str, tuple[Sequence[float], Sequence[float]]], xlabel: str,
-              ylabel: str, title: str, logx: bool = False, hlines: dict[str, float] | None = None) -> Path:
-    """One line per series {label: (xs, ys)}; ``hlines`` draws labelled reference levels."""
+              ylabel: str, title: str, logx: bool = False, hlines: dict[str, float] | None = None,
+              reference: dict[str, tuple[Sequence[float], Sequence[float]]] | None = None,
+              vlines: dict[str, float] | None = None) -> Path:
+    """One line per series {label: (xs, ys)}; ``hlines`` / ``vlines`` draw labelled reference
+    levels, ``reference`` labelled points without lines (the thesis's own figures)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -103,16 +123,21 @@ def line_plot(path: Path, series: dict[str, tuple[Sequence[float], Sequence[floa
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=110)
     for label, (xs, ys) in series.items():
         ax.plot(xs, ys, marker="o", markersize=3, label=label)
+    for label, (xs, ys) in (reference or {}).items():
+        ax.plot(xs, ys, linestyle="none", marker="*", markersize=11, markeredgecolor="black", label=label)
     for label, level in (hlines or {}).items():
         ax.axhline(level, linestyle="--", linewidth=1, color="grey")
         ax.annotate(label, (ax.get_xlim()[0], level), fontsize=8, color="grey", va="bottom")
+    for label, level in (vlines or {}).items():
+        ax.axvline(level, linestyle="--", linewidth=1, color="grey")
+        ax.annotate(label, (level, ax.get_ylim()[1]), fontsize=8, color="grey", va="top", rotation=90)
     if logx:
         ax.set_xscale("log")
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.grid(True, alpha=0.3)
-    if series:
+    if series or reference:
         ax.legend(fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)

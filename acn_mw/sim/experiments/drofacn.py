@@ -4,6 +4,10 @@ Every point is one discrete-event run (``acn sim``) of the scenario the thesis d
 runs go to a pool of worker processes (one per core). ``--quick`` shrinks the grid of points,
 the area (100 m, rates scaled with it) and the simulated span so a sweep finishes in well
 under a minute — a smoke test, not a result.
+
+Every point runs with both DRofACN profiles, the default (``robust``, issue 12) and the
+thesis's Alg. 2–6 (``thesis``), drawn on the same axes; where the thesis gives numbers (its
+text, Table 6.2) they are drawn too, as stars.
 """
 
 from __future__ import annotations
@@ -16,9 +20,12 @@ import numpy as np
 
 from acn_mw.config.scenario import ScenarioConfig
 from acn_mw.progress import Progress
-from acn_mw.sim.experiments.common import Experiment, line_plot, markdown_table, run_pool, write_csv, write_markdown
+from acn_mw.sim.experiments.common import (Experiment, line_plot, markdown_table, read_csv, run_pool, write_csv,
+                                           write_markdown)
 
 METRICS = ("tar", "detection_time_mean_s", "captures_per_target", "load", "imaging_quality_mean")
+PROFILES = ("robust", "thesis")
+"""The DRofACN profiles every sweep compares: the default and the thesis's (``drofacn.profile``)."""
 
 
 def _run(scenario_json: str) -> dict:
@@ -42,6 +49,17 @@ def _rate(rate: float, quick: bool) -> float:
     return rate * QUICK_AREA / 250.0 if quick else rate
 
 
+def _with_profiles(points: list[tuple[dict, ScenarioConfig]]) -> list[tuple[dict, ScenarioConfig]]:
+    """Each point once per profile of :data:`PROFILES`, labelled ``profile``."""
+    out = []
+    for profile in PROFILES:
+        for labels, scenario in points:
+            data = scenario.model_dump()
+            data["drofacn"] = {**data["drofacn"], "profile": profile}
+            out.append(({**labels, "profile": profile}, ScenarioConfig.model_validate(data)))
+    return out
+
+
 def _sweep(name: str, points: list[tuple[dict, ScenarioConfig]]) -> list[dict]:
     """Run every scenario; rows are the point's labels followed by its metrics."""
     progress = Progress(len(points), name, " runs")
@@ -60,19 +78,35 @@ def _series(rows: list[dict], group: tuple[str, ...], x: str, y: str) -> dict[st
     return out
 
 
-def _experiment(name: str, title: str, thesis: str, points: Callable[[bool, int], list[tuple[dict, ScenarioConfig]]],
-                group: tuple[str, ...], x: str, xlabel: str, plots: tuple[tuple[str, str], ...]) -> Experiment:
-    def run(out: Path, quick: bool, seed: int) -> list[Path]:
-        rows = _sweep(name, points(quick, seed))
-        files = [write_csv(out / f"{name}.csv", rows)]
-        figures = [line_plot(out / f"{name}-{metric}.png", _series(rows, group, x, metric), xlabel, label,
-                             f"{title}: {label}") for metric, label in plots]
-        body = ("Runs of `acn sim`" + (" (quick mode: short runs, few points)" if quick else "") +
-                ".\n\n" + markdown_table(rows))
-        files.append(write_markdown(out / f"{name}.md", title, thesis, body, figures))
-        return files + figures
+Reference = dict[str, dict[str, tuple[list[float], list[float]]]]
+"""metric → {label: (xs, ys)}: what the thesis reports, drawn as points on the same axes."""
 
-    return Experiment(title, run)
+
+def _experiment(name: str, title: str, thesis: str, points: Callable[[bool, int], list[tuple[dict, ScenarioConfig]]],
+                group: tuple[str, ...], x: str, xlabel: str, plots: tuple[tuple[str, str], ...],
+                reference: Reference | None = None) -> Experiment:
+    def write(out: Path, rows: list[dict], note: str) -> list[Path]:
+        figures = [line_plot(out / f"{name}-{metric}.png", _series(rows, (*group, "profile"), x, metric), xlabel,
+                             label, f"{title}: {label}", reference=(reference or {}).get(metric))
+                   for metric, label in plots]
+        body = "Runs of `acn sim`" + note + ".\n\n" + markdown_table(rows)
+        return [write_markdown(out / f"{name}.md", title, thesis, body, figures), *figures]
+
+    def run(out: Path, quick: bool, seed: int) -> list[Path]:
+        rows = _sweep(name, _with_profiles(points(quick, seed)))
+        return [write_csv(out / f"{name}.csv", rows),
+                *write(out, rows, " (quick mode: short runs, few points)" if quick else "")]
+
+    def replot(out: Path) -> list[Path]:
+        rows = read_csv(out / f"{name}.csv")
+        note = ""
+        if rows and "profile" not in rows[0]:
+            rows = [{**row, "profile": "thesis"} for row in rows]
+            note = (" (redrawn by `acn sweep --from-csv` from runs made before the sweeps had a profile column: the "
+                    "thesis's profile)")
+        return write(out, rows, note)
+
+    return Experiment(title, run, replot)
 
 
 def _scalability(quick: bool, seed: int):
@@ -119,17 +153,28 @@ def _enra(quick: bool, seed: int):
             for on in (False, True) for n in grids for w in spreads]
 
 
+TABLE_6_2 = {0.5: (0.979781, 6.1686), 1.5: (0.953780, 6.1937), 5.0: (0.846782, 6.6133), 7.0: (0.796277, 7.4134),
+             15.0: (0.616986, 6.3644), 20.0: (0.477547, 6.0576), 25.0: (0.311684, 5.7385), 30.0: (0.141184, 5.3744),
+             35.0: (0.054181, 4.9492)}
+"""Table 6.2 (§6.2.5): target speed (m/s) → (TAR, mean detection time s), 100 cameras, 1 ToI/s, sensing 5·a_r."""
+
 EXPERIMENTS = {
     "scalability": _experiment(
         "scalability", "TAR and detection time over system size and ToI rate",
         "Fig. 6.3 / 6.4 (§6.2.2): TAR up to 0.8 needs cameras in proportion to the rate, TAR > 0.9 far more; "
         "10×10 at 15 ToIs/s reaches TAR ≥ 0.90 with a mean detection time below 10 s.",
-        _scalability, ("rate",), "cameras", "cameras", (("tar", "TAR"), ("detection_time_mean_s", "detection time (s)"))),
+        _scalability, ("rate",), "cameras", "cameras",
+        (("tar", "TAR"), ("detection_time_mean_s", "detection time (s)"), ("load", "load (Fig. 6.5)"),
+         ("imaging_quality_mean", "imaging quality (Fig. 6.6)")),
+        {"tar": {"thesis: TAR 0.9 with 50 cameras at 10 ToIs/s, 100 at 15": ([50, 100], [0.90, 0.90])},
+         "detection_time_mean_s": {"thesis: 10 s with 50 cameras at 5 ToIs/s, 80 at 10, 100 at 15":
+                                   ([50, 80, 100], [10.0, 10.0, 10.0])}}),
     "packet-loss": _experiment(
         "packet-loss", "Camera-to-camera packet loss",
         "Fig. 6.9 (§6.2.3): 100 % loss lowers TAR by about 10 % up to 9 cameras and 20 % at 36; 2.11 captures per "
         "ToI at 100 % loss.",
-        _c2c_loss, ("grid",), "loss_c2c", "camera-to-camera loss", (("tar", "TAR"), ("captures_per_target", "captures per ToI"))),
+        _c2c_loss, ("grid",), "loss_c2c", "camera-to-camera loss", (("tar", "TAR"), ("captures_per_target", "captures per ToI")),
+        {"captures_per_target": {"thesis: 2.11 captures per ToI at 100 % loss": ([1.0], [2.11])}}),
     "perceiver-loss": _experiment(
         "perceiver-loss", "Perceiver-to-camera packet loss",
         "Fig. 6.10 (§6.2.3): 90 % loss leaves 70 % of the loss-free TAR; 100 % leaves none.",
@@ -147,7 +192,11 @@ EXPERIMENTS = {
         "target-speed-5ar", "Target speed, sensing range 5·a_r",
         "Fig. 6.14 / 6.15, Table 6.2 (§6.2.5): 100 cameras at 1 ToI/s: TAR 95.4 % at 1.5 m/s, 61.7 % at 15 m/s, "
         "5.4 % at 35 m/s; detection 6.2 ± 1.3 s at 1.5 m/s.",
-        lambda q, s: _target_speed(q, s, 5.0), ("grid",), "target_speed_m_s", "target speed (m/s)", (("tar", "TAR"), ("detection_time_mean_s", "detection time (s)"))),
+        lambda q, s: _target_speed(q, s, 5.0), ("grid",), "target_speed_m_s", "target speed (m/s)",
+        (("tar", "TAR"), ("detection_time_mean_s", "detection time (s)")),
+        {"tar": {"thesis, Table 6.2 (100 cameras)": (list(TABLE_6_2), [v[0] for v in TABLE_6_2.values()])},
+         "detection_time_mean_s": {"thesis, Table 6.2 (100 cameras)": (list(TABLE_6_2),
+                                                                       [v[1] for v in TABLE_6_2.values()])}}),
     "enra": _experiment(
         "enra", "ENRA over the spread of the trajectories",
         "Fig. 6.16 / 6.17 (§6.2.6): at 6 ToIs/s ENRA raises TAR markedly for spreads of 2.5 … 12 m, little above "
@@ -258,3 +307,91 @@ def _theorem2(out: Path, quick: bool, seed: int) -> list[Path]:
 EXPERIMENTS["theorem2"] = Experiment(
     "Theorem 2 over a few hundred random loss-free scenarios: duplicate captures (goal 0), the worst one's command",
     _theorem2)
+
+
+# --- Figs. 6.7 / 6.8: the targets missed, by how far they were from the exit when they became salient ---
+
+UNOBSERVED_GRID = 4
+"""16 cameras, as the thesis's Figs. 6.7 / 6.8."""
+UNOBSERVED_RATES = {"low": 0.5, "overload": 5.0}
+"""ToIs/s on the 250 m area: 16 cameras are lightly loaded at 0.5 (thesis profile load 0.26) and
+saturated at 5 (load 0.97; docs/experiments/drofacn/scalability.csv)."""
+UNOBSERVED_BIN_M = 10.0
+
+
+def _unobserved_run(scenario_json: str) -> dict:
+    """One run, and per counted target: its path length from where it became salient to its
+    exit, whether it was captured, and whether any camera could have captured it at all (the
+    reachability bound of :mod:`acn_mw.sim.oracle`)."""
+    from acn_mw.sim.oracle import reachability_bound
+    from acn_mw.sim.simulation import Simulation
+
+    scenario = ScenarioConfig.model_validate_json(scenario_json)
+    sim = Simulation(scenario)
+    report = sim.run()
+    tg = sim.targets
+    counted = np.flatnonzero((tg.salient >= scenario.warmup_s) & (tg.exit <= scenario.duration_s))
+    reach = reachability_bound(scenario)
+    if not np.array_equal(reach["counted_ids"], counted):
+        raise RuntimeError("the reachability bound counted other targets than the run")
+    return {"tar": report["tar"], "load": report["load"], "duplicate_captures": report["duplicate_captures"],
+            "distance_m": (tg.speed[counted] * (tg.exit[counted] - tg.salient[counted])).tolist(),
+            "observed": [bool(sim.metrics.successes.get(int(i))) for i in counted.tolist()],
+            "reachable": reach["reachable_mask"].tolist()}
+
+
+def _unobserved(out: Path, quick: bool, seed: int) -> list[Path]:
+    labelled = [({"load_case": case, "rate": _rate(rate, quick)},
+                 ScenarioConfig(grid=UNOBSERVED_GRID, rate=_rate(rate, quick), seed=seed, **_span(quick)))
+                for case, rate in UNOBSERVED_RATES.items()]
+    points = _with_profiles(labelled)
+    progress = Progress(len(points), "unobserved", " runs")
+    results = run_pool(_unobserved_run, [s.model_dump_json() for _, s in points], progress)
+    progress.close()
+    a_r = points[0][1].actuation_radius_m
+    top = max(max(r["distance_m"], default=0.0) for r in results)
+    edges = np.arange(0.0, top + UNOBSERVED_BIN_M, UNOBSERVED_BIN_M)
+    rows, summary, figures = [], [], []
+    for case in UNOBSERVED_RATES:
+        series: dict[str, tuple[list, list]] = {}
+        for (labels, _), r in zip(points, results):
+            if labels["load_case"] != case:
+                continue
+            d = np.asarray(r["distance_m"])
+            missed, unreachable = ~np.asarray(r["observed"], dtype=bool), ~np.asarray(r["reachable"], dtype=bool)
+            counts = [np.histogram(d[mask], bins=edges)[0] for mask in (np.ones_like(missed), missed, unreachable)]
+            centres = ((edges[:-1] + edges[1:]) / 2).tolist()
+            series[f"unobserved, profile {labels['profile']}"] = (centres, counts[1].tolist())
+            series["no camera could capture (any policy misses)"] = (centres, counts[2].tolist())
+            for k, centre in enumerate(centres):
+                rows.append({**labels, "distance_from_m": float(edges[k]), "distance_to_m": float(edges[k + 1]),
+                             "targets": int(counts[0][k]), "unobserved": int(counts[1][k]),
+                             "unreachable": int(counts[2][k])})
+            near = d <= a_r
+            summary.append({**labels, "targets": int(d.size), "tar": r["tar"], "load": r["load"],
+                            "duplicate_captures": r["duplicate_captures"], "unobserved": int(missed.sum()),
+                            "unobserved_within_a_r": int((missed & near).sum()),
+                            "unreachable": int(unreachable.sum())})
+        figure = "6.7" if case == "low" else "6.8"
+        rate = UNOBSERVED_RATES[case]
+        figures.append(line_plot(
+            out / f"unobserved-{case}.png", series, "distance to the exit when salient (m)", "targets",
+            f"Fig. {figure}: unobserved targets, 16 cameras, {_rate(rate, quick):g} ToIs/s ({case})",
+            vlines={f"a_r = {a_r:g} m (thesis: misses within ≈ 30 m)": a_r}))
+    files = [write_csv(out / "unobserved.csv", rows)]
+    body = ("Runs of `acn sim`" + (" (quick mode: short runs, 100 m area)" if quick else "") +
+            f"; distances in {UNOBSERVED_BIN_M:g} m bins along the path. *unreachable*: targets for which no camera "
+            "of the grid has Q > q_min from inside its actuation range at any instant after the first request "
+            "(`acn bound`'s reachability bound), which no policy could capture.\n\n" + markdown_table(summary) +
+            "\n" + markdown_table(rows))
+    files.append(write_markdown(
+        out / "unobserved.md", "Unobserved targets by their distance to the exit when they became salient",
+        "Figs. 6.7 / 6.8 (§6.2.2): with 16 cameras at a low rate only targets that become salient about 30 m "
+        "(a_r) before leaving are missed; overloaded, the misses and their distances grow strongly.",
+        body, figures))
+    return files + figures
+
+
+EXPERIMENTS["unobserved"] = Experiment(
+    "Figs. 6.7/6.8: unobserved targets by distance to the exit when salient, 16 cameras, low and overloaded rate",
+    _unobserved)
