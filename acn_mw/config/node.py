@@ -148,10 +148,10 @@ class MappingSection(Strict):
 PROFILES: dict[str, dict[str, object]] = {
     "thesis": dict(prediction="two_requests", replan=False, value="quality", enra_separation=0.0,
                    idle_pose="stay", pickup_released=False, last_chance_s=0.0, enra_min_gain=0.0,
-                   repeat_observed=0, repeat_claim=False),
+                   repeat_observed=0, repeat_claim=False, enra_gain_z=0.0),
     "robust": dict(prediction="kalman", replan=True, value="throughput", enra_separation=1.0,
                    idle_pose="stay", pickup_released=False, last_chance_s=3.0, enra_min_gain=0.05,
-                   repeat_observed=2, repeat_claim=True),
+                   repeat_observed=2, repeat_claim=True, enra_gain_z=5.0),
 }
 """What each ``drofacn.profile`` sets where a key is not given: ``thesis`` is Alg. 2–6 as the thesis
 writes them (the figures of docs/results.md's "thesis" columns), ``robust`` the options built for
@@ -178,6 +178,7 @@ class DrofacnSettings:
     enra_min_gain: float
     repeat_observed: int
     repeat_claim: bool
+    enra_gain_z: float
 
 
 class DrofacnSection(Strict):
@@ -236,6 +237,10 @@ class DrofacnSection(Strict):
         None, ge=0, le=10,
         description="ENRA moves the center only if the new actuation range holds this share more of the events "
                     "counted so far that lie in no neighbour's range than the current one (0: Alg. 7 as written)")
+    enra_gain_z: float | None = Field(
+        None, ge=0, le=100,
+        description="ENRA's gain rule also asks the gain in own events to exceed this many standard deviations of "
+                    "its counting noise, sqrt(own now + own new) (0: no such test)")
     repeat_observed: int | None = Field(
         None, ge=0, le=10,
         description="an observed TIM (a capture, Alg. 6 l. 7, or a forward, Alg. 3 l. 5) is sent again on this many "

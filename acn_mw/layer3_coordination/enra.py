@@ -22,6 +22,13 @@ weights pull a center toward its neighbours' ranges (redundancy), which costs co
 uniform 6×6 at 6 ToIs/s, TAR 0.757 → 0.655 with ENRA. The events counted so far (unweighted)
 that fall in the camera's actuation range and in no neighbour's are its *own* coverage; the
 center moves only if the new one's own coverage exceeds the current one's by that share.
+
+Beyond the thesis (``drofacn.enra_gain_z`` > 0): the gain must also stand out of the counting
+noise, by that many standard deviations of a Poisson count (sqrt of the two counts' sum). A
+share alone moved centers on a single event in the first TTU of a run (own 0 → 1: an infinite
+gain), and neighbours then followed into the gaps that opened: on uniform traffic the centers
+drifted 0.53 a_r on average (up to 1.4 a_r) and TAR fell 0.904 → 0.807 (6×6, 6 ToIs/s, 200 s;
+docs/results.md).
 """
 
 from __future__ import annotations
@@ -55,6 +62,7 @@ class Enra:
         self.cx, self.cy = self.home[0] + gx, self.home[1] + gy
         self.actuation_radius = cfg.actuation.actuation_radius_m
         self.min_gain = cfg.drofacn.settings().enra_min_gain
+        self.gain_z = cfg.drofacn.settings().enra_gain_z
         self._due: float | None = None
         self.separation = cfg.drofacn.settings().enra_separation * cfg.actuation.actuation_radius_m
 
@@ -91,11 +99,19 @@ class Enra:
         center = (float(X.mean()), float(Y.mean()))  # l. 33
         if self.separation > 0 and neighbours:
             center = self._apart(center, neighbours)
-        if self.min_gain > 0 and self._own_events(center, neighbours) <= (1.0 + self.min_gain) * self._own_events(
-                self.center, neighbours):
-            return None  # not worth the move
+        if (self.min_gain > 0 or self.gain_z > 0) and not self._worth_it(center, neighbours):
+            return None
         self.center = center
         return self.center
+
+    def _worth_it(self, center: tuple[float, float], neighbours: list[tuple[float, float]]) -> bool:
+        """The gain rule: the new range's own events exceed the current one's by ``enra_min_gain``
+        of them, and by ``enra_gain_z`` standard deviations of the counts' Poisson noise — so a
+        handful of events (the first seconds of a run) or a noisy difference (uniform traffic)
+        moves nothing."""
+        own_new, own_now = self._own_events(center, neighbours), self._own_events(self.center, neighbours)
+        gain = own_new - own_now
+        return gain > self.min_gain * own_now and gain > self.gain_z * math.sqrt(own_new + own_now)
 
     def _own_events(self, center: tuple[float, float], neighbours: list[tuple[float, float]]) -> float:
         """Events counted so far inside the actuation range around ``center`` and in no

@@ -95,3 +95,24 @@ def test_with_a_least_gain_the_center_moves_only_for_more_events_of_its_own():
         enra.observe(hx - 14.0, hy + 3.0, in_neighbour_range=False)  # outside the current range, west
     moved = enra.handle_timer(20.0, neighbour)
     assert moved is not None and moved[0] < hx
+
+
+def test_with_a_noise_test_a_handful_of_events_moves_nothing_and_a_crowd_does():
+    """``enra_gain_z``: one event out in the open is an infinite share of gain over none, but
+    not 3 standard deviations of its count; a hundred are."""
+    cfg = config(0, grid=2, area=50.0, enra={"enabled": True},
+                 drofacn={"enra_min_gain": 0.05, "enra_gain_z": 3.0, "enra_separation": 0.0})
+    enra = Enra(cfg)
+    hx, hy = enra.home
+    enra.start(0.0)
+    enra.observe(hx - 14.0, hy, in_neighbour_range=False)  # outside the current range
+    assert enra.handle_timer(10.0) is None and enra.center == enra.home
+    share_only = Enra(config(0, grid=2, area=50.0, enra={"enabled": True},
+                             drofacn={"enra_min_gain": 0.05, "enra_gain_z": 0.0, "enra_separation": 0.0}))
+    share_only.start(0.0)
+    share_only.observe(hx - 14.0, hy, in_neighbour_range=False)
+    assert share_only.handle_timer(10.0) is not None  # the share alone moves on one event
+    for _ in range(100):
+        enra.observe(hx - 14.0, hy, in_neighbour_range=False)
+    moved = enra.handle_timer(20.0)
+    assert moved is not None and moved[0] < hx - 5.0
