@@ -7,7 +7,7 @@ from acn_mw.layer3_coordination.enra import Enra
 from ..harness import config
 
 
-ALG7 = {"enra_min_gain": 0.0}  # Alg. 7 as written, without the robust profile's gain rule
+ALG7 = {"enra_min_gain": 0.0, "enra_gain_z": 0.0}  # Alg. 7 as written, without the robust profile's gain rule
 
 
 def enra_cfg():
@@ -76,7 +76,7 @@ def test_with_a_least_gain_the_center_moves_only_for_more_events_of_its_own():
     """``enra_min_gain``: events in the overlap with a neighbour 20 m east pull Alg. 7's center
     toward it, but the camera's own events (in no neighbour's range) would not grow: it stays.
     Events out in the open, which its current range misses, make the move pay."""
-    cfg = config(0, grid=2, area=50.0, enra={"enabled": True}, drofacn={"enra_min_gain": 0.1, "enra_separation": 0.0})
+    cfg = config(0, grid=2, area=50.0, enra={"enabled": True}, drofacn={"enra_min_gain": 0.1, "enra_gain_z": 0.0, "enra_separation": 0.0})
     enra = Enra(cfg)
     hx, hy = enra.home
     neighbour = [(hx + 20.0, hy)]
@@ -85,7 +85,7 @@ def test_with_a_least_gain_the_center_moves_only_for_more_events_of_its_own():
         enra.observe(hx - 3.0, hy, in_neighbour_range=False)
         enra.observe(hx + 10.0, hy, in_neighbour_range=True)  # within both ranges (a_r = 12.5)
     assert enra.handle_timer(10.0, neighbour) is None and enra.center == enra.home
-    plain = Enra(config(0, grid=2, area=50.0, enra={"enabled": True}, drofacn={"enra_min_gain": 0.0, "enra_separation": 0.0}))
+    plain = Enra(config(0, grid=2, area=50.0, enra={"enabled": True}, drofacn={"enra_min_gain": 0.0, "enra_gain_z": 0.0, "enra_separation": 0.0}))
     plain.start(0.0)
     for _ in range(5):
         plain.observe(hx - 3.0, hy, in_neighbour_range=False)
