@@ -60,8 +60,8 @@ def test_a_silent_cameras_target_is_taken_when_its_time_to_live_runs_out():
     cam = camera_with_a_claim_of_camera_1(until=10.0)  # last heard at 0.15 s; TTL 10 s
     assert claims_of(cam.actions) == []
     taken = feed(cam, 10.0, 13.0)
-    (claim,) = claims_of(taken)
-    assert claim.camera_id == 0
+    claims = claims_of(taken)  # the robust profile says its claim again on every run (repeat_claim)
+    assert claims and {claim.camera_id for claim in claims} == {0}
     assert cam.core.stats()["takeover"]["gone"] == [1]
 
 
