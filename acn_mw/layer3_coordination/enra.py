@@ -26,7 +26,7 @@ center moves only if the new one's own coverage exceeds the current one's by tha
 Beyond the thesis (``drofacn.enra_gain_z`` > 0): the gain must also stand out of the counting
 noise, by that many standard deviations of a Poisson count (sqrt of the two counts' sum). A
 share alone moved centers on a single event in the first TTU of a run (own 0 → 1: an infinite
-gain), and neighbours then followed into the gaps that opened: on uniform traffic the centers
+gain), and more moves followed: on uniform traffic the centers
 drifted 0.53 a_r on average (up to 1.4 a_r) and TAR fell 0.904 → 0.807 (6×6, 6 ToIs/s, 200 s;
 docs/results.md).
 """
