@@ -50,8 +50,12 @@ from acn_mw.layer2_positioning.quality import planned_zoom, zoomed_distance, zoo
 from acn_mw.layer0_sensing.motion import pan_time
 
 DEG = 180.0 / math.pi
-_NODES, _WEIGHTS = np.polynomial.hermite_e.hermegauss(5)
-_WEIGHTS = _WEIGHTS / _WEIGHTS.sum()  # expectations over N(0, 1)
+# Five-point Gauss–Hermite quadrature for expectations over N(0, 1): the float64 values of
+# numpy.polynomial.hermite_e.hermegauss(5), weights divided by their sum (a test checks them),
+# written out so that a node does not load numpy.polynomial and LAPACK for them (1.8 MB).
+_NODES = np.array([-2.8569700138728056, -1.355626179974266, 0.0, 1.355626179974266, 2.8569700138728056])
+_WEIGHTS = np.array([0.011257411327720677, 0.22207592200561257, 0.5333333333333335, 0.22207592200561257,
+                     0.011257411327720677])
 
 
 def corridor_half_width(c1: float, c2: float, q_min: float) -> float:
@@ -105,11 +109,11 @@ class PoseManager:
         sigma_p = np.sqrt(np.maximum(pp, 1e-18))
         # Q > q_min ⇔ (d/D)² + (β/B)² < 1; over the distance's error (Gauss–Hermite), the view
         # angle must stay within ±B·√(1 − (d/D)²).
-        p_quality = np.zeros(np.shape(d))
-        for node, weight in zip(_NODES, _WEIGHTS):
-            dk = zoomed_distance(np.maximum(d + node * sigma_p, 0.0), self.zoom)
-            limit = self.angle_limit * np.sqrt(np.maximum(1.0 - dk * dk / self.distance_limit**2, 0.0))
-            p_quality += weight * (ndtr((limit - beta_deg) / sigma_b) - ndtr((-limit - beta_deg) / sigma_b))
+        # All five nodes in one (5, n) pass; the rows are then summed in node order.
+        dk = zoomed_distance(np.maximum(d + _NODES[:, None] * sigma_p, 0.0), self.zoom)
+        limit = self.angle_limit * np.sqrt(np.maximum(1.0 - dk * dk / self.distance_limit**2, 0.0))
+        terms = _WEIGHTS[:, None] * (ndtr((limit - beta_deg) / sigma_b) - ndtr((-limit - beta_deg) / sigma_b))
+        p_quality = terms[0] + terms[1] + terms[2] + terms[3] + terms[4]
         p_view = 2.0 * ndtr(self.half_span_rad * d / sigma_p) - 1.0
         return p_quality * p_view
 
@@ -179,7 +183,8 @@ class PoseManager:
             order = np.lexsort((-prob, t_cap, ti))  # the earliest likely capture (ties: the likelier)
         else:
             order = np.lexsort((t_cap, -q, ti))  # the highest quality (ties: the earliest capture)
-        first = order[np.r_[True, ti[order][1:] != ti[order][:-1]]]
+        ranked = ti[order]
+        first = order[np.concatenate(([True], ranked[1:] != ranked[:-1]))]
         return [
             PoseChoice(int(ti[k]), float(q[k]), float(cam_x[k]), float(cam_y[k]), float(facing[k]),
                        now + float(t_cap[k]), float(prob[k]), float(zoom[k]))
