@@ -106,8 +106,21 @@ def test_a_camera_back_after_its_neighbours_gave_it_up_drops_its_task():
 
 def test_a_short_pause_keeps_the_task():
     cam, move = scheduled_camera()
-    (capture,) = of_type(cam.arrived(7.0, move.move_id), Capture)
+    # 1.5 s without running: less than 3/4 of the lease (3 s) less a period, 1.75 s.
+    (capture,) = of_type(cam.arrived(3.5, move.move_id), Capture)
     assert capture.target_id == 5 and cam.core.takeover["came_back"] == 0
+
+
+def test_a_camera_back_after_its_lease_ran_out_drops_its_task():
+    """Stopped for 3 s — within its neighbours' TTL (10 s) but past the Zenoh lease (3 s): the
+    router withdrew its token and the neighbours released its target and may have taken it, so
+    it must not capture it (a duplicate) but release it."""
+    cam, move = scheduled_camera()
+    after = cam.arrived(5.0, move.move_id)
+    assert of_type(after, Capture) == [] and of_type(after, Stop)
+    (release,) = [m for m in messages(after, "tim") if m.target_id == 5]
+    assert (release.scheduled, release.observed) == (0, 0)
+    assert cam.core.takeover["came_back"] == 1
 
 
 def test_the_winner_of_a_tie_says_so_again_and_the_loser_yields():
@@ -157,6 +170,7 @@ def test_a_gone_cameras_target_is_claimed_at_once_and_waited_for():
     (wait,) = of_type(taken, MoveTo)
     assert 0 <= wait.x <= 25 and abs(wait.y - 12.5) < 2, "it waits on the target's path, in its own disc"
     assert cam.core.layer3.drofacn.waiting
+    cam.run_until(6.0)
     assert cam.arrived(6.0, wait.move_id) == [], "no capture at the waiting pose before the target comes"
     out = []
     t = 5.1
@@ -256,3 +270,71 @@ def test_a_camera_heard_again_forwards_for_itself():
     cam.hear(0.4, "hb", heartbeat(1))
     cam.hear(0.5, "tim", observed_walker(0.5), sender=2)
     assert observed_forwards(cam.run_until(15.0)) == []
+
+
+def test_a_replayed_claim_after_its_release_does_not_take_the_target_again():
+    """Camera 1 claims target 5 and releases it from the same record (no request between: its
+    release goes out 1 ms later in t_occ); the claim's bytes put again afterwards are stale, so
+    camera 0 takes the target."""
+    cam = camera_with_a_claim_of_camera_1(until=2.0)
+    claim = request(5, -1.8, 12.5, 0.1, scheduled=1, camera_id=1, vx=1.5)
+    cam.hear(2.0, "tim", request(5, -1.8, 12.5, 0.101, scheduled=0, camera_id=1, vx=1.5), sender=1)
+    cam.receive(2.1, "tim", 1, claim.encode())  # the replay
+    taken = feed(cam, 2.0, 4.0)
+    claims = claims_of(taken)  # the robust profile says its claim again on every run (repeat_claim)
+    assert claims and {m.camera_id for m in claims} == {0}
+    assert cam.core.stats()["dropped_by_channel"]["tim"]["stale"] == 1
+    assert cam.core.stats()["takeover"]["claims"] == {}
+
+
+def test_a_cameras_own_tims_about_a_target_have_increasing_times():
+    """A release and a claim of the same record (the same t_occ) go out 1 ms apart."""
+    cam, _ = scheduled_camera()
+    cam.core.layer3.drofacn.came_back(cam.local(2.0))  # the release, of the record claimed
+    cam.drain(2.0)
+    times = [m.t_occ_ms for m in messages(cam.actions, "tim") if m.target_id == 5]
+    assert len(times) >= 2 and all(b > a for a, b in zip(times, times[1:]))
+
+
+def test_a_release_for_a_gone_camera_offers_a_target_this_camera_never_heard_of():
+    """Camera 2 knew camera 1's target 6, which heads for camera 0's disc; camera 0 never heard
+    of it. Camera 2's release naming camera 1, which camera 0 knows gone, makes camera 0 claim it."""
+    cam = Camera(config(0))
+    cam.hear(0.05, "hb", heartbeat(1))
+    cam.hear(0.06, "hb", heartbeat(2, 12_500, 37_500))
+    cam.run_until(2.0)
+    cam.core.neighbour_left(cam.local(2.0), 1)
+    cam.run_until(2.0)
+    released = request(6, 42.0, 12.5, 2.0, scheduled=0, camera_id=1, vx=-1.5)
+    taken = cam.hear(2.05, "tim", released, sender=2) + cam.run_until(2.1)
+    (claim,) = claims_of(taken, target=6)
+    assert claim.camera_id == 0 and cam.core.layer3.drofacn.waiting
+
+
+def test_a_freed_target_off_this_cameras_path_is_told_released_to_the_neighbour_it_heads_for():
+    """Target 7 walks up x = 34 from camera 1's disc into camera 3's, past camera 0's: when
+    camera 1 goes, camera 0 cannot take it and says it is released, naming camera 1."""
+    cam = Camera(config(0))
+    cam.hear(0.05, "hb", heartbeat(1))
+    cam.hear(0.06, "hb", heartbeat(3, 37_500, 37_500))
+    for t in (0.1, 1.1):
+        cam.request(t, request(7, 34.0, 10.0 + 1.5 * t, t))
+    cam.hear(1.15, "tim", request(7, 34.0, 11.65, 1.1, scheduled=1, camera_id=1, vy=1.5), sender=1)
+    cam.run_until(2.0)
+    cam.core.neighbour_left(cam.local(2.0), 1)
+    told = [m for m in messages(cam.run_until(2.0) + cam.drain(2.0), "tim") if m.target_id == 7]
+    assert [(m.camera_id, m.scheduled, m.observed) for m in told] == [(1, 0, 0)]
+    assert claims_of(cam.actions, target=7) == []
+
+
+def test_a_release_for_a_camera_heard_gone_just_after_offers_the_target_too():
+    """The same, with camera 2's release arriving before camera 0 hears camera 1 go."""
+    cam = Camera(config(0))
+    cam.hear(0.05, "hb", heartbeat(1))
+    cam.hear(0.06, "hb", heartbeat(2, 12_500, 37_500))
+    cam.run_until(2.0)
+    released = request(6, 42.0, 12.5, 2.0, scheduled=0, camera_id=1, vx=-1.5)
+    cam.hear(2.0, "tim", released, sender=2)
+    cam.core.neighbour_left(cam.local(2.05), 1)
+    (claim,) = claims_of(cam.drain(2.05) + cam.run_until(2.1), target=6)
+    assert claim.camera_id == 0

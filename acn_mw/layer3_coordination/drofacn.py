@@ -42,7 +42,7 @@ from acn_mw.layer2_positioning.pose_manager import PoseChoice, PoseManager, entr
 from acn_mw.layer2_positioning.quality import zoomed_reach2
 from acn_mw.layer3_coordination.actions import Action, Capture, CaptureDone, MoveTo, Send, Stop
 from acn_mw.layer3_coordination.states import Event, State, next_state
-from acn_mw.layer3_coordination.takeover import Disc, Offer, crossing, rank, waiting_pose
+from acn_mw.layer3_coordination.takeover import Disc, Offer, crossing, holding_pose, rank
 from acn_mw.layer3_coordination.target_cache import TargetCache, TargetRecord
 
 
@@ -105,6 +105,10 @@ class DRofACN:
         self._claim_run = -1  # the scheduling run that made the current claim (repeat_claim)
         self.waiting = False
         """Takeover: the current target was claimed ahead of time; the camera waits at a waiting pose."""
+        self.queued: int | None = None
+        self._gone: set[int] = set()  # cameras gone and not heard since (takeover)
+        self._releases: dict[int, tuple[int, float]] = {}  # target → (camera a release named, when)
+        """Takeover: a released target claimed while busy, taken up once the current task is done."""
 
     # --- driver interface -----------------------------------------------------------
 
@@ -143,6 +147,7 @@ class DRofACN:
                 self._yield(now)
             return self.cache.on_request(now, tim)
         rec = self.cache.on_camera_tim(now, tim)
+        self._released_for_gone(now, rec, tim)
         if (self.settings.pickup_released and not tim.scheduled and not tim.observed
                 and tim.camera_id != self.camera_id and self.state is State.IDLE and self._tick_at is not None):
             self._tick_at = min(self._tick_at, now)  # a release: take the target up now if it is ours
@@ -194,7 +199,11 @@ class DRofACN:
         knows (``others``: the neighbours' actuation discs) that the target will reach
         (:mod:`~acn_mw.layer3_coordination.takeover`): the first claims it at once and waits for
         it, the next a scheduling period later if it is still free; Alg. 2 settles two that claim
-        together.
+        together. A freed target whose path misses this camera's disc but enters a neighbour's is
+        told released (a TIM ``scheduled = 0`` naming the gone camera), since that neighbour may
+        not know it yet; a camera that hears such a release for a camera it knows gone offers
+        the target to itself the same way — also when that release came up to a scheduling period
+        before this camera heard the camera go.
 
         It also forwards for the gone camera (``gone``: its actuation range) what Alg. 3 l. 4–6
         had it forward: every observed target this camera knows of whose predicted path is in or
@@ -205,15 +214,50 @@ class DRofACN:
             self._gone_discs[camera_id] = gone
             for rec in self.cache.known_observed():
                 self._forward_for(now, rec, gone)
+        self._gone.add(camera_id)
         freed = self.cache.release_camera(camera_id)
-        own = self._disc()
+        others = [d for d in others if d.camera_id != camera_id]
+        # A neighbour's release for it may have come before this camera heard it go.
+        for tid, (named, at) in list(self._releases.items()):
+            if now - at > self.scheduler_s:
+                del self._releases[tid]
+            elif named == camera_id:
+                del self._releases[tid]
+                rec = self.cache.get(tid)
+                if rec is not None and not rec.scheduled and not rec.observed and tid not in self._offers:
+                    self._offer(now, rec, others)
         for rec in freed:
-            place = rank(rec, now, own, [d for d in others if d.camera_id != camera_id])
-            if place is not None:
-                self._offers[rec.target_id] = Offer(rec.target_id, now + place * self.scheduler_s)
+            if not self._offer(now, rec, others) and any(crossing(rec, now, d) is not None for d in others):
+                # Not on its path, but a neighbour is, which may not know the target: tell it.
+                self._send(rec.as_tim(camera_id, False, False))
         if freed and self._tick_at is not None:
             self._tick_at = min(self._tick_at, now)
         return len(freed)
+
+    def _offer(self, now: float, rec: TargetRecord, others: list[Disc]) -> bool:
+        """Offer a freed target to this camera by its rank among ``others`` (takeover); whether
+        its path enters this camera's disc at all."""
+        place = rank(rec, now, self._disc(), others)
+        if place is None:
+            return False
+        self._offers[rec.target_id] = Offer(rec.target_id, now + place * self.scheduler_s)
+        if self._tick_at is not None:
+            self._tick_at = min(self._tick_at, now)
+        return True
+
+    def _released_for_gone(self, now: float, rec: TargetRecord | None, tim: TIM) -> None:
+        """A neighbour's release of a target for a camera this camera also knows is gone
+        (:meth:`camera_gone`): the target is offered here as if this camera had freed it."""
+        if rec is None or tim.scheduled or tim.observed:
+            return
+        if tim.camera_id not in self._gone:
+            self._releases[rec.target_id] = (tim.camera_id, now)  # in case the camera is heard gone next
+            return
+        if rec.scheduled or rec.observed or rec.target_id in self._offers or self.neighbours is None:
+            return
+        others = [Disc(n.node_id, n.com_x, n.com_y, n.actuation_radius_m) for n in self.neighbours.neighbours()
+                  if n.node_id != tim.camera_id]
+        self._offer(now, rec, others)
 
     def observed_heard(self, now: float, target_id: int) -> None:
         """A TIM said ``target_id`` is observed: if its path is in or enters a gone camera's
@@ -227,6 +271,7 @@ class DRofACN:
     def camera_back(self, camera_id: int) -> None:
         """A gone camera is heard again: it forwards for itself."""
         self._gone_discs.pop(camera_id, None)
+        self._gone.discard(camera_id)
 
     def _forward_for(self, now: float, rec: TargetRecord, gone: Disc) -> None:
         """Tell ``rec`` observed when it is predicted to leave the gone camera's range ``gone``
@@ -244,6 +289,9 @@ class DRofACN:
         """This camera was away (its process stopped, its host starved) long enough for the
         neighbours to have given its target to another camera: give the task up, with a release,
         rather than capture what someone else may hold."""
+        if self.queued is not None:
+            self._release(now, self.queued)
+            self.queued = None
         if self.current is not None:
             self._abandon(now)
 
@@ -251,9 +299,9 @@ class DRofACN:
         """A neighbour scheduled the target this camera holds and loses the tie (Alg. 2 l. 17):
         say so again, in case it never heard this camera's claim (lost, or sent while it was
         away) — otherwise both would capture it."""
-        if (tim.scheduled and not tim.observed and tim.target_id == self.current
+        if (tim.scheduled and not tim.observed and tim.target_id in (self.current, self.queued)
                 and tim.camera_id != NO_CAMERA and tim.camera_id > self.camera_id):
-            rec = self.cache.get(self.current)
+            rec = self.cache.get(tim.target_id)
             if rec is not None:
                 self._send(rec.as_tim(self.camera_id, False, True))
 
@@ -270,9 +318,13 @@ class DRofACN:
     def _scheduling_process(self, now: float) -> None:
         if now >= self._expire_due:
             self._expire_due = now + self.expire_every_s
-            for tid in self.cache.expire(now, self.mapping.center):
+            self._releases = {t: r for t, r in self._releases.items() if now - r[1] <= self.scheduler_s}
+            held = tuple(t for t in (self.current if self.waiting else None, self.queued) if t is not None)
+            for tid in self.cache.expire(now, self.mapping.center, held):
                 if tid == self.current:
                     self._abandon(now)
+                elif tid == self.queued:
+                    self.queued = None
         # Alg. 3 l. 4–6: observed targets inside A_r now and outside at the next run are
         # forwarded to the neighbours and deleted.
         for rec in self.cache.leaving(now, now + self.scheduler_s):
@@ -283,6 +335,10 @@ class DRofACN:
             _, _, tid, camera_id, tim = heapq.heappop(self._forwards)  # for a gone camera (camera_gone)
             self._forwarding.discard((tid, camera_id))
             self._send(tim)
+        if self.state is not State.IDLE:
+            self._queue_offered(now)
+        elif self.queued is not None:
+            self._start_queued(now)
         scheduling = self.state is not State.OBSERVATION
         if not scheduling:
             return
@@ -439,11 +495,54 @@ class DRofACN:
             if now < offer.claim_at:
                 continue
             del self._offers[tid]
-            choice = waiting_pose(self.poses, self.mapping, rec, now, camera, own)
-            if choice is not None:
-                self._schedule(now, rec, choice)
-                self.waiting = True
-                return
+            self._schedule(now, rec, holding_pose(self.poses, self.mapping, rec, now, camera, own))
+            self.waiting = True
+            return
+
+    def _busy_until(self) -> float | None:
+        """When the current task's capture is predicted to be processed (local s); None when
+        idle, or waiting for a target claimed ahead of time (its capture time is not known)."""
+        if self.state is State.OBSERVATION:
+            return self._observation_ends
+        if self.state is State.MOVING and not self.waiting and self.goal is not None:
+            return self.goal.capture_time + self.observation_s
+        return None
+
+    def _queue_offered(self, now: float) -> None:
+        """A busy camera claims the first released target offered to it whose turn has come and
+        that enters its disc only after the current task is done; it takes it up when idle."""
+        end = self._busy_until()
+        if self.queued is not None or not self._offers or end is None:
+            return
+        own = self._disc()
+        for tid, offer in sorted(self._offers.items(), key=lambda item: item[1].claim_at):
+            rec = self.cache.get(tid)
+            window = None if rec is None or rec.observed or rec.scheduled else crossing(rec, now, own)
+            if window is None:
+                del self._offers[tid]
+                continue
+            if now < offer.claim_at or window[0] <= end:
+                continue
+            del self._offers[tid]
+            rec.scheduled, rec.camera_id = True, self.camera_id
+            self.queued = tid
+            self._send(rec.as_tim(self.camera_id, False, True))
+            return
+
+    def _start_queued(self, now: float) -> None:
+        """Idle again: drive to the queued target's waiting pose — unless another camera won it
+        or it was observed meanwhile (dropped), or its path no longer enters the disc (released)."""
+        tid, self.queued = self.queued, None
+        rec = self.cache.get(tid)
+        if rec is None or rec.observed or not rec.scheduled or rec.camera_id != self.camera_id:
+            return
+        own = self._disc()
+        if crossing(rec, now, own) is None:
+            self._release(now, tid)
+            return
+        camera = (self.x, self.y, self.vx, self.vy, self.orientation_deg)
+        self._schedule(now, rec, holding_pose(self.poses, self.mapping, rec, now, camera, own))
+        self.waiting = True
 
     def _wait_for_current(self, now: float) -> None:
         """At (or on the way to) a waiting pose: once a pose is found just in time (Alg. 3
