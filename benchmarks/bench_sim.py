@@ -41,17 +41,10 @@ def scenario_of(grid: int, duration: float, warmup: float, seed: int, settings: 
     (``KEY=VALUE``, e.g. ``drofacn.profile=thesis``; the value is JSON or a string) applied."""
     scenario = {"grid": grid, "area_m": 25.0 * grid, "rate": 1.5 * grid, "duration_s": duration,
                 "warmup_s": min(warmup, duration / 2), "seed": seed}
+    from acn_mw.config.flags import apply_set  # here: a child may run another version's code
+
     for item in settings:
-        key, _, raw = item.partition("=")
-        try:
-            value = json.loads(raw)
-        except json.JSONDecodeError:
-            value = raw
-        *parents, leaf = key.split(".")
-        section = scenario
-        for part in parents:
-            section = section.setdefault(part, {})
-        section[leaf] = value
+        apply_set(scenario, item, create=True)
     return scenario
 
 

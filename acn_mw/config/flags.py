@@ -58,6 +58,28 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, defaults: ScenarioCo
                        help="any other scenario key, e.g. --set timers.scheduler_s=0.25 (JSON value)")
 
 
+def apply_set(data: dict, item: str, *, create: bool = False) -> None:
+    """One ``--set KEY=VALUE`` (a dotted key; the value JSON, else a string) applied to a
+    scenario's data; a missing section is made when ``create``, else it is an error. Raises
+    ConfigError."""
+    key, sep, raw = item.partition("=")
+    if not sep:
+        raise ConfigError("--set", [(item, raw, "expected KEY=VALUE")])
+    try:
+        value = json.loads(raw)
+    except json.JSONDecodeError:
+        value = raw
+    target = data
+    *parents, leaf = key.split(".")
+    for part in parents:
+        if create:
+            target.setdefault(part, {})
+        if not isinstance(target.get(part), dict):
+            raise ConfigError("--set", [(key, value, f"{part!r} is not a section of the scenario")])
+        target = target[part]
+    target[leaf] = value
+
+
 def scenario_from_args(args: argparse.Namespace, base: ScenarioConfig) -> ScenarioConfig:
     """``base`` with the flags given on the command line applied; raises ConfigError."""
     data = base.model_dump()
@@ -68,20 +90,7 @@ def scenario_from_args(args: argparse.Namespace, base: ScenarioConfig) -> Scenar
     if getattr(args, "scn_enra", None):
         data["enra"]["enabled"] = True
     for item in getattr(args, "scn_set", []):
-        key, sep, raw = item.partition("=")
-        if not sep:
-            raise ConfigError("--set", [(item, raw, "expected KEY=VALUE")])
-        try:
-            value = json.loads(raw)
-        except json.JSONDecodeError:
-            value = raw
-        target = data
-        *parents, leaf = key.split(".")
-        for part in parents:
-            if not isinstance(target.get(part), dict):
-                raise ConfigError("--set", [(key, value, f"{part!r} is not a section of the scenario")])
-            target = target[part]
-        target[leaf] = value
+        apply_set(data, item)
     try:
         return ScenarioConfig.model_validate(data)
     except ValidationError as exc:
