@@ -26,14 +26,14 @@ def test_a_sweep_on_a_local_cluster_writes_the_pools_csv(tmp_path, capsys):
                                   host="127.0.0.1") as cluster:
         assert main(["sweep", "perceiver-loss", "--quick", "--out", str(tmp_path / "dask"), "--executor", "dask",
                      "--scheduler", cluster.scheduler_address]) == 0
-        # The four runs went to the cluster's workers.
         with distributed.Client(cluster.scheduler_address) as client:
             executed = client.run(lambda dask_worker: dask_worker.state.executed_count)
-        assert sum(executed.values()) == 4, executed
     assert "2 Dask workers" in capsys.readouterr().err
     pool = rows_without_wall_time(tmp_path / "pool" / "perceiver-loss.csv")
     on_cluster = rows_without_wall_time(tmp_path / "dask" / "perceiver-loss.csv")
-    assert len(pool) == 4 and on_cluster == pool
+    # The quick sweep's eight runs (four loss rates, both profiles), one a row, went to the cluster's workers.
+    assert len(pool) == 8 and on_cluster == pool
+    assert sum(executed.values()) == len(pool), executed
 
 
 def test_dask_without_a_scheduler_is_refused(tmp_path, capsys):
