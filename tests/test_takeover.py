@@ -60,7 +60,7 @@ def test_a_silent_cameras_target_is_taken_when_its_time_to_live_runs_out():
     cam = camera_with_a_claim_of_camera_1(until=10.0)  # last heard at 0.15 s; TTL 10 s
     assert claims_of(cam.actions) == []
     taken = feed(cam, 10.0, 13.0)
-    claims = claims_of(taken)  # the robust profile says its claim again on every run (repeat_claim)
+    claims = claims_of(taken)  # the robust profile says its claim again while it holds the target (repeat_claim)
     assert claims and {claim.camera_id for claim in claims} == {0}
     assert cam.core.stats()["takeover"]["gone"] == [1]
 
@@ -281,7 +281,7 @@ def test_a_replayed_claim_after_its_release_does_not_take_the_target_again():
     cam.hear(2.0, "tim", request(5, -1.8, 12.5, 0.101, scheduled=0, camera_id=1, vx=1.5), sender=1)
     cam.receive(2.1, "tim", 1, claim.encode())  # the replay
     taken = feed(cam, 2.0, 4.0)
-    claims = claims_of(taken)  # the robust profile says its claim again on every run (repeat_claim)
+    claims = claims_of(taken)  # the robust profile says its claim again while it holds the target (repeat_claim)
     assert claims and {m.camera_id for m in claims} == {0}
     assert cam.core.stats()["dropped_by_channel"]["tim"]["stale"] == 1
     assert cam.core.stats()["takeover"]["claims"] == {}

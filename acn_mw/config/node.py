@@ -150,6 +150,9 @@ class MappingSection(Strict):
     grid_step_m: float = Field(0.5, gt=0, le=100, description="spacing of the candidate points p_j, m")
 
 
+REPEAT_CLAIM_S = 1.0
+"""``drofacn.repeat_claim_s``'s default."""
+
 PROFILES: dict[str, dict[str, object]] = {
     "thesis": dict(prediction="two_requests", replan=False, value="quality", enra_separation=0.0,
                    idle_pose="stay", pickup_released=False, last_chance_s=0.0, enra_min_gain=0.0,
@@ -183,6 +186,7 @@ class DrofacnSettings:
     enra_min_gain: float
     repeat_observed: int
     repeat_claim: bool
+    repeat_claim_s: float
     enra_gain_z: float
 
 
@@ -251,8 +255,11 @@ class DrofacnSection(Strict):
         description="an observed TIM (a capture, Alg. 6 l. 7, or a forward, Alg. 3 l. 5) is sent again on this many "
                     "following scheduling runs, against camera-to-camera loss (0: once, as the thesis)")
     repeat_claim: bool | None = Field(
-        None, description="a camera says its claim (the TIM scheduled = 1 of Alg. 3 l. 24) again on every scheduling "
-                          "run while it holds the target, against camera-to-camera loss (false: once, as the thesis)")
+        None, description="a camera says its claim (the TIM scheduled = 1 of Alg. 3 l. 24) again while it holds the "
+                          "target, every repeat_claim_s, against camera-to-camera loss (false: once, as the thesis)")
+    repeat_claim_s: float = Field(
+        REPEAT_CLAIM_S, ge=0, le=60,
+        description="repeat_claim: the least time between two sayings of a claim, s (0: on every scheduling run)")
 
     def settings(self) -> DrofacnSettings:
         """The options in force: the keys given, the profile's for the others."""

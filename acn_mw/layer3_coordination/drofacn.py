@@ -20,7 +20,7 @@ neighbour's actuation range — their last chance (issue 12 item 3, measured in 
 to enter its actuation range, and ``drofacn.pickup_released`` has an idle camera take up a
 target a neighbour released at once (both measured without gain; off in both profiles);
 ``drofacn.repeat_observed`` sends an observed TIM again on the next scheduling runs and
-``drofacn.repeat_claim`` says a held target's claim again on every run — against
+``drofacn.repeat_claim`` says a held target's claim again every ``repeat_claim_s`` — against
 camera-to-camera loss, which otherwise makes a second camera capture a target whose one
 "observed" or "scheduled" TIM it missed (issue 12; measured in docs/results.md).
 """
@@ -102,7 +102,7 @@ class DRofACN:
         self._forwarding: set[tuple[int, int]] = set()  # (target, gone camera) with a forward due
         self._forward_seq = itertools.count()
         self._repeats: list[list] = []  # [observed TIM, runs left, sent at] (repeat_observed)
-        self._claim_run = -1  # the scheduling run that made the current claim (repeat_claim)
+        self._claim_said = -math.inf  # when the current claim was last said (repeat_claim)
         self.waiting = False
         """Takeover: the current target was claimed ahead of time; the camera waits at a waiting pose."""
         self.queued: int | None = None
@@ -348,7 +348,7 @@ class DRofACN:
             self._replan_current(now)
         if not self._schedule_best(now) and self.state is State.IDLE and self.settings.idle_pose != "stay":
             self._wait(now)
-        self._repeat_claim()
+        self._repeat_claim(now)
 
     def _schedule_best(self, now: float) -> bool:
         """Alg. 3 l. 7–25: schedule the best target, if one is better than the current; returns
@@ -454,7 +454,7 @@ class DRofACN:
         self.current, self.q_cur, self.goal = rec.target_id, choice.quality, choice
         rec.scheduled, rec.camera_id = True, self.camera_id
         self._send(rec.as_tim(self.camera_id, False, True))
-        self._claim_run = self.scheduler_runs
+        self._claim_said = now
         self._move(choice)
 
     def _replan_current(self, now: float) -> None:
@@ -625,13 +625,15 @@ class DRofACN:
                 entry[1] -= 1
         self._repeats = [entry for entry in self._repeats if entry[1] > 0]
 
-    def _repeat_claim(self) -> None:
-        """``repeat_claim``: say the claim on the target held again (not on the run that made
-        it), so a neighbour that missed it does not schedule the target too, and one that
-        scheduled it meanwhile settles the tie by Alg. 2 l. 17."""
+    def _repeat_claim(self, now: float) -> None:
+        """``repeat_claim``: say the claim on the target held again, ``repeat_claim_s`` after it
+        was last said (never on the run that made it), so a neighbour that missed it does not
+        schedule the target too, and one that scheduled it meanwhile settles the tie by Alg. 2
+        l. 17."""
         if (not self.settings.repeat_claim or self.current is None or self.state is not State.MOVING
-                or self._claim_run == self.scheduler_runs):
+                or now <= self._claim_said or now - self._claim_said < self.settings.repeat_claim_s):
             return
         rec = self.cache.get(self.current)
         if rec is not None and rec.scheduled and rec.camera_id == self.camera_id:
             self._send(rec.as_tim(self.camera_id, False, True))
+            self._claim_said = now

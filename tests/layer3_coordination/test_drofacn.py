@@ -339,7 +339,7 @@ def test_a_target_on_its_last_chance_comes_first(credit, chosen):
 
 def test_against_loss_the_claim_is_said_on_every_run_and_the_observation_three_times():
     """repeat_claim / repeat_observed (issue 12): a neighbour that lost one TIM hears the next."""
-    core = DRofACN(config(0, drofacn={**THESIS, "repeat_claim": True, "repeat_observed": 2}))
+    core = DRofACN(config(0, drofacn={**THESIS, "repeat_claim": True, "repeat_claim_s": 0.0, "repeat_observed": 2}))
     core.start(0.0)
     feed(core, 1, 0.0)
     feed(core, 1, 1.0)
@@ -359,3 +359,17 @@ def test_against_loss_the_claim_is_said_on_every_run_and_the_observation_three_t
     assert flags(sent(actions)) == [(1, 0, 1, 1)]
     later = [flags(sent(advance(core, runs[-1] + 1.0 + 0.5 * k))) for k in (1, 2, 3)]
     assert later == [[(1, 0, 1, 1)], [(1, 0, 1, 1)], []]  # twice more, then no more
+
+
+def test_repeat_claim_s_spaces_the_claims_said_again():
+    """repeat_claim_s (issue 12): the claim is said again only that long after it was last said."""
+    core = DRofACN(config(0, drofacn={**THESIS, "repeat_claim": True, "repeat_claim_s": 1.0}))
+    core.start(0.0)
+    feed(core, 1, 0.0)
+    feed(core, 1, 1.0)
+    core.handle_timer(1.0)
+    core.drain_actions()
+    runs = [1.5 + 0.5 * k for k in range(int((core.goal.capture_time - 1.5) / 0.5) + 1)]
+    assert len(runs) >= 2, "the drive takes at least two scheduling periods"
+    said = [t for t in runs if sent(advance(core, t))]
+    assert said == [t for t in runs if (t - 1.0) % 1.0 == 0]  # every other run: 2.0, 3.0, …
