@@ -58,6 +58,17 @@ _WEIGHTS = np.array([0.011257411327720677, 0.22207592200561257, 0.53333333333333
                      0.011257411327720677])
 
 
+_ERFC = math.erfc
+_MINUS_SQRT1_2 = -math.sqrt(0.5)
+
+
+def normal_cdf(x: np.ndarray) -> np.ndarray:
+    """Φ(x), the standard normal CDF, element-wise: ½·erfc(−x/√2) with the standard library's
+    erfc (about 1e-16 absolute), so a node needs no SciPy (``scipy.special.ndtr``, +14.7 MB)."""
+    x = np.asarray(x, dtype=float)
+    return 0.5 * np.array([_ERFC(v) for v in (x * _MINUS_SQRT1_2).ravel().tolist()]).reshape(x.shape)
+
+
 def corridor_half_width(c1: float, c2: float, q_min: float) -> float:
     """Largest sideways offset of a camera from a target's path that can still give Q > q_min."""
     log_q = math.log(q_min)
@@ -99,8 +110,6 @@ class PoseManager:
     def success_probability(self, d2, beta_deg, speed, tau, cov) -> np.ndarray:
         """P(capture succeeds) for targets whose predicted (d², β) at the capture instant, τ s after
         ``cov``'s time, are given; ``cov``: (p00, p01, p11) per target (see the module's doc)."""
-        from scipy.special import ndtr  # here: only the uncertainty-aware planning needs SciPy
-
         pp, pv, vv = covariance_at(cov[0], cov[1], cov[2], tau, self.q)
         d = np.sqrt(np.maximum(d2, 1e-6))
         v = np.maximum(speed, 1e-3)
@@ -112,9 +121,14 @@ class PoseManager:
         # All five nodes in one (5, n) pass; the rows are then summed in node order.
         dk = zoomed_distance(np.maximum(d + _NODES[:, None] * sigma_p, 0.0), self.zoom)
         limit = self.angle_limit * np.sqrt(np.maximum(1.0 - dk * dk / self.distance_limit**2, 0.0))
-        terms = _WEIGHTS[:, None] * (ndtr((limit - beta_deg) / sigma_b) - ndtr((-limit - beta_deg) / sigma_b))
+        # One pass of Φ over the three arguments: its cost is per element, not per call.
+        n = d.size
+        phi = normal_cdf(np.concatenate((((limit - beta_deg) / sigma_b).ravel(), ((-limit - beta_deg) / sigma_b).ravel(),
+                                         self.half_span_rad * d / sigma_p)))
+        upper, lower = phi[:5 * n].reshape(5, n), phi[5 * n:10 * n].reshape(5, n)
+        terms = _WEIGHTS[:, None] * (upper - lower)
         p_quality = terms[0] + terms[1] + terms[2] + terms[3] + terms[4]
-        p_view = 2.0 * ndtr(self.half_span_rad * d / sigma_p) - 1.0
+        p_view = 2.0 * phi[10 * n:] - 1.0
         return p_quality * p_view
 
     def best_poses(self, now: float, camera: tuple[float, float, float, float, float], mapping: MappingEngine,

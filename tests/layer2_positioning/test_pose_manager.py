@@ -1,6 +1,9 @@
 """The pose manager's plan for an uncertain prediction, against Monte Carlo draws of the target."""
 
+import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -99,3 +102,28 @@ def test_quadrature_is_numpys_hermite_gauss_rule():
     nodes, weights = np.polynomial.hermite_e.hermegauss(5)
     assert pose_manager._NODES.tolist() == nodes.tolist()
     assert pose_manager._WEIGHTS.tolist() == (weights / weights.sum()).tolist()
+
+
+def test_normal_cdf_is_scipys_ndtr_to_the_last_bits():
+    """The node's own Φ agrees with ``scipy.special.ndtr`` to 1e-15 over the line, tails and
+    saturation included, and keeps the argument's shape."""
+    from scipy.special import ndtr
+
+    from acn_mw.layer2_positioning.pose_manager import normal_cdf
+
+    x = np.concatenate((np.linspace(-40.0, 40.0, 20001), np.random.default_rng(1).normal(0.0, 3.0, 20000)))
+    assert np.max(np.abs(normal_cdf(x) - ndtr(x))) <= 1e-15
+    assert normal_cdf(np.array([-np.inf, 0.0, np.inf])).tolist() == [0.0, 0.5, 1.0]
+    assert normal_cdf(x[:40000].reshape(4, -1)).shape == (4, 10000)
+
+
+def test_planning_for_uncertainty_loads_no_scipy():
+    """A node plans under the robust default without SciPy (issue 17: +14.7 MB of RSS)."""
+    probe = ("import json, sys, numpy as np; from acn_mw.layer2_positioning.pose_manager import PoseManager; "
+             f"pm = PoseManager({C1!r}, {C2!r}, {Q_MIN!r}, 90.0); "
+             "p = pm.success_probability(np.array([25.0]), np.array([3.0]), np.array([1.5]), np.array([1.0]), "
+             "(np.array([0.04]), np.array([0.0]), np.array([0.01]))); "
+             "print(json.dumps([float(p[0]), 'scipy' in sys.modules]))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    probability, scipy_loaded = json.loads(out)
+    assert 0.0 < probability <= 1.0 and not scipy_loaded
