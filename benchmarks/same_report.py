@@ -8,9 +8,12 @@ the keys that differ with both values) and exits 1 if any report differs.
 
     .venv/bin/python benchmarks/same_report.py --against /tmp/base
     .venv/bin/python benchmarks/same_report.py --against /tmp/base --only headline --duration 300
+    .venv/bin/python benchmarks/same_report.py --against /tmp/base --cache /tmp/base-reports  # the other side once
 
 The scenarios: the headline (10×10, 15 ToIs/s), 6×6 with ENRA (spread 2.5 m), a 3×3 with
-camera-to-camera loss 0.3, and a 5×5 parabolic with localization error, all seed 1.
+camera-to-camera loss 0.5, and a 5×5 parabolic with localization error 0.5 m, all seed 1.
+``--cache DIR`` keeps the other checkout's reports (one file per scenario and flags) and reuses
+them, so comparing a series of changes against one base runs the base once.
 """
 
 from __future__ import annotations
@@ -28,8 +31,8 @@ ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = {
     "headline": ["--grid", "10x10", "--rate", "15"],
     "6x6_enra": ["--grid", "6x6", "--rate", "6", "--enra", "--spread", "2.5"],
-    "3x3_c2c": ["--grid", "3x3", "--area", "75", "--rate", "1.5", "--loss-c2c", "0.3"],
-    "5x5_parabolic": ["--grid", "5x5", "--rate", "4", "--trajectory", "parabolic", "--loc-error", "0.3"],
+    "3x3_c2c": ["--grid", "3x3", "--area", "75", "--rate", "1.5", "--loss-c2c", "0.5"],
+    "5x5_parabolic": ["--grid", "5x5", "--rate", "4", "--trajectory", "parabolic", "--loc-error", "0.5"],
 }
 
 
@@ -59,6 +62,7 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=400.0, help="simulated span, s (default 400)")
     parser.add_argument("--warmup", type=float, default=100.0, help="warm-up, s (default 100)")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--cache", type=Path, metavar="DIR", help="keep and reuse the other checkout's reports here")
     args = parser.parse_args()
     if not (args.against / "acn_mw").is_dir():
         print(f"same_report: {args.against}/acn_mw is not a directory", file=sys.stderr)
@@ -68,7 +72,15 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.only or SCENARIOS:
             this = report(ROOT, SCENARIOS[name] + common, Path(tmp) / f"{name}.this.json")
-            other = report(args.against.resolve(), SCENARIOS[name] + common, Path(tmp) / f"{name}.other.json")
+            flags = SCENARIOS[name] + common
+            cached = args.cache / f"{name}_{'_'.join(flags).replace('-', '')}.json" if args.cache else None
+            if cached is not None and cached.is_file():
+                other = json.loads(cached.read_text(encoding="utf-8"))
+            else:
+                other = report(args.against.resolve(), flags, Path(tmp) / f"{name}.other.json")
+                if cached is not None:
+                    cached.parent.mkdir(parents=True, exist_ok=True)
+                    cached.write_text(json.dumps(other), encoding="utf-8")
             diff = differences(this, other)
             speed = other["wall_seconds"] / this["wall_seconds"]
             if diff:
