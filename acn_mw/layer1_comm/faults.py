@@ -29,9 +29,9 @@ LOST = None
 
 class LinkFaults:
     """The link faults of a schedule; ``schedule`` is the whole list (a fault's index in it names
-    it in the counters), the others are ignored."""
+    it in the counters), the others are ignored; ``rng`` may be None when none is a link fault."""
 
-    def __init__(self, schedule: Sequence[Fault], rng: np.random.Generator):
+    def __init__(self, schedule: Sequence[Fault], rng: np.random.Generator | None):
         self.faults = [(i, f) for i, f in enumerate(schedule) if f.kind in LINK_KINDS]
         self.rng = rng
         self.dropped: Counter[int] = Counter()

@@ -50,6 +50,7 @@ import numpy as np
 import zenoh
 
 from acn_mw.codec import DecodeError
+from acn_mw.config.faults import LINK_KINDS
 from acn_mw.config.node import NodeConfig
 from acn_mw.layer1_comm import keys
 from acn_mw.layer1_comm.channels import CAMERA_TO_CAMERA, SYNC, TARGET_REQUEST
@@ -77,9 +78,11 @@ class NodeLink:
         self.neighbour_left = neighbour_left
         self.loss = {"hb": cfg.faults.loss_c2c, "tim": cfg.faults.loss_c2c, "com": cfg.faults.loss_c2c,
                      "sync": cfg.faults.loss_c2c, "tr": cfg.faults.loss_perceiver}
-        self._rng = np.random.default_rng(cfg.faults.seed)
+        # Generators only where something draws from them: numpy.random is 3.5 MB of a node's RSS.
+        self._rng = np.random.default_rng(cfg.faults.seed) if any(p > 0 for p in self.loss.values()) else None
         self._lock = threading.Lock()
-        self.link_faults = LinkFaults(cfg.faults.link, np.random.default_rng([cfg.faults.seed, 1]))
+        linked = any(f.kind in LINK_KINDS for f in cfg.faults.link)
+        self.link_faults = LinkFaults(cfg.faults.link, np.random.default_rng([cfg.faults.seed, 1]) if linked else None)
         self._epoch: float | None = None  # host monotonic time of scenario t = 0
         self._delay_line = DelayLine(deliver) if self.link_faults else None
         self._link_down_since: float | None = None
