@@ -131,6 +131,38 @@ class PoseManager:
         p_view = 2.0 * phi[10 * n:] - 1.0
         return p_quality * p_view
 
+    def _earliest_likely(self, ti: np.ndarray, t_cap: np.ndarray, d2: np.ndarray, beta_deg: np.ndarray,
+                         speed: np.ndarray, cov: tuple[np.ndarray, np.ndarray, np.ndarray],
+                         threshold: float) -> list[tuple[int, float]]:
+        """``throughput`` under uncertainty: per target (ascending ``ti``), the pair (index, success
+        probability) of its earliest pose at least ``threshold`` likely — ties in time: the likelier,
+        then the first. The same pick as ranking every pose, but the probability is computed only
+        where the pick needs it: in capture-time order, a growing batch at a time, until a likely
+        pose, then for every pose tied with it in time (usually the first pose already is)."""
+
+        def probability(k: np.ndarray) -> np.ndarray:
+            return self.success_probability(d2[k], beta_deg[k], speed[k], np.minimum(t_cap[k], self.horizon_s),
+                                            tuple(c[ti[k]] for c in cov))
+
+        order = np.lexsort((t_cap, ti))  # by target, then capture time (stable: ties keep their order)
+        ranked = ti[order]
+        starts = np.flatnonzero(np.concatenate(([True], ranked[1:] != ranked[:-1]))).tolist()
+        picks = []
+        for start, end in zip(starts, starts[1:] + [ranked.size]):
+            block, done, size = order[start:end], 0, 4
+            while done < block.size:
+                passing = np.flatnonzero(probability(block[done:done + size]) >= threshold)
+                if passing.size:
+                    first = done + int(passing[0])
+                    times = t_cap[block[first:]]
+                    tied = np.sort(block[first:first + int(np.searchsorted(times, times[0], side="right"))])
+                    p = probability(tied)
+                    best = int(np.argmax(p))  # the first of the likeliest (it includes the pose that passed)
+                    picks.append((int(tied[best]), float(p[best])))
+                    break
+                done, size = done + size, size * 4
+        return picks
+
     def best_poses(self, now: float, camera: tuple[float, float, float, float, float], mapping: MappingEngine,
                    tx: np.ndarray, ty: np.ndarray, tvx: np.ndarray, tvy: np.ndarray,
                    cov: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
@@ -182,6 +214,15 @@ class PoseManager:
             return []
         ti, q, cam_x, cam_y, t_cap, d2 = ti[ok], q[ok], cam_x[ok], cam_y[ok], t_cap[ok], d2[ok]
         facing = bearing_deg(cam_x, cam_y, fx[ok], fy[ok])
+        if cov is not None and self.value == "throughput":
+            threshold = self.p_min if p_min is None else p_min
+            picks = self._earliest_likely(ti, t_cap, d2, beta[ok], np.hypot(vx[ok], vy[ok]), cov, threshold)
+            zoom = planned_zoom(np.sqrt(d2[[k for k, _ in picks]]), self.zoom)
+            return [
+                PoseChoice(int(ti[k]), float(q[k]), float(cam_x[k]), float(cam_y[k]), float(facing[k]),
+                           now + float(t_cap[k]), p, float(z))
+                for (k, p), z in zip(picks, zoom)
+            ]
         if cov is None:
             prob = np.ones(q.size)
         else:

@@ -127,3 +127,25 @@ def test_planning_for_uncertainty_loads_no_scipy():
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
     probability, scipy_loaded = json.loads(out)
     assert 0.0 < probability <= 1.0 and not scipy_loaded
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_earliest_likely_is_the_full_ranking_without_computing_it(seed):
+    """``throughput`` under uncertainty picks, per target, what ranking every pose by (capture
+    time, −probability, order) picks — ties in time included (capture times on a 0.5 s raster)."""
+    rng = np.random.default_rng(seed)
+    pm = PoseManager(C1, C2, Q_MIN, 90.0, value="throughput", horizon_s=2.0)
+    n, targets = int(rng.integers(1, 120)), int(rng.integers(1, 5))
+    ti = np.sort(rng.integers(0, targets, n))
+    t_cap = np.round(rng.uniform(0.0, 6.0, n) * 2.0) / 2.0
+    d2, beta = rng.uniform(1.0, 60.0, n), rng.uniform(-40.0, 40.0, n)
+    speed = rng.uniform(0.5, 2.0, n)
+    cov = tuple(rng.uniform(0.001, 0.2, targets) * s for s in (1.0, 0.1, 0.5))
+    threshold = float(rng.uniform(0.3, 0.95))
+    prob = pm.success_probability(d2, beta, speed, np.minimum(t_cap, 2.0), tuple(c[ti] for c in cov))
+    likely = np.flatnonzero(prob >= threshold)
+    order = likely[np.lexsort((-prob[likely], t_cap[likely], ti[likely]))]
+    ranked = ti[order]
+    expected = [(int(k), float(prob[k])) for k in order[np.concatenate(([True], ranked[1:] != ranked[:-1]))]] \
+        if order.size else []
+    assert pm._earliest_likely(ti, t_cap, d2, beta, speed, cov, threshold) == expected
