@@ -151,14 +151,18 @@ class PoseManager:
         for start, end in zip(starts, starts[1:] + [ranked.size]):
             block, done, size = order[start:end], 0, 4
             while done < block.size:
-                passing = np.flatnonzero(probability(block[done:done + size]) >= threshold)
+                part = block[done:done + size]
+                p = probability(part)
+                passing = np.flatnonzero(p >= threshold)
                 if passing.size:
-                    first = done + int(passing[0])
-                    times = t_cap[block[first:]]
-                    tied = np.sort(block[first:first + int(np.searchsorted(times, times[0], side="right"))])
-                    p = probability(tied)
-                    best = int(np.argmax(p))  # the first of the likeliest (it includes the pose that passed)
-                    picks.append((int(tied[best]), float(p[best])))
+                    first = int(passing[0])
+                    times = t_cap[block[done + first:]]
+                    tied = int(np.searchsorted(times, times[0], side="right"))  # poses at its capture time
+                    p = p[first:first + tied]
+                    if p.size < tied:
+                        p = np.concatenate((p, probability(block[done + part.size:done + first + tied])))
+                    best = int(np.argmax(p))  # the likeliest; ties: the first (the order is stable)
+                    picks.append((int(block[done + first + best]), float(p[best])))
                     break
                 done, size = done + size, size * 4
         return picks
