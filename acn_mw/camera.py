@@ -58,6 +58,7 @@ from acn_mw.layer1_comm.channels import (
     TIM_CAMERA,
     Transmit,
     channel_of,
+    decode,
 )
 from acn_mw.layer1_comm.freshness import Freshness
 from acn_mw.layer1_comm.messages import CenterOfMovementUpdate
@@ -230,14 +231,12 @@ class CameraCore:
     def receive(self, now: float, channel: str, sender: int | None, data: bytes) -> None:
         """Bytes heard on ``channel`` (hb, tim, com, tr, sync) from ``sender`` (the id in the key:
         a camera, or the perceiver for ``tr``)."""
-        try:
-            decode = DECODERS[channel]
-        except KeyError:
-            raise ValueError(f"channel {channel!r} is not one of {', '.join(DECODERS)}") from None
+        if channel not in DECODERS:
+            raise ValueError(f"channel {channel!r} is not one of {', '.join(DECODERS)}")
         self._catch_up(now)
         self.received[channel] += 1
         try:
-            message = decode(data)
+            message = decode(channel, data)
         except DecodeError as exc:
             self.decode_errors[channel] += 1
             if (channel, sender) not in self._logged_bad:
