@@ -48,6 +48,7 @@ class NodeSampler:
         self.first: dict[int, tuple[float, float]] = {}
         self.last: dict[int, tuple[float, float]] = {}
         self.peak_rss: dict[int, int] = {}
+        self.peak_pss: dict[int, int] = {}
 
     def sample(self, now: float) -> None:
         for pid in node_pids(self.workdir):
@@ -56,6 +57,7 @@ class NodeSampler:
                 continue
             cpu, rss = sample
             self.peak_rss[pid] = max(self.peak_rss.get(pid, 0), rss)
+            self.peak_pss[pid] = max(self.peak_pss.get(pid, 0), pss(pid))
             if now - self.seen.setdefault(pid, now) < self.settle_s:
                 continue
             self.first.setdefault(pid, (now, cpu))
@@ -93,6 +95,18 @@ def cpu_rss(pid: int) -> tuple[float, int] | None:
     return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS, rss_pages * PAGE
 
 
+def pss(pid: int) -> int:
+    """Proportional set size, bytes: the RSS with each page shared by n processes counted 1/n
+    (the nodes of one machine share the pages of Python, numpy, Zenoh's library)."""
+    try:
+        for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines():
+            if line.startswith("Pss:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, IndexError, ValueError):
+        pass
+    return 0
+
+
 PAIR_KEY = "bench/plain-pair"
 
 RSS_STEPS = """
@@ -109,8 +123,18 @@ import acn_mw.commands.node, acn_mw.node; steps.append(("+ the node's modules (a
 from acn_mw.camera import CameraCore
 from acn_mw.config.grid import node_config
 from acn_mw.config.scenario import ScenarioConfig
-CameraCore(node_config(ScenarioConfig(grid=3), 4)).start(0.0); steps.append(("+ a camera core started", rss()))
-from scipy.special import ndtr; steps.append(("+ scipy.special (the robust profile's first plan imports it)", rss()))
+import numpy as np
+cfg = node_config(ScenarioConfig(grid=3), 4)
+core = CameraCore(cfg)
+core.start(0.0); steps.append(("+ a camera core started", rss()))
+core.layer3.drofacn.poses.success_probability(np.array([25.0]), np.array([3.0]), np.array([1.5]), np.array([1.0]),
+                                              (np.array([0.04]), np.array([0.0]), np.array([0.01])))
+steps.append(("+ a robust plan (its normal CDF needs no SciPy)", rss()))
+from acn_mw.layer1_comm.zenoh_io.link import NodeLink
+NodeLink(session, cfg, lambda *a: None, lambda k: None)
+steps.append(("+ its Zenoh link (no numpy.random without losses to draw)", rss()))
+heavy = [m for m in ("scipy", "numpy.random", "cv2", "matplotlib") if m in sys.modules]
+steps.append(("heavy modules loaded: " + (", ".join(heavy) or "none"), None))
 print(json.dumps(steps))
 session.close()
 """
@@ -230,6 +254,7 @@ def run(grid: int, duration: float, pair_rate: float = 20.0) -> dict:
     return {
         "grid": grid, "nodes": grid * grid, "report": report, "lat": {c: np.array(v) for c, v in lat.items()},
         "cpu_pct": np.array(cpu_pct), "rss_mb": np.array(list(nodes.peak_rss.values())) / 2**20,
+        "pss_mb": np.array(list(nodes.peak_pss.values())) / 2**20,
         "pair_ms": pair_ms, "load": (load_before, os.getloadavg()[0]), "sampled_s": nodes.span_s(),
     }
 
@@ -252,6 +277,9 @@ def main() -> None:
     if args.rss_steps:
         before = 0.0
         for step, mb in rss_steps():
+            if mb is None:
+                print(step)
+                continue
             print(f"{step:58s} {mb:6.1f} MB  (+{mb - before:.1f})")
             before = mb
         return
@@ -273,7 +301,8 @@ def main() -> None:
                   f"p99 {np.percentile(tim, 99) / np.percentile(pair, 99):.2f}×")
         print(f"  per-node CPU over {r['sampled_s']:.0f} s (from 15 s after each node started): mean {r['cpu_pct'].mean():.2f} %, "
               f"max {r['cpu_pct'].max():.2f} % of one core")
-        print(f"  per-node RSS: mean {r['rss_mb'].mean():.1f} MB, max {r['rss_mb'].max():.1f} MB")
+        print(f"  per-node RSS: mean {r['rss_mb'].mean():.1f} MB, max {r['rss_mb'].max():.1f} MB; "
+              f"PSS (shared pages split between the processes): mean {r['pss_mb'].mean():.1f} MB")
 
 
 if __name__ == "__main__":
