@@ -34,7 +34,7 @@ DECODERS: dict[str, Callable[[bytes], Message]] = {
 """Bytes → message for each channel; each raises only ``DecodeError``."""
 
 MEMO_SIZE = 512
-"""Fixed-size messages :func:`decode` remembers (about 100 kB): in the simulator one broadcast
+"""Fixed-size messages :func:`decode` remembers (about 150 kB): in the simulator one broadcast
 reaches every neighbour in the same process; 83 % of the headline's decodes repeat within 512."""
 _MEMO: dict[tuple[str, bytes], Message] = {}
 _MEMO_CHANNELS = frozenset((HEARTBEAT, TIM_CAMERA, TARGET_REQUEST))
