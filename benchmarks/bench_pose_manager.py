@@ -10,6 +10,11 @@ another checkout first on the path it times that code on the same calls:
     .venv/bin/python benchmarks/bench_pose_manager.py --record /tmp/calls.pkl
     .venv/bin/python benchmarks/bench_pose_manager.py --replay /tmp/calls.pkl
     PYTHONPATH=/tmp/old .venv/bin/python benchmarks/bench_pose_manager.py --replay /tmp/calls.pkl
+    .venv/bin/python benchmarks/bench_pose_manager.py --replay /tmp/calls.pkl --against /tmp/old
+
+``--against DIR`` times DIR's pose manager (``DIR/acn_mw/layer2_positioning/pose_manager.py``)
+beside this one call by call, alternately in this process, so that a loaded machine's noise
+falls on both alike, and prints the CPU ratio and how many calls pick the same poses.
 
 The pickle holds this code's ``PoseManager`` objects; replay it with code whose pose manager
 has the same attributes.
@@ -83,6 +88,41 @@ def replay(path: Path, repeat: int) -> int:
     return 1 if different else 0
 
 
+def against(path: Path, other_root: Path, repeat: int) -> int:
+    """This pose manager and ``other_root``'s, alternately on every recorded call."""
+    import importlib.util
+
+    from acn_mw.layer2_positioning.mapping_engine import MappingEngine
+
+    spec = importlib.util.spec_from_file_location(
+        "other_pose_manager", other_root / "acn_mw" / "layer2_positioning" / "pose_manager.py")
+    other = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = other  # dataclasses look their module up
+    spec.loader.exec_module(other)
+    engines: dict[tuple, MappingEngine] = {}
+    pairs = []
+    for poses, now, camera, drive, *arrays, _ in pickle.loads(path.read_bytes()):
+        theirs = object.__new__(other.PoseManager)
+        theirs.__dict__.update(poses.__dict__)
+        pairs.append((poses, theirs, (now, camera, engines.setdefault(drive, MappingEngine(*drive)), *arrays)))
+    mine = theirs_s = 0.0
+    same = 0
+    for _ in range(repeat):
+        for poses, theirs, args in pairs:
+            t0 = time.process_time()
+            a = poses.best_poses(*args)
+            t1 = time.process_time()
+            b = theirs.best_poses(*args)
+            theirs_s += time.process_time() - t1
+            mine += t1 - t0
+            same += [(p.target_index, p.x, p.y, p.capture_time) for p in a] == [
+                (p.target_index, p.x, p.y, p.capture_time) for p in b]
+    n = repeat * len(pairs)
+    print(f"this {1e6 * mine / n:.0f} µs, {other_root}'s {1e6 * theirs_s / n:.0f} µs CPU a call: "
+          f"ratio {mine / theirs_s:.3f}; {same} of {n} calls pick the same poses; load average {os.getloadavg()[0]:.1f}")
+    return 0 if same == n else 1
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     group = parser.add_mutually_exclusive_group(required=True)
@@ -91,6 +131,8 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=120.0, help="simulated s to record (default 120)")
     parser.add_argument("--every", type=int, default=5, help="record every n-th call (default 5)")
     parser.add_argument("--repeat", type=int, default=3, help="timed passes over the calls (default 3)")
+    parser.add_argument("--against", type=Path, metavar="DIR", help="with --replay: time DIR's pose manager "
+                        "beside this one, call by call")
     args = parser.parse_args()
     if args.duration <= 0 or args.every < 1 or args.repeat < 1:
         parser.error("--duration must be > 0, --every and --repeat ≥ 1")
@@ -100,6 +142,12 @@ def main() -> int:
     if not args.replay.is_file():
         print(f"bench_pose_manager: {args.replay} is not a file", file=sys.stderr)
         return 2
+    if args.against is not None:
+        if not (args.against / "acn_mw" / "layer2_positioning" / "pose_manager.py").is_file():
+            print(f"bench_pose_manager: {args.against} holds no acn_mw/layer2_positioning/pose_manager.py",
+                  file=sys.stderr)
+            return 2
+        return against(args.replay, args.against, args.repeat)
     return replay(args.replay, args.repeat)
 
 
