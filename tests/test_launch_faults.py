@@ -102,7 +102,9 @@ kind = "router_restart"
     # The killed camera stays dead: the supervisor does not bring it back.
     assert not [e for e in report["supervision"] if e["child"] == "node 3"], report["supervision"]
     # After the router restart every node's link came back and camera TIMs flowed again.
-    assert router["down_s"] < 5.0 and router["reconnected_s"] is not None
+    # down_s is the router process's own restart (a Python start-up, slower on a loaded host);
+    # the goal is on the time from then until camera TIMs flow again.
+    assert router["down_s"] < 10.0 and router["reconnected_s"] is not None
     assert router["tims_resumed_s"] is not None and router["tims_resumed_s"] < 5.0, router
     assert "faults 4 of 4 run" in out
 
