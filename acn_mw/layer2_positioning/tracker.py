@@ -56,7 +56,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import linear_sum_assignment
 
 WALKING_Q = 0.3
 """Acceleration power spectral density for walking people, m²/s³."""
@@ -278,6 +277,20 @@ class Track:
         self.look = look.copy() if self.look is None else (1 - LOOK_RATE) * self.look + LOOK_RATE * look
 
 
+def assign(cost: NDArray[np.float64], gate: float) -> list[tuple[int, int]]:
+    """The (track, detection) pairs of the least total cost among those within ``gate``
+    (``scipy.optimize.linear_sum_assignment``, pairs beyond the gate priced out). When the
+    pairs within the gate share no track and no detection, they are that assignment already,
+    and SciPy (≈ 1.2–1.8 s of CPU to import) is not loaded: the same pairs, in the same order."""
+    within = cost <= gate
+    if (within.sum(axis=0) <= 1).all() and (within.sum(axis=1) <= 1).all():
+        return [(int(i), int(j)) for i, j in zip(*np.nonzero(within))]
+    from scipy.optimize import linear_sum_assignment
+
+    rows, cols = linear_sum_assignment(np.where(within, cost, gate * 1e3))
+    return [(int(i), int(j)) for i, j in zip(rows, cols) if within[i, j]]
+
+
 def hellinger(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
     """Hellinger distance √(1 − Σ√(aᵢbᵢ)) of histograms summing to 1 (last axis; broadcasting)."""
     coefficient = np.sum(np.sqrt(np.asarray(a, dtype=float) * np.asarray(b, dtype=float)), axis=-1)
@@ -312,9 +325,7 @@ class MultiTargetTracker:
         if self.tracks and len(z):
             x, p = predict_many([tr.filter for tr in self.tracks], t)
             cost = mahalanobis2(x[:, None, :], p[:, None, :, :], z[None, :, :], r[None, :, :, :])
-            gated = np.where(cost <= s.gate, cost, s.gate * 1e3)
-            rows, cols = linear_sum_assignment(gated)
-            pairs = [(i, j) for i, j in zip(rows, cols) if cost[i, j] <= s.gate]
+            pairs = assign(cost, s.gate)
         assigned = {i: j for i, j in pairs}
         used = set(assigned.values())
         for i, track in enumerate(self.tracks):

@@ -185,3 +185,33 @@ def test_a_track_keeps_the_running_mean_of_its_looks():
     for k in range(2, 40):
         tracker.step(0.1 * k, [[0.1 * k, 0.0]], [cov], looks=[blue])
     assert hellinger(tracker.tracks[0].look, blue) < 0.01  # the old colours fade
+
+
+def test_assign_is_scipy_s_assignment_with_or_without_conflicts():
+    """The no-conflict shortcut gives exactly the pairs linear_sum_assignment gives."""
+    from scipy.optimize import linear_sum_assignment
+
+    from acn_mw.layer2_positioning.tracker import assign
+
+    rng = np.random.default_rng(3)
+    shortcut = 0
+    for _ in range(400):
+        cost = rng.uniform(0, 40, (rng.integers(1, 7), rng.integers(1, 7)))
+        gate = 13.8
+        within = cost <= gate
+        rows, cols = linear_sum_assignment(np.where(within, cost, gate * 1e3))
+        expected = [(int(i), int(j)) for i, j in zip(rows, cols) if within[i, j]]
+        assert assign(cost, gate) == expected
+        shortcut += bool((within.sum(axis=0) <= 1).all() and (within.sum(axis=1) <= 1).all())
+    assert 50 < shortcut < 350  # both paths were taken
+
+
+def test_a_node_s_vision_and_the_tracker_module_do_not_load_scipy():
+    import json
+    import subprocess
+    import sys
+
+    probe = ("import json, sys; import acn_mw.vision, acn_mw.layer2_positioning.tracker; "
+             "print(json.dumps('scipy' in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert json.loads(out) is False
