@@ -18,7 +18,14 @@ The :class:`Seen` comes back to the node as an input; :meth:`Vision.decide` hand
 sans-IO decision (:func:`~acn_mw.layer2_positioning.confirmation.judge`) and keeps a confirmed
 close-up until the core's ``CaptureDone`` says the capture counted; :meth:`Vision.deliver`
 then writes it to the capture store (:mod:`acn_mw.capture_store`, off the loop) and completes
-the capture report the node announces on ``acn/<net>/capture/<id>``.
+the capture report the node announces on ``acn/<net>/capture/<id>``: with where the person
+stood and the colour histogram of his body (:func:`~acn_mw.layer0_sensing.people.box_look`).
+
+"Seen before" (``[seen_before]``, :mod:`~acn_mw.layer2_positioning.seen_before`): the vision
+hears every camera's capture announcements; a confirmed close-up that repeats another id's
+recent capture of the same person (near enough for a walk since then, alike in colour) still
+counts for the core — the target is observed, nobody tries it again — but is not stored, and
+is announced with ``seen_before`` (counted as ``suppressed_seen_before``).
 
 Clocks: an e-PTZ drive stamps its frames with the host's clock (it plays the video as live on
 it); the node's own frames carry its local clock. Either way the exposure is turned into the
@@ -33,6 +40,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
+import threading
 import time
 from collections import Counter
 from dataclasses import dataclass, replace
@@ -44,11 +52,12 @@ from acn_mw.config.node import NodeConfig
 from acn_mw.layer0_sensing.clock import LocalClock
 from acn_mw.layer0_sensing.drive import DriveState
 from acn_mw.layer0_sensing.live import HostClock
-from acn_mw.layer0_sensing.people import DetectorError, HogDetector
+from acn_mw.layer0_sensing.people import DetectorError, HogDetector, box_look
 from acn_mw.layer0_sensing.pinhole import PinholeCamera
 from acn_mw.layer0_sensing.snapshot import AxisSnapshots, SnapshotError, Snapshots, decode_jpeg, read_password
-from acn_mw.layer1_comm.messages import CaptureReport
-from acn_mw.layer1_comm.wire import timestamp_ms
+from acn_mw.layer1_comm import keys
+from acn_mw.layer1_comm.messages import CaptureReport, pack_look
+from acn_mw.layer1_comm.wire import TIM, DecodeError, timestamp_ms
 from acn_mw.layer2_positioning.confirmation import (
     Expectation,
     Prediction,
@@ -56,10 +65,10 @@ from acn_mw.layer2_positioning.confirmation import (
     expect_person,
     framing,
     judge,
-    magnification,
     view_camera,
-    zoom_steps,
 )
+from acn_mw.layer2_positioning.quality import magnification, zoom_steps
+from acn_mw.layer2_positioning.seen_before import Match, SeenBefore, Sighting
 from acn_mw.layer3_coordination.actions import Capture
 
 log = logging.getLogger("acn.vision")
@@ -119,7 +128,10 @@ class Vision:
         self.snapshots: Snapshots | None = None
         self.store: CaptureStore | None = None
         self._size = (cfg.camera.image_width_px, round(cfg.camera.image_width_px * 3 / 4))
-        self._pending: dict[int, tuple[Seen, Verdict]] = {}
+        self._pending: dict[int, tuple[Seen, Verdict, Match | None]] = {}
+        self.seen_before = SeenBefore(cfg.seen_before)
+        self._gate_lock = threading.Lock()  # the gate hears from Zenoh's threads, decides on the loop
+        self._gate_subs: list = []
         self._failing: set[str] = set()
         try:
             self.detector = HogDetector(model=self.v.detector_model, hit_threshold=self.v.hit_threshold)
@@ -151,13 +163,46 @@ class Vision:
                 raise VisionError(f"[vision] {exc.message}") from None
             except ValueError as exc:
                 raise VisionError(f"[vision] snapshot_url: {exc}") from None
+        if self.cfg.seen_before.enabled:
+            net = self.cfg.network
+            self._gate_subs = [session.declare_subscriber(keys.capture_key(net, "*"), self._announced),
+                               session.declare_subscriber(keys.perceiver_key(net, "*"), self._requested)]
         log.info("vision: images from %s, HOG people detector%s; close-ups %s", {
             "bus": f"the frame bus ({self.subscriber.key if self.subscriber else ''})",
             "snapshot": f"snapshots of {v.snapshot_url}", "none": "nowhere (every capture fails)"}[self.source],
             f" ({v.detector_model})" if v.detector_model else "",
             f"to {self.cfg.captures.dir}" if self.store else "not kept")
 
+    def _bad(self, what: str, exc: DecodeError) -> None:
+        self.counts[f"bad_{what}"] += 1
+        if self.counts[f"bad_{what}"] == 1:
+            log.warning("bad %s heard: %s (further ones are counted)", what.replace("_", " "), exc)
+
+    def _announced(self, sample) -> None:
+        """Zenoh's thread: another camera's capture announcement, for the seen-before gate."""
+        if keys.parse_sender(str(sample.key_expr)) == self.cfg.id:
+            return  # this camera's own captures went in when they were made
+        try:
+            report = CaptureReport.decode(sample.payload.to_bytes())
+        except DecodeError as exc:
+            self._bad("capture_reports", exc)
+            return
+        with self._gate_lock:
+            self.counts["captures_heard"] += self.seen_before.heard_report(self.clock.now(), report)
+
+    def _requested(self, sample) -> None:
+        """Zenoh's thread: a perceiver's target request — until when each id was tracked."""
+        try:
+            tim = TIM.decode(sample.payload.to_bytes())
+        except DecodeError as exc:
+            self._bad("requests", exc)
+            return
+        with self._gate_lock:
+            self.seen_before.requested(self.clock.now(), tim)
+
     async def close(self) -> None:
+        for sub in self._gate_subs:
+            sub.undeclare()
         if self.subscriber is not None:
             self.subscriber.close()
         if self.snapshots is not None:
@@ -272,6 +317,7 @@ class Vision:
     def _detect(self, image: np.ndarray, expected: Expectation) -> tuple[list, float]:
         start = time.thread_time()
         found = self.detector.detect_region(image, expected.region, expected.box[3])
+        found = [replace(d, look=box_look(image, d.box)) for d in found]
         return found, time.thread_time() - start
 
     # --- the decision and the close-up -------------------------------------------------------
@@ -284,9 +330,17 @@ class Vision:
         verdict = judge(seen.camera, seen.expected, seen.detections, self.v)
         self.counts[verdict.reason] += 1
         if verdict.success:
-            self._pending[seen.target_id] = (seen, verdict)
+            d, (gx, gy) = verdict.detection, verdict.ground
+            with self._gate_lock:
+                match = self.seen_before.match(now, seen.target_id, gx, gy, seen.exposure, d.look)
+            self._pending[seen.target_id] = (seen, verdict, match)
             log.info("target %d confirmed: a person %.2f m from the prediction, %d px tall, score %.2f",
-                     seen.target_id, verdict.distance_m, round(verdict.detection.h), verdict.detection.score)
+                     seen.target_id, verdict.distance_m, round(d.h), d.score)
+            if match is not None:
+                self.counts["suppressed_seen_before"] += 1
+                log.info("target %d is person %d seen before (by camera %d, %.1f s ago, %.1f m away, look %.2f): "
+                         "observed, not stored again", seen.target_id, match.person, match.sighting.camera_id,
+                         seen.exposure - match.sighting.t, match.distance_m, match.look_distance)
         else:
             log.info("target %d not confirmed: %s (%d detections)", seen.target_id, verdict.reason.replace("_", " "),
                      len(seen.detections))
@@ -327,7 +381,17 @@ class Vision:
         pending = self._pending.pop(report.target_id, None)
         if not success or pending is None:
             return replace(report, success=success)
-        seen, verdict = pending
+        seen, verdict, match = pending
+        d, (gx, gy) = verdict.detection, verdict.ground
+        where = {"target_x_mm": round(gx * 1000), "target_y_mm": round(gy * 1000),
+                 "look": pack_look(d.look) if d.look else None}
+        if d.look:
+            with self._gate_lock:
+                self.seen_before.heard(self.clock.now(), Sighting(seen.target_id, self.cfg.id, gx, gy, seen.exposure,
+                                                                  np.asarray(d.look)),
+                                       None if match is None else match.person)
+        if match is not None:
+            return replace(report, success=True, score=float(d.score), seen_before=match.person, **where)
         loop = asyncio.get_running_loop()
         image = None
         try:
@@ -340,7 +404,7 @@ class Vision:
             self._failed("store", exc.message)
         announce = jpeg if self.cfg.captures.announce_image and jpeg and \
             len(jpeg) <= self.cfg.captures.max_image_bytes else None
-        return replace(report, success=True, score=float(verdict.detection.score), image=image, jpeg=announce)
+        return replace(report, success=True, score=float(d.score), image=image, jpeg=announce, **where)
 
     def stats(self) -> dict:
         out = {"source": self.source, **dict(self.counts)}

@@ -1,7 +1,7 @@
 """One person, one target id? The perceiver's re-identification, counted against ground truth (issue 13).
 
     python benchmarks/bench_reid.py [--seconds 60] [--people 16] [--seeds 1 2 3] [--fps 10] [--carts N]
-                                    [--vtest [--every K …]]
+                                    [--vtest [--every K …]] [--gate [--delay S] [--looks H …] [--windows S …]]
 
 A track that breaks (a person hidden behind a panel or another person for longer than the
 tracker's ``max_coast_s``) comes back as a new track. Unless the perceiver hands the lost
@@ -28,6 +28,21 @@ default gates of time and position, no colours: ``reassociate_look = 1``), ``app
 
 ``--carts N``: N of each crowd's walkers push a trolley (a second blob beside the person).
 
+``--gate``: the cameras' "seen before" gate (:mod:`acn_mw.layer2_positioning.seen_before`)
+behind the perceiver (``--mode``: one of the modes above, default ``merge``, the default
+perceiver; ``off`` is a perceiver that never re-identifies, as a loaded live one that skips
+frames more often fails to), against ground truth. Every target id the perceiver requests is
+captured once, ``--delay`` s after its first request (its last request if it ends sooner):
+the walker it is about then (nearest to the request, within 1.5 m) is cut out of the rendered
+frame (his box through the overview camera), his colour histogram taken as a camera's vision
+takes it (:func:`~acn_mw.layer0_sensing.people.box_look`), and his position is the request's
+extrapolated to that instant (the perceiver's localisation error included). In time order,
+each capture goes through the gate. Printed, for no gate and for each ``--looks`` ×
+``--windows`` setting: ``stored`` close-ups, ``people_twice`` (walkers stored more than once —
+the goal is 0), ``suppressed``, ``wrong`` (suppressed as someone they are not: the lookalikes
+the gate must not eat) and ``lost`` (walkers captured but never stored, all their captures
+eaten by wrong matches).
+
 ``--vtest``: the same modes on OpenCV's vtest.avi (the scene's perceiver config; no ground
 truth: ids requested and hand-overs only — compare with the contact sheet by eye).
 """
@@ -35,8 +50,10 @@ truth: ids requested and hand-overs only — compare with the contact sheet by e
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from collections import Counter
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -96,6 +113,103 @@ def crowd(args: argparse.Namespace) -> None:
                                                                       "merged")))
 
 
+def captures(sent: list, scene, fps: float, delay: float, seed: int) -> list[tuple[float, int, int, tuple, tuple]]:
+    """One capture per target id, ``delay`` s after its first request: (time s, id, walker,
+    (x, y) the request extrapolated, look)."""
+    from acn_mw.layer0_sensing.people import box_look
+    from acn_mw.sim.people_video import PERSON_HEIGHT_M, PERSON_WIDTH_M
+
+    by_id: dict[int, list] = {}
+    for t, tim in sent:
+        by_id.setdefault(tim.target_id, []).append((t, tim))
+    rng = np.random.default_rng(seed + 200)
+    out = []
+    for tid, requests in sorted(by_id.items()):
+        t = min(requests[0][0] + delay, requests[-1][0])
+        t = round(t * fps) / fps
+        t0, tim = max((r for r in requests if r[0] <= t + 1e-9), key=lambda r: r[0])
+        x = tim.x_mm / 1000 + tim.vx_mm_s / 1000 * (t - t0)
+        y = tim.y_mm / 1000 + tim.vy_mm_s / 1000 * (t - t0)
+        truth = scene.truth(t)
+        if not truth:
+            continue
+        k, d = min(((k, math.hypot(x - px, y - py)) for k, (px, py) in truth.items()), key=lambda a: a[1])
+        if d > 1.5:
+            continue  # not a person: no camera would confirm it
+        px, py = truth[k]
+        (foot, head, chest), _ = scene.camera.project(np.array([[px, py, 0.0], [px, py, PERSON_HEIGHT_M],
+                                                                [px, py, 0.65 * PERSON_HEIGHT_M]]))
+        h = foot[1] - head[1]
+        w = h * PERSON_WIDTH_M / PERSON_HEIGHT_M
+        # a detector's box stands upright around the body, centred on the chest (the view's
+        # perspective leans the drawn walker: his head is not above his feet)
+        look = box_look(scene.render(t, rng), (chest[0] - w / 2, head[1], w, h))
+        out.append((t, tid, k, (x, y), look))
+    return sorted(out)
+
+
+def gated(caught: list, sent: list, settings) -> Counter:
+    """The captures through one gate (``settings`` None: no gate), which hears the requests
+    too, counted against the walkers."""
+    from acn_mw.layer2_positioning.seen_before import SeenBefore, Sighting
+    from acn_mw.layer1_comm.wire import timestamp_ms
+
+    gate = SeenBefore(settings) if settings is not None else None
+    walker_of: dict[int, int] = {}  # person (first target id) → walker
+    stored: Counter = Counter()
+    captured: set[int] = set()
+    c: Counter = Counter()
+    heard = iter(sent)
+    pending = next(heard, None)
+    for t, tid, walker, (x, y), look in caught:
+        while pending is not None and pending[0] <= t + 1e-9:
+            if gate is not None:
+                gate.requested(pending[0], replace(pending[1], t_occ_ms=timestamp_ms(pending[0])))
+            pending = next(heard, None)
+        captured.add(walker)
+        match = gate.match(t, tid, x, y, t, look) if gate is not None and look else None
+        if match is None:
+            stored[walker] += 1
+            walker_of[tid] = walker
+            if gate is not None and look:
+                gate.heard(t, Sighting(tid, 0, x, y, t, np.asarray(look)))
+            continue
+        c["suppressed"] += 1
+        c["wrong"] += walker_of[match.person] != walker
+        gate.heard(t, Sighting(tid, 0, x, y, t, np.asarray(look)), match.person)
+    c["stored"] = sum(stored.values())
+    c["people_twice"] = sum(1 for n in stored.values() if n > 1)
+    c["lost"] = len(captured - set(stored))
+    c["people"] = len(captured)
+    return c
+
+
+def gate(args: argparse.Namespace) -> None:
+    from acn_mw.config.vision import SeenBeforeSection
+
+    settings = {"none": None} | {f"look {h:g} window {w:g} s": SeenBeforeSection(look=h, window_s=w)
+                                 for w in args.windows for h in args.looks}
+    totals = {name: Counter() for name in settings}
+    for seed in args.seeds:
+        found, scene = detect_crowd(args.seconds, args.people, seed, args.fps, args.carts)
+        cfg = PerceiverConfig.model_validate({"id": 1, "f_p_hz": 1.0, "source": {"uri": "crowd.avi"},
+                                              "homography": {"matrix": scene.camera.homography.tolist()},
+                                              "tracker": MODES[args.mode]})
+        _, sent = run(found, cfg, args.fps)
+        caught = captures(sent, scene, args.fps, args.delay, seed)
+        for name, setting in settings.items():
+            c = gated(caught, sent, setting)
+            totals[name].update(c)
+            print(f"seed {seed} gate {name:>22}: " + ", ".join(f"{k} {c[k]}" for k in GATE_KEYS), flush=True)
+    print(f"seen-before gate: {len(args.seeds)} crowds × {args.people} walkers ({args.carts} pushing a trolley) × "
+          f"{args.seconds:g} s at {args.fps:g} fps, perceiver {args.mode}, one capture per id {args.delay:g} s after its first request; totals:")
+    for name, c in totals.items():
+        print(f"  {name:>22}: " + ", ".join(f"{k} {c[k]}" for k in GATE_KEYS))
+
+
+GATE_KEYS = ("people", "stored", "people_twice", "suppressed", "wrong", "lost")
+
+
 def vtest(every: list[int]) -> None:
     from acn_mw.commands.scene import perceiver_config
     from acn_mw.config.node import ZenohSection
@@ -124,11 +238,21 @@ def main() -> None:
     parser.add_argument("--fps", type=float, default=FPS, help="frame rate of the rendered crowds (default 10)")
     parser.add_argument("--carts", type=int, default=0, help="walkers per crowd pushing a trolley (default 0)")
     parser.add_argument("--vtest", action="store_true", help="also run the modes on vtest.avi")
+    parser.add_argument("--gate", action="store_true", help="the crowds through the seen-before gate instead")
+    parser.add_argument("--mode", choices=list(MODES), default="merge",
+                        help="--gate: the perceiver's re-identification mode (default merge: the default)")
+    parser.add_argument("--delay", type=float, default=2.0, help="--gate: capture this long after the first request")
+    parser.add_argument("--looks", type=float, nargs="+", default=[0.2, 0.3, 0.4], metavar="H",
+                        help="--gate: Hellinger thresholds to try")
+    parser.add_argument("--windows", type=float, nargs="+", default=[20.0, 60.0], metavar="S",
+                        help="--gate: window_s values to try")
     parser.add_argument("--every", type=int, nargs="+", default=[1], metavar="K",
                         help="--vtest: track every K-th frame only, as a perceiver under load (default 1)")
     args = parser.parse_args()
     cv2.setNumThreads(1)
-    if args.seeds:
+    if args.seeds and args.gate:
+        gate(args)
+    elif args.seeds:
         crowd(args)
     if args.vtest:
         vtest(args.every)

@@ -7,11 +7,13 @@ target and the node goes on."""
 import asyncio
 import importlib.util
 import json
+import math
 import pathlib
 import subprocess
 import sys
 import threading
 import time
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -31,7 +33,7 @@ from acn_mw.layer0_sensing.live import HostClock
 from acn_mw.layer0_sensing.pinhole import PinholeCamera, view_warp
 from acn_mw.layer0_sensing.vapix import VapixClient
 from acn_mw.layer1_comm import keys
-from acn_mw.layer1_comm.messages import CaptureReport
+from acn_mw.layer1_comm.messages import CaptureReport, pack_look
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, timestamp_ms
 from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, zenoh_config
 from acn_mw.node import Node
@@ -72,14 +74,14 @@ def ground_of(pixel):
     return tuple(overview().to_ground([pixel])[0])
 
 
-async def requests(session, where, clock, seconds):
-    """Perceiver 1's requests for target 0x100005 standing at ``where`` (drifting 5 cm/s toward the camera)."""
+async def requests(session, where, clock, seconds, target=0x100005):
+    """Perceiver 1's requests for ``target`` standing at ``where`` (drifting 5 cm/s toward the camera)."""
     publisher = session.declare_publisher(keys.perceiver_key("acn", 1))
     x, y = where
     for k in range(int(seconds * 2)):
         t = clock.now()
         yy = y - 0.05 * k / 2
-        publisher.put(TIM(0x100005, NO_CAMERA, round(x * 1000), round(yy * 1000), 0, -50, timestamp_ms(t), 0, 0)
+        publisher.put(TIM(target, NO_CAMERA, round(x * 1000), round(yy * 1000), 0, -50, timestamp_ms(t), 0, 0)
                       .encode())
         await asyncio.sleep(0.5)
     publisher.undeclare()
@@ -102,15 +104,29 @@ def network():
     router.close()
 
 
-async def run_node(cfg, session, where, seconds=6.0, until=None):
+async def announce(session, node, report, camera=9):
+    """Another camera's capture announcement, said again every 0.3 s with the node's time."""
+    publisher = session.declare_publisher(keys.capture_key("acn", camera))
+    try:
+        while True:
+            publisher.put(replace(report, camera_id=camera, timestamp_ms=timestamp_ms(node.clock.now())).encode())
+            await asyncio.sleep(0.3)
+    finally:
+        publisher.undeclare()
+
+
+async def run_node(cfg, session, where, seconds=6.0, until=None, target=0x100005, heard=None):
     node = Node(cfg)
     await node.start()
     runner = asyncio.create_task(node.run())
-    feeding = asyncio.create_task(requests(session, where, node.clock, seconds))
+    feeding = asyncio.create_task(requests(session, where, node.clock, seconds, target))
+    telling = asyncio.create_task(announce(session, node, heard)) if heard is not None else None
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline and not (until and until()):
         await asyncio.sleep(0.1)
     feeding.cancel()
+    if telling is not None:
+        telling.cancel()
     node.stopping.set()
     await runner
     stats = node.stats()
@@ -118,9 +134,10 @@ async def run_node(cfg, session, where, seconds=6.0, until=None):
     return stats
 
 
-def test_an_eptz_close_up_of_the_man_is_confirmed_stored_and_announced(network, frame150, tmp_path):
+def eptz_capture(network, frame150, tmp_path, store, target=0x100005, heard=None):
+    """One e-PTZ node (camera 0) over frame 150 with ``target`` at the man until a capture is
+    confirmed; ``heard``: another camera's capture announcement it hears meanwhile."""
     endpoint, session = network
-    reports, sub = reports_of(session, 0)
 
     async def main():
         drive = EptzDrive(overview())
@@ -130,25 +147,40 @@ def test_an_eptz_close_up_of_the_man_is_confirmed_stored_and_announced(network, 
         still = Still(frame150)
         views = ViewPublisher(drive, still, publisher.publish, lambda: publisher.has_subscribers)
         views.start()
-        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
-                          str(tmp_path / "store"))
+        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"), str(store))
         try:
-            return await run_node(cfg, session, ground_of(MAN), 12.0,
-                                  until=lambda: any(r.success for r in reports))
+            return await run_node(cfg, session, ground_of(MAN), 12.0, target=target, heard=heard,
+                                  until=lambda: any(r.success and r.target_id == target for r in reports))
         finally:
             still.stop.set()
             views.stop()
             publisher.close()
             await server.close()
 
+    reports, sub = reports_of(session, 0)
     stats = asyncio.run(main())
     time.sleep(0.3)
     sub.undeclare()
+    return reports, stats
+
+
+STRANGER = pack_look([0.0] * 71 + [1.0])
+"""A colour histogram no one in vtest.avi has: every pixel in the last bin (bright, saturated, red-magenta hue)."""
+
+
+def test_an_eptz_close_up_of_the_man_is_confirmed_stored_and_announced(network, frame150, tmp_path):
+    x, y = ground_of(MAN)
+    stranger = CaptureReport(9, 0x100001, 0, 0, 0, 0, 0.9, success=True, target_x_mm=round(x * 1000),
+                             target_y_mm=round(y * 1000), look=STRANGER)  # someone else, just there
+    reports, stats = eptz_capture(network, frame150, tmp_path, tmp_path / "store", heard=stranger)
     confirmed = [r for r in reports if r.success]
     assert confirmed, (reports, stats["vision"])
     report = confirmed[0]
     assert report.target_id == 0x100005 and report.image.startswith("0/1048581-") and report.score > 0
     assert report.jpeg is None  # announce_image is off by default
+    assert report.seen_before is None and len(report.look) == 72  # the stranger is not the man
+    assert math.hypot(report.target_x_mm / 1000 - x, report.target_y_mm / 1000 - y) < 1.0
+    assert stats["vision"]["captures_heard"] >= 1 and "suppressed_seen_before" not in stats["vision"]
     files = sorted((tmp_path / "store" / "0").iterdir())
     assert [f.suffix for f in files] == [".jpg", ".json"]
     meta = json.loads(files[1].read_text())
@@ -158,6 +190,17 @@ def test_an_eptz_close_up_of_the_man_is_confirmed_stored_and_announced(network, 
     assert close_up.shape[0] > 2 * close_up.shape[1] * 0.8  # a standing person's crop: taller than wide
     vision = stats["vision"]
     assert vision["confirmed"] >= 1 and vision["stored"] >= 1 and vision["detect_ms_mean"] > 0
+
+
+def test_the_man_under_a_new_id_is_seen_before_observed_and_not_stored_again(network, frame150, tmp_path):
+    first, _ = eptz_capture(network, frame150, tmp_path, tmp_path / "first")
+    earlier = next(r for r in first if r.success)  # camera 0's close-up of the man as target 0x100005
+    reports, stats = eptz_capture(network, frame150, tmp_path, tmp_path / "store", target=0x100006, heard=earlier)
+    again = [r for r in reports if r.target_id == 0x100006 and r.success]
+    assert again, (reports, stats["vision"])
+    assert again[0].seen_before == 0x100005 and again[0].image is None  # observed, announced as a repeat
+    assert stats["vision"]["suppressed_seen_before"] >= 1 and "stored" not in stats["vision"]
+    assert not (tmp_path / "store" / "0").exists() or not any((tmp_path / "store" / "0").iterdir())
 
 
 def test_empty_ground_is_not_confirmed_and_the_target_released(network, frame150, tmp_path):

@@ -195,7 +195,8 @@ def scene_report(listener: Listener, perceiver_stats: dict, node_stats: list[dic
     from acn_mw.capture_store import list_captures
     from acn_mw.layer1_comm.wire import MS_PER_DAY
 
-    confirmed = [r for _, r in listener.reports if r.success]
+    confirmed = [r for _, r in listener.reports if r.success and r.seen_before is None]
+    suppressed = [r for _, r in listener.reports if r.success and r.seen_before is not None]
     per_target = Counter(r.target_id for r in confirmed)
     detection = []
     seen_first: set[int] = set()
@@ -229,6 +230,8 @@ def scene_report(listener: Listener, perceiver_stats: dict, node_stats: list[dic
         "targets_captured": len(per_target),
         "duplicate_captures": sum(1 for n in per_target.values() if n > 1),
         "duplicate_target_ids": sorted(t for t, n in per_target.items() if n > 1),
+        "suppressed_seen_before": len(suppressed),
+        "seen_before_pairs": sorted([r.target_id, r.seen_before] for r in suppressed),
         "captured_share": round(len(per_target) / people, 3) if people else 0.0,
         "detection_time_mean_s": round(statistics.fmean(detection), 3) if detection else None,
         "detection_time_std_s": round(statistics.pstdev(detection), 3) if len(detection) > 1 else None,
@@ -249,7 +252,8 @@ def summary(report: dict) -> str:
         f"quality {report['quality']}\n"
         f"  people tracked {report['people_tracked']}, captured {report['targets_captured']} "
         f"({100 * report['captured_share']:.0f} %), captures confirmed {report['captures_confirmed']} of "
-        f"{report['captures_attempted']}, duplicates {report['duplicate_captures']}\n"
+        f"{report['captures_attempted']}, duplicates {report['duplicate_captures']}, seen before (not stored) "
+        f"{report['suppressed_seen_before']}\n"
         f"  detection time {'-' if dt is None else f'{dt:.2f} s'}, detector "
         f"{report['detector_ms_per_confirmation'] or '-'} ms per confirmation\n"
         f"  {report['close_ups_stored']} close-ups in {report['capture_store']} "

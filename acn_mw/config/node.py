@@ -18,7 +18,7 @@ from acn_mw.config.acfsync import AcfsyncSection
 from acn_mw.config.faults import LINK_KINDS, Fault
 from acn_mw.config.metrics import MetricsSection
 from acn_mw.config.tls import TlsSection, check_certificate_name, tls_endpoint_problem
-from acn_mw.config.vision import CapturesSection, VisionSection
+from acn_mw.config.vision import CapturesSection, SeenBeforeSection, VisionSection
 
 MAX_CANDIDATE_POINTS = 250_000
 """Points of the mapping engine's grid (a_r / grid_step_m = 282): each schedule evaluates every
@@ -434,6 +434,7 @@ class NodeConfig(Strict):
     metrics: MetricsSection = Field(default_factory=MetricsSection, description="[metrics]: Prometheus endpoint (off)")
     vision: VisionSection = Field(default_factory=VisionSection)
     captures: CapturesSection = Field(default_factory=CapturesSection)
+    seen_before: SeenBeforeSection = Field(default_factory=SeenBeforeSection)
 
     @model_validator(mode="after")
     def _zoom_is_a_ptz_head_s(self) -> "NodeConfig":

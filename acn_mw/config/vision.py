@@ -104,3 +104,24 @@ class CapturesSection(Strict):
     @classmethod
     def _home(cls, value: str | None) -> str | None:
         return os.path.expanduser(value) if value and value.startswith("~") else value
+
+
+class SeenBeforeSection(Strict):
+    """The camera-side "seen before" gate (issue 13): a confirmed close-up of a person whom a
+    camera of the network (this one or a neighbour, heard on ``acn/<net>/capture/*``) captured
+    under another target id a moment ago is not stored again
+    (:mod:`acn_mw.layer2_positioning.seen_before`)."""
+
+    enabled: bool = Field(True, description="compare each confirmed close-up with the network's recent captures")
+    window_s: float = Field(20.0, gt=0, le=3600, description="an earlier person counts this long (s) after he was "
+                                                             "last requested or captured")
+    overlap_s: float = Field(1.5, ge=0, le=60, description="two ids requested at the same time for longer than "
+                                                           "this (s) are two people")
+    turn_m_s: float = Field(1.0, ge=0, le=10, description="a walker may stray this far per second (m/s) from "
+                                                          "his last request's velocity (turning, stopping)")
+    walk_m_s: float = Field(2.0, ge=0, le=10, description="where no velocity is known: the farthest he may have "
+                                                          "walked per second (m/s)")
+    error_m: float = Field(1.5, ge=0, le=50, description="and this far besides: the two positions' localisation "
+                                                         "errors together (m)")
+    look: float = Field(0.4, gt=0, le=1, description="the two close-ups' colour histograms within this "
+                                                     "Hellinger distance (0 the same, 1 nothing in common)")

@@ -88,6 +88,26 @@ def colour_histogram(hsv: np.ndarray, mask: np.ndarray | None = None) -> tuple[f
     return () if total == 0 else tuple((hist / total).tolist())
 
 
+BOX_LOOK = (0.3, 0.7, 0.2, 0.5)
+"""The part of a person's box whose colours :func:`box_look` takes, as shares of its width
+(left, right) and height (top, bottom): the torso — the coat or shirt, the most telling
+colours, and the part of the box a person fills best (the legs' box is half background)."""
+
+
+def box_look(image: np.ndarray, box: tuple[float, float, float, float]) -> tuple[float, ...]:
+    """The :func:`colour_histogram` of the body in ``box`` (x, y, w, h) of a BGR ``image``,
+    where no foreground mask is known (a detector's box in a close-up): the pixels of
+    :data:`BOX_LOOK`; () when that part is empty or outside the image."""
+    x, y, w, h = box
+    left, right, top, bottom = BOX_LOOK
+    ih, iw = image.shape[:2]
+    x0, x1 = max(0, int(round(x + left * w))), min(iw, int(round(x + right * w)))
+    y0, y1 = max(0, int(round(y + top * h))), min(ih, int(round(y + bottom * h)))
+    if x1 <= x0 or y1 <= y0:
+        return ()
+    return colour_histogram(cv2.cvtColor(np.ascontiguousarray(image[y0:y1, x0:x1]), cv2.COLOR_BGR2HSV))
+
+
 def _scale_for(width: int, work_width: int) -> float:
     return min(1.0, work_width / width)
 

@@ -40,7 +40,7 @@ from acn_mw.config.vision import VisionSection
 from acn_mw.layer0_sensing.people import Detection
 from acn_mw.layer0_sensing.pinhole import PinholeCamera
 from acn_mw.layer2_positioning.prediction import extrapolate
-from acn_mw.layer2_positioning.quality import planned_zoom
+from acn_mw.layer2_positioning.quality import magnification, planned_zoom
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,7 +75,8 @@ class Expectation:
 @dataclass(frozen=True, slots=True)
 class Verdict:
     """What image processing found: ``success`` and why (``reason``), the detection that
-    confirmed the target and how far from the prediction it stands (m)."""
+    confirmed the target, how far from the prediction it stands (m) and where (``ground``,
+    x, y m)."""
 
     success: bool
     reason: str
@@ -83,23 +84,11 @@ class Verdict:
     detection: Detection | None = None
     distance_m: float | None = None
     candidates: int = 0
+    ground: tuple[float, float] | None = None
 
 
 REASONS = ("confirmed", "not_in_view", "no_detection", "too_far", "too_small", "wrong_size")
 """Every ``Verdict.reason``: confirmed, or why not (from the most to the least telling)."""
-
-
-def magnification(table: Sequence[tuple[float, float]], zoom: float) -> float:
-    """The magnification of zoom ``zoom`` (device steps), piecewise linear in the config's
-    ``zoom_table`` of (steps, magnification), constant beyond its ends."""
-    steps, values = zip(*sorted(table))
-    return float(np.interp(zoom, steps, values))
-
-
-def zoom_steps(table: Sequence[tuple[float, float]], m: float) -> int:
-    """The zoom steps that give magnification ``m`` (the inverse of :func:`magnification`)."""
-    steps, values = zip(*sorted(table))
-    return int(round(float(np.interp(m, values, steps))))
 
 
 def view_camera(cfg: VisionSection, width: int, height: int, position: tuple[float, float, float],
@@ -147,7 +136,7 @@ def judge(camera: PinholeCamera, expected: Expectation, detections: Sequence[Det
     feet = np.array([d.foot for d in detections])
     ground = camera.to_ground(feet)
     worst = "too_far"
-    best: tuple[float, Detection] | None = None
+    best: tuple[float, Detection, tuple[float, float]] | None = None
     rank = {reason: k for k, reason in enumerate(REASONS)}
     for d, (gx, gy) in zip(detections, ground):
         if not (math.isfinite(gx) and math.isfinite(gy)):
@@ -163,12 +152,12 @@ def judge(camera: PinholeCamera, expected: Expectation, detections: Sequence[Det
             why = "wrong_size"
         else:
             if best is None or distance < best[0]:
-                best = (distance, d)
+                best = (distance, d, (float(gx), float(gy)))
             continue
         worst = why if rank[why] > rank[worst] else worst
     if best is None:
         return Verdict(False, worst, expected, candidates=len(detections))
-    return Verdict(True, "confirmed", expected, best[1], best[0], len(detections))
+    return Verdict(True, "confirmed", expected, best[1], best[0], len(detections), best[2])
 
 
 def framing(position: tuple[float, float, float], x: float, y: float, unit: PinholeCamera, cfg: VisionSection,

@@ -27,6 +27,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from collections.abc import Sequence
+
 from acn_mw.layer2_positioning.geometry import view_angle_deg
 
 
@@ -96,3 +98,16 @@ def quality_of_view(
     with ``zoom`` = (hold_m, zoom_max) at its planned zoom."""
     d = zoomed_distance(np.hypot(np.subtract(tx, cx), np.subtract(ty, cy)), zoom)
     return imaging_quality(d, view_angle_deg(tx, ty, vx, vy, cx, cy), c1, c2)
+
+
+def magnification(table: Sequence[tuple[float, float]], zoom: float) -> float:
+    """The magnification of zoom ``zoom`` (device steps), piecewise linear in the config's
+    ``zoom_table`` of (steps, magnification), constant beyond its ends."""
+    steps, values = zip(*sorted(table))
+    return float(np.interp(zoom, steps, values))
+
+
+def zoom_steps(table: Sequence[tuple[float, float]], m: float) -> int:
+    """The zoom steps that give magnification ``m`` (the inverse of :func:`magnification`)."""
+    steps, values = zip(*sorted(table))
+    return int(round(float(np.interp(m, values, steps))))

@@ -17,10 +17,9 @@ from acn_mw.layer2_positioning.confirmation import (
     expect_person,
     framing,
     judge,
-    magnification,
     view_camera,
-    zoom_steps,
 )
+from acn_mw.layer2_positioning.quality import magnification, zoom_steps
 
 CFG = VisionSection()
 CAMERA = PinholeCamera.from_fov(768, 576, 20.0, (0.0, 0.0, 5.0), 90.0, -15.0)

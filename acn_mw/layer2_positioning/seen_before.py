@@ -1,0 +1,179 @@
+"""Seen before? A confirmed close-up against the network's recent captures (issue 13; thesis Alg. 6 l. 3–9).
+
+Theorem 2 makes every *target id* captured once; a person whom the perceiver loses and finds
+again under a new id, or hands from one track to the next, is a new target, and a camera
+would capture him again. The cameras announce every confirmed capture on
+``acn/<net>/capture/<camera>`` with where the person stood and a colour histogram of the
+close-up (:class:`~acn_mw.layer1_comm.messages.CaptureReport` ``target_x_mm``,
+``target_y_mm``, ``look``), and hear the perceivers' requests (``acn/<net>/tr/*``), which
+say until when, where and how fast each target id was still tracked. A new close-up of
+target C is the same person as an earlier capture of another id when all hold:
+
+- **not two people at once**: none of the earlier person's ids was still requested more than
+  ``overlap_s`` after C's first request (two tracks at the same time are two people — the
+  perceiver's own merge handles one person split in two);
+- **position and time**: the person was last known (his ids' last request, or his latest
+  capture) at most ``window_s`` before, and C stands within reach of where he would be now:
+  that last position carried on at its velocity, give or take ``error_m + turn_m_s ×
+  elapsed`` (a walker who turned or stopped; both localisations' errors) — or, where no
+  velocity is known, within ``error_m + walk_m_s × elapsed`` of it (the farthest a walker
+  can have gone);
+- **appearance**: the two close-ups' colour histograms lie within Hellinger distance ``look``
+  (:func:`~acn_mw.layer2_positioning.tracker.hellinger`; the colour-histogram
+  re-identification of Gray & Tao, ECCV 2008).
+
+Of several, the nearest in appearance wins. Such a close-up is not stored as a new person: the
+camera marks the target observed (so nobody tries it again) and announces it with
+``seen_before`` the earlier person's id; C's requests then speak for that person.
+
+Measured (``benchmarks/bench_reid.py --gate``, rendered crowds with ground truth): see
+README "Seeing for real".
+
+Sans-IO: sightings and requests come in with their local-clock times; every call takes ``now``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from acn_mw.config.vision import SeenBeforeSection
+from acn_mw.layer1_comm.messages import CaptureReport, unpack_look
+from acn_mw.layer1_comm.wire import TIM, seconds_from_timestamp
+from acn_mw.layer2_positioning.tracker import hellinger
+
+
+@dataclass(frozen=True, slots=True)
+class Sighting:
+    """One confirmed capture: ``target_id`` seen by ``camera_id`` standing at (x, y) m at local
+    time ``t`` s, with the colour histogram ``look`` (sums to 1)."""
+
+    target_id: int
+    camera_id: int
+    x: float
+    y: float
+    t: float
+    look: NDArray[np.float64]
+
+
+@dataclass(slots=True)
+class Requested:
+    """A target id's requests: the first one's time, the last one's state (m, m/s, s)."""
+
+    first_t: float
+    x: float
+    y: float
+    vx: float
+    vy: float
+    t: float
+
+
+@dataclass(frozen=True, slots=True)
+class Match:
+    """The earlier capture a close-up repeats: the ``person`` (the target id of his first
+    capture), the sighting it matched, how far from his predicted position (m) and how far in
+    appearance (Hellinger)."""
+
+    person: int
+    sighting: Sighting
+    distance_m: float
+    look_distance: float
+
+
+class SeenBefore:
+    """The recent captures of the network, one record per person, and the requests' ids."""
+
+    def __init__(self, settings: SeenBeforeSection):
+        self.s = settings
+        self.latest: dict[int, Sighting] = {}
+        """Person (the target id of his first capture) → his newest capture."""
+        self.person_of: dict[int, int] = {}
+        """Target id → the person it was found to be."""
+        self.requests: dict[int, Requested] = {}
+        """Target id → its requests (perceivers' TIMs)."""
+
+    def requested(self, now: float, tim: TIM) -> None:
+        """A perceiver's target request (its t_occ on this camera's synchronised local clock)."""
+        t = seconds_from_timestamp(tim.t_occ_ms, now)
+        x, y, vx, vy = tim.x_mm / 1000, tim.y_mm / 1000, tim.vx_mm_s / 1000, tim.vy_mm_s / 1000
+        known = self.requests.get(tim.target_id)
+        if known is None:
+            self.requests[tim.target_id] = Requested(t, x, y, vx, vy, t)
+        elif t >= known.t:
+            known.x, known.y, known.vx, known.vy, known.t = x, y, vx, vy, t
+
+    def heard(self, now: float, sighting: Sighting, seen_before: int | None = None) -> None:
+        """A confirmed capture (this camera's or a neighbour's); ``seen_before``: the person the
+        capturing camera found it to be."""
+        key = seen_before if seen_before is not None else sighting.target_id
+        person = self.person_of.get(key, key)
+        self.person_of[sighting.target_id] = person
+        old = self.latest.get(person)
+        if old is None or sighting.t >= old.t:
+            self.latest[person] = sighting
+        self._expire(now)
+
+    def heard_report(self, now: float, report: CaptureReport) -> bool:
+        """A capture announcement: kept when it is a confirmed capture that says where the
+        person stood and how he looks (its time: the report's, on this camera's synchronised
+        local clock). True when kept."""
+        if not report.success or report.look is None or report.target_x_mm is None or report.target_y_mm is None:
+            return False
+        look = np.asarray(unpack_look(report.look))
+        if look.size == 0:
+            return False
+        self.heard(now, Sighting(report.target_id, report.camera_id, report.target_x_mm / 1000,
+                                 report.target_y_mm / 1000, seconds_from_timestamp(report.timestamp_ms, now), look),
+                   report.seen_before)
+        return True
+
+    def match(self, now: float, target_id: int, x: float, y: float, t: float, look: ArrayLike) -> Match | None:
+        """The earlier person this close-up of ``target_id`` (at (x, y) m, local time ``t``,
+        histogram ``look``) shows, or None: a new person."""
+        self._expire(now)
+        if not self.s.enabled or len(look) == 0:
+            return None
+        mine = self.person_of.get(target_id, target_id)
+        mine_first = self.requests[target_id].first_t if target_id in self.requests else t
+        ids: dict[int, list[int]] = {}
+        for tid, person in self.person_of.items():
+            ids.setdefault(person, []).append(tid)
+        best: Match | None = None
+        for person, seen in self.latest.items():
+            if person == mine or len(seen.look) != len(look):
+                continue
+            tracked = [self.requests[tid] for tid in ids.get(person, ()) if tid in self.requests]
+            if any(r.t > mine_first + self.s.overlap_s for r in tracked):
+                continue  # tracked as someone else while this target was
+            last = max(tracked, key=lambda r: r.t, default=None)
+            if last is not None and last.t >= seen.t:
+                elapsed = t - last.t
+                px, py = last.x + last.vx * elapsed, last.y + last.vy * elapsed
+                reach = self.s.error_m + self.s.turn_m_s * abs(elapsed)
+            else:
+                elapsed = t - seen.t
+                px, py = seen.x, seen.y
+                reach = self.s.error_m + self.s.walk_m_s * abs(elapsed)
+            if abs(elapsed) > self.s.window_s:
+                continue
+            distance = math.hypot(x - px, y - py)
+            if distance > reach:
+                continue
+            h = float(hellinger(look, seen.look))
+            if h <= self.s.look and (best is None or h < best.look_distance):
+                best = Match(person, seen, distance, h)
+        return best
+
+    def _expire(self, now: float) -> None:
+        keep = self.s.window_s + self.s.overlap_s
+        self.requests = {tid: r for tid, r in self.requests.items() if now - r.t <= keep}
+        gone = [p for p, seen in self.latest.items()
+                if now - seen.t > keep and not any(self.person_of.get(tid) == p for tid in self.requests)]
+        for person in gone:
+            del self.latest[person]
+        if gone:
+            dropped = set(gone)
+            self.person_of = {t: p for t, p in self.person_of.items() if p not in dropped}

@@ -1,0 +1,84 @@
+"""The seen-before gate: a repeat of another id's recent capture of one person is found; a
+lookalike too far for a walk, a stranger near by, and an old capture are not."""
+
+import numpy as np
+import pytest
+
+from acn_mw.config.vision import SeenBeforeSection
+from acn_mw.layer1_comm.messages import CaptureReport, pack_look
+from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, timestamp_ms
+from acn_mw.layer2_positioning.seen_before import SeenBefore, Sighting
+
+RED = np.r_[0.7, 0.2, 0.1, np.zeros(69)]
+BLUE = np.r_[np.zeros(69), 0.1, 0.2, 0.7]
+T = 5000.0
+
+
+def gate(**settings) -> SeenBefore:
+    g = SeenBefore(SeenBeforeSection(**settings))
+    g.heard(T, Sighting(1, 7, 2.0, 3.0, T, RED))
+    return g
+
+
+def test_the_same_person_under_a_new_id_is_seen_before():
+    m = gate().match(T + 4, 2, 2.0 + 5.0, 3.0, T + 4, RED * 0.9 + BLUE * 0.1)  # 5 m walked in 4 s
+    assert m is not None and m.person == 1 and m.sighting.camera_id == 7 and m.distance_m == pytest.approx(5.0)
+
+
+@pytest.mark.parametrize("x, t, look, why", [
+    (2.0 + 12.0, T + 4, RED, "12 m in 4 s: farther than a walk (1.5 + 2 × 4 = 9.5 m)"),
+    (2.0, T + 1, BLUE, "another look at the same spot"),
+    (2.0, T + 25, RED, "older than window_s"),
+])
+def test_not_the_same_person(x, t, look, why):
+    assert gate().match(t, 2, x, 3.0, t, look) is None, why
+
+
+def test_the_same_target_is_not_its_own_repeat_and_off_means_off():
+    assert gate().match(T + 1, 1, 2.0, 3.0, T + 1, RED) is None
+    assert gate(enabled=False).match(T + 1, 2, 2.0, 3.0, T + 1, RED) is None
+
+
+def test_a_chain_follows_the_person():
+    g = gate()
+    g.heard(T + 10, Sighting(2, 8, 20.0, 3.0, T + 10, RED), seen_before=1)  # id 2 was found to be person 1
+    m = g.match(T + 12, 3, 22.0, 3.0, T + 12, RED)  # near the newest sighting, far from the first
+    assert m is not None and m.person == 1 and m.sighting.target_id == 2
+    assert g.match(T + 12, 2, 22.0, 3.0, T + 12, RED) is None  # id 2 is person 1 itself
+
+
+def test_announcements_feed_the_gate_only_when_confirmed_and_complete():
+    g = SeenBefore(SeenBeforeSection())
+    now = 40_000.0
+    base = dict(camera_id=7, target_id=1, timestamp_ms=timestamp_ms(now - 2), x_mm=0, y_mm=0, orientation_cdeg=0,
+                expected_quality=0.9, success=True, target_x_mm=2000, target_y_mm=3000, look=pack_look(RED))
+    assert not g.heard_report(now, CaptureReport(**{**base, "success": False}))
+    assert not g.heard_report(now, CaptureReport(**{**base, "look": None}))
+    assert g.heard_report(now, CaptureReport(**base))
+    m = g.match(now, 2, 2.5, 3.0, now, RED)
+    assert m is not None and m.sighting.t == pytest.approx(now - 2) and m.look_distance < 0.01
+
+
+def tim(target, x, y, vx, vy, t):
+    return TIM(target, NO_CAMERA, round(x * 1000), round(y * 1000), round(vx * 1000), round(vy * 1000),
+               timestamp_ms(t), 0, 0)
+
+
+def test_two_ids_tracked_at_once_are_two_people():
+    g = gate()
+    g.requested(T, tim(1, 2.0, 3.0, 0.0, 0.0, T))
+    g.requested(T + 1, tim(2, 2.5, 3.0, 0.0, 0.0, T + 1))  # id 2 begins
+    g.requested(T + 3, tim(1, 2.0, 3.0, 0.0, 0.0, T + 3))  # id 1 still tracked 2 s later: someone else
+    assert g.match(T + 3, 2, 2.5, 3.0, T + 3, RED) is None
+    g2 = gate()
+    g2.requested(T + 1, tim(1, 2.0, 3.0, 0.0, 0.0, T + 1))
+    g2.requested(T + 2, tim(2, 2.5, 3.0, 0.0, 0.0, T + 2))  # id 1 last heard 1 s before id 2 began
+    assert g2.match(T + 3, 2, 2.5, 3.0, T + 3, RED) is not None
+
+
+def test_the_last_request_s_velocity_says_where_he_went():
+    g = gate()
+    g.requested(T, tim(1, 2.0, 3.0, 1.2, 0.0, T))  # lost walking +x at 1.2 m/s
+    assert g.match(T + 5, 2, 8.0, 3.0, T + 5, RED) is not None  # 6 m on along his walk
+    # 6 m back the other way: within a walk's reach (1.5 + 2 × 5 m), not of his velocity (1.5 + 1 × 5 m)
+    assert g.match(T + 5, 2, -4.0, 3.0, T + 5, RED) is None
