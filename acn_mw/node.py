@@ -42,6 +42,7 @@ from acn_mw.layer1_comm import keys
 from acn_mw.layer1_comm.channels import Transmit
 from acn_mw.layer1_comm.messages import CaptureJudgement
 from acn_mw.layer1_comm.wire import DecodeError
+from acn_mw.layer2_positioning.quality import zoom_steps
 from acn_mw.layer3_coordination.actions import (
     AdjustClock,
     Capture,
@@ -292,8 +293,9 @@ class Node:
 
     def _move_to(self, action: MoveTo) -> None:
         if self.actuator is not None:
-            self._spawn(self.actuator.move_to(action.x, action.y, 0.0, action.orientation_deg, goal=action.move_id),
-                        "move_to")
+            zoom = None if action.zoom is None else zoom_steps(self.cfg.vision.zoom_table, action.zoom)
+            self._spawn(self.actuator.move_to(action.x, action.y, 0.0, action.orientation_deg, goal=action.move_id,
+                                              zoom=zoom), "move_to")
 
     def _stop_drive(self, action: Stop) -> None:
         if self.actuator is not None:

@@ -122,7 +122,7 @@ async def daemon(script, started, timer_times, arrivals):
             sent.append(("capture", report.encode()))
 
     class Drive:
-        async def move_to(self, *args, goal=None):
+        async def move_to(self, *args, goal=None, zoom=None):
             return 1.0
 
         async def stop(self):

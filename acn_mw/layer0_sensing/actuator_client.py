@@ -201,11 +201,12 @@ class ActuatorClient:
     # --- commands ---------------------------------------------------------------------------
 
     async def move_to(self, x: float, y: float, z: float, orientation_deg: float,
-                      goal: int | None = None) -> float | None:
-        """Go to (x, y, z) m facing α (°); returns the expected seconds to arrival. The events of
-        this motion carry ``goal``."""
+                      goal: int | None = None, zoom: int | None = None) -> float | None:
+        """Go to (x, y, z) m facing α (°), and zoom to ``zoom`` steps when given; returns the
+        expected seconds to arrival. The events of this motion carry ``goal``."""
         return await self._command(lambda i: proto.MoveTo(i, _mm(x), _mm(y), _mm(z),
-                                                          _cdeg(((orientation_deg + 180.0) % 360.0) - 180.0), goal))
+                                                          _cdeg(((orientation_deg + 180.0) % 360.0) - 180.0), goal,
+                                                          zoom))
 
     async def absolute(self, pan: float | None = None, tilt: float | None = None,
                        zoom: int | None = None) -> float | None:
@@ -372,8 +373,8 @@ class SyncActuatorClient:
             self._run(self._client.close())
             self._loop.close()
 
-    def move_to(self, x: float, y: float, z: float, orientation_deg: float) -> float | None:
-        return self._run(self._client.move_to(x, y, z, orientation_deg))
+    def move_to(self, x: float, y: float, z: float, orientation_deg: float, zoom: int | None = None) -> float | None:
+        return self._run(self._client.move_to(x, y, z, orientation_deg, zoom=zoom))
 
     def absolute(self, pan=None, tilt=None, zoom=None) -> float | None:
         return self._run(self._client.absolute(pan, tilt, zoom))

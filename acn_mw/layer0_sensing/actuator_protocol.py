@@ -15,7 +15,8 @@ are percent of the drive's maximum, −100 … 100 (as Axis's ``continuouspantil
 Client → server, each with a request ``id`` (1 … 2³²−1) echoed by its reply:
 
 =============== ==========================================================================
-``move_to``     go to (x, y, z) and turn to orientation α; a PTZ head ignores x, y, z
+``move_to``     go to (x, y, z) and turn to orientation α, and zoom to ``zoom`` when given;
+                a PTZ head ignores x, y, z
 ``absolute``    absolute pan / tilt / zoom (each optional)
 ``relative``    pan / tilt / zoom by an offset (each optional)
 ``continuous``  pan / tilt / zoom at a speed until ``stop`` or another command
@@ -169,6 +170,11 @@ STATE_SCHEMA: dict[str, Check] = {
 
 @dataclass(frozen=True)
 class MoveTo(ActuatorMessage):
+    """``move_to``; ``zoom`` (steps, optional, added within version 2): also zoom there — a
+    PTZ head's planned zoom. Left out of the map when None, so a ``move_to`` without it is the
+    same bytes as before and the decoder takes a map without it (a decoder older than the key
+    refuses a map that has it)."""
+
     OP: ClassVar[str] = "move_to"
     id: int
     x_mm: int
@@ -176,9 +182,23 @@ class MoveTo(ActuatorMessage):
     z_mm: int
     orientation_cdeg: int
     goal: int | None = None
+    zoom: int | None = None
     SCHEMA: ClassVar[dict[str, Check]] = {
         "id": REQUEST_ID, "x_mm": MM, "y_mm": MM, "z_mm": MM, "orientation_cdeg": ANGLE, "goal": GOAL,
+        "zoom": Optional(ZOOM),
     }
+
+    def to_map(self) -> dict[str, Any]:
+        out = super().to_map()
+        if out["zoom"] is None:
+            del out["zoom"]
+        return out
+
+    @classmethod
+    def from_map(cls, obj: Any):
+        if type(obj) is dict and "zoom" not in obj:
+            obj = {**obj, "zoom": None}
+        return super().from_map(obj)
 
 
 @dataclass(frozen=True)

@@ -291,7 +291,7 @@ class ActuatorServer:
             case proto.MoveTo():
                 self._goal = request.goal
                 eta = await drive.move_to(request.x_mm / 1000.0, request.y_mm / 1000.0, request.z_mm / 1000.0,
-                                          request.orientation_cdeg / 100.0)
+                                          request.orientation_cdeg / 100.0, request.zoom)
             case proto.Absolute():
                 eta = await drive.absolute(_deg(request.pan_cdeg), _deg(request.tilt_cdeg), request.zoom)
             case proto.Relative():

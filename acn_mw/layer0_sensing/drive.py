@@ -59,6 +59,10 @@ class DriveLimits:
         if zoom is not None and not self.zoom_min <= zoom <= self.zoom_max:
             raise DriveError("out_of_range", f"zoom {zoom} outside the camera's {self.zoom_min} … {self.zoom_max}")
 
+    def clamp_zoom(self, zoom: int) -> int:
+        """The nearest zoom the head has (a planned zoom beyond its optics is its end stop)."""
+        return int(min(max(zoom, self.zoom_min), self.zoom_max))
+
 
 @dataclass(frozen=True)
 class MountCalibration:
@@ -186,8 +190,10 @@ class Drive(abc.ABC):
         """Release the device; the drive is not used afterwards."""
 
     @abc.abstractmethod
-    async def move_to(self, x: float, y: float, z: float, orientation_deg: float) -> float | None:
-        """Go to (x, y, z) m facing α = ``orientation_deg``; a PTZ head ignores the position."""
+    async def move_to(self, x: float, y: float, z: float, orientation_deg: float,
+                      zoom: int | None = None) -> float | None:
+        """Go to (x, y, z) m facing α = ``orientation_deg``; a PTZ head ignores the position.
+        ``zoom`` (steps): also zoom there, as near as the head's limits allow; None leaves it."""
 
     @abc.abstractmethod
     async def absolute(self, pan: float | None, tilt: float | None, zoom: int | None) -> float | None:

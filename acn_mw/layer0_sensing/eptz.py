@@ -222,7 +222,7 @@ class EptzDrive(Drive):
 
     # --- Drive ------------------------------------------------------------------------------
 
-    async def move_to(self, x, y, z, orientation_deg):
+    async def move_to(self, x, y, z, orientation_deg, zoom=None):
         pan = self.mount.to_pan(orientation_deg)
         try:
             self.limits.check(pan, None, None)
@@ -230,7 +230,7 @@ class EptzDrive(Drive):
             raise DriveError("out_of_range", f"orientation {orientation_deg:g}° maps to pan {pan:g}°, outside the "
                                              f"overview's {self.limits.pan_min:.2f} … {self.limits.pan_max:.2f}°") \
                 from None
-        return await self.absolute(pan, None, None)
+        return await self.absolute(pan, None, None if zoom is None else self.limits.clamp_zoom(zoom))
 
     async def absolute(self, pan, tilt, zoom):
         self.limits.check(pan, tilt, zoom)

@@ -396,8 +396,9 @@ class OnvifDrive(Drive):
 
     # --- commands ---------------------------------------------------------------------------
 
-    async def move_to(self, x, y, z, orientation_deg):
-        return await self.absolute(self.mount.pan_within(orientation_deg, self.limits), None, None)
+    async def move_to(self, x, y, z, orientation_deg, zoom=None):
+        zoom = None if zoom is None else self.limits.clamp_zoom(zoom)
+        return await self.absolute(self.mount.pan_within(orientation_deg, self.limits), None, zoom)
 
     async def absolute(self, pan, tilt, zoom):
         self.limits.check(pan, tilt, zoom)

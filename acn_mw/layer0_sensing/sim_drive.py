@@ -199,8 +199,10 @@ class SimulatedDrive(Drive):
         if zoom is not None and not lim.zoom_min <= zoom <= lim.zoom_max:
             raise DriveError("out_of_range", f"zoom {zoom} outside {lim.zoom_min} … {lim.zoom_max}")
 
-    async def move_to(self, x, y, z, orientation_deg):
+    async def move_to(self, x, y, z, orientation_deg, zoom=None):
         t = self._now()
+        if zoom is not None:
+            self._zoom.set(t, self.limits.clamp_zoom(zoom))
         return self._begin(t, self.go(t, x, y, orientation_deg))
 
     async def absolute(self, pan, tilt, zoom):

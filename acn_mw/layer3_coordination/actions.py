@@ -30,6 +30,9 @@ class MoveTo:
     x: float
     y: float
     orientation_deg: float
+    zoom: float | None = None
+    """The planned magnification of a ``kind = "ptz"`` head that zooms (``PoseChoice.zoom``,
+    Eq. 4.1's reach × zoom); None: leave the zoom as it is."""
 
 
 @dataclass(frozen=True, slots=True)

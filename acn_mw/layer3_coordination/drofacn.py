@@ -472,7 +472,8 @@ class DRofACN:
 
     def _move(self, choice: PoseChoice) -> None:
         self._move_id = (self._move_id + 1) & 0xFFFFFFFF
-        self._actions.append(MoveTo(self._move_id, choice.x, choice.y, choice.orientation_deg))
+        zoom = choice.zoom if self.poses.zoom is not None else None  # only a head that plans its zoom
+        self._actions.append(MoveTo(self._move_id, choice.x, choice.y, choice.orientation_deg, zoom))
 
     # --- beyond the thesis: claiming a gone camera's target ahead of time (takeover) -------------
 

@@ -27,6 +27,21 @@ def test_move_to_golden_bytes_both_ways():
     assert proto.decode_message(MOVE_TO_PAYLOAD) == MOVE_TO
 
 
+def test_move_to_with_a_zoom_golden_bytes_both_ways():
+    """``zoom`` was added within version 2: present only when given (the frame above, without
+    it, is unchanged)."""
+    payload = bytes.fromhex(
+        "89" + s("v") + "02" + s("op") + s("move_to") + s("id") + "01"
+        + s("x_mm") + "cd05dc" + s("y_mm") + "fe" + s("z_mm") + "00" + s("orientation_cdeg") + "cd2328"
+        + s("goal") + "11" + s("zoom") + "cd01f4"
+    )
+    message = proto.MoveTo(id=1, x_mm=1500, y_mm=-2, z_mm=0, orientation_cdeg=9000, goal=17, zoom=500)
+    assert message.encode() == payload
+    assert proto.decode_message(payload) == message
+    with pytest.raises(DecodeError, match="zoom"):
+        proto.decode_message(payload[:-3] + bytes.fromhex("a3") + b"far")
+
+
 def test_stop_golden_frame_both_ways():
     assert proto.encode_frame(proto.Stop(7)) == STOP_FRAME
     assert proto.FrameDecoder().feed(STOP_FRAME) == [STOP_FRAME[4:]]

@@ -350,3 +350,18 @@ def test_relative_move_reaches_its_target(axis_camera):
     event, state = asyncio.run(scenario())
     assert event == "arrived" and state.pan_deg == pytest.approx(-20.0) and state.tilt_deg == pytest.approx(10.0)
     assert any(r["params"] == {"rpan": "-20", "rtilt": "10"} for r in camera.requests)
+
+
+def test_move_to_with_a_planned_zoom_is_one_vapix_request_with_zoom(axis_camera):
+    camera = axis_camera(speed=100.0)
+
+    async def scenario():
+        drive = AxisDrive(client(camera), MountCalibration(pan_zero_heading_deg=90.0), poll_interval=0.05)
+        await drive.open()
+        await drive.move_to(0.0, 0.0, 0.0, 60.0, zoom=2500)
+        await drive.move_to(0.0, 0.0, 0.0, 60.0, zoom=20000)  # beyond the optics: its end stop
+        await drive.close()
+
+    asyncio.run(scenario())
+    moves = [r["params"] for r in camera.requests if r["status"] == 204 and "pan" in r["params"]]
+    assert moves == [{"pan": "30", "zoom": "2500"}, {"pan": "30", "zoom": "9999"}]

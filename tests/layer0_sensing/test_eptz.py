@@ -67,6 +67,16 @@ def test_move_to_turns_to_a_world_heading_and_refuses_one_outside_the_overview()
         asyncio.run(drive.absolute(None, None, 50))
 
 
+def test_move_to_with_a_planned_zoom_zooms_as_it_turns():
+    clock = Clock()
+    drive = EptzDrive(OVERVIEW, clock=clock)
+    asyncio.run(drive.move_to(0, 0, 0, 80.0, 300))
+    state = drive.state_at(clock.t + 10)
+    assert state.pan_deg == pytest.approx(10.0) and state.zoom == pytest.approx(300.0)
+    asyncio.run(drive.move_to(0, 0, 0, 80.0, 10))  # below the overview's 1×: its end stop
+    assert drive.state_at(clock.t + 20).zoom == pytest.approx(drive.limits.zoom_min)
+
+
 def test_events_moving_then_arrived_on_the_host_clock():
     async def main():
         drive = EptzDrive(OVERVIEW, pan_rate=100.0)

@@ -77,3 +77,27 @@ def test_config_zoom_is_a_ptz_head_s_and_the_plant_judges_with_it():
     optics = CameraOptics.of(cfg)
     assert optics.zoom == cfg.quality.zoom()
     assert optics.depth_m == pytest.approx(6 * CameraOptics.of(NodeConfig.model_validate(ptz)).depth_m)
+
+
+def _ptz_moves(quality: dict) -> list:
+    from acn_mw.layer3_coordination.actions import MoveTo
+    from tests.harness import Camera, of_type, request
+
+    base = config().model_dump(mode="json")
+    cfg = NodeConfig.model_validate({**base, "actuation": {**base["actuation"], "kind": "ptz"}, "quality": quality})
+    cam = Camera(cfg)
+    cx, cy = cam.core.center
+    cam.pose(0.0, cx, cy)
+    for k, t in enumerate((1.0, 2.0)):  # 11 m away, walking at the head at 1 m/s
+        cam.request(t, request(7, cx + 11.0 - k, cy, t, vx=-1.0))
+    cam.run_until(8.0)
+    return of_type(cam.actions, MoveTo)
+
+
+def test_the_core_commands_the_planned_zoom_of_a_ptz_head():
+    """MoveTo carries PoseChoice.zoom for a head that plans its zoom, and no zoom otherwise."""
+    zoomed = _ptz_moves({"zoom_max": 6})
+    assert zoomed and all(m.zoom is not None and 1.0 <= m.zoom <= 6.0 for m in zoomed), zoomed
+    assert zoomed[0].zoom == pytest.approx(11.0 / 3.95, rel=0.2)  # holds the far target at 3.95 m
+    fixed = _ptz_moves({})
+    assert fixed and all(m.zoom is None for m in fixed), fixed
