@@ -128,7 +128,7 @@ class Vision:
         self.snapshots: Snapshots | None = None
         self.store: CaptureStore | None = None
         self._size = (cfg.camera.image_width_px, round(cfg.camera.image_width_px * 3 / 4))
-        self._pending: dict[int, tuple[Seen, Verdict, Match | None]] = {}
+        self._pending: dict[int, tuple[Seen, Verdict]] = {}
         self.seen_before = SeenBefore(cfg.seen_before)
         self._gate_lock = threading.Lock()  # the gate hears from Zenoh's threads, decides on the loop
         self._gate_subs: list = []
@@ -330,17 +330,9 @@ class Vision:
         verdict = judge(seen.camera, seen.expected, seen.detections, self.v)
         self.counts[verdict.reason] += 1
         if verdict.success:
-            d, (gx, gy) = verdict.detection, verdict.ground
-            with self._gate_lock:
-                match = self.seen_before.match(now, seen.target_id, gx, gy, seen.exposure, d.look)
-            self._pending[seen.target_id] = (seen, verdict, match)
+            self._pending[seen.target_id] = (seen, verdict)
             log.info("target %d confirmed: a person %.2f m from the prediction, %d px tall, score %.2f",
-                     seen.target_id, verdict.distance_m, round(d.h), d.score)
-            if match is not None:
-                self.counts["suppressed_seen_before"] += 1
-                log.info("target %d is person %d seen before (by camera %d, %.1f s ago, %.1f m away, look %.2f): "
-                         "observed, not stored again", seen.target_id, match.person, match.sighting.camera_id,
-                         seen.exposure - match.sighting.t, match.distance_m, match.look_distance)
+                     seen.target_id, verdict.distance_m, round(verdict.detection.h), verdict.detection.score)
         else:
             log.info("target %d not confirmed: %s (%d detections)", seen.target_id, verdict.reason.replace("_", " "),
                      len(seen.detections))
@@ -381,15 +373,11 @@ class Vision:
         pending = self._pending.pop(report.target_id, None)
         if not success or pending is None:
             return replace(report, success=success)
-        seen, verdict, match = pending
+        seen, verdict = pending
         d, (gx, gy) = verdict.detection, verdict.ground
         where = {"target_x_mm": round(gx * 1000), "target_y_mm": round(gy * 1000),
                  "look": pack_look(d.look) if d.look else None}
-        if d.look:
-            with self._gate_lock:
-                self.seen_before.heard(self.clock.now(), Sighting(seen.target_id, self.cfg.id, gx, gy, seen.exposure,
-                                                                  np.asarray(d.look)),
-                                       None if match is None else match.person)
+        match = self._seen_before(seen, d, gx, gy)
         if match is not None:
             return replace(report, success=True, score=float(d.score), seen_before=match.person, **where)
         loop = asyncio.get_running_loop()
@@ -405,6 +393,25 @@ class Vision:
         announce = jpeg if self.cfg.captures.announce_image and jpeg and \
             len(jpeg) <= self.cfg.captures.max_image_bytes else None
         return replace(report, success=True, score=float(d.score), image=image, jpeg=announce, **where)
+
+    def _seen_before(self, seen: Seen, d, gx: float, gy: float) -> Match | None:
+        """The gate, at the end of the observation — a neighbour that captured the same person
+        a moment before has announced it by then (its report goes out when its own observation
+        ends) — and the sighting kept for the next close-ups."""
+        if not d.look:
+            return None
+        now = self.clock.now()
+        with self._gate_lock:
+            match = self.seen_before.match(now, seen.target_id, gx, gy, seen.exposure, d.look)
+            self.seen_before.heard(now, Sighting(seen.target_id, self.cfg.id, gx, gy, seen.exposure,
+                                                 np.asarray(d.look)), None if match is None else match.person)
+        if match is not None:
+            self.counts["suppressed_seen_before"] += 1
+            log.info("target %d is person %d seen before (by camera %d, %.1f s before, %.1f m from where he would "
+                     "be, look %.2f): observed, not stored again", seen.target_id, match.person,
+                     match.sighting.camera_id, seen.exposure - match.sighting.t, match.distance_m,
+                     match.look_distance)
+        return match
 
     def stats(self) -> dict:
         out = {"source": self.source, **dict(self.counts)}

@@ -24,7 +24,7 @@ def test_a_short_vtest_scene_tracks_people_and_delivers_close_ups(vtest, tmp_pat
     assert result.returncode == 0, result.stderr[-3000:]
     report = json.loads(report_path.read_text())
     for key in ("people_tracked", "captures_confirmed", "duplicate_captures", "detection_time_mean_s",
-                "capture_store"):
+                "capture_store", "suppressed_seen_before"):
         assert key in report
     assert report["capture_store"] == str(store)
     assert report["people_tracked"] >= 3 and report["captures_attempted"] >= 1, report
@@ -73,3 +73,5 @@ def test_the_scene_s_heads_plan_with_their_zoom_or_the_fitted_quality():
     # --scene-zoom planned: the node's vision zooms to that plan on arrival instead of aim_fill
     assert node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None, "zoom", "planned").vision.aim_zoom == "planned"
     assert node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None, "zoom").vision.aim_zoom == "fill"
+    assert node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None).seen_before.enabled
+    assert not node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None, seen_before=False).seen_before.enabled

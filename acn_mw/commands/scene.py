@@ -73,7 +73,7 @@ from acn_mw.config.node import (
     ZenohSection,
 )
 from acn_mw.config.perceiver import PerceiverConfig
-from acn_mw.config.vision import CapturesSection, VisionSection
+from acn_mw.config.vision import CapturesSection, SeenBeforeSection, VisionSection
 from acn_mw.layer0_sensing.pinhole import PinholeCamera
 
 SCENES = ("vtest",)
@@ -117,7 +117,7 @@ def scene_quality(kind: str) -> QualitySection:
 
 
 def node_config(camera_id: int, zenoh: ZenohSection, network: str, actuator: str, captures: str | None,
-                quality: str = "scene", aim_zoom: str = "fill") -> NodeConfig:
+                quality: str = "scene", aim_zoom: str = "fill", seen_before: bool = True) -> NodeConfig:
     o = overview()
     return NodeConfig(
         id=camera_id, network=network, zenoh=zenoh,
@@ -129,6 +129,7 @@ def node_config(camera_id: int, zenoh: ZenohSection, network: str, actuator: str
         actuator=ActuatorSection(driver="eptz", address=actuator),
         vision=VisionSection(hfov_deg=o.hfov_deg, aim_zoom=aim_zoom),
         captures=CapturesSection(dir=captures),
+        seen_before=SeenBeforeSection(enabled=seen_before),
         perceivers=[PerceiverRef(id=PERCEIVER_ID, position=(0.0, 20.0), sensing_radius_m=40.0)],
     )
 
@@ -312,7 +313,7 @@ def run_scene(args: argparse.Namespace, cameras: int = CAMERAS) -> int:
         sockets = [f"127.0.0.1:{free_tcp_port()}" for _ in range(cameras)]
     for k in range(cameras):
         cfg = node_config(k, zenoh, args.network, sockets[k], str(store), args.scene_quality,
-                          args.scene_zoom)
+                          args.scene_zoom, args.scene_seen_before == "on")
         (workdir / f"cam{k}.toml").write_text(to_toml(cfg.model_dump(mode="json"), f"vtest scene: camera {k}"),
                                               encoding="utf-8")
     pcfg = perceiver_config(video, zenoh, args.network, start_at % 86400.0)
@@ -395,6 +396,7 @@ def run_scene(args: argparse.Namespace, cameras: int = CAMERAS) -> int:
                           time.monotonic() - started, args.scene_quality)
     report["processes_up_after_s"] = up_after_s
     report["aim_zoom"] = args.scene_zoom
+    report["seen_before_gate"] = args.scene_seen_before
     text = json.dumps(report, indent=2)
     if args.report:
         Path(args.report).write_text(text + "\n", encoding="utf-8")

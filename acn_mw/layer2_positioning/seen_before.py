@@ -10,8 +10,10 @@ say until when, where and how fast each target id was still tracked. A new close
 target C is the same person as an earlier capture of another id when all hold:
 
 - **not two people at once**: none of the earlier person's ids was still requested more than
-  ``overlap_s`` after C's first request (two tracks at the same time are two people — the
-  perceiver's own merge handles one person split in two);
+  ``overlap_s`` after C's first request *somewhere else* — more than ``error_m`` from C's
+  track at the same instant (two tracks at the same time apart are two people; two together
+  are one person split in two, which the perceiver's merge missed, or two walking side by
+  side, which the colours tell apart);
 - **position and time**: the person was last known (his ids' last request, or his latest
   capture) at most ``window_s`` before, and C stands within reach of where he would be now:
   that last position carried on at its velocity, give or take ``error_m + turn_m_s ×
@@ -137,7 +139,8 @@ class SeenBefore:
         if not self.s.enabled or len(look) == 0:
             return None
         mine = self.person_of.get(target_id, target_id)
-        mine_first = self.requests[target_id].first_t if target_id in self.requests else t
+        own = self.requests.get(target_id)
+        mine_first = own.first_t if own is not None else t
         ids: dict[int, list[int]] = {}
         for tid, person in self.person_of.items():
             ids.setdefault(person, []).append(tid)
@@ -146,8 +149,8 @@ class SeenBefore:
             if person == mine or len(seen.look) != len(look):
                 continue
             tracked = [self.requests[tid] for tid in ids.get(person, ()) if tid in self.requests]
-            if any(r.t > mine_first + self.s.overlap_s for r in tracked):
-                continue  # tracked as someone else while this target was
+            if any(r.t > mine_first + self.s.overlap_s and not self._together(r, own) for r in tracked):
+                continue  # tracked elsewhere while this target was: someone else
             last = max(tracked, key=lambda r: r.t, default=None)
             if last is not None and last.t >= seen.t:
                 elapsed = t - last.t
@@ -166,6 +169,17 @@ class SeenBefore:
             if h <= self.s.look and (best is None or h < best.look_distance):
                 best = Match(person, seen, distance, h)
         return best
+
+    def _together(self, a: Requested, b: Requested | None) -> bool:
+        """Two ids tracked at once stand within ``error_m`` of each other (at the earlier of
+        their last requests' times, the other carried back to it at its velocity): one person in two tracks,
+        or two walking side by side — their colours must tell."""
+        if b is None:
+            return False
+        t = min(a.t, b.t)
+        ax, ay = a.x + a.vx * (t - a.t), a.y + a.vy * (t - a.t)
+        bx, by = b.x + b.vx * (t - b.t), b.y + b.vy * (t - b.t)
+        return math.hypot(ax - bx, ay - by) <= self.s.error_m
 
     def _expire(self, now: float) -> None:
         keep = self.s.window_s + self.s.overlap_s

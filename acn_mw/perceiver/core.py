@@ -52,10 +52,10 @@ carries only as opaque payloads. Measured (``benchmarks/bench_reid.py --carts 8`
 crowds with every other walker pushing a trolley): walkers requested under more than one id
 21 → 6 of 48.
 
-Why here and not in the cameras: the perceiver alone saw both tracks, their motion and their
-colours in one view at one scale; a camera only has its own close-ups of targets it was
-given, and a camera-side "seen before" gate would also have to trust another camera's
-capture report of a person it never saw — a wrong match there loses a person for good.
+Why here first: the perceiver alone saw both tracks, their motion and their colours in one
+view at one scale. What it misses (a lost track it did not recover) the cameras' seen-before
+gate catches on the close-ups (:mod:`acn_mw.layer2_positioning.seen_before`), where a wrong
+match loses a person for good, so its gates are narrow.
 
 Sans-IO: frames' times and detections in, TIMs out; the process around it is
 :mod:`acn_mw.perceiver.process`.

@@ -64,12 +64,16 @@ def tim(target, x, y, vx, vy, t):
                timestamp_ms(t), 0, 0)
 
 
-def test_two_ids_tracked_at_once_are_two_people():
+def test_two_ids_tracked_at_once_apart_are_two_people_together_maybe_one():
     g = gate()
     g.requested(T, tim(1, 2.0, 3.0, 0.0, 0.0, T))
-    g.requested(T + 1, tim(2, 2.5, 3.0, 0.0, 0.0, T + 1))  # id 2 begins
-    g.requested(T + 3, tim(1, 2.0, 3.0, 0.0, 0.0, T + 3))  # id 1 still tracked 2 s later: someone else
-    assert g.match(T + 3, 2, 2.5, 3.0, T + 3, RED) is None
+    g.requested(T + 1, tim(2, 3.0, 3.0, 0.0, 0.0, T + 1))  # id 2 begins
+    g.requested(T + 3, tim(1, 6.0, 3.0, 0.0, 0.0, T + 3))  # id 1 still tracked 2 s later, 3 m off: someone else
+    assert g.match(T + 3, 2, 3.0, 3.0, T + 3, RED) is None
+    g.requested(T + 4, tim(1, 3.5, 3.0, 0.0, 0.0, T + 4))  # now beside id 2: one person in two tracks?
+    g.requested(T + 4, tim(2, 3.0, 3.0, 0.0, 0.0, T + 4))
+    assert g.match(T + 4, 2, 3.0, 3.0, T + 4, RED) is not None  # the colours say so
+    assert g.match(T + 4, 2, 3.0, 3.0, T + 4, BLUE) is None
     g2 = gate()
     g2.requested(T + 1, tim(1, 2.0, 3.0, 0.0, 0.0, T + 1))
     g2.requested(T + 2, tim(2, 2.5, 3.0, 0.0, 0.0, T + 2))  # id 1 last heard 1 s before id 2 began
