@@ -57,7 +57,7 @@ from acn_mw.layer0_sensing.pinhole import PinholeCamera
 from acn_mw.layer0_sensing.snapshot import AxisSnapshots, SnapshotError, Snapshots, decode_jpeg, read_password
 from acn_mw.layer1_comm import keys
 from acn_mw.layer1_comm.messages import CaptureReport, pack_look
-from acn_mw.layer1_comm.wire import TIM, DecodeError, timestamp_ms
+from acn_mw.layer1_comm.wire import TIM, DecodeError, timestamp_ms, to_cdeg
 from acn_mw.layer2_positioning.confirmation import (
     Expectation,
     Prediction,
@@ -132,6 +132,7 @@ class Vision:
         self.seen_before = SeenBefore(cfg.seen_before)
         self._gate_lock = threading.Lock()  # the gate hears from Zenoh's threads, decides on the loop
         self._gate_subs: list = []
+        self._sighting_pub = None
         self._failing: set[str] = set()
         try:
             self.detector = HogDetector(model=self.v.detector_model, hit_threshold=self.v.hit_threshold)
@@ -166,7 +167,9 @@ class Vision:
         if self.cfg.seen_before.enabled:
             net = self.cfg.network
             self._gate_subs = [session.declare_subscriber(keys.capture_key(net, "*"), self._announced),
+                               session.declare_subscriber(keys.sighting_key(net, "*"), self._announced),
                                session.declare_subscriber(keys.perceiver_key(net, "*"), self._requested)]
+            self._sighting_pub = session.declare_publisher(keys.sighting_key(net, self.cfg.id))
         log.info("vision: images from %s, HOG people detector%s; close-ups %s", {
             "bus": f"the frame bus ({self.subscriber.key if self.subscriber else ''})",
             "snapshot": f"snapshots of {v.snapshot_url}", "none": "nowhere (every capture fails)"}[self.source],
@@ -179,8 +182,10 @@ class Vision:
             log.warning("bad %s heard: %s (further ones are counted)", what.replace("_", " "), exc)
 
     def _announced(self, sample) -> None:
-        """Zenoh's thread: another camera's capture announcement, for the seen-before gate."""
-        if keys.parse_sender(str(sample.key_expr)) == self.cfg.id:
+        """Zenoh's thread: another camera's capture announcement or sighting, for the
+        seen-before gate."""
+        key = str(sample.key_expr)
+        if keys.parse_sender(key.removesuffix("/seen")) == self.cfg.id:
             return  # this camera's own captures went in when they were made
         try:
             report = CaptureReport.decode(sample.payload.to_bytes())
@@ -203,6 +208,8 @@ class Vision:
     async def close(self) -> None:
         for sub in self._gate_subs:
             sub.undeclare()
+        if self._sighting_pub is not None:
+            self._sighting_pub.undeclare()
         if self.subscriber is not None:
             self.subscriber.close()
         if self.snapshots is not None:
@@ -333,6 +340,7 @@ class Vision:
             self._pending[seen.target_id] = (seen, verdict)
             log.info("target %d confirmed: a person %.2f m from the prediction, %d px tall, score %.2f",
                      seen.target_id, verdict.distance_m, round(verdict.detection.h), verdict.detection.score)
+            self._say_sighting(seen, verdict)
         else:
             log.info("target %d not confirmed: %s (%d detections)", seen.target_id, verdict.reason.replace("_", " "),
                      len(seen.detections))
@@ -394,6 +402,20 @@ class Vision:
             len(jpeg) <= self.cfg.captures.max_image_bytes else None
         return replace(report, success=True, score=float(d.score), image=image, jpeg=announce, **where)
 
+    def _say_sighting(self, seen: Seen, verdict: Verdict) -> None:
+        """The confirmed close-up said at once to the other cameras' gates (its capture report
+        follows when the observation ends)."""
+        d, (gx, gy) = verdict.detection, verdict.ground
+        if self._sighting_pub is None or not d.look:
+            return
+        p = seen.pose
+        self._sighting_pub.put(CaptureReport(
+            camera_id=self.cfg.id, target_id=seen.target_id, timestamp_ms=timestamp_ms(seen.exposure),
+            x_mm=round(p.x * 1000), y_mm=round(p.y * 1000),
+            orientation_cdeg=to_cdeg(p.orientation_deg),
+            expected_quality=min(max(seen.expected_quality, 0.0), 1.0), success=True, score=float(d.score),
+            target_x_mm=round(gx * 1000), target_y_mm=round(gy * 1000), look=pack_look(d.look)).encode())
+
     def _seen_before(self, seen: Seen, d, gx: float, gy: float) -> Match | None:
         """The gate, at the end of the observation — a neighbour that captured the same person
         a moment before has announced it by then (its report goes out when its own observation
@@ -402,7 +424,7 @@ class Vision:
             return None
         now = self.clock.now()
         with self._gate_lock:
-            match = self.seen_before.match(now, seen.target_id, gx, gy, seen.exposure, d.look)
+            match = self.seen_before.match(now, seen.target_id, gx, gy, seen.exposure, d.look, self.cfg.id)
             self.seen_before.heard(now, Sighting(seen.target_id, self.cfg.id, gx, gy, seen.exposure,
                                                  np.asarray(d.look)), None if match is None else match.person)
         if match is not None:

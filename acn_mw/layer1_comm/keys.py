@@ -57,6 +57,12 @@ def capture_key(net: str, node_id: int) -> str:
     return f"acn/{net}/capture/{node_id}"
 
 
+def sighting_key(net: str, node_id: int | str) -> str:
+    """``acn/<net>/capture/<id>/seen``: a camera's close-up confirmed, said at once (before its
+    capture report, at the end of the observation) for the other cameras' seen-before gate."""
+    return f"acn/{net}/capture/{node_id}/seen"
+
+
 def alive_key(net: str, node_id: int) -> str:
     return f"acn/{net}/node/{node_id}/alive"
 

@@ -28,6 +28,12 @@ Of several, the nearest in appearance wins. Such a close-up is not stored as a n
 camera marks the target observed (so nobody tries it again) and announces it with
 ``seen_before`` the earlier person's id; C's requests then speak for that person.
 
+Two cameras may take one person (under two ids) at the same moment, each before the other's
+capture report, which goes out only when the observation ends. So a camera also says each
+confirmed close-up at once, as a *sighting* (``acn/<net>/capture/<id>/seen``, the same
+message, its time the exposure's); the gate judges at the end of the observation, and of two
+close-ups of one person the later-exposed one yields (the same instant: the higher camera id).
+
 Measured (``benchmarks/bench_reid.py --gate``, rendered crowds with ground truth): see
 README "Seeing for real".
 
@@ -37,7 +43,7 @@ Sans-IO: sightings and requests come in with their local-clock times; every call
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -96,6 +102,9 @@ class SeenBefore:
         """Target id → the person it was found to be."""
         self.requests: dict[int, Requested] = {}
         """Target id → its requests (perceivers' TIMs)."""
+        self.seen_at: dict[int, float] = {}
+        """Target id → when its close-up was exposed (its sighting's time, or its report's,
+        whichever came first)."""
 
     def requested(self, now: float, tim: TIM) -> None:
         """A perceiver's target request (its t_occ on this camera's synchronised local clock)."""
@@ -110,6 +119,9 @@ class SeenBefore:
     def heard(self, now: float, sighting: Sighting, seen_before: int | None = None) -> None:
         """A confirmed capture (this camera's or a neighbour's); ``seen_before``: the person the
         capturing camera found it to be."""
+        t = self.seen_at.setdefault(sighting.target_id, sighting.t)
+        if sighting.t > t:  # the capture report after the sighting: its time is the report's
+            sighting = replace(sighting, t=t)
         key = seen_before if seen_before is not None else sighting.target_id
         person = self.person_of.get(key, key)
         self.person_of[sighting.target_id] = person
@@ -132,9 +144,12 @@ class SeenBefore:
                    report.seen_before)
         return True
 
-    def match(self, now: float, target_id: int, x: float, y: float, t: float, look: ArrayLike) -> Match | None:
+    def match(self, now: float, target_id: int, x: float, y: float, t: float, look: ArrayLike,
+              camera_id: int | None = None) -> Match | None:
         """The earlier person this close-up of ``target_id`` (at (x, y) m, local time ``t``,
-        histogram ``look``) shows, or None: a new person."""
+        histogram ``look``) shows, or None: a new person. With ``camera_id``, another camera's
+        close-up counts only if it came first (exposed earlier, or at the same instant by a
+        lower camera id): of two cameras that took one person at once, the later one yields."""
         self._expire(now)
         if not self.s.enabled or len(look) == 0:
             return None
@@ -148,6 +163,8 @@ class SeenBefore:
         for person, seen in self.latest.items():
             if person == mine or len(seen.look) != len(look):
                 continue
+            if camera_id is not None and (seen.t, seen.camera_id) > (t, camera_id):
+                continue  # this camera came first: the other one yields
             tracked = [self.requests[tid] for tid in ids.get(person, ()) if tid in self.requests]
             if any(r.t > mine_first + self.s.overlap_s and not self._together(r, own) for r in tracked):
                 continue  # tracked elsewhere while this target was: someone else
@@ -188,6 +205,7 @@ class SeenBefore:
                 if now - seen.t > keep and not any(self.person_of.get(tid) == p for tid in self.requests)]
         for person in gone:
             del self.latest[person]
+        self.seen_at = {tid: t for tid, t in self.seen_at.items() if now - t <= keep}
         if gone:
             dropped = set(gone)
             self.person_of = {t: p for t, p in self.person_of.items() if p not in dropped}

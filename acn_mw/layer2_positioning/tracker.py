@@ -33,8 +33,8 @@ refused (``update`` returns False).
 **Multi-target tracker** (:class:`MultiTargetTracker`, for a perceiver's detections):
 every step predicts the tracks to the frame's instant, gates detection–track pairs by the
 squared Mahalanobis distance of the innovation (χ² with 2 degrees of freedom; 13.8 keeps
-99.9 % of true pairs), assigns them by ``scipy.optimize.linear_sum_assignment`` (the minimal
-total distance — unlike a greedy choice it keeps two tracks apart where they cross), starts a
+99.9 % of true pairs), assigns them as ``scipy.optimize.linear_sum_assignment`` does (the minimal
+total distance, :func:`assign` — unlike a greedy choice it keeps two tracks apart where they cross), starts a
 tentative track at each unassigned detection, confirms a track after M hits within its first
 N steps and drops one not seen for ``max_coast_s``. Ids count up from ``first_id`` and are
 never reused within one tracker.
@@ -278,17 +278,80 @@ class Track:
 
 
 def assign(cost: NDArray[np.float64], gate: float) -> list[tuple[int, int]]:
-    """The (track, detection) pairs of the least total cost among those within ``gate``
-    (``scipy.optimize.linear_sum_assignment``, pairs beyond the gate priced out). When the
-    pairs within the gate share no track and no detection, they are that assignment already,
-    and SciPy (≈ 1.2–1.8 s of CPU to import) is not loaded: the same pairs, in the same order."""
+    """The (track, detection) pairs of ``scipy.optimize.linear_sum_assignment`` on ``cost`` with
+    the pairs beyond ``gate`` priced out, those within it kept: the most pairs within the gate,
+    and of those the least total cost. That problem splits into the connected groups of pairs
+    within the gate; a group of at most :data:`SMALL_GROUP` pairs is solved by trying its
+    matchings, a larger one by SciPy (≈ 1.2–1.8 s of CPU to import, so loaded only then). The
+    same pairs, in the same order (rows ascending), unless two matchings tie exactly."""
     within = cost <= gate
     if (within.sum(axis=0) <= 1).all() and (within.sum(axis=1) <= 1).all():
         return [(int(i), int(j)) for i, j in zip(*np.nonzero(within))]
-    from scipy.optimize import linear_sum_assignment
+    pairs: list[tuple[int, int]] = []
+    for rows, cols in _groups(within):
+        if int(within[np.ix_(rows, cols)].sum()) <= SMALL_GROUP:
+            pairs += _best_matching(cost, within, rows, cols)
+        else:
+            from scipy.optimize import linear_sum_assignment
 
-    rows, cols = linear_sum_assignment(np.where(within, cost, gate * 1e3))
-    return [(int(i), int(j)) for i, j in zip(rows, cols) if within[i, j]]
+            sub = cost[np.ix_(rows, cols)]
+            r, c = linear_sum_assignment(np.where(sub <= gate, sub, gate * 1e3))
+            pairs += [(rows[i], cols[j]) for i, j in zip(r, c) if sub[i, j] <= gate]
+    return sorted(pairs)
+
+
+SMALL_GROUP = 12
+"""Most pairs within the gate in a group :func:`assign` solves by trying its matchings."""
+
+
+def _groups(within: NDArray[np.bool_]) -> list[tuple[list[int], list[int]]]:
+    """The connected groups of rows and columns joined by pairs within the gate."""
+    seen_rows: set[int] = set()
+    out = []
+    for start in map(int, np.flatnonzero(within.any(axis=1))):
+        if start in seen_rows:
+            continue
+        rows, cols, todo = {start}, set(), [start]
+        while todo:
+            i = todo.pop()
+            for j in map(int, np.flatnonzero(within[i])):
+                if j not in cols:
+                    cols.add(j)
+                    for k in map(int, np.flatnonzero(within[:, j])):
+                        if k not in rows:
+                            rows.add(k)
+                            todo.append(k)
+        seen_rows |= rows
+        out.append((sorted(rows), sorted(cols)))
+    return out
+
+
+def _best_matching(cost: NDArray[np.float64], within: NDArray[np.bool_], rows: list[int],
+                   cols: list[int]) -> list[tuple[int, int]]:
+    """Of the matchings of a group's pairs within the gate, the one with the most pairs, then
+    the least cost (depth first over the rows)."""
+    options = [[j for j in cols if within[i, j]] for i in rows]
+    best: tuple[int, float, list[tuple[int, int]]] = (0, 0.0, [])
+
+    def search(k: int, used: set[int], chosen: list[tuple[int, int]], total: float) -> None:
+        nonlocal best
+        if k == len(rows):
+            if len(chosen) > best[0] or (len(chosen) == best[0] and total < best[1]):
+                best = (len(chosen), total, list(chosen))
+            return
+        if len(chosen) + len(rows) - k < best[0]:
+            return  # cannot reach the most pairs any more
+        for j in options[k]:
+            if j not in used:
+                used.add(j)
+                chosen.append((rows[k], j))
+                search(k + 1, used, chosen, total + float(cost[rows[k], j]))
+                chosen.pop()
+                used.discard(j)
+        search(k + 1, used, chosen, total)
+
+    search(0, set(), [], 0.0)
+    return best[2]
 
 
 def hellinger(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:

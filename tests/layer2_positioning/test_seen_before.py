@@ -86,3 +86,17 @@ def test_the_last_request_s_velocity_says_where_he_went():
     assert g.match(T + 5, 2, 8.0, 3.0, T + 5, RED) is not None  # 6 m on along his walk
     # 6 m back the other way: within a walk's reach (1.5 + 2 × 5 m), not of his velocity (1.5 + 1 × 5 m)
     assert g.match(T + 5, 2, -4.0, 3.0, T + 5, RED) is None
+
+
+def test_of_two_cameras_that_took_one_person_at_once_the_later_yields():
+    g = gate()  # camera 7 exposed person 1 at T
+    assert g.match(T + 1, 2, 2.0, 3.0, T + 0.2, RED, camera_id=3) is not None  # exposed after: yields
+    assert g.match(T + 1, 2, 2.0, 3.0, T - 0.2, RED, camera_id=3) is None  # exposed before: it keeps its own
+    assert g.match(T + 1, 2, 2.0, 3.0, T, RED, camera_id=3) is None  # the same instant: the lower id keeps
+    assert g.match(T + 1, 2, 2.0, 3.0, T, RED, camera_id=9) is not None
+
+
+def test_the_capture_report_after_a_sighting_keeps_the_exposure_s_time():
+    g = gate()
+    g.heard(T + 1.5, Sighting(1, 7, 2.0, 3.0, T + 1.5, RED))  # the report, at the end of the observation
+    assert g.latest[1].t == T

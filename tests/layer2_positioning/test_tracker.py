@@ -1,5 +1,7 @@
 """The constant-velocity Kalman filter and the multi-target tracker, against known motion."""
 
+from collections import Counter
+
 import numpy as np
 import pytest
 from filterpy.common import Q_continuous_white_noise
@@ -188,22 +190,27 @@ def test_a_track_keeps_the_running_mean_of_its_looks():
 
 
 def test_assign_is_scipy_s_assignment_with_or_without_conflicts():
-    """The no-conflict shortcut gives exactly the pairs linear_sum_assignment gives."""
+    """The shortcut (no conflict), the tried matchings (small groups) and SciPy (large groups)
+    give exactly the pairs linear_sum_assignment gives on the whole matrix."""
     from scipy.optimize import linear_sum_assignment
 
-    from acn_mw.layer2_positioning.tracker import assign
+    from acn_mw.layer2_positioning.tracker import SMALL_GROUP, _groups, assign
 
     rng = np.random.default_rng(3)
-    shortcut = 0
-    for _ in range(400):
-        cost = rng.uniform(0, 40, (rng.integers(1, 7), rng.integers(1, 7)))
-        gate = 13.8
+    paths = Counter()
+    for _ in range(1500):
+        cost = rng.uniform(0, 40, (rng.integers(1, 9), rng.integers(1, 9)))
+        gate = float(rng.choice([5.0, 13.8, 25.0]))
         within = cost <= gate
         rows, cols = linear_sum_assignment(np.where(within, cost, gate * 1e3))
         expected = [(int(i), int(j)) for i, j in zip(rows, cols) if within[i, j]]
         assert assign(cost, gate) == expected
-        shortcut += bool((within.sum(axis=0) <= 1).all() and (within.sum(axis=1) <= 1).all())
-    assert 50 < shortcut < 350  # both paths were taken
+        if (within.sum(axis=0) <= 1).all() and (within.sum(axis=1) <= 1).all():
+            paths["shortcut"] += 1
+        else:
+            for r, c in _groups(within):
+                paths["tried" if within[np.ix_(r, c)].sum() <= SMALL_GROUP else "scipy"] += 1
+    assert min(paths.values()) > 50, paths  # every path was taken
 
 
 def test_a_node_s_vision_and_the_tracker_module_do_not_load_scipy():

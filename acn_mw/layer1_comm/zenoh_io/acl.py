@@ -12,9 +12,9 @@ message (for a subscription: the subscribed expression), so a camera may subscri
 Roles (keys of DESIGN.md §5):
 
 - camera ``cam-<id>`` puts only on keys that carry its own id — ``hb|tim|com/*/<id>``,
-  ``sync/<id>``, ``capture/<id>``, ``cam/<id>/frame`` — and holds only the liveliness token
-  ``node/<id>/alive``; it hears every camera channel, the perceivers, the sync keys, its own
-  frames, the liveliness of the others and the plant's scenario clock (``world/time``, which
+  ``sync/<id>``, ``capture/<id>``, ``capture/<id>/seen``, ``cam/<id>/frame`` — and holds only
+  the liveliness token ``node/<id>/alive``; it hears every camera channel, the perceivers, the
+  sync keys, the capture reports and sightings (the seen-before gate), its own frames, the liveliness of the others and the plant's scenario clock (``world/time``, which
   times a fault schedule's link faults), and may ask the plant's judgement on
   ``capture/<id>`` (a query, and its reply);
 - perceiver ``perceiver-<id>`` puts on ``tr/<id>`` and nothing else;
@@ -57,7 +57,8 @@ _LIVELINESS_WATCH: tuple[Grant, ...] = (
 
 CAMERA_OWN: tuple[Grant, ...] = (
     ("put", "ingress", ("put",),
-     ("hb/*/{id}", "tim/*/{id}", "com/*/{id}", "sync/{id}", "capture/{id}", "cam/{id}/frame")),
+     ("hb/*/{id}", "tim/*/{id}", "com/*/{id}", "sync/{id}", "capture/{id}", "capture/{id}/seen",
+      "cam/{id}/frame")),
     ("alive", "ingress", ("liveliness_token",), ("node/{id}/alive",)),
     ("judge-ask", "ingress", ("query",), ("capture/{id}",)),
     ("judge-answer", "egress", ("reply",), ("capture/{id}",)),
@@ -67,8 +68,10 @@ CAMERA_OWN: tuple[Grant, ...] = (
 _LISTENERS: tuple[Grant, ...] = (("listeners", "egress", ("declare_subscriber",), ("**",)),)
 
 CAMERA_SHARED: tuple[Grant, ...] = (
-    ("sub", "ingress", ("declare_subscriber",), ("hb/*/*", "tim/*/*", "com/*/*", "tr/*", "sync/*", "world/time")),
-    ("hear", "egress", ("put",), ("hb/*/*", "tim/*/*", "com/*/*", "tr/*", "sync/*", "world/time")),
+    ("sub", "ingress", ("declare_subscriber",), ("hb/*/*", "tim/*/*", "com/*/*", "tr/*", "sync/*", "world/time",
+                                                  "capture/*", "capture/*/seen")),
+    ("hear", "egress", ("put",), ("hb/*/*", "tim/*/*", "com/*/*", "tr/*", "sync/*", "world/time", "capture/*",
+                                  "capture/*/seen")),
 ) + _LIVELINESS_WATCH + _LISTENERS
 PERCEIVER_OWN: tuple[Grant, ...] = (("put", "ingress", ("put",), ("tr/{id}",)),)
 WORLD: tuple[Grant, ...] = (
