@@ -40,6 +40,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
+import os
 import threading
 import time
 from collections import Counter
@@ -127,6 +128,7 @@ class Vision:
         self.subscriber = None
         self.snapshots: Snapshots | None = None
         self.store: CaptureStore | None = None
+        self.repeats: CaptureStore | None = None  # the seen-before close-ups, kept apart
         self._size = (cfg.camera.image_width_px, round(cfg.camera.image_width_px * 3 / 4))
         self._pending: dict[int, tuple[Seen, Verdict]] = {}
         self.seen_before = SeenBefore(cfg.seen_before)
@@ -140,8 +142,12 @@ class Vision:
             raise VisionError(f"[vision] detector: {exc}") from None
         if cfg.captures.dir:
             self.store = CaptureStore(cfg.captures.dir)
+            if cfg.seen_before.enabled and cfg.seen_before.keep:
+                self.repeats = CaptureStore(os.path.join(cfg.captures.dir, "seen_before"))
             try:
-                self.store.open(cfg.id)
+                for store in (self.store, self.repeats):
+                    if store is not None:
+                        store.open(cfg.id)
             except StoreError as exc:
                 raise VisionError(f"[captures] {exc.message}") from None
 
@@ -369,12 +375,14 @@ class Vision:
             "source": self.source, "frame_index": seen.frame_index, "detector": "hog",
         }
 
-    def _store(self, seen: Seen, verdict: Verdict, report: CaptureReport) -> tuple[bytes, str | None]:
+    def _store(self, seen: Seen, verdict: Verdict, report: CaptureReport,
+               store: CaptureStore | None = None, extra: dict | None = None) -> tuple[bytes, str | None]:
+        store = store or self.store
         jpeg = encode_jpeg(self._close_up(seen, verdict), self.cfg.captures.jpeg_quality)
-        if self.store is None:
+        if store is None:
             return jpeg, None
-        return jpeg, self.store.write(self.cfg.id, seen.target_id, timestamp_ms(seen.exposure), jpeg,
-                                      self._sidecar(seen, verdict, report))
+        return jpeg, store.write(self.cfg.id, seen.target_id, timestamp_ms(seen.exposure), jpeg,
+                                 {**self._sidecar(seen, verdict, report), **(extra or {})})
 
     async def deliver(self, report: CaptureReport, success: bool) -> CaptureReport:
         """The capture report to announce: with the close-up, stored, when the capture counted."""
@@ -386,9 +394,16 @@ class Vision:
         where = {"target_x_mm": round(gx * 1000), "target_y_mm": round(gy * 1000),
                  "look": pack_look(d.look) if d.look else None}
         match = self._seen_before(seen, d, gx, gy)
-        if match is not None:
-            return replace(report, success=True, score=float(d.score), seen_before=match.person, **where)
         loop = asyncio.get_running_loop()
+        if match is not None:
+            if self.repeats is not None:
+                try:
+                    extra = {"seen_before": match.person, "seen_by": match.sighting.camera_id,
+                             "look_distance": round(match.look_distance, 3)}
+                    await loop.run_in_executor(None, self._store, seen, verdict, report, self.repeats, extra)
+                except StoreError as exc:
+                    self._failed("store", exc.message)
+            return replace(report, success=True, score=float(d.score), seen_before=match.person, **where)
         image = None
         try:
             jpeg, image = await loop.run_in_executor(None, self._store, seen, verdict, report)
@@ -427,6 +442,8 @@ class Vision:
             match = self.seen_before.match(now, seen.target_id, gx, gy, seen.exposure, d.look, self.cfg.id)
             self.seen_before.heard(now, Sighting(seen.target_id, self.cfg.id, gx, gy, seen.exposure,
                                                  np.asarray(d.look)), None if match is None else match.person)
+        if match is None and self.seen_before.passed:
+            log.info("target %d is no one seen before: %s", seen.target_id, "; ".join(self.seen_before.passed))
         if match is not None:
             self.counts["suppressed_seen_before"] += 1
             log.info("target %d is person %d seen before (by camera %d, %.1f s before, %.1f m from where he would "

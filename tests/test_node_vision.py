@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 import zenoh
 
+from acn_mw.capture_store import list_captures
 from acn_mw.commands.scene import node_config, overview
 from acn_mw.config.base import to_toml
 from acn_mw.config.node import ActuatorSection, ZenohSection
@@ -201,6 +202,9 @@ def test_the_man_under_a_new_id_is_seen_before_observed_and_not_stored_again(net
     assert again[0].seen_before == 0x100005 and again[0].image is None  # observed, announced as a repeat
     assert stats["vision"]["suppressed_seen_before"] >= 1 and "stored" not in stats["vision"]
     assert not (tmp_path / "store" / "0").exists() or not any((tmp_path / "store" / "0").iterdir())
+    kept = list_captures(tmp_path / "store" / "seen_before")  # kept apart, to check the gate by eye
+    assert [c.target_id for c in kept] == [0x100006] and kept[0].sidecar["seen_before"] == 0x100005
+    assert list_captures(tmp_path / "store") == []  # not among the close-ups
 
 
 def test_empty_ground_is_not_confirmed_and_the_target_released(network, frame150, tmp_path):

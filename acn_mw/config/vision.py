@@ -125,3 +125,6 @@ class SeenBeforeSection(Strict):
                                                          "errors together (m)")
     look: float = Field(0.4, gt=0, le=1, description="the two close-ups' colour histograms within this "
                                                      "Hellinger distance (0 the same, 1 nothing in common)")
+    keep: bool = Field(True, description="keep such close-ups apart, in [captures] dir's seen_before/ (a store "
+                                         "of its own, its sidecars naming the earlier person), to check the "
+                                         "gate by eye")

@@ -102,6 +102,8 @@ class SeenBefore:
         """Target id → the person it was found to be."""
         self.requests: dict[int, Requested] = {}
         """Target id → its requests (perceivers' TIMs)."""
+        self.passed: list[str] = []
+        """Why the last :meth:`match` passed over each earlier person (for the log)."""
         self.seen_at: dict[int, float] = {}
         """Target id → when its close-up was exposed (its sighting's time, or its report's,
         whichever came first)."""
@@ -151,6 +153,7 @@ class SeenBefore:
         close-up counts only if it came first (exposed earlier, or at the same instant by a
         lower camera id): of two cameras that took one person at once, the later one yields."""
         self._expire(now)
+        self.passed = []
         if not self.s.enabled or len(look) == 0:
             return None
         mine = self.person_of.get(target_id, target_id)
@@ -164,9 +167,11 @@ class SeenBefore:
             if person == mine or len(seen.look) != len(look):
                 continue
             if camera_id is not None and (seen.t, seen.camera_id) > (t, camera_id):
+                self.passed.append(f"{person}: came later")
                 continue  # this camera came first: the other one yields
             tracked = [self.requests[tid] for tid in ids.get(person, ()) if tid in self.requests]
             if any(r.t > mine_first + self.s.overlap_s and not self._together(r, own) for r in tracked):
+                self.passed.append(f"{person}: tracked elsewhere meanwhile")
                 continue  # tracked elsewhere while this target was: someone else
             last = max(tracked, key=lambda r: r.t, default=None)
             if last is not None and last.t >= seen.t:
@@ -180,10 +185,13 @@ class SeenBefore:
             if abs(elapsed) > self.s.window_s:
                 continue
             distance = math.hypot(x - px, y - py)
-            if distance > reach:
-                continue
             h = float(hellinger(look, seen.look))
-            if h <= self.s.look and (best is None or h < best.look_distance):
+            if distance > reach:
+                self.passed.append(f"{person}: {distance:.1f} m off, reach {reach:.1f} m (look {h:.2f})")
+                continue
+            if h > self.s.look:
+                self.passed.append(f"{person}: look {h:.2f} ({distance:.1f} m off)")
+            elif best is None or h < best.look_distance:
                 best = Match(person, seen, distance, h)
         return best
 
