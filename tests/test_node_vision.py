@@ -207,6 +207,56 @@ def test_the_man_under_a_new_id_is_seen_before_observed_and_not_stored_again(net
     assert list_captures(tmp_path / "store") == []  # not among the close-ups
 
 
+def test_a_head_that_plans_its_zoom_is_told_it_with_the_move_and_says_its_sightings(network, frame150, tmp_path):
+    """--scene-quality zoom: the core's MoveTo carries the planned zoom, the node sends it in
+    device steps with move_to, the e-PTZ zooms as it pans; a confirmed close-up is said on
+    capture/<id>/seen before its capture report."""
+    endpoint, session = network
+    moves, heard = [], []
+    sightings = session.declare_subscriber(keys.sighting_key("acn", 0), lambda s: heard.append(
+        ("seen", CaptureReport.decode(s.payload.to_bytes()))))
+    reports = session.declare_subscriber(keys.capture_key("acn", 0), lambda s: heard.append(
+        ("report", CaptureReport.decode(s.payload.to_bytes()))))
+
+    async def main():
+        drive = EptzDrive(overview())
+        plain_move = drive.move_to
+
+        async def move_to(x, y, z, orientation_deg, zoom=None):
+            moves.append(zoom)
+            return await plain_move(x, y, z, orientation_deg, zoom)
+
+        drive.move_to = move_to
+        server = ActuatorServer(drive, str(tmp_path / "eptz.sock"))
+        await server.start()
+        publisher = FramePublisher(session, "acn", 0)
+        still = Still(frame150)
+        views = ViewPublisher(drive, still, publisher.publish, lambda: publisher.has_subscribers)
+        views.start()
+        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                          str(tmp_path / "store"), "zoom")
+        try:
+            await run_node(cfg, session, ground_of(MAN), 12.0,
+                           until=lambda: any(kind == "report" and r.success for kind, r in heard))
+        finally:
+            still.stop.set()
+            views.stop()
+            publisher.close()
+            await server.close()
+        return drive
+
+    drive = asyncio.run(main())
+    time.sleep(0.3)
+    sightings.undeclare()
+    reports.undeclare()
+    assert moves and all(z is not None and drive.limits.zoom_min <= z for z in moves), moves
+    assert max(moves) > 100  # more than the overview's 1× (100 steps): the far man is zoomed on
+    kinds = [kind for kind, r in heard if r.success]
+    assert kinds[:2] == ["seen", "report"], heard
+    seen = next(r for kind, r in heard if kind == "seen")
+    assert seen.target_id == 0x100005 and len(seen.look) == 72 and seen.target_x_mm is not None
+
+
 def test_empty_ground_is_not_confirmed_and_the_target_released(network, frame150, tmp_path):
     endpoint, session = network
     reports, sub = reports_of(session, 0)
