@@ -123,7 +123,7 @@ class SeenBeforeSection(Strict):
                                                           "walked per second (m/s)")
     error_m: float = Field(1.5, ge=0, le=50, description="and this far besides: the two positions' localisation "
                                                          "errors together (m)")
-    look: float = Field(0.4, gt=0, le=1, description="the two close-ups' colour histograms within this "
+    look: float = Field(0.35, gt=0, le=1, description="the two close-ups' colour histograms within this "
                                                      "Hellinger distance (0 the same, 1 nothing in common)")
     keep: bool = Field(True, description="keep such close-ups apart, in [captures] dir's seen_before/ (a store "
                                          "of its own, its sidecars naming the earlier person), to check the "

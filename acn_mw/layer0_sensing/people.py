@@ -88,10 +88,12 @@ def colour_histogram(hsv: np.ndarray, mask: np.ndarray | None = None) -> tuple[f
     return () if total == 0 else tuple((hist / total).tolist())
 
 
-BOX_LOOK = (0.3, 0.7, 0.2, 0.5)
+BOX_LOOK = (0.25, 0.75, 0.15, 0.9)
 """The part of a person's box whose colours :func:`box_look` takes, as shares of its width
-(left, right) and height (top, bottom): the torso — the coat or shirt, the most telling
-colours, and the part of the box a person fills best (the legs' box is half background)."""
+(left, right) and height (top, bottom): the body below the head, without the box's sides.
+On the vtest close-ups of one person seen twice (7 pairs, by eye) it kept their histograms
+0.13–0.30 apart (Hellinger), against 0.19–0.43 for the torso alone (0.3–0.7 × 0.2–0.5),
+whose few pixels a background sign or lawn sways (``benchmarks/bench_looks.py``)."""
 
 
 def box_look(image: np.ndarray, box: tuple[float, float, float, float]) -> tuple[float, ...]:
