@@ -22,10 +22,14 @@ the capture report the node announces on ``acn/<net>/capture/<id>``: with where 
 stood and the colour histogram of his body (:func:`~acn_mw.layer0_sensing.people.box_look`).
 
 "Seen before" (``[seen_before]``, :mod:`~acn_mw.layer2_positioning.seen_before`): the vision
-hears every camera's capture announcements; a confirmed close-up that repeats another id's
-recent capture of the same person (near enough for a walk since then, alike in colour) still
-counts for the core — the target is observed, nobody tries it again — but is not stored, and
-is announced with ``seen_before`` (counted as ``suppressed_seen_before``).
+hears every camera's capture reports and sightings (``acn/<net>/capture/*``,
+``acn/<net>/capture/*/seen``) and the perceivers' requests (``acn/<net>/tr/*``), and says its
+own confirmed close-ups at once on ``capture/<id>/seen``. At the end of the observation, a
+close-up that repeats another id's recent capture of the same person (where his walk would
+have taken him, alike in colour, and not tracked elsewhere meanwhile) still counts for the
+core — the target is observed, nobody tries it again — but is not stored among the close-ups
+(it goes to the store's ``seen_before/``), and is announced with ``seen_before`` (counted as
+``suppressed_seen_before``).
 
 Clocks: an e-PTZ drive stamps its frames with the host's clock (it plays the video as live on
 it); the node's own frames carry its local clock. Either way the exposure is turned into the
