@@ -156,10 +156,10 @@ REPEAT_CLAIM_S = 1.0
 PROFILES: dict[str, dict[str, object]] = {
     "thesis": dict(prediction="two_requests", replan=False, value="quality", enra_separation=0.0,
                    idle_pose="stay", pickup_released=False, last_chance_s=0.0, enra_min_gain=0.0,
-                   repeat_observed=0, repeat_claim=False, enra_gain_z=0.0),
+                   repeat_observed=0, repeat_claim=False, enra_gain_z=0.0, enra_gain_on="events"),
     "robust": dict(prediction="kalman", replan=True, value="throughput", enra_separation=1.0,
                    idle_pose="stay", pickup_released=False, last_chance_s=3.0, enra_min_gain=0.05,
-                   repeat_observed=2, repeat_claim=True, enra_gain_z=5.0),
+                   repeat_observed=2, repeat_claim=True, enra_gain_z=5.0, enra_gain_on="targets"),
 }
 """What each ``drofacn.profile`` sets where a key is not given: ``thesis`` is Alg. 2–6 as the thesis
 writes them (the figures of docs/results.md's "thesis" columns), ``robust`` the options built for
@@ -188,6 +188,7 @@ class DrofacnSettings:
     repeat_claim: bool
     repeat_claim_s: float
     enra_gain_z: float
+    enra_gain_on: str
 
 
 class DrofacnSection(Strict):
@@ -250,6 +251,10 @@ class DrofacnSection(Strict):
         None, ge=0, le=100,
         description="ENRA's gain rule also asks the gain in own events to exceed this many standard deviations of "
                     "its counting noise, sqrt(own now + own new) (0: no such test)")
+    enra_gain_on: Literal["events", "targets"] | None = Field(
+        None, description="what ENRA's gain rule counts: events (Alg. 7's: each request and TIM of a target not yet "
+                          "observed) or targets (each target with a request of the camera's perceiver in the range, "
+                          "observed ones too: where targets pass, not where they wait uncaptured, and counted once)")
     repeat_observed: int | None = Field(
         None, ge=0, le=10,
         description="an observed TIM (a capture, Alg. 6 l. 7, or a forward, Alg. 3 l. 5) is sent again on this many "

@@ -29,6 +29,19 @@ share alone moved centers on a single event in the first TTU of a run (own 0 →
 gain), and more moves followed: on uniform traffic the centers
 drifted 0.53 a_r on average (up to 1.4 a_r) and TAR fell 0.904 → 0.807 (6×6, 6 ToIs/s, 200 s;
 docs/results.md).
+
+Beyond the thesis (``drofacn.enra_gain_on = "targets"``, robust): the gain rule counts the
+*targets* whose requests fell in a range — every request of the camera's perceiver, observed
+targets' too, each target once — instead of Alg. 7's events, the requests and TIMs of targets
+not yet observed, counted each time. Events pile up where no camera captures: in the gaps between
+the discs, and early in a run (the area fills from its edges) where traffic has not yet come;
+on uniform traffic (6×6, 6 ToIs/s, seed 1) an interior camera moved 1.3 a_r after 40 s on 32
+events against none in its home disc, and moved back 80 s later, and an edge camera moved 0.9
+a_r: TAR 0.880 → 0.854. A target gives a request a second for the tens of seconds it takes to
+cross a range, so a count of requests is far noisier than its Poisson deviation says;
+counted in targets, the z test of ``enra_gain_z`` means what it says. Traffic is flat on
+uniform traffic, so no move gains, and concentrated in entry bands, so the moves there still
+pay (docs/results.md).
 """
 
 from __future__ import annotations
@@ -59,10 +72,15 @@ class Enra:
         self.E = np.zeros_like(gx)
         self.U = np.zeros_like(gx)
         self.N = np.zeros_like(gx)  # the events, unweighted (enra_min_gain)
+        self._size = 2 * k + 1
+        self._seen_tids: list[int] = []  # enra_gain_on = "targets": each request's target …
+        self._seen_cells: list[int] = []  # … and its cell of E (flat), a target's repeats in one cell once
+        self._last_cell: dict[int, int] = {}
         self.cx, self.cy = self.home[0] + gx, self.home[1] + gy
         self.actuation_radius = cfg.actuation.actuation_radius_m
         self.min_gain = cfg.drofacn.settings().enra_min_gain
         self.gain_z = cfg.drofacn.settings().enra_gain_z
+        self.count_targets = cfg.drofacn.settings().enra_gain_on == "targets"
         self._due: float | None = None
         self.separation = cfg.drofacn.settings().enra_separation * cfg.actuation.actuation_radius_m
 
@@ -74,12 +92,29 @@ class Enra:
 
     def observe(self, x: float, y: float, in_neighbour_range: bool) -> None:
         """Alg. 7 l. 15–20: count an event at (x, y) m."""
+        cell = self._cell(x, y)
+        if cell is not None:
+            self.E[cell] += self.w_redundancy if in_neighbour_range else self.w_coverage
+            self.N[cell] += 1.0
+
+    def traffic(self, x: float, y: float, target_id: int) -> None:
+        """A perceiver's request of target ``target_id`` at (x, y) m, observed or not: the
+        traffic the gain rule counts with ``enra_gain_on = "targets"``."""
+        cell = self._cell(x, y)
+        if cell is not None:
+            flat = cell[0] * self._size + cell[1]
+            if self._last_cell.get(target_id) != flat:
+                self._last_cell[target_id] = flat
+                self._seen_tids.append(target_id)
+                self._seen_cells.append(flat)
+
+    def _cell(self, x: float, y: float) -> tuple[int, int] | None:
+        """The cell of E holding (x, y), None outside the potential range."""
         col = int(round((x - self.home[0]) / self.cell)) + self._k
         row = int(round((y - self.home[1]) / self.cell)) + self._k
-        size = 2 * self._k + 1
-        if 0 <= row < size and 0 <= col < size and self.inside[row, col]:
-            self.E[row, col] += self.w_redundancy if in_neighbour_range else self.w_coverage
-            self.N[row, col] += 1.0
+        if 0 <= row < self._size and 0 <= col < self._size and self.inside[row, col]:
+            return row, col
+        return None
 
     def handle_timer(self, now: float, neighbours: list[tuple[float, float]] = ()) -> tuple[float, float] | None:
         """Alg. 7 l. 23–36; returns the new center of movement, or None if there were no events.
@@ -109,18 +144,24 @@ class Enra:
         of them, and by ``enra_gain_z`` standard deviations of the counts' Poisson noise — so a
         handful of events (the first seconds of a run) or a noisy difference (uniform traffic)
         moves nothing."""
-        own_new, own_now = self._own_events(center, neighbours), self._own_events(self.center, neighbours)
+        own_new, own_now = self.own_count(center, neighbours), self.own_count(self.center, neighbours)
         gain = own_new - own_now
         return gain > self.min_gain * own_now and gain > self.gain_z * math.sqrt(own_new + own_now)
 
-    def _own_events(self, center: tuple[float, float], neighbours: list[tuple[float, float]]) -> float:
-        """Events counted so far inside the actuation range around ``center`` and in no
-        neighbour's (all taken to have this camera's actuation radius)."""
+    def own_count(self, center: tuple[float, float], neighbours: list[tuple[float, float]]) -> float:
+        """What the gain rule weighs for a range around ``center``: the events counted so far
+        inside it and in no neighbour's range (all taken to have this camera's actuation
+        radius) — or, with ``enra_gain_on = "targets"``, the targets with a request there."""
         r2 = self.actuation_radius**2
         mine = (self.cx - center[0]) ** 2 + (self.cy - center[1]) ** 2 <= r2
         for nx, ny in neighbours:
             mine &= (self.cx - nx) ** 2 + (self.cy - ny) ** 2 > r2
-        return float(self.N[mine].sum())
+        if not self.count_targets:
+            return float(self.N[mine].sum())
+        if not self._seen_tids:
+            return 0.0
+        inside = mine.ravel()[np.asarray(self._seen_cells)]
+        return float(np.unique(np.asarray(self._seen_tids)[inside]).size)
 
     def _apart(self, center: tuple[float, float], neighbours: list[tuple[float, float]]) -> tuple[float, float]:
         """Push ``center`` out of each neighbour's disc of radius ``separation`` (a few rounds, for

@@ -90,9 +90,12 @@ class ReconfigurationManager:
         rec = self.drofacn.handle_tim(now, tim, from_perceiver)
         if tim.observed:
             self.drofacn.observed_heard(now, tim.target_id)
-        if self.enra is not None and rec is not None:
+        if self.enra is not None and (rec is not None or from_perceiver):
             x, y = tim.x_mm / 1000.0, tim.y_mm / 1000.0
-            self.enra.observe(x, y, self._in_neighbour_range(x, y))
+            if from_perceiver:
+                self.enra.traffic(x, y, tim.target_id)
+            if rec is not None:
+                self.enra.observe(x, y, self._in_neighbour_range(x, y))
 
     def pose(self, now: float, x: float, y: float, vx: float, vy: float, orientation_deg: float) -> None:
         self.drofacn.handle_pose(now, x, y, vx, vy, orientation_deg)
