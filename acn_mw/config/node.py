@@ -159,7 +159,7 @@ PROFILES: dict[str, dict[str, object]] = {
                    repeat_observed=0, repeat_claim=False, enra_gain_z=0.0, enra_gain_on="events"),
     "robust": dict(prediction="kalman", replan=True, value="throughput", enra_separation=1.0,
                    idle_pose="stay", pickup_released=False, last_chance_s=3.0, enra_min_gain=0.05,
-                   repeat_observed=2, repeat_claim=True, enra_gain_z=5.0, enra_gain_on="targets"),
+                   repeat_observed=2, repeat_claim=True, enra_gain_z=3.0, enra_gain_on="targets"),
 }
 """What each ``drofacn.profile`` sets where a key is not given: ``thesis`` is Alg. 2–6 as the thesis
 writes them (the figures of docs/results.md's "thesis" columns), ``robust`` the options built for

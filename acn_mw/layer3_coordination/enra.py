@@ -39,9 +39,9 @@ on uniform traffic (6×6, 6 ToIs/s, seed 1) an interior camera moved 1.3 a_r aft
 events against none in its home disc, and moved back 80 s later, and an edge camera moved 0.9
 a_r: TAR 0.880 → 0.854. A target gives a request a second for the tens of seconds it takes to
 cross a range, so a count of requests is far noisier than its Poisson deviation says;
-counted in targets, the z test of ``enra_gain_z`` means what it says. Traffic is flat on
-uniform traffic, so no move gains, and concentrated in entry bands, so the moves there still
-pay (docs/results.md).
+counted in targets, the z test of ``enra_gain_z`` means what it says (robust: z = 3 on
+targets; it was 5 on events). Traffic is flat on uniform traffic, so no move gains, and
+concentrated in entry bands, so the moves there still pay (docs/results.md).
 """
 
 from __future__ import annotations
