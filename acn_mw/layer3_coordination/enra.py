@@ -53,6 +53,11 @@ import numpy as np
 from acn_mw.config.node import NodeConfig
 
 
+TRAFFIC_MEMORY = 65_536
+"""``enra_gain_on = "targets"`` weighs the last this many requests in the potential range (1 MB;
+tens of minutes of traffic at the thesis's rates), so a long-running node's memory stays bounded."""
+
+
 class Enra:
     def __init__(self, cfg: NodeConfig):
         e = cfg.enra
@@ -73,9 +78,10 @@ class Enra:
         self.U = np.zeros_like(gx)
         self.N = np.zeros_like(gx)  # the events, unweighted (enra_min_gain)
         self._size = 2 * k + 1
-        self._seen_tids: list[int] = []  # enra_gain_on = "targets": each request's target …
-        self._seen_cells: list[int] = []  # … and its cell of E (flat), a target's repeats in one cell once
-        self._last_cell: dict[int, int] = {}
+        # enra_gain_on = "targets": the last TRAFFIC_MEMORY requests' targets and cells of E (flat)
+        self._seen_tids = np.zeros(TRAFFIC_MEMORY, dtype=np.int64)
+        self._seen_cells = np.zeros(TRAFFIC_MEMORY, dtype=np.int64)
+        self._seen = 0  # requests counted so far
         self.cx, self.cy = self.home[0] + gx, self.home[1] + gy
         self.actuation_radius = cfg.actuation.actuation_radius_m
         self.min_gain = cfg.drofacn.settings().enra_min_gain
@@ -99,14 +105,13 @@ class Enra:
 
     def traffic(self, x: float, y: float, target_id: int) -> None:
         """A perceiver's request of target ``target_id`` at (x, y) m, observed or not: the
-        traffic the gain rule counts with ``enra_gain_on = "targets"``."""
+        traffic the gain rule counts with ``enra_gain_on = "targets"`` (the last
+        ``TRAFFIC_MEMORY`` of them)."""
         cell = self._cell(x, y)
         if cell is not None:
-            flat = cell[0] * self._size + cell[1]
-            if self._last_cell.get(target_id) != flat:
-                self._last_cell[target_id] = flat
-                self._seen_tids.append(target_id)
-                self._seen_cells.append(flat)
+            slot = self._seen % TRAFFIC_MEMORY
+            self._seen_tids[slot], self._seen_cells[slot] = target_id, cell[0] * self._size + cell[1]
+            self._seen += 1
 
     def _cell(self, x: float, y: float) -> tuple[int, int] | None:
         """The cell of E holding (x, y), None outside the potential range."""
@@ -158,10 +163,9 @@ class Enra:
             mine &= (self.cx - nx) ** 2 + (self.cy - ny) ** 2 > r2
         if not self.count_targets:
             return float(self.N[mine].sum())
-        if not self._seen_tids:
-            return 0.0
-        inside = mine.ravel()[np.asarray(self._seen_cells)]
-        return float(np.unique(np.asarray(self._seen_tids)[inside]).size)
+        n = min(self._seen, TRAFFIC_MEMORY)
+        inside = mine.ravel()[self._seen_cells[:n]]
+        return float(np.unique(self._seen_tids[:n][inside]).size)
 
     def _apart(self, center: tuple[float, float], neighbours: list[tuple[float, float]]) -> tuple[float, float]:
         """Push ``center`` out of each neighbour's disc of radius ``separation`` (a few rounds, for

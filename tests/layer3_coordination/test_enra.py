@@ -184,3 +184,17 @@ def test_a_camera_counts_every_perceiver_request_as_traffic_and_only_unobserved_
     cam.hear(2.5, "hb", heartbeat(1))
     cam.hear(2.6, "tim", request(8, hx + 2.0, hy + 2.0, 2.6, scheduled=1, camera_id=1), sender=1)
     assert counts() == (3.0, 5.0)
+
+
+def test_the_traffic_memory_keeps_the_newest_requests():
+    """The gain rule's traffic is bounded: past ``TRAFFIC_MEMORY`` requests the oldest go."""
+    from acn_mw.layer3_coordination import enra as module
+
+    enra = _traffic_enra("targets")
+    hx, hy = enra.home
+    for tid in range(module.TRAFFIC_MEMORY):
+        enra.traffic(hx, hy, tid)
+    assert enra.own_count(enra.home, []) == module.TRAFFIC_MEMORY
+    for _ in range(10):
+        enra.traffic(hx, hy, -1)
+    assert enra.own_count(enra.home, []) == module.TRAFFIC_MEMORY - 10 + 1
