@@ -18,7 +18,18 @@ The :class:`Seen` comes back to the node as an input; :meth:`Vision.decide` hand
 sans-IO decision (:func:`~acn_mw.layer2_positioning.confirmation.judge`) and keeps a confirmed
 close-up until the core's ``CaptureDone`` says the capture counted; :meth:`Vision.deliver`
 then writes it to the capture store (:mod:`acn_mw.capture_store`, off the loop) and completes
-the capture report the node announces on ``acn/<net>/capture/<id>``.
+the capture report the node announces on ``acn/<net>/capture/<id>``: with where the person
+stood and the colour histogram of his body (:func:`~acn_mw.layer0_sensing.people.box_look`).
+
+"Seen before" (``[seen_before]``, :mod:`~acn_mw.layer2_positioning.seen_before`): the vision
+hears every camera's capture reports and sightings (``acn/<net>/capture/*``,
+``acn/<net>/capture/*/seen``) and the perceivers' requests (``acn/<net>/tr/*``), and says its
+own confirmed close-ups at once on ``capture/<id>/seen``. At the end of the observation, a
+close-up that repeats another id's recent capture of the same person (where his walk would
+have taken him, alike in colour, and not tracked elsewhere meanwhile) still counts for the
+core — the target is observed, nobody tries it again — but is not stored among the close-ups
+(it goes to the store's ``seen_before/``), and is announced with ``seen_before`` (counted as
+``suppressed_seen_before``).
 
 Clocks: an e-PTZ drive stamps its frames with the host's clock (it plays the video as live on
 it); the node's own frames carry its local clock. Either way the exposure is turned into the
@@ -33,6 +44,8 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
+import os
+import threading
 import time
 from collections import Counter
 from dataclasses import dataclass, replace
@@ -44,11 +57,12 @@ from acn_mw.config.node import NodeConfig
 from acn_mw.layer0_sensing.clock import LocalClock
 from acn_mw.layer0_sensing.drive import DriveState
 from acn_mw.layer0_sensing.live import HostClock
-from acn_mw.layer0_sensing.people import DetectorError, HogDetector
+from acn_mw.layer0_sensing.people import DetectorError, HogDetector, box_look
 from acn_mw.layer0_sensing.pinhole import PinholeCamera
 from acn_mw.layer0_sensing.snapshot import AxisSnapshots, SnapshotError, Snapshots, decode_jpeg, read_password
-from acn_mw.layer1_comm.messages import CaptureReport
-from acn_mw.layer1_comm.wire import timestamp_ms
+from acn_mw.layer1_comm import keys
+from acn_mw.layer1_comm.messages import CaptureReport, pack_look
+from acn_mw.layer1_comm.wire import TIM, DecodeError, timestamp_ms, to_cdeg
 from acn_mw.layer2_positioning.confirmation import (
     Expectation,
     Prediction,
@@ -56,10 +70,10 @@ from acn_mw.layer2_positioning.confirmation import (
     expect_person,
     framing,
     judge,
-    magnification,
     view_camera,
-    zoom_steps,
 )
+from acn_mw.layer2_positioning.quality import magnification, zoom_steps
+from acn_mw.layer2_positioning.seen_before import Match, SeenBefore, Sighting
 from acn_mw.layer3_coordination.actions import Capture
 
 log = logging.getLogger("acn.vision")
@@ -118,8 +132,13 @@ class Vision:
         self.subscriber = None
         self.snapshots: Snapshots | None = None
         self.store: CaptureStore | None = None
+        self.repeats: CaptureStore | None = None  # the seen-before close-ups, kept apart
         self._size = (cfg.camera.image_width_px, round(cfg.camera.image_width_px * 3 / 4))
         self._pending: dict[int, tuple[Seen, Verdict]] = {}
+        self.seen_before = SeenBefore(cfg.seen_before)
+        self._gate_lock = threading.Lock()  # the gate hears from Zenoh's threads, decides on the loop
+        self._gate_subs: list = []
+        self._sighting_pub = None
         self._failing: set[str] = set()
         try:
             self.detector = HogDetector(model=self.v.detector_model, hit_threshold=self.v.hit_threshold)
@@ -127,8 +146,12 @@ class Vision:
             raise VisionError(f"[vision] detector: {exc}") from None
         if cfg.captures.dir:
             self.store = CaptureStore(cfg.captures.dir)
+            if cfg.seen_before.enabled and cfg.seen_before.keep:
+                self.repeats = CaptureStore(os.path.join(cfg.captures.dir, "seen_before"))
             try:
-                self.store.open(cfg.id)
+                for store in (self.store, self.repeats):
+                    if store is not None:
+                        store.open(cfg.id)
             except StoreError as exc:
                 raise VisionError(f"[captures] {exc.message}") from None
 
@@ -151,13 +174,52 @@ class Vision:
                 raise VisionError(f"[vision] {exc.message}") from None
             except ValueError as exc:
                 raise VisionError(f"[vision] snapshot_url: {exc}") from None
+        if self.cfg.seen_before.enabled:
+            net = self.cfg.network
+            self._gate_subs = [session.declare_subscriber(keys.capture_key(net, "*"), self._announced),
+                               session.declare_subscriber(keys.sighting_key(net, "*"), self._announced),
+                               session.declare_subscriber(keys.perceiver_key(net, "*"), self._requested)]
+            self._sighting_pub = session.declare_publisher(keys.sighting_key(net, self.cfg.id))
         log.info("vision: images from %s, HOG people detector%s; close-ups %s", {
             "bus": f"the frame bus ({self.subscriber.key if self.subscriber else ''})",
             "snapshot": f"snapshots of {v.snapshot_url}", "none": "nowhere (every capture fails)"}[self.source],
             f" ({v.detector_model})" if v.detector_model else "",
             f"to {self.cfg.captures.dir}" if self.store else "not kept")
 
+    def _bad(self, what: str, exc: DecodeError) -> None:
+        self.counts[f"bad_{what}"] += 1
+        if self.counts[f"bad_{what}"] == 1:
+            log.warning("bad %s heard: %s (further ones are counted)", what.replace("_", " "), exc)
+
+    def _announced(self, sample) -> None:
+        """Zenoh's thread: another camera's capture announcement or sighting, for the
+        seen-before gate."""
+        key = str(sample.key_expr)
+        if keys.parse_sender(key.removesuffix("/seen")) == self.cfg.id:
+            return  # this camera's own captures went in when they were made
+        try:
+            report = CaptureReport.decode(sample.payload.to_bytes())
+        except DecodeError as exc:
+            self._bad("capture_reports", exc)
+            return
+        with self._gate_lock:
+            self.counts["captures_heard"] += self.seen_before.heard_report(self.clock.now(), report)
+
+    def _requested(self, sample) -> None:
+        """Zenoh's thread: a perceiver's target request — until when each id was tracked."""
+        try:
+            tim = TIM.decode(sample.payload.to_bytes())
+        except DecodeError as exc:
+            self._bad("requests", exc)
+            return
+        with self._gate_lock:
+            self.seen_before.requested(self.clock.now(), tim)
+
     async def close(self) -> None:
+        for sub in self._gate_subs:
+            sub.undeclare()
+        if self._sighting_pub is not None:
+            self._sighting_pub.undeclare()
         if self.subscriber is not None:
             self.subscriber.close()
         if self.snapshots is not None:
@@ -272,6 +334,7 @@ class Vision:
     def _detect(self, image: np.ndarray, expected: Expectation) -> tuple[list, float]:
         start = time.thread_time()
         found = self.detector.detect_region(image, expected.region, expected.box[3])
+        found = [replace(d, look=box_look(image, d.box)) for d in found]
         return found, time.thread_time() - start
 
     # --- the decision and the close-up -------------------------------------------------------
@@ -287,6 +350,7 @@ class Vision:
             self._pending[seen.target_id] = (seen, verdict)
             log.info("target %d confirmed: a person %.2f m from the prediction, %d px tall, score %.2f",
                      seen.target_id, verdict.distance_m, round(verdict.detection.h), verdict.detection.score)
+            self._say_sighting(seen, verdict)
         else:
             log.info("target %d not confirmed: %s (%d detections)", seen.target_id, verdict.reason.replace("_", " "),
                      len(seen.detections))
@@ -315,12 +379,14 @@ class Vision:
             "source": self.source, "frame_index": seen.frame_index, "detector": "hog",
         }
 
-    def _store(self, seen: Seen, verdict: Verdict, report: CaptureReport) -> tuple[bytes, str | None]:
+    def _store(self, seen: Seen, verdict: Verdict, report: CaptureReport,
+               store: CaptureStore | None = None, extra: dict | None = None) -> tuple[bytes, str | None]:
+        store = store or self.store
         jpeg = encode_jpeg(self._close_up(seen, verdict), self.cfg.captures.jpeg_quality)
-        if self.store is None:
+        if store is None:
             return jpeg, None
-        return jpeg, self.store.write(self.cfg.id, seen.target_id, timestamp_ms(seen.exposure), jpeg,
-                                      self._sidecar(seen, verdict, report))
+        return jpeg, store.write(self.cfg.id, seen.target_id, timestamp_ms(seen.exposure), jpeg,
+                                 {**self._sidecar(seen, verdict, report), **(extra or {})})
 
     async def deliver(self, report: CaptureReport, success: bool) -> CaptureReport:
         """The capture report to announce: with the close-up, stored, when the capture counted."""
@@ -328,7 +394,20 @@ class Vision:
         if not success or pending is None:
             return replace(report, success=success)
         seen, verdict = pending
+        d, (gx, gy) = verdict.detection, verdict.ground
+        where = {"target_x_mm": round(gx * 1000), "target_y_mm": round(gy * 1000),
+                 "look": pack_look(d.look) if d.look else None}
+        match = self._seen_before(seen, d, gx, gy)
         loop = asyncio.get_running_loop()
+        if match is not None:
+            if self.repeats is not None:
+                try:
+                    extra = {"seen_before": match.person, "seen_by": match.sighting.camera_id,
+                             "look_distance": round(match.look_distance, 3)}
+                    await loop.run_in_executor(None, self._store, seen, verdict, report, self.repeats, extra)
+                except StoreError as exc:
+                    self._failed("store", exc.message)
+            return replace(report, success=True, score=float(d.score), seen_before=match.person, **where)
         image = None
         try:
             jpeg, image = await loop.run_in_executor(None, self._store, seen, verdict, report)
@@ -340,7 +419,42 @@ class Vision:
             self._failed("store", exc.message)
         announce = jpeg if self.cfg.captures.announce_image and jpeg and \
             len(jpeg) <= self.cfg.captures.max_image_bytes else None
-        return replace(report, success=True, score=float(verdict.detection.score), image=image, jpeg=announce)
+        return replace(report, success=True, score=float(d.score), image=image, jpeg=announce, **where)
+
+    def _say_sighting(self, seen: Seen, verdict: Verdict) -> None:
+        """The confirmed close-up said at once to the other cameras' gates (its capture report
+        follows when the observation ends)."""
+        d, (gx, gy) = verdict.detection, verdict.ground
+        if self._sighting_pub is None or not d.look:
+            return
+        p = seen.pose
+        self._sighting_pub.put(CaptureReport(
+            camera_id=self.cfg.id, target_id=seen.target_id, timestamp_ms=timestamp_ms(seen.exposure),
+            x_mm=round(p.x * 1000), y_mm=round(p.y * 1000),
+            orientation_cdeg=to_cdeg(p.orientation_deg),
+            expected_quality=min(max(seen.expected_quality, 0.0), 1.0), success=True, score=float(d.score),
+            target_x_mm=round(gx * 1000), target_y_mm=round(gy * 1000), look=pack_look(d.look)).encode())
+
+    def _seen_before(self, seen: Seen, d, gx: float, gy: float) -> Match | None:
+        """The gate, at the end of the observation — a neighbour that captured the same person
+        a moment before has announced it by then (its report goes out when its own observation
+        ends) — and the sighting kept for the next close-ups."""
+        if not d.look:
+            return None
+        now = self.clock.now()
+        with self._gate_lock:
+            match = self.seen_before.match(now, seen.target_id, gx, gy, seen.exposure, d.look, self.cfg.id)
+            self.seen_before.heard(now, Sighting(seen.target_id, self.cfg.id, gx, gy, seen.exposure,
+                                                 np.asarray(d.look)), None if match is None else match.person)
+        if match is None and self.seen_before.passed:
+            log.info("target %d is no one seen before: %s", seen.target_id, "; ".join(self.seen_before.passed))
+        if match is not None:
+            self.counts["suppressed_seen_before"] += 1
+            log.info("target %d is person %d seen before (by camera %d, %.1f s before, %.1f m from where he would "
+                     "be, look %.2f): observed, not stored again", seen.target_id, match.person,
+                     match.sighting.camera_id, seen.exposure - match.sighting.t, match.distance_m,
+                     match.look_distance)
+        return match
 
     def stats(self) -> dict:
         out = {"source": self.source, **dict(self.counts)}
