@@ -73,7 +73,7 @@ from acn_mw.config.node import (
     ZenohSection,
 )
 from acn_mw.config.perceiver import PerceiverConfig
-from acn_mw.config.vision import CapturesSection, VisionSection
+from acn_mw.config.vision import CapturesSection, SeenBeforeSection, VisionSection
 from acn_mw.layer0_sensing.pinhole import PinholeCamera
 
 SCENES = ("vtest",)
@@ -117,7 +117,7 @@ def scene_quality(kind: str) -> QualitySection:
 
 
 def node_config(camera_id: int, zenoh: ZenohSection, network: str, actuator: str, captures: str | None,
-                quality: str = "scene", aim_zoom: str = "fill") -> NodeConfig:
+                quality: str = "scene", aim_zoom: str = "fill", seen_before: bool = True) -> NodeConfig:
     o = overview()
     return NodeConfig(
         id=camera_id, network=network, zenoh=zenoh,
@@ -129,6 +129,7 @@ def node_config(camera_id: int, zenoh: ZenohSection, network: str, actuator: str
         actuator=ActuatorSection(driver="eptz", address=actuator),
         vision=VisionSection(hfov_deg=o.hfov_deg, aim_zoom=aim_zoom),
         captures=CapturesSection(dir=captures),
+        seen_before=SeenBeforeSection(enabled=seen_before),
         perceivers=[PerceiverRef(id=PERCEIVER_ID, position=(0.0, 20.0), sensing_radius_m=40.0)],
     )
 
@@ -195,7 +196,8 @@ def scene_report(listener: Listener, perceiver_stats: dict, node_stats: list[dic
     from acn_mw.capture_store import list_captures
     from acn_mw.layer1_comm.wire import MS_PER_DAY
 
-    confirmed = [r for _, r in listener.reports if r.success]
+    confirmed = [r for _, r in listener.reports if r.success and r.seen_before is None]
+    suppressed = [r for _, r in listener.reports if r.success and r.seen_before is not None]
     per_target = Counter(r.target_id for r in confirmed)
     detection = []
     seen_first: set[int] = set()
@@ -229,6 +231,8 @@ def scene_report(listener: Listener, perceiver_stats: dict, node_stats: list[dic
         "targets_captured": len(per_target),
         "duplicate_captures": sum(1 for n in per_target.values() if n > 1),
         "duplicate_target_ids": sorted(t for t, n in per_target.items() if n > 1),
+        "suppressed_seen_before": len(suppressed),
+        "seen_before_pairs": sorted([r.target_id, r.seen_before] for r in suppressed),
         "captured_share": round(len(per_target) / people, 3) if people else 0.0,
         "detection_time_mean_s": round(statistics.fmean(detection), 3) if detection else None,
         "detection_time_std_s": round(statistics.pstdev(detection), 3) if len(detection) > 1 else None,
@@ -249,7 +253,8 @@ def summary(report: dict) -> str:
         f"quality {report['quality']}\n"
         f"  people tracked {report['people_tracked']}, captured {report['targets_captured']} "
         f"({100 * report['captured_share']:.0f} %), captures confirmed {report['captures_confirmed']} of "
-        f"{report['captures_attempted']}, duplicates {report['duplicate_captures']}\n"
+        f"{report['captures_attempted']}, duplicates {report['duplicate_captures']}, seen before (not stored) "
+        f"{report['suppressed_seen_before']}\n"
         f"  detection time {'-' if dt is None else f'{dt:.2f} s'}, detector "
         f"{report['detector_ms_per_confirmation'] or '-'} ms per confirmation\n"
         f"  {report['close_ups_stored']} close-ups in {report['capture_store']} "
@@ -308,7 +313,7 @@ def run_scene(args: argparse.Namespace, cameras: int = CAMERAS) -> int:
         sockets = [f"127.0.0.1:{free_tcp_port()}" for _ in range(cameras)]
     for k in range(cameras):
         cfg = node_config(k, zenoh, args.network, sockets[k], str(store), args.scene_quality,
-                          args.scene_zoom)
+                          args.scene_zoom, args.scene_seen_before == "on")
         (workdir / f"cam{k}.toml").write_text(to_toml(cfg.model_dump(mode="json"), f"vtest scene: camera {k}"),
                                               encoding="utf-8")
     pcfg = perceiver_config(video, zenoh, args.network, start_at % 86400.0)
@@ -391,6 +396,7 @@ def run_scene(args: argparse.Namespace, cameras: int = CAMERAS) -> int:
                           time.monotonic() - started, args.scene_quality)
     report["processes_up_after_s"] = up_after_s
     report["aim_zoom"] = args.scene_zoom
+    report["seen_before_gate"] = args.scene_seen_before
     text = json.dumps(report, indent=2)
     if args.report:
         Path(args.report).write_text(text + "\n", encoding="utf-8")
