@@ -8,6 +8,8 @@ driven the same way, as aioquic's ``QuicConnection``::
     core.start(now)
     core.receive(now, channel, sender, data)    # bytes heard on a channel (DESIGN.md §5)
     core.neighbour_left(now, node_id)           # a liveliness token withdrawn (another camera's)
+    core.link_lost(now)                         # this camera's own token withdrawn: the router lost
+    core.resumed(now)                           # the process was stopped whole and continued
     core.drive_state(now, x, y, vx, vy, orientation_deg)
     core.arrived(now, move_id)                  # the drive reached the pose of MoveTo(move_id)
     core.capture_result(now, target_id, success)
@@ -29,9 +31,14 @@ liveliness token withdrawn, or its time to live over — is *gone*, and the targ
 scheduled are released at once (:meth:`DRofACN.camera_gone`, takeover); a camera that hears a
 neighbour claim its own target and lose the tie says so again (:meth:`DRofACN.reassert`); and a
 camera that finds itself *back* after a gap in ``now`` long enough for its neighbours to have
-given it up (:func:`away_after`: its process was stopped; its host starved) gives up the task it
-held and lets its neighbours' times to live start again, since it could not hear them
-meanwhile; and a camera TIM not newer than the last one from its sender about that target — a
+given it up gives up the task it held and lets its neighbours' times to live start again,
+since it could not hear them meanwhile. Its neighbours give a camera up on what they observe:
+its silence beyond their time to live (:func:`away_after`), or its liveliness token withdrawn by
+the router when its session fell silent for a lease — which only a stop of the whole process
+(Zenoh's threads too) causes, not a stall of its Python loop while Zenoh keeps the link. A gap
+longer than :func:`stopped_after` is therefore given up for only with evidence that the router
+may have closed the session: the process was stopped and continued (:meth:`CameraCore.resumed`,
+SIGCONT) or the session lost the router just after the gap (:meth:`CameraCore.link_lost`); and a camera TIM not newer than the last one from its sender about that target — a
 replay, or one overtaken on the way — is dropped and counted ``stale``
 (:mod:`~acn_mw.layer1_comm.freshness`).
 
@@ -94,13 +101,18 @@ class NeighbourLost:
 
 
 def away_after(cfg: NodeConfig) -> float:
-    """The longest gap in ``now`` after which the neighbours cannot have given this camera up:
-    its time to live less a heartbeat (Alg. 1), and three quarters of the Zenoh lease less a
-    scheduling period — a router may close a silent session that soon, since the last keep-alive
-    (4 a lease) was sent up to a quarter lease before the silence began (measured:
-    ``benchmarks/bench_lease.py``)."""
+    """The longest gap in ``now`` after which the neighbours cannot have given this camera up for
+    its silence: its time to live less a heartbeat (Alg. 1; nothing was sent meanwhile)."""
     t = cfg.timers
-    return min(t.ttl_s - t.heartbeat_s, 0.75 * cfg.zenoh.lease_s - t.scheduler_s)
+    return t.ttl_s - t.heartbeat_s
+
+
+def stopped_after(cfg: NodeConfig) -> float:
+    """The longest stop of the whole process after which the router cannot have closed its
+    session: three quarters of the Zenoh lease less a scheduling period — the last keep-alive (4
+    a lease) went up to a quarter lease before the stop (measured: ``benchmarks/bench_lease.py``).
+    A stall of the Python loop alone does not count: Zenoh's own threads keep the lease."""
+    return 0.75 * cfg.zenoh.lease_s - cfg.timers.scheduler_s
 
 
 class CameraCore:
@@ -127,8 +139,13 @@ class CameraCore:
         self.gone: set[int] = set()
         """Cameras that left or timed out and have not been heard from since."""
         self.takeover: Counter[str] = Counter()
-        """Beyond the thesis: released (targets freed when their camera went), came_back."""
+        """Beyond the thesis: released (targets freed when their camera went), came_back (tasks
+        given up after a gap), long_gaps (gaps longer than :func:`stopped_after`)."""
         self._away_after = away_after(cfg)
+        self._stopped_after = stopped_after(cfg)
+        self._doubtful_gap: tuple[float, float] | None = None
+        """(gap, end) of the last gap longer than a stop the router outlasts, while not known
+        whether the process was stopped whole (Zenoh too) or only its loop stalled."""
         self._last_now: float | None = None
         self._message_id = 0
         self._expire_at: float | None = None
@@ -163,7 +180,8 @@ class CameraCore:
     def stats(self) -> dict:
         """Counters of layer 1's input, for the node's ``--stats`` and the simulator; what layer 3
         did (captures, scheduler runs) and holds (targets, neighbours), for the node's metrics;
-        ``takeover``: targets released because their camera went, returns after a gap, the
+        ``takeover``: targets released because their camera went, returns after a gap (and the
+        gaps longer than a stop the router outlasts), the
         targets each other camera holds by this camera's cache (``claims``), and the cameras known
         gone."""
         by_channel: dict[str, dict[str, int]] = {}
@@ -177,7 +195,7 @@ class CameraCore:
                 "targets_known": len(self.layer3.drofacn.cache.records),
                 "neighbours": len(self.neighbours.neighbours()),
                 "takeover": {"released": self.takeover["released"], "came_back": self.takeover["came_back"],
-                             "claims": claims, "gone": sorted(self.gone)}}
+                             "long_gaps": self.takeover["long_gaps"], "claims": claims, "gone": sorted(self.gone)}}
 
     # --- timers and actions ------------------------------------------------------------
 
@@ -281,6 +299,19 @@ class CameraCore:
             self.layer3.neighbourhood_changed(now)
         self._camera_gone(now, node_id, neighbour)
 
+    def resumed(self, now: float) -> None:
+        """The process was stopped whole and continued (SIGCONT; the simulator's thaw): the last
+        long gap silenced Zenoh too, so the router may have withdrawn this camera's token."""
+        self._catch_up(now)
+        self._gap_seen(now, "stopped")
+
+    def link_lost(self, now: float) -> None:
+        """This camera's session lost the router (its own token withdrawn): after a long gap, the
+        router closed it for silence and the neighbours heard the token go. Alone it is a router
+        restart or a broken link, which the neighbours do not take for a departure."""
+        self._catch_up(now)
+        self._gap_seen(now, "its link lost")
+
     def drive_state(self, now: float, x: float, y: float, vx: float, vy: float, orientation_deg: float) -> None:
         """The drive's latest state: where the camera is, how it moves, where it looks."""
         self._catch_up(now)
@@ -315,11 +346,24 @@ class CameraCore:
             return
         self._last_now = now
         gap = now - last
-        if gap <= self._away_after:
-            return
+        if gap > self._stopped_after:
+            self.takeover["long_gaps"] += 1  # each of them gave the task up before the evidence rule
+        if gap > self._away_after:
+            self._give_up(now, gap, "silent past the neighbours' time to live")
+        elif gap > self._stopped_after:
+            self._doubtful_gap = (gap, now)
+
+    def _gap_seen(self, now: float, why: str) -> None:
+        """Evidence that the last doubtful gap, if it ended within a lease, was seen by the router."""
+        doubtful, self._doubtful_gap = self._doubtful_gap, None
+        if doubtful is not None and now - doubtful[1] <= self.cfg.zenoh.lease_s:
+            self._give_up(now, doubtful[0], why)
+
+    def _give_up(self, now: float, gap: float, why: str) -> None:
+        self._doubtful_gap = None
         self.takeover["came_back"] += 1
-        self.log.warning("back after %.1f s without running: giving up the current task; the neighbours' time "
-                         "to live starts again", gap)
+        self.log.warning("back after %.1f s without running (%s): giving up the current task; the neighbours' "
+                         "time to live starts again", gap, why)
         for n in self.neighbours.neighbours():
             n.expires += gap  # they could not be heard meanwhile, which says nothing about them
         self.layer3.drofacn.came_back(now)

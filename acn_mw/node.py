@@ -93,7 +93,10 @@ class Node:
         self.tick: Callable[[], None] = lambda: None
         """Called on every turn of the loop: the systemd watchdog's ping (a hung loop stops it)."""
         self.vision = None
-        self._inputs = {"rx": self.core.receive, "left": self.core.neighbour_left, "drive": self._drive_event,
+        self._stopped_whole = False
+        """Set by :meth:`continued` (SIGCONT): handed to the core before its next input."""
+        self._inputs = {"rx": self.core.receive, "left": self.core.neighbour_left, "lost": self.core.link_lost,
+                        "drive": self._drive_event,
                         "frame": self._frame, "judged": self.core.capture_result, "seen": self._seen}
         self._actions = {Transmit: self._transmit, MoveTo: self._move_to, Stop: self._stop_drive,
                          Capture: self._judge, CaptureDone: self._capture_done, CenterMoved: self._center_moved,
@@ -135,7 +138,8 @@ class Node:
         except zenoh.ZError as exc:
             raise RuntimeError(f"cannot open the Zenoh session ({self.cfg.zenoh.mode}, "
                                f"connect {self.cfg.zenoh.connect}): {exc}") from None
-        self.link = NodeLink(self.session, self.cfg, self._enqueue_rx, self._enqueue_left, self.trace_latency)
+        self.link = NodeLink(self.session, self.cfg, self._enqueue_rx, self._enqueue_left, self.trace_latency,
+                             link_lost=self._enqueue_link_lost)
         if self.vision is not None:
             self._attach_vision()
         self.link.place(self.core.center, self.core.perceiver_id)
@@ -200,6 +204,14 @@ class Node:
     def _enqueue_left(self, node_id: int) -> None:
         self.loop.call_soon_threadsafe(self.inbox.put_nowait, ("left", node_id))
 
+    def _enqueue_link_lost(self) -> None:
+        self.loop.call_soon_threadsafe(self.inbox.put_nowait, ("lost",))
+
+    def continued(self, signum: int | None = None, frame=None) -> None:
+        """The SIGCONT handler (:mod:`acn_mw.commands.node` installs it): the process was stopped
+        whole, Zenoh's threads too. Only a flag: the loop tells the core before anything else."""
+        self._stopped_whole = True
+
     def _read_frames(self) -> None:
         """The frame thread: read, publish on the frame bus, queue for this node's core (drop
         when it falls behind; it takes the frame from the queue, not a round trip through the
@@ -255,6 +267,9 @@ class Node:
                 item = await asyncio.wait_for(self.inbox.get(), timeout=wait)
             except TimeoutError:
                 item = None
+            if self._stopped_whole:
+                self._stopped_whole = False
+                core.resumed(self.clock.now())
             while item is not None:  # each input's actions at once: a clock step applies before the next stamp
                 now = self.clock.now()
                 self._inputs[item[0]](now, *item[1:])

@@ -94,6 +94,8 @@ kind = "router_restart"
     assert delay["delayed"] > 0 and delay["dropped"] == 0
     assert freeze["ended_at_s"] - freeze["ran_at_s"] == pytest.approx(3.0, abs=1.0)  # the launcher polls; a busy host
     assert freeze["duplicates_after"] == 0
+    assert report["gave_up"]["frozen"] == 1  # stopped 3 s, past 3/4 of the lease
+    assert report["gave_up"]["others"] == 0
     # The neighbours heard the killed camera go at once; whatever it held was taken or ran out.
     assert kill["heard_gone_s"] is not None and kill["heard_gone_s"] < 1.0
     for held in kill["held"]:

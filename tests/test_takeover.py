@@ -111,16 +111,57 @@ def test_a_short_pause_keeps_the_task():
     assert capture.target_id == 5 and cam.core.takeover["came_back"] == 0
 
 
-def test_a_camera_back_after_its_lease_ran_out_drops_its_task():
-    """Stopped for 3 s — within its neighbours' TTL (10 s) but past the Zenoh lease (3 s): the
-    router withdrew its token and the neighbours released its target and may have taken it, so
-    it must not capture it (a duplicate) but release it."""
-    cam, move = scheduled_camera()
-    after = cam.arrived(5.0, move.move_id)
+def assert_gave_up(after, cam):
     assert of_type(after, Capture) == [] and of_type(after, Stop)
     (release,) = [m for m in messages(after, "tim") if m.target_id == 5]
     assert (release.scheduled, release.observed) == (0, 0)
     assert cam.core.takeover["came_back"] == 1
+
+
+def test_a_camera_stopped_past_its_lease_drops_its_task():
+    """Stopped whole (SIGCONT says so) for 3 s — within its neighbours' TTL (10 s) but past the
+    Zenoh lease (3 s): the router withdrew its token and the neighbours released its target and
+    may have taken it, so it must not capture it (a duplicate) but release it."""
+    cam, move = scheduled_camera()
+    cam.core.resumed(cam.local(5.0))
+    assert_gave_up(cam.arrived(5.0, move.move_id), cam)
+
+
+def test_a_camera_whose_link_drops_just_after_a_long_gap_drops_its_task():
+    """Stopped in a way no signal tells (a frozen cgroup, a starved host): the first sign is its
+    session losing the router a moment after the gap."""
+    cam, move = scheduled_camera()
+    cam.core.handle_timer(cam.local(5.0))
+    assert cam.core.takeover["came_back"] == 0
+    cam.core.link_lost(cam.local(5.02))
+    assert_gave_up(cam.arrived(5.05, move.move_id), cam)
+
+
+def test_a_stalled_loop_whose_link_stayed_keeps_its_task():
+    """3 s (and 7 s) without running but no sign the process was stopped whole: Zenoh's threads
+    kept the lease, the neighbours heard no departure, and their TTL (10 s) has not run out."""
+    for back in (5.0, 9.0):
+        cam, move = scheduled_camera()
+        (capture,) = of_type(cam.arrived(back, move.move_id), Capture)
+        assert capture.target_id == 5 and cam.core.takeover["came_back"] == 0
+
+
+def test_a_lost_link_without_a_gap_or_long_after_one_keeps_the_task():
+    """A router restart: every camera loses it and none takes it for a departure (NodeLink)."""
+    cam, move = scheduled_camera()
+    cam.core.link_lost(cam.local(2.2))
+    cam.core.handle_timer(cam.local(5.0))  # a stall
+    cam.run_until(8.5)
+    cam.core.link_lost(cam.local(8.5))  # more than a lease after it
+    (capture,) = of_type(cam.arrived(8.6, move.move_id), Capture)
+    assert capture.target_id == 5 and cam.core.takeover["came_back"] == 0
+
+
+def test_a_short_stop_keeps_the_task():
+    cam, move = scheduled_camera()
+    cam.core.resumed(cam.local(3.5))  # stopped 1.5 s: less than 3/4 of the lease less a period
+    (capture,) = of_type(cam.arrived(3.5, move.move_id), Capture)
+    assert capture.target_id == 5 and cam.core.takeover["came_back"] == 0
 
 
 def test_the_winner_of_a_tie_says_so_again_and_the_loser_yields():

@@ -86,6 +86,7 @@ async def _amain(cfg: NodeConfig, stats_path: str | None, trace_latency: bool) -
     notifier = Notifier()
     for signum in (signal.SIGINT, signal.SIGTERM):
         node.loop.add_signal_handler(signum, node.stopping.set)
+    signal.signal(signal.SIGCONT, node.continued)  # at once, before the loop runs anything overdue
     server = None
 
     async def start():

@@ -50,7 +50,12 @@ def fault_summary(report: dict) -> str:
         median = "–" if t["median_s"] is None else f"{t['median_s']:.2f} s"
         worst = "–" if t["max_s"] is None else f"{t['max_s']:.2f} s"
         line += f"; {kind}: {t['taken']}/{t['held']} held targets taken over (median {median}, max {worst})"
-    return line + f"; stuck scheduled {report.get('stuck_scheduled', 0)}"
+    line += f"; stuck scheduled {report.get('stuck_scheduled', 0)}"
+    if "gave_up" in report:
+        g = report["gave_up"]
+        line += (f"; tasks given up after a gap: {g['frozen']} frozen, {g['others']} others "
+                 f"({g['long_gaps_others']} long gaps of others)")
+    return line
 
 
 def run(args: argparse.Namespace) -> int:

@@ -461,8 +461,8 @@ class NodeConfig(Strict):
 
     @model_validator(mode="after")
     def _lease_outlasts_the_scheduler(self) -> "NodeConfig":
-        """A camera back after three quarters of a lease takes itself for given up (issue 14,
-        ``camera.away_after``): that must be longer than two scheduling periods, the gaps of a
+        """A camera stopped for three quarters of a lease takes itself for given up (issue 14,
+        ``camera.stopped_after``): that must be longer than two scheduling periods, the gaps of a
         camera that runs."""
         lease, period = self.zenoh.lease_s, self.timers.scheduler_s
         if 0.75 * lease - period <= period:

@@ -9,8 +9,9 @@
   stopped process loses them) and fires no timers; its drive goes on, and the drive's events
   wait for the thaw; a freeze longer than Zenoh's lease (the camera's ``zenoh.lease_s``)
   withdraws its token then, as the router does (a real router may do it up to a quarter lease
-  sooner: ``benchmarks/bench_lease.py``). At the thaw the camera catches up: its overdue timers fire, the
-  drive's events are delivered;
+  sooner: ``benchmarks/bench_lease.py``). At the thaw the camera is told it was stopped whole
+  (``resumed``, as the daemon's SIGCONT) and catches up: its overdue timers fire, the drive's
+  events are delivered;
 - ``delay``, ``loss``, ``partition``: the virtual network asks the same
   :class:`~acn_mw.layer1_comm.faults.LinkFaults` the daemon's Layer 1 asks.
 
@@ -231,6 +232,7 @@ class SimFaults:
             if k not in self.frozen:
                 continue
             self.frozen.discard(k)
+            self.sim.cores[k].resumed(self.sim.clocks[k].now())  # SIGCONT: its first input
             for callback, args in self._held.pop(k, []):
                 self.sim.loop.schedule(t, DRIVE, callback, *args)
             self.sim._timer_at[k] = None  # the timer it missed: re-armed, overdue, now
@@ -242,8 +244,9 @@ class SimFaults:
     # --- the report --------------------------------------------------------------------------
 
     def report(self) -> dict:
-        """``faults`` (each fault, when it ran, what followed), ``takeover`` (a summary) and
-        ``stuck_scheduled``: records in the live cameras' caches still held by a killed camera."""
+        """``faults`` (each fault, when it ran, what followed), ``takeover`` (a summary),
+        ``stuck_scheduled``: records in the live cameras' caches still held by a killed camera, and
+        ``gave_up``: tasks given up after a gap, by the frozen cameras and by the others."""
         counts = self.link.counts()
         entries = []
         for i, fault in enumerate(self.schedule.fault):
@@ -259,4 +262,10 @@ class SimFaults:
         for j, core in enumerate(self.sim.cores):
             if j not in self.killed:
                 stuck += sum(n for camera, n in core.layer3.drofacn.claims().items() if camera in self.killed)
-        return {"faults": entries, "takeover": summarise(entries), "stuck_scheduled": stuck}
+        frozen = {k for fault in self.schedule.fault if fault.kind == "freeze" for k in fault.nodes}
+        gave_up = {"frozen": 0, "others": 0, "long_gaps_others": 0}
+        for j, core in enumerate(self.sim.cores):
+            gave_up["frozen" if j in frozen else "others"] += core.takeover["came_back"]
+            if j not in frozen:
+                gave_up["long_gaps_others"] += core.takeover["long_gaps"]
+        return {"faults": entries, "takeover": summarise(entries), "stuck_scheduled": stuck, "gave_up": gave_up}

@@ -76,13 +76,15 @@ def test_a_killed_camera_is_silent_and_its_neighbours_hear_it_go():
 def test_a_frozen_camera_catches_up_and_a_long_freeze_withdraws_its_token():
     lease = ZenohSection().lease_s
     schedule = FaultSchedule(fault=[{"at_s": 20, "kind": "freeze", "nodes": [4], "duration_s": 1},
-                                    {"at_s": 35, "kind": "freeze", "nodes": [4], "duration_s": lease + 5}])
+                                    {"at_s": 35, "kind": "freeze", "nodes": [4], "duration_s": lease + 1}])
     sim = Simulation(ScenarioConfig(**LOADED), faults=schedule)
     report = sim.run()
-    end = 35 + lease + 5
+    end = 35 + lease + 1
     times = [t for t, _ in camera_tims(sim, 4)]
     assert not any(20.0 <= t < 21.0 or 35.0 <= t < end for t in times) and any(t >= end for t in times)
-    assert sim.cores[4].takeover["came_back"] == 1  # after the long one only (> 3/4 lease − a period)
+    # After the long one only (stopped whole > 3/4 lease − a period; within the TTL, 10 s).
+    assert sim.cores[4].takeover["came_back"] == 1
+    assert report["gave_up"] == {"frozen": 1, "others": 0, "long_gaps_others": 0}
     short, long = report["faults"]
     assert short["ended_at_s"] == 21.0 and long["ended_at_s"] == end and long["duplicates_after"] == 0
     assert 4 not in sim.cores[0].gone  # its heartbeats came back

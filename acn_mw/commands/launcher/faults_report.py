@@ -16,7 +16,8 @@ Per fault, beside the schedule's own fields and when it ran:
 - delay, loss, partition: ``dropped`` and ``delayed``, summed over the nodes.
 
 ``stuck_scheduled``: records in the caches of the nodes that ran to the end still marked
-scheduled by a camera that was killed.
+scheduled by a camera that was killed. ``gave_up``: the tasks given up after a gap, by frozen
+nodes and by the others.
 """
 
 from __future__ import annotations
@@ -74,7 +75,22 @@ def fault_report(schedule: FaultSchedule, records: list[dict], epoch: float | No
         entries.append(entry)
     stuck = sum(n for k, s in stats.items() if k not in killed
                 for camera, n in s.get("takeover", {}).get("claims", {}).items() if int(camera) in killed)
-    return {"faults": entries, "takeover": summarise(entries), "stuck_scheduled": stuck}
+    return {"faults": entries, "takeover": summarise(entries), "stuck_scheduled": stuck,
+            "gave_up": _gave_up(schedule, stats)}
+
+
+def _gave_up(schedule: FaultSchedule, stats: dict[int, dict]) -> dict:
+    """How often the nodes gave their task up after a gap (``came_back``): ``frozen`` by the
+    nodes a freeze hit, ``others`` by the rest — a stall the neighbours could not see; and
+    ``long_gaps_others``, the rest's gaps longer than ``camera.stopped_after`` (each of which
+    the guard gave up for before it asked for evidence)."""
+    frozen = {k for fault in schedule.fault if fault.kind == "freeze" for k in fault.nodes}
+    out = {"frozen": 0, "others": 0, "long_gaps_others": 0}
+    for k, s in stats.items():
+        out["frozen" if k in frozen else "others"] += s.get("takeover", {}).get("came_back", 0)
+        if k not in frozen:
+            out["long_gaps_others"] += s.get("takeover", {}).get("long_gaps", 0)
+    return out
 
 
 def _heard_gone(nodes: list[int], at: float, epoch: float | None, stats: dict[int, dict]) -> float | None:

@@ -26,7 +26,8 @@ breaks, Zenoh withdraws *every* liveliness token it knew, the node's own include
 neighbour's withdrawal is therefore handed over only after a short grace
 (:data:`DEPARTURE_GRACE_S`), and only if the node's own token was not withdrawn meanwhile and a
 router is still connected: a router restart is not taken for the death of every neighbour.
-Zenoh reconnects by itself (:mod:`.session` sets its retry period); the token and the
+The node's own token withdrawn is told as ``link_lost`` (the camera core weighs it against a
+gap it just had). Zenoh reconnects by itself (:mod:`.session` sets its retry period); the token and the
 subscriptions come back, and the stats record each outage — when the link was lost, when it
 was back, and the first camera-to-camera message of each channel after it.
 
@@ -69,8 +70,10 @@ MAX_OUTAGES = 100
 class NodeLink:
     def __init__(self, session: zenoh.Session, cfg: NodeConfig,
                  deliver: Callable[[str, int | None, bytes], None],
-                 neighbour_left: Callable[[int], None], trace_latency: bool = False):
+                 neighbour_left: Callable[[int], None], trace_latency: bool = False,
+                 link_lost: Callable[[], None] | None = None):
         self.session = session
+        self.link_lost = link_lost
         self.net, self.node_id = cfg.network, cfg.id
         self.cell_size = cfg.network_reach.cell_size_m
         self.deliver = deliver
@@ -216,9 +219,11 @@ class NodeLink:
 
     def _own_token(self, withdrawn: bool) -> None:
         now = time.monotonic()
+        lost = False
         with self._lock:
             if withdrawn and self._link_down_since is None and not self._closing:
                 self._link_down_since = now
+                lost = True
                 log.warning("lost the link to the router; reconnecting")
             elif not withdrawn and self._link_down_since is not None:
                 if len(self.outages) < MAX_OUTAGES:
@@ -226,6 +231,11 @@ class NodeLink:
                 self._last_outage = (self._link_down_since, now)
                 log.info("link to the router back after %.2f s", now - self._link_down_since)
                 self._link_down_since = None
+        if lost and self.link_lost is not None:
+            try:
+                self.link_lost()
+            except RuntimeError:  # the node's loop is closed: it is stopping
+                pass
 
     def _departure(self, node: int, heard: float) -> None:
         """A neighbour's token withdrawn ``DEPARTURE_GRACE_S`` ago: hand it over unless it is the
