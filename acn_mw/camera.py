@@ -66,7 +66,7 @@ from acn_mw.layer1_comm.channels import (
     Transmit,
     channel_of,
 )
-from acn_mw.layer1_comm.freshness import Freshness
+from acn_mw.layer1_comm.freshness import Freshness, later
 from acn_mw.layer1_comm.messages import CenterOfMovementUpdate
 from acn_mw.layer1_comm.neighborhood import NeighborhoodCache, Neighbour
 from acn_mw.layer1_comm.transport import TransportManager, earliest
@@ -230,7 +230,7 @@ class CameraCore:
             if isinstance(action, Send):
                 message = action.message
                 if type(message) is TIM:
-                    message = self.freshness.stamp(now, message)
+                    message = self.freshness.stamp(now, self._as_of_newest(message))
                 self.transport.queue(now, message)
             elif isinstance(action, SendSync):
                 self._transmit(SYNC, action.message)
@@ -367,6 +367,14 @@ class CameraCore:
         for n in self.neighbours.neighbours():
             n.expires += gap  # they could not be heard meanwhile, which says nothing about them
         self.layer3.drofacn.came_back(now)
+
+    def _as_of_newest(self, tim: TIM) -> TIM:
+        """A TIM made earlier and sent now (a forward for a gone camera, a repeat) told from the
+        target cache's newest state of its target, when that is later (issue 14: freshness)."""
+        rec = self.layer3.drofacn.cache.get(tim.target_id)
+        if rec is None or not later(rec.t_occ_ms, tim.t_occ_ms):
+            return tim
+        return rec.as_tim(tim.camera_id, bool(tim.observed), bool(tim.scheduled))
 
     # --- layer 1 -----------------------------------------------------------------------
 

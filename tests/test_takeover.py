@@ -294,6 +294,38 @@ def test_a_gone_cameras_forward_of_an_observed_target_is_sent_for_it():
     assert (forward.camera_id, forward.observed, forward.scheduled) == (2, 1, 1)
 
 
+def test_a_forward_sent_later_tells_the_targets_newest_state():
+    """The forward for gone camera 1 is made when it goes (from the record of 0.5 s) and sent
+    13 s later; the perceiver placed target 7 meanwhile. The forward carries the newest state:
+    its old one would misplace the target by its walk since."""
+    cam = Camera(config(0))
+    cam.hear(0.05, "hb", heartbeat(1))
+    cam.hear(0.5, "tim", observed_walker(0.5), sender=2)
+    cam.run_until(1.0)
+    cam.core.neighbour_left(cam.local(1.0), 1)
+    out = []
+    for t in range(5, 15):  # the perceiver places it once a second from 5 s
+        out += cam.run_until(float(t))
+        out += cam.request(float(t), request(7, 26.0 + 1.5 * t, 20.0, float(t)))
+    (forward,) = observed_forwards(out + cam.run_until(14.5))
+    assert (forward.camera_id, forward.observed, forward.scheduled) == (2, 1, 1)
+    assert forward.t_occ_ms >= 13_000  # the latest request before it went (not 0.5 s's)
+    assert abs(forward.x_mm - (26_000 + 1.5 * forward.t_occ_ms)) <= 50 and forward.vx_mm_s == 1500
+
+
+def test_a_tim_stamped_past_the_last_one_sent_carries_that_ones_state():
+    """A TIM not newer than the last sent about its target goes 1 ms later with the state of
+    the last one sent, not its own older one."""
+    from acn_mw.layer1_comm.freshness import Freshness
+
+    fresh = Freshness(300.0)
+    told = request(7, 30.0, 20.0, 4.0, vx=1.5)
+    fresh.stamp(4.0, told)
+    sent = fresh.stamp(5.0, request(7, 26.0, 20.0, 1.0, scheduled=1, observed=1, camera_id=2, vx=1.0))
+    assert (sent.t_occ_ms, sent.x_mm, sent.vx_mm_s) == (told.t_occ_ms + 1, told.x_mm, told.vx_mm_s)
+    assert (sent.camera_id, sent.observed, sent.scheduled) == (2, 1, 1)
+
+
 def test_an_observed_target_heard_after_its_camera_went_is_forwarded_for_it_too():
     cam = Camera(config(0))
     cam.hear(0.05, "hb", heartbeat(1))

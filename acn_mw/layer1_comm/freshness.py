@@ -8,7 +8,10 @@ valid and take the target again, for a camera that no longer wants it. The rule:
 
 - **sending**: a camera's TIMs about one target carry strictly increasing ``t_occ``
   (:meth:`Freshness.stamp` moves one that would not by 1 ms past the last one sent — 1 ms of a
-  walker's path, far below the wire's mm and the perceivers' error);
+  walker's path, far below the wire's mm and the perceivers' error — and gives it that last
+  one's position and velocity, so a TIM built earlier and sent later never tells an older
+  position under a newer ``t_occ``; the camera core first brings such a TIM up to its target
+  cache's newest state);
 - **receiving**: a TIM from sender ``s`` about target ``i`` whose ``t_occ`` is not later than the
   last one heard from ``s`` about ``i`` is stale (:meth:`Freshness.fresh`) and dropped.
 
@@ -38,7 +41,7 @@ class Freshness:
     def __init__(self, memory_s: float):
         self.memory_s = memory_s
         self._heard: dict[tuple[int, int], tuple[int, float]] = {}  # (sender, target) → (t_occ_ms, when)
-        self._sent: dict[int, tuple[int, float]] = {}  # target → (t_occ_ms, when)
+        self._sent: dict[int, tuple[TIM, float]] = {}  # target → (the last TIM sent, when)
         self._forget_at = memory_s
 
     def fresh(self, now: float, sender: int, tim: TIM) -> bool:
@@ -53,11 +56,14 @@ class Freshness:
         return True
 
     def stamp(self, now: float, tim: TIM) -> TIM:
-        """``tim`` as sent: its ``t_occ`` moved past the last one sent about that target if need be."""
+        """``tim`` as sent: if it is not newer than the last one sent about that target, with that
+        one's state 1 ms on (its own camera, observed and scheduled)."""
         last = self._sent.get(tim.target_id)
-        if last is not None and not later(tim.t_occ_ms, last[0]):
-            tim = replace(tim, t_occ_ms=(last[0] + 1) % MS_PER_DAY)
-        self._sent[tim.target_id] = (tim.t_occ_ms, now)
+        if last is not None and not later(tim.t_occ_ms, last[0].t_occ_ms):
+            told = last[0]
+            tim = replace(tim, x_mm=told.x_mm, y_mm=told.y_mm, vx_mm_s=told.vx_mm_s, vy_mm_s=told.vy_mm_s,
+                          t_occ_ms=(told.t_occ_ms + 1) % MS_PER_DAY)
+        self._sent[tim.target_id] = (tim, now)
         return tim
 
     def _forget(self, now: float) -> None:
