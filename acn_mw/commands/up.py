@@ -258,9 +258,11 @@ class LocalRun:
                                         f"cam{k}.log")
         if self.schedule.fault:
             from acn_mw.commands.launcher.executor import FaultExecutor
+            from acn_mw.sim.faults import grid_neighbours
 
             self.executor = FaultExecutor(self.schedule, self.nodes, self.router, self.supervisor,
-                                          self.router_endpoint, self._say)
+                                          self.router_endpoint, self._say, self._holders,
+                                          grid_neighbours(self.scenario))
         return None
 
     @staticmethod
@@ -371,6 +373,17 @@ class LocalRun:
             _say(f"the run ended early ({report['why']}); logs in {self.workdir}")
             code = 130 if self.partial and self.partial.startswith("interrupted") else 1
         return code
+
+    def _holders(self) -> dict[int, int]:
+        """Target → the camera holding it, by the wire observer's camera TIMs so far."""
+        from acn_mw.commands.launcher.observer import read
+        from acn_mw.sim.faults import FaultLedger
+
+        ledger = FaultLedger()
+        for t, channel, sender, payload in read(self.observed_path):
+            if channel == "tim" and sender is not None:
+                ledger.tim_bytes(t, sender, payload)
+        return ledger.holders_at(float("inf"))
 
     def _report(self) -> dict:
         from acn_mw.commands.launcher.faults_report import fault_report

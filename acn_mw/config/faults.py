@@ -6,7 +6,7 @@ time ``at_s`` (seconds after the scenario started, warm-up included)::
     [[fault]]
     at_s = 40
     kind = "kill"          # kill | freeze | restart | router_restart | delay | loss | partition
-    nodes = [4]
+    nodes = [4]            # kill, freeze: or pick = "holder", the camera holding the most targets then
 
     [[fault]]
     at_s = 50
@@ -55,8 +55,8 @@ MAX_ID = 0xFFFFFFFE
 
 # Which optional fields each kind takes; anything else given is refused by name.
 _TAKES: dict[str, tuple[str, ...]] = {
-    "kill": ("nodes",),
-    "freeze": ("nodes", "duration_s"),
+    "kill": ("nodes", "pick"),
+    "freeze": ("nodes", "duration_s", "pick"),
     "restart": ("nodes", "duration_s"),
     "router_restart": ("duration_s",),
     "delay": ("nodes", "peers", "duration_s", "delay_ms", "jitter_ms"),
@@ -76,6 +76,11 @@ class Fault(Strict):
     kind: FaultKind = Field(description="kill, freeze, restart, router_restart, delay, loss or partition")
     nodes: list[int] = Field(default_factory=list, max_length=10000,
                              description="the cameras it hits (kill, freeze, restart, delay, loss)")
+    pick: Literal["holder"] | None = Field(
+        None, description="kill, freeze: instead of nodes, the camera holding the most targets scheduled when the "
+                          "fault runs, by the camera TIMs heard so far (lowest id on a tie; one killed or frozen, "
+                          "or next to a killed one, passed over); with none holding, the fault is skipped and "
+                          "says so")
     peers: list[int] | None = Field(None, max_length=10000,
                                     description="delay, loss: the other end of the traffic hit (default: any camera)")
     groups: list[list[int]] | None = Field(None, max_length=100,
@@ -93,7 +98,11 @@ class Fault(Strict):
                        if getattr(self, name) != type(self).model_fields[name].get_default(call_default_factory=True))
         if extra:
             raise ValueError(f"{extra[0]} does not apply to a {self.kind} fault")
+        if self.pick is not None and self.nodes:
+            raise ValueError(f"a {self.kind} fault takes nodes or pick, not both")
         for name in _NEEDS[self.kind]:
+            if name == "nodes" and self.pick is not None:
+                continue
             if name not in given or getattr(self, name) in (None, []):
                 raise ValueError(f"a {self.kind} fault needs {name}")
         for camera in [*self.nodes, *(self.peers or []), *(c for g in self.groups or [] for c in g)]:

@@ -28,7 +28,7 @@ run's ``duplicate_captures`` counts).
 from __future__ import annotations
 
 import statistics
-from collections import defaultdict
+from collections import Counter, defaultdict
 
 import numpy as np
 
@@ -46,6 +46,19 @@ def grid_neighbours(scenario: ScenarioConfig) -> dict[int, set[int]]:
     reach = scenario.transmission_factor * scenario.actuation_radius_m
     d2 = ((centers[:, None, :] - centers[None, :, :]) ** 2).sum(axis=2)
     return {k: set(np.flatnonzero(d2[k] <= reach * reach).tolist()) - {k} for k in range(len(centers))}
+
+
+def picked(fault: Fault, holders: dict[int, int], down: set[int], killed: set[int],
+           neighbours: dict[int, set[int]] | None) -> Fault | None:
+    """``fault`` with its ``pick = "holder"`` made ``nodes``: the camera holding the most targets
+    of ``holders`` (target → camera), lowest id on a tie, passing over the cameras ``down``
+    (killed or frozen) and those next to a killed one (so each kill leaves live neighbours to
+    take over); None: no such camera holds one."""
+    out = down | killed | {n for k in killed for n in (neighbours or {}).get(k, ())}
+    counts = Counter(camera for camera in holders.values() if camera not in out)
+    if not counts:
+        return None
+    return fault.model_copy(update={"nodes": [min(counts, key=lambda camera: (-counts[camera], camera))]})
 
 
 class FaultLedger:
@@ -155,7 +168,7 @@ class SimFaults:
 
     def __init__(self, sim, schedule: FaultSchedule, seed: int):
         self.sim = sim
-        self.schedule = schedule
+        self.schedule = schedule.model_copy(deep=True)  # a picked camera becomes its fault's nodes
         self.rng = np.random.default_rng([seed, 14])
         self.link = LinkFaults(schedule.fault, np.random.default_rng([seed, 15]))
         self.ledger = FaultLedger(grid_neighbours(sim.scenario))
@@ -189,6 +202,12 @@ class SimFaults:
     def _run(self, i: int) -> None:
         fault, t = self.schedule.fault[i], self.sim.loop.now
         self._ran[i] = {"ran_at_s": t}
+        if fault.pick is not None:
+            fault = picked(fault, self.ledger.holders_at(t), self.frozen, self.killed, self.ledger.neighbours)
+            if fault is None:
+                self._ran[i]["error"] = "no camera held a target"
+                return
+            self.schedule.fault[i] = fault
         if fault.kind == "kill":
             for k in fault.nodes:
                 self._kill(k, t)

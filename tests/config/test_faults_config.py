@@ -63,10 +63,19 @@ def test_the_issues_example_loads(tmp_path):
     ({"at_s": 1, "kind": "kill", "nodes": [-3]}, "camera id -3"),
     ({"at_s": 1, "kind": "loss", "nodes": [1], "duration_s": 3, "p": 1.5}, "less than or equal to 1"),
     ({"at_s": 1, "kind": "reboot", "nodes": [1]}, "kill"),
+    ({"at_s": 1, "kind": "kill", "nodes": [1], "pick": "holder"}, "nodes or pick, not both"),
+    ({"at_s": 1, "kind": "restart", "pick": "holder"}, "pick does not apply to a restart fault"),
+    ({"at_s": 1, "kind": "kill", "pick": "busiest"}, "holder"),
 ])
 def test_each_kind_takes_what_it_needs_and_nothing_else(fault, message):
     with pytest.raises(ValueError, match=message):
         Fault.model_validate(fault)
+
+
+def test_a_kill_or_freeze_may_pick_the_holder_instead_of_naming_nodes():
+    kill = Fault.model_validate({"at_s": 1, "kind": "kill", "pick": "holder"})
+    freeze = Fault.model_validate({"at_s": 1, "kind": "freeze", "pick": "holder", "duration_s": 4})
+    assert kill.nodes == [] and kill.pick == freeze.pick == "holder"
 
 
 def test_a_bad_key_is_named_with_its_table(tmp_path):

@@ -10,7 +10,7 @@ from acn_mw.config.scenario import ScenarioConfig
 from acn_mw.layer1_comm.channels import TIM_CAMERA
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM
 from acn_mw.config.node import ZenohSection
-from acn_mw.sim.faults import FaultLedger, grid_neighbours
+from acn_mw.sim.faults import FaultLedger, grid_neighbours, picked
 from acn_mw.sim.simulation import Simulation
 
 # A loaded 3×3 network (a_r = 12.5 m), 2 ToIs/s.
@@ -56,6 +56,25 @@ def test_the_ledger_counts_targets_captured_twice_around_a_freeze():
 def test_grid_neighbours_are_the_cameras_in_transmission_range():
     near = grid_neighbours(ScenarioConfig(grid=3, area_m=75.0))
     assert near[4] == set(range(9)) - {4} and near[0] == {1, 3, 4}
+
+
+def test_pick_holder_takes_the_camera_with_the_most_targets_away_from_the_killed():
+    fault = Fault(at_s=1, kind="kill", pick="holder")
+    near = {0: {1}, 1: {0, 2}, 2: {1}, 3: set()}
+    assert picked(fault, {10: 2, 11: 2, 12: 3}, set(), set(), near).nodes == [2]
+    assert picked(fault, {10: 2, 12: 3}, set(), set(), near).nodes == [2]  # a tie: the lower id
+    assert picked(fault, {10: 2, 11: 2, 12: 3}, set(), {1}, near).nodes == [3]  # 2 is next to killed 1
+    assert picked(fault, {10: 2, 11: 2, 12: 3}, {3}, {1}, near) is None
+
+
+def test_holder_kills_in_the_simulator_hit_cameras_holding_a_target():
+    schedule = FaultSchedule(fault=[{"at_s": t, "kind": "kill", "pick": "holder"} for t in (25, 35, 45)])
+    report = Simulation(ScenarioConfig(**LOADED), faults=schedule).run()
+    hit = [f for f in report["faults"] if "error" not in f]
+    assert hit and all(len(f["nodes"]) == 1 and f["pick"] == "holder" and f["held"] for f in hit)
+    assert all(f["error"] == "no camera held a target" and f["held"] == [] for f in report["faults"]
+               if "error" in f)
+    assert report["stuck_scheduled"] == 0 and report["takeover"]["kill"]["held"] >= len(hit)
 
 
 def camera_tims(sim, k):

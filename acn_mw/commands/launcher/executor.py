@@ -7,7 +7,9 @@ due. ``kill``: SIGKILL, and the supervisor holds the node down; ``freeze``: SIGS
 once) and supervised again; ``router_restart``: the router stopped (SIGKILL, as a crash) and
 started on the same endpoint ``duration_s`` later, and the time it accepts connections again
 noted. ``delay``, ``loss`` and ``partition`` act in the nodes' own Layer 1, which knows the
-schedule; here their start and end are only noted.
+schedule; here their start and end are only noted. A kill or freeze with ``pick = "holder"``
+hits the camera that holds the most targets when it runs, by ``holders`` (the launcher's wire
+observer: the camera TIMs of the run so far, up to its half-second flush).
 
 A fault never aborts the run: one that cannot be done (the node is not running) is recorded
 with why, and the run goes on.
@@ -25,12 +27,17 @@ from acn_mw.commands.launcher.children import Child
 from acn_mw.commands.launcher.supervisor import Supervisor
 from acn_mw.config.faults import FaultSchedule
 from acn_mw.layer1_comm.zenoh_io.session import tcp_host_port
+from acn_mw.sim.faults import picked
 
 
 class FaultExecutor:
     def __init__(self, schedule: FaultSchedule, nodes: dict[int, Child], router: Child, supervisor: Supervisor,
-                 router_endpoint: str, say: Callable[[str], None] = lambda text: None):
+                 router_endpoint: str, say: Callable[[str], None] = lambda text: None,
+                 holders: Callable[[], dict[int, int]] = dict, neighbours: dict[int, set[int]] | None = None):
         self.schedule = schedule
+        self.holders = holders
+        """Target → the camera holding it now, for a fault's ``pick = "holder"``."""
+        self.neighbours = neighbours
         self.nodes, self.router, self.supervisor = nodes, router, supervisor
         self.router_endpoint = router_endpoint
         self.say = say
@@ -73,6 +80,14 @@ class FaultExecutor:
         fault, record = self.schedule.fault[i], self.records[i]
         record["ran_at_s"] = self._scenario(now)
         errors = []
+        if fault.pick is not None:
+            fault = picked(fault, self.holders(), self._frozen, self.killed, self.neighbours)
+            if fault is None:
+                record["error"] = "no camera held a target"
+                self.say(f"fault {i + 1}: {self.schedule.fault[i].kind} skipped at t = {record['ran_at_s']:.1f} s: "
+                         "no camera held a target")
+                return
+            self.schedule.fault[i] = fault  # the report follows the camera picked
         if fault.kind == "kill":
             for k in fault.nodes:
                 node = self.nodes[k]
