@@ -58,6 +58,10 @@ if TYPE_CHECKING:  # OpenCV, the frame sources and the sync stack load only for 
 
 log = logging.getLogger("acn.node")
 
+STOP_WATCH_S = 0.25
+"""The stop watch thread's tick: a SIGCONT finds it more than 4 ticks late only if the whole
+process was stopped (a stalled loop leaves it running: the GIL is handed on every 5 ms)."""
+
 
 class _Monotonic:
     """The frame thread's stamp: the host's monotonic clock, turned into local time on the loop."""
@@ -94,7 +98,11 @@ class Node:
         """Called on every turn of the loop: the systemd watchdog's ping (a hung loop stops it)."""
         self.vision = None
         self._stopped_whole = False
-        """Set by :meth:`continued` (SIGCONT): handed to the core before its next input."""
+        """Set by :meth:`continued` (SIGCONT after a real stop): handed to the core before its next input."""
+        self._ticked = time.monotonic()
+        self._stop_seen = float("-inf")
+        self._watch_end = threading.Event()
+        self._stop_watch = threading.Thread(target=self._watch_stops, name="stop-watch", daemon=True)
         self._inputs = {"rx": self.core.receive, "left": self.core.neighbour_left, "lost": self.core.link_lost,
                         "drive": self._drive_event,
                         "frame": self._frame, "judged": self.core.capture_result, "seen": self._seen}
@@ -144,6 +152,7 @@ class Node:
             self._attach_vision()
         self.link.place(self.core.center, self.core.perceiver_id)
         self.core.start(self.clock.now())
+        self._stop_watch.start()
         log.info("started: center (%.1f, %.1f) m, a_r %.1f m, actuator %s %s",
                  *self.core.center, self.cfg.actuation.actuation_radius_m,
                  self.cfg.actuator.driver, self.cfg.actuator.address)
@@ -175,6 +184,7 @@ class Node:
 
     async def stop(self) -> None:
         self._frames_stop.set()
+        self._watch_end.set()
         if self._frame_thread is not None:
             await self.loop.run_in_executor(None, self._frame_thread.join, 5.0)
         if self.source is not None:
@@ -208,9 +218,21 @@ class Node:
         self.loop.call_soon_threadsafe(self.inbox.put_nowait, ("lost",))
 
     def continued(self, signum: int | None = None, frame=None) -> None:
-        """The SIGCONT handler (:mod:`acn_mw.commands.node` installs it): the process was stopped
-        whole, Zenoh's threads too. Only a flag: the loop tells the core before anything else."""
-        self._stopped_whole = True
+        """The SIGCONT handler (:mod:`acn_mw.commands.node` installs it). SIGCONT also comes to a
+        running process (``acn up`` and systemd send it with SIGTERM); the stop watch tells
+        whether the whole process, Zenoh's threads too, was stopped. Only a flag: the loop tells
+        the core before anything else."""
+        now = time.monotonic()
+        if now - self._ticked > 4 * STOP_WATCH_S or now - self._stop_seen < 1.0:
+            self._stopped_whole = True
+
+    def _watch_stops(self) -> None:
+        """The stop watch thread: ticks, and notes when it finds itself ticking late."""
+        while not self._watch_end.wait(STOP_WATCH_S):
+            now = time.monotonic()
+            if now - self._ticked > 4 * STOP_WATCH_S:
+                self._stop_seen = now
+            self._ticked = now
 
     def _read_frames(self) -> None:
         """The frame thread: read, publish on the frame bus, queue for this node's core (drop

@@ -64,6 +64,8 @@ def test_a_stalled_loop_keeps_its_link_and_its_task(stall):
         runner = asyncio.create_task(node.run())
         await asyncio.sleep(1.0)
         node.loop.call_soon(stall, STALL_S)  # the loop runs nothing meanwhile; Zenoh's threads do
+        await asyncio.sleep(0)
+        node.continued()  # a SIGCONT to the running process (acn up and systemd send one with SIGTERM)
         await asyncio.sleep(1.5)
         node.stopping.set()
         await runner
