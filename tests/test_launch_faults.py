@@ -181,3 +181,36 @@ def test_bad_fault_schedules_and_outputs_are_refused_before_anything_starts(tmp_
     run = subprocess.run([*argv, "--secure", "--router", "tcp/127.0.0.1:7447"], capture_output=True, text=True,
                          timeout=60)
     assert run.returncode == 2 and "--secure needs a tls/ endpoint" in run.stderr
+
+
+def test_the_executor_kills_the_holder_it_picks_and_skips_when_none_holds(tmp_path):
+    """``pick = "holder"`` on real processes: the camera the wire says holds the most targets is
+    killed; a camera next to it is passed over; with nobody else holding, the kill is skipped."""
+    from acn_mw.commands.launcher.children import Child
+    from acn_mw.commands.launcher.executor import FaultExecutor
+    from acn_mw.commands.launcher.supervisor import Supervisor
+    from acn_mw.config.faults import FaultSchedule
+
+    nodes = {k: Child(f"node {k}", [sys.executable, "-c", "import time; time.sleep(60)"], tmp_path / f"{k}.log")
+             for k in range(4)}
+    router = Child("router", [sys.executable, "-c", "import time; time.sleep(60)"], tmp_path / "router.log")
+    supervisor = Supervisor()
+    for child in (*nodes.values(), router):
+        supervisor.add(child)
+    holders = {10: 2, 11: 2, 12: 1}
+    schedule = FaultSchedule(fault=[{"at_s": 0, "kind": "kill", "pick": "holder"},
+                                    {"at_s": 1, "kind": "kill", "pick": "holder"}])
+    executor = FaultExecutor(schedule, nodes, router, supervisor, "tcp/127.0.0.1:1", holders=lambda: holders,
+                             neighbours={0: {1}, 1: {0, 2}, 2: {1, 3}, 3: {2}})
+    try:
+        executor.start(0.0)
+        executor.poll(0.5)
+        assert schedule.fault[0].nodes == [2] and executor.killed == {2}
+        assert nodes[2].wait(5.0) == -signal.SIGKILL and nodes[1].alive()
+        executor.poll(1.5)  # camera 1 holds one, but it is next to killed camera 2
+        assert executor.records[1]["error"] == "no camera held a target" and schedule.fault[1].nodes == []
+        assert executor.killed == {2} and nodes[1].alive()
+    finally:
+        for child in (*nodes.values(), router):
+            child.signal(signal.SIGKILL)
+            child.wait(5.0)
