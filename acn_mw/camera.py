@@ -38,9 +38,10 @@ the router when its session fell silent for a lease — which only a stop of the
 (Zenoh's threads too) causes, not a stall of its Python loop while Zenoh keeps the link. A gap
 longer than :func:`stopped_after` is therefore given up for only with evidence that the router
 may have closed the session: the process was stopped and continued (:meth:`CameraCore.resumed`,
-SIGCONT) or the session lost the router just after the gap (:meth:`CameraCore.link_lost`); and a camera TIM not newer than the last one from its sender about that target — a
-replay, or one overtaken on the way — is dropped and counted ``stale``
-(:mod:`~acn_mw.layer1_comm.freshness`).
+SIGCONT) or the session lost the router just after the gap (:meth:`CameraCore.link_lost`). A
+camera TIM not newer than the last one from its sender about that target — a replay, or one
+overtaken on the way — is dropped and counted ``stale``; one this camera made earlier and sends
+later goes out as of its target cache's newest state (:mod:`~acn_mw.layer1_comm.freshness`).
 
 Actions out: ``Transmit``, and from layer 3 ``MoveTo``, ``Stop``, ``Capture``, ``CaptureDone``,
 ``ListenSync``, ``AdjustClock``, ``SetClockRate``; from here ``CenterMoved`` (listen where the
