@@ -183,6 +183,25 @@ def test_bad_fault_schedules_and_outputs_are_refused_before_anything_starts(tmp_
     run = subprocess.run([*argv, "--secure", "--router", "tcp/127.0.0.1:7447"], capture_output=True, text=True,
                          timeout=60)
     assert run.returncode == 2 and "--secure needs a tls/ endpoint" in run.stderr
+    for lease, says in (("0.5", "greater than or equal to 1"), ("1.2", "must exceed 8/3 of timers.scheduler_s")):
+        run = subprocess.run([*argv, "--lease", lease], capture_output=True, text=True, timeout=60)
+        assert run.returncode == 2 and f"--lease {lease}: " in run.stderr and says in run.stderr, run.stderr
+        assert "Traceback" not in run.stderr
+
+
+def test_acn_up_lease_goes_into_every_nodes_config(tmp_path):
+    import argparse
+
+    from acn_mw.commands.up import _write_configs
+    from acn_mw.config.base import load_toml
+    from acn_mw.config.faults import FaultSchedule
+    from acn_mw.config.node import NodeConfig
+    from acn_mw.config.scenario import ScenarioConfig
+
+    args = argparse.Namespace(lease=1.5, secure=False, network="acn", routers=1)
+    _write_configs(args, ScenarioConfig(grid=2, area_m=40.0), FaultSchedule(), tmp_path, "tcp/127.0.0.1:7447")
+    leases = {load_toml(NodeConfig, tmp_path / f"cam{k}.toml").zenoh.lease_s for k in range(4)}
+    assert leases == {1.5}
 
 
 def test_the_executor_kills_the_holder_it_picks_and_skips_when_none_holds(tmp_path):

@@ -60,6 +60,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="router endpoint (default: tcp/127.0.0.1, with --secure tls/127.0.0.1, on a free port)")
     parser.add_argument("--faults", metavar="FILE", help="a fault schedule: TOML [[fault]] tables (kill, freeze, "
                         "restart, router_restart, delay, loss, partition)")
+    parser.add_argument("--lease", type=float, metavar="S",
+                        help="the nodes' Zenoh lease, s ([zenoh] lease_s; default 3): a frozen node is seen gone "
+                             "about this soon, a starved one too")
     parser.add_argument("--secure", action="store_true",
                         help="mutual TLS and the router's access control; certificates in WORKDIR/certs/")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
@@ -105,6 +108,9 @@ def run(args: argparse.Namespace) -> int:
     if not 1 <= args.routers <= up_mesh.MAX_ROUTERS:
         _say(f"--routers {args.routers}: give 1 … {up_mesh.MAX_ROUTERS}")
         return 2
+    if args.routers > 1 and args.lease is not None:
+        _say(f"--routers {args.routers} does not take --lease yet")
+        return 2
     if args.routers > 1 and (args.faults or args.secure):
         _say(f"--routers {args.routers} does not take {'--faults' if args.faults else '--secure'} yet "
              "(the sites' routers take no certificates, and a fault schedule plays on one router)")
@@ -113,6 +119,15 @@ def run(args: argparse.Namespace) -> int:
     if scenario.policy == "oracle":
         _say("--policy oracle: the clairvoyant planner runs in acn sim only")
         return 2
+    if args.lease is not None:
+        from acn_mw.config.grid import node_config
+
+        try:
+            node_config(scenario, 0, zenoh=ZenohSection(lease_s=args.lease))
+        except ValueError as exc:
+            errors = getattr(exc, "errors", None)
+            _say(f"--lease {args.lease:g}: {errors()[0]['msg'] if errors else exc}")
+            return 2
     schedule = load_schedule(args.faults) if args.faults else FaultSchedule()
     try:
         schedule.check(scenario.cameras, duration_s=scenario.duration_s)
@@ -160,12 +175,14 @@ def _write_configs(args, scenario, schedule, workdir: Path, router: str):
         sockets = [f"127.0.0.1:{free_tcp_port()}" for _ in range(n)]
     net = None
     zenoh_of = None
+    lease = {} if args.lease is None else {"lease_s": args.lease}
     if args.secure:
         from acn_mw.layer1_comm.zenoh_io.secure import prepare_local
 
         net = prepare_local(workdir / "certs", args.network, range(n))
-        zenoh_of = lambda name: ZenohSection(connect=[router], tls=net.tls(name))  # noqa: E731
-    write_grid(scenario, workdir, network=args.network, zenoh=None if zenoh_of else ZenohSection(connect=[router]),
+        zenoh_of = lambda name: ZenohSection(connect=[router], tls=net.tls(name), **lease)  # noqa: E731
+    write_grid(scenario, workdir, network=args.network,
+               zenoh=None if zenoh_of else ZenohSection(connect=[router], **lease),
                actuator_addresses=sockets, zenoh_of=zenoh_of, link_faults=schedule.link_faults())
     mesh = up_mesh.endpoints(router, args.routers)  # router 0 is `router`
     up_mesh.write_site_configs(scenario, workdir, args.network, mesh, sockets)
