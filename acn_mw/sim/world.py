@@ -264,9 +264,9 @@ class LoadTrackingDrive(SimulatedDrive):
         super().__init__(world.world_now, **drive_settings(cfg))
         self._world, self._camera = world, camera
 
-    async def move_to(self, x, y, z, orientation_deg):
+    async def move_to(self, x, y, z, orientation_deg, zoom=None):
         self._world._set_busy(self._camera, True)
-        return await super().move_to(x, y, z, orientation_deg)
+        return await super().move_to(x, y, z, orientation_deg, zoom)
 
     async def stop(self):
         self._world._set_busy(self._camera, False)
