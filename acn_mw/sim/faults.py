@@ -9,8 +9,9 @@
   stopped process loses them) and fires no timers; its drive goes on, and the drive's events
   wait for the thaw; a freeze longer than Zenoh's lease (the camera's ``zenoh.lease_s``)
   withdraws its token then, as the router does (a real router may do it up to a quarter lease
-  sooner: ``benchmarks/bench_lease.py``). At the thaw the camera catches up: its overdue timers fire, the
-  drive's events are delivered;
+  sooner: ``benchmarks/bench_lease.py``). At the thaw the camera is told it was stopped whole
+  (``resumed``, as the daemon's SIGCONT) and catches up: its overdue timers fire, the drive's
+  events are delivered;
 - ``delay``, ``loss``, ``partition``: the virtual network asks the same
   :class:`~acn_mw.layer1_comm.faults.LinkFaults` the daemon's Layer 1 asks.
 
@@ -27,7 +28,7 @@ run's ``duplicate_captures`` counts).
 from __future__ import annotations
 
 import statistics
-from collections import defaultdict
+from collections import Counter, defaultdict
 
 import numpy as np
 
@@ -45,6 +46,19 @@ def grid_neighbours(scenario: ScenarioConfig) -> dict[int, set[int]]:
     reach = scenario.transmission_factor * scenario.actuation_radius_m
     d2 = ((centers[:, None, :] - centers[None, :, :]) ** 2).sum(axis=2)
     return {k: set(np.flatnonzero(d2[k] <= reach * reach).tolist()) - {k} for k in range(len(centers))}
+
+
+def picked(fault: Fault, holders: dict[int, int], down: set[int], killed: set[int],
+           neighbours: dict[int, set[int]] | None) -> Fault | None:
+    """``fault`` with its ``pick = "holder"`` made ``nodes``: the camera holding the most targets
+    of ``holders`` (target → camera), lowest id on a tie, passing over the cameras ``down``
+    (killed or frozen) and those next to a killed one (so each kill leaves live neighbours to
+    take over); None: no such camera holds one."""
+    out = down | killed | {n for k in killed for n in (neighbours or {}).get(k, ())}
+    counts = Counter(camera for camera in holders.values() if camera not in out)
+    if not counts:
+        return None
+    return fault.model_copy(update={"nodes": [min(counts, key=lambda camera: (-counts[camera], camera))]})
 
 
 class FaultLedger:
@@ -154,7 +168,7 @@ class SimFaults:
 
     def __init__(self, sim, schedule: FaultSchedule, seed: int):
         self.sim = sim
-        self.schedule = schedule
+        self.schedule = schedule.model_copy(deep=True)  # a picked camera becomes its fault's nodes
         self.rng = np.random.default_rng([seed, 14])
         self.link = LinkFaults(schedule.fault, np.random.default_rng([seed, 15]))
         self.ledger = FaultLedger(grid_neighbours(sim.scenario))
@@ -188,6 +202,12 @@ class SimFaults:
     def _run(self, i: int) -> None:
         fault, t = self.schedule.fault[i], self.sim.loop.now
         self._ran[i] = {"ran_at_s": t}
+        if fault.pick is not None:
+            fault = picked(fault, self.ledger.holders_at(t), self.frozen, self.killed, self.ledger.neighbours)
+            if fault is None:
+                self._ran[i]["error"] = "no camera held a target"
+                return
+            self.schedule.fault[i] = fault
         if fault.kind == "kill":
             for k in fault.nodes:
                 self._kill(k, t)
@@ -231,6 +251,7 @@ class SimFaults:
             if k not in self.frozen:
                 continue
             self.frozen.discard(k)
+            self.sim.cores[k].resumed(self.sim.clocks[k].now())  # SIGCONT: its first input
             for callback, args in self._held.pop(k, []):
                 self.sim.loop.schedule(t, DRIVE, callback, *args)
             self.sim._timer_at[k] = None  # the timer it missed: re-armed, overdue, now
@@ -242,8 +263,9 @@ class SimFaults:
     # --- the report --------------------------------------------------------------------------
 
     def report(self) -> dict:
-        """``faults`` (each fault, when it ran, what followed), ``takeover`` (a summary) and
-        ``stuck_scheduled``: records in the live cameras' caches still held by a killed camera."""
+        """``faults`` (each fault, when it ran, what followed), ``takeover`` (a summary),
+        ``stuck_scheduled``: records in the live cameras' caches still held by a killed camera, and
+        ``gave_up``: tasks given up after a gap, by the frozen cameras and by the others."""
         counts = self.link.counts()
         entries = []
         for i, fault in enumerate(self.schedule.fault):
@@ -259,4 +281,10 @@ class SimFaults:
         for j, core in enumerate(self.sim.cores):
             if j not in self.killed:
                 stuck += sum(n for camera, n in core.layer3.drofacn.claims().items() if camera in self.killed)
-        return {"faults": entries, "takeover": summarise(entries), "stuck_scheduled": stuck}
+        frozen = {k for fault in self.schedule.fault if fault.kind == "freeze" for k in fault.nodes}
+        gave_up = {"frozen": 0, "others": 0, "long_gaps_others": 0}
+        for j, core in enumerate(self.sim.cores):
+            gave_up["frozen" if j in frozen else "others"] += core.takeover["came_back"]
+            if j not in frozen:
+                gave_up["long_gaps_others"] += core.takeover["long_gaps"]
+        return {"faults": entries, "takeover": summarise(entries), "stuck_scheduled": stuck, "gave_up": gave_up}

@@ -10,7 +10,7 @@ from acn_mw.config.scenario import ScenarioConfig
 from acn_mw.layer1_comm.channels import TIM_CAMERA
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM
 from acn_mw.config.node import ZenohSection
-from acn_mw.sim.faults import FaultLedger, grid_neighbours
+from acn_mw.sim.faults import FaultLedger, grid_neighbours, picked
 from acn_mw.sim.simulation import Simulation
 
 # A loaded 3×3 network (a_r = 12.5 m), 2 ToIs/s.
@@ -58,6 +58,25 @@ def test_grid_neighbours_are_the_cameras_in_transmission_range():
     assert near[4] == set(range(9)) - {4} and near[0] == {1, 3, 4}
 
 
+def test_pick_holder_takes_the_camera_with_the_most_targets_away_from_the_killed():
+    fault = Fault(at_s=1, kind="kill", pick="holder")
+    near = {0: {1}, 1: {0, 2}, 2: {1}, 3: set()}
+    assert picked(fault, {10: 2, 11: 2, 12: 3}, set(), set(), near).nodes == [2]
+    assert picked(fault, {10: 2, 12: 3}, set(), set(), near).nodes == [2]  # a tie: the lower id
+    assert picked(fault, {10: 2, 11: 2, 12: 3}, set(), {1}, near).nodes == [3]  # 2 is next to killed 1
+    assert picked(fault, {10: 2, 11: 2, 12: 3}, {3}, {1}, near) is None
+
+
+def test_holder_kills_in_the_simulator_hit_cameras_holding_a_target():
+    schedule = FaultSchedule(fault=[{"at_s": t, "kind": "kill", "pick": "holder"} for t in (25, 35, 45)])
+    report = Simulation(ScenarioConfig(**LOADED), faults=schedule).run()
+    hit = [f for f in report["faults"] if "error" not in f]
+    assert hit and all(len(f["nodes"]) == 1 and f["pick"] == "holder" and f["held"] for f in hit)
+    assert all(f["error"] == "no camera held a target" and f["held"] == [] for f in report["faults"]
+               if "error" in f)
+    assert report["stuck_scheduled"] == 0 and report["takeover"]["kill"]["held"] >= len(hit)
+
+
 def camera_tims(sim, k):
     return [(t, tim) for t, sender, tim in sim.faults.ledger.tims if sender == k]
 
@@ -76,13 +95,15 @@ def test_a_killed_camera_is_silent_and_its_neighbours_hear_it_go():
 def test_a_frozen_camera_catches_up_and_a_long_freeze_withdraws_its_token():
     lease = ZenohSection().lease_s
     schedule = FaultSchedule(fault=[{"at_s": 20, "kind": "freeze", "nodes": [4], "duration_s": 1},
-                                    {"at_s": 35, "kind": "freeze", "nodes": [4], "duration_s": lease + 5}])
+                                    {"at_s": 35, "kind": "freeze", "nodes": [4], "duration_s": lease + 1}])
     sim = Simulation(ScenarioConfig(**LOADED), faults=schedule)
     report = sim.run()
-    end = 35 + lease + 5
+    end = 35 + lease + 1
     times = [t for t, _ in camera_tims(sim, 4)]
     assert not any(20.0 <= t < 21.0 or 35.0 <= t < end for t in times) and any(t >= end for t in times)
-    assert sim.cores[4].takeover["came_back"] == 1  # after the long one only (> 3/4 lease − a period)
+    # After the long one only (stopped whole > 3/4 lease − a period; within the TTL, 10 s).
+    assert sim.cores[4].takeover["came_back"] == 1
+    assert report["gave_up"] == {"frozen": 1, "others": 0, "long_gaps_others": 0}
     short, long = report["faults"]
     assert short["ended_at_s"] == 21.0 and long["ended_at_s"] == end and long["duplicates_after"] == 0
     assert 4 not in sim.cores[0].gone  # its heartbeats came back
