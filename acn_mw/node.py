@@ -59,6 +59,10 @@ if TYPE_CHECKING:  # OpenCV, the frame sources and the sync stack load only for 
 
 log = logging.getLogger("acn.node")
 
+STOP_WATCH_S = 0.25
+"""The stop watch thread's tick: a SIGCONT finds it more than 4 ticks late only if the whole
+process was stopped (a stalled loop leaves it running: the GIL is handed on every 5 ms)."""
+
 
 class _Monotonic:
     """The frame thread's stamp: the host's monotonic clock, turned into local time on the loop."""
@@ -94,7 +98,14 @@ class Node:
         self.tick: Callable[[], None] = lambda: None
         """Called on every turn of the loop: the systemd watchdog's ping (a hung loop stops it)."""
         self.vision = None
-        self._inputs = {"rx": self.core.receive, "left": self.core.neighbour_left, "drive": self._drive_event,
+        self._stopped_whole = False
+        """Set by :meth:`continued` (SIGCONT after a real stop): handed to the core before its next input."""
+        self._ticked = time.monotonic()
+        self._stop_seen = float("-inf")
+        self._watch_end = threading.Event()
+        self._stop_watch = threading.Thread(target=self._watch_stops, name="stop-watch", daemon=True)
+        self._inputs = {"rx": self.core.receive, "left": self.core.neighbour_left, "lost": self.core.link_lost,
+                        "drive": self._drive_event,
                         "frame": self._frame, "judged": self.core.capture_result, "seen": self._seen}
         self._actions = {Transmit: self._transmit, MoveTo: self._move_to, Stop: self._stop_drive,
                          Capture: self._judge, CaptureDone: self._capture_done, CenterMoved: self._center_moved,
@@ -136,11 +147,13 @@ class Node:
         except zenoh.ZError as exc:
             raise RuntimeError(f"cannot open the Zenoh session ({self.cfg.zenoh.mode}, "
                                f"connect {self.cfg.zenoh.connect}): {exc}") from None
-        self.link = NodeLink(self.session, self.cfg, self._enqueue_rx, self._enqueue_left, self.trace_latency)
+        self.link = NodeLink(self.session, self.cfg, self._enqueue_rx, self._enqueue_left, self.trace_latency,
+                             link_lost=self._enqueue_link_lost)
         if self.vision is not None:
             self._attach_vision()
         self.link.place(self.core.center, self.core.perceiver_id)
         self.core.start(self.clock.now())
+        self._stop_watch.start()
         log.info("started: center (%.1f, %.1f) m, a_r %.1f m, actuator %s %s",
                  *self.core.center, self.cfg.actuation.actuation_radius_m,
                  self.cfg.actuator.driver, self.cfg.actuator.address)
@@ -172,6 +185,7 @@ class Node:
 
     async def stop(self) -> None:
         self._frames_stop.set()
+        self._watch_end.set()
         if self._frame_thread is not None:
             await self.loop.run_in_executor(None, self._frame_thread.join, 5.0)
         if self.source is not None:
@@ -200,6 +214,26 @@ class Node:
 
     def _enqueue_left(self, node_id: int) -> None:
         self.loop.call_soon_threadsafe(self.inbox.put_nowait, ("left", node_id))
+
+    def _enqueue_link_lost(self) -> None:
+        self.loop.call_soon_threadsafe(self.inbox.put_nowait, ("lost",))
+
+    def continued(self, signum: int | None = None, frame=None) -> None:
+        """The SIGCONT handler (:mod:`acn_mw.commands.node` installs it). SIGCONT also comes to a
+        running process (``acn up`` and systemd send it with SIGTERM); the stop watch tells
+        whether the whole process, Zenoh's threads too, was stopped. Only a flag: the loop tells
+        the core before anything else."""
+        now = time.monotonic()
+        if now - self._ticked > 4 * STOP_WATCH_S or now - self._stop_seen < 1.0:
+            self._stopped_whole = True
+
+    def _watch_stops(self) -> None:
+        """The stop watch thread: ticks, and notes when it finds itself ticking late."""
+        while not self._watch_end.wait(STOP_WATCH_S):
+            now = time.monotonic()
+            if now - self._ticked > 4 * STOP_WATCH_S:
+                self._stop_seen = now
+            self._ticked = now
 
     def _read_frames(self) -> None:
         """The frame thread: read, publish on the frame bus, queue for this node's core (drop
@@ -256,6 +290,9 @@ class Node:
                 item = await asyncio.wait_for(self.inbox.get(), timeout=wait)
             except TimeoutError:
                 item = None
+            if self._stopped_whole:
+                self._stopped_whole = False
+                core.resumed(self.clock.now())
             while item is not None:  # each input's actions at once: a clock step applies before the next stamp
                 now = self.clock.now()
                 self._inputs[item[0]](now, *item[1:])

@@ -94,6 +94,8 @@ kind = "router_restart"
     assert delay["delayed"] > 0 and delay["dropped"] == 0
     assert freeze["ended_at_s"] - freeze["ran_at_s"] == pytest.approx(3.0, abs=1.0)  # the launcher polls; a busy host
     assert freeze["duplicates_after"] == 0
+    assert report["gave_up"]["frozen"] == 1  # stopped 3 s, past 3/4 of the lease
+    assert report["gave_up"]["others"] == 0
     # The neighbours heard the killed camera go at once; whatever it held was taken or ran out.
     assert kill["heard_gone_s"] is not None and kill["heard_gone_s"] < 1.0
     for held in kill["held"]:
@@ -181,3 +183,55 @@ def test_bad_fault_schedules_and_outputs_are_refused_before_anything_starts(tmp_
     run = subprocess.run([*argv, "--secure", "--router", "tcp/127.0.0.1:7447"], capture_output=True, text=True,
                          timeout=60)
     assert run.returncode == 2 and "--secure needs a tls/ endpoint" in run.stderr
+    for lease, says in (("0.5", "greater than or equal to 1"), ("1.2", "must exceed 8/3 of timers.scheduler_s")):
+        run = subprocess.run([*argv, "--lease", lease], capture_output=True, text=True, timeout=60)
+        assert run.returncode == 2 and f"--lease {lease}: " in run.stderr and says in run.stderr, run.stderr
+        assert "Traceback" not in run.stderr
+
+
+def test_acn_up_lease_goes_into_every_nodes_config(tmp_path):
+    import argparse
+
+    from acn_mw.commands.up import _write_configs
+    from acn_mw.config.base import load_toml
+    from acn_mw.config.faults import FaultSchedule
+    from acn_mw.config.node import NodeConfig
+    from acn_mw.config.scenario import ScenarioConfig
+
+    args = argparse.Namespace(lease=1.5, secure=False, network="acn", routers=1)
+    _write_configs(args, ScenarioConfig(grid=2, area_m=40.0), FaultSchedule(), tmp_path, "tcp/127.0.0.1:7447")
+    leases = {load_toml(NodeConfig, tmp_path / f"cam{k}.toml").zenoh.lease_s for k in range(4)}
+    assert leases == {1.5}
+
+
+def test_the_executor_kills_the_holder_it_picks_and_skips_when_none_holds(tmp_path):
+    """``pick = "holder"`` on real processes: the camera the wire says holds the most targets is
+    killed; a camera next to it is passed over; with nobody else holding, the kill is skipped."""
+    from acn_mw.commands.launcher.children import Child
+    from acn_mw.commands.launcher.executor import FaultExecutor
+    from acn_mw.commands.launcher.supervisor import Supervisor
+    from acn_mw.config.faults import FaultSchedule
+
+    nodes = {k: Child(f"node {k}", [sys.executable, "-c", "import time; time.sleep(60)"], tmp_path / f"{k}.log")
+             for k in range(4)}
+    router = Child("router", [sys.executable, "-c", "import time; time.sleep(60)"], tmp_path / "router.log")
+    supervisor = Supervisor()
+    for child in (*nodes.values(), router):
+        supervisor.add(child)
+    holders = {10: 2, 11: 2, 12: 1}
+    schedule = FaultSchedule(fault=[{"at_s": 0, "kind": "kill", "pick": "holder"},
+                                    {"at_s": 1, "kind": "kill", "pick": "holder"}])
+    executor = FaultExecutor(schedule, nodes, router, supervisor, "tcp/127.0.0.1:1", holders=lambda: holders,
+                             neighbours={0: {1}, 1: {0, 2}, 2: {1, 3}, 3: {2}})
+    try:
+        executor.start(0.0)
+        executor.poll(0.5)
+        assert schedule.fault[0].nodes == [2] and executor.killed == {2}
+        assert nodes[2].wait(5.0) == -signal.SIGKILL and nodes[1].alive()
+        executor.poll(1.5)  # camera 1 holds one, but it is next to killed camera 2
+        assert executor.records[1]["error"] == "no camera held a target" and schedule.fault[1].nodes == []
+        assert executor.killed == {2} and nodes[1].alive()
+    finally:
+        for child in (*nodes.values(), router):
+            child.signal(signal.SIGKILL)
+            child.wait(5.0)
