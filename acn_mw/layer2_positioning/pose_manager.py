@@ -58,6 +58,17 @@ _WEIGHTS = np.array([0.011257411327720677, 0.22207592200561257, 0.53333333333333
                      0.011257411327720677])
 
 
+_ERFC = math.erfc
+_MINUS_SQRT1_2 = -math.sqrt(0.5)
+
+
+def normal_cdf(x: np.ndarray) -> np.ndarray:
+    """Φ(x), the standard normal CDF, element-wise: ½·erfc(−x/√2) with the standard library's
+    erfc (about 1e-16 absolute), so a node needs no SciPy (``scipy.special.ndtr``, +14.7 MB)."""
+    x = np.asarray(x, dtype=float)
+    return 0.5 * np.array([_ERFC(v) for v in (x * _MINUS_SQRT1_2).ravel().tolist()]).reshape(x.shape)
+
+
 def corridor_half_width(c1: float, c2: float, q_min: float) -> float:
     """Largest sideways offset of a camera from a target's path that can still give Q > q_min."""
     log_q = math.log(q_min)
@@ -99,8 +110,6 @@ class PoseManager:
     def success_probability(self, d2, beta_deg, speed, tau, cov) -> np.ndarray:
         """P(capture succeeds) for targets whose predicted (d², β) at the capture instant, τ s after
         ``cov``'s time, are given; ``cov``: (p00, p01, p11) per target (see the module's doc)."""
-        from scipy.special import ndtr  # here: only the uncertainty-aware planning needs SciPy
-
         pp, pv, vv = covariance_at(cov[0], cov[1], cov[2], tau, self.q)
         d = np.sqrt(np.maximum(d2, 1e-6))
         v = np.maximum(speed, 1e-3)
@@ -112,10 +121,51 @@ class PoseManager:
         # All five nodes in one (5, n) pass; the rows are then summed in node order.
         dk = zoomed_distance(np.maximum(d + _NODES[:, None] * sigma_p, 0.0), self.zoom)
         limit = self.angle_limit * np.sqrt(np.maximum(1.0 - dk * dk / self.distance_limit**2, 0.0))
-        terms = _WEIGHTS[:, None] * (ndtr((limit - beta_deg) / sigma_b) - ndtr((-limit - beta_deg) / sigma_b))
+        # One pass of Φ over the three arguments: its cost is per element, not per call.
+        n = d.size
+        phi = normal_cdf(np.concatenate((((limit - beta_deg) / sigma_b).ravel(), ((-limit - beta_deg) / sigma_b).ravel(),
+                                         self.half_span_rad * d / sigma_p)))
+        upper, lower = phi[:5 * n].reshape(5, n), phi[5 * n:10 * n].reshape(5, n)
+        terms = _WEIGHTS[:, None] * (upper - lower)
         p_quality = terms[0] + terms[1] + terms[2] + terms[3] + terms[4]
-        p_view = 2.0 * ndtr(self.half_span_rad * d / sigma_p) - 1.0
+        p_view = 2.0 * phi[10 * n:] - 1.0
         return p_quality * p_view
+
+    def _earliest_likely(self, ti: np.ndarray, t_cap: np.ndarray, d2: np.ndarray, beta_deg: np.ndarray,
+                         speed: np.ndarray, cov: tuple[np.ndarray, np.ndarray, np.ndarray],
+                         threshold: float) -> list[tuple[int, float]]:
+        """``throughput`` under uncertainty: per target (ascending ``ti``), the pair (index, success
+        probability) of its earliest pose at least ``threshold`` likely — ties in time: the likelier,
+        then the first. The same pick as ranking every pose, but the probability is computed only
+        where the pick needs it: in capture-time order, a growing batch at a time, until a likely
+        pose, then for every pose tied with it in time (usually the first pose already is)."""
+
+        def probability(k: np.ndarray) -> np.ndarray:
+            return self.success_probability(d2[k], beta_deg[k], speed[k], np.minimum(t_cap[k], self.horizon_s),
+                                            tuple(c[ti[k]] for c in cov))
+
+        order = np.lexsort((t_cap, ti))  # by target, then capture time (stable: ties keep their order)
+        ranked = ti[order]
+        starts = np.flatnonzero(np.concatenate(([True], ranked[1:] != ranked[:-1]))).tolist()
+        picks = []
+        for start, end in zip(starts, starts[1:] + [ranked.size]):
+            block, done, size = order[start:end], 0, 4
+            while done < block.size:
+                part = block[done:done + size]
+                p = probability(part)
+                passing = np.flatnonzero(p >= threshold)
+                if passing.size:
+                    first = int(passing[0])
+                    times = t_cap[block[done + first:]]
+                    tied = int(np.searchsorted(times, times[0], side="right"))  # poses at its capture time
+                    p = p[first:first + tied]
+                    if p.size < tied:
+                        p = np.concatenate((p, probability(block[done + part.size:done + first + tied])))
+                    best = int(np.argmax(p))  # the likeliest; ties: the first (the order is stable)
+                    picks.append((int(block[done + first + best]), float(p[best])))
+                    break
+                done, size = done + size, size * 4
+        return picks
 
     def best_poses(self, now: float, camera: tuple[float, float, float, float, float], mapping: MappingEngine,
                    tx: np.ndarray, ty: np.ndarray, tvx: np.ndarray, tvy: np.ndarray,
@@ -168,6 +218,15 @@ class PoseManager:
             return []
         ti, q, cam_x, cam_y, t_cap, d2 = ti[ok], q[ok], cam_x[ok], cam_y[ok], t_cap[ok], d2[ok]
         facing = bearing_deg(cam_x, cam_y, fx[ok], fy[ok])
+        if cov is not None and self.value == "throughput":
+            threshold = self.p_min if p_min is None else p_min
+            picks = self._earliest_likely(ti, t_cap, d2, beta[ok], np.hypot(vx[ok], vy[ok]), cov, threshold)
+            zoom = planned_zoom(np.sqrt(d2[[k for k, _ in picks]]), self.zoom)
+            return [
+                PoseChoice(int(ti[k]), float(q[k]), float(cam_x[k]), float(cam_y[k]), float(facing[k]),
+                           now + float(t_cap[k]), p, float(z))
+                for (k, p), z in zip(picks, zoom)
+            ]
         if cov is None:
             prob = np.ones(q.size)
         else:
