@@ -53,6 +53,9 @@ from acn_mw.layer1_comm.messages import CaptureReport, unpack_look
 from acn_mw.layer1_comm.wire import TIM, seconds_from_timestamp
 from acn_mw.layer2_positioning.tracker import hellinger
 
+EXPIRE_EVERY_S = 1.0
+"""How often target requests alone clear out what is older than the window (s)."""
+
 
 @dataclass(frozen=True, slots=True)
 class Sighting:
@@ -107,6 +110,7 @@ class SeenBefore:
         self.seen_at: dict[int, float] = {}
         """Target id → when its close-up was exposed (its sighting's time, or its report's,
         whichever came first)."""
+        self._expired_at = float("-inf")
 
     def requested(self, now: float, tim: TIM) -> None:
         """A perceiver's target request (its t_occ on this camera's synchronised local clock)."""
@@ -117,6 +121,8 @@ class SeenBefore:
             self.requests[tim.target_id] = Requested(t, x, y, vx, vy, t)
         elif t >= known.t:
             known.x, known.y, known.vx, known.vy, known.t = x, y, vx, vy, t
+        if now - self._expired_at >= EXPIRE_EVERY_S:  # a quiet site confirms nothing for hours
+            self._expire(now)
 
     def heard(self, now: float, sighting: Sighting, seen_before: int | None = None) -> None:
         """A confirmed capture (this camera's or a neighbour's); ``seen_before``: the person the
@@ -207,6 +213,7 @@ class SeenBefore:
         return math.hypot(ax - bx, ay - by) <= self.s.error_m
 
     def _expire(self, now: float) -> None:
+        self._expired_at = now
         keep = self.s.window_s + self.s.overlap_s
         self.requests = {tid: r for tid, r in self.requests.items() if now - r.t <= keep}
         gone = [p for p, seen in self.latest.items()

@@ -100,3 +100,12 @@ def test_the_capture_report_after_a_sighting_keeps_the_exposure_s_time():
     g = gate()
     g.heard(T + 1.5, Sighting(1, 7, 2.0, 3.0, T + 1.5, RED))  # the report, at the end of the observation
     assert g.latest[1].t == T
+
+
+def test_requests_alone_do_not_grow_the_gate_without_end():
+    g = SeenBefore(SeenBeforeSection())  # a site where nothing is ever confirmed
+    keep = g.s.window_s + g.s.overlap_s
+    for k in range(2000):  # a new id every 0.5 s for 1,000 s
+        now = T + 0.5 * k
+        g.requested(now, tim(k, 2.0, 3.0, 1.0, 0.0, now))
+    assert len(g.requests) <= 2 * (keep + 1) + 1
