@@ -411,3 +411,46 @@ def test_a_release_for_a_camera_heard_gone_just_after_offers_the_target_too():
     cam.core.neighbour_left(cam.local(2.05), 1)
     (claim,) = claims_of(cam.drain(2.05) + cam.run_until(2.1), target=6)
     assert claim.camera_id == 0
+
+
+# --- a busy camera alone on a released target's path ------------------------------------------
+# Target 8, held by camera 1, loiters inside camera 0's disc (−x at 0.3 m/s along y = 5 from
+# x = 20: inside until t ≈ 58 s) and never reaches another disc; camera 0 is busy with target 5.
+
+
+def loiterer(t: float) -> TIM:
+    return request(8, 20.0 - 0.3 * t, 5.0, t)
+
+
+def busy_camera_0_hears_camera_1_go(at: float = 3.0, camera_4_beyond: bool = False):
+    cam = Camera(config(0))
+    cam.hear(0.05, "hb", heartbeat(1))
+    if camera_4_beyond:  # its disc (center x = −10 m) is where target 8 walks after camera 0's
+        cam.hear(0.06, "hb", heartbeat(4, -10_000, 5_000))
+    cam.request(0.1, loiterer(0.1))
+    cam.hear(0.15, "tim", request(8, 20.0, 5.0, 0.1, scheduled=1, camera_id=1, vx=-0.3), sender=1)
+    out = []
+    t = 0.1
+    while t + 1.0 <= at:
+        t += 1.0
+        out += cam.run_until(t)
+        out += cam.request(t, walker(t)) + cam.request(t, loiterer(t))
+    out += cam.run_until(at)
+    drofacn = cam.core.layer3.drofacn
+    assert drofacn.current == 5 and of_type(out, MoveTo), "camera 0 is on its way to capture target 5"
+    cam.core.neighbour_left(cam.local(at), 1)
+    return cam, out + cam.run_until(at + 0.2)
+
+
+def test_a_busy_camera_alone_on_the_path_queues_a_released_target_already_inside():
+    cam, out = busy_camera_0_hears_camera_1_go()
+    (claim,) = claims_of(out, target=8)  # at once, not once idle: nobody else can take it
+    assert claim.camera_id == 0
+    drofacn = cam.core.layer3.drofacn
+    assert drofacn.current == 5 and drofacn.queued == 8
+
+
+def test_a_busy_camera_leaves_a_released_target_inside_to_a_camera_further_on_its_path():
+    cam, out = busy_camera_0_hears_camera_1_go(camera_4_beyond=True)
+    assert claims_of(out, target=8) == []
+    assert cam.core.layer3.drofacn.queued is None

@@ -240,7 +240,8 @@ class DRofACN:
         place = rank(rec, now, self._disc(), others)
         if place is None:
             return False
-        self._offers[rec.target_id] = Offer(rec.target_id, now + place * self.scheduler_s)
+        alone = all(crossing(rec, now, d) is None for d in others if d.camera_id != self.camera_id)
+        self._offers[rec.target_id] = Offer(rec.target_id, now + place * self.scheduler_s, alone)
         if self._tick_at is not None:
             self._tick_at = min(self._tick_at, now)
         return True
@@ -511,7 +512,8 @@ class DRofACN:
 
     def _queue_offered(self, now: float) -> None:
         """A busy camera claims the first released target offered to it whose turn has come and
-        that enters its disc only after the current task is done; it takes it up when idle."""
+        that enters its disc only after the current task is done — or, when no other camera's
+        disc is on its path, that is still inside it then; it takes it up when idle."""
         end = self._busy_until()
         if self.queued is not None or not self._offers or end is None:
             return
@@ -522,7 +524,7 @@ class DRofACN:
             if window is None:
                 del self._offers[tid]
                 continue
-            if now < offer.claim_at or window[0] <= end:
+            if now < offer.claim_at or (window[0] <= end and not (offer.alone and window[1] > end)):
                 continue
             del self._offers[tid]
             rec.scheduled, rec.camera_id = True, self.camera_id

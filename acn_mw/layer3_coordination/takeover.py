@@ -71,10 +71,12 @@ class Disc:
 
 @dataclass(slots=True)
 class Offer:
-    """A released target this camera may claim: from ``claim_at`` (local s) on, if still free."""
+    """A released target this camera may claim: from ``claim_at`` (local s) on, if still free;
+    ``alone``: no other live camera's disc is on its path."""
 
     target_id: int
     claim_at: float
+    alone: bool = False
 
 
 def crossing(rec: TargetRecord, now: float, disc: Disc) -> tuple[float, float] | None:
