@@ -44,6 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="directory for the CSV, PNG and markdown")
     parser.add_argument("--quick", action="store_true", help="fewer points and shorter runs (a smoke test)")
     parser.add_argument("--seed", type=int, default=1, help="base seed (default: 1)")
+    parser.add_argument("--profile", action="append", choices=("robust", "thesis"), metavar="NAME",
+                        help="run only this DRofACN profile (robust or thesis; repeatable); the other profile's "
+                             "rows are kept from the CSV already in --out (DRofACN sweeps only)")
     parser.add_argument("--from-csv", action="store_true",
                         help="run nothing: redraw the plots and the markdown page from the CSV in --out")
     parser.add_argument("--executor", choices=("process", "dask"), default="process",
@@ -66,11 +69,18 @@ def run(args: argparse.Namespace) -> int:
         for path in experiment.replot(out):
             print(path)
         return 0
+    options = {}
+    if args.profile:
+        if not experiment.profiles:
+            print(f"acn sweep: {args.name} has no DRofACN profiles to pick from (--profile {args.profile[0]})",
+                  file=sys.stderr)
+            return 2
+        options["profiles"] = tuple(p for p in experiment.profiles if p in args.profile)
     if args.executor == "process":
         if args.scheduler is not None:
             print("acn sweep: --scheduler goes with --executor dask", file=sys.stderr)
             return 2
-        written = experiment.run(out, args.quick, args.seed)
+        written = experiment.run(out, args.quick, args.seed, **options)
     else:
         if args.scheduler is None:
             print("acn sweep: --executor dask needs --scheduler ADDRESS (e.g. tcp://HOST:8786)", file=sys.stderr)
@@ -83,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
             with on_dask_cluster(args.scheduler) as client:
                 print(f"acn sweep: {len(client.scheduler_info().get('workers', {}))} Dask workers at "
                       f"{args.scheduler}", file=sys.stderr)
-                written = experiment.run(out, args.quick, args.seed)
+                written = experiment.run(out, args.quick, args.seed, **options)
         except ClusterError as exc:
             print(f"acn sweep: {exc}", file=sys.stderr)
             return 1

@@ -9,10 +9,16 @@ import pytest
 
 @pytest.mark.parametrize("name", ["packet-loss"])
 def test_quick_sweep_writes_csv_png_and_markdown(tmp_path, name):
-    result = subprocess.run([sys.executable, "-m", "acn_mw", "sweep", name, "--out", str(tmp_path), "--quick"],
-                            capture_output=True, text=True, timeout=300)
+    """One profile at a time (``--profile``): the second run keeps the first one's rows."""
+    sweep = [sys.executable, "-m", "acn_mw", "sweep", name, "--out", str(tmp_path), "--quick", "--profile"]
+    result = subprocess.run([*sweep, "thesis"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    first = list(csv.DictReader((tmp_path / f"{name}.csv").open()))
+    assert len(first) == 4 and {r["profile"] for r in first} == {"thesis"}
+    result = subprocess.run([*sweep, "robust"], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     rows = list(csv.DictReader((tmp_path / f"{name}.csv").open()))
+    assert [r for r in rows if r["profile"] == "thesis"] == first
     assert len(rows) == 8 and {r["loss_c2c"] for r in rows} == {"0.0", "1.0"}
     assert {r["profile"] for r in rows} == {"robust", "thesis"}  # the thesis's profile beside the default
     by = {(r["grid"], r["loss_c2c"], r["profile"]): r for r in rows}
@@ -22,7 +28,14 @@ def test_quick_sweep_writes_csv_png_and_markdown(tmp_path, name):
                 > float(by[("4", "0.0", profile)]["captures_per_target"]) == 1.0)
     assert (tmp_path / f"{name}-tar.png").stat().st_size > 1000
     text = (tmp_path / f"{name}.md").read_text()
-    assert "Fig. 6.9" in text and "| grid |" in text
+    assert "Fig. 6.9" in text and "| grid |" in text and "thesis profile's rows are kept" in text
+
+
+def test_profile_is_refused_where_there_are_no_profiles(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "acn_mw", "sweep", "beacon-area", "--out", str(tmp_path),
+                             "--profile", "robust"], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and "beacon-area has no DRofACN profiles" in result.stderr
+    assert "Traceback" not in result.stderr and not any(tmp_path.iterdir())
 
 
 def test_sweep_lists_its_experiments():

@@ -26,11 +26,14 @@ from acn_mw.progress import Progress
 @dataclass(frozen=True)
 class Experiment:
     """One ``acn sweep NAME``: ``run(out_dir, quick, seed)`` returns the files it wrote;
-    ``replot(out_dir)``, if given, redraws the plots and the page from the CSV a run wrote there."""
+    ``replot(out_dir)``, if given, redraws the plots and the page from the CSV a run wrote there.
+    An experiment with ``profiles`` runs each point once per DRofACN profile, and its ``run``
+    also takes ``profiles=`` (a subset: the other profiles' rows are kept from the CSV in ``out_dir``)."""
 
     help: str
-    run: Callable[[Path, bool, int], list[Path]]
+    run: Callable[..., list[Path]]
     replot: Callable[[Path], list[Path]] | None = None
+    profiles: tuple[str, ...] = ()
 
 
 _dask_client = None  # the Dask client while a sweep runs inside on_dask_cluster

@@ -49,10 +49,11 @@ def _rate(rate: float, quick: bool) -> float:
     return rate * QUICK_AREA / 250.0 if quick else rate
 
 
-def _with_profiles(points: list[tuple[dict, ScenarioConfig]]) -> list[tuple[dict, ScenarioConfig]]:
-    """Each point once per profile of :data:`PROFILES`, labelled ``profile``."""
+def _with_profiles(points: list[tuple[dict, ScenarioConfig]],
+                   profiles: tuple[str, ...] = PROFILES) -> list[tuple[dict, ScenarioConfig]]:
+    """Each point once per profile of ``profiles``, labelled ``profile``."""
     out = []
-    for profile in PROFILES:
+    for profile in profiles:
         for labels, scenario in points:
             data = scenario.model_dump()
             data["drofacn"] = {**data["drofacn"], "profile": profile}
@@ -92,21 +93,32 @@ def _experiment(name: str, title: str, thesis: str, points: Callable[[bool, int]
         body = "Runs of `acn sim`" + note + ".\n\n" + markdown_table(rows)
         return [write_markdown(out / f"{name}.md", title, thesis, body, figures), *figures]
 
-    def run(out: Path, quick: bool, seed: int) -> list[Path]:
-        rows = _sweep(name, _with_profiles(points(quick, seed)))
-        return [write_csv(out / f"{name}.csv", rows),
-                *write(out, rows, " (quick mode: short runs, few points)" if quick else "")]
+    def run(out: Path, quick: bool, seed: int, profiles: tuple[str, ...] = PROFILES) -> list[Path]:
+        rows = _sweep(name, _with_profiles(points(quick, seed), profiles))
+        note = " (quick mode: short runs, few points)" if quick else ""
+        kept = [row for row in _earlier_rows(out) if row["profile"] not in profiles]
+        if kept:
+            rows = sorted(kept + rows, key=lambda row: PROFILES.index(row["profile"]))
+            note += (f" (the {', '.join(sorted({row['profile'] for row in kept}))} profile's rows are kept from the "
+                     f"earlier {name}.csv; this run made the {', '.join(profiles)} rows)")
+        return [write_csv(out / f"{name}.csv", rows), *write(out, rows, note)]
+
+    def _earlier_rows(out: Path) -> list[dict]:
+        """The rows of ``out``'s CSV, labelled with their profile (runs made before the sweeps had a
+        profile column used the thesis's)."""
+        path = out / f"{name}.csv"
+        return [{**row, "profile": row.get("profile", "thesis")} for row in read_csv(path)] if path.is_file() else []
 
     def replot(out: Path) -> list[Path]:
         rows = read_csv(out / f"{name}.csv")
         note = ""
         if rows and "profile" not in rows[0]:
-            rows = [{**row, "profile": "thesis"} for row in rows]
+            rows = _earlier_rows(out)
             note = (" (redrawn by `acn sweep --from-csv` from runs made before the sweeps had a profile column: the "
                     "thesis's profile)")
         return write(out, rows, note)
 
-    return Experiment(title, run, replot)
+    return Experiment(title, run, replot, PROFILES)
 
 
 def _scalability(quick: bool, seed: int):
