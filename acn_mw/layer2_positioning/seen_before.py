@@ -17,9 +17,10 @@ target C is the same person as an earlier capture of another id when all hold:
 - **position and time**: the person was last known (his ids' last request, or his latest
   capture) at most ``window_s`` before, and C stands within reach of where he would be now:
   that last position carried on at its velocity, give or take ``error_m + turn_m_s ×
-  elapsed`` (a walker who turned or stopped; both localisations' errors) — or, where no
-  velocity is known, within ``error_m + walk_m_s × elapsed`` of it (the farthest a walker
-  can have gone);
+  elapsed`` (a walker who strayed a little; both localisations' errors), *or* within
+  ``error_m + walk_m_s × elapsed`` of that last position itself (the farthest a walker can
+  have gone, whichever way: live on vtest, three men lost for 13–16 s had turned back or
+  stopped, 14–32 m off their velocity's line);
 - **appearance**: the two close-ups' colour histograms lie within Hellinger distance ``look``
   (:func:`~acn_mw.layer2_positioning.tracker.hellinger`; the colour-histogram
   re-identification of Gray & Tao, ECCV 2008).
@@ -175,25 +176,37 @@ class SeenBefore:
             if camera_id is not None and (seen.t, seen.camera_id) > (t, camera_id):
                 self.passed.append(f"{person}: came later")
                 continue  # this camera came first: the other one yields
-            tracked = [self.requests[tid] for tid in ids.get(person, ()) if tid in self.requests]
-            if any(r.t > mine_first + self.s.overlap_s and not self._together(r, own) for r in tracked):
-                self.passed.append(f"{person}: tracked elsewhere meanwhile")
+            tracked = {tid: self.requests[tid] for tid in ids.get(person, ()) if tid in self.requests}
+            apart = [(tid, r) for tid, r in tracked.items()
+                     if r.t > mine_first + self.s.overlap_s and not self._together(r, own)]
+            if apart:
+                tid, r = apart[0]
+                self.passed.append(f"{person}: tracked elsewhere meanwhile (id {tid} {self._apart(r, own):.1f} m "
+                                   f"off, {r.t - mine_first:.1f} s after this one began)")
                 continue  # tracked elsewhere while this target was: someone else
+            tracked = list(tracked.values())
             last = max(tracked, key=lambda r: r.t, default=None)
             if last is not None and last.t >= seen.t:
                 elapsed = t - last.t
-                px, py = last.x + last.vx * elapsed, last.y + last.vy * elapsed
-                reach = self.s.error_m + self.s.turn_m_s * abs(elapsed)
+                lx, ly, vx, vy = last.x, last.y, last.vx, last.vy
             else:
                 elapsed = t - seen.t
-                px, py = seen.x, seen.y
-                reach = self.s.error_m + self.s.walk_m_s * abs(elapsed)
+                lx, ly, vx, vy = seen.x, seen.y, 0.0, 0.0
             if abs(elapsed) > self.s.window_s:
+                self.passed.append(f"{person}: last known {abs(elapsed):.1f} s before")
                 continue
-            distance = math.hypot(x - px, y - py)
+            # on along his velocity give or take a turn, or anywhere a walk from where he was last
+            # known takes him (live, the men lost for 13-16 s had turned back or stopped)
+            on = math.hypot(x - lx - vx * elapsed, y - ly - vy * elapsed)
+            walked = math.hypot(x - lx, y - ly)
             h = float(hellinger(look, seen.look))
-            if distance > reach:
-                self.passed.append(f"{person}: {distance:.1f} m off, reach {reach:.1f} m (look {h:.2f})")
+            if on <= self.s.error_m + self.s.turn_m_s * abs(elapsed):
+                distance = on
+            elif walked <= self.s.error_m + self.s.walk_m_s * abs(elapsed):
+                distance = walked
+            else:
+                self.passed.append(f"{person}: {walked:.1f} m from where he was {abs(elapsed):.1f} s before, "
+                                   f"{on:.1f} m off his walk (look {h:.2f})")
                 continue
             if h > self.s.look:
                 self.passed.append(f"{person}: look {h:.2f} ({distance:.1f} m off)")
@@ -205,12 +218,17 @@ class SeenBefore:
         """Two ids tracked at once stand within ``error_m`` of each other (at the earlier of
         their last requests' times, the other carried back to it at its velocity): one person in two tracks,
         or two walking side by side — their colours must tell."""
+        return b is not None and self._apart(a, b) <= self.s.error_m
+
+    @staticmethod
+    def _apart(a: Requested, b: Requested | None) -> float:
+        """How far apart two ids' last requests put them (m), at the earlier one's time; inf without ``b``."""
         if b is None:
-            return False
+            return math.inf
         t = min(a.t, b.t)
         ax, ay = a.x + a.vx * (t - a.t), a.y + a.vy * (t - a.t)
         bx, by = b.x + b.vx * (t - b.t), b.y + b.vy * (t - b.t)
-        return math.hypot(ax - bx, ay - by) <= self.s.error_m
+        return math.hypot(ax - bx, ay - by)
 
     def _expire(self, now: float) -> None:
         self._expired_at = now

@@ -82,10 +82,20 @@ def test_two_ids_tracked_at_once_apart_are_two_people_together_maybe_one():
 
 def test_the_last_request_s_velocity_says_where_he_went():
     g = gate()
+    g.requested(T, tim(1, 2.0, 3.0, 2.4, 0.0, T))  # lost walking +x at 2.4 m/s
+    assert g.match(T + 5, 2, 14.0, 3.0, T + 5, RED) is not None  # 12 m on along his walk: beyond 1.5 + 2 × 5 m
+    assert g.match(T + 5, 2, 2.0, 15.0, T + 5, RED) is None  # 12 m aside: neither along his walk nor a walk away
+
+
+def test_a_walker_who_turned_back_or_stopped_is_still_within_reach():
+    """Live on vtest the gate passed over three men lost for 13-16 s: their last requests'
+    velocities carried them 14-32 m from where they were seen again, having turned back or
+    stood still, well within a walk of where they were last."""
+    g = gate()
     g.requested(T, tim(1, 2.0, 3.0, 1.2, 0.0, T))  # lost walking +x at 1.2 m/s
-    assert g.match(T + 5, 2, 8.0, 3.0, T + 5, RED) is not None  # 6 m on along his walk
-    # 6 m back the other way: within a walk's reach (1.5 + 2 × 5 m), not of his velocity (1.5 + 1 × 5 m)
-    assert g.match(T + 5, 2, -4.0, 3.0, T + 5, RED) is None
+    assert g.match(T + 14, 2, -4.0, 3.0, T + 14, RED) is not None  # 6 m back: 22.8 m off his line
+    assert g.match(T + 14, 2, 2.5, 3.0, T + 14, RED) is not None  # stood still
+    assert g.match(T + 14, 2, 2.0, 3.0 + 30.0, T + 14, RED) is None  # 30 m in 14 s: no walk (1.5 + 2 × 14 m)
 
 
 def test_of_two_cameras_that_took_one_person_at_once_the_later_yields():
