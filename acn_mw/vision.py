@@ -19,7 +19,8 @@ sans-IO decision (:func:`~acn_mw.layer2_positioning.confirmation.judge`) and kee
 close-up until the core's ``CaptureDone`` says the capture counted; :meth:`Vision.deliver`
 then writes it to the capture store (:mod:`acn_mw.capture_store`, off the loop) and completes
 the capture report the node announces on ``acn/<net>/capture/<id>``: with where the person
-stood and the colour histogram of his body (:func:`~acn_mw.layer0_sensing.people.box_look`).
+stood and the colour histogram of his body, told from the ground around him
+(:func:`~acn_mw.layer0_sensing.people.body_look`).
 
 "Seen before" (``[seen_before]``, :mod:`~acn_mw.layer2_positioning.seen_before`): the vision
 hears every camera's capture reports and sightings (``acn/<net>/capture/*``,
@@ -57,7 +58,7 @@ from acn_mw.config.node import NodeConfig
 from acn_mw.layer0_sensing.clock import LocalClock
 from acn_mw.layer0_sensing.drive import DriveState
 from acn_mw.layer0_sensing.live import HostClock
-from acn_mw.layer0_sensing.people import DetectorError, HogDetector, box_look
+from acn_mw.layer0_sensing.people import DetectorError, HogDetector, body_look
 from acn_mw.layer0_sensing.pinhole import PinholeCamera
 from acn_mw.layer0_sensing.snapshot import AxisSnapshots, SnapshotError, Snapshots, decode_jpeg, read_password
 from acn_mw.layer1_comm import keys
@@ -334,7 +335,7 @@ class Vision:
     def _detect(self, image: np.ndarray, expected: Expectation) -> tuple[list, float]:
         start = time.thread_time()
         found = self.detector.detect_region(image, expected.region, expected.box[3])
-        found = [replace(d, look=box_look(image, d.box)) for d in found]
+        found = [replace(d, look=body_look(image, d.box)) for d in found]
         return found, time.thread_time() - start
 
     # --- the decision and the close-up -------------------------------------------------------

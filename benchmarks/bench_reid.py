@@ -1,7 +1,7 @@
 """One person, one target id? The perceiver's re-identification, counted against ground truth (issue 13).
 
     python benchmarks/bench_reid.py [--seconds 60] [--people 16] [--seeds 1 2 3] [--fps 10] [--carts N]
-                                    [--vtest [--every K …]] [--gate [--delay S] [--looks H …] [--windows S …]]
+                                    [--vtest [--every K …]] [--gate [--look body|box] [--delay S] [--looks H …] [--windows S …]]
 
 A track that breaks (a person hidden behind a panel or another person for longer than the
 tracker's ``max_coast_s``) comes back as a new track. Unless the perceiver hands the lost
@@ -35,7 +35,8 @@ frames more often fails to), against ground truth. Every target id the perceiver
 captured once, ``--delay`` s after its first request (its last request if it ends sooner):
 the walker it is about then (nearest to the request, within 1.5 m) is cut out of the rendered
 frame (his box through the overview camera), his colour histogram taken as a camera's vision
-takes it (:func:`~acn_mw.layer0_sensing.people.box_look`), and his position is the request's
+takes it (``--look body``: :func:`~acn_mw.layer0_sensing.people.body_look`, the default;
+``box``: :func:`~acn_mw.layer0_sensing.people.box_look`, the box's colours), and his position is the request's
 extrapolated to that instant (the perceiver's localisation error included). In time order,
 each capture goes through the gate. Printed, for no gate and for each ``--looks`` ×
 ``--windows`` setting: ``stored`` close-ups, ``people_twice`` (walkers stored more than once —
@@ -113,10 +114,11 @@ def crowd(args: argparse.Namespace) -> None:
                                                                       "merged")))
 
 
-def captures(sent: list, scene, fps: float, delay: float, seed: int) -> list[tuple[float, int, int, tuple, tuple]]:
+def captures(sent: list, scene, fps: float, delay: float, seed: int,
+             look_of=None) -> list[tuple[float, int, int, tuple, tuple]]:
     """One capture per target id, ``delay`` s after its first request: (time s, id, walker,
-    (x, y) the request extrapolated, look)."""
-    from acn_mw.layer0_sensing.people import box_look
+    (x, y) the request extrapolated, look: ``look_of(image, box)``, default body_look)."""
+    from acn_mw.layer0_sensing.people import body_look
     from acn_mw.sim.people_video import PERSON_HEIGHT_M, PERSON_WIDTH_M
 
     by_id: dict[int, list] = {}
@@ -143,7 +145,7 @@ def captures(sent: list, scene, fps: float, delay: float, seed: int) -> list[tup
         w = h * PERSON_WIDTH_M / PERSON_HEIGHT_M
         # a detector's box stands upright around the body, centred on the chest (the view's
         # perspective leans the drawn walker: his head is not above his feet)
-        look = box_look(scene.render(t, rng), (chest[0] - w / 2, head[1], w, h))
+        look = (look_of or body_look)(scene.render(t, rng), (chest[0] - w / 2, head[1], w, h))
         out.append((t, tid, k, (x, y), look))
     return sorted(out)
 
@@ -196,13 +198,14 @@ def gate(args: argparse.Namespace) -> None:
                                               "homography": {"matrix": scene.camera.homography.tolist()},
                                               "tracker": MODES[args.mode]})
         _, sent = run(found, cfg, args.fps)
-        caught = captures(sent, scene, args.fps, args.delay, seed)
+        from acn_mw.layer0_sensing import people
+        caught = captures(sent, scene, args.fps, args.delay, seed, getattr(people, f"{args.look}_look"))
         for name, setting in settings.items():
             c = gated(caught, sent, setting)
             totals[name].update(c)
             print(f"seed {seed} gate {name:>22}: " + ", ".join(f"{k} {c[k]}" for k in GATE_KEYS), flush=True)
     print(f"seen-before gate: {len(args.seeds)} crowds × {args.people} walkers ({args.carts} pushing a trolley) × "
-          f"{args.seconds:g} s at {args.fps:g} fps, perceiver {args.mode}, one capture per id {args.delay:g} s after its first request; totals:")
+          f"{args.seconds:g} s at {args.fps:g} fps, perceiver {args.mode}, {args.look} colours, one capture per id {args.delay:g} s after its first request; totals:")
     for name, c in totals.items():
         print(f"  {name:>22}: " + ", ".join(f"{k} {c[k]}" for k in GATE_KEYS))
 
@@ -241,6 +244,8 @@ def main() -> None:
     parser.add_argument("--gate", action="store_true", help="the crowds through the seen-before gate instead")
     parser.add_argument("--mode", choices=list(MODES), default="merge",
                         help="--gate: the perceiver's re-identification mode (default merge: the default)")
+    parser.add_argument("--look", choices=["body", "box"], default="body",
+                        help="--gate: the close-ups' colours: the person told from the ground (body) or the box's")
     parser.add_argument("--delay", type=float, default=2.0, help="--gate: capture this long after the first request")
     parser.add_argument("--looks", type=float, nargs="+", default=[0.2, 0.3, 0.4], metavar="H",
                         help="--gate: Hellinger thresholds to try")

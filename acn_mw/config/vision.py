@@ -113,14 +113,16 @@ class SeenBeforeSection(Strict):
     (:mod:`acn_mw.layer2_positioning.seen_before`)."""
 
     enabled: bool = Field(True, description="compare each confirmed close-up with the network's recent captures")
-    window_s: float = Field(20.0, gt=0, le=3600, description="an earlier person counts this long (s) after he was "
-                                                             "last requested or captured")
+    window_s: float = Field(60.0, gt=0, le=3600, description="an earlier person counts this long (s) after he was "
+                                                             "last requested or captured (live on vtest people came "
+                                                             "back 40-50 s later)")
     overlap_s: float = Field(1.5, ge=0, le=60, description="two ids requested at the same time for longer than "
                                                            "this (s) are two people")
     turn_m_s: float = Field(1.0, ge=0, le=10, description="a walker may stray this far per second (m/s) from "
                                                           "his last request's velocity (turning, stopping)")
-    walk_m_s: float = Field(2.0, ge=0, le=10, description="where no velocity is known: the farthest he may have "
-                                                          "walked per second (m/s)")
+    walk_m_s: float = Field(2.0, ge=0, le=10, description="or anywhere within this far per second (m/s) of where "
+                                                          "he was last known: the farthest he may have walked, "
+                                                          "whichever way")
     error_m: float = Field(1.5, ge=0, le=50, description="and this far besides: the two positions' localisation "
                                                          "errors together (m)")
     look: float = Field(0.35, gt=0, le=1, description="the two close-ups' colour histograms within this "

@@ -110,6 +110,57 @@ def box_look(image: np.ndarray, box: tuple[float, float, float, float]) -> tuple
     return colour_histogram(cv2.cvtColor(np.ascontiguousarray(image[y0:y1, x0:x1]), cv2.COLOR_BGR2HSV))
 
 
+BODY_WIDTH_PX = 32
+""":func:`body_look` segments a person's box shrunk to this width (px): the colours it keeps
+barely change above it, and GrabCut's cost grows with the pixels (on the vtest close-ups
+~0.1 s a person at 48 px, ~0.4 s at full size; ``benchmarks/bench_looks.py``)."""
+BODY_SURROUND = 0.3
+"""The background strip around the box that :func:`body_look` learns from, as a share of the
+box's height (``[vision] margin`` of the scene: the stored close-ups hold it)."""
+
+
+def body_look(image: np.ndarray, box: tuple[float, float, float, float]) -> tuple[float, ...]:
+    """The :func:`colour_histogram` of the person himself in ``box`` (x, y, w, h) of a BGR
+    ``image`` where no background model exists (a moving camera's close-up): his pixels are
+    told from the ground around him by GrabCut (Rother, Kolmogorov & Blake, SIGGRAPH 2004)
+    — colour models of the person and of the ground, learnt from the strip around the box
+    (:data:`BODY_SURROUND`, background for sure) and the box's middle (probably him),
+    separated by a graph cut — on the box shrunk to :data:`BODY_WIDTH_PX`; the head is left
+    out as in :func:`box_look`. Pavement, lawn or a neighbour's coat in the box's corners then
+    no longer sway the histogram: one person's two vtest close-ups against different grounds
+    came 0.26–0.39 apart instead of 0.20–0.44 with the box's colours. Where nothing around
+    the box is in the image, or the cut keeps too little of it, :func:`box_look`."""
+    x, y, w, h = box
+    ih, iw = image.shape[:2]
+    pad = BODY_SURROUND * h
+    x0, y0 = max(0, math.floor(x - pad)), max(0, math.floor(y - pad))
+    x1, y1 = min(iw, math.ceil(x + w + pad)), min(ih, math.ceil(y + h + pad))
+    if w <= 0 or h <= 0 or x1 <= x0 or y1 <= y0:
+        return ()
+    scale = min(1.0, BODY_WIDTH_PX / w)
+    crop = cv2.resize(np.ascontiguousarray(image[y0:y1, x0:x1]), None, fx=scale, fy=scale,
+                      interpolation=cv2.INTER_AREA)
+    ch, cw = crop.shape[:2]
+
+    def rows_cols(left: float, right: float, top: float, bottom: float) -> tuple[slice, slice]:
+        return (slice(max(0, round((y - y0 + top * h) * scale)), min(ch, round((y - y0 + bottom * h) * scale))),
+                slice(max(0, round((x - x0 + left * w) * scale)), min(cw, round((x - x0 + right * w) * scale))))
+
+    mask = np.full((ch, cw), cv2.GC_BGD, np.uint8)
+    mask[rows_cols(0.0, 1.0, 0.0, 1.0)] = cv2.GC_PR_BGD
+    mask[rows_cols(0.3, 0.7, 0.15, 0.85)] = cv2.GC_PR_FGD
+    if not (mask == cv2.GC_BGD).any() or not (mask == cv2.GC_PR_FGD).any():
+        return box_look(image, box)
+    cv2.setRNGSeed(1)  # GrabCut seeds its colour models' k-means from OpenCV's (per-thread) generator
+    cv2.grabCut(crop, mask, None, np.zeros((1, 65)), np.zeros((1, 65)), 3, cv2.GC_INIT_WITH_MASK)
+    person = np.zeros((ch, cw), bool)
+    body = rows_cols(0.0, 1.0, BOX_LOOK[2], 1.0)
+    person[body] = (mask[body] == cv2.GC_FGD) | (mask[body] == cv2.GC_PR_FGD)
+    if person.sum() < 0.1 * (w * scale) * (h * scale):
+        return box_look(image, box)
+    return colour_histogram(cv2.cvtColor(crop, cv2.COLOR_BGR2HSV), person)
+
+
 def _scale_for(width: int, work_width: int) -> float:
     return min(1.0, work_width / width)
 

@@ -11,9 +11,9 @@ target C is the same person as an earlier capture of another id when all hold:
 
 - **not two people at once**: none of the earlier person's ids was still requested more than
   ``overlap_s`` after C's first request *somewhere else* — more than ``error_m`` from C's
-  track at the same instant (two tracks at the same time apart are two people; two together
-  are one person split in two, which the perceiver's merge missed, or two walking side by
-  side, which the colours tell apart);
+  track, as the median over the instants both were requested (two tracks at the same time
+  apart are two people; two together are one person split in two, which the perceiver's
+  merge missed, or two walking side by side, which the colours tell apart);
 - **position and time**: the person was last known (his ids' last request, or his latest
   capture) at most ``window_s`` before, and C stands within reach of where he would be now:
   that last position carried on at its velocity, give or take ``error_m + turn_m_s ×
@@ -25,7 +25,11 @@ target C is the same person as an earlier capture of another id when all hold:
   (:func:`~acn_mw.layer2_positioning.tracker.hellinger`; the colour-histogram
   re-identification of Gray & Tao, ECCV 2008).
 
-Of several, the nearest in appearance wins. Such a close-up is not stored as a new person: the
+The window is long (60 s: live on vtest, people walked out and came back 40–50 s later), so
+after a long absence a walk takes a person anywhere and the colours alone decide; they are
+the person's own pixels, told from the ground around him
+(:func:`~acn_mw.layer0_sensing.people.body_look`). Of several, the likeliest wins: the least
+``h / look + distance / reach + elapsed / window_s``. Such a close-up is not stored as a new person: the
 camera marks the target observed (so nobody tries it again) and announces it with
 ``seen_before`` the earlier person's id; C's requests then speak for that person.
 
@@ -44,7 +48,7 @@ Sans-IO: sightings and requests come in with their local-clock times; every call
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -71,9 +75,15 @@ class Sighting:
     look: NDArray[np.float64]
 
 
+CARRY_S = 3.0
+"""Two ids' requests are compared at one instant when one's request lies this close (s) in
+time to the other's, carried over at its velocity (perceivers request once per f_p period)."""
+
+
 @dataclass(slots=True)
 class Requested:
-    """A target id's requests: the first one's time, the last one's state (m, m/s, s)."""
+    """A target id's requests: the first one's time, the last one's state (m, m/s, s), and
+    every request's (t, x, y, vx, vy) within the gate's window."""
 
     first_t: float
     x: float
@@ -81,6 +91,16 @@ class Requested:
     vx: float
     vy: float
     t: float
+    path: list[tuple[float, float, float, float, float]] = field(default_factory=list)
+
+    def at(self, t: float) -> tuple[float, float] | None:
+        """Where the request nearest in time to ``t`` puts the target then, if within :data:`CARRY_S`."""
+        if not self.path:
+            return None
+        rt, x, y, vx, vy = min(self.path, key=lambda r: abs(r[0] - t))
+        if abs(rt - t) > CARRY_S:
+            return None
+        return x + vx * (t - rt), y + vy * (t - rt)
 
 
 @dataclass(frozen=True, slots=True)
@@ -119,9 +139,10 @@ class SeenBefore:
         x, y, vx, vy = tim.x_mm / 1000, tim.y_mm / 1000, tim.vx_mm_s / 1000, tim.vy_mm_s / 1000
         known = self.requests.get(tim.target_id)
         if known is None:
-            self.requests[tim.target_id] = Requested(t, x, y, vx, vy, t)
+            known = self.requests[tim.target_id] = Requested(t, x, y, vx, vy, t)
         elif t >= known.t:
             known.x, known.y, known.vx, known.vy, known.t = x, y, vx, vy, t
+        known.path.append((t, x, y, vx, vy))
         if now - self._expired_at >= EXPIRE_EVERY_S:  # a quiet site confirms nothing for hours
             self._expire(now)
 
@@ -170,6 +191,7 @@ class SeenBefore:
         for tid, person in self.person_of.items():
             ids.setdefault(person, []).append(tid)
         best: Match | None = None
+        best_score = math.inf
         for person, seen in self.latest.items():
             if person == mine or len(seen.look) != len(look):
                 continue
@@ -200,9 +222,9 @@ class SeenBefore:
             on = math.hypot(x - lx - vx * elapsed, y - ly - vy * elapsed)
             walked = math.hypot(x - lx, y - ly)
             h = float(hellinger(look, seen.look))
-            if on <= self.s.error_m + self.s.turn_m_s * abs(elapsed):
+            if on <= (reach := self.s.error_m + self.s.turn_m_s * abs(elapsed)):
                 distance = on
-            elif walked <= self.s.error_m + self.s.walk_m_s * abs(elapsed):
+            elif walked <= (reach := self.s.error_m + self.s.walk_m_s * abs(elapsed)):
                 distance = walked
             else:
                 self.passed.append(f"{person}: {walked:.1f} m from where he was {abs(elapsed):.1f} s before, "
@@ -210,21 +232,33 @@ class SeenBefore:
                 continue
             if h > self.s.look:
                 self.passed.append(f"{person}: look {h:.2f} ({distance:.1f} m off)")
-            elif best is None or h < best.look_distance:
-                best = Match(person, seen, distance, h)
+                continue
+            # the likeliest of several: alike, near where he would be, and lately known
+            score = h / self.s.look + distance / reach + abs(elapsed) / self.s.window_s
+            if best is None or score < best_score:
+                best, best_score = Match(person, seen, distance, h), score
         return best
 
     def _together(self, a: Requested, b: Requested | None) -> bool:
-        """Two ids tracked at once stand within ``error_m`` of each other (at the earlier of
-        their last requests' times, the other carried back to it at its velocity): one person in two tracks,
-        or two walking side by side — their colours must tell."""
+        """Two ids tracked at once mostly stood within ``error_m`` of each other: one person in
+        two tracks, or two walking side by side — their colours must tell."""
         return b is not None and self._apart(a, b) <= self.s.error_m
 
     @staticmethod
     def _apart(a: Requested, b: Requested | None) -> float:
-        """How far apart two ids' last requests put them (m), at the earlier one's time; inf without ``b``."""
+        """How far apart two ids were while both were tracked (m): the median over ``a``'s
+        requests of the distance to where ``b``'s put him at that instant — one instant swings
+        with the perceiver's errors (live, a man and the woman beside him, one track each
+        alternating between them, came 1.9 m apart at their last requests and were taken for
+        two people, the man captured under both ids 2.3 s apart). Without a common instant:
+        at the earlier of their last requests' times, the other carried to it at its velocity;
+        inf without ``b``."""
         if b is None:
             return math.inf
+        gaps = sorted(math.hypot(x - there[0], y - there[1]) for t, x, y, _, _ in a.path
+                      if (there := b.at(t)) is not None)
+        if gaps:
+            return float(np.median(gaps))
         t = min(a.t, b.t)
         ax, ay = a.x + a.vx * (t - a.t), a.y + a.vy * (t - a.t)
         bx, by = b.x + b.vx * (t - b.t), b.y + b.vy * (t - b.t)
@@ -234,6 +268,9 @@ class SeenBefore:
         self._expired_at = now
         keep = self.s.window_s + self.s.overlap_s
         self.requests = {tid: r for tid, r in self.requests.items() if now - r.t <= keep}
+        for r in self.requests.values():
+            if now - r.path[0][0] > keep:
+                r.path = [p for p in r.path if now - p[0] <= keep]
         gone = [p for p, seen in self.latest.items()
                 if now - seen.t > keep and not any(self.person_of.get(tid) == p for tid in self.requests)]
         for person in gone:

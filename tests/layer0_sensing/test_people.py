@@ -1,5 +1,8 @@
 """The people detectors on rendered walkers and on OpenCV's vtest.avi (read through the layer's video reader)."""
 
+import json
+from pathlib import Path
+
 import cv2
 import numpy as np
 import pytest
@@ -148,3 +151,34 @@ def test_a_person_s_colours_are_his_own_and_stay_his():
                                                                               np.percentile(other, 10))
     hsv = cv2.cvtColor(scene.background(), cv2.COLOR_BGR2HSV)
     assert colour_histogram(hsv, np.zeros(hsv.shape[:2], bool)) == ()
+
+
+CLOSEUPS = Path(__file__).parent / "closeups"
+
+
+def closeup(name: str) -> tuple[np.ndarray, tuple[float, ...]]:
+    """A real close-up of a live vtest run (an e-PTZ camera's crop, the HOG box inside it)."""
+    boxes = json.loads((CLOSEUPS / "boxes.json").read_text())
+    return cv2.imread(str(CLOSEUPS / f"{name}.jpg")), tuple(boxes[name])
+
+
+def test_a_person_s_close_up_colours_are_his_not_the_ground_s():
+    """The man in the red and navy jacket, taken live 49 s apart: on pavement, a woman in black
+    beside him, then on the lawn. The box's colours put the two close-ups 0.42 apart (beyond the
+    seen-before gate's 0.35: he was stored twice); his own pixels, told from the ground by
+    GrabCut, 0.31. Two men in dark jackets and jeans stay apart either way."""
+    from acn_mw.layer0_sensing.people import body_look, box_look
+    from acn_mw.layer2_positioning.tracker import hellinger
+
+    def apart(look, a: str, b: str) -> float:
+        return float(hellinger(np.asarray(look(*closeup(a))), np.asarray(look(*closeup(b)))))
+
+    assert apart(box_look, "red_jacket_pavement", "red_jacket_lawn") > 0.35
+    assert apart(body_look, "red_jacket_pavement", "red_jacket_lawn") < 0.33
+    assert apart(body_look, "dark_jacket_bald", "dark_jacket_young") > 0.38
+    image, box = closeup("red_jacket_lawn")
+    look = body_look(image, box)
+    assert sum(look) == pytest.approx(1.0) and look == body_look(image, box)  # the same every time
+    assert body_look(image, (0.0, 0.0, image.shape[1], image.shape[0])) == box_look(image, (0.0, 0.0, image.shape[1],
+                                                                                         image.shape[0]))
+    assert body_look(image, (5000.0, 0.0, 50.0, 100.0)) == ()

@@ -28,7 +28,7 @@ def test_the_same_person_under_a_new_id_is_seen_before():
 @pytest.mark.parametrize("x, t, look, why", [
     (2.0 + 12.0, T + 4, RED, "12 m in 4 s: farther than a walk (1.5 + 2 × 4 = 9.5 m)"),
     (2.0, T + 1, BLUE, "another look at the same spot"),
-    (2.0, T + 25, RED, "older than window_s"),
+    (2.0, T + 65, RED, "older than window_s"),
 ])
 def test_not_the_same_person(x, t, look, why):
     assert gate().match(t, 2, x, 3.0, t, look) is None, why
@@ -119,3 +119,39 @@ def test_requests_alone_do_not_grow_the_gate_without_end():
         now = T + 0.5 * k
         g.requested(now, tim(k, 2.0, 3.0, 1.0, 0.0, now))
     assert len(g.requests) <= 2 * (keep + 1) + 1
+
+
+def test_two_tracks_side_by_side_are_judged_on_their_whole_overlap_not_one_instant():
+    """Live: the man in the red jacket and the woman beside him, two ids requested together for
+    21 s, came 1.9 m apart at their last requests (beyond error_m), so the gate took them for
+    two people and stored the man under both ids 2.3 s apart; over their whole overlap they
+    were mostly within a metre (median 1.4 m)."""
+    g = gate()
+    for k in range(10):
+        g.requested(T + k, tim(1, 2.0 + k, 3.0, 1.0, 0.0, T + k))
+        g.requested(T + k, tim(2, 2.0 + k, 3.8, 1.0, 0.0, T + k))  # 0.8 m beside him
+    g.requested(T + 10, tim(1, 12.0, 3.0, 1.0, 0.0, T + 10))
+    g.requested(T + 10, tim(2, 12.0, 4.9, 1.0, 0.0, T + 10))  # 1.9 m at the last instant
+    assert g.match(T + 11, 2, 3.0, 3.5, T + 1, RED) is not None  # the colours decide: the same man
+    far = gate()
+    for k in range(10):
+        far.requested(T + k, tim(1, 2.0 + k, 3.0, 1.0, 0.0, T + k))
+        far.requested(T + k, tim(2, 2.0 + k, 6.0, 1.0, 0.0, T + k))  # 3 m apart all along: two people
+    assert far.match(T + 11, 2, 3.0, 6.0, T + 1, RED) is None
+
+
+def test_a_person_back_after_most_of_a_minute_is_still_known():
+    """Live on vtest three men came back 40-50 s after their last capture and were stored again:
+    a 20 s window had forgotten them. Within the default window a walk takes him anywhere, so
+    the colours decide."""
+    g = gate()
+    assert g.match(T + 45, 2, 20.0, 3.0, T + 45, RED) is not None
+    assert g.match(T + 45, 2, 20.0, 3.0, T + 45, BLUE) is None
+    assert gate(window_s=20).match(T + 45, 2, 20.0, 3.0, T + 45, RED) is None
+
+
+def test_of_several_alike_the_one_lately_seen_near_by_is_taken():
+    g = gate()  # person 1 at (2, 3) at T
+    g.heard(T + 30, Sighting(5, 7, 9.0, 3.0, T + 30, RED * 0.95 + BLUE * 0.05))  # person 5, a little less alike
+    m = g.match(T + 31, 2, 9.5, 3.0, T + 31, RED)
+    assert m is not None and m.person == 5
