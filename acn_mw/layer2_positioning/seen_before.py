@@ -248,8 +248,8 @@ class SeenBefore:
     def _apart(a: Requested, b: Requested | None) -> float:
         """How far apart two ids were while both were tracked (m): the median over ``a``'s
         requests of the distance to where ``b``'s put him at that instant — one instant swings
-        with the perceiver's errors (live, a man and the woman beside him, one track each
-        alternating between them, came 1.9 m apart at their last requests and were taken for
+        with the perceiver's errors (live, the two ids of a man and the woman beside him came
+        1.9 m apart at their last requests, median 1.4 m, and were taken for
         two people, the man captured under both ids 2.3 s apart). Without a common instant:
         at the earlier of their last requests' times, the other carried to it at its velocity;
         inf without ``b``."""
