@@ -152,6 +152,8 @@ class Node:
         if self.vision is not None:
             self._attach_vision()
         self.link.place(self.core.center, self.core.perceiver_id)
+        if self.vision is not None:
+            self.vision.place(self.core.center, self.core.perceiver_id)
         self.core.start(self.clock.now())
         self._stop_watch.start()
         log.info("started: center (%.1f, %.1f) m, a_r %.1f m, actuator %s %s",
@@ -351,6 +353,8 @@ class Node:
 
     def _center_moved(self, action: CenterMoved) -> None:
         self.link.place((action.x, action.y), self.core.perceiver_id)
+        if self.vision is not None:
+            self.vision.place((action.x, action.y), self.core.perceiver_id)
 
     def _listen_sync(self, action: ListenSync) -> None:
         self.link.listen_sync(action.node_ids)

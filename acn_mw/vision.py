@@ -23,9 +23,10 @@ stood and the colour histogram of his body, told from the ground around him
 (:func:`~acn_mw.layer0_sensing.people.body_look`).
 
 "Seen before" (``[seen_before]``, :mod:`~acn_mw.layer2_positioning.seen_before`): the vision
-hears every camera's capture reports and sightings (``acn/<net>/capture/*``,
-``acn/<net>/capture/*/seen``) and the perceivers' requests (``acn/<net>/tr/*``), and says its
-own confirmed close-ups at once on ``capture/<id>/seen``. At the end of the observation, a
+hears, where the link listens (:meth:`Vision.place`), its perceiver's requests
+(``acn/<net>/tr/<P>``) and the capture reports and sightings (``acn/<net>/capture/<id>``,
+``acn/<net>/capture/<id>/seen``) of the cameras whose heartbeats come from the 3×3 cells
+around its center, and says its own confirmed close-ups at once on ``capture/<id>/seen``. At the end of the observation, a
 close-up that repeats another id's recent capture of the same person (where his walk would
 have taken him, alike in colour, and not tracked elsewhere meanwhile) still counts for the
 core — the target is observed, nobody tries it again — but is not stored among the close-ups
@@ -62,6 +63,7 @@ from acn_mw.layer0_sensing.people import DetectorError, HogDetector, body_look
 from acn_mw.layer0_sensing.pinhole import PinholeCamera
 from acn_mw.layer0_sensing.snapshot import AxisSnapshots, SnapshotError, Snapshots, decode_jpeg, read_password
 from acn_mw.layer1_comm import keys
+from acn_mw.layer1_comm.channels import HEARTBEAT
 from acn_mw.layer1_comm.messages import CaptureReport, pack_look
 from acn_mw.layer1_comm.wire import TIM, DecodeError, timestamp_ms, to_cdeg
 from acn_mw.layer2_positioning.confirmation import (
@@ -139,6 +141,9 @@ class Vision:
         self.seen_before = SeenBefore(cfg.seen_before)
         self._gate_lock = threading.Lock()  # the gate hears from Zenoh's threads, decides on the loop
         self._gate_subs: list = []
+        self._followed: dict[int, list] = {}  # camera id → its capture and sighting subscribers
+        self._placed: tuple | None = None  # (cell, perceiver) the gate listens at
+        self._session = self._loop = None
         self._sighting_pub = None
         self._failing: set[str] = set()
         try:
@@ -176,16 +181,45 @@ class Vision:
             except ValueError as exc:
                 raise VisionError(f"[vision] snapshot_url: {exc}") from None
         if self.cfg.seen_before.enabled:
-            net = self.cfg.network
-            self._gate_subs = [session.declare_subscriber(keys.capture_key(net, "*"), self._announced),
-                               session.declare_subscriber(keys.sighting_key(net, "*"), self._announced),
-                               session.declare_subscriber(keys.perceiver_key(net, "*"), self._requested)]
-            self._sighting_pub = session.declare_publisher(keys.sighting_key(net, self.cfg.id))
+            self._session, self._loop = session, asyncio.get_running_loop()  # attached on the node's loop
+            self._sighting_pub = session.declare_publisher(keys.sighting_key(self.cfg.network, self.cfg.id))
         log.info("vision: images from %s, HOG people detector%s; close-ups %s", {
             "bus": f"the frame bus ({self.subscriber.key if self.subscriber else ''})",
             "snapshot": f"snapshots of {v.snapshot_url}", "none": "nowhere (every capture fails)"}[self.source],
             f" ({v.detector_model})" if v.detector_model else "",
             f"to {self.cfg.captures.dir}" if self.store else "not kept")
+
+    def place(self, center: tuple[float, float], perceiver: int) -> None:
+        """The gate listens where the link does (DESIGN.md §5): to its perceiver's requests, and
+        to the capture reports and sightings of the cameras heard in the 3×3 cells around
+        ``center`` (followed from their first heartbeat there), not the whole network's."""
+        if self._session is None:
+            return
+        cell = keys.cell_of(center[0], center[1], self.cfg.network_reach.cell_size_m)
+        if self._placed == (cell, perceiver):
+            return
+        for sub in self._gate_subs + [s for subs in self._followed.values() for s in subs]:
+            sub.undeclare()
+        self._followed = {}
+        net = self.cfg.network
+        self._gate_subs = [self._session.declare_subscriber(keys.perceiver_key(net, perceiver), self._requested)]
+        self._gate_subs += [self._session.declare_subscriber(key, self._heartbeat)
+                            for key in keys.camera_subscriptions(net, HEARTBEAT, cell)]
+        self._placed = (cell, perceiver)
+
+    def _heartbeat(self, sample) -> None:
+        """Zenoh's thread: a camera heard near by — its captures and sightings are followed."""
+        camera = keys.parse_sender(str(sample.key_expr))
+        if camera is not None and camera != self.cfg.id and camera not in self._followed:
+            self._loop.call_soon_threadsafe(self._follow, camera)
+
+    def _follow(self, camera: int) -> None:
+        if camera in self._followed or self._placed is None:
+            return
+        net = self.cfg.network
+        self._followed[camera] = [self._session.declare_subscriber(key, self._announced)
+                                  for key in (keys.capture_key(net, camera), keys.sighting_key(net, camera))]
+        self.counts["cameras_followed"] += 1
 
     def _bad(self, what: str, exc: DecodeError) -> None:
         self.counts[f"bad_{what}"] += 1
@@ -215,10 +249,12 @@ class Vision:
             return
         with self._gate_lock:
             self.seen_before.requested(self.clock.now(), tim)
+            self.counts["requests_heard"] += 1
 
     async def close(self) -> None:
-        for sub in self._gate_subs:
+        for sub in self._gate_subs + [s for subs in self._followed.values() for s in subs]:
             sub.undeclare()
+        self._gate_subs, self._followed = [], {}
         if self._sighting_pub is not None:
             self._sighting_pub.undeclare()
         if self.subscriber is not None:

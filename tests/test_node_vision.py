@@ -6,6 +6,7 @@ target and the node goes on."""
 
 import asyncio
 import importlib.util
+import itertools
 import json
 import math
 import pathlib
@@ -34,8 +35,9 @@ from acn_mw.layer0_sensing.live import HostClock
 from acn_mw.layer0_sensing.pinhole import PinholeCamera, view_warp
 from acn_mw.layer0_sensing.vapix import VapixClient
 from acn_mw.layer1_comm import keys
+from acn_mw.layer1_comm.channels import HEARTBEAT
 from acn_mw.layer1_comm.messages import CaptureReport, pack_look
-from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, timestamp_ms
+from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, Heartbeat, timestamp_ms
 from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, zenoh_config
 from acn_mw.node import Node
 
@@ -105,23 +107,34 @@ def network():
     router.close()
 
 
-async def announce(session, node, report, camera=9):
-    """Another camera's capture announcement, said again every 0.3 s with the node's time."""
+def heartbeat(camera, x, k, clock):
+    """A heartbeat of ``camera`` standing at (x, 0) m, able to reach nothing."""
+    return Heartbeat(camera, k, timestamp_ms(clock.now()), round(x * 1000), 0, 0, 0, 0, 0, round(x * 1000), 0).encode()
+
+
+async def announce(session, node, report, camera=9, x=15.0, heartbeats=True):
+    """Another camera's capture announcement, said again every 0.3 s with the node's time, by a
+    camera whose heartbeats come from (x, 0) m: the next cell (10 m cells), beyond the 10 m
+    transmission range, so the node's core drops them and only its vision follows it."""
     publisher = session.declare_publisher(keys.capture_key("acn", camera))
+    beats = session.declare_publisher(keys.camera_key("acn", HEARTBEAT, keys.cell_of(x, 0.0, 10.0), camera))
     try:
-        while True:
+        for k in itertools.count():
+            if heartbeats:
+                beats.put(heartbeat(camera, x, k, node.clock))
             publisher.put(replace(report, camera_id=camera, timestamp_ms=timestamp_ms(node.clock.now())).encode())
             await asyncio.sleep(0.3)
     finally:
         publisher.undeclare()
+        beats.undeclare()
 
 
-async def run_node(cfg, session, where, seconds=6.0, until=None, target=0x100005, heard=None):
+async def run_node(cfg, session, where, seconds=6.0, until=None, target=0x100005, heard=None, heard_at=15.0):
     node = Node(cfg)
     await node.start()
     runner = asyncio.create_task(node.run())
     feeding = asyncio.create_task(requests(session, where, node.clock, seconds, target))
-    telling = asyncio.create_task(announce(session, node, heard)) if heard is not None else None
+    telling = asyncio.create_task(announce(session, node, heard, x=heard_at)) if heard is not None else None
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline and not (until and until()):
         await asyncio.sleep(0.1)
@@ -135,7 +148,7 @@ async def run_node(cfg, session, where, seconds=6.0, until=None, target=0x100005
     return stats
 
 
-def eptz_capture(network, frame150, tmp_path, store, target=0x100005, heard=None):
+def eptz_capture(network, frame150, tmp_path, store, target=0x100005, heard=None, heard_at=15.0):
     """One e-PTZ node (camera 0) over frame 150 with ``target`` at the man until a capture is
     confirmed; ``heard``: another camera's capture announcement it hears meanwhile."""
     endpoint, session = network
@@ -150,7 +163,7 @@ def eptz_capture(network, frame150, tmp_path, store, target=0x100005, heard=None
         views.start()
         cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"), str(store))
         try:
-            return await run_node(cfg, session, ground_of(MAN), 12.0, target=target, heard=heard,
+            return await run_node(cfg, session, ground_of(MAN), 12.0, target=target, heard=heard, heard_at=heard_at,
                                   until=lambda: any(r.success and r.target_id == target for r in reports))
         finally:
             still.stop.set()
@@ -182,6 +195,7 @@ def test_an_eptz_close_up_of_the_man_is_confirmed_stored_and_announced(network, 
     assert report.seen_before is None and len(report.look) == 72  # the stranger is not the man
     assert math.hypot(report.target_x_mm / 1000 - x, report.target_y_mm / 1000 - y) < 1.0
     assert stats["vision"]["captures_heard"] >= 1 and "suppressed_seen_before" not in stats["vision"]
+    assert stats["vision"]["cameras_followed"] == 1  # camera 9, from its heartbeats in the next cell
     files = sorted((tmp_path / "store" / "0").iterdir())
     assert [f.suffix for f in files] == [".jpg", ".json"]
     meta = json.loads(files[1].read_text())
@@ -205,6 +219,20 @@ def test_the_man_under_a_new_id_is_seen_before_observed_and_not_stored_again(net
     kept = list_captures(tmp_path / "store" / "seen_before")  # kept apart, to check the gate by eye
     assert [c.target_id for c in kept] == [0x100006] and kept[0].sidecar["seen_before"] == 0x100005
     assert list_captures(tmp_path / "store") == []  # not among the close-ups
+
+
+def test_the_gate_hears_only_the_cameras_near_by(network, frame150, tmp_path):
+    """The same earlier close-up of the man, from a camera whose heartbeats come from three
+    cells away (45 m): the gate listens where the link does, so it never hears it, and the
+    close-up is stored as a new person."""
+    first, _ = eptz_capture(network, frame150, tmp_path, tmp_path / "first")
+    earlier = next(r for r in first if r.success)
+    reports, stats = eptz_capture(network, frame150, tmp_path, tmp_path / "store", target=0x100006, heard=earlier,
+                                  heard_at=45.0)
+    again = [r for r in reports if r.target_id == 0x100006 and r.success]
+    assert again and again[0].seen_before is None and again[0].image, (reports, stats["vision"])
+    vision = stats["vision"]
+    assert "captures_heard" not in vision and "cameras_followed" not in vision and vision["requests_heard"] > 0
 
 
 def test_a_head_that_plans_its_zoom_is_told_it_with_the_move_and_says_its_sightings(network, frame150, tmp_path):

@@ -78,6 +78,9 @@ class Sighting:
 CARRY_S = 3.0
 """Two ids' requests are compared at one instant when one's request lies this close (s) in
 time to the other's, carried over at its velocity (perceivers request once per f_p period)."""
+SPAN_S = 0.5
+"""… and only while both were requested, give or take this (s): live, a track carried back
+from its first request onto the one it took over from put them 3 m apart."""
 
 
 @dataclass(slots=True)
@@ -94,8 +97,9 @@ class Requested:
     path: list[tuple[float, float, float, float, float]] = field(default_factory=list)
 
     def at(self, t: float) -> tuple[float, float] | None:
-        """Where the request nearest in time to ``t`` puts the target then, if within :data:`CARRY_S`."""
-        if not self.path:
+        """Where the request nearest in time to ``t`` puts the target then, if within
+        :data:`CARRY_S` and while the id was requested (from its first request to its last)."""
+        if not self.path or not self.path[0][0] - SPAN_S <= t <= self.t + SPAN_S:
             return None
         rt, x, y, vx, vy = min(self.path, key=lambda r: abs(r[0] - t))
         if abs(rt - t) > CARRY_S:
