@@ -70,10 +70,11 @@ def test_two_ids_tracked_at_once_apart_are_two_people_together_maybe_one():
     g.requested(T + 1, tim(2, 3.0, 3.0, 0.0, 0.0, T + 1))  # id 2 begins
     g.requested(T + 3, tim(1, 6.0, 3.0, 0.0, 0.0, T + 3))  # id 1 still tracked 2 s later, 3 m off: someone else
     assert g.match(T + 3, 2, 3.0, 3.0, T + 3, RED) is None
-    g.requested(T + 4, tim(1, 3.5, 3.0, 0.0, 0.0, T + 4))  # now beside id 2: one person in two tracks?
-    g.requested(T + 4, tim(2, 3.0, 3.0, 0.0, 0.0, T + 4))
-    assert g.match(T + 4, 2, 3.0, 3.0, T + 4, RED) is not None  # the colours say so
-    assert g.match(T + 4, 2, 3.0, 3.0, T + 4, BLUE) is None
+    for k in (4, 5):  # now beside id 2, most of the time both were requested: one person in two tracks?
+        g.requested(T + k, tim(1, 3.5, 3.0, 0.0, 0.0, T + k))
+        g.requested(T + k, tim(2, 3.0, 3.0, 0.0, 0.0, T + k))
+    assert g.match(T + 5, 2, 3.0, 3.0, T + 5, RED) is not None  # the colours say so
+    assert g.match(T + 5, 2, 3.0, 3.0, T + 5, BLUE) is None
     g2 = gate()
     g2.requested(T + 1, tim(1, 2.0, 3.0, 0.0, 0.0, T + 1))
     g2.requested(T + 2, tim(2, 2.5, 3.0, 0.0, 0.0, T + 2))  # id 1 last heard 1 s before id 2 began
@@ -155,3 +156,14 @@ def test_of_several_alike_the_one_lately_seen_near_by_is_taken():
     g.heard(T + 30, Sighting(5, 7, 9.0, 3.0, T + 30, RED * 0.95 + BLUE * 0.05))  # person 5, a little less alike
     m = g.match(T + 31, 2, 9.5, 3.0, T + 31, RED)
     assert m is not None and m.person == 5
+
+
+def test_a_track_taking_over_from_another_is_compared_only_while_both_were_requested():
+    """Live: a walker's new track began 2 s before his old one ended; its first requests'
+    velocity, carried back to before it began, put him 3 m from himself."""
+    g = gate()
+    for k in range(11):
+        g.requested(T + k, tim(1, float(k), 3.0, 1.0, 0.0, T + k))  # walking +x at 1 m/s
+    for k in (8, 9, 10):
+        g.requested(T + k, tim(2, float(k), 3.0, -3.0 if k == 8 else 1.0, 0.0, T + k))  # takes over at 8 m
+    assert g.match(T + 11, 2, 10.0, 3.0, T + 10, RED) is not None
