@@ -112,8 +112,9 @@ def box_look(image: np.ndarray, box: tuple[float, float, float, float]) -> tuple
 
 BODY_WIDTH_PX = 32
 """:func:`body_look` segments a person's box shrunk to this width (px): the colours it keeps
-barely change above it, and GrabCut's cost grows with the pixels (on the vtest close-ups
-~0.1 s a person at 48 px, ~0.4 s at full size; ``benchmarks/bench_looks.py``)."""
+barely change above it, and GrabCut's cost grows with the pixels (CPU a person on the vtest
+close-ups: 40–50 ms at 32 px, ~0.1 s at 48 px, ~0.4 s at full size; ``benchmarks/bench_looks.py
+--look body``)."""
 BODY_SURROUND = 0.3
 """The background strip around the box that :func:`body_look` learns from, as a share of the
 box's height (``[vision] margin`` of the scene: the stored close-ups hold it)."""

@@ -1,0 +1,153 @@
+"""The seen-before gate replayed on a recorded live scene, against persons judged by eye (issue 13).
+
+    python benchmarks/bench_gate_live.py record ENDPOINT OUT.jsonl [--seconds 115]
+    python benchmarks/bench_gate_live.py replay OUT.jsonl STORE LABELS.json [--look live|body|box] [--set KEY=VALUE …]
+
+``record``: beside ``acn up --scene vtest --router ENDPOINT --captures STORE`` (started at the
+same time), keeps every perceiver request (``acn/<net>/tr/*``) and every sighting and capture
+report (``acn/<net>/capture/**``) with the host time it came, one JSON line each.
+
+``replay``: feeds the requests and sightings, in the order they came, through a fresh
+:class:`~acn_mw.layer2_positioning.seen_before.SeenBefore` with the default ``[seen_before]``
+settings changed by ``--set`` (e.g. ``--set window_s=20``), and counts against ``LABELS.json``
+(``{"<target id>": "<person>", …}``, judged by eye on ``acn captures STORE --contact-sheet``
+and on ``STORE/seen_before``; ids left out — a crop showing two people, or no one can tell —
+are skipped): the close-ups stored, ``twice`` (a person stored more than once, with why the
+gate passed over his earlier capture) and ``wrong`` (suppressed as someone he is not). The
+colours: ``live`` those the cameras sent; ``body`` / ``box`` recomputed from the stored crops
+(:func:`~acn_mw.layer0_sensing.people.body_look`, :func:`~acn_mw.layer0_sensing.people.box_look`).
+The live gate also heard the capture reports and judged at the end of each observation; the
+replay judges each close-up when its sighting came, which is what the live gate saw first.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from acn_mw.capture_store import list_captures
+from acn_mw.config.vision import SeenBeforeSection
+from acn_mw.layer1_comm.messages import CaptureReport, unpack_look
+from acn_mw.layer1_comm.wire import TIM, seconds_from_timestamp
+from acn_mw.layer2_positioning.seen_before import SeenBefore, Sighting
+
+MARGIN = 0.3
+"""``[vision] margin`` of the scene's nodes: the crop around the detection box."""
+
+
+def record(endpoint: str, out: Path, seconds: float) -> None:
+    import zenoh
+
+    from acn_mw.layer0_sensing.live import HostClock
+    from acn_mw.layer1_comm.zenoh_io.session import zenoh_config
+
+    clock, deadline = HostClock(), time.monotonic() + seconds
+    while True:  # the router comes up with the scene
+        try:
+            session = zenoh.open(zenoh_config("client", connect=[endpoint]))
+            break
+        except zenoh.ZError:
+            if time.monotonic() > deadline:
+                sys.exit(f"no router at {endpoint}")
+            time.sleep(0.5)
+    with out.open("w") as f:
+        def keep(sample) -> None:
+            f.write(json.dumps({"t": clock.now(), "key": str(sample.key_expr),
+                                "hex": sample.payload.to_bytes().hex()}) + "\n")
+
+        subs = [session.declare_subscriber(key, keep) for key in ("acn/*/tr/*", "acn/*/capture/**")]
+        while time.monotonic() < deadline:
+            time.sleep(0.5)
+        for sub in subs:
+            sub.undeclare()
+    session.close()
+
+
+def crop_looks(store: Path, kind: str) -> dict[int, np.ndarray]:
+    import cv2
+
+    from acn_mw.layer0_sensing import people
+
+    look_of = getattr(people, f"{kind}_look")
+    out = {}
+    for where in (store, store / "seen_before"):
+        for capture in list_captures(where):
+            x, y, w, h = capture.sidecar["box"]
+            x0, y0 = max(0, math.floor(x - MARGIN * h)), max(0, math.floor(y - MARGIN * h))
+            out[capture.target_id] = np.asarray(look_of(cv2.imread(str(capture.image)), (x - x0, y - y0, w, h)))
+    return out
+
+
+def replay(recording: Path, labels: dict[int, str], settings: SeenBeforeSection,
+           looks: dict[int, np.ndarray] | None = None) -> tuple[Counter, list, list]:
+    gate = SeenBefore(settings)
+    stored: Counter = Counter()
+    ids_of: dict[str, set[int]] = {}
+    twice, wrong = [], []
+    for line in recording.open():
+        heard = json.loads(line)
+        now, data = heard["t"], bytes.fromhex(heard["hex"])
+        if "/tr/" in heard["key"]:
+            gate.requested(now, TIM.decode(data))
+            continue
+        if not heard["key"].endswith("/seen"):
+            continue
+        seen = CaptureReport.decode(data)
+        person = labels.get(seen.target_id)
+        if person is None or seen.look is None:
+            continue
+        look = looks[seen.target_id] if looks is not None else np.asarray(unpack_look(seen.look))
+        t = seconds_from_timestamp(seen.timestamp_ms, now)
+        x, y = seen.target_x_mm / 1000, seen.target_y_mm / 1000
+        match = gate.match(now, seen.target_id, x, y, t, look, seen.camera_id)
+        if match is None:
+            stored[person] += 1
+            if stored[person] > 1:
+                earlier = ids_of.get(person, set())
+                twice.append((seen.target_id, person, [p for p in gate.passed if int(p.split(":")[0]) in earlier]))
+        elif labels.get(match.person) != person:
+            wrong.append((seen.target_id, person, labels.get(match.person), round(match.look_distance, 2)))
+        ids_of.setdefault(person, set()).add(seen.target_id)
+        gate.heard(now, Sighting(seen.target_id, seen.camera_id, x, y, t, look), None if match is None else match.person)
+    return stored, twice, wrong
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="what", required=True)
+    rec = sub.add_parser("record", help="keep a live scene's requests and sightings")
+    rec.add_argument("endpoint")
+    rec.add_argument("out", type=Path)
+    rec.add_argument("--seconds", type=float, default=115.0)
+    rep = sub.add_parser("replay", help="a recorded scene through the gate, against persons judged by eye")
+    rep.add_argument("recording", type=Path)
+    rep.add_argument("store", type=Path)
+    rep.add_argument("labels", type=Path)
+    rep.add_argument("--look", choices=["live", "body", "box"], default="live")
+    rep.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="[seen_before] settings")
+    args = parser.parse_args()
+    if args.what == "record":
+        record(args.endpoint, args.out, args.seconds)
+        return
+    labels = {int(k): v for k, v in json.loads(args.labels.read_text()).items()}
+    changes = dict(item.split("=", 1) for item in args.set)
+    settings = SeenBeforeSection.model_validate(changes)
+    looks = None if args.look == "live" else crop_looks(args.store, args.look)
+    stored, twice, wrong = replay(args.recording, labels, settings, looks)
+    print(f"{args.recording.name}, {args.look} colours, {changes or 'defaults'}: close-ups stored "
+          f"{sum(stored.values())} of {len(stored)} persons, twice {len(twice)}, wrong {len(wrong)}")
+    for item in twice:
+        print("  twice", *item)
+    for item in wrong:
+        print("  wrong", *item)
+
+
+if __name__ == "__main__":
+    main()
