@@ -205,7 +205,8 @@ def gate(args: argparse.Namespace) -> None:
             totals[name].update(c)
             print(f"seed {seed} gate {name:>22}: " + ", ".join(f"{k} {c[k]}" for k in GATE_KEYS), flush=True)
     print(f"seen-before gate: {len(args.seeds)} crowds × {args.people} walkers ({args.carts} pushing a trolley) × "
-          f"{args.seconds:g} s at {args.fps:g} fps, perceiver {args.mode}, {args.look} colours, one capture per id {args.delay:g} s after its first request; totals:")
+          f"{args.seconds:g} s at {args.fps:g} fps, perceiver {args.mode}, {args.look} colours, one capture per id "
+          f"{args.delay:g} s after its first request; totals:")
     for name, c in totals.items():
         print(f"  {name:>22}: " + ", ".join(f"{k} {c[k]}" for k in GATE_KEYS))
 
