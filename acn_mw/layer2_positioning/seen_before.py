@@ -9,7 +9,9 @@ close-up (:class:`~acn_mw.layer1_comm.messages.CaptureReport` ``target_x_mm``,
 say until when, where and how fast each target id was still tracked. A new close-up of
 target C is the same person as an earlier capture of another id when all hold:
 
-- **not two people at once**: none of the earlier person's ids was still requested more than
+- **not two people at once**: unless the two close-ups were taken within
+  :data:`SAME_MOMENT_S` of each other at one place (``error_m + turn_m_s × Δt``: one spot at one moment: a camera may
+  confirm the person beside its target), none of the earlier person's ids was still requested more than
   ``overlap_s`` after C's first request *somewhere else* — more than ``error_m`` from C's
   track, as the median over the instants both were requested (two tracks at the same time
   apart are two people; two together are one person split in two, which the perceiver's
@@ -78,6 +80,11 @@ class Sighting:
 CARRY_S = 3.0
 """Two ids' requests are compared at one instant when one's request lies this close (s) in
 time to the other's, carried over at its velocity (perceivers request once per f_p period)."""
+SAME_MOMENT_S = 3.0
+"""Two close-ups this close in time (s), within ``error_m + turn_m_s × Δt`` of each other,
+show one spot at one moment: whatever the tracks say, the colours decide (live, two cameras each took the man in
+the red jacket, 1.1 and 2.3 s apart, under the ids of him and of the person walking beside him,
+whose tracks were 2.0 m apart)."""
 SPAN_S = 0.5
 """… and only while both were requested, give or take this (s): live, a track carried back
 from its first request onto the one it took over from put them 3 m apart."""
@@ -203,8 +210,11 @@ class SeenBefore:
                 self.passed.append(f"{person}: came later")
                 continue  # this camera came first: the other one yields
             tracked = {tid: self.requests[tid] for tid in ids.get(person, ()) if tid in self.requests}
-            apart = [(tid, r) for tid, r in tracked.items()
-                     if r.t > mine_first + self.s.overlap_s and not self._together(r, own)]
+            moment = abs(t - seen.t)
+            same_spot = moment <= SAME_MOMENT_S and \
+                math.hypot(x - seen.x, y - seen.y) <= self.s.error_m + self.s.turn_m_s * moment
+            apart = [] if same_spot else [(tid, r) for tid, r in tracked.items()
+                                          if r.t > mine_first + self.s.overlap_s and not self._together(r, own)]
             if apart:
                 tid, r = apart[0]
                 self.passed.append(f"{person}: tracked elsewhere meanwhile (id {tid} {self._apart(r, own):.1f} m "

@@ -167,3 +167,16 @@ def test_a_track_taking_over_from_another_is_compared_only_while_both_were_reque
     for k in (8, 9, 10):
         g.requested(T + k, tim(2, float(k), 3.0, -3.0 if k == 8 else 1.0, 0.0, T + k))  # takes over at 8 m
     assert g.match(T + 11, 2, 10.0, 3.0, T + 10, RED) is not None
+
+
+def test_two_close_ups_of_one_spot_at_one_moment_are_judged_by_their_colours():
+    """Live: the man in the red jacket walked beside a young man, their ids 2.0 m apart all
+    along; two cameras took the man 1.1 s apart, one of them for his companion's id."""
+    g = SeenBefore(SeenBeforeSection())
+    for k in range(10):
+        g.requested(T + k, tim(1, 2.0 + k, 3.0, 1.0, 0.0, T + k))
+        g.requested(T + k, tim(2, 2.0 + k, 5.0, 1.0, 0.0, T + k))  # 2 m beside him: two people
+    g.heard(T + 9, Sighting(1, 7, 11.0, 3.0, T + 9, RED))
+    assert g.match(T + 10.1, 2, 11.5, 3.2, T + 10.1, RED) is not None  # the man again, as id 2
+    assert g.match(T + 10.1, 2, 11.5, 4.8, T + 10.1, BLUE) is None  # his companion
+    assert g.match(T + 14, 2, 15.0, 3.0, T + 14, RED) is None  # 5 s on, the tracks say two people
