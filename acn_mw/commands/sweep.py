@@ -11,6 +11,7 @@ import importlib
 import importlib.util
 import re
 import sys
+import tempfile
 from pathlib import Path
 
 from acn_mw.sim.experiments.common import ClusterError, Experiment, on_dask_cluster
@@ -56,6 +57,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the Dask scheduler, e.g. tcp://10.0.0.5:8786 (with --executor dask)")
 
 
+def _unwritable(out: Path) -> str | None:
+    """Why the sweep could not write its files to ``out`` (made if missing), or None: asked before
+    the runs, which may take hours, not after them."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    return None
+
+
 def run(args: argparse.Namespace) -> int:
     experiment = experiments()[args.name]
     out = Path(args.out)
@@ -69,6 +82,10 @@ def run(args: argparse.Namespace) -> int:
         for path in experiment.replot(out):
             print(path)
         return 0
+    problem = _unwritable(out)
+    if problem:
+        print(f"acn sweep: cannot write to --out {args.out}: {problem}", file=sys.stderr)
+        return 2
     options = {}
     if args.profile:
         if not experiment.profiles:

@@ -80,3 +80,14 @@ def test_from_csv_redraws_an_older_sweep_as_the_thesis_profile(tmp_path):
     missing = subprocess.run([sys.executable, "-m", "acn_mw", "sweep", "enra", "--out", str(tmp_path), "--from-csv"],
                              capture_output=True, text=True, timeout=120)
     assert missing.returncode == 1 and "no " in missing.stderr and "Traceback" not in missing.stderr
+
+
+def test_an_unwritable_out_is_refused_before_any_run(tmp_path):
+    """The runs may take hours: a --out the files cannot go to is named at once, not after them."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    for out in (blocker, blocker / "sub"):
+        result = subprocess.run([sys.executable, "-m", "acn_mw", "sweep", "scalability", "--out", str(out)],
+                                capture_output=True, text=True, timeout=60)
+        assert result.returncode == 2 and f"cannot write to --out {out}" in result.stderr
+        assert "Traceback" not in result.stderr and "runs" not in result.stderr
