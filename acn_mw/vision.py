@@ -254,7 +254,7 @@ class Vision:
     async def close(self) -> None:
         for sub in self._gate_subs + [s for subs in self._followed.values() for s in subs]:
             sub.undeclare()
-        self._gate_subs, self._followed = [], {}
+        self._gate_subs, self._followed, self._placed = [], {}, None  # a heartbeat still queued follows no one
         if self._sighting_pub is not None:
             self._sighting_pub.undeclare()
         if self.subscriber is not None:

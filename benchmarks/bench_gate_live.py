@@ -91,6 +91,7 @@ def replay(recording: Path, labels: dict[int, str], settings: SeenBeforeSection,
     stored: Counter = Counter()
     ids_of: dict[str, set[int]] = {}
     twice, wrong = [], []
+    judged: set[int] = set()
     for line in recording.open():
         heard = json.loads(line)
         now, data = heard["t"], bytes.fromhex(heard["hex"])
@@ -101,8 +102,9 @@ def replay(recording: Path, labels: dict[int, str], settings: SeenBeforeSection,
             continue
         seen = CaptureReport.decode(data)
         person = labels.get(seen.target_id)
-        if person is None or seen.look is None:
-            continue
+        if person is None or seen.look is None or seen.target_id in judged:
+            continue  # not labelled, or said again (a second confirmation the core did not count)
+        judged.add(seen.target_id)
         look = looks[seen.target_id] if looks is not None else np.asarray(unpack_look(seen.look))
         t = seconds_from_timestamp(seen.timestamp_ms, now)
         x, y = seen.target_x_mm / 1000, seen.target_y_mm / 1000
