@@ -19,6 +19,7 @@ def test_quick_sweep_writes_csv_png_and_markdown(tmp_path, name):
     assert result.returncode == 0, result.stderr
     rows = list(csv.DictReader((tmp_path / f"{name}.csv").open()))
     assert [r for r in rows if r["profile"] == "thesis"] == first
+    assert not list(tmp_path.glob(".*.runs.jsonl"))  # the journal goes once the files are written
     assert len(rows) == 8 and {r["loss_c2c"] for r in rows} == {"0.0", "1.0"}
     assert {r["profile"] for r in rows} == {"robust", "thesis"}  # the thesis's profile beside the default
     by = {(r["grid"], r["loss_c2c"], r["profile"]): r for r in rows}
@@ -91,3 +92,25 @@ def test_an_unwritable_out_is_refused_before_any_run(tmp_path):
                                 capture_output=True, text=True, timeout=60)
         assert result.returncode == 2 and f"cannot write to --out {out}" in result.stderr
         assert "Traceback" not in result.stderr and "runs" not in result.stderr
+
+
+def _shout(task: str) -> str:
+    return task.upper()
+
+
+def test_an_interrupted_sweep_goes_on_from_its_journal(tmp_path):
+    """``run_pool(..., journal=)``: results already in the journal are not run again; a line cut
+    short by a kill, or a task of another sweep, is passed over; new results are appended."""
+    import json
+
+    from acn_mw.progress import Progress
+    from acn_mw.sim.experiments.common import run_pool
+
+    journal = tmp_path / ".x.runs.jsonl"
+    journal.write_text(json.dumps({"task": "b", "result": "from the journal"}) + "\n"
+                       + json.dumps({"task": "z", "result": "another sweep's"}) + "\n" + '{"task": "c", "res')
+    results = run_pool(_shout, ["a", "b", "c"], Progress(3, "x", enabled=False), journal=journal)
+    assert results == ["A", "from the journal", "C"]
+    entries = [json.loads(line) for line in journal.read_text().splitlines()[3:]]
+    assert sorted((e["task"], e["result"]) for e in entries) == [("a", "A"), ("c", "C")]
+    assert run_pool(_shout, ["a", "b", "c"], Progress(3, "x", enabled=False), journal=journal) == results

@@ -12,6 +12,7 @@ come back in task order, so the files are the same.
 from __future__ import annotations
 
 import csv
+import json
 import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -65,27 +66,73 @@ def on_dask_cluster(scheduler: str, timeout_s: float = 10.0) -> Iterator[Any]:
         client.close()
 
 
-def run_pool(work: Callable[[Any], Any], tasks: Sequence[Any], progress: Progress, done: int = 0) -> list[Any]:
+def run_pool(work: Callable[[Any], Any], tasks: Sequence[Any], progress: Progress, done: int = 0,
+             journal: Path | None = None) -> list[Any]:
     """``work`` over ``tasks`` in worker processes (one per core, or the Dask cluster's workers
     inside :func:`on_dask_cluster`), results in task order; ``progress`` advances from ``done``
-    as tasks finish."""
+    as tasks finish.
+
+    With a ``journal`` (JSON-lines; the tasks and results must be JSON), each result is written
+    there the moment it comes back, and tasks already there are not run again: an interrupted
+    sweep goes on where it stopped. The caller deletes the journal once its files are written."""
     results: list[Any] = [None] * len(tasks)
+    pending = list(range(len(tasks)))
+    if journal is not None:
+        pending = _resume(journal, tasks, results)
+        done += len(tasks) - len(pending)
+        progress.update(done)
+    record = _journal_writer(journal, tasks)
     if _dask_client is not None:
         from distributed import as_completed as finished_futures
 
-        futures = [_dask_client.submit(work, task, pure=False) for task in tasks]
-        index = {future.key: k for k, future in enumerate(futures)}
-        for finished, future in enumerate(finished_futures(futures, loop=_dask_client.loop), done + 1):
-            results[index[future.key]] = future.result()
+        submitted = [_dask_client.submit(work, tasks[k], pure=False) for k in pending]
+        index = {future.key: k for k, future in zip(pending, submitted)}
+        for finished, future in enumerate(finished_futures(submitted, loop=_dask_client.loop), done + 1):
+            results[index[future.key]] = record(index[future.key], future.result())
             progress.update(finished)
         return results
-    workers = max(1, min(os.cpu_count() or 1, len(tasks)))
+    workers = max(1, min(os.cpu_count() or 1, len(pending)))
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(work, task): k for k, task in enumerate(tasks)}
+        futures = {pool.submit(work, tasks[k]): k for k in pending}
         for finished, future in enumerate(as_completed(futures), done + 1):
-            results[futures[future]] = future.result()
+            results[futures[future]] = record(futures[future], future.result())
             progress.update(finished)
     return results
+
+
+def _resume(journal: Path, tasks: Sequence[Any], results: list[Any]) -> list[int]:
+    """Fill ``results`` from the journal of an earlier, interrupted run of the same tasks; the
+    indices still to run. A line that does not parse (the run was killed while writing it) or
+    whose task is not one of these is passed over."""
+    index = {task: k for k, task in enumerate(tasks)}
+    found: set[int] = set()
+    if journal.is_file():
+        for line in journal.read_text(encoding="utf-8").splitlines():
+            try:
+                entry = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            k = index.get(entry.get("task")) if isinstance(entry, dict) and "result" in entry else None
+            if k is not None:
+                results[k] = entry["result"]
+                found.add(k)
+    return [k for k in range(len(tasks)) if k not in found]
+
+
+def _journal_writer(journal: Path | None, tasks: Sequence[Any]) -> Callable[[int, Any], Any]:
+    """``record(k, result)``: appends task ``k``'s result to the journal (if any), returns it."""
+    if journal is None:
+        return lambda k, result: result
+    if journal.is_file() and not journal.read_bytes().endswith(b"\n") and journal.stat().st_size:
+        with journal.open("a", encoding="utf-8") as f:
+            f.write("\n")  # end the line a kill cut short, so the next result is a line of its own
+
+    def record(k: int, result: Any) -> Any:
+        with journal.open("a", encoding="utf-8") as f:
+            f.write(json.dumps({"task": tasks[k], "result": result}) + "\n")
+        return result
+
+    return record
 
 
 def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:

@@ -61,10 +61,17 @@ def _with_profiles(points: list[tuple[dict, ScenarioConfig]],
     return out
 
 
-def _sweep(name: str, points: list[tuple[dict, ScenarioConfig]]) -> list[dict]:
+def _journal(out: Path, name: str) -> Path:
+    """Where a sweep's finished runs are kept until its files are written (:func:`run_pool`):
+    ``acn sweep`` run again after an interruption skips them."""
+    out.mkdir(parents=True, exist_ok=True)
+    return out / f".{name}.runs.jsonl"
+
+
+def _sweep(name: str, points: list[tuple[dict, ScenarioConfig]], journal: Path) -> list[dict]:
     """Run every scenario; rows are the point's labels followed by its metrics."""
     progress = Progress(len(points), name, " runs")
-    results = run_pool(_run, [s.model_dump_json() for _, s in points], progress)
+    results = run_pool(_run, [s.model_dump_json() for _, s in points], progress, journal=journal)
     progress.close()
     return [{**labels, **result} for (labels, _), result in zip(points, results)]
 
@@ -94,14 +101,17 @@ def _experiment(name: str, title: str, thesis: str, points: Callable[[bool, int]
         return [write_markdown(out / f"{name}.md", title, thesis, body, figures), *figures]
 
     def run(out: Path, quick: bool, seed: int, profiles: tuple[str, ...] = PROFILES) -> list[Path]:
-        rows = _sweep(name, _with_profiles(points(quick, seed), profiles))
+        journal = _journal(out, name)
+        rows = _sweep(name, _with_profiles(points(quick, seed), profiles), journal)
         note = " (quick mode: short runs, few points)" if quick else ""
         kept = [row for row in _earlier_rows(out) if row["profile"] not in profiles]
         if kept:
             rows = sorted(kept + rows, key=lambda row: PROFILES.index(row["profile"]))
             note += (f" (the {', '.join(sorted({row['profile'] for row in kept}))} profile's rows are kept from the "
                      f"earlier {name}.csv; this run made the {', '.join(profiles)} rows)")
-        return [write_csv(out / f"{name}.csv", rows), *write(out, rows, note)]
+        written = [write_csv(out / f"{name}.csv", rows), *write(out, rows, note)]
+        journal.unlink(missing_ok=True)
+        return written
 
     def _earlier_rows(out: Path) -> list[dict]:
         """The rows of ``out``'s CSV, labelled with their profile (runs made before the sweeps had a
@@ -295,7 +305,8 @@ def _theorem2(out: Path, quick: bool, seed: int) -> list[Path]:
     count = THEOREM2_QUICK_RUNS if quick else THEOREM2_RUNS
     scenarios = [theorem2_scenario(rng, int(rng.integers(0, 2**31)), quick) for _ in range(count)]
     progress = Progress(len(scenarios), "theorem2", " runs")
-    results = run_pool(_theorem2_run, [s.model_dump_json() for s in scenarios], progress)
+    journal = _journal(out, "theorem2")
+    results = run_pool(_theorem2_run, [s.model_dump_json() for s in scenarios], progress, journal=journal)
     progress.close()
     rows = [{"run": k, "grid": s.grid, "area_m": s.area_m, "rate": s.rate, "enra": s.enra.enabled,
              "spread_m": s.spread_m if s.spread_m is not None else "", "trajectory": s.trajectory,
@@ -313,6 +324,7 @@ def _theorem2(out: Path, quick: bool, seed: int) -> list[Path]:
     body = "\n".join(lines) + "\n\n" + markdown_table(rows)
     files.append(write_markdown(out / "theorem2.md", "Theorem 2 over random loss-free scenarios",
                                 "Theorem 2 (§5.2.5): without message loss no target is captured twice.", body))
+    journal.unlink(missing_ok=True)
     return files
 
 
@@ -358,7 +370,8 @@ def _unobserved(out: Path, quick: bool, seed: int) -> list[Path]:
                 for case, rate in UNOBSERVED_RATES.items()]
     points = _with_profiles(labelled)
     progress = Progress(len(points), "unobserved", " runs")
-    results = run_pool(_unobserved_run, [s.model_dump_json() for _, s in points], progress)
+    journal = _journal(out, "unobserved")
+    results = run_pool(_unobserved_run, [s.model_dump_json() for _, s in points], progress, journal=journal)
     progress.close()
     a_r = points[0][1].actuation_radius_m
     top = max(max(r["distance_m"], default=0.0) for r in results)
@@ -401,6 +414,7 @@ def _unobserved(out: Path, quick: bool, seed: int) -> list[Path]:
         "Figs. 6.7 / 6.8 (§6.2.2): with 16 cameras at a low rate only targets that become salient about 30 m "
         "(a_r) before leaving are missed; overloaded, the misses and their distances grow strongly.",
         body, figures))
+    journal.unlink(missing_ok=True)
     return files + figures
 
 
