@@ -138,6 +138,9 @@ def main() -> None:
     if args.what == "record":
         record(args.endpoint, args.out, args.seconds)
         return
+    for path in (args.recording, args.labels, args.store):
+        if not path.exists():
+            parser.error(f"no {path}")
     labels = {int(k): v for k, v in json.loads(args.labels.read_text()).items()}
     changes = dict(item.split("=", 1) for item in args.set)
     settings = SeenBeforeSection.model_validate(changes)
