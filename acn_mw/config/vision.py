@@ -125,6 +125,10 @@ class SeenBeforeSection(Strict):
                                                           "whichever way")
     error_m: float = Field(1.5, ge=0, le=50, description="and this far besides: the two positions' localisation "
                                                          "errors together (m)")
+    edge_m: float = Field(1.5, ge=0, le=50, description="a track whose first request lies within this far (m) of the "
+                                                       "border of the ground the perceiver sees (learnt from its "
+                                                       "requests), heading in, came into the view: it is not a "
+                                                       "person whose track was lost inside the view; 0: no such rule")
     look: float = Field(0.35, gt=0, le=1, description="the two close-ups' colour histograms within this "
                                                      "Hellinger distance (0 the same, 1 nothing in common)")
     keep: bool = Field(True, description="keep such close-ups apart, in [captures] dir's seen_before/ (a store "

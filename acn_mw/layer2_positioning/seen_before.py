@@ -23,6 +23,15 @@ target C is the same person as an earlier capture of another id when all hold:
   ``error_m + walk_m_s × elapsed`` of that last position itself (the farthest a walker can
   have gone, whichever way: live on vtest, three men lost for 13–16 s had turned back or
   stopped, 14–32 m off their velocity's line);
+- **not one who came in**: a track whose first request lay within ``edge_m`` of the border
+  of the ground the perceiver sees, heading in, came into the view; it is not a person whose
+  track was lost *inside* the view (deeper than ``edge_m``, or at the border heading in) —
+  only one who left it (at the border heading out, or standing there) can come back that way
+  (rendered crowds: 3 of the 5 walkers the gate wrongly ate had walked in at the side, 4–21 s
+  after a lookalike was lost in the middle; live on vtest, 9 of the 16 right suppressions
+  were people who walked out at the side and came back). The ground seen is learnt from the
+  requests (:class:`View`, their convex hull), and a first request beyond it so far says
+  nothing;
 - **appearance**: the two close-ups' colour histograms lie within Hellinger distance ``look``
   (:func:`~acn_mw.layer2_positioning.tracker.hellinger`; the colour-histogram
   re-identification of Gray & Tao, ECCV 2008).
@@ -102,6 +111,7 @@ class Requested:
     vy: float
     t: float
     path: list[tuple[float, float, float, float, float]] = field(default_factory=list)
+    came_in: bool = False
 
     def at(self, t: float) -> tuple[float, float] | None:
         """Where the request nearest in time to ``t`` puts the target then, if within
@@ -112,6 +122,69 @@ class Requested:
         if abs(rt - t) > CARRY_S:
             return None
         return x + vx * (t - rt), y + vy * (t - rt)
+
+
+def hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The convex hull of ``points``, counter-clockwise (Andrew's monotone chain)."""
+    pts = sorted(set(points))
+    if len(pts) < 3:
+        return pts
+
+    def chain(seq: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        out: list[tuple[float, float]] = []
+        for p in seq:
+            while len(out) >= 2 and (out[-1][0] - out[-2][0]) * (p[1] - out[-2][1]) \
+                    - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0]) <= 0:
+                out.pop()
+            out.append(p)
+        return out[:-1]
+
+    return chain(pts) + chain(pts[::-1])
+
+
+class View:
+    """The ground the perceiver sees, learnt from its requests: the convex hull of every
+    position requested. A track that ends within ``edge_m`` of its border, heading out, has
+    left the view; one that begins there heading in has come into it."""
+
+    def __init__(self) -> None:
+        self.corners: list[tuple[float, float]] = []
+
+    def add(self, x: float, y: float) -> None:
+        if len(self.corners) < 3 or self.depth(x, y) < 0:
+            self.corners = hull(self.corners + [(x, y)])
+
+    def depth(self, x: float, y: float) -> float:
+        """How far (m) inside the border (x, y) lies; negative outside; -inf with no area yet."""
+        if len(self.corners) < 3:
+            return -math.inf
+        inside, nearest = True, math.inf
+        for (ax, ay), (bx, by) in zip(self.corners, self.corners[1:] + self.corners[:1]):
+            ex, ey = bx - ax, by - ay
+            length2 = ex * ex + ey * ey
+            u = min(1.0, max(0.0, ((x - ax) * ex + (y - ay) * ey) / length2)) if length2 else 0.0
+            nearest = min(nearest, math.hypot(x - ax - u * ex, y - ay - u * ey))
+            inside &= ex * (y - ay) - ey * (x - ax) >= 0
+        return nearest if inside else -nearest
+
+    def crossing(self, x: float, y: float, vx: float, vy: float, edge_m: float) -> str:
+        """Where a track at (x, y) m moving at (vx, vy) m/s stands: ``"inside"`` (deeper than
+        ``edge_m``), at the border heading ``"out"`` or ``"in"``, ``"standing"`` there, or
+        ``"unknown"`` (outside the ground seen so far, or none seen yet)."""
+        d = self.depth(x, y)
+        if d < 0:
+            return "unknown"
+        if d > edge_m:
+            return "inside"
+        if math.hypot(vx, vy) < MOVING_M_S:
+            return "standing"
+        return "out" if self.depth(x + vx * STEP_S, y + vy * STEP_S) < d else "in"
+
+
+MOVING_M_S = 0.3
+"""Slower than this (m/s), a track is standing: it heads neither out nor in."""
+STEP_S = 0.5
+"""Heading out or in: whether the velocity takes the track deeper in this long (s) later."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -143,6 +216,8 @@ class SeenBefore:
         """Target id → when its close-up was exposed (its sighting's time, or its report's,
         whichever came first)."""
         self._expired_at = float("-inf")
+        self.view = View()
+        """The ground the perceivers heard see (their requests' positions)."""
 
     def requested(self, now: float, tim: TIM) -> None:
         """A perceiver's target request (its t_occ on this camera's synchronised local clock)."""
@@ -151,9 +226,11 @@ class SeenBefore:
         known = self.requests.get(tim.target_id)
         if known is None:
             known = self.requests[tim.target_id] = Requested(t, x, y, vx, vy, t)
+            known.came_in = self.s.edge_m > 0 and self.view.crossing(x, y, vx, vy, self.s.edge_m) == "in"
         elif t >= known.t:
             known.x, known.y, known.vx, known.vy, known.t = x, y, vx, vy, t
         known.path.append((t, x, y, vx, vy))
+        self.view.add(x, y)
         if now - self._expired_at >= EXPIRE_EVERY_S:  # a quiet site confirms nothing for hours
             self._expire(now)
 
@@ -198,6 +275,7 @@ class SeenBefore:
         mine = self.person_of.get(target_id, target_id)
         own = self.requests.get(target_id)
         mine_first = own.first_t if own is not None else t
+        came_in = own is not None and own.came_in
         ids: dict[int, list[int]] = {}
         for tid, person in self.person_of.items():
             ids.setdefault(person, []).append(tid)
@@ -230,6 +308,9 @@ class SeenBefore:
                 lx, ly, vx, vy = seen.x, seen.y, 0.0, 0.0
             if abs(elapsed) > self.s.window_s:
                 self.passed.append(f"{person}: last known {abs(elapsed):.1f} s before")
+                continue
+            if came_in and last is not None and self.view.crossing(last.x, last.y, last.vx, last.vy, self.s.edge_m) in ("inside", "in"):
+                self.passed.append(f"{person}: lost inside the view, this one came into it")
                 continue
             # on along his velocity give or take a turn, or anywhere a walk from where he was last
             # known takes him (live, the men lost for 13-16 s had turned back or stopped)

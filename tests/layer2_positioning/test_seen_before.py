@@ -180,3 +180,54 @@ def test_two_close_ups_of_one_spot_at_one_moment_are_judged_by_their_colours():
     assert g.match(T + 10.1, 2, 11.5, 3.2, T + 10.1, RED) is not None  # the man again, as id 2
     assert g.match(T + 10.1, 2, 11.5, 4.8, T + 10.1, BLUE) is None  # his companion
     assert g.match(T + 14, 2, 15.0, 3.0, T + 14, RED) is None  # 5 s on, the tracks say two people
+
+
+def seen_ground(g: SeenBefore) -> None:
+    """The perceiver's requests have covered the ground 0-20 m × 0-10 m (its view)."""
+    for k, (x, y) in enumerate(((0.0, 0.0), (20.0, 0.0), (20.0, 10.0), (0.0, 10.0))):
+        g.requested(T - 30, tim(90 + k, x, y, 0.0, 0.0, T - 30))
+
+
+@pytest.mark.parametrize("edge_m, first_x, vx, same", [
+    (1.5, 0.8, 1.2, False),  # began 0.8 m inside the border heading in: he came into the view
+    (0.0, 0.8, 1.2, True),  # without the rule, a walk from where the other was lost reaches him
+    (1.5, 6.0, 1.2, True),  # began inside the view: found again
+    (1.5, 0.8, -1.2, True),  # at the border heading out: not one coming in
+])
+def test_a_track_that_came_into_the_view_is_not_someone_lost_inside_it(edge_m, first_x, vx, same):
+    """Rendered crowds (bench_reid --gate): of 5 walkers wrongly suppressed as someone else, 3
+    had walked into the view at its side, 4-21 s after a lookalike's track was lost in the
+    middle of it (behind the panel, or beside another walker); they were never stored."""
+    g = SeenBefore(SeenBeforeSection(edge_m=edge_m))
+    seen_ground(g)
+    g.requested(T, tim(1, 10.0, 5.0, 1.2, 0.0, T))  # lost in the middle, walking +x
+    g.heard(T, Sighting(1, 7, 10.0, 5.0, T, RED))
+    g.requested(T + 6, tim(2, first_x, 5.0, vx, 0.0, T + 6))
+    g.requested(T + 8, tim(2, first_x + 2.4, 5.0, 1.2, 0.0, T + 8))
+    m = g.match(T + 8, 2, first_x + 2.4, 5.0, T + 8, RED)
+    assert (m is not None) == same
+    if not same:
+        assert any("came into" in why for why in g.passed)
+
+
+def test_a_person_who_left_the_view_may_come_back_into_it():
+    """Live on vtest people walked out at the view's side and came back 15-39 s later (9 of
+    the 16 right suppressions of the six recordings)."""
+    g = SeenBefore(SeenBeforeSection())
+    seen_ground(g)
+    g.requested(T, tim(1, 19.5, 5.0, 1.2, 0.0, T))  # at the border, heading out
+    g.heard(T, Sighting(1, 7, 19.5, 5.0, T, RED))
+    g.requested(T + 20, tim(2, 19.2, 5.5, -1.2, 0.0, T + 20))  # back in where he left
+    assert g.match(T + 22, 2, 16.8, 5.5, T + 22, RED) is not None
+
+
+def test_the_view_is_the_hull_of_what_was_requested():
+    g = SeenBefore(SeenBeforeSection())
+    assert g.view.crossing(1.0, 1.0, 1.0, 0.0, 1.5) == "unknown"  # no ground seen yet
+    seen_ground(g)
+    g.requested(T, tim(5, 10.0, 5.0, 0.0, 0.0, T))  # inside: the border stays
+    assert sorted(g.view.corners) == [(0.0, 0.0), (0.0, 10.0), (20.0, 0.0), (20.0, 10.0)]
+    assert g.view.depth(10.0, 5.0) == pytest.approx(5.0) and g.view.depth(25.0, 5.0) == pytest.approx(-5.0)
+    assert [g.view.crossing(x, 5.0, vx, 0.0, 1.5) for x, vx in ((1.0, 1.0), (1.0, -1.0), (1.0, 0.1), (5.0, 1.0))] \
+        == ["in", "out", "standing", "inside"]
+    assert g.view.crossing(21.0, 5.0, -1.0, 0.0, 1.5) == "unknown"  # beyond the ground seen so far
