@@ -31,6 +31,7 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
+from pydantic import ValidationError
 
 from acn_mw.capture_store import list_captures
 from acn_mw.config.vision import SeenBeforeSection
@@ -142,8 +143,14 @@ def main() -> None:
         if not path.exists():
             parser.error(f"no {path}")
     labels = {int(k): v for k, v in json.loads(args.labels.read_text()).items()}
+    if any("=" not in item for item in args.set):
+        parser.error(f"--set takes KEY=VALUE, not {next(i for i in args.set if '=' not in i)!r}")
     changes = dict(item.split("=", 1) for item in args.set)
-    settings = SeenBeforeSection.model_validate(changes)
+    try:
+        settings = SeenBeforeSection.model_validate(changes)
+    except ValidationError as e:
+        error = e.errors()[0]
+        parser.error(f"--set {'.'.join(map(str, error['loc']))}: {error['msg']}")
     looks = None if args.look == "live" else crop_looks(args.store, args.look)
     stored, twice, wrong = replay(args.recording, labels, settings, looks)
     print(f"{args.recording.name}, {args.look} colours, {changes or 'defaults'}: close-ups stored "

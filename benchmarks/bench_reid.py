@@ -1,7 +1,7 @@
 """One person, one target id? The perceiver's re-identification, counted against ground truth (issue 13).
 
     python benchmarks/bench_reid.py [--seconds 60] [--people 16] [--seeds 1 2 3] [--fps 10] [--carts N]
-                                    [--vtest [--every K …]] [--gate [--look body|box] [--delay S] [--looks H …] [--windows S …]]
+                                    [--vtest [--every K …]] [--gate [--look body|box] [--delay S] [--looks H …] [--windows S …] [--set KEY=VALUE …]]
 
 A track that breaks (a person hidden behind a panel or another person for longer than the
 tracker's ``max_coast_s``) comes back as a new track. Unless the perceiver hands the lost
@@ -189,8 +189,9 @@ def gated(caught: list, sent: list, settings) -> Counter:
 def gate(args: argparse.Namespace) -> None:
     from acn_mw.config.vision import SeenBeforeSection
 
-    settings = {"none": None} | {f"look {h:g} window {w:g} s": SeenBeforeSection(look=h, window_s=w)
-                                 for w in args.windows for h in args.looks}
+    changes = dict(item.split("=", 1) for item in args.set)
+    settings = {"none": None} | {f"look {h:g} window {w:g} s": SeenBeforeSection.model_validate(
+        {**changes, "look": h, "window_s": w}) for w in args.windows for h in args.looks}
     totals = {name: Counter() for name in settings}
     for seed in args.seeds:
         found, scene = detect_crowd(args.seconds, args.people, seed, args.fps, args.carts)
@@ -206,7 +207,7 @@ def gate(args: argparse.Namespace) -> None:
             print(f"seed {seed} gate {name:>22}: " + ", ".join(f"{k} {c[k]}" for k in GATE_KEYS), flush=True)
     print(f"seen-before gate: {len(args.seeds)} crowds × {args.people} walkers ({args.carts} pushing a trolley) × "
           f"{args.seconds:g} s at {args.fps:g} fps, perceiver {args.mode}, {args.look} colours, one capture per id "
-          f"{args.delay:g} s after its first request; totals:")
+          f"{args.delay:g} s after its first request, {changes or 'other settings the defaults'}; totals:")
     for name, c in totals.items():
         print(f"  {name:>22}: " + ", ".join(f"{k} {c[k]}" for k in GATE_KEYS))
 
@@ -252,9 +253,21 @@ def main() -> None:
                         help="--gate: Hellinger thresholds to try")
     parser.add_argument("--windows", type=float, nargs="+", default=[20.0, 60.0], metavar="S",
                         help="--gate: window_s values to try")
+    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                        help="--gate: other [seen_before] settings (e.g. edge_m=0: no came-into-the-view rule)")
     parser.add_argument("--every", type=int, nargs="+", default=[1], metavar="K",
                         help="--vtest: track every K-th frame only, as a perceiver under load (default 1)")
     args = parser.parse_args()
+    if any("=" not in item for item in args.set):
+        parser.error(f"--set takes KEY=VALUE, not {next(i for i in args.set if '=' not in i)!r}")
+    from pydantic import ValidationError
+
+    from acn_mw.config.vision import SeenBeforeSection
+    try:
+        SeenBeforeSection.model_validate(dict(item.split("=", 1) for item in args.set))
+    except ValidationError as e:
+        error = e.errors()[0]
+        parser.error(f"--set {'.'.join(map(str, error['loc']))}: {error['msg']}")
     cv2.setNumThreads(1)
     if args.seeds and args.gate:
         gate(args)
