@@ -27,8 +27,8 @@ target C is the same person as an earlier capture of another id when all hold:
   of the ground the perceiver sees, heading in, came into the view; it is not a person whose
   track was lost *inside* the view (deeper than ``edge_m``, or at the border heading in) —
   only one who left it (at the border heading out, or standing there) can come back that way
-  (rendered crowds: 3 of the 5 walkers the gate wrongly ate had walked in at the side, 4–21 s
-  after a lookalike was lost in the middle; live on vtest, 9 of the 16 right suppressions
+  (rendered crowds: 3 of the 5 walkers the gate wrongly ate had walked in at the side where a
+  lookalike had been lost in the middle 4–19 s before, or was still tracked 4 m away; live on vtest, 9 of the 16 right suppressions
   were people who walked out at the side and came back). The ground seen is learnt from the
   requests (:class:`View`, their convex hull), and a first request beyond it so far says
   nothing;

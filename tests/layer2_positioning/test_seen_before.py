@@ -196,8 +196,8 @@ def seen_ground(g: SeenBefore) -> None:
 ])
 def test_a_track_that_came_into_the_view_is_not_someone_lost_inside_it(edge_m, first_x, vx, same):
     """Rendered crowds (bench_reid --gate): of 5 walkers wrongly suppressed as someone else, 3
-    had walked into the view at its side, 4-21 s after a lookalike's track was lost in the
-    middle of it (behind the panel, or beside another walker); they were never stored."""
+    had walked into the view at its side where a lookalike had been lost in the middle of it
+    4-19 s before (once behind the panel), or was still tracked 4 m away; they were never stored."""
     g = SeenBefore(SeenBeforeSection(edge_m=edge_m))
     seen_ground(g)
     g.requested(T, tim(1, 10.0, 5.0, 1.2, 0.0, T))  # lost in the middle, walking +x
