@@ -76,7 +76,7 @@ from acn_mw.layer2_positioning.confirmation import (
     view_camera,
 )
 from acn_mw.layer2_positioning.quality import magnification, zoom_steps
-from acn_mw.layer2_positioning.seen_before import Match, SeenBefore, Sighting
+from acn_mw.layer2_positioning.seen_before import Match, SeenBefore, Sighting, View
 from acn_mw.layer3_coordination.actions import Capture
 
 log = logging.getLogger("acn.vision")
@@ -201,6 +201,9 @@ class Vision:
         for sub in self._gate_subs + [s for subs in self._followed.values() for s in subs]:
             sub.undeclare()
         self._followed = {}
+        if self._placed is not None and self._placed[1] != perceiver:
+            with self._gate_lock:
+                self.seen_before.view = View()  # the ground another perceiver sees
         net = self.cfg.network
         self._gate_subs = [self._session.declare_subscriber(keys.perceiver_key(net, perceiver), self._requested)]
         self._gate_subs += [self._session.declare_subscriber(key, self._heartbeat)

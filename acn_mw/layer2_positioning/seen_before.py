@@ -144,7 +144,8 @@ def hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
 
 class View:
     """The ground the perceiver sees, learnt from its requests: the convex hull of every
-    position requested. A track that ends within ``edge_m`` of its border, heading out, has
+    position requested (one perceiver's: a camera's gate hears its own perceiver, and starts a
+    new view when it is given another). A track that ends within ``edge_m`` of its border, heading out, has
     left the view; one that begins there heading in has come into it."""
 
     def __init__(self) -> None:
