@@ -16,6 +16,7 @@ driven the same way, as aioquic's ``QuicConnection``::
     core.frame(now, image)                      # a camera frame exposed at local time now
     core.handle_timer(now)                      # when now >= core.get_timer()
     for action in core.drain_actions(now): execute(action)
+    core.has_actions()                          # whether a drain may give any (the simulator asks it first)
 
 ``now`` is always local-clock seconds (DESIGN.md §6). Layer 1 lives here: received bytes are
 decoded (:data:`~acn_mw.layer1_comm.channels.DECODERS`; bad bytes are counted per channel and
@@ -225,6 +226,11 @@ class CameraCore:
         if center is not None:
             self._center_moved(now, center)
         self.transport.handle_timer(now)
+
+    def has_actions(self) -> bool:
+        """Whether :meth:`drain_actions` may return any: a driver that has executed a batch asks
+        this before draining again (issue 17: most inputs leave nothing to do)."""
+        return bool(self._out) or self.layer3.has_actions() or self.transport.has_ready()
 
     def drain_actions(self, now: float) -> list[Action]:
         """Everything the cores want done as of ``now``; messages pass through the bag."""

@@ -65,6 +65,10 @@ class TransportManager:
     def get_timer(self) -> float | None:
         return earliest(self._heartbeat_at, self._flush_at)
 
+    def has_ready(self) -> bool:
+        """Whether :meth:`drain` would return any message."""
+        return bool(self._ready)
+
     def handle_timer(self, now: float) -> None:
         if self._flush_at is not None and now >= self._flush_at:
             self._flush()

@@ -117,12 +117,18 @@ class DRofACN:
         self._tick_at = now + self.scheduler_s
 
     def get_timer(self) -> float | None:
-        times = [t for t in (self._tick_at, self._observation_ends) if t is not None]
-        return min(times, default=None)
+        tick, ends = self._tick_at, self._observation_ends
+        if ends is None:
+            return tick
+        return ends if tick is None or ends < tick else tick
 
     def drain_actions(self) -> list[Action]:
         out, self._actions = self._actions, []
         return out
+
+    def has_actions(self) -> bool:
+        """Whether :meth:`drain_actions` would return any."""
+        return bool(self._actions)
 
     def handle_pose(self, now: float, x: float, y: float, vx: float, vy: float, orientation_deg: float) -> None:
         """The drive's latest state: where the camera is, how it moves, where it looks."""

@@ -47,6 +47,7 @@ class ReconfigurationManager:
 
             self.clock_task = ClockTask(cfg.id, cfg.acfsync, log.child("acn.acfsync"))
         self._timed = [c for c in (self.drofacn, self.enra, self.clock_task) if c is not None]
+        self._timed_alone = self._timed == [self.drofacn]
 
     @property
     def state(self) -> State:
@@ -63,6 +64,8 @@ class ReconfigurationManager:
             core.start(now)
 
     def get_timer(self) -> float | None:
+        if self._timed_alone:
+            return self.drofacn.get_timer()  # asked after every input: no list for one core
         return earliest(*[core.get_timer() for core in self._timed])
 
     def handle_timer(self, now: float) -> tuple[float, float] | None:
@@ -82,6 +85,10 @@ class ReconfigurationManager:
         if self.clock_task is not None:
             actions.extend(self.clock_task.drain_actions())
         return actions
+
+    def has_actions(self) -> bool:
+        """Whether :meth:`drain_actions` may return any (a clock task is always asked)."""
+        return self.clock_task is not None or self.drofacn.has_actions()
 
     # --- inputs ------------------------------------------------------------------------
 

@@ -117,11 +117,13 @@ class Simulation:
     def _service(self, k: int) -> None:
         """Execute what camera ``k`` wants done, then re-arm its timer."""
         core, clock = self.cores[k], self.clocks[k]
-        actions = core.drain_actions(clock.now())
-        while actions:
-            for action in actions:
-                self._execute_action[type(action)](k, action)
+        execute = self._execute_action
+        while core.has_actions():  # most inputs leave nothing to do: no drain, no clock reading
             actions = core.drain_actions(clock.now())
+            if not actions:
+                break
+            for action in actions:
+                execute[type(action)](k, action)
         deadline = core.get_timer()
         if deadline is not None:
             at = max(clock.monotonic_at(deadline), self.loop.now)
