@@ -128,6 +128,7 @@ class CameraCore:
         self.transport = TransportManager(cfg.timers.heartbeat_s, cfg.timers.bag_flush_s,
                                           cfg.timers.ttl_s / 2, self._heartbeat)
         self.layer3 = ReconfigurationManager(cfg, self.neighbours, self.log)
+        self._mapping = self.layer3.drofacn.mapping
         self.x, self.y = cfg.actuation.center
         self.orientation_deg = 0.0
         self.received: Counter[str] = Counter()
@@ -153,6 +154,7 @@ class CameraCore:
         self._message_id = 0
         self._expire_at: float | None = None
         self._out: list[Action] = []
+        self._perceiver_of: tuple[tuple[float, float] | None, int] = (None, self.node_id)  # (center, its perceiver)
         self.freshness = Freshness(cfg.timers.observed_memory_s)
         """Beyond the thesis: a camera TIM not newer than the last from its sender about its target is stale."""
 
@@ -176,9 +178,12 @@ class CameraCore:
         """The perceiver this camera listens to: the one nearest its center of movement (§3.2)."""
         if not self.cfg.perceivers:
             return self.node_id
-        cx, cy = self.center
-        return min(self.cfg.perceivers,
-                   key=lambda p: ((p.position[0] - cx) ** 2 + (p.position[1] - cy) ** 2, p.id)).id
+        center = self.center
+        if self._perceiver_of[0] != center:  # the simulator asks at every sampling instant
+            cx, cy = center
+            self._perceiver_of = (center, min(
+                self.cfg.perceivers, key=lambda p: ((p.position[0] - cx) ** 2 + (p.position[1] - cy) ** 2, p.id)).id)
+        return self._perceiver_of[1]
 
     def stats(self) -> dict:
         """Counters of layer 1's input, for the node's ``--stats`` and the simulator; what layer 3
@@ -412,7 +417,7 @@ class CameraCore:
         self.dropped_by_channel[channel, reason] += 1
 
     def _in_range(self, x: float, y: float) -> bool:
-        cx, cy = self.center
+        cx, cy = self._mapping.center  # self.center without two properties: every message asks it
         return math.hypot(x - cx, y - cy) <= self.transmission_range
 
     def _sender_in_range(self, sender_id: int) -> bool:

@@ -361,17 +361,19 @@ class DRofACN:
         """Alg. 3 l. 7–25: schedule the best target, if one is better than the current; returns
         whether one was scheduled."""
         candidates: list[TargetRecord] = []
-        # Alg. 3 l. 9 compares exp(c1·d²) with q_cur, i.e. d² with ln(q_cur)/c1.
-        d2_max = math.log(self.q_cur) / self.c1 if self.q_cur > 0 and not self.throughput else math.inf
-        d2_max = zoomed_reach2(d2_max, self.poses.zoom)  # a zoom head reaches further
-        cam_x, cam_y = self.x, self.y
-        for rec in self.cache.records.values():
-            if rec.observed or rec.scheduled or not rec.has_velocity:
-                continue  # Alg. 3 l. 8: a scheduled target has q_i = 0
-            x, y = rec.position_at(now)
-            dx, dy = x - cam_x, y - cam_y
-            if dx * dx + dy * dy < d2_max:
-                candidates.append(rec)
+        records = self.cache.records
+        if records:
+            # Alg. 3 l. 9 compares exp(c1·d²) with q_cur, i.e. d² with ln(q_cur)/c1.
+            d2_max = math.log(self.q_cur) / self.c1 if self.q_cur > 0 and not self.throughput else math.inf
+            d2_max = zoomed_reach2(d2_max, self.poses.zoom)  # a zoom head reaches further
+            cam_x, cam_y = self.x, self.y
+            for rec in records.values():
+                if rec.observed or rec.scheduled or not rec.has_velocity:
+                    continue  # Alg. 3 l. 8: a scheduled target has q_i = 0
+                dt = now - rec.t  # rec.position_at(now), inline: every record on every run
+                dx, dy = rec.x + rec.vx * dt - cam_x, rec.y + rec.vy * dt - cam_y
+                if dx * dx + dy * dy < d2_max:
+                    candidates.append(rec)
         if not candidates:
             self._claim_offered(now)
             return False
@@ -628,6 +630,8 @@ class DRofACN:
 
     def _send_repeats(self, now: float) -> None:
         """The repeats due: one per entry on each scheduling run after the one it was sent in."""
+        if not self._repeats:
+            return
         for entry in self._repeats:
             if now > entry[2]:
                 self._send(entry[0])
