@@ -452,5 +452,5 @@ class CameraCore:
             orientation_cdeg=to_cdeg(self.orientation_deg),
             span_cdeg=round(self.cfg.camera.span_angle_deg * 100),
             actuation_radius_mm=round(self.cfg.actuation.actuation_radius_m * 1000),
-            com_x_mm=round(self.center[0] * 1000), com_y_mm=round(self.center[1] * 1000),
+            com_x_mm=round(self._mapping.center[0] * 1000), com_y_mm=round(self._mapping.center[1] * 1000),
         )

@@ -51,10 +51,9 @@ def perceivers_near(scenario: ScenarioConfig, center: tuple[float, float]) -> li
     centers = grid_centers(scenario.grid, scenario.area_m)
     dist = np.hypot(centers[:, 0] - center[0], centers[:, 1] - center[1])
     return [
-        PerceiverRef(id=int(k), position=(float(x), float(y)), sensing_radius_m=sensing,
+        PerceiverRef(id=int(k), position=(float(centers[k, 0]), float(centers[k, 1])), sensing_radius_m=sensing,
                      localization_error_m=scenario.loc_error_m)
-        for k, (x, y) in enumerate(centers)
-        if dist[k] < sensing + reach
+        for k in np.flatnonzero(dist < sensing + reach)  # in one pass: 1,024 cameras ask it of 1,024 centers
     ]
 
 

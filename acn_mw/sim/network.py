@@ -94,12 +94,13 @@ class VirtualNetwork:
     def request_latency(self) -> float:
         return float(self.rng.uniform(*self.latency))
 
-    def keep_requests(self, count: int) -> np.ndarray:
-        """Which of ``count`` target requests to one receiver survive the perceiver channel."""
+    def kept_requests(self, payloads: list[bytes]) -> list[bytes]:
+        """The target requests to one receiver that survive the perceiver channel, in order."""
         if self.loss_perceiver <= 0:
-            kept = np.ones(count, dtype=bool)
-        else:
-            kept = self.rng.random(count) >= self.loss_perceiver
-        self.dropped_perceiver += int(count - kept.sum())
-        self.requests_delivered += int(kept.sum())
-        return kept
+            self.requests_delivered += len(payloads)  # no draw: all of them (issue 17: no mask)
+            return list(payloads)
+        kept = self.rng.random(len(payloads)) >= self.loss_perceiver
+        survivors = [data for data, keep in zip(payloads, kept.tolist()) if keep]
+        self.dropped_perceiver += len(payloads) - len(survivors)
+        self.requests_delivered += len(survivors)
+        return survivors

@@ -53,12 +53,16 @@ class Perceivers:
         hit = np.array([k for k, tid in enumerate(ids.tolist()) if tid in known], dtype=np.int64)
         if hit.size == 0:
             return
-        r2 = self.sensing_radius**2
-        sensing = ((x[hit, None] - self.positions[None, :, 0]) ** 2
-                   + (y[hit, None] - self.positions[None, :, 1]) ** 2) <= r2  # [target, perceiver]
-        for row, k in enumerate(hit.tolist()):
-            knowers = self.known[int(ids[k])]
-            seen_by = np.flatnonzero(sensing[row]).tolist()
+        # The perceivers sensing each of them, found on a grid of cells (issue 17: a test of every
+        # such target against every perceiver cost 50 ms a sample at 32×32); each target's own set
+        # is updated from its own sensing perceivers, so the order of the targets does not matter.
+        every = list(range(len(self.positions)))
+        sensed_by: dict[int, list[int]] = {}
+        for p, rows in _near_each(self.positions, every, x[hit], y[hit], self.sensing_radius).items():
+            for row in rows.tolist():
+                sensed_by.setdefault(row, []).append(p)
+        for row, seen_by in sensed_by.items():
+            knowers = known[int(ids[hit[row]])]
             if knowers.intersection(seen_by):
                 knowers.update(seen_by)
 
@@ -101,13 +105,25 @@ class Perceivers:
     def requests(self, t: float, targets: TargetPopulation, wanted: set[int], t_occ_ms: int) -> dict[int, list[bytes]]:
         """The 30-byte TIMs each perceiver in ``wanted`` publishes at ``t`` (DESIGN.md §4), stamped
         ``t_occ_ms`` on the perceivers' clock: {perceiver: [payload, …]}."""
+        samples = self.sample(t, targets, wanted)
+        if not samples:
+            return {}
+        # Every perceiver's requests encoded in one pass (issue 17: one pass per perceiver cost
+        # its numpy overhead 1,024 times a sample at 32×32), then cut back into perceivers.
+        ids = np.concatenate([sample[0] for sample in samples.values()])
+        x_mm = np.clip(np.round(np.concatenate([sample[1] for sample in samples.values()]) * 1000.0),
+                       I32_MIN, I32_MAX).astype(np.int64)
+        y_mm = np.clip(np.round(np.concatenate([sample[2] for sample in samples.values()]) * 1000.0),
+                       I32_MIN, I32_MAX).astype(np.int64)
+        payloads = encode_requests(ids, x_mm, y_mm, t_occ_ms)
         out = {}
-        for p, (ids, xs, ys) in self.sample(t, targets, wanted).items():
-            x_mm = np.clip(np.round(xs * 1000.0), I32_MIN, I32_MAX).astype(np.int64)
-            y_mm = np.clip(np.round(ys * 1000.0), I32_MIN, I32_MAX).astype(np.int64)
-            out[p] = encode_requests(ids, x_mm, y_mm, t_occ_ms)
+        start = 0
+        for p, sample in samples.items():
+            end = start + sample[0].size
+            out[p] = payloads[start:end]
             if self.relay and self.known:
-                self._mark_observed(p, ids, x_mm, y_mm, t_occ_ms, out[p])
+                self._mark_observed(p, ids[start:end], x_mm[start:end], y_mm[start:end], t_occ_ms, out[p])
+            start = end
         return out
 
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from functools import partial
 
 from acn_mw.camera import CameraCore, CenterMoved, NeighbourFound, NeighbourLost
 from acn_mw.config.faults import FaultSchedule
@@ -65,7 +66,7 @@ class Simulation:
         if clocks.views != "none":
             self.configs = [with_views(cfg, clocks.fps) for cfg in self.configs]
         self.loop = EventLoop()
-        now = self._now
+        now = partial(getattr, self.loop, "now")  # the simulated time, read without a Python frame (issue 17)
         self.cores = [CameraCore(cfg, camera_log("acn.camera", cfg.id)) for cfg in self.configs]
         self.drives = [simulated_drive(cfg, now) for cfg in self.configs]
         self.optics = [CameraOptics.of(cfg) for cfg in self.configs]
@@ -97,9 +98,6 @@ class Simulation:
                 first = math.floor((phases[k] - self.views.exposure(k, 0)) * clocks.fps) + 1
                 self.loop.schedule(self.views.exposure(k, first), FRAME, self._frame, k, first)
         self.faults = SimFaults(self, faults, scenario.seed) if faults is not None and faults.fault else None
-
-    def _now(self) -> float:
-        return self.loop.now
 
     # --- driving one camera --------------------------------------------------------------
 
@@ -247,9 +245,8 @@ class Simulation:
         t_occ = timestamp_ms(t)  # perceivers keep true time (NTP, §3.2)
         for p, payloads in self.perceivers.requests(t, self.targets, set(listeners), t_occ).items():
             for k in listeners[p]:
-                kept = self.network.keep_requests(len(payloads))
-                if kept.any():
-                    batch = [data for data, keep in zip(payloads, kept.tolist()) if keep]
+                batch = self.network.kept_requests(payloads)
+                if batch:
                     self.loop.schedule(t + self.network.request_latency(), DELIVERY, self._deliver_requests, k, p,
                                        batch)
         nxt = (tick + 1) / self.scenario.perceiver_rate_hz
