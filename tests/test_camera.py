@@ -93,3 +93,32 @@ def test_an_arrival_of_a_replaced_motion_is_ignored():
     assert of_type(cam.arrived(2.1, moves[0].move_id), Capture) == []
     (capture,) = of_type(cam.arrived(2.2, moves[-1].move_id), Capture)
     assert capture.target_id == 1
+
+
+def test_has_actions_says_whether_a_drain_gives_any():
+    """The simulator drains a core only when ``has_actions()`` (issue 17): for a camera without
+    frames it is exact, after every kind of input — a first heartbeat, requests that make it
+    schedule and move, a known neighbour's heartbeat, timers."""
+    cam = Camera(config(0))
+    core = cam.core
+    assert not core.has_actions() and core.drain_actions(cam.local(0.0)) == []
+    seen = {True: 0, False: 0}
+
+    def check(t):
+        pending = core.has_actions()
+        actions = core.drain_actions(cam.local(t))
+        assert pending == bool(actions)
+        assert not core.has_actions()
+        seen[pending] += 1
+
+    for k in range(12):
+        t = 0.25 * k
+        deadline = core.get_timer()
+        if deadline is not None and deadline <= cam.local(t):
+            core.handle_timer(cam.local(t))
+        check(t)
+        core.receive(cam.local(t), "hb", 1, heartbeat(1).encode())
+        check(t)
+        core.receive(cam.local(t), "tr", 0, request(7, 14.0 - 0.5 * k, 12.0, t, vx=-2.0).encode())
+        check(t)
+    assert seen[True] and seen[False]

@@ -49,3 +49,19 @@ def test_broadcast_delivers_to_the_neighbours_with_a_latency_each_and_counts_los
     assert 0.4 < lossy.dropped_c2c / (200 * len(got)) < 0.6
     lossless.listen_sync(3, frozenset({5}))
     assert [j for j, _ in lossless.broadcast(5, SYNC)] == [3]
+
+
+@pytest.mark.parametrize("loss", [0.0, 0.4])
+def test_kept_requests_are_those_of_a_draw_per_request_in_order(loss):
+    centers = np.array([[0.0, 0.0], [25.0, 0.0]])
+    net = network(2, 50.0, centers, seed=5, loss_perceiver=loss)
+    reference = np.random.default_rng(5)
+    payloads = [bytes([k]) * 30 for k in range(40)]
+    kept_total = 0
+    for _ in range(5):
+        kept = net.kept_requests(payloads)
+        mask = reference.random(len(payloads)) >= loss if loss > 0 else np.ones(len(payloads), dtype=bool)
+        assert kept == [data for data, keep in zip(payloads, mask.tolist()) if keep]
+        kept_total += len(kept)
+    assert net.requests_delivered == kept_total and net.dropped_perceiver == 5 * len(payloads) - kept_total
+    assert (loss == 0) == (kept_total == 5 * len(payloads))

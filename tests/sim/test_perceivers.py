@@ -106,3 +106,56 @@ def test_without_the_relay_requests_are_never_marked_observed():
     perceivers.hear_observed(0, 9, 50.0, 50.0, 200.0)
     t = float(tg.salient[0]) + 1.0
     assert all(not tim.observed for tim in requests_of(perceivers, tg, 0, t).values())
+
+
+# --- one pass for every perceiver (issue 17: the same bytes and sets as one pass each) --------
+
+
+def _hand_over_against_every_perceiver(perceivers, ids, x, y):
+    """The hand-over as a test of every known-observed target against every perceiver."""
+    hit = [k for k, tid in enumerate(ids.tolist()) if tid in perceivers.known]
+    r2 = perceivers.sensing_radius**2
+    for k in hit:
+        d2 = (x[k] - perceivers.positions[:, 0]) ** 2 + (y[k] - perceivers.positions[:, 1]) ** 2
+        seen_by = np.flatnonzero(d2 <= r2).tolist()
+        knowers = perceivers.known[int(ids[k])]
+        if knowers.intersection(seen_by):
+            knowers.update(seen_by)
+
+
+@pytest.mark.parametrize("grid, loc_error", [(5, 0.0), (9, 2.0)])
+def test_all_perceivers_at_once_give_each_perceivers_own_requests_and_hand_over(grid, loc_error):
+    scenario = ScenarioConfig(grid=grid, area_m=25.0 * grid, rate=1.5 * grid, duration_s=300.0, warmup_s=0.0, seed=7)
+    targets = TargetPopulation.generate(scenario, np.random.default_rng(7))
+    centers = grid_centers(grid, scenario.area_m)
+    radius = scenario.sensing_factor * scenario.actuation_radius_m
+    batched = Perceivers(centers, radius, loc_error, np.random.default_rng(1), relay=True)
+    alone = Perceivers(centers, radius, loc_error, np.random.default_rng(1), relay=True)
+    wanted = set(range(0, grid * grid, 2)) | {grid * grid - 1}
+    checked = 0
+    for step, t in enumerate(np.arange(30.0, 300.0, 15.0)):
+        t_occ = int(t * 1000)
+        got = batched.requests(float(t), targets, wanted, t_occ)
+        # the reference: the hand-over against every perceiver, then each perceiver encoded alone
+        ids = targets.salient_active(float(t))
+        if ids.size and alone.known:
+            x, y, _, _ = targets.state(ids, float(t))
+            _hand_over_against_every_perceiver(alone, ids, x, y)
+        saved, alone.known = alone.known, {}  # sample() without its own hand-over
+        samples = alone.sample(float(t), targets, wanted)
+        alone.known = saved
+        want = {}
+        for p, (sel, xs, ys) in samples.items():
+            x_mm = np.clip(np.round(xs * 1000.0), -(2**31), 2**31 - 1).astype(np.int64)
+            y_mm = np.clip(np.round(ys * 1000.0), -(2**31), 2**31 - 1).astype(np.int64)
+            want[p] = encode_requests(sel, x_mm, y_mm, t_occ)
+            if alone.known:
+                alone._mark_observed(p, sel, x_mm, y_mm, t_occ, want[p])
+        assert list(got) == list(want) and got == want
+        assert batched.known == alone.known
+        checked += sum(map(len, got.values()))
+        if ids.size:  # some target is observed now and then, near some camera
+            tid, cam = int(ids[step % ids.size]), step % (grid * grid)
+            for side in (batched, alone):
+                side.hear_observed(tid, cam, *map(float, centers[cam]), 2 * radius)
+    assert checked > 100 and batched.known
