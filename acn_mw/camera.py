@@ -154,7 +154,6 @@ class CameraCore:
         self._message_id = 0
         self._expire_at: float | None = None
         self._out: list[Action] = []
-        self._perceiver_of: tuple[tuple[float, float] | None, int] = (None, self.node_id)  # (center, its perceiver)
         self.freshness = Freshness(cfg.timers.observed_memory_s)
         """Beyond the thesis: a camera TIM not newer than the last from its sender about its target is stale."""
 
@@ -178,12 +177,9 @@ class CameraCore:
         """The perceiver this camera listens to: the one nearest its center of movement (§3.2)."""
         if not self.cfg.perceivers:
             return self.node_id
-        center = self.center
-        if self._perceiver_of[0] != center:  # the simulator asks at every sampling instant
-            cx, cy = center
-            self._perceiver_of = (center, min(
-                self.cfg.perceivers, key=lambda p: ((p.position[0] - cx) ** 2 + (p.position[1] - cy) ** 2, p.id)).id)
-        return self._perceiver_of[1]
+        cx, cy = self.center
+        return min(self.cfg.perceivers,
+                   key=lambda p: ((p.position[0] - cx) ** 2 + (p.position[1] - cy) ** 2, p.id)).id
 
     def stats(self) -> dict:
         """Counters of layer 1's input, for the node's ``--stats`` and the simulator; what layer 3

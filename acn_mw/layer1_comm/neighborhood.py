@@ -52,7 +52,14 @@ class NeighborhoodCache:
 
     def on_heartbeat(self, now: float, hb: Heartbeat) -> bool:
         """Alg. 1 l. 6–13; returns True when the sender is new."""
-        new = hb.sender_id not in self._neighbours
+        entry = self._neighbours.get(hb.sender_id)
+        if entry is not None:  # refreshed in place (issue 17: the simulator's commonest message)
+            entry.x, entry.y = hb.x_mm / 1000.0, hb.y_mm / 1000.0
+            entry.orientation_deg, entry.span_deg = hb.orientation_cdeg / 100.0, hb.span_cdeg / 100.0
+            entry.actuation_radius_m = hb.actuation_radius_mm / 1000.0
+            entry.com_x, entry.com_y = hb.com_x_mm / 1000.0, hb.com_y_mm / 1000.0
+            entry.expires = now + self.ttl_s
+            return False
         self._neighbours[hb.sender_id] = Neighbour(
             node_id=hb.sender_id,
             x=hb.x_mm / 1000.0,
@@ -64,7 +71,7 @@ class NeighborhoodCache:
             com_y=hb.com_y_mm / 1000.0,
             expires=now + self.ttl_s,
         )
-        return new
+        return True
 
     def on_center_of_movement(self, now: float, msg: CenterOfMovementUpdate) -> None:
         """ENRA's COM message (Alg. 7 l. 5–7)."""

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -69,8 +70,10 @@ def normal_cdf(x: np.ndarray) -> np.ndarray:
     return 0.5 * np.array([_ERFC(v) for v in (x * _MINUS_SQRT1_2).ravel().tolist()]).reshape(x.shape)
 
 
+@lru_cache(maxsize=64)
 def corridor_half_width(c1: float, c2: float, q_min: float) -> float:
-    """Largest sideways offset of a camera from a target's path that can still give Q > q_min."""
+    """Largest sideways offset of a camera from a target's path that can still give Q > q_min
+    (remembered: every camera of a simulated network asks it with the same values)."""
     log_q = math.log(q_min)
     d_lim = math.sqrt(log_q / c1)
     d = np.linspace(0.0, d_lim, 4001)

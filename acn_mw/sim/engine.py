@@ -29,14 +29,18 @@ class EventLoop:
 
     def run(self, until: float, on_progress: Callable[[float], None] | None = None, every: float = 1.0) -> None:
         """Process events with time ≤ ``until``; ``on_progress(now)`` every ``every`` seconds."""
-        next_report = self.now + every
-        heap = self._heap
-        while heap and heap[0][0] <= until:
-            t, _, _, callback, args = heapq.heappop(heap)
-            self.now = t
-            callback(*args)
-            self.processed += 1
-            if on_progress is not None and t >= next_report:
-                on_progress(t)
-                next_report = t + every
+        next_report = self.now + every if on_progress is not None else float("inf")
+        heap, pop = self._heap, heapq.heappop
+        processed = 0  # counted here and added once (issue 17: the loop runs a million times)
+        try:
+            while heap and heap[0][0] <= until:
+                t, _, _, callback, args = pop(heap)
+                self.now = t
+                callback(*args)
+                processed += 1
+                if t >= next_report:
+                    on_progress(t)
+                    next_report = t + every
+        finally:
+            self.processed += processed
         self.now = until

@@ -84,6 +84,8 @@ class Simulation:
         self.metrics = Metrics(scenario, self.targets, n)
         self._timer_at: list[float | None] = [None] * n
         self._pending: list[Judgement | None] = [None] * n
+        self._listeners: dict[int, list[int]] | None = None
+        """Perceiver → the cameras listening to it; found again after a center of movement moved."""
         self._execute_action = {Transmit: self._transmit, MoveTo: self._move_to, Stop: self._stop, Capture: self._capture,
                                 CaptureDone: self._capture_done, CenterMoved: self._center_moved,
                                 ListenSync: self._listen_sync, AdjustClock: self._adjust_clock,
@@ -130,7 +132,7 @@ class Simulation:
                 self.loop.schedule(at, TIMER, self._on_timer, k, at, deadline)
 
     def _on_timer(self, k: int, at: float, deadline: float) -> None:
-        if self._timer_at[k] != at or self._absent(k):
+        if self._timer_at[k] != at or (self.faults is not None and self.faults.absent(k)):
             return  # superseded, or no timers run (a thaw re-arms it)
         self._timer_at[k] = None
         local = max(self.clocks[k].now(), deadline)
@@ -142,7 +144,7 @@ class Simulation:
         self.cores[k].drive_state(local, *self.drives[k].motion_at(self.loop.now))
 
     def _deliver(self, j: int, sender: int, channel: str, data: bytes) -> None:
-        if self._absent(j):
+        if self.faults is not None and self.faults.absent(j):  # self._absent(j), inline: the commonest event
             return
         self.cores[j].receive(self.clocks[j].now(), channel, sender, data)
         self._service(j)
@@ -223,6 +225,7 @@ class Simulation:
 
     def _center_moved(self, k: int, action: CenterMoved) -> None:
         self.network.move(k, action.x, action.y)
+        self._listeners = None  # the perceiver it listens to may change
 
     def _listen_sync(self, k: int, action: ListenSync) -> None:
         self.network.listen_sync(k, action.node_ids)
@@ -239,9 +242,11 @@ class Simulation:
 
     def _sample(self, tick: int) -> None:
         t = self.loop.now
-        listeners: dict[int, list[int]] = {}
-        for k, core in enumerate(self.cores):
-            listeners.setdefault(core.perceiver_id, []).append(k)
+        listeners = self._listeners
+        if listeners is None:  # a center of movement moved since the last sample (ENRA)
+            listeners = self._listeners = {}
+            for k, core in enumerate(self.cores):
+                listeners.setdefault(core.perceiver_id, []).append(k)
         t_occ = timestamp_ms(t)  # perceivers keep true time (NTP, §3.2)
         for p, payloads in self.perceivers.requests(t, self.targets, set(listeners), t_occ).items():
             for k in listeners[p]:
