@@ -9,22 +9,29 @@ close-up (:class:`~acn_mw.layer1_comm.messages.CaptureReport` ``target_x_mm``,
 say until when, where and how fast each target id was still tracked. A new close-up of
 target C is the same person as an earlier capture of another id when all hold:
 
-- **not two people at once**: none of the earlier person's ids was still requested more than
+- **not two people at once**: unless the two close-ups were taken within
+  :data:`SAME_MOMENT_S` of each other at one place (``error_m + turn_m_s × Δt``: one spot at one moment: a camera may
+  confirm the person beside its target), none of the earlier person's ids was still requested more than
   ``overlap_s`` after C's first request *somewhere else* — more than ``error_m`` from C's
-  track at the same instant (two tracks at the same time apart are two people; two together
-  are one person split in two, which the perceiver's merge missed, or two walking side by
-  side, which the colours tell apart);
+  track, as the median over the instants both were requested (two tracks at the same time
+  apart are two people; two together are one person split in two, which the perceiver's
+  merge missed, or two walking side by side, which the colours tell apart);
 - **position and time**: the person was last known (his ids' last request, or his latest
   capture) at most ``window_s`` before, and C stands within reach of where he would be now:
   that last position carried on at its velocity, give or take ``error_m + turn_m_s ×
-  elapsed`` (a walker who turned or stopped; both localisations' errors) — or, where no
-  velocity is known, within ``error_m + walk_m_s × elapsed`` of it (the farthest a walker
-  can have gone);
+  elapsed`` (a walker who strayed a little; both localisations' errors), *or* within
+  ``error_m + walk_m_s × elapsed`` of that last position itself (the farthest a walker can
+  have gone, whichever way: live on vtest, three men lost for 13–16 s had turned back or
+  stopped, 14–32 m off their velocity's line);
 - **appearance**: the two close-ups' colour histograms lie within Hellinger distance ``look``
   (:func:`~acn_mw.layer2_positioning.tracker.hellinger`; the colour-histogram
   re-identification of Gray & Tao, ECCV 2008).
 
-Of several, the nearest in appearance wins. Such a close-up is not stored as a new person: the
+The window is long (60 s: live on vtest, people walked out and came back 40–50 s later), so
+after a long absence a walk takes a person anywhere and the colours alone decide; they are
+the person's own pixels, told from the ground around him
+(:func:`~acn_mw.layer0_sensing.people.body_look`). Of several, the likeliest wins: the least
+``h / look + distance / reach + elapsed / window_s``. Such a close-up is not stored as a new person: the
 camera marks the target observed (so nobody tries it again) and announces it with
 ``seen_before`` the earlier person's id; C's requests then speak for that person.
 
@@ -43,7 +50,7 @@ Sans-IO: sightings and requests come in with their local-clock times; every call
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -70,9 +77,23 @@ class Sighting:
     look: NDArray[np.float64]
 
 
+CARRY_S = 3.0
+"""Two ids' requests are compared at one instant when one's request lies this close (s) in
+time to the other's, carried over at its velocity (perceivers request once per f_p period)."""
+SAME_MOMENT_S = 3.0
+"""Two close-ups this close in time (s), within ``error_m + turn_m_s × Δt`` of each other,
+show one spot at one moment: whatever the tracks say, the colours decide (live, two cameras each took the man in
+the red jacket, 1.1 and 2.3 s apart, under the ids of him and of the person walking beside him,
+whose tracks were 2.0 m apart)."""
+SPAN_S = 0.5
+"""… and only while both were requested, give or take this (s): live, a track carried back
+from its first request onto the one it took over from put them 3 m apart."""
+
+
 @dataclass(slots=True)
 class Requested:
-    """A target id's requests: the first one's time, the last one's state (m, m/s, s)."""
+    """A target id's requests: the first one's time, the last one's state (m, m/s, s), and
+    every request's (t, x, y, vx, vy) within the gate's window."""
 
     first_t: float
     x: float
@@ -80,6 +101,17 @@ class Requested:
     vx: float
     vy: float
     t: float
+    path: list[tuple[float, float, float, float, float]] = field(default_factory=list)
+
+    def at(self, t: float) -> tuple[float, float] | None:
+        """Where the request nearest in time to ``t`` puts the target then, if within
+        :data:`CARRY_S` and while the id was requested (from its first request to its last)."""
+        if not self.path or not self.path[0][0] - SPAN_S <= t <= self.t + SPAN_S:
+            return None
+        rt, x, y, vx, vy = min(self.path, key=lambda r: abs(r[0] - t))
+        if abs(rt - t) > CARRY_S:
+            return None
+        return x + vx * (t - rt), y + vy * (t - rt)
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,9 +150,10 @@ class SeenBefore:
         x, y, vx, vy = tim.x_mm / 1000, tim.y_mm / 1000, tim.vx_mm_s / 1000, tim.vy_mm_s / 1000
         known = self.requests.get(tim.target_id)
         if known is None:
-            self.requests[tim.target_id] = Requested(t, x, y, vx, vy, t)
+            known = self.requests[tim.target_id] = Requested(t, x, y, vx, vy, t)
         elif t >= known.t:
             known.x, known.y, known.vx, known.vy, known.t = x, y, vx, vy, t
+        known.path.append((t, x, y, vx, vy))
         if now - self._expired_at >= EXPIRE_EVERY_S:  # a quiet site confirms nothing for hours
             self._expire(now)
 
@@ -169,53 +202,89 @@ class SeenBefore:
         for tid, person in self.person_of.items():
             ids.setdefault(person, []).append(tid)
         best: Match | None = None
+        best_score = math.inf
         for person, seen in self.latest.items():
             if person == mine or len(seen.look) != len(look):
                 continue
             if camera_id is not None and (seen.t, seen.camera_id) > (t, camera_id):
                 self.passed.append(f"{person}: came later")
                 continue  # this camera came first: the other one yields
-            tracked = [self.requests[tid] for tid in ids.get(person, ()) if tid in self.requests]
-            if any(r.t > mine_first + self.s.overlap_s and not self._together(r, own) for r in tracked):
-                self.passed.append(f"{person}: tracked elsewhere meanwhile")
+            tracked = {tid: self.requests[tid] for tid in ids.get(person, ()) if tid in self.requests}
+            moment = abs(t - seen.t)
+            same_spot = moment <= SAME_MOMENT_S and \
+                math.hypot(x - seen.x, y - seen.y) <= self.s.error_m + self.s.turn_m_s * moment
+            apart = [] if same_spot else [(tid, r) for tid, r in tracked.items()
+                                          if r.t > mine_first + self.s.overlap_s and not self._together(r, own)]
+            if apart:
+                tid, r = apart[0]
+                self.passed.append(f"{person}: tracked elsewhere meanwhile (id {tid} {self._apart(r, own):.1f} m "
+                                   f"off, {r.t - mine_first:.1f} s after this one began)")
                 continue  # tracked elsewhere while this target was: someone else
+            tracked = list(tracked.values())
             last = max(tracked, key=lambda r: r.t, default=None)
             if last is not None and last.t >= seen.t:
                 elapsed = t - last.t
-                px, py = last.x + last.vx * elapsed, last.y + last.vy * elapsed
-                reach = self.s.error_m + self.s.turn_m_s * abs(elapsed)
+                lx, ly, vx, vy = last.x, last.y, last.vx, last.vy
             else:
                 elapsed = t - seen.t
-                px, py = seen.x, seen.y
-                reach = self.s.error_m + self.s.walk_m_s * abs(elapsed)
+                lx, ly, vx, vy = seen.x, seen.y, 0.0, 0.0
             if abs(elapsed) > self.s.window_s:
+                self.passed.append(f"{person}: last known {abs(elapsed):.1f} s before")
                 continue
-            distance = math.hypot(x - px, y - py)
+            # on along his velocity give or take a turn, or anywhere a walk from where he was last
+            # known takes him (live, the men lost for 13-16 s had turned back or stopped)
+            on = math.hypot(x - lx - vx * elapsed, y - ly - vy * elapsed)
+            walked = math.hypot(x - lx, y - ly)
             h = float(hellinger(look, seen.look))
-            if distance > reach:
-                self.passed.append(f"{person}: {distance:.1f} m off, reach {reach:.1f} m (look {h:.2f})")
+            if on <= (reach := self.s.error_m + self.s.turn_m_s * abs(elapsed)):
+                distance = on
+            elif walked <= (reach := self.s.error_m + self.s.walk_m_s * abs(elapsed)):
+                distance = walked
+            else:
+                self.passed.append(f"{person}: {walked:.1f} m from where he was {abs(elapsed):.1f} s before, "
+                                   f"{on:.1f} m off his walk (look {h:.2f})")
                 continue
             if h > self.s.look:
                 self.passed.append(f"{person}: look {h:.2f} ({distance:.1f} m off)")
-            elif best is None or h < best.look_distance:
-                best = Match(person, seen, distance, h)
+                continue
+            # the likeliest of several: alike, near where he would be, and lately known
+            score = h / self.s.look + distance / reach + abs(elapsed) / self.s.window_s
+            if best is None or score < best_score:
+                best, best_score = Match(person, seen, distance, h), score
         return best
 
     def _together(self, a: Requested, b: Requested | None) -> bool:
-        """Two ids tracked at once stand within ``error_m`` of each other (at the earlier of
-        their last requests' times, the other carried back to it at its velocity): one person in two tracks,
-        or two walking side by side — their colours must tell."""
+        """Two ids tracked at once mostly stood within ``error_m`` of each other: one person in
+        two tracks, or two walking side by side — their colours must tell."""
+        return b is not None and self._apart(a, b) <= self.s.error_m
+
+    @staticmethod
+    def _apart(a: Requested, b: Requested | None) -> float:
+        """How far apart two ids were while both were tracked (m): the median over ``a``'s
+        requests of the distance to where ``b``'s put him at that instant — one instant swings
+        with the perceiver's errors (live, the two ids of a man and the woman beside him came
+        1.9 m apart at their last requests, median 1.4 m, and were taken for
+        two people, the man captured under both ids 2.3 s apart). Without a common instant:
+        at the earlier of their last requests' times, the other carried to it at its velocity;
+        inf without ``b``."""
         if b is None:
-            return False
+            return math.inf
+        gaps = sorted(math.hypot(x - there[0], y - there[1]) for t, x, y, _, _ in a.path
+                      if (there := b.at(t)) is not None)
+        if gaps:
+            return float(np.median(gaps))
         t = min(a.t, b.t)
         ax, ay = a.x + a.vx * (t - a.t), a.y + a.vy * (t - a.t)
         bx, by = b.x + b.vx * (t - b.t), b.y + b.vy * (t - b.t)
-        return math.hypot(ax - bx, ay - by) <= self.s.error_m
+        return math.hypot(ax - bx, ay - by)
 
     def _expire(self, now: float) -> None:
         self._expired_at = now
         keep = self.s.window_s + self.s.overlap_s
         self.requests = {tid: r for tid, r in self.requests.items() if now - r.t <= keep}
+        for r in self.requests.values():
+            if now - r.path[0][0] > keep:
+                r.path = [p for p in r.path if now - p[0] <= keep]
         gone = [p for p, seen in self.latest.items()
                 if now - seen.t > keep and not any(self.person_of.get(tid) == p for tid in self.requests)]
         for person in gone:

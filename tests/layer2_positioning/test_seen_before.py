@@ -28,7 +28,7 @@ def test_the_same_person_under_a_new_id_is_seen_before():
 @pytest.mark.parametrize("x, t, look, why", [
     (2.0 + 12.0, T + 4, RED, "12 m in 4 s: farther than a walk (1.5 + 2 × 4 = 9.5 m)"),
     (2.0, T + 1, BLUE, "another look at the same spot"),
-    (2.0, T + 25, RED, "older than window_s"),
+    (2.0, T + 65, RED, "older than window_s"),
 ])
 def test_not_the_same_person(x, t, look, why):
     assert gate().match(t, 2, x, 3.0, t, look) is None, why
@@ -70,10 +70,11 @@ def test_two_ids_tracked_at_once_apart_are_two_people_together_maybe_one():
     g.requested(T + 1, tim(2, 3.0, 3.0, 0.0, 0.0, T + 1))  # id 2 begins
     g.requested(T + 3, tim(1, 6.0, 3.0, 0.0, 0.0, T + 3))  # id 1 still tracked 2 s later, 3 m off: someone else
     assert g.match(T + 3, 2, 3.0, 3.0, T + 3, RED) is None
-    g.requested(T + 4, tim(1, 3.5, 3.0, 0.0, 0.0, T + 4))  # now beside id 2: one person in two tracks?
-    g.requested(T + 4, tim(2, 3.0, 3.0, 0.0, 0.0, T + 4))
-    assert g.match(T + 4, 2, 3.0, 3.0, T + 4, RED) is not None  # the colours say so
-    assert g.match(T + 4, 2, 3.0, 3.0, T + 4, BLUE) is None
+    for k in (4, 5):  # now beside id 2, most of the time both were requested: one person in two tracks?
+        g.requested(T + k, tim(1, 3.5, 3.0, 0.0, 0.0, T + k))
+        g.requested(T + k, tim(2, 3.0, 3.0, 0.0, 0.0, T + k))
+    assert g.match(T + 5, 2, 3.0, 3.0, T + 5, RED) is not None  # the colours say so
+    assert g.match(T + 5, 2, 3.0, 3.0, T + 5, BLUE) is None
     g2 = gate()
     g2.requested(T + 1, tim(1, 2.0, 3.0, 0.0, 0.0, T + 1))
     g2.requested(T + 2, tim(2, 2.5, 3.0, 0.0, 0.0, T + 2))  # id 1 last heard 1 s before id 2 began
@@ -82,10 +83,20 @@ def test_two_ids_tracked_at_once_apart_are_two_people_together_maybe_one():
 
 def test_the_last_request_s_velocity_says_where_he_went():
     g = gate()
+    g.requested(T, tim(1, 2.0, 3.0, 2.4, 0.0, T))  # lost walking +x at 2.4 m/s
+    assert g.match(T + 5, 2, 14.0, 3.0, T + 5, RED) is not None  # 12 m on along his walk: beyond 1.5 + 2 × 5 m
+    assert g.match(T + 5, 2, 2.0, 15.0, T + 5, RED) is None  # 12 m aside: neither along his walk nor a walk away
+
+
+def test_a_walker_who_turned_back_or_stopped_is_still_within_reach():
+    """Live on vtest the gate passed over three men lost for 13-16 s: their last requests'
+    velocities carried them 14-32 m from where they were seen again, having turned back or
+    stood still, well within a walk of where they were last."""
+    g = gate()
     g.requested(T, tim(1, 2.0, 3.0, 1.2, 0.0, T))  # lost walking +x at 1.2 m/s
-    assert g.match(T + 5, 2, 8.0, 3.0, T + 5, RED) is not None  # 6 m on along his walk
-    # 6 m back the other way: within a walk's reach (1.5 + 2 × 5 m), not of his velocity (1.5 + 1 × 5 m)
-    assert g.match(T + 5, 2, -4.0, 3.0, T + 5, RED) is None
+    assert g.match(T + 14, 2, -4.0, 3.0, T + 14, RED) is not None  # 6 m back: 22.8 m off his line
+    assert g.match(T + 14, 2, 2.5, 3.0, T + 14, RED) is not None  # stood still
+    assert g.match(T + 14, 2, 2.0, 3.0 + 30.0, T + 14, RED) is None  # 30 m in 14 s: no walk (1.5 + 2 × 14 m)
 
 
 def test_of_two_cameras_that_took_one_person_at_once_the_later_yields():
@@ -109,3 +120,63 @@ def test_requests_alone_do_not_grow_the_gate_without_end():
         now = T + 0.5 * k
         g.requested(now, tim(k, 2.0, 3.0, 1.0, 0.0, now))
     assert len(g.requests) <= 2 * (keep + 1) + 1
+
+
+def test_two_tracks_side_by_side_are_judged_on_their_whole_overlap_not_one_instant():
+    """Live: the man in the red jacket and the woman beside him, two ids requested together for
+    21 s, came 1.9 m apart at their last requests (beyond error_m), so the gate took them for
+    two people and stored the man under both ids 2.3 s apart; over their whole overlap they
+    were mostly within a metre (median 1.4 m)."""
+    g = gate()
+    for k in range(10):
+        g.requested(T + k, tim(1, 2.0 + k, 3.0, 1.0, 0.0, T + k))
+        g.requested(T + k, tim(2, 2.0 + k, 3.8, 1.0, 0.0, T + k))  # 0.8 m beside him
+    g.requested(T + 10, tim(1, 12.0, 3.0, 1.0, 0.0, T + 10))
+    g.requested(T + 10, tim(2, 12.0, 4.9, 1.0, 0.0, T + 10))  # 1.9 m at the last instant
+    assert g.match(T + 11, 2, 3.0, 3.5, T + 1, RED) is not None  # the colours decide: the same man
+    far = gate()
+    for k in range(10):
+        far.requested(T + k, tim(1, 2.0 + k, 3.0, 1.0, 0.0, T + k))
+        far.requested(T + k, tim(2, 2.0 + k, 6.0, 1.0, 0.0, T + k))  # 3 m apart all along: two people
+    assert far.match(T + 11, 2, 3.0, 6.0, T + 1, RED) is None
+
+
+def test_a_person_back_after_most_of_a_minute_is_still_known():
+    """Live on vtest three men came back 40-50 s after their last capture and were stored again:
+    a 20 s window had forgotten them. Within the default window a walk takes him anywhere, so
+    the colours decide."""
+    g = gate()
+    assert g.match(T + 45, 2, 20.0, 3.0, T + 45, RED) is not None
+    assert g.match(T + 45, 2, 20.0, 3.0, T + 45, BLUE) is None
+    assert gate(window_s=20).match(T + 45, 2, 20.0, 3.0, T + 45, RED) is None
+
+
+def test_of_several_alike_the_one_lately_seen_near_by_is_taken():
+    g = gate()  # person 1 at (2, 3) at T
+    g.heard(T + 30, Sighting(5, 7, 9.0, 3.0, T + 30, RED * 0.95 + BLUE * 0.05))  # person 5, a little less alike
+    m = g.match(T + 31, 2, 9.5, 3.0, T + 31, RED)
+    assert m is not None and m.person == 5
+
+
+def test_a_track_taking_over_from_another_is_compared_only_while_both_were_requested():
+    """Live: a walker's new track began 2 s before his old one ended; its first requests'
+    velocity, carried back to before it began, put him 3 m from himself."""
+    g = gate()
+    for k in range(11):
+        g.requested(T + k, tim(1, float(k), 3.0, 1.0, 0.0, T + k))  # walking +x at 1 m/s
+    for k in (8, 9, 10):
+        g.requested(T + k, tim(2, float(k), 3.0, -3.0 if k == 8 else 1.0, 0.0, T + k))  # takes over at 8 m
+    assert g.match(T + 11, 2, 10.0, 3.0, T + 10, RED) is not None
+
+
+def test_two_close_ups_of_one_spot_at_one_moment_are_judged_by_their_colours():
+    """Live: the man in the red jacket walked beside a young man, their ids 2.0 m apart all
+    along; two cameras took the man 1.1 s apart, one of them for his companion's id."""
+    g = SeenBefore(SeenBeforeSection())
+    for k in range(10):
+        g.requested(T + k, tim(1, 2.0 + k, 3.0, 1.0, 0.0, T + k))
+        g.requested(T + k, tim(2, 2.0 + k, 5.0, 1.0, 0.0, T + k))  # 2 m beside him: two people
+    g.heard(T + 9, Sighting(1, 7, 11.0, 3.0, T + 9, RED))
+    assert g.match(T + 10.1, 2, 11.5, 3.2, T + 10.1, RED) is not None  # the man again, as id 2
+    assert g.match(T + 10.1, 2, 11.5, 4.8, T + 10.1, BLUE) is None  # his companion
+    assert g.match(T + 14, 2, 15.0, 3.0, T + 14, RED) is None  # 5 s on, the tracks say two people
