@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from functools import partial
 
 from acn_mw.camera import CameraCore, CenterMoved, NeighbourFound, NeighbourLost
 from acn_mw.config.faults import FaultSchedule
@@ -65,7 +66,7 @@ class Simulation:
         if clocks.views != "none":
             self.configs = [with_views(cfg, clocks.fps) for cfg in self.configs]
         self.loop = EventLoop()
-        now = self._now
+        now = partial(getattr, self.loop, "now")  # the simulated time, read without a Python frame (issue 17)
         self.cores = [CameraCore(cfg, camera_log("acn.camera", cfg.id)) for cfg in self.configs]
         self.drives = [simulated_drive(cfg, now) for cfg in self.configs]
         self.optics = [CameraOptics.of(cfg) for cfg in self.configs]
@@ -83,6 +84,8 @@ class Simulation:
         self.metrics = Metrics(scenario, self.targets, n)
         self._timer_at: list[float | None] = [None] * n
         self._pending: list[Judgement | None] = [None] * n
+        self._listeners: dict[int, list[int]] | None = None
+        """Perceiver → the cameras listening to it; found again after a center of movement moved."""
         self._execute_action = {Transmit: self._transmit, MoveTo: self._move_to, Stop: self._stop, Capture: self._capture,
                                 CaptureDone: self._capture_done, CenterMoved: self._center_moved,
                                 ListenSync: self._listen_sync, AdjustClock: self._adjust_clock,
@@ -97,9 +100,6 @@ class Simulation:
                 first = math.floor((phases[k] - self.views.exposure(k, 0)) * clocks.fps) + 1
                 self.loop.schedule(self.views.exposure(k, first), FRAME, self._frame, k, first)
         self.faults = SimFaults(self, faults, scenario.seed) if faults is not None and faults.fault else None
-
-    def _now(self) -> float:
-        return self.loop.now
 
     # --- driving one camera --------------------------------------------------------------
 
@@ -117,11 +117,13 @@ class Simulation:
     def _service(self, k: int) -> None:
         """Execute what camera ``k`` wants done, then re-arm its timer."""
         core, clock = self.cores[k], self.clocks[k]
-        actions = core.drain_actions(clock.now())
-        while actions:
-            for action in actions:
-                self._execute_action[type(action)](k, action)
+        execute = self._execute_action
+        while core.has_actions():  # most inputs leave nothing to do: no drain, no clock reading
             actions = core.drain_actions(clock.now())
+            if not actions:
+                break
+            for action in actions:
+                execute[type(action)](k, action)
         deadline = core.get_timer()
         if deadline is not None:
             at = max(clock.monotonic_at(deadline), self.loop.now)
@@ -130,7 +132,7 @@ class Simulation:
                 self.loop.schedule(at, TIMER, self._on_timer, k, at, deadline)
 
     def _on_timer(self, k: int, at: float, deadline: float) -> None:
-        if self._timer_at[k] != at or self._absent(k):
+        if self._timer_at[k] != at or (self.faults is not None and self.faults.absent(k)):
             return  # superseded, or no timers run (a thaw re-arms it)
         self._timer_at[k] = None
         local = max(self.clocks[k].now(), deadline)
@@ -142,7 +144,7 @@ class Simulation:
         self.cores[k].drive_state(local, *self.drives[k].motion_at(self.loop.now))
 
     def _deliver(self, j: int, sender: int, channel: str, data: bytes) -> None:
-        if self._absent(j):
+        if self.faults is not None and self.faults.absent(j):  # self._absent(j), inline: the commonest event
             return
         self.cores[j].receive(self.clocks[j].now(), channel, sender, data)
         self._service(j)
@@ -223,6 +225,7 @@ class Simulation:
 
     def _center_moved(self, k: int, action: CenterMoved) -> None:
         self.network.move(k, action.x, action.y)
+        self._listeners = None  # the perceiver it listens to may change
 
     def _listen_sync(self, k: int, action: ListenSync) -> None:
         self.network.listen_sync(k, action.node_ids)
@@ -239,15 +242,16 @@ class Simulation:
 
     def _sample(self, tick: int) -> None:
         t = self.loop.now
-        listeners: dict[int, list[int]] = {}
-        for k, core in enumerate(self.cores):
-            listeners.setdefault(core.perceiver_id, []).append(k)
+        listeners = self._listeners
+        if listeners is None:  # a center of movement moved since the last sample (ENRA)
+            listeners = self._listeners = {}
+            for k, core in enumerate(self.cores):
+                listeners.setdefault(core.perceiver_id, []).append(k)
         t_occ = timestamp_ms(t)  # perceivers keep true time (NTP, §3.2)
         for p, payloads in self.perceivers.requests(t, self.targets, set(listeners), t_occ).items():
             for k in listeners[p]:
-                kept = self.network.keep_requests(len(payloads))
-                if kept.any():
-                    batch = [data for data, keep in zip(payloads, kept.tolist()) if keep]
+                batch = self.network.kept_requests(payloads)
+                if batch:
                     self.loop.schedule(t + self.network.request_latency(), DELIVERY, self._deliver_requests, k, p,
                                        batch)
         nxt = (tick + 1) / self.scenario.perceiver_rate_hz
