@@ -24,14 +24,15 @@ target C is the same person as an earlier capture of another id when all hold:
   have gone, whichever way: live on vtest, three men lost for 13–16 s had turned back or
   stopped, 14–32 m off their velocity's line);
 - **not one who came in**: a track whose first request lay within ``edge_m`` of the border
-  of the ground the perceiver sees, heading in, came into the view; it is not a person whose
+  of the ground the perceiver sees, heading in, came into the view (even at one spot at one
+  moment: exempting that ate 1-2 more rendered walkers); it is not a person whose
   track was lost *inside* the view (deeper than ``edge_m``, or at the border heading in) —
   only one who left it (at the border heading out, or standing there) can come back that way
   (rendered crowds: 3 of the 5 walkers the gate wrongly ate had walked in at the side where a
-  lookalike had been lost in the middle 4–19 s before, or was still tracked 4 m away; live on vtest, 9 of the 16 right suppressions
-  were people who walked out at the side and came back). The ground seen is learnt from the
-  requests (:class:`View`, their convex hull), and a first request beyond it so far says
-  nothing;
+  lookalike had been lost in the middle 4–19 s before, or was still tracked 4 m away; live on
+  vtest, 9 of the 16 right suppressions were people who walked out at the side and came
+  back). The ground seen is learnt from the requests (:class:`View`, their convex hull), and
+  a first request beyond it so far says nothing;
 - **appearance**: the two close-ups' colour histograms lie within Hellinger distance ``look``
   (:func:`~acn_mw.layer2_positioning.tracker.hellinger`; the colour-histogram
   re-identification of Gray & Tao, ECCV 2008).
@@ -310,7 +311,8 @@ class SeenBefore:
             if abs(elapsed) > self.s.window_s:
                 self.passed.append(f"{person}: last known {abs(elapsed):.1f} s before")
                 continue
-            if came_in and last is not None and self.view.crossing(last.x, last.y, last.vx, last.vy, self.s.edge_m) in ("inside", "in"):
+            if came_in and last is not None and \
+                    self.view.crossing(last.x, last.y, last.vx, last.vy, self.s.edge_m) in ("inside", "in"):
                 self.passed.append(f"{person}: lost inside the view, this one came into it")
                 continue
             # on along his velocity give or take a turn, or anywhere a walk from where he was last

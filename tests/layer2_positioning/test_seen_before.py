@@ -231,3 +231,4 @@ def test_the_view_is_the_hull_of_what_was_requested():
     assert [g.view.crossing(x, 5.0, vx, 0.0, 1.5) for x, vx in ((1.0, 1.0), (1.0, -1.0), (1.0, 0.1), (5.0, 1.0))] \
         == ["in", "out", "standing", "inside"]
     assert g.view.crossing(21.0, 5.0, -1.0, 0.0, 1.5) == "unknown"  # beyond the ground seen so far
+
