@@ -430,8 +430,10 @@ class Node:
                     log.warning("bad capture judgement for target %d: %s", target_id, exc)
             self.loop.call_soon_threadsafe(self.inbox.put_nowait, ("judged", target_id, success))
 
-        self.session.get(f"{keys.capture_key(self.cfg.network, self.cfg.id)}?target={target_id}", on_reply,
-                         timeout=self.cfg.timers.observation_s / 2)
+        from acn_mw.layer1_comm.zenoh_io.link import on_zenoh_thread
+
+        self.session.get(f"{keys.capture_key(self.cfg.network, self.cfg.id)}?target={target_id}",
+                         on_zenoh_thread(on_reply), timeout=self.cfg.timers.observation_s / 2)
 
     # --- stats ------------------------------------------------------------------------------
 

@@ -68,6 +68,17 @@ node's own token to be withdrawn too when it is the router that went (measured: 
 MAX_OUTAGES = 100
 
 
+def on_zenoh_thread(callback: Callable[[zenoh.Sample | zenoh.Reply], None]) -> zenoh.handlers.Callback:
+    """``callback`` run on the Zenoh thread that received the sample or reply (zenoh-python's
+    ``Callback(indirect=False)``). By default zenoh-python runs each subscription's Python callback
+    in a thread of its own: a node's 30 subscriptions (3 channels × 9 cells, its perceiver, the
+    liveliness tokens) were 30 idle threads, and every message crossed one more thread on its
+    way to the loop (30 subscriptions, 3,000 messages: 0.19 s of CPU, 0.06 s on Zenoh's thread).
+    Only for callbacks that never block: these count, take a short lock and hand the bytes to
+    the node's loop."""
+    return zenoh.handlers.Callback(callback, indirect=False)
+
+
 class NodeLink:
     def __init__(self, session: zenoh.Session, cfg: NodeConfig,
                  deliver: Callable[[str, int | None, bytes], None],
@@ -105,12 +116,12 @@ class NodeLink:
         self.perceiver: int | None = None
         self._token = session.liveliness().declare_token(keys.alive_key(self.net, self.node_id))
         self._alive_sub = session.liveliness().declare_subscriber(
-            f"acn/{self.net}/node/*/alive", self._on_alive, history=True)
+            f"acn/{self.net}/node/*/alive", on_zenoh_thread(self._on_alive), history=True)
         self._capture_pub = session.declare_publisher(keys.capture_key(self.net, self.node_id))
         self._sync_pub: zenoh.Publisher | None = None
         self._sync_subs: dict[int, zenoh.Subscriber] = {}
-        self._clock_sub = session.declare_subscriber(keys.world_time_key(self.net), self._on_world_time) \
-            if self.link_faults else None
+        self._clock_sub = session.declare_subscriber(
+            keys.world_time_key(self.net), on_zenoh_thread(self._on_world_time)) if self.link_faults else None
         self._client = cfg.zenoh.mode == "client"
 
     # --- where the node is ---------------------------------------------------------------
@@ -165,7 +176,7 @@ class NodeLink:
 
     # --- receiving (Zenoh's threads) ---------------------------------------------------------
 
-    def _handler(self, channel: str) -> Callable[[zenoh.Sample], None]:
+    def _handler(self, channel: str) -> zenoh.handlers.Callback:
         def on_sample(sample: zenoh.Sample) -> None:
             sender = keys.parse_sender(str(sample.key_expr))
             if channel != TARGET_REQUEST and sender == self.node_id:
@@ -192,7 +203,7 @@ class NodeLink:
             else:
                 self.deliver(channel, sender, sample.payload.to_bytes())
 
-        return on_sample
+        return on_zenoh_thread(on_sample)
 
     def _on_world_time(self, sample: zenoh.Sample) -> None:
         """The plant's scenario clock: the earliest epoch heard is the least delayed estimate."""
