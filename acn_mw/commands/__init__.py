@@ -9,7 +9,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+
+# No command uses a pydantic plugin: skip pydantic's search of every installed package's entry
+# points at the first model (0.6 MB of a node's RSS, measured; issue 17). It is read when a model
+# class is built, so before the first config import; set it empty to let plugins load.
+os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "__all__")
 
 from acn_mw.config.base import ConfigError
 

@@ -15,7 +15,6 @@ hangs stops the pings and systemd restarts the node); and says ``STOPPING=1`` on
 from __future__ import annotations
 
 import argparse
-import asyncio
 import contextlib
 import json
 import logging
@@ -33,6 +32,26 @@ if TYPE_CHECKING:
     from acn_mw.node import Node  # imported when the node starts: a SIGTERM while loading ends it at once
 
 log = logging.getLogger("acn.node")
+
+
+def import_asyncio(python_tls: bool):
+    """asyncio, loaded without Python's TLS (``ssl``, OpenSSL's libssl and libcrypto: 1.8 MB of a
+    node's RSS, measured) unless ``python_tls``. Only a node with a real drive may speak TLS in
+    Python — its vision's HTTPS snapshots (aiohttp); Zenoh's TLS is Rust's own. asyncio's
+    modules take ``ssl`` to be missing when its import fails, so it is made to fail while they
+    load and is importable again after; TLS over asyncio in this process then says the ssl
+    module is not available. Does nothing once asyncio or ssl is loaded (a test calling
+    :func:`main` in its own process)."""
+    if python_tls or "asyncio" in sys.modules or "ssl" in sys.modules:
+        import asyncio
+
+        return asyncio
+    sys.modules["ssl"] = None
+    try:
+        import asyncio
+    finally:
+        del sys.modules["ssl"]
+    return asyncio
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -79,7 +98,22 @@ async def _ready(node: Node, cfg: NodeConfig, notifier: Notifier):
     return server
 
 
+def release_freed_heap() -> None:
+    """Give the OS back the heap pages that start-up freed — imports, config validation, the
+    first connections — which glibc keeps in its arenas otherwise (``malloc_trim(3)``); a C
+    library without ``malloc_trim`` (musl) keeps them. Once, after the node has started."""
+    import ctypes
+
+    try:
+        trim = ctypes.CDLL(None).malloc_trim
+    except (OSError, AttributeError):
+        return
+    trim(0)
+
+
 async def _amain(cfg: NodeConfig, stats_path: str | None, trace_latency: bool) -> int:
+    import asyncio
+
     from acn_mw.node import Node
 
     node = Node(cfg, trace_latency)
@@ -111,6 +145,7 @@ async def _amain(cfg: NodeConfig, stats_path: str | None, trace_latency: bool) -
         log.error("cannot start: %s", exc)
         await node.stop()
         return 1
+    release_freed_heap()
     try:
         await node.run()
     finally:
@@ -146,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     logging.basicConfig(level=cfg.log_level, stream=sys.stdout,
                         format=f"%(asctime)s node {cfg.id} %(levelname)s %(name)s: %(message)s")
+    asyncio = import_asyncio(python_tls=cfg.actuator.driver != "sim")
     return asyncio.run(_amain(cfg, args.stats, args.trace_latency))
 
 
