@@ -119,7 +119,9 @@ import pydantic; steps.append(("+ pydantic", rss()))
 import zenoh
 session = zenoh.open(zenoh.Config.from_json5(json.dumps({"mode": "peer", "scouting": {"multicast": {"enabled": False}}})))
 steps.append(("+ zenoh, a session open", rss()))
-import acn_mw.commands.node, acn_mw.node; steps.append(("+ the node's modules (asyncio, config models, layers 1-3)", rss()))
+import acn_mw.commands.node
+acn_mw.commands.node.import_asyncio(python_tls=False)  # as acn-node does for a node of the simulated plant
+import acn_mw.node; steps.append(("+ the node's modules (asyncio sans ssl, config models, layers 1-3)", rss()))
 from acn_mw.camera import CameraCore
 from acn_mw.config.grid import node_config
 from acn_mw.config.scenario import ScenarioConfig
@@ -131,9 +133,11 @@ core.layer3.drofacn.poses.success_probability(np.array([25.0]), np.array([3.0]),
                                               (np.array([0.04]), np.array([0.0]), np.array([0.01])))
 steps.append(("+ a robust plan (its normal CDF needs no SciPy)", rss()))
 from acn_mw.layer1_comm.zenoh_io.link import NodeLink
-NodeLink(session, cfg, lambda *a: None, lambda k: None)
-steps.append(("+ its Zenoh link (no numpy.random without losses to draw)", rss()))
-heavy = [m for m in ("scipy", "numpy.random", "cv2", "matplotlib") if m in sys.modules]
+NodeLink(session, cfg, lambda *a: None, lambda k: None).place(cfg.actuation.center, core.perceiver_id)
+steps.append(("+ its Zenoh link placed (30 subscriptions, no thread each)", rss()))
+acn_mw.commands.node.release_freed_heap()
+steps.append(("+ start-up's freed heap given back (malloc_trim)", rss()))
+heavy = [m for m in ("scipy", "numpy.random", "cv2", "matplotlib", "ssl") if m in sys.modules]
 steps.append(("heavy modules loaded: " + (", ".join(heavy) or "none"), None))
 print(json.dumps(steps))
 session.close()
