@@ -114,14 +114,16 @@ import json, re, sys
 def rss():
     return int(re.search(r"VmRSS:\\s+(\\d+)", open("/proc/self/status").read()).group(1)) / 1024
 steps = [("python", rss())]
+from acn_mw.service import lean
+lean.builtin_hashes()  # as acn-node does first
 import numpy; steps.append(("+ numpy", rss()))
 import pydantic; steps.append(("+ pydantic", rss()))
 import zenoh
 session = zenoh.open(zenoh.Config.from_json5(json.dumps({"mode": "peer", "scouting": {"multicast": {"enabled": False}}})))
 steps.append(("+ zenoh, a session open", rss()))
 import acn_mw.commands.node
-acn_mw.commands.node.import_asyncio(python_tls=False)  # as acn-node does for a node of the simulated plant
-import acn_mw.node; steps.append(("+ the node's modules (asyncio sans ssl, config models, layers 1-3)", rss()))
+lean.import_asyncio(python_tls=False)  # as acn-node does for a node of the simulated plant
+import acn_mw.node; steps.append(("+ the node's modules (asyncio, config models, layers)", rss()))
 from acn_mw.camera import CameraCore
 from acn_mw.config.grid import node_config
 from acn_mw.config.scenario import ScenarioConfig
@@ -135,9 +137,9 @@ steps.append(("+ a robust plan (its normal CDF needs no SciPy)", rss()))
 from acn_mw.layer1_comm.zenoh_io.link import NodeLink
 NodeLink(session, cfg, lambda *a: None, lambda k: None).place(cfg.actuation.center, core.perceiver_id)
 steps.append(("+ its Zenoh link placed (30 subscriptions, no thread each)", rss()))
-acn_mw.commands.node.release_freed_heap()
+lean.release_freed_heap()
 steps.append(("+ start-up's freed heap given back (malloc_trim)", rss()))
-heavy = [m for m in ("scipy", "numpy.random", "cv2", "matplotlib", "ssl") if m in sys.modules]
+heavy = [m for m in ("scipy", "numpy.random", "cv2", "matplotlib", "ssl", "_hashlib") if m in sys.modules]
 steps.append(("heavy modules loaded: " + (", ".join(heavy) or "none"), None))
 print(json.dumps(steps))
 session.close()

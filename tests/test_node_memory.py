@@ -1,5 +1,6 @@
-"""What ``acn-node`` does for a light node (issue 17), each in a fresh interpreter: asyncio without
-Python's TLS unless the node may need it, no pydantic plugin scan, start-up's freed heap given back."""
+"""What ``acn-node`` does for a light node (issue 17, :mod:`acn_mw.service.lean`), each in a fresh
+interpreter: hashes without OpenSSL, asyncio without Python's TLS unless the node may need it, no
+pydantic plugin scan, start-up's freed heap given back."""
 
 import json
 import subprocess
@@ -13,7 +14,7 @@ def run(code: str) -> dict:
 
 ASYNCIO = """
 import json, sys
-from acn_mw.commands.node import import_asyncio
+from acn_mw.service.lean import import_asyncio
 loaded_before = "ssl" in sys.modules or "asyncio" in sys.modules
 asyncio = import_asyncio(python_tls={tls})
 import asyncio.base_events, asyncio.sslproto
@@ -23,6 +24,23 @@ import ssl
 print(json.dumps({{"loaded_before": loaded_before, "without": without, "ssl_loaded": ssl_loaded,
                   "ssl_later": bool(ssl.OPENSSL_VERSION), "runs": asyncio.run(asyncio.sleep(0, 7))}}))
 """
+
+
+def test_acn_node_hashes_without_libcrypto_and_ssl_still_loads_it():
+    code = """
+import acn_mw.commands.node
+import hashlib, hmac, json
+mapped = "libcrypto" in open("/proc/self/maps").read()
+out = [mapped, hashlib._hashlib is None, hashlib.sha256(b"acn").hexdigest(),
+       hmac.new(b"k", b"acn", "sha256").hexdigest()]
+import ssl
+print(json.dumps(out + ["libcrypto" in open("/proc/self/maps").read(), ssl.OPENSSL_VERSION[:7]]))
+"""
+    import hashlib  # this process's: OpenSSL's
+    import hmac
+
+    assert run(code) == [False, True, hashlib.sha256(b"acn").hexdigest(),
+                         hmac.new(b"k", b"acn", "sha256").hexdigest(), True, "OpenSSL"]
 
 
 def test_a_node_without_a_real_drive_loads_asyncio_without_tls():
@@ -50,7 +68,7 @@ def test_a_user_can_still_ask_for_pydantic_plugins():
 def test_freed_heap_goes_back_to_the_os():
     code = """
 import json, re
-from acn_mw.commands.node import release_freed_heap
+from acn_mw.service.lean import release_freed_heap
 def rss():
     return int(re.search(r"VmRSS:\\s+(\\d+)", open("/proc/self/status").read()).group(1)) / 1024
 blocks = [bytearray(4000) for _ in range(10_000)]  # 40 MB from malloc's heap, not mmap

@@ -17,8 +17,6 @@ import sys
 # class is built, so before the first config import; set it empty to let plugins load.
 os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "__all__")
 
-from acn_mw.config.base import ConfigError
-
 # name → (module, help), or name → (help, {subcommand → (module, help)}).
 COMMANDS: dict[str, tuple] = {
     "up": ("up", "start router, world and one acn-node per camera on this machine, wait, stop them, print the "
@@ -79,6 +77,9 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # Not at the top: acn-node, a module of this package, sets up its hashes before pydantic loads.
+    from acn_mw.config.base import ConfigError
+
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser(argv).parse_args(argv)
     try:

@@ -23,6 +23,10 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from acn_mw.service.lean import builtin_hashes, import_asyncio, release_freed_heap
+
+builtin_hashes()  # before pydantic, whose first model imports hmac
+
 from acn_mw.config.base import ConfigError, load_toml
 from acn_mw.config.metrics import MetricsSection
 from acn_mw.config.node import NodeConfig
@@ -32,26 +36,6 @@ if TYPE_CHECKING:
     from acn_mw.node import Node  # imported when the node starts: a SIGTERM while loading ends it at once
 
 log = logging.getLogger("acn.node")
-
-
-def import_asyncio(python_tls: bool):
-    """asyncio, loaded without Python's TLS (``ssl``, OpenSSL's libssl and libcrypto: 1.8 MB of a
-    node's RSS, measured) unless ``python_tls``. Only a node with a real drive may speak TLS in
-    Python — its vision's HTTPS snapshots (aiohttp); Zenoh's TLS is Rust's own. asyncio's
-    modules take ``ssl`` to be missing when its import fails, so it is made to fail while they
-    load and is importable again after; TLS over asyncio in this process then says the ssl
-    module is not available. Does nothing once asyncio or ssl is loaded (a test calling
-    :func:`main` in its own process)."""
-    if python_tls or "asyncio" in sys.modules or "ssl" in sys.modules:
-        import asyncio
-
-        return asyncio
-    sys.modules["ssl"] = None
-    try:
-        import asyncio
-    finally:
-        del sys.modules["ssl"]
-    return asyncio
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -96,19 +80,6 @@ async def _ready(node: Node, cfg: NodeConfig, notifier: Notifier):
     notifier.ready(f"camera {cfg.id}: connected to {', '.join(cfg.zenoh.connect) or 'peers'}, drive "
                    f"{cfg.actuator.driver}")
     return server
-
-
-def release_freed_heap() -> None:
-    """Give the OS back the heap pages that start-up freed — imports, config validation, the
-    first connections — which glibc keeps in its arenas otherwise (``malloc_trim(3)``); a C
-    library without ``malloc_trim`` (musl) keeps them. Once, after the node has started."""
-    import ctypes
-
-    try:
-        trim = ctypes.CDLL(None).malloc_trim
-    except (OSError, AttributeError):
-        return
-    trim(0)
 
 
 async def _amain(cfg: NodeConfig, stats_path: str | None, trace_latency: bool) -> int:
@@ -181,6 +152,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     logging.basicConfig(level=cfg.log_level, stream=sys.stdout,
                         format=f"%(asctime)s node {cfg.id} %(levelname)s %(name)s: %(message)s")
+    # Only a real drive's vision may speak TLS in Python (https snapshots); Zenoh's is Rust's.
     asyncio = import_asyncio(python_tls=cfg.actuator.driver != "sim")
     return asyncio.run(_amain(cfg, args.stats, args.trace_latency))
 
