@@ -228,7 +228,7 @@ def finish_pair(pair: list[subprocess.Popen]) -> np.ndarray:
         return np.array([])
 
 
-def run(grid: int, duration: float, pair_rate: float = 20.0) -> dict:
+def run(grid: int, duration: float, pair_rate: float = 20.0, settle_s: float = 15.0) -> dict:
     area = 25.0 * grid  # a_r = 12.5 m
     rate = 0.5 * area / 75.0
     duration = max(duration, area / 1.5 + 30.0)  # counted targets must cross the area before the end
@@ -238,7 +238,7 @@ def run(grid: int, duration: float, pair_rate: float = 20.0) -> dict:
             "--workdir", workdir, "--trace-latency", "--quiet", "--json"]
     load_before = os.getloadavg()[0]
     up = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    nodes = NodeSampler(workdir, settle_s=15.0)
+    nodes = NodeSampler(workdir, settle_s=settle_s)
     pair: list[subprocess.Popen] = []
     while up.poll() is None:
         nodes.sample(time.monotonic())
@@ -270,6 +270,9 @@ def main() -> None:
     parser.add_argument("--grids", type=int, nargs="+", default=[3, 6])
     parser.add_argument("--pair-rate", type=float, default=20.0,
                         help="puts per second of the plain eclipse-zenoh pair beside the nodes (0: none; default 20)")
+    parser.add_argument("--settle", type=float, default=15.0,
+                        help="count a node's CPU from this many seconds after it is first seen (default 15; on a "
+                             "loaded host a node may still be starting then)")
     parser.add_argument("--pair-child", nargs=4, help=argparse.SUPPRESS)
     parser.add_argument("--rss-steps", action="store_true",
                         help="instead: where a node's RSS goes, import by import, in a fresh interpreter")
@@ -291,7 +294,7 @@ def main() -> None:
         return
     print(f"machine: {os.cpu_count()} cores; every process of a run shares them")
     for grid in args.grids:
-        r = run(grid, args.duration, args.pair_rate)
+        r = run(grid, args.duration, args.pair_rate, args.settle)
         print(f"\n{grid}x{grid}: {r['nodes']} node processes, TAR {r['report']['tar']:.3f}, "
               f"{r['report']['link']['c2c_received']} camera-to-camera messages received; load average "
               f"{r['load'][0]:.1f} before, {r['load'][1]:.1f} after")
@@ -305,7 +308,7 @@ def main() -> None:
         if tim.size and pair.size:
             print(f"  TIM / plain pair: p50 {np.percentile(tim, 50) / np.percentile(pair, 50):.2f}×, "
                   f"p99 {np.percentile(tim, 99) / np.percentile(pair, 99):.2f}×")
-        print(f"  per-node CPU over {r['sampled_s']:.0f} s (from 15 s after each node started): mean {r['cpu_pct'].mean():.2f} %, "
+        print(f"  per-node CPU over {r['sampled_s']:.0f} s (from {args.settle:g} s after each node started): mean {r['cpu_pct'].mean():.2f} %, "
               f"max {r['cpu_pct'].max():.2f} % of one core")
         print(f"  per-node RSS: mean {r['rss_mb'].mean():.1f} MB, max {r['rss_mb'].max():.1f} MB; "
               f"PSS (shared pages split between the processes): mean {r['pss_mb'].mean():.1f} MB")

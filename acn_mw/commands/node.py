@@ -154,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
                         format=f"%(asctime)s node {cfg.id} %(levelname)s %(name)s: %(message)s")
     # Only a real drive's vision may speak TLS in Python (https snapshots); Zenoh's is Rust's.
     asyncio = import_asyncio(python_tls=cfg.actuator.driver != "sim")
+    release_freed_heap()  # what loading and validating the config left
     return asyncio.run(_amain(cfg, args.stats, args.trace_latency))
 
 
