@@ -16,6 +16,7 @@ driven the same way, as aioquic's ``QuicConnection``::
     core.frame(now, image)                      # a camera frame exposed at local time now
     core.handle_timer(now)                      # when now >= core.get_timer()
     for action in core.drain_actions(now): execute(action)
+    core.has_actions()                          # whether a drain may give any (the simulator asks it first)
 
 ``now`` is always local-clock seconds (DESIGN.md §6). Layer 1 lives here: received bytes are
 decoded (:data:`~acn_mw.layer1_comm.channels.DECODERS`; bad bytes are counted per channel and
@@ -127,6 +128,7 @@ class CameraCore:
         self.transport = TransportManager(cfg.timers.heartbeat_s, cfg.timers.bag_flush_s,
                                           cfg.timers.ttl_s / 2, self._heartbeat)
         self.layer3 = ReconfigurationManager(cfg, self.neighbours, self.log)
+        self._mapping = self.layer3.drofacn.mapping
         self.x, self.y = cfg.actuation.center
         self.orientation_deg = 0.0
         self.received: Counter[str] = Counter()
@@ -225,6 +227,11 @@ class CameraCore:
         if center is not None:
             self._center_moved(now, center)
         self.transport.handle_timer(now)
+
+    def has_actions(self) -> bool:
+        """Whether :meth:`drain_actions` may return any: a driver that has executed a batch asks
+        this before draining again (issue 17: most inputs leave nothing to do)."""
+        return bool(self._out) or self.layer3.has_actions() or self.transport.has_ready()
 
     def drain_actions(self, now: float) -> list[Action]:
         """Everything the cores want done as of ``now``; messages pass through the bag."""
@@ -406,7 +413,7 @@ class CameraCore:
         self.dropped_by_channel[channel, reason] += 1
 
     def _in_range(self, x: float, y: float) -> bool:
-        cx, cy = self.center
+        cx, cy = self._mapping.center  # self.center without two properties: every message asks it
         return math.hypot(x - cx, y - cy) <= self.transmission_range
 
     def _sender_in_range(self, sender_id: int) -> bool:
@@ -441,5 +448,5 @@ class CameraCore:
             orientation_cdeg=to_cdeg(self.orientation_deg),
             span_cdeg=round(self.cfg.camera.span_angle_deg * 100),
             actuation_radius_mm=round(self.cfg.actuation.actuation_radius_m * 1000),
-            com_x_mm=round(self.center[0] * 1000), com_y_mm=round(self.center[1] * 1000),
+            com_x_mm=round(self._mapping.center[0] * 1000), com_y_mm=round(self._mapping.center[1] * 1000),
         )
