@@ -9,9 +9,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
-from acn_mw.config.base import ConfigError
+# No command uses a pydantic plugin: skip pydantic's search of every installed package's entry
+# points at the first model (0.6 MB of a node's RSS, measured; issue 17). It is read when a model
+# class is built, so before the first config import; set it empty to let plugins load.
+os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "__all__")
 
 # name → (module, help), or name → (help, {subcommand → (module, help)}).
 COMMANDS: dict[str, tuple] = {
@@ -73,6 +77,9 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # Not at the top: acn-node, a module of this package, sets up its hashes before pydantic loads.
+    from acn_mw.config.base import ConfigError
+
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser(argv).parse_args(argv)
     try:
