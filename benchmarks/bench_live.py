@@ -114,12 +114,16 @@ import json, re, sys
 def rss():
     return int(re.search(r"VmRSS:\\s+(\\d+)", open("/proc/self/status").read()).group(1)) / 1024
 steps = [("python", rss())]
+from acn_mw.service import lean
+lean.builtin_hashes()  # as acn-node does first
 import numpy; steps.append(("+ numpy", rss()))
 import pydantic; steps.append(("+ pydantic", rss()))
 import zenoh
 session = zenoh.open(zenoh.Config.from_json5(json.dumps({"mode": "peer", "scouting": {"multicast": {"enabled": False}}})))
 steps.append(("+ zenoh, a session open", rss()))
-import acn_mw.commands.node, acn_mw.node; steps.append(("+ the node's modules (asyncio, config models, layers 1-3)", rss()))
+import acn_mw.commands.node
+lean.import_asyncio(python_tls=False)  # as acn-node does for a node of the simulated plant
+import acn_mw.node; steps.append(("+ the node's modules (asyncio, config models, layers)", rss()))
 from acn_mw.camera import CameraCore
 from acn_mw.config.grid import node_config
 from acn_mw.config.scenario import ScenarioConfig
@@ -131,9 +135,11 @@ core.layer3.drofacn.poses.success_probability(np.array([25.0]), np.array([3.0]),
                                               (np.array([0.04]), np.array([0.0]), np.array([0.01])))
 steps.append(("+ a robust plan (its normal CDF needs no SciPy)", rss()))
 from acn_mw.layer1_comm.zenoh_io.link import NodeLink
-NodeLink(session, cfg, lambda *a: None, lambda k: None)
-steps.append(("+ its Zenoh link (no numpy.random without losses to draw)", rss()))
-heavy = [m for m in ("scipy", "numpy.random", "cv2", "matplotlib") if m in sys.modules]
+NodeLink(session, cfg, lambda *a: None, lambda k: None).place(cfg.actuation.center, core.perceiver_id)
+steps.append(("+ its Zenoh link placed (30 subscriptions, no thread each)", rss()))
+lean.release_freed_heap()
+steps.append(("+ start-up's freed heap given back (malloc_trim)", rss()))
+heavy = [m for m in ("scipy", "numpy.random", "cv2", "matplotlib", "ssl", "_hashlib") if m in sys.modules]
 steps.append(("heavy modules loaded: " + (", ".join(heavy) or "none"), None))
 print(json.dumps(steps))
 session.close()
@@ -222,7 +228,7 @@ def finish_pair(pair: list[subprocess.Popen]) -> np.ndarray:
         return np.array([])
 
 
-def run(grid: int, duration: float, pair_rate: float = 20.0) -> dict:
+def run(grid: int, duration: float, pair_rate: float = 20.0, settle_s: float = 15.0) -> dict:
     area = 25.0 * grid  # a_r = 12.5 m
     rate = 0.5 * area / 75.0
     duration = max(duration, area / 1.5 + 30.0)  # counted targets must cross the area before the end
@@ -232,7 +238,7 @@ def run(grid: int, duration: float, pair_rate: float = 20.0) -> dict:
             "--workdir", workdir, "--trace-latency", "--quiet", "--json"]
     load_before = os.getloadavg()[0]
     up = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    nodes = NodeSampler(workdir, settle_s=15.0)
+    nodes = NodeSampler(workdir, settle_s=settle_s)
     pair: list[subprocess.Popen] = []
     while up.poll() is None:
         nodes.sample(time.monotonic())
@@ -264,6 +270,9 @@ def main() -> None:
     parser.add_argument("--grids", type=int, nargs="+", default=[3, 6])
     parser.add_argument("--pair-rate", type=float, default=20.0,
                         help="puts per second of the plain eclipse-zenoh pair beside the nodes (0: none; default 20)")
+    parser.add_argument("--settle", type=float, default=15.0,
+                        help="count a node's CPU from this many seconds after it is first seen (default 15; on a "
+                             "loaded host a node may still be starting then)")
     parser.add_argument("--pair-child", nargs=4, help=argparse.SUPPRESS)
     parser.add_argument("--rss-steps", action="store_true",
                         help="instead: where a node's RSS goes, import by import, in a fresh interpreter")
@@ -285,7 +294,7 @@ def main() -> None:
         return
     print(f"machine: {os.cpu_count()} cores; every process of a run shares them")
     for grid in args.grids:
-        r = run(grid, args.duration, args.pair_rate)
+        r = run(grid, args.duration, args.pair_rate, args.settle)
         print(f"\n{grid}x{grid}: {r['nodes']} node processes, TAR {r['report']['tar']:.3f}, "
               f"{r['report']['link']['c2c_received']} camera-to-camera messages received; load average "
               f"{r['load'][0]:.1f} before, {r['load'][1]:.1f} after")
@@ -299,7 +308,7 @@ def main() -> None:
         if tim.size and pair.size:
             print(f"  TIM / plain pair: p50 {np.percentile(tim, 50) / np.percentile(pair, 50):.2f}×, "
                   f"p99 {np.percentile(tim, 99) / np.percentile(pair, 99):.2f}×")
-        print(f"  per-node CPU over {r['sampled_s']:.0f} s (from 15 s after each node started): mean {r['cpu_pct'].mean():.2f} %, "
+        print(f"  per-node CPU over {r['sampled_s']:.0f} s (from {args.settle:g} s after each node started): mean {r['cpu_pct'].mean():.2f} %, "
               f"max {r['cpu_pct'].max():.2f} % of one core")
         print(f"  per-node RSS: mean {r['rss_mb'].mean():.1f} MB, max {r['rss_mb'].max():.1f} MB; "
               f"PSS (shared pages split between the processes): mean {r['pss_mb'].mean():.1f} MB")

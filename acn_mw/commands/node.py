@@ -15,7 +15,6 @@ hangs stops the pings and systemd restarts the node); and says ``STOPPING=1`` on
 from __future__ import annotations
 
 import argparse
-import asyncio
 import contextlib
 import json
 import logging
@@ -23,6 +22,10 @@ import signal
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+from acn_mw.service.lean import builtin_hashes, import_asyncio, release_freed_heap
+
+builtin_hashes()  # before pydantic, whose first model imports hmac
 
 from acn_mw.config.base import ConfigError, load_toml
 from acn_mw.config.metrics import MetricsSection
@@ -80,6 +83,8 @@ async def _ready(node: Node, cfg: NodeConfig, notifier: Notifier):
 
 
 async def _amain(cfg: NodeConfig, stats_path: str | None, trace_latency: bool) -> int:
+    import asyncio
+
     from acn_mw.node import Node
 
     node = Node(cfg, trace_latency)
@@ -111,6 +116,7 @@ async def _amain(cfg: NodeConfig, stats_path: str | None, trace_latency: bool) -
         log.error("cannot start: %s", exc)
         await node.stop()
         return 1
+    release_freed_heap()
     try:
         await node.run()
     finally:
@@ -146,6 +152,9 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     logging.basicConfig(level=cfg.log_level, stream=sys.stdout,
                         format=f"%(asctime)s node {cfg.id} %(levelname)s %(name)s: %(message)s")
+    # Only a real drive's vision may speak TLS in Python (https snapshots); Zenoh's is Rust's.
+    asyncio = import_asyncio(python_tls=cfg.actuator.driver != "sim")
+    release_freed_heap()  # what loading and validating the config left
     return asyncio.run(_amain(cfg, args.stats, args.trace_latency))
 
 
