@@ -114,3 +114,15 @@ def test_an_interrupted_sweep_goes_on_from_its_journal(tmp_path):
     entries = [json.loads(line) for line in journal.read_text().splitlines()[3:]]
     assert sorted((e["task"], e["result"]) for e in entries) == [("a", "A"), ("c", "C")]
     assert run_pool(_shout, ["a", "b", "c"], Progress(3, "x", enabled=False), journal=journal) == results
+
+
+def test_rows_kept_from_an_older_csv_may_lack_a_column(tmp_path):
+    """``--profile`` merges new rows with an older CSV's: the file has every column, a row's
+    missing cell is empty (the header came from the first row, and a later row's extra column
+    raised after the whole sweep had run)."""
+    from acn_mw.sim.experiments.common import read_csv, write_csv
+
+    path = write_csv(tmp_path / "x.csv", [{"grid": 2, "profile": "robust", "tar": 0.5},
+                                          {"grid": 2, "profile": "thesis", "tar": 0.4, "new": 1.5}])
+    assert read_csv(path) == [{"grid": 2, "profile": "robust", "tar": 0.5, "new": ""},
+                              {"grid": 2, "profile": "thesis", "tar": 0.4, "new": 1.5}]

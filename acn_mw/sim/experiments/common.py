@@ -136,9 +136,11 @@ def _journal_writer(journal: Path | None, tasks: Sequence[Any]) -> Callable[[int
 
 
 def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
+    """The rows under the union of their keys, in first-seen order (rows kept from an older CSV
+    may lack a column added since: their cell is left empty)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w", newline="", encoding="utf-8") as out:
-        writer = csv.DictWriter(out, fieldnames=list(rows[0].keys()) if rows else [])
+        writer = csv.DictWriter(out, fieldnames=list(dict.fromkeys(k for row in rows for k in row)))
         writer.writeheader()
         writer.writerows(rows)
     return path
