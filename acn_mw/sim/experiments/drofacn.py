@@ -101,7 +101,8 @@ def _experiment(name: str, title: str, thesis: str, points: Callable[[bool, int]
         return [write_markdown(out / f"{name}.md", title, thesis, body, figures), *figures]
 
     def run(out: Path, quick: bool, seed: int, profiles: tuple[str, ...] = PROFILES) -> list[Path]:
-        journal = _journal(out, name)
+        # one journal per choice of profiles: a run of the other profile does not end this one's
+        journal = _journal(out, name if profiles == PROFILES else f"{name}.{'+'.join(profiles)}")
         rows = _sweep(name, _with_profiles(points(quick, seed), profiles), journal)
         note = " (quick mode: short runs, few points)" if quick else ""
         kept = [row for row in _earlier_rows(out) if row["profile"] not in profiles]
