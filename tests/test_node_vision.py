@@ -5,6 +5,7 @@ confirmed, stored and announced; empty ground, or a camera whose snapshots fail,
 target and the node goes on."""
 
 import asyncio
+import contextlib
 import importlib.util
 import itertools
 import json
@@ -148,6 +149,25 @@ async def run_node(cfg, session, where, seconds=6.0, until=None, target=0x100005
     return stats
 
 
+@contextlib.asynccontextmanager
+async def eptz_serving(session, drive, frame, tmp_path):
+    """``drive`` served on ``tmp_path/eptz.sock``, its view of the still ``frame`` on camera 0's
+    frame bus, while the block runs."""
+    server = ActuatorServer(drive, str(tmp_path / "eptz.sock"))
+    await server.start()
+    publisher = FramePublisher(session, "acn", 0)
+    still = Still(frame)
+    views = ViewPublisher(drive, still, publisher.publish, lambda: publisher.has_subscribers)
+    views.start()
+    try:
+        yield
+    finally:
+        still.stop.set()
+        views.stop()
+        publisher.close()
+        await server.close()
+
+
 def eptz_capture(network, frame150, tmp_path, store, target=0x100005, heard=None, heard_at=15.0):
     """One e-PTZ node (camera 0) over frame 150 with ``target`` at the man until a capture is
     confirmed; ``heard``: another camera's capture announcement it hears meanwhile."""
@@ -155,21 +175,10 @@ def eptz_capture(network, frame150, tmp_path, store, target=0x100005, heard=None
 
     async def main():
         drive = EptzDrive(overview())
-        server = ActuatorServer(drive, str(tmp_path / "eptz.sock"))
-        await server.start()
-        publisher = FramePublisher(session, "acn", 0)
-        still = Still(frame150)
-        views = ViewPublisher(drive, still, publisher.publish, lambda: publisher.has_subscribers)
-        views.start()
         cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"), str(store))
-        try:
+        async with eptz_serving(session, drive, frame150, tmp_path):
             return await run_node(cfg, session, ground_of(MAN), 12.0, target=target, heard=heard, heard_at=heard_at,
                                   until=lambda: any(r.success and r.target_id == target for r in reports))
-        finally:
-            still.stop.set()
-            views.stop()
-            publisher.close()
-            await server.close()
 
     reports, sub = reports_of(session, 0)
     stats = asyncio.run(main())
@@ -255,22 +264,11 @@ def test_a_head_that_plans_its_zoom_is_told_it_with_the_move_and_says_its_sighti
             return await plain_move(x, y, z, orientation_deg, zoom)
 
         drive.move_to = move_to
-        server = ActuatorServer(drive, str(tmp_path / "eptz.sock"))
-        await server.start()
-        publisher = FramePublisher(session, "acn", 0)
-        still = Still(frame150)
-        views = ViewPublisher(drive, still, publisher.publish, lambda: publisher.has_subscribers)
-        views.start()
         cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
                           str(tmp_path / "store"), "zoom")
-        try:
+        async with eptz_serving(session, drive, frame150, tmp_path):
             await run_node(cfg, session, ground_of(MAN), 12.0,
                            until=lambda: any(kind == "report" and r.success for kind, r in heard))
-        finally:
-            still.stop.set()
-            views.stop()
-            publisher.close()
-            await server.close()
         return drive
 
     drive = asyncio.run(main())
@@ -293,21 +291,10 @@ def test_empty_ground_is_not_confirmed_and_the_target_released(network, frame150
 
     async def main():
         drive = EptzDrive(overview())
-        server = ActuatorServer(drive, str(tmp_path / "eptz.sock"))
-        await server.start()
-        publisher = FramePublisher(session, "acn", 0)
-        still = Still(frame150)
-        views = ViewPublisher(drive, still, publisher.publish, lambda: publisher.has_subscribers)
-        views.start()
         cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
                           str(tmp_path / "store"))
-        try:
+        async with eptz_serving(session, drive, frame150, tmp_path):
             return await run_node(cfg, session, ground_of(GRASS), 8.0, until=lambda: bool(reports))
-        finally:
-            still.stop.set()
-            views.stop()
-            publisher.close()
-            await server.close()
 
     stats = asyncio.run(main())
     time.sleep(0.3)
