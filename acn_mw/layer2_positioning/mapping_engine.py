@@ -16,13 +16,38 @@ import numpy as np
 from acn_mw.layer0_sensing.motion import travel_times
 
 
-def disc_grid(cx: float, cy: float, radius: float, step: float) -> tuple[np.ndarray, np.ndarray]:
-    """Grid points within ``radius`` of (cx, cy), spaced ``step``, the center among them."""
+def _disc_layout(radius: float, step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The grid offsets (multiples of ``step``) and which (row, column) pairs lie in the disc."""
     k = int(np.floor(radius / step))
     offsets = np.arange(-k, k + 1) * step
     gx, gy = np.meshgrid(offsets, offsets)
-    inside = gx * gx + gy * gy <= radius * radius + 1e-9
+    return offsets, gx, gy, gx * gx + gy * gy <= radius * radius + 1e-9
+
+
+def disc_grid(cx: float, cy: float, radius: float, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Grid points within ``radius`` of (cx, cy), spaced ``step``, the center among them."""
+    _, gx, gy, inside = _disc_layout(radius, step)
     return cx + gx[inside], cy + gy[inside]
+
+
+class GridRows:
+    """How :func:`disc_grid`'s points lie: row by row (y ascending), each row a run of columns
+    (x ascending), so the points of a row between two x values are found by arithmetic. Row
+    ``i`` is at y offset ``offsets[i]``; its points are the columns ``lo[i] … hi[i]`` (in steps
+    from the center, x offset ``column·step``), at point indices ``start[i] …`` (an empty
+    row has ``hi < lo``)."""
+
+    def __init__(self, radius: float, step: float, mobile: bool):
+        if mobile:
+            offsets, _, _, inside = _disc_layout(radius, step)
+        else:  # a ptz head's one point, the center
+            offsets, inside = np.zeros(1), np.ones((1, 1), dtype=bool)
+        k = (offsets.size - 1) // 2
+        count = inside.sum(axis=1)
+        self.offsets, self.step = offsets, step
+        self.lo = np.argmax(inside, axis=1) - k
+        self.hi = self.lo + count - 1
+        self.start = np.concatenate(([0], np.cumsum(count)[:-1]))
 
 
 class MappingEngine:
@@ -31,6 +56,7 @@ class MappingEngine:
         self.actuation_radius = actuation_radius
         self.step = step
         self.v_max, self.accel, self.mobile = v_max, accel, mobile
+        self.rows = GridRows(actuation_radius, step, mobile)  # the same around every center
         self.set_center(center)
 
     def set_center(self, center: tuple[float, float]) -> None:

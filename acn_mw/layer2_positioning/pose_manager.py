@@ -9,7 +9,10 @@ Exact pruning, so the heat map need not be computed where it cannot matter: Q > 
 (d, β) inside the ellipse c1·d² + c2·β² > ln q_min, so the camera must stand ahead of the
 target within a lateral distance L = max_d d·sin β_max(d) of its predicted path (about 1.05 m
 for the defaults). Points outside that corridor are skipped; the result is the same as
-evaluating all points, for every pose the scheduler could accept.
+evaluating all points, for every pose the scheduler could accept. The corridor's points are
+found row by row of the grid (:func:`corridor_points`), so the points far from every path are
+never touched: on a small overloaded network (4 cameras of a_r = 25 m, 7,845 points, tens of
+targets each) that test was a third of the run.
 
 Beyond the thesis, for a target tracked by a Kalman filter (``cov`` given): the pose manager
 plans for the *distribution* of the prediction. At each pose's capture instant the predicted
@@ -79,6 +82,61 @@ def corridor_half_width(c1: float, c2: float, q_min: float) -> float:
     d = np.linspace(0.0, d_lim, 4001)
     beta = np.sqrt(np.maximum((log_q - c1 * d * d) / c2, 0.0))
     return float(np.max(d * np.sin(np.radians(np.minimum(beta, 90.0))))) * 1.001 + 1e-6
+
+
+_SLACK = 1e-9
+"""m: what the row-by-row search of :func:`corridor_points` adds to every bound, against rounding."""
+
+
+def corridor_points(mapping: MappingEngine, tx: np.ndarray, ty: np.ndarray, ux: np.ndarray, uy: np.ndarray,
+                    keep: np.ndarray, corridor: float) -> tuple[np.ndarray, np.ndarray]:
+    """The (target, point) pairs of the targets ``keep`` (ascending) and the points of
+    ``mapping`` that lie ahead of the target (along ≥ 0) within ``corridor`` of its path (u the
+    unit heading), in ``np.nonzero`` order — the same pairs as testing every point, found
+    without touching the others: per grid row, the points that can pass lie between two x
+    values (:class:`~acn_mw.layer2_positioning.mapping_engine.GridRows`), taken one column wider
+    on each side; only those are tested, with the same arithmetic as the full test."""
+    rows = mapping.rows
+    cx, cy = mapping.center
+    ox, oy = tx[keep, None] - cx, ty[keep, None] - cy  # the targets from the center
+    a, b = ux[keep, None], uy[keep, None]
+    d_y = rows.offsets[None, :] - oy  # (targets, rows): each row's y from the target
+    # |a·dy − b·dx| ≤ L: dx between (a·dy ∓ L)/b, or any dx where b is (nearly) 0
+    width = np.abs(ox) + mapping.actuation_radius + rows.step  # beyond any |dx| a row can hold
+    flat = np.abs(b) <= 1e-12
+    b_safe = np.where(flat, 1.0, b)
+    c = a * d_y
+    lim = corridor + _SLACK
+    lat1, lat2 = (c - lim) / b_safe, (c + lim) / b_safe
+    lo = np.where(flat, -np.inf, np.minimum(lat1, lat2))
+    hi = np.where(flat, np.inf, np.maximum(lat1, lat2))
+    empty = flat & (np.abs(c) > lim + np.abs(b) * width)
+    # a·dx + b·dy ≥ 0: dx beyond −b·dy/a, or every dx (or none) where a is (nearly) 0
+    upright = np.abs(a) <= 1e-12
+    bound = -b * d_y / np.where(upright, 1.0, a)
+    lo = np.where(~upright & (a > 0), np.maximum(lo, bound - _SLACK), lo)
+    hi = np.where(~upright & (a < 0), np.minimum(hi, bound + _SLACK), hi)
+    empty |= upright & (b * d_y < -np.abs(a) * width - _SLACK)
+    # dx → grid columns (x offset from the center over the step), one wider on each side
+    reach = (rows.offsets.size + 1) * rows.step
+    col_lo = np.floor(np.clip(lo + ox, -reach, reach) / rows.step).astype(np.int64) - 1
+    col_hi = np.ceil(np.clip(hi + ox, -reach, reach) / rows.step).astype(np.int64) + 1
+    col_lo = np.maximum(col_lo, rows.lo[None, :])
+    col_hi = np.minimum(col_hi, rows.hi[None, :])
+    counts = np.where(empty, 0, np.maximum(col_hi - col_lo + 1, 0)).ravel()
+    total = int(counts.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    first = (rows.start[None, :] + col_lo - rows.lo[None, :]).ravel()
+    ends = np.cumsum(counts)
+    pj = np.repeat(first - ends + counts, counts) + np.arange(total)
+    ti = np.repeat(np.repeat(keep, rows.offsets.size), counts)
+    rel_x = mapping.px[pj] - tx[ti]
+    rel_y = mapping.py[pj] - ty[ti]
+    along = ux[ti] * rel_x + uy[ti] * rel_y
+    lateral = np.abs(ux[ti] * rel_y - uy[ti] * rel_x)
+    hit = (lateral <= corridor) & (along >= 0.0)
+    return ti[hit], pj[hit]
 
 
 @dataclass(frozen=True, slots=True)
@@ -193,14 +251,9 @@ class PoseManager:
         if keep.size == 0:
             return []
         px, py = mapping.px, mapping.py
-        rel_x = px[None, :] - tx[keep, None]
-        rel_y = py[None, :] - ty[keep, None]
-        along = ux[keep, None] * rel_x + uy[keep, None] * rel_y
-        lateral = np.abs(ux[keep, None] * rel_y - uy[keep, None] * rel_x)
-        ti, pj = np.nonzero((lateral <= self.corridor) & (along >= 0.0))
+        ti, pj = corridor_points(mapping, tx, ty, ux, uy, keep, self.corridor)
         if ti.size == 0:
             return []
-        ti = keep[ti]
         drive = mapping.drive_times(camera[0], camera[1], camera[2], camera[3], pj)
         orientation_deg = camera[4]
         cam_x, cam_y = px[pj], py[pj]

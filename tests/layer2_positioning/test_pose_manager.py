@@ -10,7 +10,7 @@ import pytest
 
 from acn_mw.layer2_positioning.geometry import bearing_deg, in_field_of_view, view_angle_deg
 from acn_mw.layer2_positioning.mapping_engine import MappingEngine
-from acn_mw.layer2_positioning.pose_manager import WAIT_SHARE, PoseManager, entry_pose
+from acn_mw.layer2_positioning.pose_manager import WAIT_SHARE, PoseManager, corridor_points, entry_pose
 from acn_mw.layer2_positioning.prediction import covariance_at
 from acn_mw.layer2_positioning.quality import coefficient, quality_of_view
 
@@ -149,3 +149,34 @@ def test_earliest_likely_is_the_full_ranking_without_computing_it(seed):
     expected = [(int(k), float(prob[k])) for k in order[np.concatenate(([True], ranked[1:] != ranked[:-1]))]] \
         if order.size else []
     assert pm._earliest_likely(ti, t_cap, d2, beta, speed, cov, threshold) == expected
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_corridor_points_are_the_full_test_of_every_point(seed):
+    """The row-by-row search finds exactly the (target, point) pairs, in ``np.nonzero`` order,
+    that testing every point of the actuation range finds: odd radii and steps, far centers,
+    ptz heads, axis-parallel and nearly axis-parallel headings, targets on grid lines, a zero
+    and a wide corridor."""
+    rng = np.random.default_rng(seed)
+    for _ in range(25):
+        radius, step = float(rng.choice([0.3, 3.7, 12.5, 25.0])), float(rng.choice([0.25, 0.37, 0.5, 2.0]))
+        center = tuple(rng.uniform(-1000.0, 1000.0, 2))
+        mapping = MappingEngine(center, radius, step, 5.0, 2.5, mobile=rng.random() > 0.1)
+        n = int(rng.integers(1, 30))
+        tx = center[0] + rng.uniform(-3 * radius, 3 * radius, n)
+        ty = center[1] + rng.uniform(-3 * radius, 3 * radius, n)
+        tx = np.where(rng.random(n) < 0.3, center[0] + np.round((tx - center[0]) / step) * step, tx)
+        heading = np.where(rng.random(n) < 0.2, rng.choice([0.0, math.pi / 2, math.pi, -math.pi / 2], n),
+                           rng.uniform(-math.pi, math.pi, n))
+        ux, uy = np.cos(heading), np.sin(heading)
+        tiny = rng.random(n) < 0.1
+        ux = np.where(tiny, rng.choice([1e-13, -1e-13, 1e-10, 0.0], n), ux)
+        uy = np.where(tiny, np.where(uy < 0, -1.0, 1.0) * np.sqrt(1.0 - ux * ux), uy)
+        keep = np.flatnonzero(rng.random(n) < 0.8)
+        corridor = float(rng.choice([0.0, step / 2, step, 1.05, 3.0]))
+        rel_x, rel_y = mapping.px[None, :] - tx[keep, None], mapping.py[None, :] - ty[keep, None]
+        along = ux[keep, None] * rel_x + uy[keep, None] * rel_y
+        lateral = np.abs(ux[keep, None] * rel_y - uy[keep, None] * rel_x)
+        ti, pj = np.nonzero((lateral <= corridor) & (along >= 0.0))
+        got_ti, got_pj = corridor_points(mapping, tx, ty, ux, uy, keep, corridor)
+        assert got_ti.tolist() == keep[ti].tolist() and got_pj.tolist() == pj.tolist()
