@@ -198,8 +198,9 @@ class PoseManager:
         """``throughput`` under uncertainty: per target (ascending ``ti``), the pair (index, success
         probability) of its earliest pose at least ``threshold`` likely — ties in time: the likelier,
         then the first. The same pick as ranking every pose, but the probability is computed only
-        where the pick needs it: in capture-time order, a growing batch at a time, until a likely
-        pose, then for every pose tied with it in time (usually the first pose already is)."""
+        where the pick needs it: in capture-time order, a growing batch of every undecided target's
+        poses at a time (one call for all targets: the probability is element by element), until
+        a likely pose, then for every pose tied with it in time (usually the first pose already is)."""
 
         def probability(k: np.ndarray) -> np.ndarray:
             return self.success_probability(d2[k], beta_deg[k], speed[k], np.minimum(t_cap[k], self.horizon_s),
@@ -207,26 +208,37 @@ class PoseManager:
 
         order = np.lexsort((t_cap, ti))  # by target, then capture time (stable: ties keep their order)
         ranked = ti[order]
-        starts = np.flatnonzero(np.concatenate(([True], ranked[1:] != ranked[:-1]))).tolist()
-        picks = []
-        for start, end in zip(starts, starts[1:] + [ranked.size]):
-            block, done, size = order[start:end], 0, 4
-            while done < block.size:
-                part = block[done:done + size]
-                p = probability(part)
-                passing = np.flatnonzero(p >= threshold)
-                if passing.size:
-                    first = int(passing[0])
-                    times = t_cap[block[done + first:]]
-                    tied = int(np.searchsorted(times, times[0], side="right"))  # poses at its capture time
-                    p = p[first:first + tied]
-                    if p.size < tied:
-                        p = np.concatenate((p, probability(block[done + part.size:done + first + tied])))
-                    best = int(np.argmax(p))  # the likeliest; ties: the first (the order is stable)
-                    picks.append((int(block[done + first + best]), float(p[best])))
-                    break
-                done, size = done + size, size * 4
-        return picks
+        starts = np.flatnonzero(np.concatenate(([True], ranked[1:] != ranked[:-1])))
+        ends = np.append(starts[1:], ranked.size)
+        times = t_cap[order]
+        picks: dict[int, tuple[int, float]] = {}  # block → pick
+        blocks = np.arange(starts.size)  # the undecided ones
+        done, size = 0, 4
+        while blocks.size:
+            lo = starts[blocks] + done
+            counts = np.minimum(ends[blocks] - lo, size)
+            total = int(counts.sum())
+            offsets = np.cumsum(counts)
+            at = np.repeat(lo - offsets + counts, counts) + np.arange(total)  # positions in ``order``
+            p = probability(order[at])
+            passing = np.flatnonzero(p >= threshold)
+            owner = np.repeat(np.arange(blocks.size), counts)[passing]  # the batch's block of each
+            first = np.concatenate(([True], owner[1:] != owner[:-1])) if passing.size else passing.astype(bool)
+            for i, j in zip(passing[first].tolist(), owner[first].tolist()):
+                b, seg_end = int(blocks[j]), int(offsets[j])
+                pos = int(at[i])  # the first likely pose; then the poses at its capture time
+                tied = int(np.searchsorted(times[pos:ends[b]], times[pos], side="right"))
+                if tied > seg_end - i:  # the batch ended inside the tie
+                    group = np.concatenate((p[i:seg_end], probability(order[pos + seg_end - i:pos + tied])))
+                else:
+                    group = p[i:i + tied]
+                best = int(np.argmax(group))  # the likeliest; ties: the first (the order is stable)
+                picks[b] = (int(order[pos + best]), float(group[best]))
+            decided = np.zeros(blocks.size, dtype=bool)
+            decided[owner] = True
+            blocks = blocks[~decided & (ends[blocks] > lo + counts)]
+            done, size = done + size, size * 4
+        return [picks[b] for b in sorted(picks)]
 
     def best_poses(self, now: float, camera: tuple[float, float, float, float, float], mapping: MappingEngine,
                    tx: np.ndarray, ty: np.ndarray, tvx: np.ndarray, tvy: np.ndarray,

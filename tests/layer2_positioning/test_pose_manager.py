@@ -129,13 +129,14 @@ def test_planning_for_uncertainty_loads_no_scipy():
     assert 0.0 < probability <= 1.0 and not scipy_loaded
 
 
-@pytest.mark.parametrize("seed", range(20))
+@pytest.mark.parametrize("seed", range(60))
 def test_earliest_likely_is_the_full_ranking_without_computing_it(seed):
     """``throughput`` under uncertainty picks, per target, what ranking every pose by (capture
-    time, −probability, order) picks — ties in time included (capture times on a 0.5 s raster)."""
+    time, −probability, order) picks — ties in time included (capture times on a 0.5 s raster),
+    across the batches of many targets."""
     rng = np.random.default_rng(seed)
     pm = PoseManager(C1, C2, Q_MIN, 90.0, value="throughput", horizon_s=2.0)
-    n, targets = int(rng.integers(1, 120)), int(rng.integers(1, 5))
+    n, targets = int(rng.integers(1, 300)), int(rng.integers(1, 12))
     ti = np.sort(rng.integers(0, targets, n))
     t_cap = np.round(rng.uniform(0.0, 6.0, n) * 2.0) / 2.0
     d2, beta = rng.uniform(1.0, 60.0, n), rng.uniform(-40.0, 40.0, n)
