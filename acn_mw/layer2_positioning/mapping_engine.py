@@ -66,6 +66,7 @@ class MappingEngine:
             self.px, self.py = disc_grid(*self.center, self.actuation_radius, self.step)
         else:
             self.px, self.py = np.array([self.center[0]]), np.array([self.center[1]])
+        self._at_rest: tuple[float, float, np.ndarray] | None = None  # (x, y, drive times) of a camera at rest
 
     def contains(self, x, y) -> np.ndarray:
         """Whether points lie in the actuation range A_r."""
@@ -74,13 +75,17 @@ class MappingEngine:
     def drive_times(self, x: float, y: float, vx: float, vy: float, index: np.ndarray | None = None) -> np.ndarray:
         """Seconds until the camera, now at (x, y) moving at (vx, vy), rests on each point
         (or on the points ``index`` selects)."""
+        if self.mobile and vx == 0.0 and vy == 0.0:  # at rest: no speed toward any point
+            if self._at_rest is None or self._at_rest[:2] != (x, y):
+                # every point's, kept while the camera stays here (a waiting camera asks each run)
+                dist = np.hypot(self.px - x, self.py - y)
+                self._at_rest = (x, y, travel_times(dist, np.zeros(dist.shape), self.v_max, self.accel))
+            return self._at_rest[2].copy() if index is None else self._at_rest[2][index]
         px, py = (self.px, self.py) if index is None else (self.px[index], self.py[index])
         if not self.mobile:
             return np.zeros(px.size)
         dx, dy = px - x, py - y
         dist = np.hypot(dx, dy)
-        if vx == 0.0 and vy == 0.0:  # at rest: no speed toward any point
-            return travel_times(dist, np.zeros(dist.shape), self.v_max, self.accel)
         away = dist > 0
         v_along = (vx * dx + vy * dy) / np.where(away, dist, 1.0)
         return travel_times(dist, np.where(away, v_along, 0.0), self.v_max, self.accel)
