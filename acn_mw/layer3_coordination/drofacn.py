@@ -448,9 +448,8 @@ class DRofACN:
 
     def _evaluate(self, now: float, records: list[TargetRecord], p_min: float | None = None) -> list[PoseChoice]:
         """Alg. 3 l. 10–17 for many targets at once: the pose manager's heat map."""
-        tx, ty, tvx, tvy = self.cache.arrays(records, now)
+        tx, ty, tvx, tvy, cov = self.cache.predicted(records, now, self.kalman)
         camera = (self.x, self.y, self.vx, self.vy, self.orientation_deg)
-        cov = self.cache.covariances(records, now) if self.kalman else None
         return self.poses.best_poses(now, camera, self.mapping, tx, ty, tvx, tvy, cov, p_min)
 
     def _schedule(self, now: float, rec: TargetRecord, choice: PoseChoice) -> None:

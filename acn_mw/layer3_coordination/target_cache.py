@@ -331,20 +331,22 @@ class TargetCache:
 
     def arrays(self, records: list[TargetRecord], now: float) -> tuple[np.ndarray, ...]:
         """Positions predicted to ``now`` and velocities of ``records``, as arrays."""
-        n = len(records)
-        x = np.fromiter((r.x for r in records), float, n)
-        y = np.fromiter((r.y for r in records), float, n)
-        vx = np.fromiter((r.vx for r in records), float, n)
-        vy = np.fromiter((r.vy for r in records), float, n)
-        t = np.fromiter((r.t for r in records), float, n)
-        px, py = extrapolate(x, y, vx, vy, t, now)
-        return px, py, vx, vy
+        return self.predicted(records, now, False)[:4]
 
     def covariances(self, records: list[TargetRecord], now: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Kalman: the covariance blocks (position, position–velocity, velocity) of ``records`` at ``now``."""
-        n = len(records)
-        p00 = np.fromiter((r.p00 for r in records), float, n)
-        p01 = np.fromiter((r.p01 for r in records), float, n)
-        p11 = np.fromiter((r.p11 for r in records), float, n)
-        tau = now - np.fromiter((r.t for r in records), float, n)
-        return covariance_at(p00, p01, p11, tau, self.q)
+        return self.predicted(records, now, True)[4]
+
+    def predicted(self, records: list[TargetRecord], now: float, covariances: bool) -> tuple:
+        """(x, y, vx, vy, covariance blocks or None) of ``records`` at ``now``: :meth:`arrays` and,
+        with ``covariances``, :meth:`covariances`, read in one pass (the pose manager's input;
+        a call per scheduling run and camera, usually of one or two records)."""
+        if covariances:
+            table = [(r.x, r.y, r.vx, r.vy, r.t, r.p00, r.p01, r.p11) for r in records]
+        else:
+            table = [(r.x, r.y, r.vx, r.vy, r.t) for r in records]
+        columns = np.array(table, dtype=float).reshape(len(records), 8 if covariances else 5).T.copy()  # each field contiguous
+        x, y, vx, vy, t = columns[:5]
+        px, py = extrapolate(x, y, vx, vy, t, now)
+        cov = covariance_at(columns[5], columns[6], columns[7], now - t, self.q) if covariances else None
+        return px, py, vx, vy, cov
