@@ -86,6 +86,10 @@ def corridor_half_width(c1: float, c2: float, q_min: float) -> float:
 
 _SLACK = 1e-9
 """m: what the row-by-row search of :func:`corridor_points` adds to every bound, against rounding."""
+_FULL_TEST_PAIRS = 12_000
+"""Up to this many (target, point) pairs :func:`corridor_points` tests them all (measured: the
+row-by-row search's ~40 numpy calls cost more than the full test of one target against the
+headline's 1,961 points, less from about 12,000 pairs on)."""
 
 
 def corridor_points(mapping: MappingEngine, tx: np.ndarray, ty: np.ndarray, ux: np.ndarray, uy: np.ndarray,
@@ -95,7 +99,15 @@ def corridor_points(mapping: MappingEngine, tx: np.ndarray, ty: np.ndarray, ux: 
     unit heading), in ``np.nonzero`` order — the same pairs as testing every point, found
     without touching the others: per grid row, the points that can pass lie between two x
     values (:class:`~acn_mw.layer2_positioning.mapping_engine.GridRows`), taken one column wider
-    on each side; only those are tested, with the same arithmetic as the full test."""
+    on each side; only those are tested, with the same arithmetic as the full test. Below
+    ``_FULL_TEST_PAIRS`` (target, point) pairs testing them all costs less than the search."""
+    if keep.size * mapping.px.size <= _FULL_TEST_PAIRS:
+        rel_x = mapping.px[None, :] - tx[keep, None]
+        rel_y = mapping.py[None, :] - ty[keep, None]
+        along = ux[keep, None] * rel_x + uy[keep, None] * rel_y
+        lateral = np.abs(ux[keep, None] * rel_y - uy[keep, None] * rel_x)
+        ti, pj = np.nonzero((lateral <= corridor) & (along >= 0.0))
+        return keep[ti], pj
     rows = mapping.rows
     cx, cy = mapping.center
     ox, oy = tx[keep, None] - cx, ty[keep, None] - cy  # the targets from the center
@@ -207,6 +219,23 @@ class PoseManager:
                                             tuple(c[ti[k]] for c in cov))
 
         order = np.lexsort((t_cap, ti))  # by target, then capture time (stable: ties keep their order)
+        if ti[0] == ti[-1]:  # one target (a replan, or one in range): its batches one by one, fewer calls
+            done, size = 0, 4
+            while done < order.size:
+                part = order[done:done + size]
+                p = probability(part)
+                passing = np.flatnonzero(p >= threshold)
+                if passing.size:
+                    first = int(passing[0])
+                    times = t_cap[order[done + first:]]
+                    tied = int(np.searchsorted(times, times[0], side="right"))  # poses at its capture time
+                    p = p[first:first + tied]
+                    if p.size < tied:
+                        p = np.concatenate((p, probability(order[done + part.size:done + first + tied])))
+                    best = int(np.argmax(p))  # the likeliest; ties: the first (the order is stable)
+                    return [(int(order[done + first + best]), float(p[best]))]
+                done, size = done + size, size * 4
+            return []
         ranked = ti[order]
         starts = np.flatnonzero(np.concatenate(([True], ranked[1:] != ranked[:-1])))
         ends = np.append(starts[1:], ranked.size)
@@ -254,8 +283,9 @@ class PoseManager:
         (cx, cy), radius = mapping.center, mapping.actuation_radius
         speed = np.hypot(tvx, tvy)
         moving = speed > 0
-        ux = np.where(moving, tvx / np.where(moving, speed, 1.0), 0.0)
-        uy = np.where(moving, tvy / np.where(moving, speed, 1.0), 0.0)
+        safe_speed = np.where(moving, speed, 1.0)
+        ux = np.where(moving, tvx / safe_speed, 0.0)
+        uy = np.where(moving, tvy / safe_speed, 0.0)
         # A target whose path misses A_r, or has left it behind, has no pose: skip it early.
         to_cx, to_cy = cx - tx, cy - ty
         passes = moving & (np.abs(ux * to_cy - uy * to_cx) <= radius) & (ux * to_cx + uy * to_cy >= -radius)
@@ -271,12 +301,13 @@ class PoseManager:
         cam_x, cam_y = px[pj], py[pj]
         t_cap = drive
         vx, vy = tvx[ti], tvy[ti]
+        x0, y0 = tx[ti], ty[ti]
         # The head must also have turned to face the target (one refinement: the turn is short).
         for _ in range(2):
-            fx, fy = tx[ti] + vx * t_cap, ty[ti] + vy * t_cap
+            fx, fy = x0 + vx * t_cap, y0 + vy * t_cap
             facing = bearing_deg(cam_x, cam_y, fx, fy)
             t_cap = np.maximum(drive, pan_time(orientation_deg, facing, self.pan_rate))
-        fx, fy = tx[ti] + vx * t_cap, ty[ti] + vy * t_cap
+        fx, fy = x0 + vx * t_cap, y0 + vy * t_cap
         d2 = (fx - cam_x) ** 2 + (fy - cam_y) ** 2
         beta = view_angle_deg(fx, fy, vx, vy, cam_x, cam_y)
         q = np.exp(self.c1 * zoomed_distance2(d2, self.zoom) + self.c2 * beta * beta)
@@ -285,16 +316,19 @@ class PoseManager:
         if not ok.any():
             return []
         ti, q, cam_x, cam_y, t_cap, d2 = ti[ok], q[ok], cam_x[ok], cam_y[ok], t_cap[ok], d2[ok]
-        facing = bearing_deg(cam_x, cam_y, fx[ok], fy[ok])
         if cov is not None and self.value == "throughput":
             threshold = self.p_min if p_min is None else p_min
             picks = self._earliest_likely(ti, t_cap, d2, beta[ok], np.hypot(vx[ok], vy[ok]), cov, threshold)
-            zoom = planned_zoom(np.sqrt(d2[[k for k, _ in picks]]), self.zoom)
+            if not picks:
+                return []
+            k = np.array([k for k, _ in picks])  # the picked poses' facing and zoom only
+            facing, zoom = bearing_deg(cam_x[k], cam_y[k], fx[ok][k], fy[ok][k]), planned_zoom(np.sqrt(d2[k]), self.zoom)
             return [
-                PoseChoice(int(ti[k]), float(q[k]), float(cam_x[k]), float(cam_y[k]), float(facing[k]),
-                           now + float(t_cap[k]), p, float(z))
-                for (k, p), z in zip(picks, zoom)
+                PoseChoice(int(ti[j]), float(q[j]), float(cam_x[j]), float(cam_y[j]), float(f),
+                           now + float(t_cap[j]), p, float(z))
+                for (j, p), f, z in zip(picks, facing, zoom)
             ]
+        facing = bearing_deg(cam_x, cam_y, fx[ok], fy[ok])
         if cov is None:
             prob = np.ones(q.size)
         else:
