@@ -48,6 +48,9 @@ from acn_mw.layer3_coordination.target_cache import TargetCache, TargetRecord
 
 RESCHEDULE_GAIN_S = 1.0
 """throughput: a camera on its way drops its target for another only if it captures that one this much sooner."""
+MISS_MARGIN_M = 1e-6
+"""What the scheduler's test of a path that misses the actuation range adds to its radius, m:
+the pose manager's own test (numpy's unit heading) may differ from it in the last bits."""
 KEEP_PROBABILITY = 0.5
 """kalman: the current target is kept while its re-planned pose still succeeds with this probability."""
 
@@ -367,12 +370,21 @@ class DRofACN:
             d2_max = math.log(self.q_cur) / self.c1 if self.q_cur > 0 and not self.throughput else math.inf
             d2_max = zoomed_reach2(d2_max, self.poses.zoom)  # a zoom head reaches further
             cam_x, cam_y = self.x, self.y
+            (cx, cy), reach = self.mapping.center, self.mapping.actuation_radius + MISS_MARGIN_M
             for rec in records.values():
                 if rec.observed or rec.scheduled or not rec.has_velocity:
                     continue  # Alg. 3 l. 8: a scheduled target has q_i = 0
                 dt = now - rec.t  # rec.position_at(now), inline: every record on every run
-                dx, dy = rec.x + rec.vx * dt - cam_x, rec.y + rec.vy * dt - cam_y
+                x, y = rec.x + rec.vx * dt, rec.y + rec.vy * dt
+                dx, dy = x - cam_x, y - cam_y
                 if dx * dx + dy * dy < d2_max:
+                    # A path that surely misses A_r, or has left it behind, has no pose (the pose
+                    # manager's first test, with a margin): not asked for.
+                    speed = math.hypot(rec.vx, rec.vy)
+                    to_cx, to_cy = cx - x, cy - y
+                    if speed == 0.0 or abs(rec.vx * to_cy - rec.vy * to_cx) > reach * speed or \
+                            rec.vx * to_cx + rec.vy * to_cy < -reach * speed:
+                        continue
                     candidates.append(rec)
         if not candidates:
             self._claim_offered(now)
