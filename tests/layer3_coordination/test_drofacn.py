@@ -373,3 +373,31 @@ def test_repeat_claim_s_spaces_the_claims_said_again():
     assert len(runs) >= 2, "the drive takes at least two scheduling periods"
     said = [t for t in runs if sent(advance(core, t))]
     assert said == [t for t in runs if (t - 1.0) % 1.0 == 0]  # every other run: 2.0, 3.0, …
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_scheduler_leaves_out_only_targets_that_get_no_pose(seed):
+    """The scheduler does not ask the pose manager about a target whose path surely misses the
+    actuation range: every target it leaves out gets no pose when asked alone — among random
+    targets, many passing the disc's edge within a few millimetres (robust default)."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    core = DRofACN(config(0))
+    core.start(0.0)
+    (cx, cy), radius = core.mapping.center, core.mapping.actuation_radius
+    for tid in range(1, 200):
+        heading = rng.uniform(-math.pi, math.pi)
+        ux, uy = math.cos(heading), math.sin(heading)
+        miss = radius + rng.choice([-0.01, -0.002, 0.0, 0.002, 0.01]) if tid % 2 else rng.uniform(0.0, 3 * radius)
+        back = rng.uniform(-3 * radius, 3 * radius)  # along the path from its closest approach
+        x0, y0 = cx - uy * miss + ux * back, cy + ux * miss + uy * back
+        for t in (0.0, 1.0):
+            core.handle_tim(t, request(tid, x0 + 1.5 * ux * t, y0 + 1.5 * uy * t, t), from_perceiver=True)
+    asked = []
+    evaluate = core._evaluate
+    core._evaluate = lambda now, records, p_min=None: asked.extend(records) or evaluate(now, records, p_min)
+    core._schedule_best(1.0)
+    left_out = [rec for rec in core.cache.records.values() if rec not in asked and rec.has_velocity]
+    assert len(left_out) > 50 and len(asked) > 20
+    assert all(evaluate(1.0, [rec]) == [] for rec in left_out)
