@@ -55,6 +55,20 @@ KEEP_PROBABILITY = 0.5
 """kalman: the current target is kept while its re-planned pose still succeeds with this probability."""
 
 
+def _entry_s(to_cx: float, to_cy: float, vx: float, vy: float, r2: float) -> float:
+    """Seconds until a target moving at (vx, vy), the center (to_cx, to_cy) from it, enters the
+    disc of squared radius ``r2`` on its straight path: 0 inside it, −inf where its path misses it
+    or it has left it behind (those are the pose manager's to judge)."""
+    c = to_cx * to_cx + to_cy * to_cy - r2
+    if c <= 0.0:
+        return 0.0
+    a, b = vx * vx + vy * vy, -2.0 * (to_cx * vx + to_cy * vy)
+    disc = b * b - 4.0 * a * c
+    if disc < 0.0 or b >= 0.0:
+        return -math.inf
+    return (-b - math.sqrt(disc)) / (2.0 * a)
+
+
 class DRofACN:
     def __init__(self, cfg: NodeConfig, neighbours: NeighborhoodCache | None = None):
         self.camera_id = cfg.id
@@ -371,6 +385,14 @@ class DRofACN:
             d2_max = zoomed_reach2(d2_max, self.poses.zoom)  # a zoom head reaches further
             cam_x, cam_y = self.x, self.y
             (cx, cy), reach = self.mapping.center, self.mapping.actuation_radius + MISS_MARGIN_M
+            r2 = self.mapping.actuation_radius ** 2
+            # throughput, busy: a target can replace the goal only if captured before ``late`` s from
+            # now (its key, capture time less at most last_chance_s, must beat the goal's by
+            # RESCHEDULE_GAIN_S), and it is captured inside A_r, so not before it enters A_r.
+            late = math.inf
+            if self.throughput and self.goal is not None:
+                late = (self.goal.capture_time - self._goal_credit - RESCHEDULE_GAIN_S
+                        + max(self.settings.last_chance_s, 0.0) - now + MISS_MARGIN_M)
             for rec in records.values():
                 if rec.observed or rec.scheduled or not rec.has_velocity:
                     continue  # Alg. 3 l. 8: a scheduled target has q_i = 0
@@ -384,6 +406,8 @@ class DRofACN:
                     to_cx, to_cy = cx - x, cy - y
                     if speed == 0.0 or abs(rec.vx * to_cy - rec.vy * to_cx) > reach * speed or \
                             rec.vx * to_cx + rec.vy * to_cy < -reach * speed:
+                        continue
+                    if late < math.inf and _entry_s(to_cx, to_cy, rec.vx, rec.vy, r2) > late:
                         continue
                     candidates.append(rec)
         if not candidates:

@@ -376,16 +376,26 @@ def test_repeat_claim_s_spaces_the_claims_said_again():
 
 
 @pytest.mark.parametrize("seed", range(6))
-def test_the_scheduler_leaves_out_only_targets_that_get_no_pose(seed):
+@pytest.mark.parametrize("busy", [False, True])
+def test_the_scheduler_leaves_out_only_targets_that_cannot_be_chosen(seed, busy):
     """The scheduler does not ask the pose manager about a target whose path surely misses the
-    actuation range: every target it leaves out gets no pose when asked alone — among random
-    targets, many passing the disc's edge within a few millimetres (robust default)."""
+    actuation range, nor, when busy (throughput), about one that enters it too late to beat the
+    goal: every target it leaves out gets no pose when asked alone, or one whose key (capture
+    time less the most last-chance credit) cannot beat the goal's — among random targets, many
+    passing the disc's edge within a few millimetres (robust default)."""
     import numpy as np
+
+    from acn_mw.layer3_coordination.drofacn import RESCHEDULE_GAIN_S
 
     rng = np.random.default_rng(seed)
     core = DRofACN(config(0))
     core.start(0.0)
     (cx, cy), radius = core.mapping.center, core.mapping.actuation_radius
+    if busy:  # a goal first: a target walking at the camera
+        for t in (0.0, 1.0):
+            core.handle_tim(t, request(999, cx - 9.0 + 1.5 * t, cy, t), from_perceiver=True)
+        core._schedule_best(1.0)
+        assert core.goal is not None
     for tid in range(1, 200):
         heading = rng.uniform(-math.pi, math.pi)
         ux, uy = math.cos(heading), math.sin(heading)
@@ -397,7 +407,12 @@ def test_the_scheduler_leaves_out_only_targets_that_get_no_pose(seed):
     asked = []
     evaluate = core._evaluate
     core._evaluate = lambda now, records, p_min=None: asked.extend(records) or evaluate(now, records, p_min)
+    goal, credit = core.goal, core._goal_credit
+    eligible = [rec for rec in core.cache.records.values() if rec.has_velocity and not rec.scheduled]
     core._schedule_best(1.0)
-    left_out = [rec for rec in core.cache.records.values() if rec not in asked and rec.has_velocity]
-    assert len(left_out) > 50 and len(asked) > 20
-    assert all(evaluate(1.0, [rec]) == [] for rec in left_out)
+    left_out = [rec for rec in eligible if rec not in asked]
+    assert len(left_out) > 50 and len(asked) > 10
+    for rec in left_out:
+        choices = evaluate(1.0, [rec])
+        assert choices == [] or (busy and choices[0].capture_time - core.settings.last_chance_s
+                                 >= goal.capture_time - credit - RESCHEDULE_GAIN_S)
