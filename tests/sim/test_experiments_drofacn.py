@@ -7,9 +7,11 @@ import sys
 import pytest
 
 
-@pytest.mark.parametrize("name", ["packet-loss"])
-def test_quick_sweep_writes_csv_png_and_markdown(tmp_path, name):
-    """One profile at a time (``--profile``): the second run keeps the first one's rows."""
+def test_quick_sweep_writes_csv_png_and_markdown(tmp_path):
+    """One profile at a time (``--profile``): the second run keeps the first one's rows. The
+    target-speed sweep is the cheapest with both profiles (the loss effects are asserted in
+    tests/sim/test_simulation.py)."""
+    name = "target-speed"
     sweep = [sys.executable, "-m", "acn_mw", "sweep", name, "--out", str(tmp_path), "--quick", "--profile"]
     result = subprocess.run([*sweep, "thesis"], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
@@ -20,16 +22,18 @@ def test_quick_sweep_writes_csv_png_and_markdown(tmp_path, name):
     rows = list(csv.DictReader((tmp_path / f"{name}.csv").open()))
     assert [r for r in rows if r["profile"] == "thesis"] == first
     assert not list(tmp_path.glob(".*.runs.jsonl"))  # the journal goes once the files are written
-    assert len(rows) == 8 and {r["loss_c2c"] for r in rows} == {"0.0", "1.0"}
+    assert len(rows) == 8 and {r["target_speed_m_s"] for r in rows} == {"1.5", "15.0"}
     assert {r["profile"] for r in rows} == {"robust", "thesis"}  # the thesis's profile beside the default
-    by = {(r["grid"], r["loss_c2c"], r["profile"]): r for r in rows}
-    # Total loss costs captures twice: the sweep measures the effect it is about.
+    by = {(r["grid"], r["target_speed_m_s"], r["profile"]): r for r in rows}
+    # Fig. 6.13: a target too fast for the drives is not captured; a walker is, once.
     for profile in ("robust", "thesis"):
-        assert (float(by[("4", "1.0", profile)]["captures_per_target"])
-                > float(by[("4", "0.0", profile)]["captures_per_target"]) == 1.0)
+        for grid in ("2", "4"):
+            slow, fast = by[(grid, "1.5", profile)], by[(grid, "15.0", profile)]
+            assert float(slow["tar"]) > 0.5 > float(fast["tar"])
+            assert slow["duplicate_captures"] == "0" and float(slow["captures_per_target"]) == 1.0
     assert (tmp_path / f"{name}-tar.png").stat().st_size > 1000
     text = (tmp_path / f"{name}.md").read_text()
-    assert "Fig. 6.9" in text and "| grid |" in text and "thesis profile's rows are kept" in text
+    assert "Fig. 6.13" in text and "| grid |" in text and "thesis profile's rows are kept" in text
 
 
 def test_profile_is_refused_where_there_are_no_profiles(tmp_path):
