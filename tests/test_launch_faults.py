@@ -106,6 +106,7 @@ kind = "router_restart"
     # After the router restart every node's link came back and camera TIMs flowed again.
     # down_s is the router process's own restart (a Python start-up, slower on a loaded host);
     # the goal is on the time from then until camera TIMs flow again.
+    assert "down_s" in router, router  # absent: the router did not come back before the run ended
     assert router["down_s"] < 10.0 and router["reconnected_s"] is not None
     assert router["tims_resumed_s"] is not None and router["tims_resumed_s"] < 5.0, router
     assert "faults 4 of 4 run" in out
