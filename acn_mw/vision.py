@@ -23,10 +23,10 @@ stood and the colour histogram of his body, told from the ground around him
 (:func:`~acn_mw.layer0_sensing.people.body_look`).
 
 "Seen before" (``[seen_before]``, :mod:`~acn_mw.layer2_positioning.seen_before`): the vision
-hears, where the link listens (:meth:`Vision.place`), its perceiver's requests
-(``acn/<net>/tr/<P>``) and the capture reports and sightings (``acn/<net>/capture/<id>``,
-``acn/<net>/capture/<id>/seen``) of the cameras whose heartbeats come from the 3×3 cells
-around its center, and says its own confirmed close-ups at once on ``capture/<id>/seen``. At the end of the observation, a
+hears, where the link listens (:meth:`Vision.place`), the capture reports and sightings
+(``acn/<net>/capture/<id>``, ``acn/<net>/capture/<id>/seen``) of the cameras whose heartbeats
+come from the 3×3 cells around its center, and the requests (``acn/<net>/tr/<P>``) of its
+perceiver and of those cameras' perceivers, and says its own confirmed close-ups at once on ``capture/<id>/seen``. At the end of the observation, a
 close-up that repeats another id's recent capture of the same person (where his walk would
 have taken him, alike in colour, and not tracked elsewhere meanwhile) still counts for the
 core — the target is observed, nobody tries it again — but is not stored among the close-ups
@@ -65,7 +65,7 @@ from acn_mw.layer0_sensing.snapshot import AxisSnapshots, SnapshotError, Snapsho
 from acn_mw.layer1_comm import keys
 from acn_mw.layer1_comm.channels import HEARTBEAT
 from acn_mw.layer1_comm.messages import CaptureReport, pack_look
-from acn_mw.layer1_comm.wire import TIM, DecodeError, timestamp_ms, to_cdeg
+from acn_mw.layer1_comm.wire import TIM, DecodeError, Heartbeat, timestamp_ms, to_cdeg
 from acn_mw.layer2_positioning.confirmation import (
     Expectation,
     Prediction,
@@ -76,7 +76,7 @@ from acn_mw.layer2_positioning.confirmation import (
     view_camera,
 )
 from acn_mw.layer2_positioning.quality import magnification, zoom_steps
-from acn_mw.layer2_positioning.seen_before import Match, SeenBefore, Sighting, View
+from acn_mw.layer2_positioning.seen_before import Following, Match, SeenBefore, Sighting
 from acn_mw.layer3_coordination.actions import Capture
 
 log = logging.getLogger("acn.vision")
@@ -140,9 +140,10 @@ class Vision:
         self._pending: dict[int, tuple[Seen, Verdict]] = {}
         self.seen_before = SeenBefore(cfg.seen_before)
         self._gate_lock = threading.Lock()  # the gate hears from Zenoh's threads, decides on the loop
-        self._gate_subs: list = []
-        self._followed: dict[int, list] = {}  # camera id → its capture and sighting subscribers
-        self._placed: tuple | None = None  # (cell, perceiver) the gate listens at
+        self.following = Following(cfg.id, cfg.perceivers, cfg.network_reach.cell_size_m, cfg.timers.ttl_s)
+        self._heartbeat_subs: list = []  # the 3×3 cells' heartbeats
+        self._camera_subs: dict[int, list] = {}  # camera followed → its capture and sighting subscribers
+        self._perceiver_subs: dict[int, object] = {}  # perceiver → its requests' subscriber
         self._session = self._loop = None
         self._sighting_pub = None
         self._failing: set[str] = set()
@@ -190,39 +191,60 @@ class Vision:
             f"to {self.cfg.captures.dir}" if self.store else "not kept")
 
     def place(self, center: tuple[float, float], perceiver: int) -> None:
-        """The gate listens where the link does (DESIGN.md §5): to its perceiver's requests, and
-        to the capture reports and sightings of the cameras heard in the 3×3 cells around
-        ``center`` (followed from their first heartbeat there), not the whole network's."""
+        """The gate listens where the link does (DESIGN.md §5): to the capture reports and
+        sightings of the cameras heard in the 3×3 cells around ``center`` (followed from their
+        heartbeats there), and to the requests of its perceiver and of theirs, not the whole
+        network's (:class:`~acn_mw.layer2_positioning.seen_before.Following`). Called again
+        after a center move."""
         if self._session is None:
             return
         cell = keys.cell_of(center[0], center[1], self.cfg.network_reach.cell_size_m)
-        if self._placed == (cell, perceiver):
+        if (cell, perceiver) == (self.following.cell, self.following.perceiver):
             return
-        for sub in self._gate_subs + [s for subs in self._followed.values() for s in subs]:
-            sub.undeclare()
-        self._followed = {}
-        if self._placed is not None and self._placed[1] != perceiver:
-            with self._gate_lock:
-                self.seen_before.view = View()  # the ground another perceiver sees
-        net = self.cfg.network
-        self._gate_subs = [self._session.declare_subscriber(keys.perceiver_key(net, perceiver), self._requested)]
-        self._gate_subs += [self._session.declare_subscriber(key, self._heartbeat)
-                            for key in keys.camera_subscriptions(net, HEARTBEAT, cell)]
-        self._placed = (cell, perceiver)
+        if cell != self.following.cell:
+            for sub in self._heartbeat_subs:
+                sub.undeclare()
+            self._heartbeat_subs = [self._subscribe(key, self._heartbeat)
+                                    for key in keys.camera_subscriptions(self.cfg.network, HEARTBEAT, cell)]
+        self.following.place(cell, perceiver)
+        self._listen()
+
+    def _subscribe(self, key: str, callback):
+        return self._session.declare_subscriber(key, callback)
+
+    def _listen(self) -> None:
+        """The subscriptions of the cameras and perceivers the gate follows, no more, no fewer."""
+        net, cameras, perceivers = self.cfg.network, self.following.cameras(), self.following.perceivers()
+        for camera in set(self._camera_subs) - cameras:
+            for sub in self._camera_subs.pop(camera):
+                sub.undeclare()
+        for camera in sorted(cameras - set(self._camera_subs)):
+            self._camera_subs[camera] = [self._subscribe(key, self._announced)
+                                         for key in (keys.capture_key(net, camera), keys.sighting_key(net, camera))]
+            self.counts["cameras_followed"] += 1
+        for perceiver in set(self._perceiver_subs) - perceivers:
+            self._perceiver_subs.pop(perceiver).undeclare()
+        for perceiver in sorted(perceivers - set(self._perceiver_subs)):
+            self._perceiver_subs[perceiver] = self._subscribe(keys.perceiver_key(net, perceiver),
+                                                              self._requests_of(perceiver))
 
     def _heartbeat(self, sample) -> None:
-        """Zenoh's thread: a camera heard near by — its captures and sightings are followed."""
-        camera = keys.parse_sender(str(sample.key_expr))
-        if camera is not None and camera != self.cfg.id and camera not in self._followed:
-            self._loop.call_soon_threadsafe(self._follow, camera)
-
-    def _follow(self, camera: int) -> None:
-        if camera in self._followed or self._placed is None:
+        """Zenoh's thread: a camera heard near by — its captures, sightings and perceiver are followed."""
+        try:
+            beat = Heartbeat.decode(sample.payload.to_bytes())
+        except DecodeError as exc:
+            self._bad("heartbeats", exc)
             return
-        net = self.cfg.network
-        self._followed[camera] = [self._session.declare_subscriber(key, self._announced)
-                                  for key in (keys.capture_key(net, camera), keys.sighting_key(net, camera))]
-        self.counts["cameras_followed"] += 1
+        if beat.sender_id != self.cfg.id:
+            self._loop.call_soon_threadsafe(self._heard, beat.sender_id, beat.com_x_mm / 1000, beat.com_y_mm / 1000)
+
+    def _heard(self, camera: int, x: float, y: float) -> None:
+        if self.following.cell is None:
+            return  # closed
+        now = self.clock.now()
+        self.following.heartbeat(now, camera, (x, y))
+        self.following.expire(now)
+        self._listen()
 
     def _bad(self, what: str, exc: DecodeError) -> None:
         self.counts[f"bad_{what}"] += 1
@@ -243,21 +265,25 @@ class Vision:
         with self._gate_lock:
             self.counts["captures_heard"] += self.seen_before.heard_report(self.clock.now(), report)
 
-    def _requested(self, sample) -> None:
-        """Zenoh's thread: a perceiver's target request — until when each id was tracked."""
-        try:
-            tim = TIM.decode(sample.payload.to_bytes())
-        except DecodeError as exc:
-            self._bad("requests", exc)
-            return
-        with self._gate_lock:
-            self.seen_before.requested(self.clock.now(), tim)
-            self.counts["requests_heard"] += 1
+    def _requests_of(self, perceiver: int):
+        def requested(sample) -> None:
+            """Zenoh's thread: a perceiver's target request — until when, where each id was tracked."""
+            try:
+                tim = TIM.decode(sample.payload.to_bytes())
+            except DecodeError as exc:
+                self._bad("requests", exc)
+                return
+            with self._gate_lock:
+                self.seen_before.requested(self.clock.now(), tim, perceiver)
+                self.counts["requests_heard"] += 1
+        return requested
 
     async def close(self) -> None:
-        for sub in self._gate_subs + [s for subs in self._followed.values() for s in subs]:
+        subs = self._heartbeat_subs + list(self._perceiver_subs.values())
+        for sub in subs + [s for pair in self._camera_subs.values() for s in pair]:
             sub.undeclare()
-        self._gate_subs, self._followed, self._placed = [], {}, None  # a heartbeat still queued follows no one
+        self._heartbeat_subs, self._camera_subs, self._perceiver_subs = [], {}, {}
+        self.following.cell = None  # a heartbeat still queued follows no one
         if self._sighting_pub is not None:
             self._sighting_pub.undeclare()
         if self.subscriber is not None:

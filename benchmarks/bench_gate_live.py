@@ -35,6 +35,7 @@ from pydantic import ValidationError
 
 from acn_mw.capture_store import list_captures
 from acn_mw.config.vision import SeenBeforeSection
+from acn_mw.layer1_comm import keys
 from acn_mw.layer1_comm.messages import CaptureReport, unpack_look
 from acn_mw.layer1_comm.wire import TIM, seconds_from_timestamp
 from acn_mw.layer2_positioning.seen_before import SeenBefore, Sighting
@@ -97,7 +98,7 @@ def replay(recording: Path, labels: dict[int, str], settings: SeenBeforeSection,
         heard = json.loads(line)
         now, data = heard["t"], bytes.fromhex(heard["hex"])
         if "/tr/" in heard["key"]:
-            gate.requested(now, TIM.decode(data))
+            gate.requested(now, TIM.decode(data), keys.parse_sender(heard["key"]))
             continue
         if not heard["key"].endswith("/seen"):
             continue

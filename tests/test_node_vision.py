@@ -25,10 +25,11 @@ import zenoh
 from acn_mw.capture_store import list_captures
 from acn_mw.commands.scene import node_config, overview
 from acn_mw.config.base import to_toml
-from acn_mw.config.node import ActuatorSection, ZenohSection
+from acn_mw.config.node import ActuatorSection, PerceiverRef, ZenohSection
 from acn_mw.cross_layer.frame_bus import FramePublisher
 from acn_mw.layer0_sensing.actuator_server import ActuatorServer
 from acn_mw.layer0_sensing.axis import AxisDrive
+from acn_mw.layer0_sensing.clock import LocalClock
 from acn_mw.layer0_sensing.drive import MountCalibration
 from acn_mw.layer0_sensing.eptz import EptzDrive, ViewPublisher
 from acn_mw.layer0_sensing.frames import Frame, FrameSource
@@ -37,10 +38,11 @@ from acn_mw.layer0_sensing.pinhole import PinholeCamera, view_warp
 from acn_mw.layer0_sensing.vapix import VapixClient
 from acn_mw.layer1_comm import keys
 from acn_mw.layer1_comm.channels import HEARTBEAT
-from acn_mw.layer1_comm.messages import CaptureReport, pack_look
+from acn_mw.layer1_comm.messages import CaptureReport, pack_look, unpack_look
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, Heartbeat, timestamp_ms
 from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, zenoh_config
 from acn_mw.node import Node
+from acn_mw.vision import Vision
 
 pytestmark = pytest.mark.multiprocess
 
@@ -242,6 +244,83 @@ def test_the_gate_hears_only_the_cameras_near_by(network, frame150, tmp_path):
     assert again and again[0].seen_before is None and again[0].image, (reports, stats["vision"])
     vision = stats["vision"]
     assert "captures_heard" not in vision and "cameras_followed" not in vision and vision["requests_heard"] > 0
+
+
+async def until(condition, seconds=5.0):
+    deadline = time.monotonic() + seconds
+    while not condition() and time.monotonic() < deadline:
+        await asyncio.sleep(0.05)
+    return condition()
+
+
+def test_the_gate_hears_the_perceivers_of_the_cameras_it_follows_and_moves_with_its_center(network, tmp_path):
+    """Camera 0 (cell 0_0, perceiver 1) follows camera 9 of the next cell, whose nearest
+    perceiver is 2: perceiver 2 tracked camera 9's person 11 m away while camera 0's lookalike
+    target was tracked, so they are two people — without perceiver 2's requests the gate would
+    take the lookalike for him (a walk reaches 11 m in 6 s). Perceiver 3, whom no camera near by
+    listens to, is not heard. After a center move three cells east, camera 9 and perceiver 2
+    are dropped, and a heartbeat of camera 9 still queued follows no one."""
+    endpoint, session = network
+    perceivers = [PerceiverRef(id=1, position=(0.0, 20.0), sensing_radius_m=40.0),
+                  PerceiverRef(id=2, position=(25.0, 0.0), sensing_radius_m=40.0),
+                  PerceiverRef(id=3, position=(0.0, -40.0), sensing_radius_m=40.0)]
+    cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                      str(tmp_path / "store")).model_copy(update={"perceivers": perceivers})
+    clock = LocalClock(0.0, 0.0)
+    pubs = {p: session.declare_publisher(keys.perceiver_key("acn", p)) for p in (1, 2, 3)}
+    beats = session.declare_publisher(keys.camera_key("acn", HEARTBEAT, (1, 0), 9))
+    captures = session.declare_publisher(keys.capture_key("acn", 9))
+
+    def request(perceiver, target, x):
+        pubs[perceiver].put(TIM(target, NO_CAMERA, round(x * 1000), 0, 0, 0, timestamp_ms(clock.now()), 0, 0)
+                            .encode())
+
+    async def main():
+        gate_session = zenoh.open(zenoh_config("client", connect=[endpoint]))
+        vision = Vision(cfg, clock)
+        vision.attach(gate_session)
+        vision.place((0.0, 0.0), 1)
+        try:
+            beats.put(heartbeat(9, 15.0, 0, clock))
+            assert await until(lambda: vision.following.cameras() == {9}), vision.following.followed
+            await asyncio.sleep(0.3)  # the new subscriptions reach the router
+            captures.put(CaptureReport(9, 0x200001, timestamp_ms(clock.now() - 6.0), 15000, 0, 0, 0.9, success=True,
+                                       target_x_mm=14000, target_y_mm=0, look=STRANGER).encode())
+            for _ in range(6):
+                request(2, 0x200001, 14.0)
+                request(1, 0x100005, 3.0)
+                request(3, 0x300001, 3.0)
+                await asyncio.sleep(0.5)
+            await asyncio.sleep(0.3)
+            now = clock.now()
+            with vision._gate_lock:
+                heard = {tid: r.perceiver for tid, r in vision.seen_before.requests.items()}
+                match = vision.seen_before.match(now, 0x100005, 3.0, 0.0, now, unpack_look(STRANGER), 0)
+                passed = list(vision.seen_before.passed)
+            vision.place((35.0, 0.0), 3)
+            vision._heard(9, 15.0, 0.0)  # queued on the old cells' subscription
+            moved = (vision.following.cameras(), vision.following.perceivers(), set(vision._perceiver_subs))
+            await asyncio.sleep(0.3)
+            count = vision.counts["captures_heard"]
+            captures.put(CaptureReport(9, 0x200002, timestamp_ms(clock.now()), 15000, 0, 0, 0.9, success=True,
+                                       target_x_mm=14000, target_y_mm=0, look=STRANGER).encode())
+            request(2, 0x200003, 14.0)
+            await asyncio.sleep(0.5)
+            after = (vision.counts["captures_heard"] - count, 0x200003 in vision.seen_before.requests)
+        finally:
+            await vision.close()
+            gate_session.close()
+        return heard, match, passed, moved, after
+
+    try:
+        heard, match, passed, moved, after = asyncio.run(main())
+    finally:
+        for pub in (*pubs.values(), beats, captures):
+            pub.undeclare()
+    assert heard == {0x200001: 2, 0x100005: 1}  # perceiver 3's requests are not heard
+    assert match is None and any("tracked elsewhere" in why for why in passed), passed
+    assert moved == (set(), {3}, {3})
+    assert after == (0, False)
 
 
 def test_a_head_that_plans_its_zoom_is_told_it_with_the_move_and_says_its_sightings(network, frame150, tmp_path):

@@ -5,8 +5,9 @@ again under a new id, or hands from one track to the next, is a new target, and 
 would capture him again. The cameras announce every confirmed capture on
 ``acn/<net>/capture/<camera>`` with where the person stood and a colour histogram of the
 close-up (:class:`~acn_mw.layer1_comm.messages.CaptureReport` ``target_x_mm``,
-``target_y_mm``, ``look``), and hear the perceivers' requests (``acn/<net>/tr/*``), which
-say until when, where and how fast each target id was still tracked. A new close-up of
+``target_y_mm``, ``look``), and hear the perceivers' requests (``acn/<net>/tr/<P>``: their own
+perceiver's and those of the cameras they follow, :class:`Following`), which say until when,
+where and how fast each target id was still tracked. A new close-up of
 target C is the same person as an earlier capture of another id when all hold:
 
 - **not two people at once**: unless the two close-ups were taken within
@@ -31,8 +32,10 @@ target C is the same person as an earlier capture of another id when all hold:
   (rendered crowds: 3 of the 5 walkers the gate wrongly ate had walked in at the side where a
   lookalike had been lost in the middle 4–19 s before, or was still tracked 4 m away; live on
   vtest, 9 of the 16 right suppressions were people who walked out at the side and came
-  back). The ground seen is learnt from the requests (:class:`View`, their convex hull), and
-  a first request beyond it so far says nothing;
+  back). The ground seen is learnt from the requests (:class:`View`, their convex hull, one
+  per perceiver), and a first request beyond it so far says nothing; the rule holds only
+  when both tracks are one perceiver's (one who walks from the ground of the next perceiver
+  comes in at this one's border, as he should);
 - **appearance**: the two close-ups' colour histograms lie within Hellinger distance ``look``
   (:func:`~acn_mw.layer2_positioning.tracker.hellinger`; the colour-histogram
   re-identification of Gray & Tao, ECCV 2008).
@@ -60,12 +63,15 @@ Sans-IO: sightings and requests come in with their local-clock times; every call
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from acn_mw.config.node import PerceiverRef
 from acn_mw.config.vision import SeenBeforeSection
+from acn_mw.layer1_comm import keys
 from acn_mw.layer1_comm.messages import CaptureReport, unpack_look
 from acn_mw.layer1_comm.wire import TIM, seconds_from_timestamp
 from acn_mw.layer2_positioning.tracker import hellinger
@@ -113,6 +119,8 @@ class Requested:
     t: float
     path: list[tuple[float, float, float, float, float]] = field(default_factory=list)
     came_in: bool = False
+    perceiver: int | None = None
+    """The perceiver that requested it (its view says where it came in or was lost)."""
 
     def at(self, t: float) -> tuple[float, float] | None:
         """Where the request nearest in time to ``t`` puts the target then, if within
@@ -144,9 +152,8 @@ def hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
 
 
 class View:
-    """The ground the perceiver sees, learnt from its requests: the convex hull of every
-    position requested (one perceiver's: a camera's gate hears its own perceiver, and starts a
-    new view when it is given another). A track that ends within ``edge_m`` of its border, heading out, has
+    """The ground one perceiver sees, learnt from its requests: the convex hull of every
+    position it requested. A track that ends within ``edge_m`` of its border, heading out, has
     left the view; one that begins there heading in has come into it."""
 
     def __init__(self) -> None:
@@ -218,21 +225,26 @@ class SeenBefore:
         """Target id → when its close-up was exposed (its sighting's time, or its report's,
         whichever came first)."""
         self._expired_at = float("-inf")
-        self.view = View()
-        """The ground the perceivers heard see (their requests' positions)."""
+        self.views: dict[int | None, View] = {}
+        """Perceiver → the ground it sees (its requests' positions)."""
 
-    def requested(self, now: float, tim: TIM) -> None:
-        """A perceiver's target request (its t_occ on this camera's synchronised local clock)."""
+    def view(self, perceiver: int | None = None) -> View:
+        """The ground ``perceiver`` sees, as far as its requests have told."""
+        return self.views.setdefault(perceiver, View())
+
+    def requested(self, now: float, tim: TIM, perceiver: int | None = None) -> None:
+        """Perceiver ``perceiver``'s target request (its t_occ on this camera's synchronised local clock)."""
         t = seconds_from_timestamp(tim.t_occ_ms, now)
         x, y, vx, vy = tim.x_mm / 1000, tim.y_mm / 1000, tim.vx_mm_s / 1000, tim.vy_mm_s / 1000
+        view = self.view(perceiver)
         known = self.requests.get(tim.target_id)
         if known is None:
-            known = self.requests[tim.target_id] = Requested(t, x, y, vx, vy, t)
-            known.came_in = self.s.edge_m > 0 and self.view.crossing(x, y, vx, vy, self.s.edge_m) == "in"
+            known = self.requests[tim.target_id] = Requested(t, x, y, vx, vy, t, perceiver=perceiver)
+            known.came_in = self.s.edge_m > 0 and view.crossing(x, y, vx, vy, self.s.edge_m) == "in"
         elif t >= known.t:
             known.x, known.y, known.vx, known.vy, known.t = x, y, vx, vy, t
         known.path.append((t, x, y, vx, vy))
-        self.view.add(x, y)
+        view.add(x, y)
         if now - self._expired_at >= EXPIRE_EVERY_S:  # a quiet site confirms nothing for hours
             self._expire(now)
 
@@ -311,8 +323,9 @@ class SeenBefore:
             if abs(elapsed) > self.s.window_s:
                 self.passed.append(f"{person}: last known {abs(elapsed):.1f} s before")
                 continue
-            if came_in and last is not None and \
-                    self.view.crossing(last.x, last.y, last.vx, last.vy, self.s.edge_m) in ("inside", "in"):
+            if came_in and last is not None and last.perceiver == own.perceiver and \
+                    self.view(own.perceiver).crossing(last.x, last.y, last.vx, last.vy, self.s.edge_m) \
+                    in ("inside", "in"):
                 self.passed.append(f"{person}: lost inside the view, this one came into it")
                 continue
             # on along his velocity give or take a turn, or anywhere a walk from where he was last
@@ -377,3 +390,76 @@ class SeenBefore:
         if gone:
             dropped = set(gone)
             self.person_of = {t: p for t, p in self.person_of.items() if p not in dropped}
+
+
+@dataclass(slots=True)
+class Followed:
+    """A camera the gate follows: the cell its heartbeats last came from, the perceiver it
+    listens to, and when it was last heard (local-clock s)."""
+
+    cell: tuple[int, int]
+    perceiver: int
+    heard: float
+
+
+class Following:
+    """Whom the gate listens to (DESIGN.md §5; the link's 3×3 cells, thesis §3.1): the cameras
+    whose heartbeats come from the 3×3 cells around this camera's cell, and the perceivers
+    they and this camera listen to — a person captured by a neighbour was tracked by the
+    neighbour's perceiver, and only its requests say that he was tracked elsewhere while this
+    camera's target was (two people, not one).
+
+    A camera's perceiver is the one nearest its center of movement among ``perceivers``
+    (:attr:`acn_mw.camera.CameraCore.perceiver_id`'s rule, with this camera's list: the
+    perceivers near it, which hold those of the cameras around it), or its own id without
+    any. After a center move (ENRA, mobility; :meth:`place`) only the cameras whose last
+    heartbeat came from the new 3×3 cells are kept, a heartbeat from beyond them (one still
+    queued on an old cell's subscription) follows no one, and a camera not heard for
+    ``ttl_s`` (its heartbeats now come from elsewhere, or it is gone) is dropped.
+
+    Sans-IO: the driver declares and undeclares the subscriptions :meth:`cameras` and
+    :meth:`perceivers` name."""
+
+    def __init__(self, camera_id: int, perceivers: Sequence[PerceiverRef], cell_size_m: float, ttl_s: float):
+        self.camera_id = camera_id
+        self.perceiver_refs = list(perceivers)
+        self.cell_size_m = cell_size_m
+        self.ttl_s = ttl_s
+        self.cell: tuple[int, int] | None = None
+        self.perceiver: int | None = None
+        self.followed: dict[int, Followed] = {}
+
+    def perceiver_of(self, camera: int, center: tuple[float, float]) -> int:
+        """The perceiver a camera whose center of movement is ``center`` listens to."""
+        if not self.perceiver_refs:
+            return camera
+        cx, cy = center
+        return min(self.perceiver_refs,
+                   key=lambda p: ((p.position[0] - cx) ** 2 + (p.position[1] - cy) ** 2, p.id)).id
+
+    def near(self, cell: tuple[int, int]) -> bool:
+        """Whether ``cell`` is one of the 3×3 around this camera's."""
+        return self.cell is not None and abs(cell[0] - self.cell[0]) <= 1 and abs(cell[1] - self.cell[1]) <= 1
+
+    def place(self, cell: tuple[int, int], perceiver: int) -> None:
+        """This camera's (new) cell and perceiver: the cameras heard beyond its 3×3 cells are dropped."""
+        self.cell, self.perceiver = cell, perceiver
+        self.followed = {c: f for c, f in self.followed.items() if self.near(f.cell)}
+
+    def heartbeat(self, now: float, camera: int, center: tuple[float, float]) -> None:
+        """Camera ``camera``'s heartbeat, its center of movement ``center`` (m)."""
+        cell = keys.cell_of(center[0], center[1], self.cell_size_m)
+        if camera == self.camera_id or not self.near(cell):
+            return
+        self.followed[camera] = Followed(cell, self.perceiver_of(camera, center), now)
+
+    def expire(self, now: float) -> None:
+        self.followed = {c: f for c, f in self.followed.items() if now - f.heard <= self.ttl_s}
+
+    def cameras(self) -> set[int]:
+        return set(self.followed)
+
+    def perceivers(self) -> set[int]:
+        """This camera's perceiver and those of the cameras it follows."""
+        own = set() if self.perceiver is None else {self.perceiver}
+        return own | {f.perceiver for f in self.followed.values()}

@@ -4,10 +4,11 @@ lookalike too far for a walk, a stranger near by, and an old capture are not."""
 import numpy as np
 import pytest
 
+from acn_mw.config.node import PerceiverRef
 from acn_mw.config.vision import SeenBeforeSection
 from acn_mw.layer1_comm.messages import CaptureReport, pack_look
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, timestamp_ms
-from acn_mw.layer2_positioning.seen_before import SeenBefore, Sighting
+from acn_mw.layer2_positioning.seen_before import Following, SeenBefore, Sighting
 
 RED = np.r_[0.7, 0.2, 0.1, np.zeros(69)]
 BLUE = np.r_[np.zeros(69), 0.1, 0.2, 0.7]
@@ -223,12 +224,73 @@ def test_a_person_who_left_the_view_may_come_back_into_it():
 
 def test_the_view_is_the_hull_of_what_was_requested():
     g = SeenBefore(SeenBeforeSection())
-    assert g.view.crossing(1.0, 1.0, 1.0, 0.0, 1.5) == "unknown"  # no ground seen yet
+    assert g.view().crossing(1.0, 1.0, 1.0, 0.0, 1.5) == "unknown"  # no ground seen yet
     seen_ground(g)
     g.requested(T, tim(5, 10.0, 5.0, 0.0, 0.0, T))  # inside: the border stays
-    assert sorted(g.view.corners) == [(0.0, 0.0), (0.0, 10.0), (20.0, 0.0), (20.0, 10.0)]
-    assert g.view.depth(10.0, 5.0) == pytest.approx(5.0) and g.view.depth(25.0, 5.0) == pytest.approx(-5.0)
-    assert [g.view.crossing(x, 5.0, vx, 0.0, 1.5) for x, vx in ((1.0, 1.0), (1.0, -1.0), (1.0, 0.1), (5.0, 1.0))] \
+    assert sorted(g.view().corners) == [(0.0, 0.0), (0.0, 10.0), (20.0, 0.0), (20.0, 10.0)]
+    assert g.view().depth(10.0, 5.0) == pytest.approx(5.0) and g.view().depth(25.0, 5.0) == pytest.approx(-5.0)
+    assert [g.view().crossing(x, 5.0, vx, 0.0, 1.5) for x, vx in ((1.0, 1.0), (1.0, -1.0), (1.0, 0.1), (5.0, 1.0))] \
         == ["in", "out", "standing", "inside"]
-    assert g.view.crossing(21.0, 5.0, -1.0, 0.0, 1.5) == "unknown"  # beyond the ground seen so far
+    assert g.view().crossing(21.0, 5.0, -1.0, 0.0, 1.5) == "unknown"  # beyond the ground seen so far
 
+
+
+def test_each_perceiver_has_its_own_view_and_one_who_walks_from_the_next_comes_in():
+    """Two perceivers side by side: perceiver 2's ground does not widen perceiver 1's, and a
+    person lost inside perceiver 2's ground who walks into perceiver 1's at its border is the
+    real case of one walking from one perceiver's ground into the next — not refused as
+    "lost inside the view"."""
+    g = SeenBefore(SeenBeforeSection())
+    for k, (x, y) in enumerate([(0, 0), (20, 0), (20, 10), (0, 10)]):
+        g.requested(T - 10 + k, tim(90 + k, x, y, 0.0, 0.0, T - 10 + k), perceiver=1)
+        g.requested(T - 10 + k, tim(80 + k, x - 20, y, 0.0, 0.0, T - 10 + k), perceiver=2)
+    assert sorted(g.view(1).corners) == [(0.0, 0.0), (0.0, 10.0), (20.0, 0.0), (20.0, 10.0)]
+    assert g.view(2).depth(-10.0, 5.0) == pytest.approx(5.0) and g.view(1).depth(-10.0, 5.0) < 0
+    g.requested(T, tim(1, -2.5, 5.0, 1.2, 0.0, T), perceiver=2)  # inside perceiver 2's ground, walking +x
+    g.heard(T, Sighting(1, 7, -2.5, 5.0, T, RED))
+    g.requested(T + 3, tim(2, 0.6, 5.0, 1.2, 0.0, T + 3), perceiver=1)  # comes into perceiver 1's at its border
+    assert g.requests[2].came_in
+    assert g.match(T + 4, 2, 1.8, 5.0, T + 4, RED) is not None
+    g.requested(T + 20, tim(3, 10.0, 5.0, 1.2, 0.0, T + 20), perceiver=1)  # lost inside perceiver 1's ground
+    g.heard(T + 20, Sighting(3, 7, 10.0, 5.0, T + 20, BLUE))
+    g.requested(T + 26, tim(4, 0.6, 5.0, 1.2, 0.0, T + 26), perceiver=1)
+    assert g.match(T + 26, 4, 0.6, 5.0, T + 26, BLUE) is None and any("came into" in w for w in g.passed)
+
+
+def ref(pid, x, y):
+    return PerceiverRef(id=pid, position=(x, y), sensing_radius_m=20.0)
+
+
+def following():
+    """Camera 0 at cell (0, 0) of 10 m cells, perceivers at the centers of cells (0, 0), (1, 0), (2, 0)."""
+    f = Following(0, [ref(1, 5.0, 5.0), ref(2, 15.0, 5.0), ref(3, 25.0, 5.0)], 10.0, ttl_s=10.0)
+    f.place((0, 0), 1)
+    return f
+
+
+def test_the_gate_follows_its_neighbours_and_their_perceivers():
+    """A camera of the next cell listens to the perceiver nearest its center: its requests say
+    whether the person it captured was tracked elsewhere while this camera's target was."""
+    f = following()
+    assert f.cameras() == set() and f.perceivers() == {1}
+    f.heartbeat(T, 9, (16.0, 4.0))  # camera 9, one cell east: perceiver 2 is its nearest
+    f.heartbeat(T, 0, (5.0, 5.0))  # its own
+    f.heartbeat(T, 12, (26.0, 5.0))  # two cells east: beyond the 3×3
+    assert f.cameras() == {9} and f.perceivers() == {1, 2}
+    assert Following(0, [], 10.0, 10.0).perceiver_of(9, (16.0, 4.0)) == 9  # no perceivers known: its own id
+
+
+def test_after_a_center_move_the_followed_set_is_that_of_the_new_cells():
+    f = following()
+    f.heartbeat(T, 8, (-4.0, 5.0))  # cell (-1, 0)
+    f.heartbeat(T, 9, (16.0, 4.0))  # cell (1, 0)
+    f.place((1, 0), 2)  # ENRA moved camera 0 one cell east
+    assert f.cameras() == {9} and f.perceivers() == {2}
+    f.heartbeat(T + 0.1, 8, (-4.0, 5.0))  # still queued on the old cell's subscription: follows no one
+    f.heartbeat(T + 0.1, 12, (26.0, 5.0))  # cell (2, 0), now next door
+    assert f.cameras() == {9, 12} and f.perceivers() == {2, 3}
+    f.heartbeat(T + 5, 12, (26.0, 5.0))
+    f.heartbeat(T + 9, 9, (6.0, 5.0))  # camera 9's center moved west: perceiver 1's now
+    assert f.perceivers() == {1, 2, 3}
+    f.expire(T + 15.5)  # camera 12 not heard for 10.5 s (beyond ttl_s)
+    assert f.cameras() == {9} and f.perceivers() == {1, 2}
