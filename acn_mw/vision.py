@@ -26,9 +26,10 @@ stood and the colour histogram of his body, told from the ground around him
 hears, where the link listens (:meth:`Vision.place`), the capture reports and sightings
 (``acn/<net>/capture/<id>``, ``acn/<net>/capture/<id>/seen``) of the cameras whose heartbeats
 come from the 3×3 cells around its center, and the requests (``acn/<net>/tr/<P>``) of its
-perceiver and of those cameras' perceivers, and says its own confirmed close-ups at once on ``capture/<id>/seen``. At the end of the observation, a
-close-up that repeats another id's recent capture of the same person (where his walk would
-have taken him, alike in colour, and not tracked elsewhere meanwhile) still counts for the
+perceiver and of those cameras' perceivers, and says its own confirmed close-ups at once on
+``capture/<id>/seen``. At the end of the observation, a close-up that repeats another id's
+recent capture of the same person (where his walk would have taken him, alike in colour,
+and not tracked elsewhere meanwhile) still counts for the
 core — the target is observed, nobody tries it again — but is not stored among the close-ups
 (it goes to the store's ``seen_before/``), and is announced with ``seen_before`` (counted as
 ``suppressed_seen_before``).
@@ -263,7 +264,8 @@ class Vision:
             self._bad("capture_reports", exc)
             return
         with self._gate_lock:
-            self.counts["captures_heard"] += self.seen_before.heard_report(self.clock.now(), report)
+            self.counts["captures_heard"] += self.seen_before.heard_report(self.clock.now(), report,
+                                                                           judged=not key.endswith("/seen"))
 
     def _requests_of(self, perceiver: int):
         def requested(sample) -> None:
@@ -510,8 +512,8 @@ class Vision:
         now = self.clock.now()
         with self._gate_lock:
             match = self.seen_before.match(now, seen.target_id, gx, gy, seen.exposure, d.look, self.cfg.id)
-            self.seen_before.heard(now, Sighting(seen.target_id, self.cfg.id, gx, gy, seen.exposure,
-                                                 np.asarray(d.look)), None if match is None else match.person)
+            mine = Sighting(seen.target_id, self.cfg.id, gx, gy, seen.exposure, np.asarray(d.look))
+            self.seen_before.heard(now, mine, None if match is None else match.person, judged=True)
         if match is None and self.seen_before.passed:
             log.info("target %d is no one seen before: %s", seen.target_id, "; ".join(self.seen_before.passed))
         if match is not None:

@@ -119,7 +119,8 @@ def replay(recording: Path, labels: dict[int, str], settings: SeenBeforeSection,
         elif labels.get(match.person) != person:
             wrong.append((seen.target_id, person, labels.get(match.person), round(match.look_distance, 2)))
         ids_of.setdefault(person, set()).add(seen.target_id)
-        gate.heard(now, Sighting(seen.target_id, seen.camera_id, x, y, t, look), None if match is None else match.person)
+        gate.heard(now, Sighting(seen.target_id, seen.camera_id, x, y, t, look),
+                   None if match is None else match.person, judged=True)  # judged in the order they came
     return stored, twice, wrong
 
 

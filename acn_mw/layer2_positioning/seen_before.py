@@ -221,6 +221,8 @@ class SeenBefore:
         """Target id → its requests (perceivers' TIMs)."""
         self.passed: list[str] = []
         """Why the last :meth:`match` passed over each earlier person (for the log)."""
+        self.judged: set[int] = set()
+        """Target ids whose camera's gate has judged them (their capture report came)."""
         self.seen_at: dict[int, float] = {}
         """Target id → when its close-up was exposed (its sighting's time, or its report's,
         whichever came first)."""
@@ -248,10 +250,13 @@ class SeenBefore:
         if now - self._expired_at >= EXPIRE_EVERY_S:  # a quiet site confirms nothing for hours
             self._expire(now)
 
-    def heard(self, now: float, sighting: Sighting, seen_before: int | None = None) -> None:
+    def heard(self, now: float, sighting: Sighting, seen_before: int | None = None, judged: bool = False) -> None:
         """A confirmed capture (this camera's or a neighbour's); ``seen_before``: the person the
-        capturing camera found it to be."""
+        capturing camera found it to be; ``judged``: its camera's gate has judged it (its
+        capture report, or this camera's own verdict), not only said it (a sighting)."""
         t = self.seen_at.setdefault(sighting.target_id, sighting.t)
+        if judged:
+            self.judged.add(sighting.target_id)
         if sighting.t > t:  # the capture report after the sighting: its time is the report's
             sighting = replace(sighting, t=t)
         key = seen_before if seen_before is not None else sighting.target_id
@@ -262,10 +267,10 @@ class SeenBefore:
             self.latest[person] = sighting
         self._expire(now)
 
-    def heard_report(self, now: float, report: CaptureReport) -> bool:
-        """A capture announcement: kept when it is a confirmed capture that says where the
-        person stood and how he looks (its time: the report's, on this camera's synchronised
-        local clock). True when kept."""
+    def heard_report(self, now: float, report: CaptureReport, judged: bool = True) -> bool:
+        """A capture announcement (``judged``: a capture report; a sighting is not): kept when it
+        is a confirmed capture that says where the person stood and how he looks (its time: the
+        report's, on this camera's synchronised local clock). True when kept."""
         if not report.success or report.look is None or report.target_x_mm is None or report.target_y_mm is None:
             return False
         look = np.asarray(unpack_look(report.look))
@@ -273,7 +278,7 @@ class SeenBefore:
             return False
         self.heard(now, Sighting(report.target_id, report.camera_id, report.target_x_mm / 1000,
                                  report.target_y_mm / 1000, seconds_from_timestamp(report.timestamp_ms, now), look),
-                   report.seen_before)
+                   report.seen_before, judged)
         return True
 
     def match(self, now: float, target_id: int, x: float, y: float, t: float, look: ArrayLike,
@@ -281,7 +286,10 @@ class SeenBefore:
         """The earlier person this close-up of ``target_id`` (at (x, y) m, local time ``t``,
         histogram ``look``) shows, or None: a new person. With ``camera_id``, another camera's
         close-up counts only if it came first (exposed earlier, or at the same instant by a
-        lower camera id): of two cameras that took one person at once, the later one yields."""
+        lower camera id) or has been judged already: of two cameras that took one person at
+        once, the later-exposed one yields, unless its gate judged first (live, a loaded camera
+        judged the earlier close-up 1.7 s after the other camera had judged and stored the
+        later one, and both were stored)."""
         self._expire(now)
         self.passed = []
         if not self.s.enabled or len(look) == 0:
@@ -298,7 +306,8 @@ class SeenBefore:
         for person, seen in self.latest.items():
             if person == mine or len(seen.look) != len(look):
                 continue
-            if camera_id is not None and (seen.t, seen.camera_id) > (t, camera_id):
+            if camera_id is not None and (seen.t, seen.camera_id) > (t, camera_id) \
+                    and seen.target_id not in self.judged:
                 self.passed.append(f"{person}: came later")
                 continue  # this camera came first: the other one yields
             tracked = {tid: self.requests[tid] for tid in ids.get(person, ()) if tid in self.requests}
@@ -387,6 +396,7 @@ class SeenBefore:
         for person in gone:
             del self.latest[person]
         self.seen_at = {tid: t for tid, t in self.seen_at.items() if now - t <= keep}
+        self.judged &= self.seen_at.keys()
         if gone:
             dropped = set(gone)
             self.person_of = {t: p for t, p in self.person_of.items() if p not in dropped}

@@ -108,6 +108,21 @@ def test_of_two_cameras_that_took_one_person_at_once_the_later_yields():
     assert g.match(T + 1, 2, 2.0, 3.0, T, RED, camera_id=9) is not None
 
 
+def test_a_camera_that_judged_first_keeps_its_close_up_though_exposed_later():
+    """Live (z2, loaded): camera 1 exposed the man in the red and navy jacket 0.5 s before
+    camera 0 did, but judged 1.7 s after camera 0 had judged and stored its close-up, which
+    by then said "came later": both were stored. A close-up only said (a sighting) still yields."""
+    g = SeenBefore(SeenBeforeSection())
+    report = CaptureReport(camera_id=0, target_id=1, timestamp_ms=timestamp_ms(T + 0.5), x_mm=0, y_mm=0,
+                           orientation_cdeg=0, expected_quality=0.9, success=True, target_x_mm=2000,
+                           target_y_mm=3000, look=pack_look(RED))
+    g.heard_report(T + 1, report, judged=False)  # camera 0's sighting
+    assert g.match(T + 1.2, 2, 2.0, 3.0, T, RED, camera_id=1) is None and g.passed == ["1: came later"]
+    g.heard_report(T + 1.5, report)  # its capture report: camera 0 judged it a new person
+    m = g.match(T + 3, 2, 2.0, 3.0, T, RED, camera_id=1)
+    assert m is not None and m.person == 1
+
+
 def test_the_capture_report_after_a_sighting_keeps_the_exposure_s_time():
     g = gate()
     g.heard(T + 1.5, Sighting(1, 7, 2.0, 3.0, T + 1.5, RED))  # the report, at the end of the observation
