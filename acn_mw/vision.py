@@ -115,6 +115,7 @@ class Seen:
     detect_s: float = 0.0
     frame_index: int | None = None
     failure: str | None = None  # the stage that failed: drive, frame, snapshot
+    observation: int = 0  # which of the vision's observations it is
 
 
 class Vision:
@@ -139,6 +140,9 @@ class Vision:
         self.repeats: CaptureStore | None = None  # the seen-before close-ups, kept apart
         self._size = (cfg.camera.image_width_px, round(cfg.camera.image_width_px * 3 / 4))
         self._pending: dict[int, tuple[Seen, Verdict]] = {}
+        self._observation = 0  # the observations begun …
+        self._observing: tuple[int, int] | None = None  # … (observation, target) the core waits for
+        self._ended = 0  # … and the last one whose capture the core has ended
         self.seen_before = SeenBefore(cfg.seen_before)
         self._gate_lock = threading.Lock()  # the gate hears from Zenoh's threads, decides on the loop
         self.following = Following(cfg.id, cfg.perceivers, cfg.network_reach.cell_size_m, cfg.timers.ttl_s)
@@ -311,8 +315,11 @@ class Vision:
         """Aim, take the image, detect; never raises for a failure of the camera."""
         self._pending.clear()
         self.counts["observations"] += 1
+        self._observation += 1
+        self._observing = (self._observation, action.target_id)
         prediction = Prediction(action.x, action.y, action.vx, action.vy, action.t)
-        seen = Seen(action.target_id, action.expected_quality, self.clock.now(), detections=[])
+        seen = Seen(action.target_id, action.expected_quality, self.clock.now(), detections=[],
+                    observation=self._observation)
         if self.source == "none":
             seen.failure = "image"
             self._failed("image", "this camera has no images ([vision] source none, or no frames or snapshot_url)")
@@ -412,6 +419,14 @@ class Vision:
         if seen.failure is not None:
             self.counts["failed_" + seen.failure] += 1
             return False
+        if seen.observation <= self._ended:
+            # the core's observation time (``[timers] observation_s``, Alg. 6) ran out first: the
+            # capture failed, so no sighting — said, it made two loaded cameras each take the
+            # other's ghost for the man both then took, and neither stored him (live, z4)
+            self.counts["late"] += 1
+            log.info("target %d: the observation ended before its image was judged (%.2f s after the capture)",
+                     seen.target_id, now - seen.exposure)
+            return False
         verdict = judge(seen.camera, seen.expected, seen.detections, self.v)
         self.counts[verdict.reason] += 1
         if verdict.success:
@@ -458,6 +473,8 @@ class Vision:
 
     async def deliver(self, report: CaptureReport, success: bool) -> CaptureReport:
         """The capture report to announce: with the close-up, stored, when the capture counted."""
+        if self._observing is not None and self._observing[1] == report.target_id:
+            self._ended = self._observing[0]  # the core judged this observation: a later verdict is late
         pending = self._pending.pop(report.target_id, None)
         if not success or pending is None:
             return replace(report, success=success)

@@ -94,6 +94,7 @@ def replay(recording: Path, labels: dict[int, str], settings: SeenBeforeSection,
     ids_of: dict[str, set[int]] = {}
     twice, wrong = [], []
     judged: set[int] = set()
+    failed: dict[tuple[int, int], float] = {}  # (camera, target) → when its capture last failed
     for line in recording.open():
         heard = json.loads(line)
         now, data = heard["t"], bytes.fromhex(heard["hex"])
@@ -101,14 +102,19 @@ def replay(recording: Path, labels: dict[int, str], settings: SeenBeforeSection,
             gate.requested(now, TIM.decode(data), keys.parse_sender(heard["key"]))
             continue
         if not heard["key"].endswith("/seen"):
+            report = CaptureReport.decode(data)
+            if not report.success:
+                failed[report.camera_id, report.target_id] = seconds_from_timestamp(report.timestamp_ms, now)
             continue
         seen = CaptureReport.decode(data)
         person = labels.get(seen.target_id)
+        t = seconds_from_timestamp(seen.timestamp_ms, now)
+        if t <= failed.get((seen.camera_id, seen.target_id), -math.inf):
+            continue  # judged after its capture had failed (the live vision now says no such sighting)
         if person is None or seen.look is None or seen.target_id in judged:
             continue  # not labelled, or said again (a second confirmation the core did not count)
         judged.add(seen.target_id)
         look = looks[seen.target_id] if looks is not None else np.asarray(unpack_look(seen.look))
-        t = seconds_from_timestamp(seen.timestamp_ms, now)
         x, y = seen.target_x_mm / 1000, seen.target_y_mm / 1000
         match = gate.match(now, seen.target_id, x, y, t, look, seen.camera_id)
         if match is None:

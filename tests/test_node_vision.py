@@ -362,6 +362,34 @@ def test_a_head_that_plans_its_zoom_is_told_it_with_the_move_and_says_its_sighti
     assert seen.target_id == 0x100005 and len(seen.look) == 72 and seen.target_x_mm is not None
 
 
+def test_a_close_up_judged_after_the_observation_ended_is_neither_said_nor_stored(network, frame150, tmp_path):
+    """Loaded live runs (z3, z4: load average 10-15) judged a third of their close-ups after
+    the core's observation time had run out, so the captures failed — but their sightings had
+    been said, and two cameras each took the other's ghost for the man both had just taken:
+    neither stored him. Here every verdict comes late (``observation_s`` 0.05 s)."""
+    endpoint, session = network
+    said = []
+    sightings = session.declare_subscriber(keys.sighting_key("acn", 0), lambda s: said.append(s))
+    reports, sub = reports_of(session, 0)
+
+    async def main():
+        drive = EptzDrive(overview())
+        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                          str(tmp_path / "store"))
+        cfg = cfg.model_copy(update={"timers": cfg.timers.model_copy(update={"observation_s": 0.05})})
+        async with eptz_serving(session, drive, frame150, tmp_path):
+            return await run_node(cfg, session, ground_of(MAN), 6.0)
+
+    stats = asyncio.run(main())
+    time.sleep(0.3)
+    sightings.undeclare()
+    sub.undeclare()
+    vision = stats["vision"]
+    assert not said and reports and not any(r.success for r in reports), vision
+    assert vision.get("late", 0) >= 1 and "confirmed" not in vision, vision
+    assert list_captures(tmp_path / "store") == []
+
+
 def test_empty_ground_is_not_confirmed_and_the_target_released(network, frame150, tmp_path):
     endpoint, session = network
     reports, sub = reports_of(session, 0)
