@@ -52,7 +52,8 @@ Two cameras may take one person (under two ids) at the same moment, each before 
 capture report, which goes out only when the observation ends. So a camera also says each
 confirmed close-up at once, as a *sighting* (``acn/<net>/capture/<id>/seen``, the same
 message, its time the exposure's); the gate judges at the end of the observation, and of two
-close-ups of one person the later-exposed one yields (the same instant: the higher camera id).
+close-ups of one person the later-exposed one yields (the same instant: the higher camera id),
+unless its gate has judged it already (its capture report came): then the other yields.
 
 Measured (``benchmarks/bench_reid.py --gate``, rendered crowds with ground truth): see
 README "Seeing for real".
