@@ -133,6 +133,7 @@ class Vision:
         self.bus_on_host_clock = cfg.actuator.driver == "eptz"
         self.counts: Counter[str] = Counter()
         self.detect_s = 0.0
+        self.stage_s: Counter[str] = Counter()  # wall time (local clock) of the observations' stages, summed
         self.detector: HogDetector | None = None
         self.subscriber = None
         self.snapshots: Snapshots | None = None
@@ -318,8 +319,8 @@ class Vision:
         self._observation += 1
         self._observing = (self._observation, action.target_id)
         prediction = Prediction(action.x, action.y, action.vx, action.vy, action.t)
-        seen = Seen(action.target_id, action.expected_quality, self.clock.now(), detections=[],
-                    observation=self._observation)
+        begun = self.clock.now()
+        seen = Seen(action.target_id, action.expected_quality, begun, detections=[], observation=self._observation)
         if self.source == "none":
             seen.failure = "image"
             self._failed("image", "this camera has no images ([vision] source none, or no frames or snapshot_url)")
@@ -334,6 +335,7 @@ class Vision:
             self._failed("drive", f"the drive did not answer ({exc})")
             return seen
         seen.pose = pose
+        aimed = self.clock.now()
         loop = asyncio.get_running_loop()
         if self.source == "bus":
             grabbed = await loop.run_in_executor(None, self._grab_bus, self._bus_now(), self.v.timeout_s)
@@ -357,6 +359,7 @@ class Vision:
                 return seen
             self._recovered("snapshot")
             seen.exposure = self._to_local((asked + answered) / 2, True)  # mid-request: the best guess
+        imaged = self.clock.now()
         h, w = seen.image.shape[:2]
         self._size = (w, h)
         seen.camera = view_camera(self.v, w, h, (pose.x, pose.y, pose.z), pose.orientation_deg, pose.tilt_deg,
@@ -368,6 +371,10 @@ class Vision:
                                                                         seen.expected)
             self.detect_s += seen.detect_s
             self.counts["detections_run"] += 1
+        done = self.clock.now()
+        self.stage_s.update({"aim": aimed - begun, "image": imaged - aimed, "detection": done - imaged,
+                             "observe": done - begun})
+        self.counts["observations_timed"] += 1
         return seen
 
     async def _aim(self, actuator, pose: DriveState, prediction: Prediction) -> DriveState:
@@ -545,6 +552,9 @@ class Vision:
         out = {"source": self.source, **dict(self.counts)}
         if self.counts["detections_run"]:
             out["detect_ms_mean"] = round(1000 * self.detect_s / self.counts["detections_run"], 2)
+        if self.counts["observations_timed"]:  # where an observation's time goes: aim, image, detection (wall)
+            out.update({f"{stage}_ms_mean": round(1000 * total / self.counts["observations_timed"], 1)
+                        for stage, total in self.stage_s.items()})
         if self.store is not None:
             out["store"] = vars(self.store.stats)
         if self.subscriber is not None:

@@ -216,6 +216,7 @@ def test_an_eptz_close_up_of_the_man_is_confirmed_stored_and_announced(network, 
     assert close_up.shape[0] > 2 * close_up.shape[1] * 0.8  # a standing person's crop: taller than wide
     vision = stats["vision"]
     assert vision["confirmed"] >= 1 and vision["stored"] >= 1 and vision["detect_ms_mean"] > 0
+    assert 0 < vision["aim_ms_mean"] < vision["observe_ms_mean"] and vision["image_ms_mean"] > 0  # where time goes
 
 
 def test_the_man_under_a_new_id_is_seen_before_observed_and_not_stored_again(network, frame150, tmp_path):
