@@ -366,7 +366,7 @@ class Vision:
                                   pose.zoom)
         x, y = prediction.at(seen.exposure)
         seen.expected = expect_person(seen.camera, x, y, self.v)
-        if seen.expected.visible:
+        if seen.expected.visible and seen.observation > self._ended:  # ended: the verdict would be late
             seen.detections, seen.detect_s = await loop.run_in_executor(None, self._detect, seen.image,
                                                                         seen.expected)
             self.detect_s += seen.detect_s
@@ -423,9 +423,6 @@ class Vision:
 
     def decide(self, now: float, seen: Seen) -> bool:
         """The layer-2 decision on what :meth:`observe` found; keeps a confirmed close-up."""
-        if seen.failure is not None:
-            self.counts["failed_" + seen.failure] += 1
-            return False
         if seen.observation <= self._ended:
             # the core's observation time (``[timers] observation_s``, Alg. 6) ran out first: the
             # capture failed, so no sighting — said, it made two loaded cameras each take the
@@ -433,6 +430,9 @@ class Vision:
             self.counts["late"] += 1
             log.info("target %d: the observation ended before its image was judged (%.2f s after the capture)",
                      seen.target_id, now - seen.exposure)
+            return False
+        if seen.failure is not None:
+            self.counts["failed_" + seen.failure] += 1
             return False
         verdict = judge(seen.camera, seen.expected, seen.detections, self.v)
         self.counts[verdict.reason] += 1

@@ -388,6 +388,8 @@ def test_a_close_up_judged_after_the_observation_ended_is_neither_said_nor_store
     vision = stats["vision"]
     assert not said and reports and not any(r.success for r in reports), vision
     assert vision.get("late", 0) >= 1 and "confirmed" not in vision, vision
+    # nor, once the core has ended it, is the detector run: a loaded camera is spared the work
+    assert vision.get("detections_run", 0) <= vision["late"] // 2, json.dumps(vision)
     assert list_captures(tmp_path / "store") == []
 
 
