@@ -284,9 +284,14 @@ def test_the_gate_hears_the_perceivers_of_the_cameras_it_follows_and_moves_with_
         try:
             beats.put(heartbeat(9, 15.0, 0, clock))
             assert await until(lambda: vision.following.cameras() == {9}), vision.following.followed
-            await asyncio.sleep(0.3)  # the new subscriptions reach the router
+            # The new subscriptions reach the router (a while on a loaded host): perceiver 2 is heard.
+            deadline = time.monotonic() + 10.0
+            while 0x200001 not in vision.seen_before.requests and time.monotonic() < deadline:
+                request(2, 0x200001, 14.0)
+                await asyncio.sleep(0.1)
             captures.put(CaptureReport(9, 0x200001, timestamp_ms(clock.now() - 6.0), 15000, 0, 0, 0.9, success=True,
                                        target_x_mm=14000, target_y_mm=0, look=STRANGER).encode())
+            assert await until(lambda: vision.counts["captures_heard"] >= 1), vision.counts
             for _ in range(6):
                 request(2, 0x200001, 14.0)
                 request(1, 0x100005, 3.0)
