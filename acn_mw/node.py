@@ -6,9 +6,14 @@ actions — the same core the simulator drives — all on one asyncio loop, in l
 
 - Zenoh (:class:`~acn_mw.layer1_comm.zenoh_io.link.NodeLink`): the bytes heard on each
   channel with the sender of its key, and liveliness tokens withdrawn; its callbacks (Zenoh's
-  threads) only enqueue;
+  threads) only enqueue (:class:`Inbox`: one wake-up of the loop per burst);
 - the actuator client of the socket protocol (``[actuator] address``): the drive's state with
-  its velocity, and its ``arrived`` events with the ``goal`` (move id) of the motion they end;
+  its velocity, and its ``arrived`` events with the ``goal`` (move id) of the motion they end.
+  The drive pushes its state with every event (``moving``, ``arrived``, ``stopped``); it is
+  queried before a timer only while the core cannot know it from those — a command in flight,
+  a motion under way, a drive that stopped answering, or a state older than a heartbeat period
+  (a drive moved by something that does not tell this node) — so a camera at rest makes no
+  round trip to its drive for each of its timers (issue 17: ≤ 1 % CPU);
 - the frame source (``[frames]``, only for a camera that synchronises its clock), read in a
   thread of its own: each frame is stamped with the host's monotonic clock when it is exposed,
   published once on the frame bus, and handed to the core in local-clock time (the local clock
@@ -32,6 +37,7 @@ import logging
 import queue
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
@@ -72,6 +78,71 @@ class _Monotonic:
         return time.monotonic()
 
 
+class Inbox:
+    """The loop's inputs in arrival order, put from any thread, and the loop's one wait.
+
+    Instead of ``asyncio.Queue`` under ``asyncio.wait_for`` (a task and a timeout context for
+    every wait): a deque, and one future the loop awaits with a timer beside it. A thread that
+    puts wakes the loop only if no wake-up is already on its way, so a burst of samples from
+    Zenoh costs the loop one wake-up (the self-pipe's write and read), not one each."""
+
+    def __init__(self, loop: asyncio.AbstractEventLoop):
+        self.loop = loop
+        self._items: deque = deque()
+        self._waiter: asyncio.Future | None = None
+        self._wake_sent = False  # a wake-up is queued on the loop and has not run yet
+
+    def put_threadsafe(self, item: tuple) -> None:
+        """From any thread (Zenoh's, the frame reader, the delay line)."""
+        self._items.append(item)
+        if not self._wake_sent:
+            self._wake_sent = True
+            self.loop.call_soon_threadsafe(self.wake)  # RuntimeError once the loop is closed
+
+    def put_nowait(self, item: tuple) -> None:
+        """From the loop's own thread."""
+        self._items.append(item)
+        self.wake()
+
+    def wake(self) -> None:
+        """On the loop: end the current wait, if any."""
+        self._wake_sent = False
+        waiter = self._waiter
+        if waiter is not None and not waiter.done():
+            waiter.set_result(None)
+
+    async def wait(self, timeout_s: float) -> None:
+        """Until an item is put or woken, or ``timeout_s`` s have passed; at once if items wait."""
+        if self._items or timeout_s <= 0:
+            return
+        self._waiter = waiter = self.loop.create_future()
+        timer = self.loop.call_later(timeout_s, self.wake)
+        try:
+            await waiter
+        finally:
+            timer.cancel()
+            self._waiter = None
+
+    def get(self) -> tuple | None:
+        """The oldest item, or None."""
+        return self._items.popleft() if self._items else None
+
+    def qsize(self) -> int:
+        return len(self._items)
+
+
+class _Stopping(asyncio.Event):
+    """``Node.stopping``: setting it also ends the loop's wait, so a stop is handled at once."""
+
+    def __init__(self, inbox: Inbox):
+        super().__init__()
+        self._inbox = inbox
+
+    def set(self) -> None:
+        super().set()
+        self._inbox.wake()
+
+
 class Node:
     """The I/O glue around one CameraCore."""
 
@@ -80,14 +151,17 @@ class Node:
         self.trace_latency = trace_latency
         self.clock = clock or LocalClock(cfg.clock.offset_s, cfg.clock.drift_ppm)
         self.core = CameraCore(cfg, camera_log("acn.camera", cfg.id))
-        self.inbox: asyncio.Queue = asyncio.Queue()
-        self.stopping = asyncio.Event()
         self.loop = asyncio.get_running_loop()
+        self.inbox = Inbox(self.loop)
+        self.stopping = _Stopping(self.inbox)
         self.link = None
         self.actuator = None
         self.session = None
         self._tasks: set[asyncio.Task] = set()
         self._drive_lost = False
+        self._drive_commands = 0  # move_to / stop sent, not yet answered
+        self._drive_moving = True  # as last told (unknown at first: ask)
+        self._drive_told_at = float("-inf")  # host monotonic time of the last state heard
         self.neighbours_seen: set[int] = set()
         self.source: FrameSource | None = None
         self.frames: queue.Queue = queue.Queue(maxsize=cfg.frames.queue_frames)
@@ -212,13 +286,13 @@ class Node:
     # --- inputs (other threads only enqueue) ------------------------------------------
 
     def _enqueue_rx(self, channel: str, sender: int | None, data: bytes) -> None:
-        self.loop.call_soon_threadsafe(self.inbox.put_nowait, ("rx", channel, sender, data))
+        self.inbox.put_threadsafe(("rx", channel, sender, data))
 
     def _enqueue_left(self, node_id: int) -> None:
-        self.loop.call_soon_threadsafe(self.inbox.put_nowait, ("left", node_id))
+        self.inbox.put_threadsafe(("left", node_id))
 
     def _enqueue_link_lost(self) -> None:
-        self.loop.call_soon_threadsafe(self.inbox.put_nowait, ("lost",))
+        self.inbox.put_threadsafe(("lost",))
 
     def continued(self, signum: int | None = None, frame=None) -> None:
         """The SIGCONT handler (:mod:`acn_mw.commands.node` installs it). SIGCONT also comes to a
@@ -261,7 +335,7 @@ class Node:
                 self.frames_dropped += 1
                 continue
             try:
-                self.loop.call_soon_threadsafe(self.inbox.put_nowait, ("frame",))
+                self.inbox.put_threadsafe(("frame",))
             except RuntimeError:  # the loop is closed: the node is stopping
                 return
 
@@ -276,6 +350,7 @@ class Node:
 
     def _drive_event(self, now: float, event) -> None:
         state = event.state
+        self._drive_told(state)
         self.core.drive_state(now, state.x, state.y, state.vx, state.vy, state.orientation_deg)
         if event.event == "arrived" and event.goal is not None:
             self.core.arrived(now, event.goal)
@@ -284,29 +359,38 @@ class Node:
 
     async def run(self) -> None:
         core = self.core
+        inbox = self.inbox
         while not self.stopping.is_set():
             self.tick()
             deadline = core.get_timer()
-            wait = 1.0 if deadline is None else max(0.0, deadline - self.clock.now())
-            try:
-                item = await asyncio.wait_for(self.inbox.get(), timeout=wait)
-            except TimeoutError:
-                item = None
+            await inbox.wait(1.0 if deadline is None else deadline - self.clock.now())
             if self._stopped_whole:
                 self._stopped_whole = False
                 core.resumed(self.clock.now())
+            item = inbox.get()
             while item is not None:  # each input's actions at once: a clock step applies before the next stamp
                 now = self.clock.now()
                 self._inputs[item[0]](now, *item[1:])
                 self._execute(core.drain_actions(now))
-                item = self.inbox.get_nowait() if not self.inbox.empty() else None
+                item = inbox.get()
             now = self.clock.now()
             if deadline is not None and now >= deadline:
-                if self.actuator is not None:
+                if self.actuator is not None and self._drive_unsettled():
                     await self._query_pose()
                     now = self.clock.now()
                 core.handle_timer(max(now, deadline))
             self._execute(core.drain_actions(now))
+
+    def _drive_unsettled(self) -> bool:
+        """Whether the drive's state may have changed since it was last told: a command not yet
+        answered, a motion under way, a drive that stopped answering, or no word from it for a
+        heartbeat period. A drive at rest pushes an event whenever it starts to move."""
+        return (self._drive_commands > 0 or self._drive_moving or self._drive_lost
+                or time.monotonic() - self._drive_told_at > self.cfg.timers.heartbeat_s)
+
+    def _drive_told(self, state) -> None:
+        self._drive_moving = state.moving
+        self._drive_told_at = time.monotonic()
 
     async def _query_pose(self) -> None:
         try:
@@ -319,6 +403,7 @@ class Node:
         if self._drive_lost:
             log.info("drive answers again")
         self._drive_lost = False
+        self._drive_told(state)
         self.core.drive_state(self.clock.now(), state.x, state.y, state.vx, state.vy, state.orientation_deg)
 
     # --- actions ----------------------------------------------------------------------------
@@ -333,12 +418,21 @@ class Node:
     def _move_to(self, action: MoveTo) -> None:
         if self.actuator is not None:
             zoom = None if action.zoom is None else zoom_steps(self.cfg.vision.zoom_table, action.zoom)
-            self._spawn(self.actuator.move_to(action.x, action.y, 0.0, action.orientation_deg, goal=action.move_id,
-                                              zoom=zoom), "move_to")
+            self._spawn(self._drive_command(self.actuator.move_to(
+                action.x, action.y, 0.0, action.orientation_deg, goal=action.move_id, zoom=zoom)), "move_to")
 
     def _stop_drive(self, action: Stop) -> None:
         if self.actuator is not None:
-            self._spawn(self.actuator.stop(), "stop")
+            self._spawn(self._drive_command(self.actuator.stop()), "stop")
+
+    async def _drive_command(self, command) -> None:
+        """A motion command, counted while it is unanswered: the drive pushes the ``moving`` of
+        the motion before its answer, so once answered the node knows whether it moves."""
+        self._drive_commands += 1
+        try:
+            await command
+        finally:
+            self._drive_commands -= 1
 
     def _capture_done(self, action: CaptureDone) -> None:
         log.info("capture of target %d done (%s)", action.report.target_id, "success" if action.success else "failed")
@@ -432,7 +526,7 @@ class Node:
                     success = judgement.success and judgement.target_id == target_id
                 except DecodeError as exc:
                     log.warning("bad capture judgement for target %d: %s", target_id, exc)
-            self.loop.call_soon_threadsafe(self.inbox.put_nowait, ("judged", target_id, success))
+            self.inbox.put_threadsafe(("judged", target_id, success))
 
         from acn_mw.layer1_comm.zenoh_io.link import on_zenoh_thread
 
