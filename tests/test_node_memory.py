@@ -1,6 +1,6 @@
 """What ``acn-node`` does for a light node (issue 17, :mod:`acn_mw.service.lean`), each in a fresh
 interpreter: hashes without OpenSSL, asyncio without Python's TLS unless the node may need it, no
-pydantic plugin scan, start-up's freed heap given back."""
+pydantic plugin scan and no importlib.metadata, start-up's freed heap given back."""
 
 import json
 import subprocess
@@ -57,6 +57,21 @@ def test_the_commands_skip_pydantic_s_plugin_scan():
     out = run("import json, os; import acn_mw.commands.node; from pydantic.plugin import _loader; "
               "print(json.dumps([os.environ.get('PYDANTIC_DISABLE_PLUGINS'), _loader._plugins]))")
     assert out == ["__all__", None]  # None: entry points never read (a scan leaves a dict)
+
+
+def test_acn_node_loads_no_importlib_metadata_and_a_later_import_gets_the_real_one():
+    code = """
+import json, sys
+import acn_mw.commands.node
+from acn_mw.config.grid import node_config
+from acn_mw.config.scenario import ScenarioConfig
+node_config(ScenarioConfig(grid=3), 4)  # models built and validated
+loaded = [m for m in ("importlib.metadata", "email", "zipfile", "csv") if m in sys.modules]
+import importlib.metadata
+print(json.dumps([loaded, hasattr(importlib.metadata, "distributions"),
+                  type(importlib.metadata.entry_points(group="console_scripts")).__name__]))
+"""
+    assert run(code) == [[], True, "EntryPoints"]
 
 
 def test_a_user_can_still_ask_for_pydantic_plugins():

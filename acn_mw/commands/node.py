@@ -23,9 +23,10 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from acn_mw.service.lean import builtin_hashes, import_asyncio, release_freed_heap
+from acn_mw.service.lean import builtin_hashes, import_asyncio, pydantic_entry_points_on_demand, release_freed_heap
 
 builtin_hashes()  # before pydantic, whose first model imports hmac
+pydantic_entry_points_on_demand()  # before the first model, whose validator imports the plugin loader
 
 from acn_mw.config.base import ConfigError, load_toml
 from acn_mw.config.metrics import MetricsSection

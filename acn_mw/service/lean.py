@@ -8,12 +8,17 @@ machine with ``benchmarks/bench_live.py --rss-steps`` and a live 3×3 ``acn up``
   ``hmac``): 3.1 MB;
 - :func:`import_asyncio`: asyncio without Python's TLS (``ssl``, libssl) when nothing in the
   process speaks TLS in Python: 1.4 MB;
+- :func:`pydantic_entry_points_on_demand`: pydantic's plugin loader without
+  ``importlib.metadata`` (and the ``email``, ``zipfile``, ``csv`` it brings) until plugins are
+  looked up, which with ``PYDANTIC_DISABLE_PLUGINS`` (set by every ``acn`` command) is never:
+  1.7 MB;
 - :func:`release_freed_heap`: the heap pages start-up freed handed back to the OS: ~1 MB.
 """
 
 from __future__ import annotations
 
 import sys
+import types
 
 
 def builtin_hashes() -> None:
@@ -30,6 +35,31 @@ def builtin_hashes() -> None:
         import hmac  # noqa: F401
     finally:
         del sys.modules["_hashlib"]
+
+
+def pydantic_entry_points_on_demand() -> None:
+    """Load pydantic's plugin loader (``pydantic.plugin._loader``, which every model's validator
+    passes through) with ``importlib.metadata.entry_points`` bound to a function that imports
+    the real ``importlib.metadata`` on its first call and hands the call on: the same plugins are
+    found when plugins are on, and with ``PYDANTIC_DISABLE_PLUGINS=__all__`` the loader returns
+    before it looks, so ``importlib.metadata`` is never loaded. The stand-in module is in
+    ``sys.modules`` only while the loader is imported; anything that imports
+    ``importlib.metadata`` later gets the real one. Does nothing once either is loaded."""
+    if "importlib.metadata" in sys.modules or "pydantic.plugin._loader" in sys.modules:
+        return
+
+    def entry_points(**params):
+        from importlib.metadata import entry_points as real
+
+        return real(**params)
+
+    stand_in = types.ModuleType("importlib.metadata", "stand-in while pydantic's plugin loader is imported")
+    stand_in.entry_points = entry_points
+    sys.modules["importlib.metadata"] = stand_in
+    try:
+        import pydantic.plugin._loader  # noqa: F401
+    finally:
+        del sys.modules["importlib.metadata"]
 
 
 def import_asyncio(python_tls: bool):
