@@ -66,6 +66,7 @@ from acn_mw.layer1_comm import keys
 from acn_mw.layer1_comm.channels import HEARTBEAT
 from acn_mw.layer1_comm.messages import CaptureReport, pack_look
 from acn_mw.layer1_comm.wire import TIM, DecodeError, timestamp_ms, to_cdeg
+from acn_mw.layer1_comm.zenoh_io.link import on_zenoh_thread
 from acn_mw.layer2_positioning.confirmation import (
     Expectation,
     Prediction,
@@ -206,7 +207,10 @@ class Vision:
                 self.seen_before.view = View()  # the ground another perceiver sees
         net = self.cfg.network
         self._gate_subs = [self._session.declare_subscriber(keys.perceiver_key(net, perceiver), self._requested)]
-        self._gate_subs += [self._session.declare_subscriber(key, self._heartbeat)
+        # The heartbeats' callback takes no lock and only hands over to the loop: on Zenoh's own thread
+        # (issue 17: 9 Python threads fewer). The other two take the gate's lock, which the loop
+        # holds through a match, so they keep a thread each rather than stall Zenoh's receiving.
+        self._gate_subs += [self._session.declare_subscriber(key, on_zenoh_thread(self._heartbeat))
                             for key in keys.camera_subscriptions(net, HEARTBEAT, cell)]
         self._placed = (cell, perceiver)
 
