@@ -84,13 +84,19 @@ class Inbox:
     Instead of ``asyncio.Queue`` under ``asyncio.wait_for`` (a task and a timeout context for
     every wait): a deque, and one future the loop awaits with a timer beside it. A thread that
     puts wakes the loop only if no wake-up is already on its way, so a burst of samples from
-    Zenoh costs the loop one wake-up (the self-pipe's write and read), not one each."""
+    Zenoh costs the loop one wake-up (the self-pipe's write and read), not one each. The timer
+    of a wait that an input ended is kept for the next wait to the same deadline: most wake-ups
+    are inputs, between two timers of the core."""
+
+    TIMER_SLACK_S = 1e-4
+    """A kept timer serves a wait whose end is within this of it (two readings of the clocks)."""
 
     def __init__(self, loop: asyncio.AbstractEventLoop):
         self.loop = loop
         self._items: deque = deque()
         self._waiter: asyncio.Future | None = None
         self._wake_sent = False  # a wake-up is queued on the loop and has not run yet
+        self._timer: asyncio.TimerHandle | None = None
 
     def put_threadsafe(self, item: tuple) -> None:
         """From any thread (Zenoh's, the frame reader, the delay line)."""
@@ -111,16 +117,25 @@ class Inbox:
         if waiter is not None and not waiter.done():
             waiter.set_result(None)
 
+    def _timer_fired(self) -> None:
+        self._timer = None
+        self.wake()
+
     async def wait(self, timeout_s: float) -> None:
         """Until an item is put or woken, or ``timeout_s`` s have passed; at once if items wait."""
         if self._items or timeout_s <= 0:
             return
-        self._waiter = waiter = self.loop.create_future()
-        timer = self.loop.call_later(timeout_s, self.wake)
+        loop = self.loop
+        when = loop.time() + timeout_s
+        timer = self._timer
+        if timer is None or abs(timer.when() - when) > self.TIMER_SLACK_S:
+            if timer is not None:
+                timer.cancel()
+            self._timer = loop.call_at(when, self._timer_fired)
+        self._waiter = waiter = loop.create_future()
         try:
             await waiter
         finally:
-            timer.cancel()
             self._waiter = None
 
     def get(self) -> tuple | None:

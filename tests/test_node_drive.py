@@ -142,3 +142,24 @@ def test_the_drive_is_asked_only_while_the_node_cannot_know_its_state(tmp_path):
     assert moving_queries, "not asked while moving"
     assert (drive_pose[0] - x0) ** 2 + (drive_pose[1] - y0) ** 2 > 0.1 ** 2, "the drive did not move"
     assert core_pose == pytest.approx(drive_pose, abs=1e-3)
+
+
+def test_a_wait_ended_by_an_input_keeps_its_timer_for_the_same_deadline():
+    async def main():
+        loop = asyncio.get_running_loop()
+        inbox = Inbox(loop)
+        deadline = loop.time() + 0.3
+        loop.call_later(0.05, inbox.put_nowait, ("rx",))
+        await inbox.wait(deadline - loop.time())
+        first = inbox._timer
+        inbox.get()
+        t0 = loop.time()
+        await inbox.wait(deadline - loop.time())  # the same deadline: the same timer ends it
+        ended = loop.time()
+        kept = inbox._timer is None and first is not None and not first.cancelled()
+        await inbox.wait(0.05)  # another deadline: a timer of its own
+        return kept, ended - t0, deadline, ended
+
+    kept, waited, deadline, ended = asyncio.run(main())
+    assert kept
+    assert 0.2 <= waited and ended >= deadline - Inbox.TIMER_SLACK_S
