@@ -67,6 +67,7 @@ from acn_mw.layer1_comm import keys
 from acn_mw.layer1_comm.channels import HEARTBEAT
 from acn_mw.layer1_comm.messages import CaptureReport, pack_look
 from acn_mw.layer1_comm.wire import TIM, DecodeError, Heartbeat, timestamp_ms, to_cdeg
+from acn_mw.layer1_comm.zenoh_io.link import on_zenoh_thread
 from acn_mw.layer2_positioning.confirmation import (
     Expectation,
     Prediction,
@@ -210,7 +211,11 @@ class Vision:
         if cell != self.following.cell:
             for sub in self._heartbeat_subs:
                 sub.undeclare()
-            self._heartbeat_subs = [self._subscribe(key, self._heartbeat)
+            # The heartbeats' callback takes no lock and only hands over to the loop: on Zenoh's own
+            # thread (issue 17: 9 Python threads fewer). The requests' and the announcements' take the
+            # gate's lock, which the loop holds through a match, so they keep a thread each rather
+            # than stall Zenoh's receiving.
+            self._heartbeat_subs = [self._subscribe(key, on_zenoh_thread(self._heartbeat))
                                     for key in keys.camera_subscriptions(self.cfg.network, HEARTBEAT, cell)]
         self.following.place(cell, perceiver)
         self._listen()
