@@ -61,16 +61,30 @@ def child(scenario_json: str) -> None:
     scenario = ScenarioConfig.model_validate_json(scenario_json)
     wall0, cpu0 = time.perf_counter(), time.process_time()
     sim = Simulation(scenario)
-    ticks: list[tuple[float, float]] = []  # (simulated s, CPU s) once a simulated second
-    report = sim.run(on_progress=lambda now: ticks.append((now, time.process_time())))
+    ticks: list[tuple[float, float, int]] = []  # (simulated s, CPU s, targets in the area) once a simulated second
+    report = sim.run(on_progress=lambda now: ticks.append((now, time.process_time(),
+                                                           int(sim.targets.active(now).size))))
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     last = [tick for tick in ticks if tick[0] >= 0.75 * scenario.duration_s]  # the run's last quarter
     last_speed = (last[-1][0] - last[0][0]) / (last[-1][1] - last[0][1]) if len(last) > 1 else float("nan")
-    print(json.dumps({"wall": wall, "cpu": cpu, "sim_per_cpu_last": last_speed,
+    print(json.dumps({"wall": wall, "cpu": cpu, "sim_per_cpu_last": last_speed, "curve": curve(ticks, scenario.duration_s),
                       "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                       "events": sim.loop.processed, "in_area": int(sim.targets.active(scenario.duration_s).size),
                       "generated": len(sim.targets),
                       **{k: report[k] for k in ("targets", "observed", "tar", "duplicate_captures")}}))
+
+
+def curve(ticks: list[tuple[float, float, int]], duration: float, parts: int = 8) -> list[dict]:
+    """The run cut into ``parts`` equal spans of simulated time: each one's simulated s per CPU s
+    and its mean number of targets in the area — how the cost of a simulated second grows as the
+    area fills (linear work: CPU per simulated s in proportion to the targets)."""
+    out = []
+    for k in range(parts):
+        span = [tick for tick in ticks if k * duration / parts <= tick[0] <= (k + 1) * duration / parts]
+        if len(span) > 1 and span[-1][1] > span[0][1]:
+            out.append({"until_s": round(span[-1][0]), "sim_per_cpu": (span[-1][0] - span[0][0]) / (span[-1][1] - span[0][1]),
+                        "in_area": sum(tick[2] for tick in span) / len(span)})
+    return out
 
 
 def measure(code_root: Path, scenario: dict) -> dict:
@@ -172,6 +186,11 @@ def main() -> None:
             r = measure(code, scenario)
             results[label].append(r)
             print(row(label, grid, r), flush=True)
+            if r.get("curve"):
+                print(f"|   | {label} {grid}x{grid} by span of the run (until s: sim s / CPU s, mean targets in the area, "
+                      f"CPU ms per simulated s per 1,000 targets): " + "; ".join(
+                          f"{c['until_s']}: {c['sim_per_cpu']:.2f}, {c['in_area']:,.0f}, "
+                          f"{1e6 / c['sim_per_cpu'] / max(c['in_area'], 1):.0f}" for c in r["curve"]) + " |", flush=True)
         if args.against:
             new, old = results["this"][-1], results["against"][-1]
             print(f"|   | {grid}x{grid} ratio this/against: CPU speed {new['sim_per_cpu'] / old['sim_per_cpu']:.2f}×, "
