@@ -108,54 +108,108 @@ def test_without_the_relay_requests_are_never_marked_observed():
     assert all(not tim.observed for tim in requests_of(perceivers, tg, 0, t).values())
 
 
-# --- one pass for every perceiver (issue 17: the same bytes and sets as one pass each) --------
+# --- one pass for every perceiver (issue 17: the same bytes and sets as one perceiver at a time) --
 
 
-def _hand_over_against_every_perceiver(perceivers, ids, x, y):
-    """The hand-over as a test of every known-observed target against every perceiver."""
-    hit = [k for k, tid in enumerate(ids.tolist()) if tid in perceivers.known]
-    r2 = perceivers.sensing_radius**2
-    for k in hit:
-        d2 = (x[k] - perceivers.positions[:, 0]) ** 2 + (y[k] - perceivers.positions[:, 1]) ** 2
-        seen_by = np.flatnonzero(d2 <= r2).tolist()
-        knowers = perceivers.known[int(ids[k])]
-        if knowers.intersection(seen_by):
-            knowers.update(seen_by)
+class OnePerceiverAtATime:
+    """The reference: each perceiver tests every target and draws its own errors, the observed
+    state is kept in dicts of sets, and the hand-over tests every known target against every
+    perceiver (the code before the arrays of issue 17; it never forgets a target)."""
+
+    def __init__(self, positions, radius, loc_error, rng):
+        self.positions, self.radius, self.loc_error, self.rng = np.asarray(positions, float), radius, loc_error, rng
+        self.known: dict[int, set[int]] = {}
+        self.observer: dict[int, int] = {}
+
+    def hear_observed(self, target_id, camera_id, x, y, reach):
+        d2 = (self.positions[:, 0] - x) ** 2 + (self.positions[:, 1] - y) ** 2
+        near = np.flatnonzero(d2 <= reach * reach).tolist()
+        if near:
+            self.known.setdefault(target_id, set()).update(near)
+            self.observer.setdefault(target_id, camera_id)
+
+    def requests(self, t, targets, wanted, t_occ):
+        ids = targets.salient_active(t)
+        if ids.size == 0 or not wanted:
+            return {}
+        x, y, _, _ = targets.state(ids, t)
+        r2 = self.radius**2
+        for k, tid in enumerate(ids.tolist()):
+            knowers = self.known.get(tid)
+            if knowers is not None:
+                d2 = (x[k] - self.positions[:, 0]) ** 2 + (y[k] - self.positions[:, 1]) ** 2
+                seen_by = np.flatnonzero(d2 <= r2).tolist()
+                if knowers.intersection(seen_by):
+                    knowers.update(seen_by)
+        out = {}
+        for p in sorted(wanted):
+            near = np.flatnonzero((x - self.positions[p, 0]) ** 2 + (y - self.positions[p, 1]) ** 2 <= r2)
+            if near.size == 0:
+                continue
+            mx, my = x[near], y[near]
+            if self.loc_error > 0:
+                r = self.loc_error * np.sqrt(self.rng.random(near.size))
+                a = self.rng.uniform(0.0, 2 * np.pi, near.size)
+                mx, my = mx + r * np.cos(a), my + r * np.sin(a)
+            out[p] = []
+            for tid, xm, ym in zip(ids[near].tolist(), np.round(mx * 1000.0).tolist(), np.round(my * 1000.0).tolist()):
+                marked = p in self.known.get(tid, ())
+                out[p].append(TIM(tid, self.observer[tid] if marked else NO_CAMERA, int(xm), int(ym), 0, 0, t_occ,
+                                  int(marked), int(marked)).encode())
+        return out
 
 
-@pytest.mark.parametrize("grid, loc_error", [(5, 0.0), (9, 2.0)])
-def test_all_perceivers_at_once_give_each_perceivers_own_requests_and_hand_over(grid, loc_error):
-    scenario = ScenarioConfig(grid=grid, area_m=25.0 * grid, rate=1.5 * grid, duration_s=300.0, warmup_s=0.0, seed=7)
+@pytest.mark.parametrize("grid, loc_error, trajectory", [(5, 0.0, "straight"), (9, 2.0, "parabolic"),
+                                                         (6, 0.5, "straight")])
+def test_all_perceivers_at_once_give_each_perceivers_own_requests_and_hand_over(grid, loc_error, trajectory):
+    scenario = ScenarioConfig(grid=grid, area_m=25.0 * grid, rate=1.5 * grid, duration_s=300.0, warmup_s=0.0, seed=7,
+                              trajectory=trajectory)
     targets = TargetPopulation.generate(scenario, np.random.default_rng(7))
     centers = grid_centers(grid, scenario.area_m)
     radius = scenario.sensing_factor * scenario.actuation_radius_m
     batched = Perceivers(centers, radius, loc_error, np.random.default_rng(1), relay=True)
-    alone = Perceivers(centers, radius, loc_error, np.random.default_rng(1), relay=True)
-    wanted = set(range(0, grid * grid, 2)) | {grid * grid - 1}
-    checked = 0
-    for step, t in enumerate(np.arange(30.0, 300.0, 15.0)):
+    alone = OnePerceiverAtATime(centers, radius, loc_error, np.random.default_rng(1))
+    some = set(range(0, grid * grid, 2)) | {grid * grid - 1}
+    checked = marked = 0
+    for step, t in enumerate(np.arange(30.0, 300.0, 5.0)):
+        t = float(t)
+        wanted = some if step % 3 else set(range(grid * grid))  # a part of the perceivers, or all of them
         t_occ = int(t * 1000)
-        got = batched.requests(float(t), targets, wanted, t_occ)
-        # the reference: the hand-over against every perceiver, then each perceiver encoded alone
-        ids = targets.salient_active(float(t))
-        if ids.size and alone.known:
-            x, y, _, _ = targets.state(ids, float(t))
-            _hand_over_against_every_perceiver(alone, ids, x, y)
-        saved, alone.known = alone.known, {}  # sample() without its own hand-over
-        samples = alone.sample(float(t), targets, wanted)
-        alone.known = saved
-        want = {}
-        for p, (sel, xs, ys) in samples.items():
-            x_mm = np.clip(np.round(xs * 1000.0), -(2**31), 2**31 - 1).astype(np.int64)
-            y_mm = np.clip(np.round(ys * 1000.0), -(2**31), 2**31 - 1).astype(np.int64)
-            want[p] = encode_requests(sel, x_mm, y_mm, t_occ)
-            if alone.known:
-                alone._mark_observed(p, sel, x_mm, y_mm, t_occ, want[p])
+        got = batched.requests(t, targets, wanted, t_occ)
+        want = alone.requests(t, targets, wanted, t_occ)
         assert list(got) == list(want) and got == want
-        assert batched.known == alone.known
         checked += sum(map(len, got.values()))
-        if ids.size:  # some target is observed now and then, near some camera
-            tid, cam = int(ids[step % ids.size]), step % (grid * grid)
+        marked += sum(TIM.decode(d).observed for payloads in got.values() for d in payloads)
+        ids = targets.salient_active(t)
+        for tid in ids.tolist():
+            assert batched.knowers(tid) == alone.known.get(tid, set())
+            assert batched.observer(tid) == alone.observer.get(tid)
+        if ids.size:  # some target is observed now and then, near some camera; twice, by two cameras
+            tid, other, cam = int(ids[step % ids.size]), int(ids[7 * step % ids.size]), step % (grid * grid)
             for side in (batched, alone):
                 side.hear_observed(tid, cam, *map(float, centers[cam]), 2 * radius)
-    assert checked > 100 and batched.known
+                side.hear_observed(tid, cam + 1, *map(float, centers[(cam + 1) % (grid * grid)]), 2 * radius)
+                side.hear_observed(other, cam, *map(float, centers[cam]), radius)
+                side.hear_observed(2**32 - 1, 5, *map(float, centers[0]), radius)  # a stranger's id
+                side.hear_observed(tid, 7, float("nan"), 0.0, radius)  # a camera whose center is not known
+    assert checked > 1000 and marked > 150
+
+
+def test_the_perceivers_forget_targets_that_have_left_the_area():
+    """The observed state of a target that has left is dropped (no later sample senses it), so
+    what the perceivers hold follows the targets in the area, not every target ever observed."""
+    grid = 4
+    s = ScenarioConfig(grid=grid, area_m=100.0, rate=1.0, duration_s=600.0, warmup_s=0.0)
+    tg = TargetPopulation.generate(s, np.random.default_rng(5))
+    centers = grid_centers(grid, 100.0)
+    perceivers = Perceivers(centers, 25.0, 0.0, np.random.default_rng(4), relay=True)
+    heard = set()
+    for t in np.arange(1.0, 600.0, 1.0):
+        for tid in tg.salient_active(float(t))[:3].tolist():
+            perceivers.hear_observed(tid, 1, *map(float, centers[tid % 16]), 40.0)
+            heard.add(tid)
+        perceivers.requests(float(t), tg, set(range(16)), 0)
+    kept = {tid for tid in heard if perceivers.knowers(tid)}
+    assert len(heard) > 200
+    assert kept and all(tg.exit[tid] > 599.0 - Perceivers.PRUNE_EVERY_S for tid in kept)
+    assert all(perceivers.observer(tid) is None for tid in heard - kept)
