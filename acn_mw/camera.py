@@ -65,6 +65,7 @@ from acn_mw.layer1_comm.channels import (
     SYNC,
     TARGET_REQUEST,
     TIM_CAMERA,
+    DecodeMemo,
     Transmit,
     channel_of,
     decode,
@@ -119,8 +120,11 @@ def stopped_after(cfg: NodeConfig) -> float:
 
 
 class CameraCore:
-    def __init__(self, cfg: NodeConfig, log: CameraLog | None = None):
+    def __init__(self, cfg: NodeConfig, log: CameraLog | None = None, memo: DecodeMemo | None = None):
+        """``memo``: where decoded messages are remembered — the process's own by default; the
+        simulator's cameras share one of its size (:class:`~acn_mw.layer1_comm.channels.DecodeMemo`)."""
         self.cfg = cfg
+        self._decode = decode if memo is None else memo.decode
         self.node_id = cfg.id
         self.log = log or camera_log("acn.camera", cfg.id)
         self.transmission_range = cfg.network_reach.transmission_range_m
@@ -262,7 +266,7 @@ class CameraCore:
         self._catch_up(now)
         self.received[channel] += 1
         try:
-            message = decode(channel, data)
+            message = self._decode(channel, data)
         except DecodeError as exc:
             self.decode_errors[channel] += 1
             if (channel, sender) not in self._logged_bad:

@@ -34,26 +34,54 @@ DECODERS: dict[str, Callable[[bytes], Message]] = {
 """Bytes → message for each channel; each raises only ``DecodeError``."""
 
 MEMO_SIZE = 512
-"""Fixed-size messages :func:`decode` remembers (about 150 kB): in the simulator one broadcast
-reaches every neighbour in the same process; 83 % of the headline's decodes repeat within 512."""
-_MEMO: dict[tuple[str, bytes], Message] = {}
-_MEMO_CHANNELS = frozenset((HEARTBEAT, TIM_CAMERA, TARGET_REQUEST))
+"""Fixed-size messages a node's :func:`decode` remembers (about 150 kB): 83 % of the headline's
+decodes repeat within 512."""
+_MEMO_CHANNELS = (HEARTBEAT, TIM_CAMERA, TARGET_REQUEST)
+
+
+class DecodeMemo:
+    """:data:`DECODERS`, with the last ``size`` heartbeats and TIMs decoded remembered by their
+    bytes (one table per decoder: a camera TIM and a target request of the same bytes are the same
+    message). They are immutable and a pure function of the bytes, so a remembered message is the
+    one decoding would give; bad bytes raise ``DecodeError`` each time. When full it starts again
+    empty. In the simulator one broadcast reaches every neighbour in the same process, and the
+    perceivers that sense a target at one instant send the same bytes (no localization error),
+    so the cameras of one simulation share one memo, sized to what a sampling instant delivers
+    (issue 17: at 32×32, 40,000 requests an instant; a memo of 512 forgot them before the same
+    bytes came from the next perceiver)."""
+
+    def __init__(self, size: int = MEMO_SIZE):
+        self.size = size
+        self._count = 0
+        by_decoder: dict[Callable, dict[bytes, Message]] = {}
+        self._tables = {ch: by_decoder.setdefault(DECODERS[ch], {}) for ch in _MEMO_CHANNELS}
+
+    def __len__(self) -> int:
+        return self._count
+
+    def decode(self, channel: str, data: bytes) -> Message:
+        """``DECODERS[channel](data)``, remembered (``bytes`` only: a mutable buffer could change)."""
+        table = self._tables.get(channel)
+        if table is None or type(data) is not bytes:
+            return DECODERS[channel](data)
+        message = table.get(data)
+        if message is None:
+            message = DECODERS[channel](data)
+            if self._count >= self.size:
+                for other in self._tables.values():
+                    other.clear()
+                self._count = 0
+            table[data] = message
+            self._count += 1
+        return message
+
+
+_SHARED = DecodeMemo()
 
 
 def decode(channel: str, data: bytes) -> Message:
-    """``DECODERS[channel](data)``, with the last :data:`MEMO_SIZE` heartbeats and TIMs decoded
-    remembered by their bytes. They are immutable and a pure function of the bytes, so a remembered
-    message is the one decoding would give; bad bytes raise ``DecodeError`` each time."""
-    if channel not in _MEMO_CHANNELS or type(data) is not bytes:
-        return DECODERS[channel](data)
-    key = (channel, data)
-    message = _MEMO.get(key)
-    if message is None:
-        message = DECODERS[channel](data)
-        if len(_MEMO) >= MEMO_SIZE:
-            _MEMO.clear()
-        _MEMO[key] = message
-    return message
+    """``DECODERS[channel](data)``, through the process's :class:`DecodeMemo` of :data:`MEMO_SIZE`."""
+    return _SHARED.decode(channel, data)
 
 
 def channel_of(message: Heartbeat | TIM | CenterOfMovementUpdate) -> str:

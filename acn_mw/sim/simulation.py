@@ -30,8 +30,8 @@ from acn_mw.config.grid import grid_centers, node_config
 from acn_mw.config.node import NodeConfig
 from acn_mw.config.scenario import ScenarioConfig
 from acn_mw.layer0_sensing.clock import LocalClock
-from acn_mw.layer1_comm.channels import TARGET_REQUEST, TIM_CAMERA, Transmit
-from acn_mw.layer1_comm.wire import TIM, timestamp_ms
+from acn_mw.layer1_comm.channels import MEMO_SIZE, TARGET_REQUEST, TIM_CAMERA, DecodeMemo, Transmit
+from acn_mw.layer1_comm.wire import timestamp_ms
 from acn_mw.layer3_coordination.actions import (
     AdjustClock,
     Capture,
@@ -53,6 +53,12 @@ from acn_mw.sim.targets import TargetPopulation
 from acn_mw.sim.views import CameraViews
 
 
+MEMO_PER_CAMERA = 64
+"""Decoded messages the cameras' shared memo keeps, per camera: at the thesis's density a sampling
+instant delivers about 40 target requests per camera, and the same bytes from the next perceiver
+that senses the target come within it (DecodeMemo)."""
+
+
 class Simulation:
     def __init__(self, scenario: ScenarioConfig, configs: list[NodeConfig] | None = None,
                  clock_offsets_s: list[float] | None = None, clock_drifts_ppm: list[float] | None = None,
@@ -67,7 +73,8 @@ class Simulation:
             self.configs = [with_views(cfg, clocks.fps) for cfg in self.configs]
         self.loop = EventLoop()
         now = partial(getattr, self.loop, "now")  # the simulated time, read without a Python frame (issue 17)
-        self.cores = [CameraCore(cfg, camera_log("acn.camera", cfg.id)) for cfg in self.configs]
+        self._memo = DecodeMemo(max(MEMO_SIZE, MEMO_PER_CAMERA * n))
+        self.cores = [CameraCore(cfg, camera_log("acn.camera", cfg.id), self._memo) for cfg in self.configs]
         self.drives = [simulated_drive(cfg, now) for cfg in self.configs]
         self.optics = [CameraOptics.of(cfg) for cfg in self.configs]
         offsets = clock_offsets_s or rng.clocks.uniform(-clocks.offset_max_s, clocks.offset_max_s, n).tolist()
@@ -188,7 +195,7 @@ class Simulation:
         """The perceivers within transmission range of camera ``k`` hear its observed TIM, as
         cameras do: after a latency, lost with the camera-to-camera loss (draws of their own
         stream, so the network's draws stay those of a run without the relay)."""
-        tim = TIM.decode(data)
+        tim = self._memo.decode(TIM_CAMERA, data)  # the message its receivers will decode
         if not tim.observed:
             return
         net = self.network
