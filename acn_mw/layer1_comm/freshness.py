@@ -40,14 +40,14 @@ class Freshness:
 
     def __init__(self, memory_s: float):
         self.memory_s = memory_s
-        self._heard: dict[tuple[int, int], tuple[int, float]] = {}  # (sender, target) → (t_occ_ms, when)
+        self._heard: dict[int, tuple[int, float]] = {}  # sender · 2³² + target → (t_occ_ms, when)
         self._sent: dict[int, tuple[TIM, float]] = {}  # target → (the last TIM sent, when)
         self._forget_at = memory_s
 
     def fresh(self, now: float, sender: int, tim: TIM) -> bool:
         """Whether ``tim`` from ``sender`` is newer than every TIM heard from it about that
         target; a fresh one becomes the newest."""
-        key = (sender, tim.target_id)
+        key = (sender << 32) + tim.target_id  # one int, not a pair (issue 17: 400,000 keys at 16×16)
         last = self._heard.get(key)
         if last is not None and not later(tim.t_occ_ms, last[0]):
             return False
