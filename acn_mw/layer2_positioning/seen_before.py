@@ -53,7 +53,9 @@ capture report, which goes out only when the observation ends. So a camera also 
 confirmed close-up at once, as a *sighting* (``acn/<net>/capture/<id>/seen``, the same
 message, its time the exposure's); the gate judges at the end of the observation, and of two
 close-ups of one person the later-exposed one yields (the same instant: the higher camera id),
-unless its gate has judged it already (its capture report came): then the other yields.
+unless its gate has judged it already (its capture report came): then the other yields. A
+close-up whose capture report says it was someone seen before is filed under him, its own
+sighting with it: it no longer stands for a person of its own.
 
 Measured (``benchmarks/bench_reid.py --gate``, rendered crowds with ground truth): see
 README "Seeing for real".
@@ -262,11 +264,28 @@ class SeenBefore:
             sighting = replace(sighting, t=t)
         key = seen_before if seen_before is not None else sighting.target_id
         person = self.person_of.get(key, key)
+        if person != sighting.target_id and self.person_of.get(sighting.target_id, sighting.target_id) \
+                == sighting.target_id:
+            self._merge(sighting.target_id, person)
         self.person_of[sighting.target_id] = person
         old = self.latest.get(person)
         if old is None or sighting.t >= old.t:
             self.latest[person] = sighting
         self._expire(now)
+
+    def _merge(self, was: int, person: int) -> None:
+        """Target ``was``, filed as a person of its own (its sighting), turns out to be
+        ``person`` (its capture report's ``seen_before``): its record goes under ``person``, so it
+        no longer stands for a second one — left there, it was judged now and no longer "came
+        later", and the camera that had made the other camera yield matched it and yielded too:
+        the person was stored nowhere."""
+        for tid, p in self.person_of.items():
+            if p == was:
+                self.person_of[tid] = person
+        mine = self.latest.pop(was, None)
+        old = self.latest.get(person)
+        if mine is not None and (old is None or mine.t > old.t):
+            self.latest[person] = mine
 
     def heard_report(self, now: float, report: CaptureReport, judged: bool = True) -> bool:
         """A capture announcement (``judged``: a capture report; a sighting is not): kept when it

@@ -1,6 +1,8 @@
 """The seen-before gate: a repeat of another id's recent capture of one person is found; a
 lookalike too far for a walk, a stranger near by, and an old capture are not."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -121,6 +123,30 @@ def test_a_camera_that_judged_first_keeps_its_close_up_though_exposed_later():
     g.heard_report(T + 1.5, report)  # its capture report: camera 0 judged it a new person
     m = g.match(T + 3, 2, 2.0, 3.0, T, RED, camera_id=1)
     assert m is not None and m.person == 1
+
+
+def test_the_camera_that_made_the_other_yield_does_not_yield_to_it_in_turn():
+    """Camera 1 exposed target 5 at T and said it; camera 0 exposed the same man as target 7
+    at T + 0.5, heard that sighting, yielded and reported 7 seen before as 5. When camera 1
+    judges 5 afterwards, target 7's own sighting must not stand for another person (judged by
+    now, it no longer "came later"): camera 1 keeps its close-up, and the man is stored once."""
+    g = SeenBefore(SeenBeforeSection())  # camera 1's gate
+    report = CaptureReport(camera_id=0, target_id=7, timestamp_ms=timestamp_ms(T + 0.5), x_mm=0, y_mm=0,
+                           orientation_cdeg=0, expected_quality=0.9, success=True, target_x_mm=2000,
+                           target_y_mm=3000, look=pack_look(RED))
+    g.heard_report(T + 0.8, report, judged=False)  # camera 0's sighting
+    g.heard_report(T + 1.6, replace(report, seen_before=5))  # camera 0 yielded to 5
+    assert g.match(T + 2.0, 5, 2.0, 3.0, T, RED, camera_id=1) is None
+    assert set(g.latest) == {5} and g.person_of[7] == 5
+    m = g.match(T + 4.0, 9, 2.5, 3.0, T + 4.0, RED, camera_id=2)  # a third id of him later: person 5
+    assert m is not None and m.person == 5
+
+
+def test_a_person_found_to_be_another_brings_his_ids_along():
+    g = gate()  # person 1
+    g.heard(T + 2, Sighting(2, 8, 3.0, 3.0, T + 2, RED), seen_before=1)  # id 2 is person 1
+    g.heard(T + 3, Sighting(1, 7, 2.0, 3.0, T, RED), seen_before=4, judged=True)  # person 1 is in fact 4
+    assert g.person_of[1] == g.person_of[2] == 4 and set(g.latest) == {4} and g.latest[4].target_id == 2
 
 
 def test_the_capture_report_after_a_sighting_keeps_the_exposure_s_time():
