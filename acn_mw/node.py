@@ -58,6 +58,7 @@ from acn_mw.layer3_coordination.actions import (
     SetClockRate,
     Stop,
 )
+from acn_mw.layer3_coordination.states import State
 from acn_mw.logs import camera_log
 
 if TYPE_CHECKING:  # OpenCV, the frame sources and the sync stack load only for a camera with frames
@@ -426,6 +427,10 @@ class Node:
     def _execute(self, actions) -> None:
         for action in actions:
             self._actions[type(action)](action)
+        if self.vision is not None and self.core.state is not State.OBSERVATION:
+            # the capture done, or the target given up mid-observation (no CaptureDone): told now,
+            # before the next input — an observation's result already queued is late
+            self.vision.end()
 
     def _transmit(self, action: Transmit) -> None:
         self.link.send(action.channel, action.data)
@@ -527,8 +532,10 @@ class Node:
                 self.inbox.put_nowait(("judged", target_id, False))  # nothing to look with
                 return
 
+            observation = self.vision.begin()
+
             async def observe():
-                self.inbox.put_nowait(("seen", await self.vision.observe(action, self.actuator)))
+                self.inbox.put_nowait(("seen", await self.vision.observe(action, self.actuator, observation)))
 
             self._spawn(observe(), "observation")
             return

@@ -143,8 +143,7 @@ class Vision:
         self._size = (cfg.camera.image_width_px, round(cfg.camera.image_width_px * 3 / 4))
         self._pending: dict[int, tuple[Seen, Verdict]] = {}
         self._observation = 0  # the observations begun …
-        self._observing: tuple[int, int] | None = None  # … (observation, target) the core waits for
-        self._ended = 0  # … and the last one whose capture the core has ended
+        self._ended = 0  # … and the last one the core has left (its capture done, or the target given up)
         self.seen_before = SeenBefore(cfg.seen_before)
         self._gate_lock = threading.Lock()  # the gate hears from Zenoh's threads, decides on the loop
         self.following = Following(cfg.id, cfg.perceivers, cfg.network_reach.cell_size_m, cfg.timers.ttl_s)
@@ -317,15 +316,31 @@ class Vision:
             self._failing.discard(stage)
             log.info("capture image: %s works again", stage)
 
-    async def observe(self, action: Capture, actuator) -> Seen:
-        """Aim, take the image, detect; never raises for a failure of the camera."""
+    def begin(self) -> int:
+        """The core asked for a capture (``Capture``, Alg. 6 l. 2): the number of this
+        observation, for :meth:`observe`. Called at once, before anything else the node handles."""
+        self._observation += 1
+        return self._observation
+
+    def end(self) -> None:
+        """The core is no longer in OBSERVATION: its capture is done (``CaptureDone``), or it
+        gave the target up mid-observation (another camera observed it, or won the conflict:
+        §5.2.5 case 2(b), no ``CaptureDone``). A verdict on the observation still in flight is
+        late: not said, not kept. Called at once, before the node handles its next input."""
+        self._ended = self._observation
+
+    def _live(self, observation: int) -> bool:
+        """Whether the core still waits for ``observation``'s verdict."""
+        return observation == self._observation and observation > self._ended
+
+    async def observe(self, action: Capture, actuator, observation: int) -> Seen:
+        """Aim, take the image, detect (``observation``: :meth:`begin`'s number); never raises
+        for a failure of the camera."""
         self._pending.clear()
         self.counts["observations"] += 1
-        self._observation += 1
-        self._observing = (self._observation, action.target_id)
         prediction = Prediction(action.x, action.y, action.vx, action.vy, action.t)
         begun = self.clock.now()
-        seen = Seen(action.target_id, action.expected_quality, begun, detections=[], observation=self._observation)
+        seen = Seen(action.target_id, action.expected_quality, begun, detections=[], observation=observation)
         if self.source == "none":
             seen.failure = "image"
             self._failed("image", "this camera has no images ([vision] source none, or no frames or snapshot_url)")
@@ -371,7 +386,7 @@ class Vision:
                                   pose.zoom)
         x, y = prediction.at(seen.exposure)
         seen.expected = expect_person(seen.camera, x, y, self.v)
-        if seen.expected.visible and seen.observation > self._ended:  # ended: the verdict would be late
+        if seen.expected.visible and self._live(observation):  # ended: the verdict would be late
             seen.detections, seen.detect_s = await loop.run_in_executor(None, self._detect, seen.image,
                                                                         seen.expected)
             self.detect_s += seen.detect_s
@@ -428,10 +443,11 @@ class Vision:
 
     def decide(self, now: float, seen: Seen) -> bool:
         """The layer-2 decision on what :meth:`observe` found; keeps a confirmed close-up."""
-        if seen.observation <= self._ended:
-            # the core's observation time (``[timers] observation_s``, Alg. 6) ran out first: the
-            # capture failed, so no sighting — said, it made two loaded cameras each take the
-            # other's ghost for the man both then took, and neither stored him (live, z4)
+        if not self._live(seen.observation):
+            # the core's observation time (``[timers] observation_s``, Alg. 6) ran out first, or it
+            # gave the target up meanwhile: no capture, so no sighting — said, it made two loaded
+            # cameras each take the other's ghost for the man both then took, and neither stored
+            # him (live, z4); kept, a retry of the target would take this old verdict for its own
             self.counts["late"] += 1
             log.info("target %d: the observation ended before its image was judged (%.2f s after the capture)",
                      seen.target_id, now - seen.exposure)
@@ -485,8 +501,6 @@ class Vision:
 
     async def deliver(self, report: CaptureReport, success: bool) -> CaptureReport:
         """The capture report to announce: with the close-up, stored, when the capture counted."""
-        if self._observing is not None and self._observing[1] == report.target_id:
-            self._ended = self._observing[0]  # the core judged this observation: a later verdict is late
         pending = self._pending.pop(report.target_id, None)
         if not success or pending is None:
             return replace(report, success=success)

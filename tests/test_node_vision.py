@@ -41,8 +41,10 @@ from acn_mw.layer1_comm.channels import HEARTBEAT
 from acn_mw.layer1_comm.messages import CaptureReport, pack_look, unpack_look
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, Heartbeat, timestamp_ms
 from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, zenoh_config
+from acn_mw.layer3_coordination.states import State
+from acn_mw.layer3_coordination.actions import CaptureDone
 from acn_mw.node import Node
-from acn_mw.vision import Vision
+from acn_mw.vision import Seen, Vision
 
 pytestmark = pytest.mark.multiprocess
 
@@ -132,9 +134,12 @@ async def announce(session, node, report, camera=9, x=15.0, heartbeats=True):
         beats.undeclare()
 
 
-async def run_node(cfg, session, where, seconds=6.0, until=None, target=0x100005, heard=None, heard_at=15.0):
+async def run_node(cfg, session, where, seconds=6.0, until=None, target=0x100005, heard=None, heard_at=15.0,
+                   prepare=None):
     node = Node(cfg)
     await node.start()
+    if prepare is not None:
+        prepare(node)
     runner = asyncio.create_task(node.run())
     feeding = asyncio.create_task(requests(session, where, node.clock, seconds, target))
     telling = asyncio.create_task(announce(session, node, heard, x=heard_at)) if heard is not None else None
@@ -396,6 +401,82 @@ def test_a_close_up_judged_after_the_observation_ended_is_neither_said_nor_store
     # nor, once the core has ended it, is the detector run: a loaded camera is spared the work
     assert vision.get("detections_run", 0) <= vision["late"] // 2, json.dumps(vision)
     assert list_captures(tmp_path / "store") == []
+
+
+def test_a_close_up_of_a_target_the_core_gave_up_mid_observation_is_neither_said_nor_kept(network, frame150,
+                                                                                          tmp_path):
+    """§5.2.5 case 2(b): while camera 0 observes the man, camera 9 says it has observed him;
+    the core yields without a CaptureDone. The image camera 0 took meanwhile reaches the
+    vision only after that: its verdict is late — no sighting said (a ghost for the other
+    cameras' gates), none kept for a retry of the target."""
+    endpoint, session = network
+    said = []
+    sightings = session.declare_subscriber(keys.sighting_key("acn", 0), lambda s: said.append(s))
+    reports, sub = reports_of(session, 0)
+    given_up, nodes = [], []
+
+    def prepare(node):
+        nodes.append(node)
+        observe = node.vision.observe
+        cell = keys.cell_of(*node.core.center, node.cfg.network_reach.cell_size_m)
+        tims = session.declare_publisher(keys.camera_key("acn", "tim", cell, 9))
+
+        async def observe_then_yield(action, *rest):
+            seen = await observe(action, *rest)
+            x, y = ground_of(MAN)
+            for _ in range(50):  # camera 9 observed him: said until the core has heard it
+                tims.put(TIM(action.target_id, 9, round(x * 1000), round(y * 1000), 0, 0,
+                             timestamp_ms(node.clock.now()), 1, 1).encode())
+                if await until(lambda: node.core.state is not State.OBSERVATION, 0.2):
+                    given_up.append((seen.target_id, bool(seen.detections)))
+                    break
+            return seen
+
+        node.vision.observe = observe_then_yield
+
+    async def main():
+        drive = EptzDrive(overview())
+        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                          str(tmp_path / "store"))
+        cfg = cfg.model_copy(update={"timers": cfg.timers.model_copy(update={"observation_s": 30.0})})
+        async with eptz_serving(session, drive, frame150, tmp_path):
+            return await run_node(cfg, session, ground_of(MAN), 12.0, prepare=prepare,
+                                  until=lambda: given_up and judged(nodes[0].vision.counts))
+
+    def judged(counts):
+        return counts["late"] + counts["confirmed"] >= 1
+
+    stats = asyncio.run(main())
+    time.sleep(0.3)
+    sightings.undeclare()
+    sub.undeclare()
+    vision = stats["vision"]
+    assert given_up and given_up[0] == (0x100005, True), (given_up, vision)  # the man was in the image
+    assert not said and not reports, (said, reports, vision)  # no CaptureDone: no capture report either
+    assert vision["late"] >= 1 and "confirmed" not in vision and not nodes[0].vision._pending, vision
+    assert list_captures(tmp_path / "store") == []
+
+
+def test_the_end_of_an_observation_is_told_to_the_vision_before_the_next_input(tmp_path):
+    """The capture report goes out from a task of its own (after the close-up is stored), but
+    the vision learns at once that the observation ended: a result already queued behind the
+    ``CaptureDone`` (the node awaited its drive meanwhile) is handled as late, not judged."""
+
+    async def main():
+        cfg = node_config(0, ZenohSection(connect=["tcp/127.0.0.1:9"]), "acn", str(tmp_path / "none.sock"), None)
+        node = Node(cfg)
+        node._open_vision()
+        observation = node.vision.begin()
+        queued = Seen(0x100005, 0.9, node.clock.now(), failure="frame", observation=observation)
+        report = CaptureReport(0, 0x100005, timestamp_ms(node.clock.now()), 0, 0, 0, 0.9)
+        node._execute([CaptureDone(report, False)])  # the core, IDLE again, ended the observation
+        node.inbox.put_nowait(("seen", queued))
+        node._inputs["seen"](node.clock.now(), *node.inbox.get()[1:])  # before the report's task ran
+        return dict(node.vision.counts), len(node._tasks)
+
+    counts, tasks = asyncio.run(main())
+    assert counts.get("late") == 1 and "failed_frame" not in counts, counts
+    assert tasks == 1  # the capture report's, not yet run
 
 
 def test_empty_ground_is_not_confirmed_and_the_target_released(network, frame150, tmp_path):
