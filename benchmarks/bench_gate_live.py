@@ -16,8 +16,11 @@ are skipped): the close-ups stored, ``twice`` (a person stored more than once, w
 gate passed over his earlier capture) and ``wrong`` (suppressed as someone he is not). The
 colours: ``live`` those the cameras sent; ``body`` / ``box`` recomputed from the stored crops
 (:func:`~acn_mw.layer0_sensing.people.body_look`, :func:`~acn_mw.layer0_sensing.people.box_look`).
-The live gate also heard the capture reports and judged at the end of each observation; the
-replay judges each close-up when its sighting came, which is what the live gate saw first.
+As live, every sighting is heard when it came, not yet judged (a close-up exposed later
+yields to it), and each close-up is judged when its camera's capture report came (the live
+gate judges at the end of the observation, just before the report goes out), which marks it
+judged; a sighting whose capture report never came (the core gave the target up) stays
+unjudged. One gate hears every camera: vtest's cameras all follow each other.
 """
 
 from __future__ import annotations
@@ -88,46 +91,60 @@ def crop_looks(store: Path, kind: str) -> dict[int, np.ndarray]:
 
 
 def replay(recording: Path, labels: dict[int, str], settings: SeenBeforeSection,
-           looks: dict[int, np.ndarray] | None = None) -> tuple[Counter, list, list]:
+           looks: dict[int, np.ndarray] | None = None) -> tuple[Counter, list, list, Counter]:
     gate = SeenBefore(settings)
     stored: Counter = Counter()
     ids_of: dict[str, set[int]] = {}
     twice, wrong = [], []
+    said: dict[tuple[int, int], Sighting] = {}  # (camera, target) → its sighting, until its report
     judged: set[int] = set()
     failed: dict[tuple[int, int], float] = {}  # (camera, target) → when its capture last failed
+    counts: Counter = Counter()
     for line in recording.open():
         heard = json.loads(line)
         now, data = heard["t"], bytes.fromhex(heard["hex"])
         if "/tr/" in heard["key"]:
             gate.requested(now, TIM.decode(data), keys.parse_sender(heard["key"]))
             continue
-        if not heard["key"].endswith("/seen"):
-            report = CaptureReport.decode(data)
-            if not report.success:
-                failed[report.camera_id, report.target_id] = seconds_from_timestamp(report.timestamp_ms, now)
+        message = CaptureReport.decode(data)
+        key = message.camera_id, message.target_id
+        if heard["key"].endswith("/seen"):
+            t = seconds_from_timestamp(message.timestamp_ms, now)
+            if t <= failed.get(key, -math.inf):
+                continue  # judged after its capture had failed (the live vision now says no such sighting)
+            if labels.get(message.target_id) is None or message.look is None or key in said \
+                    or message.target_id in judged:
+                continue  # not labelled, or said again (a second confirmation the core did not count)
+            look = looks[message.target_id] if looks is not None else np.asarray(unpack_look(message.look))
+            said[key] = sighting = Sighting(message.target_id, message.camera_id, message.target_x_mm / 1000,
+                                            message.target_y_mm / 1000, t, look)
+            gate.heard(now, sighting)  # the other cameras' gates hear it, not yet judged
+            counts["sightings"] += 1
             continue
-        seen = CaptureReport.decode(data)
-        person = labels.get(seen.target_id)
-        t = seconds_from_timestamp(seen.timestamp_ms, now)
-        if t <= failed.get((seen.camera_id, seen.target_id), -math.inf):
-            continue  # judged after its capture had failed (the live vision now says no such sighting)
-        if person is None or seen.look is None or seen.target_id in judged:
-            continue  # not labelled, or said again (a second confirmation the core did not count)
-        judged.add(seen.target_id)
-        look = looks[seen.target_id] if looks is not None else np.asarray(unpack_look(seen.look))
-        x, y = seen.target_x_mm / 1000, seen.target_y_mm / 1000
-        match = gate.match(now, seen.target_id, x, y, t, look, seen.camera_id)
+        if not message.success:
+            failed[key] = seconds_from_timestamp(message.timestamp_ms, now)
+            continue
+        sighting = said.pop(key, None)
+        if sighting is None or message.target_id in judged:
+            continue  # not said (unlabelled, no colours), or reported again
+        judged.add(sighting.target_id)
+        person = labels[sighting.target_id]
+        match = gate.match(now, sighting.target_id, sighting.x, sighting.y, sighting.t, sighting.look,
+                           sighting.camera_id)
+        counts["came_later"] += sum(p.endswith(": came later") for p in gate.passed)
         if match is None:
             stored[person] += 1
             if stored[person] > 1:
                 earlier = ids_of.get(person, set())
-                twice.append((seen.target_id, person, [p for p in gate.passed if int(p.split(":")[0]) in earlier]))
+                twice.append((sighting.target_id, person,
+                              [p for p in gate.passed if int(p.split(":")[0]) in earlier]))
         elif labels.get(match.person) != person:
-            wrong.append((seen.target_id, person, labels.get(match.person), round(match.look_distance, 2)))
-        ids_of.setdefault(person, set()).add(seen.target_id)
-        gate.heard(now, Sighting(seen.target_id, seen.camera_id, x, y, t, look),
-                   None if match is None else match.person, judged=True)  # judged in the order they came
-    return stored, twice, wrong
+            wrong.append((sighting.target_id, person, labels.get(match.person), round(match.look_distance, 2)))
+        ids_of.setdefault(person, set()).add(sighting.target_id)
+        gate.heard(now, sighting, None if match is None else match.person, judged=True)  # its capture report
+    counts["never_reported"] = len(said)
+    counts["never_stored"] = len(ids_of.keys() - stored.keys())  # every close-up of him suppressed
+    return stored, twice, wrong, counts
 
 
 def main() -> None:
@@ -160,9 +177,12 @@ def main() -> None:
         error = e.errors()[0]
         parser.error(f"--set {'.'.join(map(str, error['loc']))}: {error['msg']}")
     looks = None if args.look == "live" else crop_looks(args.store, args.look)
-    stored, twice, wrong = replay(args.recording, labels, settings, looks)
+    stored, twice, wrong, counts = replay(args.recording, labels, settings, looks)
     print(f"{args.recording.name}, {args.look} colours, {changes or 'defaults'}: close-ups stored "
-          f"{sum(stored.values())} of {len(stored)} persons, twice {len(twice)}, wrong {len(wrong)}")
+          f"{sum(stored.values())} of {len(stored)} persons, twice {len(twice)}, wrong {len(wrong)}, "
+          f"never stored {counts['never_stored']} "
+          f"({counts['sightings']} sightings, {counts['never_reported']} never reported; "
+          f"{counts['came_later']} passed over as came later)")
     for item in twice:
         print("  twice", *item)
     for item in wrong:
