@@ -78,7 +78,7 @@ from acn_mw.layer2_positioning.confirmation import (
     view_camera,
 )
 from acn_mw.layer2_positioning.quality import magnification, zoom_steps
-from acn_mw.layer2_positioning.seen_before import Following, Match, SeenBefore, Sighting
+from acn_mw.layer2_positioning.seen_before import EXPIRE_EVERY_S, Following, Match, SeenBefore, Sighting
 from acn_mw.layer3_coordination.actions import Capture
 
 log = logging.getLogger("acn.vision")
@@ -148,6 +148,7 @@ class Vision:
         self._gate_lock = threading.Lock()  # the gate hears from Zenoh's threads, decides on the loop
         self.following = Following(cfg.id, cfg.perceivers, cfg.network_reach.cell_size_m, cfg.timers.ttl_s)
         self._heartbeat_subs: list = []  # the 3×3 cells' heartbeats
+        self._followed_expired_at = float("-inf")  # the requests' thread: when it last had the followed expired
         self._camera_subs: dict[int, list] = {}  # camera followed → its capture and sighting subscribers
         self._perceiver_subs: dict[int, object] = {}  # perceiver → its requests' subscriber
         self._session = self._loop = None
@@ -246,7 +247,15 @@ class Vision:
             self._bad("heartbeats", exc)
             return
         if beat.sender_id != self.cfg.id:
-            self._loop.call_soon_threadsafe(self._heard, beat.sender_id, beat.com_x_mm / 1000, beat.com_y_mm / 1000)
+            self._to_loop(self._heard, beat.sender_id, beat.com_x_mm / 1000, beat.com_y_mm / 1000)
+
+    def _to_loop(self, callback, *args) -> None:
+        """From Zenoh's threads: ``callback`` run on the node's loop — unless the loop is closed
+        (a sample still on its way after :meth:`close`: the node has stopped)."""
+        try:
+            self._loop.call_soon_threadsafe(callback, *args)
+        except RuntimeError:
+            pass
 
     def _heard(self, camera: int, x: float, y: float) -> None:
         if self.following.cell is None:
@@ -255,6 +264,16 @@ class Vision:
         self.following.heartbeat(now, camera, (x, y))
         self.following.expire(now)
         self._listen()
+
+    def _expire_followed(self) -> None:
+        """On the loop, every :data:`EXPIRE_EVERY_S` of requests: a camera not heard for
+        ``ttl_s`` is dropped though no heartbeat comes any more (the last camera near by gone)."""
+        if self.following.cell is None:
+            return  # closed
+        followed = self.following.cameras()
+        self.following.expire(self.clock.now())
+        if self.following.cameras() != followed:
+            self._listen()
 
     def _bad(self, what: str, exc: DecodeError) -> None:
         self.counts[f"bad_{what}"] += 1
@@ -284,9 +303,15 @@ class Vision:
             except DecodeError as exc:
                 self._bad("requests", exc)
                 return
+            now = self.clock.now()
             with self._gate_lock:
-                self.seen_before.requested(self.clock.now(), tim, perceiver)
+                self.seen_before.requested(now, tim, perceiver)
                 self.counts["requests_heard"] += 1
+                due = now - self._followed_expired_at >= EXPIRE_EVERY_S
+                if due:
+                    self._followed_expired_at = now
+            if due:
+                self._to_loop(self._expire_followed)
         return requested
 
     async def close(self) -> None:

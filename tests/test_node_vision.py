@@ -628,3 +628,82 @@ def test_a_missing_model_or_an_unwritable_store_stops_the_node_at_once_in_one_li
     errors = [line for line in result.stdout.splitlines() if " ERROR " in line]
     assert len(errors) == 1 and says in errors[0], result.stdout
     assert time.monotonic() - started < 30  # before waiting for the drive
+
+
+def test_a_followed_camera_gone_quiet_is_dropped_without_another_heartbeat(network, tmp_path):
+    """Camera 9 is heard once, then no more (its node stopped, or moved far away): after
+    ``ttl_s`` the gate stops following it and undeclares its subscriptions, though no other
+    heartbeat comes to tell — its own perceiver's requests go on."""
+    endpoint, session = network
+    cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"), None)
+    cfg = cfg.model_copy(update={"timers": cfg.timers.model_copy(update={"ttl_s": 1.0})})
+    clock = LocalClock(0.0, 0.0)
+    tr = session.declare_publisher(keys.perceiver_key("acn", 1))
+    beats = session.declare_publisher(keys.camera_key("acn", HEARTBEAT, (1, 0), 9))
+
+    async def main():
+        gate_session = zenoh.open(zenoh_config("client", connect=[endpoint]))
+        vision = Vision(cfg, clock)
+        vision.attach(gate_session)
+        vision.place((0.0, 0.0), 1)
+        try:
+            deadline = time.monotonic() + 10.0
+            while vision.following.cameras() != {9} and time.monotonic() < deadline:
+                beats.put(heartbeat(9, 15.0, 0, clock))  # until the new subscription reaches the router
+                await asyncio.sleep(0.1)
+            followed = (vision.following.cameras(), set(vision._camera_subs))
+            quiet = clock.now()
+            while clock.now() - quiet < 2.5:
+                tr.put(TIM(0x100005, NO_CAMERA, 3000, 0, 0, 0, timestamp_ms(clock.now()), 0, 0).encode())
+                await asyncio.sleep(0.2)
+            return followed, (vision.following.cameras(), set(vision._camera_subs)), vision.counts["requests_heard"]
+        finally:
+            await vision.close()
+            gate_session.close()
+
+    try:
+        followed, after, requests_heard = asyncio.run(main())
+    finally:
+        tr.undeclare()
+        beats.undeclare()
+    assert followed == ({9}, {9})
+    assert requests_heard >= 5 and after == (set(), set()), after
+
+
+def test_a_heartbeat_or_request_still_on_its_way_after_close_is_dropped_quietly(network, tmp_path):
+    """Zenoh may hand over a sample after the node's loop has closed: no RuntimeError traceback
+    from a callback on a closed loop."""
+    endpoint, session = network
+    cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"), None)
+    clock = LocalClock(0.0, 0.0)
+    samples = []
+    sub = session.declare_subscriber("acn/acn/**", samples.append)
+    beats = session.declare_publisher(keys.camera_key("acn", HEARTBEAT, (1, 0), 9))
+    tr = session.declare_publisher(keys.perceiver_key("acn", 1))
+    gate_session = zenoh.open(zenoh_config("client", connect=[endpoint]))
+
+    async def main():
+        vision = Vision(cfg, clock)
+        vision.attach(gate_session)
+        vision.place((0.0, 0.0), 1)
+        await vision.close()
+        return vision
+
+    try:
+        vision = asyncio.run(main())  # its loop is closed now
+        for _ in range(50):
+            beats.put(heartbeat(9, 15.0, 0, clock))
+            tr.put(TIM(0x100005, NO_CAMERA, 3000, 0, 0, 0, timestamp_ms(clock.now()), 0, 0).encode())
+            time.sleep(0.05)
+            if {"hb", "tr"} <= {str(s.key_expr).split("/")[2] for s in samples}:
+                break
+        beat = next(s for s in samples if "/hb/" in str(s.key_expr))
+        request = next(s for s in samples if "/tr/" in str(s.key_expr))
+        vision._heartbeat(beat)
+        vision._requests_of(1)(request)
+    finally:
+        sub.undeclare()
+        beats.undeclare()
+        tr.undeclare()
+        gate_session.close()
+    assert vision.counts["requests_heard"] == 1
