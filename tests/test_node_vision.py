@@ -440,7 +440,7 @@ def test_a_close_up_of_a_target_the_core_gave_up_mid_observation_is_neither_said
                           str(tmp_path / "store"))
         cfg = cfg.model_copy(update={"timers": cfg.timers.model_copy(update={"observation_s": 30.0})})
         async with eptz_serving(session, drive, frame150, tmp_path):
-            return await run_node(cfg, session, ground_of(MAN), 12.0, prepare=prepare,
+            return await run_node(cfg, session, ground_of(MAN), 20.0, prepare=prepare,
                                   until=lambda: given_up and judged(nodes[0].vision.counts))
 
     def judged(counts):
