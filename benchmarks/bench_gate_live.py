@@ -13,7 +13,8 @@ settings changed by ``--set`` (e.g. ``--set window_s=20``), and counts against `
 (``{"<target id>": "<person>", …}``, judged by eye on ``acn captures STORE --contact-sheet``
 and on ``STORE/seen_before``; ids left out — a crop showing two people, or no one can tell —
 are skipped): the close-ups stored, ``twice`` (a person stored more than once, with why the
-gate passed over his earlier capture) and ``wrong`` (suppressed as someone he is not). The
+gate passed over his earlier capture), ``wrong`` (suppressed as someone he is not) and ``never
+stored`` (every close-up of a person suppressed: two cameras that each yielded to the other). The
 colours: ``live`` those the cameras sent; ``body`` / ``box`` recomputed from the stored crops
 (:func:`~acn_mw.layer0_sensing.people.body_look`, :func:`~acn_mw.layer0_sensing.people.box_look`).
 As live, every sighting is heard when it came, not yet judged (a close-up exposed later
