@@ -78,7 +78,7 @@ from acn_mw.layer2_positioning.confirmation import (
     view_camera,
 )
 from acn_mw.layer2_positioning.quality import magnification, zoom_steps
-from acn_mw.layer2_positioning.seen_before import Following, Match, SeenBefore, Sighting
+from acn_mw.layer2_positioning.seen_before import EXPIRE_EVERY_S, Following, Match, SeenBefore, Sighting
 from acn_mw.layer3_coordination.actions import Capture
 
 log = logging.getLogger("acn.vision")
@@ -143,12 +143,12 @@ class Vision:
         self._size = (cfg.camera.image_width_px, round(cfg.camera.image_width_px * 3 / 4))
         self._pending: dict[int, tuple[Seen, Verdict]] = {}
         self._observation = 0  # the observations begun …
-        self._observing: tuple[int, int] | None = None  # … (observation, target) the core waits for
-        self._ended = 0  # … and the last one whose capture the core has ended
+        self._ended = 0  # … and the last one the core has left (its capture done, or the target given up)
         self.seen_before = SeenBefore(cfg.seen_before)
         self._gate_lock = threading.Lock()  # the gate hears from Zenoh's threads, decides on the loop
         self.following = Following(cfg.id, cfg.perceivers, cfg.network_reach.cell_size_m, cfg.timers.ttl_s)
         self._heartbeat_subs: list = []  # the 3×3 cells' heartbeats
+        self._followed_expired_at = float("-inf")  # the requests' thread: when it last had the followed expired
         self._camera_subs: dict[int, list] = {}  # camera followed → its capture and sighting subscribers
         self._perceiver_subs: dict[int, object] = {}  # perceiver → its requests' subscriber
         self._session = self._loop = None
@@ -247,7 +247,15 @@ class Vision:
             self._bad("heartbeats", exc)
             return
         if beat.sender_id != self.cfg.id:
-            self._loop.call_soon_threadsafe(self._heard, beat.sender_id, beat.com_x_mm / 1000, beat.com_y_mm / 1000)
+            self._to_loop(self._heard, beat.sender_id, beat.com_x_mm / 1000, beat.com_y_mm / 1000)
+
+    def _to_loop(self, callback, *args) -> None:
+        """From Zenoh's threads: ``callback`` run on the node's loop — unless the loop is closed
+        (a sample still on its way after :meth:`close`: the node has stopped)."""
+        try:
+            self._loop.call_soon_threadsafe(callback, *args)
+        except RuntimeError:
+            pass
 
     def _heard(self, camera: int, x: float, y: float) -> None:
         if self.following.cell is None:
@@ -256,6 +264,16 @@ class Vision:
         self.following.heartbeat(now, camera, (x, y))
         self.following.expire(now)
         self._listen()
+
+    def _expire_followed(self) -> None:
+        """On the loop, every :data:`EXPIRE_EVERY_S` of requests: a camera not heard for
+        ``ttl_s`` is dropped though no heartbeat comes any more (the last camera near by gone)."""
+        if self.following.cell is None:
+            return  # closed
+        followed = self.following.cameras()
+        self.following.expire(self.clock.now())
+        if self.following.cameras() != followed:
+            self._listen()
 
     def _bad(self, what: str, exc: DecodeError) -> None:
         self.counts[f"bad_{what}"] += 1
@@ -285,9 +303,15 @@ class Vision:
             except DecodeError as exc:
                 self._bad("requests", exc)
                 return
+            now = self.clock.now()
             with self._gate_lock:
-                self.seen_before.requested(self.clock.now(), tim, perceiver)
+                self.seen_before.requested(now, tim, perceiver)
                 self.counts["requests_heard"] += 1
+                due = now - self._followed_expired_at >= EXPIRE_EVERY_S
+                if due:
+                    self._followed_expired_at = now
+            if due:
+                self._to_loop(self._expire_followed)
         return requested
 
     async def close(self) -> None:
@@ -317,15 +341,31 @@ class Vision:
             self._failing.discard(stage)
             log.info("capture image: %s works again", stage)
 
-    async def observe(self, action: Capture, actuator) -> Seen:
-        """Aim, take the image, detect; never raises for a failure of the camera."""
+    def begin(self) -> int:
+        """The core asked for a capture (``Capture``, Alg. 6 l. 2): the number of this
+        observation, for :meth:`observe`. Called at once, before anything else the node handles."""
+        self._observation += 1
+        return self._observation
+
+    def end(self) -> None:
+        """The core is no longer in OBSERVATION: its capture is done (``CaptureDone``), or it
+        gave the target up mid-observation (another camera observed it, or won the conflict:
+        §5.2.5 case 2(b), no ``CaptureDone``). A verdict on the observation still in flight is
+        late: not said, not kept. Called at once, before the node handles its next input."""
+        self._ended = self._observation
+
+    def _live(self, observation: int) -> bool:
+        """Whether the core still waits for ``observation``'s verdict."""
+        return observation == self._observation and observation > self._ended
+
+    async def observe(self, action: Capture, actuator, observation: int) -> Seen:
+        """Aim, take the image, detect (``observation``: :meth:`begin`'s number); never raises
+        for a failure of the camera."""
         self._pending.clear()
         self.counts["observations"] += 1
-        self._observation += 1
-        self._observing = (self._observation, action.target_id)
         prediction = Prediction(action.x, action.y, action.vx, action.vy, action.t)
         begun = self.clock.now()
-        seen = Seen(action.target_id, action.expected_quality, begun, detections=[], observation=self._observation)
+        seen = Seen(action.target_id, action.expected_quality, begun, detections=[], observation=observation)
         if self.source == "none":
             seen.failure = "image"
             self._failed("image", "this camera has no images ([vision] source none, or no frames or snapshot_url)")
@@ -371,7 +411,7 @@ class Vision:
                                   pose.zoom)
         x, y = prediction.at(seen.exposure)
         seen.expected = expect_person(seen.camera, x, y, self.v)
-        if seen.expected.visible and seen.observation > self._ended:  # ended: the verdict would be late
+        if seen.expected.visible and self._live(observation):  # ended: the verdict would be late
             seen.detections, seen.detect_s = await loop.run_in_executor(None, self._detect, seen.image,
                                                                         seen.expected)
             self.detect_s += seen.detect_s
@@ -428,10 +468,11 @@ class Vision:
 
     def decide(self, now: float, seen: Seen) -> bool:
         """The layer-2 decision on what :meth:`observe` found; keeps a confirmed close-up."""
-        if seen.observation <= self._ended:
-            # the core's observation time (``[timers] observation_s``, Alg. 6) ran out first: the
-            # capture failed, so no sighting — said, it made two loaded cameras each take the
-            # other's ghost for the man both then took, and neither stored him (live, z4)
+        if not self._live(seen.observation):
+            # the core's observation time (``[timers] observation_s``, Alg. 6) ran out first, or it
+            # gave the target up meanwhile: no capture, so no sighting — said, it made two loaded
+            # cameras each take the other's ghost for the man both then took, and neither stored
+            # him (live, z4); kept, a retry of the target would take this old verdict for its own
             self.counts["late"] += 1
             log.info("target %d: the observation ended before its image was judged (%.2f s after the capture)",
                      seen.target_id, now - seen.exposure)
@@ -485,8 +526,6 @@ class Vision:
 
     async def deliver(self, report: CaptureReport, success: bool) -> CaptureReport:
         """The capture report to announce: with the close-up, stored, when the capture counted."""
-        if self._observing is not None and self._observing[1] == report.target_id:
-            self._ended = self._observing[0]  # the core judged this observation: a later verdict is late
         pending = self._pending.pop(report.target_id, None)
         if not success or pending is None:
             return replace(report, success=success)

@@ -41,8 +41,10 @@ from acn_mw.layer1_comm.channels import HEARTBEAT
 from acn_mw.layer1_comm.messages import CaptureReport, pack_look, unpack_look
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, Heartbeat, timestamp_ms
 from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, zenoh_config
+from acn_mw.layer3_coordination.states import State
+from acn_mw.layer3_coordination.actions import CaptureDone
 from acn_mw.node import Node
-from acn_mw.vision import Vision
+from acn_mw.vision import Seen, Vision
 
 pytestmark = pytest.mark.multiprocess
 
@@ -132,9 +134,12 @@ async def announce(session, node, report, camera=9, x=15.0, heartbeats=True):
         beats.undeclare()
 
 
-async def run_node(cfg, session, where, seconds=6.0, until=None, target=0x100005, heard=None, heard_at=15.0):
+async def run_node(cfg, session, where, seconds=6.0, until=None, target=0x100005, heard=None, heard_at=15.0,
+                   prepare=None):
     node = Node(cfg)
     await node.start()
+    if prepare is not None:
+        prepare(node)
     runner = asyncio.create_task(node.run())
     feeding = asyncio.create_task(requests(session, where, node.clock, seconds, target))
     telling = asyncio.create_task(announce(session, node, heard, x=heard_at)) if heard is not None else None
@@ -398,6 +403,82 @@ def test_a_close_up_judged_after_the_observation_ended_is_neither_said_nor_store
     assert list_captures(tmp_path / "store") == []
 
 
+def test_a_close_up_of_a_target_the_core_gave_up_mid_observation_is_neither_said_nor_kept(network, frame150,
+                                                                                          tmp_path):
+    """§5.2.5 case 2(b): while camera 0 observes the man, camera 9 says it has observed him;
+    the core yields without a CaptureDone. The image camera 0 took meanwhile reaches the
+    vision only after that: its verdict is late — no sighting said (a ghost for the other
+    cameras' gates), none kept for a retry of the target."""
+    endpoint, session = network
+    said = []
+    sightings = session.declare_subscriber(keys.sighting_key("acn", 0), lambda s: said.append(s))
+    reports, sub = reports_of(session, 0)
+    given_up, nodes = [], []
+
+    def prepare(node):
+        nodes.append(node)
+        observe = node.vision.observe
+        cell = keys.cell_of(*node.core.center, node.cfg.network_reach.cell_size_m)
+        tims = session.declare_publisher(keys.camera_key("acn", "tim", cell, 9))
+
+        async def observe_then_yield(action, *rest):
+            seen = await observe(action, *rest)
+            x, y = ground_of(MAN)
+            for _ in range(50):  # camera 9 observed him: said until the core has heard it
+                tims.put(TIM(action.target_id, 9, round(x * 1000), round(y * 1000), 0, 0,
+                             timestamp_ms(node.clock.now()), 1, 1).encode())
+                if await until(lambda: node.core.state is not State.OBSERVATION, 0.2):
+                    given_up.append((seen.target_id, bool(seen.detections)))
+                    break
+            return seen
+
+        node.vision.observe = observe_then_yield
+
+    async def main():
+        drive = EptzDrive(overview())
+        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                          str(tmp_path / "store"))
+        cfg = cfg.model_copy(update={"timers": cfg.timers.model_copy(update={"observation_s": 30.0})})
+        async with eptz_serving(session, drive, frame150, tmp_path):
+            return await run_node(cfg, session, ground_of(MAN), 20.0, prepare=prepare,
+                                  until=lambda: given_up and judged(nodes[0].vision.counts))
+
+    def judged(counts):
+        return counts["late"] + counts["confirmed"] >= 1
+
+    stats = asyncio.run(main())
+    time.sleep(0.3)
+    sightings.undeclare()
+    sub.undeclare()
+    vision = stats["vision"]
+    assert given_up and given_up[0] == (0x100005, True), (given_up, vision)  # the man was in the image
+    assert not said and not reports, (said, reports, vision)  # no CaptureDone: no capture report either
+    assert vision["late"] >= 1 and "confirmed" not in vision and not nodes[0].vision._pending, vision
+    assert list_captures(tmp_path / "store") == []
+
+
+def test_the_end_of_an_observation_is_told_to_the_vision_before_the_next_input(tmp_path):
+    """The capture report goes out from a task of its own (after the close-up is stored), but
+    the vision learns at once that the observation ended: a result already queued behind the
+    ``CaptureDone`` (the node awaited its drive meanwhile) is handled as late, not judged."""
+
+    async def main():
+        cfg = node_config(0, ZenohSection(connect=["tcp/127.0.0.1:9"]), "acn", str(tmp_path / "none.sock"), None)
+        node = Node(cfg)
+        node._open_vision()
+        observation = node.vision.begin()
+        queued = Seen(0x100005, 0.9, node.clock.now(), failure="frame", observation=observation)
+        report = CaptureReport(0, 0x100005, timestamp_ms(node.clock.now()), 0, 0, 0, 0.9)
+        node._execute([CaptureDone(report, False)])  # the core, IDLE again, ended the observation
+        node.inbox.put_nowait(("seen", queued))
+        node._inputs["seen"](node.clock.now(), *node.inbox.get()[1:])  # before the report's task ran
+        return dict(node.vision.counts), len(node._tasks)
+
+    counts, tasks = asyncio.run(main())
+    assert counts.get("late") == 1 and "failed_frame" not in counts, counts
+    assert tasks == 1  # the capture report's, not yet run
+
+
 def test_empty_ground_is_not_confirmed_and_the_target_released(network, frame150, tmp_path):
     endpoint, session = network
     reports, sub = reports_of(session, 0)
@@ -547,3 +628,82 @@ def test_a_missing_model_or_an_unwritable_store_stops_the_node_at_once_in_one_li
     errors = [line for line in result.stdout.splitlines() if " ERROR " in line]
     assert len(errors) == 1 and says in errors[0], result.stdout
     assert time.monotonic() - started < 30  # before waiting for the drive
+
+
+def test_a_followed_camera_gone_quiet_is_dropped_without_another_heartbeat(network, tmp_path):
+    """Camera 9 is heard once, then no more (its node stopped, or moved far away): after
+    ``ttl_s`` the gate stops following it and undeclares its subscriptions, though no other
+    heartbeat comes to tell — its own perceiver's requests go on."""
+    endpoint, session = network
+    cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"), None)
+    cfg = cfg.model_copy(update={"timers": cfg.timers.model_copy(update={"ttl_s": 1.0})})
+    clock = LocalClock(0.0, 0.0)
+    tr = session.declare_publisher(keys.perceiver_key("acn", 1))
+    beats = session.declare_publisher(keys.camera_key("acn", HEARTBEAT, (1, 0), 9))
+
+    async def main():
+        gate_session = zenoh.open(zenoh_config("client", connect=[endpoint]))
+        vision = Vision(cfg, clock)
+        vision.attach(gate_session)
+        vision.place((0.0, 0.0), 1)
+        try:
+            deadline = time.monotonic() + 10.0
+            while vision.following.cameras() != {9} and time.monotonic() < deadline:
+                beats.put(heartbeat(9, 15.0, 0, clock))  # until the new subscription reaches the router
+                await asyncio.sleep(0.1)
+            followed = (vision.following.cameras(), set(vision._camera_subs))
+            quiet = clock.now()
+            while clock.now() - quiet < 2.5:
+                tr.put(TIM(0x100005, NO_CAMERA, 3000, 0, 0, 0, timestamp_ms(clock.now()), 0, 0).encode())
+                await asyncio.sleep(0.2)
+            return followed, (vision.following.cameras(), set(vision._camera_subs)), vision.counts["requests_heard"]
+        finally:
+            await vision.close()
+            gate_session.close()
+
+    try:
+        followed, after, requests_heard = asyncio.run(main())
+    finally:
+        tr.undeclare()
+        beats.undeclare()
+    assert followed == ({9}, {9})
+    assert requests_heard >= 5 and after == (set(), set()), after
+
+
+def test_a_heartbeat_or_request_still_on_its_way_after_close_is_dropped_quietly(network, tmp_path):
+    """Zenoh may hand over a sample after the node's loop has closed: no RuntimeError traceback
+    from a callback on a closed loop."""
+    endpoint, session = network
+    cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"), None)
+    clock = LocalClock(0.0, 0.0)
+    samples = []
+    sub = session.declare_subscriber("acn/acn/**", samples.append)
+    beats = session.declare_publisher(keys.camera_key("acn", HEARTBEAT, (1, 0), 9))
+    tr = session.declare_publisher(keys.perceiver_key("acn", 1))
+    gate_session = zenoh.open(zenoh_config("client", connect=[endpoint]))
+
+    async def main():
+        vision = Vision(cfg, clock)
+        vision.attach(gate_session)
+        vision.place((0.0, 0.0), 1)
+        await vision.close()
+        return vision
+
+    try:
+        vision = asyncio.run(main())  # its loop is closed now
+        for _ in range(50):
+            beats.put(heartbeat(9, 15.0, 0, clock))
+            tr.put(TIM(0x100005, NO_CAMERA, 3000, 0, 0, 0, timestamp_ms(clock.now()), 0, 0).encode())
+            time.sleep(0.05)
+            if {"hb", "tr"} <= {str(s.key_expr).split("/")[2] for s in samples}:
+                break
+        beat = next(s for s in samples if "/hb/" in str(s.key_expr))
+        request = next(s for s in samples if "/tr/" in str(s.key_expr))
+        vision._heartbeat(beat)
+        vision._requests_of(1)(request)
+    finally:
+        sub.undeclare()
+        beats.undeclare()
+        tr.undeclare()
+        gate_session.close()
+    assert vision.counts["requests_heard"] == 1
