@@ -70,6 +70,13 @@ def test_grid_flags_refused_by_name(tmp_path):
     assert result.returncode == 2 and "3by3" in result.stderr
 
 
+def test_a_zoom_on_mobile_cameras_is_refused_in_one_line():
+    """Found in review: the scenario passed, then every camera's config raised a traceback."""
+    result = acn("sim", "--grid", "3x3", "--set", "quality.zoom_max=3", "--duration", "10", "--warmup", "0")
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+    assert "quality.zoom_max = 3: only a pan/tilt head zooms" in result.stderr
+
+
 def test_a_bad_grid_flag_says_what_is_wrong():
     result = acn("sim", "--grid", "3x4")
     assert result.returncode == 2 and "--grid: grid '3x4' is not square" in result.stderr, result.stderr

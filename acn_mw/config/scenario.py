@@ -113,6 +113,9 @@ class ScenarioConfig(Strict):
             raise ValueError(f"latency_min_s ({self.latency_min_s}) exceeds latency_max_s ({self.latency_max_s})")
         if self.spread_m is not None and self.spread_m > self.area_m:
             raise ValueError(f"spread_m ({self.spread_m}) exceeds area_m ({self.area_m})")
+        if self.quality.zoom_max > 1.0 and self.policy != "ptz":
+            raise ValueError(f"quality.zoom_max = {self.quality.zoom_max:g}: only a pan/tilt head zooms "
+                             f"(policy ptz); the policy {self.policy!r} moves mobile cameras")
         return self
 
     @property
