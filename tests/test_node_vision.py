@@ -259,6 +259,20 @@ async def until(condition, seconds=5.0):
     return condition()
 
 
+@contextlib.asynccontextmanager
+async def placed_gate(cfg, clock, endpoint):
+    """Camera ``cfg``'s vision on a Zenoh session of its own, placed at the origin with perceiver 1."""
+    gate_session = zenoh.open(zenoh_config("client", connect=[endpoint]))
+    vision = Vision(cfg, clock)
+    vision.attach(gate_session)
+    vision.place((0.0, 0.0), 1)
+    try:
+        yield vision
+    finally:
+        await vision.close()
+        gate_session.close()
+
+
 def test_the_gate_hears_the_perceivers_of_the_cameras_it_follows_and_moves_with_its_center(network, tmp_path):
     """Camera 0 (cell 0_0, perceiver 1) follows camera 9 of the next cell, whose nearest
     perceiver is 2: perceiver 2 tracked camera 9's person 11 m away while camera 0's lookalike
@@ -282,11 +296,7 @@ def test_the_gate_hears_the_perceivers_of_the_cameras_it_follows_and_moves_with_
                             .encode())
 
     async def main():
-        gate_session = zenoh.open(zenoh_config("client", connect=[endpoint]))
-        vision = Vision(cfg, clock)
-        vision.attach(gate_session)
-        vision.place((0.0, 0.0), 1)
-        try:
+        async with placed_gate(cfg, clock, endpoint) as vision:
             beats.put(heartbeat(9, 15.0, 0, clock))
             assert await until(lambda: vision.following.cameras() == {9}), vision.following.followed
             # The new subscriptions reach the router (a while on a loaded host): perceiver 2 is heard.
@@ -318,9 +328,6 @@ def test_the_gate_hears_the_perceivers_of_the_cameras_it_follows_and_moves_with_
             request(2, 0x200003, 14.0)
             await asyncio.sleep(0.5)
             after = (vision.counts["captures_heard"] - count, 0x200003 in vision.seen_before.requests)
-        finally:
-            await vision.close()
-            gate_session.close()
         return heard, match, passed, moved, after
 
     try:
@@ -642,11 +649,7 @@ def test_a_followed_camera_gone_quiet_is_dropped_without_another_heartbeat(netwo
     beats = session.declare_publisher(keys.camera_key("acn", HEARTBEAT, (1, 0), 9))
 
     async def main():
-        gate_session = zenoh.open(zenoh_config("client", connect=[endpoint]))
-        vision = Vision(cfg, clock)
-        vision.attach(gate_session)
-        vision.place((0.0, 0.0), 1)
-        try:
+        async with placed_gate(cfg, clock, endpoint) as vision:
             deadline = time.monotonic() + 10.0
             while vision.following.cameras() != {9} and time.monotonic() < deadline:
                 beats.put(heartbeat(9, 15.0, 0, clock))  # until the new subscription reaches the router
@@ -657,9 +660,6 @@ def test_a_followed_camera_gone_quiet_is_dropped_without_another_heartbeat(netwo
                 tr.put(TIM(0x100005, NO_CAMERA, 3000, 0, 0, 0, timestamp_ms(clock.now()), 0, 0).encode())
                 await asyncio.sleep(0.2)
             return followed, (vision.following.cameras(), set(vision._camera_subs)), vision.counts["requests_heard"]
-        finally:
-            await vision.close()
-            gate_session.close()
 
     try:
         followed, after, requests_heard = asyncio.run(main())
