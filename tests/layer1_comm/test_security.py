@@ -298,7 +298,8 @@ def test_camera_3_cannot_put_on_camera_4s_keys_but_can_on_its_own(pki, router, c
     cam3 = client(endpoint, tls_of(pki, "cam-3"))
     forged = {c: publisher(cam3, keys.camera_key(NET, c, CELL, 4)) for c in keys.CAMERA_CHANNELS}
     own = {c: publisher(cam3, keys.camera_key(NET, c, CELL, 3)) for c in keys.CAMERA_CHANNELS}
-    assert wait_matching(own["tim"])
+    # Every channel's subscription has reached cam-3, not only the TIMs' (a put before would be lost).
+    assert all(wait_matching(own[c]) for c in keys.CAMERA_CHANNELS)
     for channel in keys.CAMERA_CHANNELS:
         forged[channel].put(b"forged")
     for channel in keys.CAMERA_CHANNELS:
