@@ -60,6 +60,13 @@ sighting with it: it no longer stands for a person of its own.
 Measured (``benchmarks/bench_reid.py --gate``, rendered crowds with ground truth): see
 README "Seeing for real".
 
+Cost (``benchmarks/bench_gate_crowd.py``): a match asks first what is cheap — the window,
+the walk's reach, the colours — and compares whole tracks ("tracked elsewhere") only for the
+persons these leave; the tracks' requests are kept sorted by time in arrays
+(:class:`Path`), so comparing two tracks is a binary search per request, not a scan of the
+other's every request. The verdicts are the previous gate's (tests replay a crowd through
+both); only which reason a passed-over person is logged under may differ.
+
 Sans-IO: sightings and requests come in with their local-clock times; every call takes ``now``.
 """
 
@@ -109,10 +116,54 @@ SPAN_S = 0.5
 from its first request onto the one it took over from put them 3 m apart."""
 
 
+class Path:
+    """A target id's requests within the gate's window, sorted by time: ``times`` (s) and
+    ``states`` (x, y, vx, vy: m, m/s), in arrays that grow by doubling (the same instant twice:
+    in the order heard). A perceiver's requests come in time order, so each goes at the end."""
+
+    __slots__ = ("_t", "_s", "n")
+
+    def __init__(self) -> None:
+        self._t = np.empty(16)
+        self._s = np.empty((16, 4))
+        self.n = 0
+
+    @property
+    def times(self) -> NDArray[np.float64]:
+        return self._t[:self.n]
+
+    @property
+    def states(self) -> NDArray[np.float64]:
+        return self._s[:self.n]
+
+    def add(self, t: float, x: float, y: float, vx: float, vy: float) -> None:
+        n = self.n
+        if n == len(self._t):
+            self._t = np.resize(self._t, 2 * n)
+            self._s = np.resize(self._s, (2 * n, 4))
+        i = n if n == 0 or t >= self._t[n - 1] else int(np.searchsorted(self._t[:n], t, "right"))
+        if i < n:
+            self._t[i + 1:n + 1] = self._t[i:n]
+            self._s[i + 1:n + 1] = self._s[i:n]
+        self._t[i] = t
+        self._s[i] = (x, y, vx, vy)
+        self.n = n + 1
+
+    def keep_from(self, now: float, keep: float) -> None:
+        """Drop the requests older than ``keep`` s before ``now``."""
+        if self.n == 0 or now - self._t[0] <= keep:
+            return
+        old = int(np.count_nonzero(now - self.times > keep))  # a prefix: the times are sorted
+        if old:
+            self.n -= old
+            self._t[:self.n] = self._t[old:old + self.n]
+            self._s[:self.n] = self._s[old:old + self.n]
+
+
 @dataclass(slots=True)
 class Requested:
     """A target id's requests: the first one's time, the last one's state (m, m/s, s), and
-    every request's (t, x, y, vx, vy) within the gate's window."""
+    every request within the gate's window (:class:`Path`)."""
 
     first_t: float
     x: float
@@ -120,20 +171,31 @@ class Requested:
     vx: float
     vy: float
     t: float
-    path: list[tuple[float, float, float, float, float]] = field(default_factory=list)
+    path: Path = field(default_factory=Path)
     came_in: bool = False
     perceiver: int | None = None
     """The perceiver that requested it (its view says where it came in or was lost)."""
 
-    def at(self, t: float) -> tuple[float, float] | None:
-        """Where the request nearest in time to ``t`` puts the target then, if within
-        :data:`CARRY_S` and while the id was requested (from its first request to its last)."""
-        if not self.path or not self.path[0][0] - SPAN_S <= t <= self.t + SPAN_S:
-            return None
-        rt, x, y, vx, vy = min(self.path, key=lambda r: abs(r[0] - t))
-        if abs(rt - t) > CARRY_S:
-            return None
-        return x + vx * (t - rt), y + vy * (t - rt)
+    def at(self, t: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+        """Where the request nearest in time to each instant of ``t`` (sorted, within this id's
+        requests, give or take :data:`SPAN_S`) puts the target then — x, y, and whether that
+        request lies within :data:`CARRY_S` (of two as near, the earlier). A binary search per
+        instant: a linear scan per instant made ``match()`` hold the gate's lock seconds on a
+        crowd (40 tracks of 600 requests, issue 13)."""
+        times, states = self.path.times, self.path.states
+        j = np.searchsorted(times, t, "left")
+        right = np.minimum(j, len(times) - 1)
+        left = np.searchsorted(times, times[np.maximum(j - 1, 0)], "left")  # of one instant twice, the first heard
+        dl, dr = np.abs(times[left] - t), np.abs(times[right] - t)
+        nearer = np.where(dr < dl, right, left)
+        s = states[nearer]
+        dt = t - times[nearer]
+        return s[:, 0] + s[:, 2] * dt, s[:, 1] + s[:, 3] * dt, np.minimum(dl, dr) <= CARRY_S
+
+    def span(self) -> tuple[float, float]:
+        """The instants its requests speak for: from its first kept request to its last, give or
+        take :data:`SPAN_S`."""
+        return self.path.times[0] - SPAN_S, self.t + SPAN_S
 
 
 def hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
@@ -248,7 +310,7 @@ class SeenBefore:
             known.came_in = self.s.edge_m > 0 and view.crossing(x, y, vx, vy, self.s.edge_m) == "in"
         elif t >= known.t:
             known.x, known.y, known.vx, known.vy, known.t = x, y, vx, vy, t
-        known.path.append((t, x, y, vx, vy))
+        known.path.add(t, x, y, vx, vy)
         view.add(x, y)
         if now - self._expired_at >= EXPIRE_EVERY_S:  # a quiet site confirms nothing for hours
             self._expire(now)
@@ -331,18 +393,7 @@ class SeenBefore:
                 self.passed.append(f"{person}: came later")
                 continue  # this camera came first: the other one yields
             tracked = {tid: self.requests[tid] for tid in ids.get(person, ()) if tid in self.requests}
-            moment = abs(t - seen.t)
-            same_spot = moment <= SAME_MOMENT_S and \
-                math.hypot(x - seen.x, y - seen.y) <= self.s.error_m + self.s.turn_m_s * moment
-            apart = [] if same_spot else [(tid, r) for tid, r in tracked.items()
-                                          if r.t > mine_first + self.s.overlap_s and not self._together(r, own)]
-            if apart:
-                tid, r = apart[0]
-                self.passed.append(f"{person}: tracked elsewhere meanwhile (id {tid} {self._apart(r, own):.1f} m "
-                                   f"off, {r.t - mine_first:.1f} s after this one began)")
-                continue  # tracked elsewhere while this target was: someone else
-            tracked = list(tracked.values())
-            last = max(tracked, key=lambda r: r.t, default=None)
+            last = max(tracked.values(), key=lambda r: r.t, default=None)
             if last is not None and last.t >= seen.t:
                 elapsed = t - last.t
                 lx, ly, vx, vy = last.x, last.y, last.vx, last.vy
@@ -373,16 +424,26 @@ class SeenBefore:
             if h > self.s.look:
                 self.passed.append(f"{person}: look {h:.2f} ({distance:.1f} m off)")
                 continue
+            moment = abs(t - seen.t)
+            same_spot = moment <= SAME_MOMENT_S and \
+                math.hypot(x - seen.x, y - seen.y) <= self.s.error_m + self.s.turn_m_s * moment
+            # Two ids tracked at once that mostly stood within error_m of each other are one person
+            # in two tracks, or two walking side by side: their colours must tell. Asked last, of
+            # those near enough and alike: it compares two tracks' every request, and the cheap
+            # tests leave few (issue 13: first, it held the lock 9 s a match on 40 tracks of 600).
+            apart = None if same_spot else next(
+                ((tid, r, d) for tid, r in tracked.items()
+                 if r.t > mine_first + self.s.overlap_s and (d := self._apart(r, own)) > self.s.error_m), None)
+            if apart is not None:
+                tid, r, d = apart
+                self.passed.append(f"{person}: tracked elsewhere meanwhile (id {tid} {d:.1f} m "
+                                   f"off, {r.t - mine_first:.1f} s after this one began)")
+                continue  # tracked elsewhere while this target was: someone else
             # the likeliest of several: alike, near where he would be, and lately known
             score = h / self.s.look + distance / reach + abs(elapsed) / self.s.window_s
             if best is None or score < best_score:
                 best, best_score = Match(person, seen, distance, h), score
         return best
-
-    def _together(self, a: Requested, b: Requested | None) -> bool:
-        """Two ids tracked at once mostly stood within ``error_m`` of each other: one person in
-        two tracks, or two walking side by side — their colours must tell."""
-        return b is not None and self._apart(a, b) <= self.s.error_m
 
     @staticmethod
     def _apart(a: Requested, b: Requested | None) -> float:
@@ -395,10 +456,16 @@ class SeenBefore:
         inf without ``b``."""
         if b is None:
             return math.inf
-        gaps = sorted(math.hypot(x - there[0], y - there[1]) for t, x, y, _, _ in a.path
-                      if (there := b.at(t)) is not None)
-        if gaps:
-            return float(np.median(gaps))
+        if a.path.n and b.path.n:
+            lo, hi = b.span()
+            times = a.path.times
+            i, k = np.searchsorted(times, lo, "left"), np.searchsorted(times, hi, "right")
+            if k > i:
+                bx, by, near = b.at(times[i:k])
+                s = a.path.states[i:k]
+                gaps = np.hypot(s[:, 0] - bx, s[:, 1] - by)[near]
+                if gaps.size:
+                    return float(np.median(gaps))
         t = min(a.t, b.t)
         ax, ay = a.x + a.vx * (t - a.t), a.y + a.vy * (t - a.t)
         bx, by = b.x + b.vx * (t - b.t), b.y + b.vy * (t - b.t)
@@ -409,8 +476,7 @@ class SeenBefore:
         keep = self.s.window_s + self.s.overlap_s
         self.requests = {tid: r for tid, r in self.requests.items() if now - r.t <= keep}
         for r in self.requests.values():
-            if now - r.path[0][0] > keep:
-                r.path = [p for p in r.path if now - p[0] <= keep]
+            r.path.keep_from(now, keep)
         gone = [p for p, seen in self.latest.items()
                 if now - seen.t > keep and not any(self.person_of.get(tid) == p for tid in self.requests)]
         for person in gone:

@@ -1,6 +1,7 @@
 """The seen-before gate: a repeat of another id's recent capture of one person is found; a
 lookalike too far for a walk, a stranger near by, and an old capture are not."""
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -10,7 +11,16 @@ from acn_mw.config.node import PerceiverRef
 from acn_mw.config.vision import SeenBeforeSection
 from acn_mw.layer1_comm.messages import CaptureReport, pack_look
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, timestamp_ms
-from acn_mw.layer2_positioning.seen_before import Following, SeenBefore, Sighting
+from acn_mw.layer2_positioning.seen_before import (
+    CARRY_S,
+    SAME_MOMENT_S,
+    SPAN_S,
+    Following,
+    Requested,
+    SeenBefore,
+    Sighting,
+)
+from acn_mw.layer2_positioning.tracker import hellinger
 
 RED = np.r_[0.7, 0.2, 0.1, np.zeros(69)]
 BLUE = np.r_[np.zeros(69), 0.1, 0.2, 0.7]
@@ -335,3 +345,118 @@ def test_after_a_center_move_the_followed_set_is_that_of_the_new_cells():
     assert f.perceivers() == {1, 2, 3}
     f.expire(T + 15.5)  # camera 12 not heard for 10.5 s (beyond ttl_s)
     assert f.cameras() == {9} and f.perceivers() == {1, 2}
+
+
+# --- the same verdicts as the previous gate, which scanned every request per instant ------------
+
+def reference_apart(a, b) -> float:
+    """The previous ``_apart``: for each of a's requests, b's nearest request by a linear scan."""
+    def at(r, t):
+        path = list(zip(r.path.times, *r.path.states.T))
+        if not path or not path[0][0] - SPAN_S <= t <= r.t + SPAN_S:
+            return None
+        rt, x, y, vx, vy = min(path, key=lambda p: abs(p[0] - t))
+        return None if abs(rt - t) > CARRY_S else (x + vx * (t - rt), y + vy * (t - rt))
+
+    if b is None:
+        return math.inf
+    gaps = sorted(math.hypot(x - there[0], y - there[1]) for t, (x, y, _, _) in zip(a.path.times, a.path.states)
+                  if (there := at(b, t)) is not None)
+    if gaps:
+        return float(np.median(gaps))
+    t = min(a.t, b.t)
+    return math.hypot(a.x + a.vx * (t - a.t) - b.x - b.vx * (t - b.t), a.y + a.vy * (t - a.t) - b.y - b.vy * (t - b.t))
+
+
+def reference_match(g: SeenBefore, now, target_id, x, y, t, look, camera_id):
+    """The previous ``match``: "tracked elsewhere" asked first, of every earlier person."""
+    g._expire(now)
+    mine = g.person_of.get(target_id, target_id)
+    own = g.requests.get(target_id)
+    mine_first = own.first_t if own is not None else t
+    came_in = own is not None and own.came_in
+    ids: dict[int, list[int]] = {}
+    for tid, person in g.person_of.items():
+        ids.setdefault(person, []).append(tid)
+    best, best_score = None, math.inf
+    for person, seen in g.latest.items():
+        if person == mine or (seen.t, seen.camera_id) > (t, camera_id) and seen.target_id not in g.judged:
+            continue
+        tracked = [r for tid in ids.get(person, ()) if (r := g.requests.get(tid)) is not None]
+        moment = abs(t - seen.t)
+        same_spot = moment <= SAME_MOMENT_S and \
+            math.hypot(x - seen.x, y - seen.y) <= g.s.error_m + g.s.turn_m_s * moment
+        if not same_spot and any(r.t > mine_first + g.s.overlap_s and reference_apart(r, own) > g.s.error_m
+                                 for r in tracked):
+            continue
+        last = max(tracked, key=lambda r: r.t, default=None)
+        if last is not None and last.t >= seen.t:
+            elapsed, (lx, ly, vx, vy) = t - last.t, (last.x, last.y, last.vx, last.vy)
+        else:
+            elapsed, (lx, ly, vx, vy) = t - seen.t, (seen.x, seen.y, 0.0, 0.0)
+        if abs(elapsed) > g.s.window_s or came_in and last is not None and last.perceiver == own.perceiver and \
+                g.view(own.perceiver).crossing(last.x, last.y, last.vx, last.vy, g.s.edge_m) in ("inside", "in"):
+            continue
+        on = math.hypot(x - lx - vx * elapsed, y - ly - vy * elapsed)
+        walked = math.hypot(x - lx, y - ly)
+        h = float(hellinger(look, seen.look))
+        if on <= (reach := g.s.error_m + g.s.turn_m_s * abs(elapsed)):
+            distance = on
+        elif walked <= (reach := g.s.error_m + g.s.walk_m_s * abs(elapsed)):
+            distance = walked
+        else:
+            continue
+        if h <= g.s.look and (score := h / g.s.look + distance / reach + abs(elapsed) / g.s.window_s) < best_score:
+            best, best_score = (person, seen.target_id, distance, h), score
+    return best
+
+
+def test_apart_by_binary_search_is_the_linear_scan_s_distance():
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        tracks = []
+        for _ in range(2):
+            r = Requested(0, 0, 0, 0, 0, 0)
+            t = rng.uniform(0, 20)
+            for _ in range(rng.integers(1, 40)):
+                t += rng.choice([0.0, 0.1, 0.1, 0.5, 4.0])  # the same instant twice, a perceiver's period, gaps
+                r.path.add(round(t, 3), *rng.uniform(-5, 5, 2), *rng.uniform(-1, 1, 2))
+            r.x, r.y, r.vx, r.vy = r.path.states[-1]
+            r.t = r.path.times[-1]
+            tracks.append(r)
+        a, b = tracks
+        assert SeenBefore._apart(a, b) == pytest.approx(reference_apart(a, b), abs=1e-9)
+
+
+def test_a_crowd_gets_the_previous_gate_s_verdicts():
+    """Walkers whose tracks break into new ids, in three colours, captured at random: every
+    close-up gets the previous gate's verdict (the person, the sighting, the distances)."""
+    rng = np.random.default_rng(7)
+    dress = [RED, BLUE, (RED + BLUE) / 2]
+    g = SeenBefore(SeenBeforeSection())
+    events, next_id, found = [], 0, 0
+    for walker in range(40):  # on 12 x 12 m, so lookalikes walk near each other at once
+        x, y, vx, vy = *rng.uniform(0, 12, 2), *rng.uniform(-1.2, 1.2, 2)
+        t = T + rng.uniform(0, 40)
+        for _ in range(rng.integers(1, 4)):  # an id, lost, found again under a new one
+            tid, next_id = next_id, next_id + 1
+            n = rng.integers(5, 120)
+            for j in range(n):
+                events.append((t + 0.1 * j, "request", tid, x + vx * 0.1 * j, y + vy * 0.1 * j, vx, vy))
+            events.append((t + 0.1 * rng.integers(0, n), "capture", tid, walker % 3, 1 + walker % 4))
+            x, y, t = x + vx * 0.1 * n, y + vy * 0.1 * n, t + 0.1 * n + rng.uniform(0, 15)
+    for e in sorted(events, key=lambda e: (e[0], e[1] != "request")):
+        now = e[0]
+        if e[1] == "request":
+            g.requested(now, tim(e[2], *e[3:], now))
+            continue
+        tid, r = e[2], g.requests[e[2]]
+        x, y = r.x + r.vx * (now - r.t), r.y + r.vy * (now - r.t)
+        look = 0.9 * dress[e[3]] + 0.1 * rng.dirichlet(np.ones(len(RED)))
+        expected = reference_match(g, now, tid, x, y, now, look, e[4])
+        m = g.match(now, tid, x, y, now, look, e[4])
+        got = None if m is None else (m.person, m.sighting.target_id, m.distance_m, m.look_distance)
+        assert got == pytest.approx(expected) if expected else got is None
+        found += m is not None
+        g.heard(now, Sighting(tid, e[4], x, y, now, look), None if m is None else m.person, judged=True)
+    assert 10 <= found <= next_id - 10  # both verdicts, and "tracked elsewhere" decides some (it fails without)
