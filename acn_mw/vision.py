@@ -211,10 +211,11 @@ class Vision:
         if cell != self.following.cell:
             for sub in self._heartbeat_subs:
                 sub.undeclare()
-            # The heartbeats' callback takes no lock and only hands over to the loop: on Zenoh's own
-            # thread (issue 17: 9 Python threads fewer). The requests' and the announcements' take the
-            # gate's lock, which the loop holds through a match, so they keep a thread each rather
-            # than stall Zenoh's receiving.
+            # Every callback of the gate runs on Zenoh's own thread (issue 17: a Python thread per
+            # subscription otherwise): the heartbeats' only hand over to the loop; the requests' and
+            # the announcements' take the gate's lock, which the loop holds through a match for
+            # milliseconds (benchmarks/bench_gate_crowd.py), not the seconds that made them keep a
+            # thread each.
             self._heartbeat_subs = [self._subscribe(key, on_zenoh_thread(self._heartbeat))
                                     for key in keys.camera_subscriptions(self.cfg.network, HEARTBEAT, cell)]
         self.following.place(cell, perceiver)
@@ -230,14 +231,14 @@ class Vision:
             for sub in self._camera_subs.pop(camera):
                 sub.undeclare()
         for camera in sorted(cameras - set(self._camera_subs)):
-            self._camera_subs[camera] = [self._subscribe(key, self._announced)
+            self._camera_subs[camera] = [self._subscribe(key, on_zenoh_thread(self._announced))
                                          for key in (keys.capture_key(net, camera), keys.sighting_key(net, camera))]
             self.counts["cameras_followed"] += 1
         for perceiver in set(self._perceiver_subs) - perceivers:
             self._perceiver_subs.pop(perceiver).undeclare()
         for perceiver in sorted(perceivers - set(self._perceiver_subs)):
             self._perceiver_subs[perceiver] = self._subscribe(keys.perceiver_key(net, perceiver),
-                                                              self._requests_of(perceiver))
+                                                              on_zenoh_thread(self._requests_of(perceiver)))
 
     def _heartbeat(self, sample) -> None:
         """Zenoh's thread: a camera heard near by — its captures, sightings and perceiver are followed."""

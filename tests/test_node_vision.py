@@ -297,8 +297,11 @@ def test_the_gate_hears_the_perceivers_of_the_cameras_it_follows_and_moves_with_
 
     async def main():
         async with placed_gate(cfg, clock, endpoint) as vision:
-            beats.put(heartbeat(9, 15.0, 0, clock))
-            assert await until(lambda: vision.following.cameras() == {9}), vision.following.followed
+            deadline = time.monotonic() + 10.0
+            while vision.following.cameras() != {9} and time.monotonic() < deadline:
+                beats.put(heartbeat(9, 15.0, 0, clock))  # until the new subscription reaches the router
+                await asyncio.sleep(0.1)
+            assert vision.following.cameras() == {9}, vision.following.followed
             # The new subscriptions reach the router (a while on a loaded host): perceiver 2 is heard.
             deadline = time.monotonic() + 10.0
             while 0x200001 not in vision.seen_before.requests and time.monotonic() < deadline:
@@ -336,7 +339,9 @@ def test_the_gate_hears_the_perceivers_of_the_cameras_it_follows_and_moves_with_
         for pub in (*pubs.values(), beats, captures):
             pub.undeclare()
     assert heard == {0x200001: 2, 0x100005: 1}  # perceiver 3's requests are not heard
-    assert match is None and any("tracked elsewhere" in why for why in passed), passed
+    # passed over: his requests put him 11 m off 0.8 s before (the cheap test of reach, asked
+    # before "tracked elsewhere", which holds too); without them his capture 6 s old is in reach
+    assert match is None and passed and passed[0].startswith(f"{0x200001}: 11.0 m from where he was"), passed
     assert moved == (set(), {3}, {3})
     assert after == (0, False)
 
@@ -707,3 +712,61 @@ def test_a_heartbeat_or_request_still_on_its_way_after_close_is_dropped_quietly(
         tr.undeclare()
         gate_session.close()
     assert vision.counts["requests_heard"] == 1
+
+
+def test_the_gate_s_subscriptions_start_no_thread_each_and_still_hear(network, tmp_path):
+    """Issue 13/17: the gate follows six cameras of the next cell (two subscriptions each: 12)
+    and two perceivers, besides its 9 heartbeat cells — each on Zenoh's own thread, not a
+    Python thread per callback (that was 12 + 2 more); their captures and requests are heard."""
+    endpoint, session = network
+    perceivers = [PerceiverRef(id=p, position=(10.0 * p, 0.0), sensing_radius_m=40.0) for p in (1, 2, 3)]
+    cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                      None).model_copy(update={"perceivers": perceivers})
+    clock = LocalClock(0.0, 0.0)
+    cameras = range(9, 15)
+    beats = {c: session.declare_publisher(keys.camera_key("acn", HEARTBEAT, (1, 0), c)) for c in cameras}
+    captures = {c: session.declare_publisher(keys.capture_key("acn", c)) for c in cameras}
+    tr = {p: session.declare_publisher(keys.perceiver_key("acn", p)) for p in (1, 2, 3)}
+
+    def threads():
+        return len(list(pathlib.Path("/proc/self/task").iterdir()))
+
+    async def main():
+        gate_session = zenoh.open(zenoh_config("client", connect=[endpoint]))
+        vision = Vision(cfg, clock)
+        vision.attach(gate_session)
+        await asyncio.sleep(0.3)
+        before = threads()
+        vision.place((0.0, 0.0), 1)
+        try:
+            deadline = time.monotonic() + 10.0
+            while vision.following.cameras() != set(cameras) and time.monotonic() < deadline:
+                for c, pub in beats.items():  # cameras 9-14 at 11-16 m: perceivers 1 and 2 are theirs
+                    pub.put(heartbeat(c, 2.0 + c, 0, clock))
+                await asyncio.sleep(0.1)
+            added = threads() - before
+            followed = (vision.following.cameras(), set(vision._perceiver_subs))
+            deadline = time.monotonic() + 10.0
+            while time.monotonic() < deadline and (vision.counts["captures_heard"] < len(cameras)
+                                                   or vision.counts["requests_heard"] < 2):
+                for c, pub in captures.items():
+                    pub.put(CaptureReport(c, 0x200000 + c, timestamp_ms(clock.now()), 15000, 0, 0, 0.9, success=True,
+                                          target_x_mm=14000, target_y_mm=0, look=STRANGER).encode())
+                for p in (1, 2):
+                    tr[p].put(TIM(0x100000 + p, NO_CAMERA, 3000, 0, 0, 0, timestamp_ms(clock.now()), 0, 0).encode())
+                await asyncio.sleep(0.2)
+            with vision._gate_lock:
+                heard = (set(vision.seen_before.latest), {t for t in vision.seen_before.requests})
+        finally:
+            await vision.close()
+            gate_session.close()
+        return added, followed, heard
+
+    try:
+        added, followed, heard = asyncio.run(main())
+    finally:
+        for pub in (*beats.values(), *captures.values(), *tr.values()):
+            pub.undeclare()
+    assert followed == (set(cameras), {1, 2})
+    assert added <= 2, added  # a thread per callback: 9 heartbeats (already Zenoh's) + 12 + 2 = 14 more
+    assert heard == ({0x200000 + c for c in cameras}, {0x100001, 0x100002})
