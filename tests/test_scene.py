@@ -41,6 +41,7 @@ def test_a_short_vtest_scene_tracks_people_and_delivers_close_ups(vtest, tmp_pat
     (["--scene", "mars"], "--scene 'mars': the scenes are vtest"),
     (["--scene", "vtest", "--duration", "300"], "--duration 300"),
     (["--scene", "vtest", "--network", "a/b"], "--network 'a/b'"),
+    (["--scene", "vtest", "--scene-observation", "0.1"], "--scene-observation 0.1"),
 ])
 def test_bad_scene_arguments_are_one_line_and_exit_2(args, says):
     result = subprocess.run([*ACN, "up", *args], capture_output=True, text=True, timeout=60)
@@ -73,5 +74,13 @@ def test_the_scene_s_heads_plan_with_their_zoom_or_the_fitted_quality():
     # --scene-zoom planned: the node's vision zooms to that plan on arrival instead of aim_fill
     assert node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None, "zoom", "planned").vision.aim_zoom == "planned"
     assert node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None, "zoom").vision.aim_zoom == "fill"
+
+
+def test_the_scene_s_observation_leaves_a_loaded_vision_time_to_judge():
+    """At 1.5 s a fifth of the live verdicts came after the observation had ended (0.9-2.4 s
+    after the image): the scene's cameras observe 3 s, or what --scene-observation says."""
+    assert node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None).timers.observation_s == 3.0
+    assert node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None,
+                       observation_s=2.0).timers.observation_s == 2.0
     assert node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None).seen_before.enabled
     assert not node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None, seen_before=False).seen_before.enabled

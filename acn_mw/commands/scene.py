@@ -41,8 +41,9 @@ full-body close-up, not a face — the heads cannot move, and a 15° limit would
 people walking straight at the overview. The e-PTZ's zoom is digital: beyond the overview's
 own pixels it magnifies, it adds no detail, so the zoom model's 20 px faces at 32 m are 5 px
 of the overview blown up (the confirmation is the HOG person detector, which needs the body,
-not the face). The observation takes 1.5 s rather than the thesis's 1 s: the head tilts and
-zooms onto the target before the image.
+not the face). The observation takes :data:`OBSERVATION_S` (3 s, ``--scene-observation``)
+rather than the thesis's 1 s: the head tilts and zooms onto the target before the image, and
+the image is judged on the node's own CPU, which the whole scene shares (see the constant).
 """
 
 from __future__ import annotations
@@ -89,6 +90,12 @@ EPTZ_ZOOM_MAX = 8.0
 """The e-PTZ heads' zoom range (``acn actuator --driver eptz``'s default zoom_max 800 steps)."""
 FACE_RESOLUTION_M = 0.01
 """Eq. 4.1's l_res: 1 cm of face per pixel, a 20 × 20 cm face on 20 × 20 px (thesis §4.2.4)."""
+OBSERVATION_S = 3.0
+"""The cameras' ``[timers] observation_s`` (Alg. 6: capture plus image processing). A verdict
+that comes after it is late: the capture fails and the person may be taken again. At 1.5 s,
+live on this machine at load 6-12, 8 of 40 observations were late (0.9-2.4 s after the image);
+in the 12 recordings of stops 23-24, 58 of 142 confirmed close-ups came after their
+observation had ended, 46 of them by less than 1.5 s (README "Seen before")."""
 SALIENT_REGION = [(-20.0, 5.0), (20.0, 5.0), (20.0, 30.0), (-20.0, 30.0)]
 """The walkways (ground m): not the building's doors and the parked cars at the top edge."""
 
@@ -117,14 +124,15 @@ def scene_quality(kind: str) -> QualitySection:
 
 
 def node_config(camera_id: int, zenoh: ZenohSection, network: str, actuator: str, captures: str | None,
-                quality: str = "scene", aim_zoom: str = "fill", seen_before: bool = True) -> NodeConfig:
+                quality: str = "scene", aim_zoom: str = "fill", seen_before: bool = True,
+                observation_s: float = OBSERVATION_S) -> NodeConfig:
     o = overview()
     return NodeConfig(
         id=camera_id, network=network, zenoh=zenoh,
         actuation=ActuationSection(kind="ptz", center=(o.position[0], o.position[1]), actuation_radius_m=45.0,
                                    pan_rate_deg_s=90.0),
         quality=scene_quality(quality),
-        timers=TimersSection(observation_s=1.5),
+        timers=TimersSection(observation_s=observation_s),
         network_reach=NetworkSection(transmission_range_m=10.0, cell_size_m=10.0),
         actuator=ActuatorSection(driver="eptz", address=actuator),
         vision=VisionSection(hfov_deg=o.hfov_deg, aim_zoom=aim_zoom),
@@ -284,6 +292,10 @@ def run_scene(args: argparse.Namespace, cameras: int = CAMERAS) -> int:
         print(f"acn up: --duration {duration:g}: the vtest scene runs 5 … {VIDEO_S:g} s (the video's length)",
               file=sys.stderr)
         return 2
+    observation_s = OBSERVATION_S if args.scene_observation is None else args.scene_observation
+    if not 0.5 <= observation_s <= 10.0:
+        print(f"acn up: --scene-observation {observation_s:g}: from 0.5 to 10 s", file=sys.stderr)
+        return 2
     try:
         video = str(vtest_path())
     except SampleUnavailable as exc:
@@ -313,7 +325,7 @@ def run_scene(args: argparse.Namespace, cameras: int = CAMERAS) -> int:
         sockets = [f"127.0.0.1:{free_tcp_port()}" for _ in range(cameras)]
     for k in range(cameras):
         cfg = node_config(k, zenoh, args.network, sockets[k], str(store), args.scene_quality,
-                          args.scene_zoom, args.scene_seen_before == "on")
+                          args.scene_zoom, args.scene_seen_before == "on", observation_s)
         (workdir / f"cam{k}.toml").write_text(to_toml(cfg.model_dump(mode="json"), f"vtest scene: camera {k}"),
                                               encoding="utf-8")
     pcfg = perceiver_config(video, zenoh, args.network, start_at % 86400.0)
@@ -397,6 +409,7 @@ def run_scene(args: argparse.Namespace, cameras: int = CAMERAS) -> int:
     report["processes_up_after_s"] = up_after_s
     report["aim_zoom"] = args.scene_zoom
     report["seen_before_gate"] = args.scene_seen_before
+    report["observation_s"] = observation_s
     text = json.dumps(report, indent=2)
     if args.report:
         Path(args.report).write_text(text + "\n", encoding="utf-8")
