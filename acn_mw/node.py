@@ -430,7 +430,7 @@ class Node:
         if self.vision is not None and self.core.state is not State.OBSERVATION:
             # the capture done, or the target given up mid-observation (no CaptureDone): told now,
             # before the next input — an observation's result already queued is late
-            self.vision.end()
+            self.vision.end(any(isinstance(a, CaptureDone) and a.success for a in actions))
 
     def _transmit(self, action: Transmit) -> None:
         self.link.send(action.channel, action.data)

@@ -142,6 +142,7 @@ class Vision:
         self.repeats: CaptureStore | None = None  # the seen-before close-ups, kept apart
         self._size = (cfg.camera.image_width_px, round(cfg.camera.image_width_px * 3 / 4))
         self._pending: dict[int, tuple[Seen, Verdict]] = {}
+        self._said: Seen | None = None  # the close-up whose sighting was said, until its observation ends
         self._observation = 0  # the observations begun …
         self._ended = 0  # … and the last one the core has left (its capture done, or the target given up)
         self.seen_before = SeenBefore(cfg.seen_before)
@@ -293,6 +294,9 @@ class Vision:
             self._bad("capture_reports", exc)
             return
         with self._gate_lock:
+            if key.endswith("/seen") and not report.success:
+                self.counts["withdrawals_heard"] += self.seen_before.withdrawn(report.target_id)
+                return
             self.counts["captures_heard"] += self.seen_before.heard_report(self.clock.now(), report,
                                                                            judged=not key.endswith("/seen"))
 
@@ -348,11 +352,21 @@ class Vision:
         self._observation += 1
         return self._observation
 
-    def end(self) -> None:
-        """The core is no longer in OBSERVATION: its capture is done (``CaptureDone``), or it
-        gave the target up mid-observation (another camera observed it, or won the conflict:
-        §5.2.5 case 2(b), no ``CaptureDone``). A verdict on the observation still in flight is
-        late: not said, not kept. Called at once, before the node handles its next input."""
+    def end(self, captured: bool) -> None:
+        """The core is no longer in OBSERVATION: its capture is done (``captured``: a successful
+        ``CaptureDone``), or it gave the target up mid-observation (another camera observed it,
+        or won the conflict: §5.2.5 case 2(b), no ``CaptureDone``). A verdict on the
+        observation still in flight is late: not said, not kept. A close-up said already of a
+        target given up is taken back: its sighting said again as a failed capture, so the
+        other cameras' gates forget it — left, it was a ghost: a close-up of the same person
+        under another id, exposed later, yielded to it and was stored by no one. Called at once,
+        before the node handles its next input."""
+        said, self._said = self._said, None
+        if said is not None and said.observation == self._observation > self._ended and not captured:
+            self._pending.pop(said.target_id, None)
+            self.counts["sightings_withdrawn"] += 1
+            log.info("target %d given up after its close-up was said: the sighting is withdrawn", said.target_id)
+            self._say_sighting(said, None)
         self._ended = self._observation
 
     def _live(self, observation: int) -> bool:
@@ -558,19 +572,26 @@ class Vision:
             len(jpeg) <= self.cfg.captures.max_image_bytes else None
         return replace(report, success=True, score=float(d.score), image=image, jpeg=announce, **where)
 
-    def _say_sighting(self, seen: Seen, verdict: Verdict) -> None:
+    def _say_sighting(self, seen: Seen, verdict: Verdict | None) -> None:
         """The confirmed close-up said at once to the other cameras' gates (its capture report
-        follows when the observation ends)."""
-        d, (gx, gy) = verdict.detection, verdict.ground
-        if self._sighting_pub is None or not d.look:
+        follows when the observation ends); with no ``verdict``, taken back: the same capture
+        said failed (an older gate ignores a failed capture, as before)."""
+        if self._sighting_pub is None:
             return
-        p = seen.pose
+        p, where = seen.pose, {}
+        if verdict is not None:
+            d, (gx, gy) = verdict.detection, verdict.ground
+            if not d.look:
+                return
+            where = {"score": float(d.score), "target_x_mm": round(gx * 1000), "target_y_mm": round(gy * 1000),
+                     "look": pack_look(d.look)}
+            self._said = seen
         self._sighting_pub.put(CaptureReport(
             camera_id=self.cfg.id, target_id=seen.target_id, timestamp_ms=timestamp_ms(seen.exposure),
             x_mm=round(p.x * 1000), y_mm=round(p.y * 1000),
             orientation_cdeg=to_cdeg(p.orientation_deg),
-            expected_quality=min(max(seen.expected_quality, 0.0), 1.0), success=True, score=float(d.score),
-            target_x_mm=round(gx * 1000), target_y_mm=round(gy * 1000), look=pack_look(d.look)).encode())
+            expected_quality=min(max(seen.expected_quality, 0.0), 1.0), success=verdict is not None,
+            **where).encode())
 
     def _seen_before(self, seen: Seen, d, gx: float, gy: float) -> Match | None:
         """The gate, at the end of the observation — a neighbour that captured the same person

@@ -21,7 +21,8 @@ As live, every sighting is heard when it came, not yet judged (a close-up expose
 yields to it), and each close-up is judged when its camera's capture report came (the live
 gate judges at the end of the observation, just before the report goes out), which marks it
 judged; a sighting whose capture report never came (the core gave the target up) stays
-unjudged. One gate hears every camera: vtest's cameras all follow each other.
+unjudged, unless its camera withdrew it (a failed capture on ``/seen``). One gate hears every
+camera: vtest's cameras all follow each other.
 """
 
 from __future__ import annotations
@@ -110,6 +111,10 @@ def replay(recording: Path, labels: dict[int, str], settings: SeenBeforeSection,
         message = CaptureReport.decode(data)
         key = message.camera_id, message.target_id
         if heard["key"].endswith("/seen"):
+            if not message.success:  # withdrawn: the core gave the target up after it was said
+                if said.pop(key, None) is not None:
+                    gate.withdrawn(message.target_id)
+                continue
             t = seconds_from_timestamp(message.timestamp_ms, now)
             if t <= failed.get(key, -math.inf):
                 continue  # judged after its capture had failed (the live vision now says no such sighting)

@@ -469,6 +469,58 @@ def test_a_close_up_of_a_target_the_core_gave_up_mid_observation_is_neither_said
     assert list_captures(tmp_path / "store") == []
 
 
+def test_a_close_up_said_before_the_core_gave_the_target_up_is_withdrawn(network, frame150, tmp_path):
+    """Camera 0 confirms the man and says its sighting at once; then camera 9 says it has
+    observed him, and the core yields (no CaptureDone). The sighting is withdrawn — said again
+    as a failed capture — so no other gate keeps a ghost for a person camera 0 never stored;
+    no capture report, no close-up kept."""
+    endpoint, session = network
+    said = []
+    sightings = session.declare_subscriber(keys.sighting_key("acn", 0),
+                                           lambda s: said.append(CaptureReport.decode(s.payload.to_bytes())))
+    reports, sub = reports_of(session, 0)
+    given_up, nodes = [], []
+
+    async def yield_once_confirmed(node):
+        cell = keys.cell_of(*node.core.center, node.cfg.network_reach.cell_size_m)
+        tims = session.declare_publisher(keys.camera_key("acn", "tim", cell, 9))
+        await until(lambda: node.vision.counts["confirmed"] >= 1, 15.0)
+        x, y = ground_of(MAN)
+        for _ in range(50):  # camera 9 observed him: said until the core has heard it
+            tims.put(TIM(0x100005, 9, round(x * 1000), round(y * 1000), 0, 0, timestamp_ms(node.clock.now()),
+                         1, 1).encode())
+            if await until(lambda: node.core.state is not State.OBSERVATION, 0.2):
+                given_up.append(node.vision.counts["confirmed"])
+                break
+        tims.undeclare()
+
+    def prepare(node):
+        nodes.append(node)
+        nodes.append(asyncio.get_running_loop().create_task(yield_once_confirmed(node)))
+
+    async def main():
+        drive = EptzDrive(overview())
+        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                          str(tmp_path / "store"))
+        cfg = cfg.model_copy(update={"timers": cfg.timers.model_copy(update={"observation_s": 30.0})})
+        async with eptz_serving(session, drive, frame150, tmp_path):
+            stats = await run_node(cfg, session, ground_of(MAN), 20.0, prepare=prepare,
+                                   until=lambda: given_up and len(said) >= 2)
+            await nodes[1]
+            return stats
+
+    stats = asyncio.run(main())
+    time.sleep(0.3)
+    sightings.undeclare()
+    sub.undeclare()
+    vision = stats["vision"]
+    assert given_up == [1], (given_up, vision)
+    assert [(r.target_id, r.success, r.look is not None) for r in said] == [(0x100005, True, True),
+                                                                           (0x100005, False, False)], said
+    assert said[0].timestamp_ms == said[1].timestamp_ms and vision["sightings_withdrawn"] == 1, vision
+    assert not reports and list_captures(tmp_path / "store") == []
+
+
 def test_the_end_of_an_observation_is_told_to_the_vision_before_the_next_input(tmp_path):
     """The capture report goes out from a task of its own (after the close-up is stored), but
     the vision learns at once that the observation ended: a result already queued behind the
@@ -717,7 +769,8 @@ def test_a_heartbeat_or_request_still_on_its_way_after_close_is_dropped_quietly(
 def test_the_gate_s_subscriptions_start_no_thread_each_and_still_hear(network, tmp_path):
     """Issue 13/17: the gate follows six cameras of the next cell (two subscriptions each: 12)
     and two perceivers, besides its 9 heartbeat cells — each on Zenoh's own thread, not a
-    Python thread per callback (that was 12 + 2 more); their captures and requests are heard."""
+    Python thread per callback (that was 12 + 2 more); their captures and requests are heard,
+    and a sighting withdrawn is forgotten."""
     endpoint, session = network
     perceivers = [PerceiverRef(id=p, position=(10.0 * p, 0.0), sensing_radius_m=40.0) for p in (1, 2, 3)]
     cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
@@ -757,16 +810,27 @@ def test_the_gate_s_subscriptions_start_no_thread_each_and_still_hear(network, t
                 await asyncio.sleep(0.2)
             with vision._gate_lock:
                 heard = (set(vision.seen_before.latest), {t for t in vision.seen_before.requests})
+            # camera 9 says a close-up, then withdraws it (its core gave the target up)
+            sighting = CaptureReport(9, 0x300009, timestamp_ms(clock.now()), 15000, 0, 0, 0.9, success=True,
+                                     target_x_mm=14000, target_y_mm=0, look=STRANGER)
+            sightings.put(sighting.encode())
+            await until(lambda: 0x300009 in vision.seen_before.latest)
+            said = 0x300009 in vision.seen_before.latest
+            sightings.put(replace(sighting, success=False, target_x_mm=None, target_y_mm=None, look=None).encode())
+            await until(lambda: vision.counts["withdrawals_heard"] >= 1)
+            withdrawn = (said, 0x300009 in vision.seen_before.latest, vision.counts["withdrawals_heard"])
         finally:
             await vision.close()
             gate_session.close()
-        return added, followed, heard
+        return added, followed, heard, withdrawn
 
+    sightings = session.declare_publisher(keys.sighting_key("acn", 9))
     try:
-        added, followed, heard = asyncio.run(main())
+        added, followed, heard, withdrawn = asyncio.run(main())
     finally:
-        for pub in (*beats.values(), *captures.values(), *tr.values()):
+        for pub in (*beats.values(), *captures.values(), *tr.values(), sightings):
             pub.undeclare()
     assert followed == (set(cameras), {1, 2})
     assert added <= 2, added  # a thread per callback: 9 heartbeats (already Zenoh's) + 12 + 2 = 14 more
     assert heard == ({0x200000 + c for c in cameras}, {0x100001, 0x100002})
+    assert withdrawn == (True, False, 1)

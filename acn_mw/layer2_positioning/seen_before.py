@@ -53,7 +53,8 @@ capture report, which goes out only when the observation ends. So a camera also 
 confirmed close-up at once, as a *sighting* (``acn/<net>/capture/<id>/seen``, the same
 message, its time the exposure's); the gate judges at the end of the observation, and of two
 close-ups of one person the later-exposed one yields (the same instant: the higher camera id),
-unless its gate has judged it already (its capture report came): then the other yields. A
+unless its gate has judged it already (its capture report came): then the other yields; a
+sighting whose target the core then gave up (no capture) is withdrawn (:meth:`withdrawn`). A
 close-up whose capture report says it was someone seen before is filed under him, its own
 sighting with it: it no longer stands for a person of its own.
 
@@ -348,6 +349,18 @@ class SeenBefore:
         old = self.latest.get(person)
         if mine is not None and (old is None or mine.t > old.t):
             self.latest[person] = mine
+
+    def withdrawn(self, target_id: int) -> bool:
+        """Its camera took back the sighting of ``target_id`` (the core gave the target up after
+        the close-up was said: no capture): forgotten, unless its capture report came. True
+        when forgotten."""
+        if target_id in self.judged or target_id not in self.person_of:
+            return False
+        person = self.person_of.pop(target_id)
+        self.seen_at.pop(target_id, None)
+        if (seen := self.latest.get(person)) is not None and seen.target_id == target_id:
+            del self.latest[person]
+        return True
 
     def heard_report(self, now: float, report: CaptureReport, judged: bool = True) -> bool:
         """A capture announcement (``judged``: a capture report; a sighting is not): kept when it

@@ -120,6 +120,19 @@ def test_of_two_cameras_that_took_one_person_at_once_the_later_yields():
     assert g.match(T + 1, 2, 2.0, 3.0, T, RED, camera_id=9) is not None
 
 
+def test_a_withdrawn_sighting_is_forgotten_but_not_a_judged_capture():
+    """A camera said its close-up of person 1, then its core gave the target up: the sighting is
+    withdrawn, and a close-up of him under another id, exposed later, no longer yields to it.
+    A capture whose report has come (judged) stays, whatever comes after."""
+    g = SeenBefore(SeenBeforeSection())
+    g.heard(T, Sighting(1, 7, 2.0, 3.0, T, RED))  # a sighting: said, not judged
+    assert g.match(T + 1, 2, 2.0, 3.0, T + 0.2, RED, camera_id=3) is not None
+    assert g.withdrawn(1) and not g.withdrawn(1)
+    assert g.match(T + 1, 2, 2.0, 3.0, T + 0.2, RED, camera_id=3) is None and 1 not in g.person_of
+    g.heard(T, Sighting(4, 7, 2.0, 3.0, T, RED), judged=True)
+    assert not g.withdrawn(4) and g.match(T + 1, 2, 2.0, 3.0, T + 0.2, RED, camera_id=3).person == 4
+
+
 def test_a_camera_that_judged_first_keeps_its_close_up_though_exposed_later():
     """Live (z2, loaded): camera 1 exposed the man in the red and navy jacket 0.5 s before
     camera 0 did, but judged 1.7 s after camera 0 had judged and stored its close-up, which
