@@ -473,3 +473,18 @@ def test_a_crowd_gets_the_previous_gate_s_verdicts():
         found += m is not None
         g.heard(now, Sighting(tid, e[4], x, y, now, look), None if m is None else m.person, judged=True)
     assert 10 <= found <= next_id - 10  # both verdicts, and "tracked elsewhere" decides some (it fails without)
+
+
+@pytest.mark.multiprocess
+def test_the_crowd_bench_prints_the_lock_per_match_and_refuses_a_bad_size():
+    import pathlib
+    import subprocess
+    import sys
+
+    bench = pathlib.Path(__file__).parents[2] / "benchmarks" / "bench_gate_crowd.py"
+    out = subprocess.run([sys.executable, str(bench), "--persons", "2", "4", "--extra", "2", "--requests", "20",
+                          "--matches", "2"], capture_output=True, text=True, timeout=120, check=True).stdout
+    rows = [line.split() for line in out.splitlines()[2:]]
+    assert [r[:3] for r in rows] == [["2", "4", "20"], ["4", "6", "20"]] and all(r[-2:] == ["of", "2"] for r in rows)
+    bad = subprocess.run([sys.executable, str(bench), "--persons", "0"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "--persons" in bad.stderr.strip().splitlines()[-1]
