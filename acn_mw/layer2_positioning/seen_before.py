@@ -226,8 +226,16 @@ class View:
         self.corners: list[tuple[float, float]] = []
 
     def add(self, x: float, y: float) -> None:
-        if len(self.corners) < 3 or self.depth(x, y) < 0:
+        if len(self.corners) < 3 or not self.contains(x, y):
             self.corners = hull(self.corners + [(x, y)])
+
+    def contains(self, x: float, y: float) -> bool:
+        """Whether (x, y) lies within the ground seen (its border included): the test of every
+        request heard, so it stops at the first edge it lies beyond."""
+        for (ax, ay), (bx, by) in zip(self.corners, self.corners[1:] + self.corners[:1]):
+            if (bx - ax) * (y - ay) - (by - ay) * (x - ax) < 0:
+                return False
+        return True
 
     def depth(self, x: float, y: float) -> float:
         """How far (m) inside the border (x, y) lies; negative outside; -inf with no area yet."""

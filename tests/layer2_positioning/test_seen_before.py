@@ -19,6 +19,7 @@ from acn_mw.layer2_positioning.seen_before import (
     Requested,
     SeenBefore,
     Sighting,
+    View,
 )
 from acn_mw.layer2_positioning.tracker import hellinger
 
@@ -488,3 +489,13 @@ def test_the_crowd_bench_prints_the_lock_per_match_and_refuses_a_bad_size():
     assert [r[:3] for r in rows] == [["2", "4", "20"], ["4", "6", "20"]] and all(r[-2:] == ["of", "2"] for r in rows)
     bad = subprocess.run([sys.executable, str(bench), "--persons", "0"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--persons" in bad.stderr.strip().splitlines()[-1]
+
+
+def test_the_view_grows_only_with_requests_beyond_it_as_its_depth_says():
+    """``View.add``'s quick test (inside, border included) is the sign of ``depth``."""
+    rng = np.random.default_rng(3)
+    view = View()
+    for x, y in rng.uniform(-10, 10, (60, 2)):
+        view.add(x, y)
+    for x, y in [*rng.uniform(-14, 14, (2000, 2)), *view.corners]:
+        assert view.contains(x, y) == (view.depth(x, y) >= 0)
