@@ -1,9 +1,19 @@
 """Fixtures shared across the test packages."""
 
-import numpy as np
-import pytest
+import os
+import sys
 
-from acn_mw.sim.scenes import circle_camera, render_frame, watch_scene
+# Bytecode is cached for the test run even where the environment asks otherwise
+# (PYTHONDONTWRITEBYTECODE=1, as on this project's machines): without it every xdist worker
+# parses, assert-rewrites and compiles all the test modules again (~15 s of CPU a worker), and
+# every `python -m acn_mw` a test starts compiles the package's modules again.
+sys.dont_write_bytecode = False
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from acn_mw.sim.scenes import circle_camera, render_frame, watch_scene  # noqa: E402
 
 VIEW_FRAMES = 220
 """8.8 s at 25 fps. The walker stops at 0.8 s and walks on at 2.8 s, the salient event (frame
