@@ -415,6 +415,39 @@ def test_a_close_up_judged_after_the_observation_ended_is_neither_said_nor_store
     assert list_captures(tmp_path / "store") == []
 
 
+def test_the_scene_s_observation_waits_for_a_loaded_vision_s_verdict(network, frame150, tmp_path):
+    """Live at load 6-12, verdicts came up to 2.4 s after the image (0.9-2.4 s for the 8 of 40
+    lost at the scene's former 1.5 s): a vision that takes 1.8 s more is still in time with the
+    scene's node config — confirmed, stored, nothing late."""
+    endpoint, session = network
+    reports, sub = reports_of(session, 0)
+
+    def prepare(node):
+        observe = node.vision.observe
+
+        async def loaded(*args):
+            seen = await observe(*args)
+            await asyncio.sleep(1.8)  # the executor's detection waiting for a loaded CPU
+            return seen
+
+        node.vision.observe = loaded
+
+    async def main():
+        drive = EptzDrive(overview())
+        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                          str(tmp_path / "store"))
+        async with eptz_serving(session, drive, frame150, tmp_path):
+            return await run_node(cfg, session, ground_of(MAN), 15.0, prepare=prepare,
+                                  until=lambda: any(r.success for r in reports))
+
+    stats = asyncio.run(main())
+    time.sleep(0.3)
+    sub.undeclare()
+    vision = stats["vision"]
+    assert any(r.success for r in reports) and vision.get("late", 0) == 0, vision
+    assert vision["stored"] >= 1
+
+
 def test_a_close_up_of_a_target_the_core_gave_up_mid_observation_is_neither_said_nor_kept(network, frame150,
                                                                                           tmp_path):
     """§5.2.5 case 2(b): while camera 0 observes the man, camera 9 says it has observed him;
