@@ -27,7 +27,8 @@ hears, where the link listens (:meth:`Vision.place`), the capture reports and si
 (``acn/<net>/capture/<id>``, ``acn/<net>/capture/<id>/seen``) of the cameras whose heartbeats
 come from the 3×3 cells around its center, and the requests (``acn/<net>/tr/<P>``) of its
 perceiver and of those cameras' perceivers, and says its own confirmed close-ups at once on
-``capture/<id>/seen``. At the end of the observation, a close-up that repeats another id's
+``capture/<id>/seen`` (withdrawn there, as a failed capture, if the core then gives the
+target up). At the end of the observation, a close-up that repeats another id's
 recent capture of the same person (where his walk would have taken him, alike in colour,
 and not tracked elsewhere meanwhile) still counts for the
 core — the target is observed, nobody tries it again — but is not stored among the close-ups
@@ -357,7 +358,7 @@ class Vision:
         ``CaptureDone``), or it gave the target up mid-observation (another camera observed it,
         or won the conflict: §5.2.5 case 2(b), no ``CaptureDone``). A verdict on the
         observation still in flight is late: not said, not kept. A close-up said already of a
-        target given up is taken back: its sighting said again as a failed capture, so the
+        target given up is withdrawn: its sighting said again as a failed capture, so the
         other cameras' gates forget it — left, it was a ghost: a close-up of the same person
         under another id, exposed later, yielded to it and was stored by no one. Called at once,
         before the node handles its next input."""
@@ -574,7 +575,7 @@ class Vision:
 
     def _say_sighting(self, seen: Seen, verdict: Verdict | None) -> None:
         """The confirmed close-up said at once to the other cameras' gates (its capture report
-        follows when the observation ends); with no ``verdict``, taken back: the same capture
+        follows when the observation ends); with no ``verdict``, withdrawn: the same capture
         said failed (an older gate ignores a failed capture, as before)."""
         if self._sighting_pub is None:
             return
