@@ -296,7 +296,8 @@ class Vision:
             return
         with self._gate_lock:
             if key.endswith("/seen") and not report.success:
-                self.counts["withdrawals_heard"] += self.seen_before.withdrawn(report.target_id)
+                self.counts["withdrawals_heard"] += self.seen_before.withdrawn(report.target_id,
+                                                                                        report.camera_id)
                 return
             self.counts["captures_heard"] += self.seen_before.heard_report(self.clock.now(), report,
                                                                            judged=not key.endswith("/seen"))

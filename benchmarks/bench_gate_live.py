@@ -113,7 +113,7 @@ def replay(recording: Path, labels: dict[int, str], settings: SeenBeforeSection,
         if heard["key"].endswith("/seen"):
             if not message.success:  # withdrawn: the core gave the target up after it was said
                 if said.pop(key, None) is not None:
-                    gate.withdrawn(message.target_id)
+                    gate.withdrawn(message.target_id, message.camera_id)
                 continue
             t = seconds_from_timestamp(message.timestamp_ms, now)
             if t <= failed.get(key, -math.inf):

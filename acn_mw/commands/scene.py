@@ -388,7 +388,7 @@ def run_scene(args: argparse.Namespace, cameras: int = CAMERAS) -> int:
             time.sleep(0.2)
         up_after_s = None if ready else round(late, 1)
         codes = _stop([perceiver])
-        time.sleep(2.0)  # the observations under way finish and are reported
+        time.sleep(observation_s + 0.5)  # the observations under way finish and are reported
         codes.update(_stop(nodes))
         codes.update(_stop(maps))
         codes.update(_stop(heads))

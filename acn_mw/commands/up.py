@@ -86,7 +86,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "the image, or to the zoom the heads planned (with --scene-quality zoom) (default fill)")
     parser.add_argument("--scene-observation", type=float, metavar="S",
                         help="--scene: the cameras' observation time ([timers] observation_s: aim, image and "
-                             "its verdict; a later verdict is lost) (default 3)")
+                             "its verdict; a later verdict is lost; 0.5 to 10 s, default 3)")
     parser.add_argument("--scene-seen-before", choices=("on", "off"), default="on",
                         help="--scene: the cameras' seen-before gate ([seen_before] enabled) (default on)")
 

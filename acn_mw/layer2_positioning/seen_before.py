@@ -300,6 +300,9 @@ class SeenBefore:
         self.seen_at: dict[int, float] = {}
         """Target id → when its close-up was exposed (its sighting's time, or its report's,
         whichever came first)."""
+        self.said_by: dict[int, set[int]] = {}
+        """Target id → the cameras whose sighting or capture report of it was heard (two
+        cameras may observe one target: one's withdrawal leaves the other's sighting)."""
         self._expired_at = float("-inf")
         self.views: dict[int | None, View] = {}
         """Perceiver → the ground it sees (its requests' positions)."""
@@ -329,6 +332,7 @@ class SeenBefore:
         capturing camera found it to be; ``judged``: its camera's gate has judged it (its
         capture report, or this camera's own verdict), not only said it (a sighting)."""
         t = self.seen_at.setdefault(sighting.target_id, sighting.t)
+        self.said_by.setdefault(sighting.target_id, set()).add(sighting.camera_id)
         if judged:
             self.judged.add(sighting.target_id)
         if sighting.t > t:  # the capture report after the sighting: its time is the report's
@@ -358,14 +362,20 @@ class SeenBefore:
         if mine is not None and (old is None or mine.t > old.t):
             self.latest[person] = mine
 
-    def withdrawn(self, target_id: int) -> bool:
-        """Its camera took back the sighting of ``target_id`` (the core gave the target up after
-        the close-up was said: no capture): forgotten, unless its capture report came. True
-        when forgotten."""
+    def withdrawn(self, target_id: int, camera_id: int) -> bool:
+        """Camera ``camera_id`` took back its sighting of ``target_id`` (its core gave the target
+        up after the close-up was said: no capture): forgotten, unless its capture report came
+        or another camera's sighting of the same target was heard (the camera that yielded to
+        it withdraws its own, not that one). True when forgotten."""
         if target_id in self.judged or target_id not in self.person_of:
+            return False
+        cameras = self.said_by.get(target_id, set())
+        cameras.discard(camera_id)
+        if cameras:
             return False
         person = self.person_of.pop(target_id)
         self.seen_at.pop(target_id, None)
+        self.said_by.pop(target_id, None)
         if (seen := self.latest.get(person)) is not None and seen.target_id == target_id:
             del self.latest[person]
         return True
@@ -504,6 +514,7 @@ class SeenBefore:
             del self.latest[person]
         self.seen_at = {tid: t for tid, t in self.seen_at.items() if now - t <= keep}
         self.judged &= self.seen_at.keys()
+        self.said_by = {tid: c for tid, c in self.said_by.items() if tid in self.seen_at}
         if gone:
             dropped = set(gone)
             self.person_of = {t: p for t, p in self.person_of.items() if p not in dropped}

@@ -128,10 +128,24 @@ def test_a_withdrawn_sighting_is_forgotten_but_not_a_judged_capture():
     g = SeenBefore(SeenBeforeSection())
     g.heard(T, Sighting(1, 7, 2.0, 3.0, T, RED))  # a sighting: said, not judged
     assert g.match(T + 1, 2, 2.0, 3.0, T + 0.2, RED, camera_id=3) is not None
-    assert g.withdrawn(1) and not g.withdrawn(1)
+    assert g.withdrawn(1, 7) and not g.withdrawn(1, 7)
     assert g.match(T + 1, 2, 2.0, 3.0, T + 0.2, RED, camera_id=3) is None and 1 not in g.person_of
     g.heard(T, Sighting(4, 7, 2.0, 3.0, T, RED), judged=True)
-    assert not g.withdrawn(4) and g.match(T + 1, 2, 2.0, 3.0, T + 0.2, RED, camera_id=3).person == 4
+    assert not g.withdrawn(4, 7) and g.match(T + 1, 2, 2.0, 3.0, T + 0.2, RED, camera_id=3).person == 4
+
+
+def test_a_withdrawal_takes_back_only_its_own_camera_s_sighting():
+    """Cameras 9 and 7 both observed target 1; camera 9 finished first and said its sighting,
+    camera 7 then yielded and withdrew its own: camera 9's sighting stands, so a close-up of the
+    same person under another id still yields to it (review of gate25: the withdrawal deleted
+    it, and the person was stored twice)."""
+    g = SeenBefore(SeenBeforeSection())
+    g.heard(T, Sighting(1, 9, 2.0, 3.0, T, RED))
+    g.heard(T + 0.3, Sighting(1, 7, 2.0, 3.0, T + 0.3, RED))
+    assert not g.withdrawn(1, 7)
+    assert g.match(T + 1, 2, 2.0, 3.0, T + 0.5, RED, camera_id=3).person == 1 and g.seen_at[1] == T
+    assert not g.withdrawn(1, 5)  # a camera that said nothing of it takes nothing back
+    assert g.withdrawn(1, 9) and 1 not in g.person_of
 
 
 def test_a_camera_that_judged_first_keeps_its_close_up_though_exposed_later():
