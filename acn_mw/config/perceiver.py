@@ -133,6 +133,11 @@ class TrackerSection(Strict):
     confirm_window: int = Field(5, ge=1, le=100, description="… within its first this many frames")
     max_coast_s: float = Field(1.5, gt=0, le=60, description="a track not detected for this long ends (a person "
                                                              "hidden behind another or a post keeps the id)")
+    associate_look: float = Field(0.8, gt=0, le=1,
+                                  description="a detection whose colours are farther than this from a track's "
+                                              "(Hellinger distance of their colour histograms) is not that track's, "
+                                              "once the track has 5 hits: two people crossing keep their ids "
+                                              "(1: positions only)")
     reassociate_s: float = Field(10.0, ge=0, le=60,
                                  description="a new track that becomes salient where a requested track was lost "
                                              "at most this long ago takes over its target id (0: never)")
@@ -144,6 +149,10 @@ class TrackerSection(Strict):
                                     description="… and its colours are this close to the lost track's (Hellinger "
                                                 "distance of their colour histograms, 0 same … 1 disjoint; 1: "
                                                 "position and time only)")
+    one_person_m: float = Field(0.0, ge=0, le=10,
+                                description="a box wider than this on the ground (m) may be two people: a track "
+                                            "last seen so neither hands its target id over nor takes one (0: "
+                                            "off; vtest's people are 0.51–0.77 m wide, 10th–75th percentile)")
     merge_m: float = Field(1.0, ge=0, le=10,
                            description="two confirmed tracks whose positions stay this close (m) … (0: never merge)")
     merge_speed_m_s: float = Field(2.0, gt=0, le=10, description="… whose velocities differ by less than this …")

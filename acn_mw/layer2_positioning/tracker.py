@@ -42,9 +42,19 @@ never reused within one tracker.
 **Appearance** (optional): detections may come with a look — a histogram that sums to 1, such
 as layer 0's colour histogram of the person. A track then keeps the running mean of its looks
 (:data:`LOOK_RATE` per hit), for whoever re-identifies a lost track (:func:`hellinger`
-compares two). The assignment stays the position's alone: adding the looks' distance to its
-cost (as DeepSORT adds its CNN feature's) changed nothing on the rendered crowds of
-``benchmarks/bench_reid.py`` and broke slightly more vtest tracks (122 started against 119).
+compares two). The looks also gate the assignment (as DeepSORT gates with its appearance
+feature, Wojke, Bewley & Paulus, ICIP 2017, §2.2): once a track has :data:`LOOK_HITS` hits, a
+detection farther than ``look_gate`` from its running look is not its, however near. That is
+what hands a target id to someone else: a track coasting while its walker is hidden picks up
+another who steps into its gate, or two walkers crossing swap tracks. On the rendered crowds
+of ``benchmarks/bench_reid.py`` (ground truth) a walker's own detections are 0.14 from his
+track's look (median; 99th percentile 0.40–0.47, the largest 0.67), those a track wrongly
+moved on to 0.3–0.98; a gate of 0.8 cuts the tracks that moved from one walker to another
+from 11 to 7 on five crowds of 16 walkers, and from 32 to 27 with a trolley pushed by every
+other walker. Adding the looks' distance to the assignment's *cost* instead changed nothing
+there and broke slightly more vtest tracks (122 started against 119); gating only where two
+tracks or two detections compete left 10 of the 11, so most wrong moves are a lone coasting
+track's.
 
 Sans-IO: every entry point takes the time; nothing reads a clock.
 """
@@ -68,6 +78,8 @@ GATE_CHI2_2DOF_999 = 13.8
 
 LOOK_RATE = 0.2
 """Weight of a new look in a track's running mean (the last ~5 hits count)."""
+LOOK_HITS = 5
+"""Hits after which a track's running look is its person's, and the look gate applies."""
 
 H_POSITION = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
 """The measurement matrix: a measurement is the position."""
@@ -250,6 +262,9 @@ class TrackerSettings:
     confirm_hits: int = 3
     confirm_window: int = 5
     max_coast_s: float = 1.0
+    look_gate: float = 1.0
+    """A detection whose look is farther than this (Hellinger) from a track's is not that
+    track's, once the track has :data:`LOOK_HITS` hits (1: positions only)."""
 
 
 @dataclass
@@ -388,6 +403,8 @@ class MultiTargetTracker:
         if self.tracks and len(z):
             x, p = predict_many([tr.filter for tr in self.tracks], t)
             cost = mahalanobis2(x[:, None, :], p[:, None, :, :], z[None, :, :], r[None, :, :, :])
+            if s.look_gate < 1.0:
+                cost[self._look_distances(seen) > s.look_gate] = np.inf
             pairs = assign(cost, s.gate)
         assigned = {i: j for i, j in pairs}
         used = set(assigned.values())
@@ -418,6 +435,18 @@ class MultiTargetTracker:
             if j not in used:
                 self._start(t, z[j], r[j], j, payloads[j], seen[j])
         return self.tracks
+
+    def _look_distances(self, looks: list[NDArray[np.float64] | None]) -> NDArray[np.float64]:
+        """Hellinger distance of each track's running look to each detection's (T×N); 0 where
+        either has none or the track has fewer than :data:`LOOK_HITS` hits."""
+        out = np.zeros((len(self.tracks), len(looks)))
+        rows = [i for i, tr in enumerate(self.tracks) if tr.look is not None and tr.hits >= LOOK_HITS]
+        cols = [j for j, look in enumerate(looks) if look is not None]
+        if rows and cols:
+            mine = np.stack([self.tracks[i].look for i in rows])
+            theirs = np.stack([looks[j] for j in cols])
+            out[np.ix_(rows, cols)] = hellinger(mine[:, None, :], theirs[None, :, :])
+        return out
 
     def _start(self, t: float, z: NDArray[np.float64], r: NDArray[np.float64], j: int, payload: object,
                look: NDArray[np.float64] | None = None) -> None:

@@ -50,7 +50,29 @@ into the older's target id. It lives here rather than in the layer-2 tracker bec
 the detections' boxes (is this two people side by side, or one in pieces?), which the tracker
 carries only as opaque payloads. Measured (``benchmarks/bench_reid.py --carts 8``: the three
 crowds with every other walker pushing a trolley): walkers requested under more than one id
-21 → 6 of 48.
+21 → 6 of 48. Two tracks once seen as two adults side by side (:func:`two_people`, heights
+within :data:`APART_HEIGHT`) are never merged afterwards: vtest's couple (the man in the
+red-and-navy jacket and the blonde woman in a black coat) walks on as one box most of the way,
+and each merge of their tracks put one's target id on the other.
+
+**Wrong hand-overs** (stop 25; ``benchmarks/bench_reid.py`` counts them per mechanism against
+ground truth, five crowds of 16 walkers, with and without trolleys): a target id that moves to
+another person is worse than a second id — the cameras' gate then finds the first person
+"tracked elsewhere" and stores him twice. Three mechanisms move an id: the tracker's own
+association (a coasting track picking up someone who steps into its gate; two walkers
+crossing), re-identification, and merging. The tracker's look gate (``[tracker]
+associate_look``, :mod:`~acn_mw.layer2_positioning.tracker`) and the merge rule above give,
+before → after: tracks moved from one walker to another 11 → 7 (32 → 27 with trolleys), wrong
+re-identifications 1 → 1 (4 → 2), wrong merges 0 → 0 (6 → 4), ids about more than one walker
+16 → 14 (21 → 17); the other side of the trade-off, walkers requested under more than one id,
+3 → 4 (10 → 14). On vtest, the hand-overs looked at one by one (every frame / every third, as
+a loaded perceiver): wrong ones 6 → 1 and 2 → 0, most of them the couple's merges.
+``[tracker] one_person_m`` (off by default) also refuses re-identification to or from a track
+whose box is wider on the ground than one person (two people boxed as one). At 0.95 m it
+removed a wrong vtest hand-over at every third frame (a box of two men handing the red-and-navy
+man's id to the other) which the look gate, measured after, removes as well; on the crowds it
+costs walkers under two ids, 4 → 5 (14 → 17 with trolleys: a person and his trolley make a wide
+box).
 
 Why here first: the perceiver alone saw both tracks, their motion and their colours in one
 view at one scale. What it misses (a lost track it did not recover) the cameras' seen-before
@@ -80,6 +102,10 @@ OVERLAP_S = 0.5
 """A lost track seen longer than this after a new one was born is another person's."""
 MERGE_FRAMES = 3
 """Frames two tracks must be seen together, besides ``[tracker] merge_s``, before they merge."""
+APART_HEIGHT = 0.8
+"""Two people side by side (:func:`two_people`) whose boxes' heights are this close (the shorter's
+share of the taller's) are never merged afterwards, even when they walk on as one box: two adults
+side by side, not a person and a trolley or a bag he pushes or carries beside him."""
 SIDE_BY_SIDE_HEIGHT = 0.6
 """Two detections of one frame are two people side by side if both are person-shaped
 (:data:`PERSON_ASPECT`), the shorter is this share of the taller's height or more, and they
@@ -129,7 +155,8 @@ class PerceiverCore:
         self.homography = homography
         self.tracker = MultiTargetTracker(
             TrackerSettings(q=t.process_noise, speed_std=t.speed_std_m_s, gate=t.gate, confirm_hits=t.confirm_hits,
-                            confirm_window=t.confirm_window, max_coast_s=t.max_coast_s),
+                            confirm_window=t.confirm_window, max_coast_s=t.max_coast_s,
+                            look_gate=t.associate_look),
             first_id=first_track)
         self.period = 1.0 / cfg.f_p_hz
         self.region = np.asarray(cfg.salience.region, dtype=float) if cfg.salience.region else None
@@ -151,6 +178,7 @@ class PerceiverCore:
         self._absorbed: dict[int, int] = {}  # live track id → the live track it was merged into
         self._together: dict[tuple[int, int], tuple[float, int]] = {}  # (older, younger) → (since, frames)
         self._pending: set[int] = set()  # younger tracks of those pairs: not requested until merged or apart
+        self._apart: set[tuple[int, int]] = set()  # (older, younger) once seen side by side: never merged
 
     def target_id(self, track: Track) -> int:
         return (self.cfg.id << TRACK_ID_BITS) | (self._number.get(track.id, track.id) & TRACK_MASK)
@@ -217,7 +245,11 @@ class PerceiverCore:
                     continue  # merged in this very step
                 if math.dist(x[i, :2], x[j, :2]) > s.merge_m or math.dist(x[i, 2:], x[j, 2:]) > s.merge_speed_m_s:
                     continue
+                if (a.id, b.id) in self._apart:
+                    continue  # seen as two people side by side once: two people for good
                 if a.detection is not None and b.detection is not None and two_people(a.payload, b.payload):
+                    if min(a.payload.h, b.payload.h) >= APART_HEIGHT * max(a.payload.h, b.payload.h):
+                        self._apart.add((a.id, b.id))
                     continue
                 since, frames = self._together.get((a.id, b.id), (t, 0))
                 if t - since >= s.merge_s and frames + 1 >= MERGE_FRAMES:
@@ -226,6 +258,7 @@ class PerceiverCore:
                     together[(a.id, b.id)] = (since, frames + 1)
         self._together = together
         self._pending = {b for _, b in together}
+        self._apart = {(a, b) for a, b in self._apart if a in self._live and b in self._live}
 
     def _absorb(self, younger: Track, older: Track) -> None:
         self._absorbed[younger.id] = older.id
@@ -244,11 +277,13 @@ class PerceiverCore:
         it: one that ended, or one still coasting, undetected since before the new one was born."""
         if track.id in self._decided:
             return
+        s = self.cfg.tracker
+        if self._wider_than_one(track):
+            return  # perhaps two people in one box: decided once it is one
         self._decided.add(track.id)
         coasting = [(other, self._number.get(other.id, other.id)) for other in self.tracker.tracks
                     if other is not track and other.id not in self._retired and other.id not in self._absorbed
                     and self.target_id(other) in self.salient_ids]
-        s = self.cfg.tracker
         here, spread = track.filter.position_at(t)
         best = None
         for k, (lost, number) in enumerate(self._lost + coasting):
@@ -256,6 +291,8 @@ class PerceiverCore:
                 continue  # still seen after the new one was born: another person
             if track.born - lost.last_seen > s.reassociate_s:
                 continue
+            if self._wider_than_one(lost):
+                continue  # last seen as two people in one box: whose id is it?
             there, lost_spread = lost.filter.position_at(t)
             if math.dist(here, there) > s.reassociate_m:
                 continue
@@ -279,6 +316,16 @@ class PerceiverCore:
         else:
             self._retired.add(lost.id)  # should it be seen again, it no longer speaks for the target
         self.reassociated += 1
+
+    def _wider_than_one(self, track: Track) -> bool:
+        """Whether the track's latest box stands wider on the ground than one person (``[tracker]
+        one_person_m``): two people walking close, boxed as one."""
+        d = track.payload
+        if self.cfg.tracker.one_person_m <= 0 or not isinstance(d, Detection):
+            return False
+        left, right = self.homography.to_ground(np.array([[d.x, d.y + d.h], [d.x + d.w, d.y + d.h]]))
+        return bool(np.isfinite(left).all() and np.isfinite(right).all()
+                    and math.dist(left, right) > self.cfg.tracker.one_person_m)
 
     def _ground(self, detections: list[Detection]) -> tuple[np.ndarray, np.ndarray, list[Detection]]:
         if not detections:

@@ -189,6 +189,37 @@ def test_a_track_keeps_the_running_mean_of_its_looks():
     assert hellinger(tracker.tracks[0].look, blue) < 0.01  # the old colours fade
 
 
+@pytest.mark.parametrize("look_gate, taken", [(1.0, True), (0.7, False)])
+def test_a_track_coasting_where_someone_else_steps_in_does_not_take_him_over(look_gate, taken):
+    """A walker in red tracked for 2 s is then hidden; 0.4 s later a walker in blue steps out
+    0.2 m from where the red one would be. By position alone the coasting red track takes the
+    blue walker's detections (his id handed to someone else); with the look gate (the blue
+    detections 0.85 from the red track's running look) the blue walker starts a track of his own
+    and the red track coasts and ends."""
+    red, blue = np.array([0.7, 0.2, 0.1, 0.0]), np.array([0.0, 0.1, 0.2, 0.7])
+    assert hellinger(red, blue) > 0.7
+    tracker = MultiTargetTracker(TrackerSettings(look_gate=look_gate, max_coast_s=1.0))
+    cov = np.eye(2) * 0.05**2
+    for k in range(20):
+        tracker.step(0.1 * k, [[0.1 * k * 1.2, 0.0]], [cov], looks=[red])
+    first = tracker.tracks[0].id
+    for k in range(20, 24):
+        tracker.step(0.1 * k, np.zeros((0, 2)), np.zeros((0, 2, 2)))
+    for k in range(24, 45):
+        tracker.step(0.1 * k, [[0.1 * k * 1.2 + 0.2, 0.05]], [cov], looks=[blue])
+    holder = [tr.id for tr in tracker.tracks if tr.detection is not None]
+    assert (holder == [first]) == taken
+    assert tracker.started == (1 if taken else 2)
+    assert not taken or tracker.tracks[0].look is not None
+    if not taken:
+        assert [tr.id for tr in tracker.tracks] == [first + 1]  # the red track ended
+    mixed = MultiTargetTracker(TrackerSettings(look_gate=look_gate))
+    for k in range(20):  # looks too few to trust (fewer than 5 hits): position alone decides
+        looks = [red] if k < 3 else [blue]
+        mixed.step(0.1 * k, [[0.1 * k, 0.0]], [cov], looks=looks)
+    assert mixed.started == 1
+
+
 def test_assign_is_scipy_s_assignment_with_or_without_conflicts():
     """The shortcut (no conflict), the tried matchings (small groups) and SciPy (large groups)
     give exactly the pairs linear_sum_assignment gives on the whole matrix."""

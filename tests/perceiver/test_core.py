@@ -31,7 +31,8 @@ def detections(walkers, t, rng, noise_px=0.7):
         h = foot[1] - head[1]
         u, v = foot + rng.normal(0, noise_px, 2)
         tall = getattr(w, "height_share", 1.0) * h
-        out.append(Detection(u - 0.15 * h, v - tall, 0.3 * h, tall, 0.8, getattr(w, "look", ())))
+        wide = getattr(w, "width_share", 1.0) * 0.3 * h
+        out.append(Detection(u - wide / 2, v - tall, wide, tall, 0.8, getattr(w, "look", ())))
     return out
 
 
@@ -221,3 +222,53 @@ def test_when_the_older_of_merged_tracks_ends_the_younger_speaks_for_the_target(
     late = [tims for _, rel, tims in sent if rel > 5.0 and tims]
     assert late and all(len(tims) == 1 for tims in late)
     assert abs(late[-1][0].x_mm / 1000 - person.position(6.9)[0]) < 0.5
+
+
+class Drifting(Walker):
+    """A walker whose velocity changes to ``then`` at ``at`` s (position continuous)."""
+
+    def __init__(self, start, velocity, at, then):
+        super().__init__(start, velocity)
+        self.at, self.then = at, then
+
+    def position(self, t):
+        if t <= self.at:
+            return super().position(t)
+        x, y = super().position(self.at)
+        return x + self.then[0] * (t - self.at), y + self.then[1] * (t - self.at)
+
+
+def test_two_people_once_seen_side_by_side_are_never_merged_when_they_walk_close():
+    """A couple walks side by side 0.8 m apart for 2 s — two people's boxes, apart — then closes
+    in to 0.15 m and walks on together, one box largely over the other, as vtest's couple in the
+    red-and-navy jacket and the black coat does. Two tracks that move together and are not seen
+    side by side in those frames would be merged (the younger absorbed into the older's id);
+    these were seen apart before, so they stay two targets."""
+    left = Drifting((-0.4, 9.0), (0.0, -1.0), 2.0, (0.16, -1.0))
+    right = Drifting((0.4, 9.0), (0.0, -1.0), 2.0, (-0.16, -1.0))
+    core = PerceiverCore(config(tracker={"merge_s": 0.3}), GroundHomography(CAMERA.homography))
+    sent = run(core, [left, right], 7.0)
+    assert core.merged == 0 and len({tim.target_id for _, rel, tims in sent if rel > 5.5 for tim in tims}) == 2
+    assert len(core._apart) == 1
+    forgetful = PerceiverCore(config(tracker={"merge_s": 0.3}), GroundHomography(CAMERA.homography))
+    rng = np.random.default_rng(1)
+    for k in range(70):  # the rule before: a frame of two people side by side only put off the merge
+        forgetful.on_frame(1000.0 + k / FPS, detections([left, right], k / FPS, rng))
+        forgetful._apart.clear()
+        forgetful.requests()
+    assert forgetful.merged == 1
+
+
+def test_a_track_last_seen_as_two_people_in_one_box_hands_its_id_to_no_one():
+    """A walker whose last boxes were twice a person's width (another walker boxed with him) is
+    lost; a man steps out where he would be. Whose id would it be? With ``one_person_m`` he gets
+    an id of his own; the same loss with a one-person box is handed over."""
+    for width, handed_over in ((2.5, False), (1.0, True)):
+        lost = Hidden((-4.0, 5.0), (1.0, 0.0), (2.0, 99.0), look=RED)
+        lost.width_share = width
+        found = Hidden((0.0, 5.0), (1.0, 0.0), (0.0, 0.0), t_in=4.0, look=RED)
+        core = PerceiverCore(config(tracker={"one_person_m": 0.95}), GroundHomography(CAMERA.homography))
+        assert (len(ids_of(run(core, [lost, found], 8.0))) == 1) == handed_over, width
+        assert core.reassociated == int(handed_over)
+        off = PerceiverCore(config(), GroundHomography(CAMERA.homography))  # the default: no width rule
+        assert len(ids_of(run(off, [lost, found], 8.0))) == 1
