@@ -1,7 +1,7 @@
 """One person, one target id? The perceiver's re-identification, counted against ground truth (issue 13).
 
     python benchmarks/bench_reid.py [--seconds 60] [--people 16] [--seeds 1 2 3] [--fps 10] [--carts N]
-                                    [--vtest [--every K …]] [--gate [--look body|box] [--delay S] [--looks H …] [--windows S …] [--set KEY=VALUE …]]
+                                    [--tracker KEY=VALUE …] [--vtest [--every K …]] [--gate [--look body|box] [--delay S] [--looks H …] [--windows S …] [--set KEY=VALUE …]]
 
 A track that breaks (a person hidden behind a panel or another person for longer than the
 tracker's ``max_coast_s``) comes back as a new track. Unless the perceiver hands the lost
@@ -24,7 +24,15 @@ default gates of time and position, no colours: ``reassociate_look = 1``), ``app
   another one) — a hand-over to the wrong person, who then goes uncaptured;
 - ``handovers``: ids handed over by the perceiver (``PerceiverCore.reassociated``);
 - ``merged``: tracks merged into another of the same person (``PerceiverCore.merged``; the
-  ``merge`` mode is the default, the others have ``merge_m = 0``).
+  ``merge`` mode is the default, the others have ``merge_m = 0``);
+- the wrong hand-overs per mechanism (:func:`handed_over`; each track's detections matched to
+  the nearest walker): ``swapped`` — a track on one walker for 5 detections in a row and more,
+  then on another (the tracker's own association: a coasting track picking up someone else,
+  two walkers crossing); ``wrong_reassociation`` and ``wrong_merge`` — a track that took over a
+  target id on another walker than the track it took it from. ``tracked_by_position`` is the
+  default with the tracker's look gate off (``associate_look = 1``).
+
+``--tracker KEY=VALUE …``: ``[tracker]`` settings for every mode (e.g. ``one_person_m=0.95``).
 
 ``--carts N``: N of each crowd's walkers push a trolley (a second blob beside the person).
 
@@ -53,7 +61,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
-from collections import Counter
+from collections import Counter, defaultdict
 from dataclasses import replace
 
 import cv2
@@ -69,7 +77,8 @@ FPS = 10.0
 T0 = 1000.0
 MODES = {"off": {"reassociate_s": 0.0, "merge_m": 0.0},
          "previous": {"reassociate_s": 3.0, "reassociate_m": 1.5, "reassociate_look": 1.0, "merge_m": 0.0},
-         "position": {"reassociate_look": 1.0, "merge_m": 0.0}, "appearance": {"merge_m": 0.0}, "merge": {}}
+         "position": {"reassociate_look": 1.0, "merge_m": 0.0}, "appearance": {"merge_m": 0.0},
+         "tracked_by_position": {"associate_look": 1.0}, "merge": {}}
 
 
 def detect_crowd(seconds: float, people: int, seed: int, fps: float = FPS, carts: int = 0) -> tuple[list[list], object]:
@@ -80,14 +89,89 @@ def detect_crowd(seconds: float, people: int, seed: int, fps: float = FPS, carts
     return [detector.detect(scene.render(k / fps, rng)) for k in range(int(seconds * fps))], scene
 
 
-def run(found: list[list], cfg: PerceiverConfig, fps: float = FPS) -> tuple[PerceiverCore, list]:
-    """The perceiver's core over the detections of each frame; its requests with their video times."""
-    core = PerceiverCore(cfg, GroundHomography(cfg.homography.matrix))
+class Watched(PerceiverCore):
+    """The perceiver's core, noting which track took over which target id and how, and where
+    each track's detections were (``watch``: a scene whose walkers they are matched to)."""
+
+    def __init__(self, *args, scene=None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.scene = scene
+        self.how: dict[int, str] = {}  # track → how it came to carry another's target id
+        self.carriers: dict[int, list[int]] = defaultdict(list)  # target id → the tracks that carried it, in turn
+        self.walkers: dict[int, list[int]] = defaultdict(list)  # track → the walker of each of its detections
+
+    def _absorb(self, younger, older) -> None:
+        self.how.setdefault(younger.id, "merge")
+        super()._absorb(younger, older)
+
+    def _reassociate(self, t, track) -> None:
+        before = self.reassociated
+        super()._reassociate(t, track)
+        if self.reassociated > before:
+            self.how[track.id] = "reassociation"
+
+    def watch(self, t: float) -> None:
+        truth = self.scene.truth(t)
+        for track in self.tracker.tracks:
+            carriers = self.carriers[self.target_id(track)]
+            if not carriers or carriers[-1] != track.id:
+                carriers.append(track.id)
+            if track.detection is None or not truth:
+                continue
+            x, y = track.filter.x[:2]
+            k, d = min(((k, math.hypot(x - px, y - py)) for k, (px, py) in truth.items()), key=lambda a: a[1])
+            self.walkers[track.id].append(k if d <= 1.5 else -1)
+
+
+def run(found: list[list], cfg: PerceiverConfig, fps: float = FPS, scene=None) -> tuple[PerceiverCore, list]:
+    """The perceiver's core over the detections of each frame; its requests with their video
+    times. With ``scene``, the core is :class:`Watched` against its walkers."""
+    core = Watched(cfg, GroundHomography(cfg.homography.matrix), scene=scene)
     sent = []
     for k, detections in enumerate(found):
         core.on_frame(T0 + k / fps, detections)
         sent.extend((k / fps, tim) for tim in core.requests())
+        if scene is not None:
+            core.watch(k / fps)
     return core, sent
+
+
+RUN = 5
+"""Detections in a row of one walker that count as the track being on him."""
+
+
+def handed_over(core: Watched, sent: list) -> Counter:
+    """Wrong hand-overs of the requested target ids, per mechanism, against the walkers:
+    ``swapped`` — a track itself on one walker for :data:`RUN` detections and more, then on
+    another (the tracker's own association, two walkers crossing or a coasting track picking up
+    someone else); ``wrong_reassociation``, ``wrong_merge`` — a track that took over a target id
+    (re-identification, merging) on another walker than the track it took it from."""
+    requested = {tim.target_id for _, tim in sent}
+    out: Counter = Counter()
+
+    def runs(track: int) -> list[int]:
+        out: list[list[int]] = []
+        for w in core.walkers[track]:
+            if w < 0:
+                continue
+            if out and out[-1][0] == w:
+                out[-1][1] += 1
+            else:
+                out.append([w, 1])
+        return [w for w, n in out if n >= RUN]
+
+    tracks: set[int] = set()
+    for target in requested:
+        carriers = core.carriers[target]
+        tracks.update(carriers)
+        for giver, taker in zip(carriers, carriers[1:]):
+            before, after = runs(giver), runs(taker)
+            if before and after and before[-1] != after[0]:
+                out[f"wrong_{core.how.get(taker, 'merge')}"] += 1
+    for track in tracks:
+        walkers = runs(track)
+        out["swapped"] += sum(1 for a, b in zip(walkers, walkers[1:]) if a != b)
+    return out
 
 
 def crowd(args: argparse.Namespace) -> None:
@@ -97,12 +181,13 @@ def crowd(args: argparse.Namespace) -> None:
         for mode, change in MODES.items():
             cfg = PerceiverConfig.model_validate({"id": 1, "f_p_hz": 1.0, "source": {"uri": "crowd.avi"},
                                                   "homography": {"matrix": scene.camera.homography.tolist()},
-                                                  "tracker": change})
+                                                  "tracker": {**args.tracker, **change}})
             start = time.perf_counter()
-            core, sent = run(found, cfg, args.fps)
+            core, sent = run(found, cfg, args.fps, scene)
             s = identities(sent, scene)
             s["handovers"] = core.reassociated
             s["merged"] = core.merged
+            s |= {k: handed_over(core, sent)[k] for k in WRONG_KEYS}
             totals[mode].update(s)
             print(f"seed {seed} {mode:>10}: " + ", ".join(f"{k} {v}" for k, v in s.items())
                   + f" ({time.perf_counter() - start:.1f} s)", flush=True)
@@ -111,7 +196,10 @@ def crowd(args: argparse.Namespace) -> None:
     for mode, c in totals.items():
         print(f"  {mode:>10}: " + ", ".join(f"{k} {c[k]}" for k in ("people", "ids", "people_multi_id", "extra_ids",
                                                                       "ids_mixed", "ids_not_a_person", "handovers",
-                                                                      "merged")))
+                                                                      "merged") + WRONG_KEYS))
+
+
+WRONG_KEYS = ("swapped", "wrong_reassociation", "wrong_merge")
 
 
 def captures(sent: list, scene, fps: float, delay: float, seed: int,
@@ -197,7 +285,7 @@ def gate(args: argparse.Namespace) -> None:
         found, scene = detect_crowd(args.seconds, args.people, seed, args.fps, args.carts)
         cfg = PerceiverConfig.model_validate({"id": 1, "f_p_hz": 1.0, "source": {"uri": "crowd.avi"},
                                               "homography": {"matrix": scene.camera.homography.tolist()},
-                                              "tracker": MODES[args.mode]})
+                                              "tracker": {**args.tracker, **MODES[args.mode]}})
         _, sent = run(found, cfg, args.fps)
         from acn_mw.layer0_sensing import people
         caught = captures(sent, scene, args.fps, args.delay, seed, getattr(people, f"{args.look}_look"))
@@ -215,7 +303,7 @@ def gate(args: argparse.Namespace) -> None:
 GATE_KEYS = ("people", "stored", "people_twice", "suppressed", "wrong", "lost")
 
 
-def vtest(every: list[int]) -> None:
+def vtest(every: list[int], tracker: dict) -> None:
     from acn_mw.commands.scene import perceiver_config
     from acn_mw.config.node import ZenohSection
     from acn_mw.layer0_sensing.people import open_detector
@@ -228,7 +316,7 @@ def vtest(every: list[int]) -> None:
         found = [detector.detect(image) for image in video]
     for step, mode in ((step, mode) for step in every for mode in MODES):
         data = base.model_dump(mode="json")
-        data["tracker"].update(MODES[mode])
+        data["tracker"].update({**tracker, **MODES[mode]})
         cfg = PerceiverConfig.model_validate(data)
         core, sent = run(found[::step], cfg, FPS / step)
         print(f"vtest every {step}. frame {mode:>10}: ids requested {len({tim.target_id for _, tim in sent})}, handovers "
@@ -255,6 +343,8 @@ def main() -> None:
                         help="--gate: window_s values to try")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                         help="--gate: other [seen_before] settings (e.g. edge_m=0: no came-into-the-view rule)")
+    parser.add_argument("--tracker", nargs="*", default=[], metavar="KEY=VALUE",
+                        help="[tracker] settings of every mode's perceiver (e.g. one_person_m=0.95)")
     parser.add_argument("--every", type=int, nargs="+", default=[1], metavar="K",
                         help="--vtest: track every K-th frame only, as a perceiver under load (default 1)")
     args = parser.parse_args()
@@ -268,13 +358,22 @@ def main() -> None:
     except ValidationError as e:
         error = e.errors()[0]
         parser.error(f"--set {'.'.join(map(str, error['loc']))}: {error['msg']}")
+    from acn_mw.config.perceiver import TrackerSection
+    if any("=" not in item for item in args.tracker):
+        parser.error(f"--tracker takes KEY=VALUE, not {next(i for i in args.tracker if '=' not in i)!r}")
+    args.tracker = dict(item.split("=", 1) for item in args.tracker)
+    try:
+        TrackerSection.model_validate(args.tracker)
+    except ValidationError as e:
+        error = e.errors()[0]
+        parser.error(f"--tracker {'.'.join(map(str, error['loc']))}: {error['msg']}")
     cv2.setNumThreads(1)
     if args.seeds and args.gate:
         gate(args)
     elif args.seeds:
         crowd(args)
     if args.vtest:
-        vtest(args.every)
+        vtest(args.every, args.tracker)
 
 
 if __name__ == "__main__":
