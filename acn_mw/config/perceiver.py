@@ -136,8 +136,8 @@ class TrackerSection(Strict):
     associate_look: float = Field(0.8, gt=0, le=1,
                                   description="a detection whose colours are farther than this from a track's "
                                               "(Hellinger distance of their colour histograms) is not that track's, "
-                                              "once the track has 5 hits: two people crossing keep their ids "
-                                              "(1: positions only)")
+                                              "once the track has 5 hits with colours: two people crossing keep "
+                                              "their ids (1: positions only)")
     reassociate_s: float = Field(10.0, ge=0, le=60,
                                  description="a new track that becomes salient where a requested track was lost "
                                              "at most this long ago takes over its target id (0: never)")

@@ -43,7 +43,7 @@ never reused within one tracker.
 as layer 0's colour histogram of the person. A track then keeps the running mean of its looks
 (:data:`LOOK_RATE` per hit), for whoever re-identifies a lost track (:func:`hellinger`
 compares two). The looks also gate the assignment (as DeepSORT gates with its appearance
-feature, Wojke, Bewley & Paulus, ICIP 2017, §2.2): once a track has :data:`LOOK_HITS` hits, a
+feature, Wojke, Bewley & Paulus, ICIP 2017, §2.2): once a track has :data:`LOOK_HITS` looks, a
 detection farther than ``look_gate`` from its running look is not its, however near. That is
 what hands a target id to someone else: a track coasting while its walker is hidden picks up
 another who steps into its gate, or two walkers crossing swap tracks. On the rendered crowds
@@ -79,7 +79,8 @@ GATE_CHI2_2DOF_999 = 13.8
 LOOK_RATE = 0.2
 """Weight of a new look in a track's running mean (the last ~5 hits count)."""
 LOOK_HITS = 5
-"""Hits after which a track's running look is its person's, and the look gate applies."""
+"""Looks (hits with one) after which a track's running look is its person's, and the look gate
+applies."""
 
 H_POSITION = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
 """The measurement matrix: a measurement is the position."""
@@ -264,7 +265,7 @@ class TrackerSettings:
     max_coast_s: float = 1.0
     look_gate: float = 1.0
     """A detection whose look is farther than this (Hellinger) from a track's is not that
-    track's, once the track has :data:`LOOK_HITS` hits (1: positions only)."""
+    track's, once the track has :data:`LOOK_HITS` looks (1: positions only)."""
 
 
 @dataclass
@@ -284,12 +285,19 @@ class Track:
     """What the caller attached to that detection (a pixel box, a score …)."""
     look: NDArray[np.float64] | None = field(default=None, repr=False)
     """Running mean of the looks of its detections (None: none had one)."""
+    looks: int = 0
+    """Hits whose look went into :attr:`look` (the look gate needs :data:`LOOK_HITS`)."""
 
     def see(self, look: NDArray[np.float64] | None) -> None:
-        """Fold a detection's look (a histogram summing to 1, or None) into :attr:`look`."""
+        """Fold a detection's look (a histogram summing to 1, or None) into :attr:`look`; a
+        look of another length (another detector's bins) starts the running mean anew."""
         if look is None:
             return
-        self.look = look.copy() if self.look is None else (1 - LOOK_RATE) * self.look + LOOK_RATE * look
+        if self.look is None or len(self.look) != len(look):
+            self.look, self.looks = look.copy(), 1
+        else:
+            self.look = (1 - LOOK_RATE) * self.look + LOOK_RATE * look
+            self.looks += 1
 
 
 def assign(cost: NDArray[np.float64], gate: float) -> list[tuple[int, int]]:
@@ -369,6 +377,15 @@ def _best_matching(cost: NDArray[np.float64], within: NDArray[np.bool_], rows: l
     return best[2]
 
 
+def as_look(look: ArrayLike | None) -> NDArray[np.float64] | None:
+    """A detection's look as a histogram, or None where it has none: empty, not finite, or all
+    zero."""
+    if look is None or len(look) == 0:
+        return None
+    out = np.asarray(look, dtype=float)
+    return out if np.isfinite(out).all() and out.sum() > 0 else None
+
+
 def hellinger(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
     """Hellinger distance √(1 − Σ√(aᵢbᵢ)) of histograms summing to 1 (last axis; broadcasting)."""
     coefficient = np.sum(np.sqrt(np.asarray(a, dtype=float) * np.asarray(b, dtype=float)), axis=-1)
@@ -396,8 +413,7 @@ class MultiTargetTracker:
         z = np.asarray(positions, dtype=float).reshape(-1, 2)
         r = np.asarray(covariances, dtype=float).reshape(-1, 2, 2)
         payloads = payloads if payloads is not None else [None] * len(z)
-        seen = [None if a is None or len(a) == 0 else np.asarray(a, dtype=float)
-                for a in (looks if looks is not None else [None] * len(z))]
+        seen = [as_look(a) for a in (looks if looks is not None else [None] * len(z))]
         s = self.settings
         pairs: list[tuple[int, int]] = []
         if self.tracks and len(z):
@@ -438,14 +454,17 @@ class MultiTargetTracker:
 
     def _look_distances(self, looks: list[NDArray[np.float64] | None]) -> NDArray[np.float64]:
         """Hellinger distance of each track's running look to each detection's (T×N); 0 where
-        either has none or the track has fewer than :data:`LOOK_HITS` hits."""
+        either has none, the two have different lengths, or the track's look is made of fewer
+        than :data:`LOOK_HITS` looks."""
         out = np.zeros((len(self.tracks), len(looks)))
-        rows = [i for i, tr in enumerate(self.tracks) if tr.look is not None and tr.hits >= LOOK_HITS]
-        cols = [j for j, look in enumerate(looks) if look is not None]
-        if rows and cols:
-            mine = np.stack([self.tracks[i].look for i in rows])
-            theirs = np.stack([looks[j] for j in cols])
-            out[np.ix_(rows, cols)] = hellinger(mine[:, None, :], theirs[None, :, :])
+        for bins in {len(look) for look in looks if look is not None}:
+            rows = [i for i, tr in enumerate(self.tracks)
+                    if tr.look is not None and tr.looks >= LOOK_HITS and len(tr.look) == bins]
+            cols = [j for j, look in enumerate(looks) if look is not None and len(look) == bins]
+            if rows:
+                mine = np.stack([self.tracks[i].look for i in rows])
+                theirs = np.stack([looks[j] for j in cols])
+                out[np.ix_(rows, cols)] = hellinger(mine[:, None, :], theirs[None, :, :])
         return out
 
     def _start(self, t: float, z: NDArray[np.float64], r: NDArray[np.float64], j: int, payload: object,

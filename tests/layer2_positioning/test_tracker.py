@@ -213,11 +213,36 @@ def test_a_track_coasting_where_someone_else_steps_in_does_not_take_him_over(loo
     assert not taken or tracker.tracks[0].look is not None
     if not taken:
         assert [tr.id for tr in tracker.tracks] == [first + 1]  # the red track ended
-    mixed = MultiTargetTracker(TrackerSettings(look_gate=look_gate))
-    for k in range(20):  # looks too few to trust (fewer than 5 hits): position alone decides
-        looks = [red] if k < 3 else [blue]
-        mixed.step(0.1 * k, [[0.1 * k, 0.0]], [cov], looks=looks)
-    assert mixed.started == 1
+    for red_looks, hits_first, gated in ((3, 0, False), (8, 0, True), (3, 10, False)):
+        # a walker seen in red, then in blue: the gate applies once his track's look is made of
+        # LOOK_HITS (5) looks; hits without a look (hits_first) do not count
+        mixed = MultiTargetTracker(TrackerSettings(look_gate=look_gate))
+        for k in range(hits_first + 20):
+            looks = [None] if k < hits_first else [red] if k < hits_first + red_looks else [blue]
+            mixed.step(0.1 * k, [[0.1 * k, 0.0]], [cov], looks=looks)
+        assert mixed.started == (2 if gated and not taken else 1), (red_looks, hits_first)
+
+
+def test_looks_that_are_none_or_of_another_length_neither_gate_nor_crash():
+    """A NaN or all-zero histogram is no look (it neither gates nor joins the running mean); a
+    look of another length than a track's (another detector's bins) is not compared with it, and
+    starts that track's running mean anew."""
+    red = np.array([0.7, 0.2, 0.1, 0.0])
+    cov = np.eye(2) * 0.05**2
+    for odd in ((np.nan,) * 4, (0.0,) * 4):
+        tracker = MultiTargetTracker(TrackerSettings(look_gate=0.8))
+        for k in range(20):
+            tracker.step(0.1 * k, [[0.1 * k, 0.0]], [cov], looks=[red if k != 8 else odd])
+        assert tracker.started == 1 and tracker.tracks[0].looks == 19
+        assert tracker.tracks[0].look.tolist() == pytest.approx(red.tolist())
+    tracker = MultiTargetTracker(TrackerSettings(look_gate=0.8))
+    for k in range(20):  # two mature tracks of 4 and 2 bins, then each given the other's kind of look
+        pair = [red, (0.5, 0.5)] if k < 10 else [(0.0, 1.0), (0.0, 0.0, 0.0, 1.0)]
+        tracker.step(0.1 * k, [[0.1 * k, 0.0], [0.1 * k, 5.0]], [cov, cov], looks=pair)
+    assert tracker.started == 2 and [len(tr.look) for tr in tracker.tracks] == [2, 4]
+    assert [tr.looks for tr in tracker.tracks] == [10, 10]
+    tracker.step(2.0, [[2.0, 0.0], [2.0, 5.0]], [cov, cov], looks=[(1.0, 0.0), red])  # same lengths again
+    assert tracker.started == 4  # both refused: 1.0 from their tracks' looks
 
 
 def test_assign_is_scipy_s_assignment_with_or_without_conflicts():
