@@ -94,8 +94,8 @@ from acn_mw.config.perceiver import TRACK_ID_BITS, PerceiverConfig
 from acn_mw.layer0_sensing.people import Detection
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, timestamp_ms, to_mm
 from acn_mw.layer2_positioning.homography import GroundHomography
-from acn_mw.layer2_positioning.tracker import (MultiTargetTracker, Track, TrackerSettings, hellinger, mahalanobis2,
-                                               predict_many)
+from acn_mw.layer2_positioning.tracker import (LOOK_HITS, MultiTargetTracker, Track, TrackerSettings, hellinger,
+                                               mahalanobis2, predict_many)
 
 TRACK_MASK = (1 << TRACK_ID_BITS) - 1
 OVERLAP_S = 0.5
@@ -178,7 +178,8 @@ class PerceiverCore:
         self._absorbed: dict[int, int] = {}  # live track id → the live track it was merged into
         self._together: dict[tuple[int, int], tuple[float, int]] = {}  # (older, younger) → (since, frames)
         self._pending: set[int] = set()  # younger tracks of those pairs: not requested until merged or apart
-        self._apart: set[tuple[int, int]] = set()  # (older, younger) once seen side by side: never merged
+        self._side_by_side: dict[tuple[int, int], tuple[float, int]] = {}  # (older, younger) → (since, frames)
+        self._apart: set[tuple[int, int]] = set()  # (older, younger) seen side by side long enough: never merged
 
     def target_id(self, track: Track) -> int:
         return (self.cfg.id << TRACK_ID_BITS) | (self._number.get(track.id, track.id) & TRACK_MASK)
@@ -225,40 +226,71 @@ class PerceiverCore:
     def _merge(self, t: float) -> None:
         """One person, one track (beyond the thesis): two confirmed tracks that stay within
         ``[tracker] merge_m`` of each other, with velocities within ``merge_speed_m_s``, for
-        ``merge_s`` and :data:`MERGE_FRAMES` frames, and are never detected in one frame as two
-        people side by side (:func:`two_people`), are one person — a silhouette that background
-        subtraction split, or one blob two tracks take turns at. The younger is absorbed: it
-        carries the older's target id and is not requested while the older lives; should the
-        older end first, it speaks for the target under that id. While a pair is undecided the
-        younger is not requested either, so it is never a target of its own first."""
+        ``merge_s`` and :data:`MERGE_FRAMES` frames in which both are detected, and are never
+        detected in one frame as two people side by side (:func:`two_people`), are one person — a
+        silhouette that background subtraction split, or one blob two tracks take turns at. The
+        younger is absorbed: it carries the older's target id and is not requested while the
+        older lives; should the older end first, it speaks for the target under that id. While a
+        pair is undecided the younger is not requested either, so it is never a target of its own
+        first.
+
+        A frame in which one of the two coasts neither counts nor breaks the count: a coasting
+        track is where its person would be, not where he is seen — beside it may be someone the
+        tracker's look gate refused to it. Two tracks whose colours are farther apart than
+        ``associate_look`` are not merged in that frame either (as the tracker would not give one
+        the other's detection). Two adults seen side by side for the same ``merge_s`` and
+        :data:`MERGE_FRAMES` (boxes of heights within :data:`APART_HEIGHT`) are never merged
+        afterwards; a single such frame (a piece of a silhouette boxed at full height once) only
+        puts the merge off."""
         s = self.cfg.tracker
         if s.merge_m <= 0:
             return
         tracks = [track for track in self.tracker.tracks
                   if track.confirmed and track.id not in self._absorbed and track.id not in self._retired]
         together: dict[tuple[int, int], tuple[float, int]] = {}
+        side_by_side: dict[tuple[int, int], tuple[float, int]] = {}
         if len(tracks) >= 2:
             x, _ = predict_many([track.filter for track in tracks], t)
             for i, j in combinations(range(len(tracks)), 2):
                 a, b = sorted((tracks[i], tracks[j]), key=lambda track: (track.born, track.id))
+                pair = (a.id, b.id)
                 if a.id in self._absorbed or b.id in self._absorbed:
                     continue  # merged in this very step
                 if math.dist(x[i, :2], x[j, :2]) > s.merge_m or math.dist(x[i, 2:], x[j, 2:]) > s.merge_speed_m_s:
                     continue
-                if (a.id, b.id) in self._apart:
-                    continue  # seen as two people side by side once: two people for good
-                if a.detection is not None and b.detection is not None and two_people(a.payload, b.payload):
-                    if min(a.payload.h, b.payload.h) >= APART_HEIGHT * max(a.payload.h, b.payload.h):
-                        self._apart.add((a.id, b.id))
+                if pair in self._apart:
                     continue
-                since, frames = self._together.get((a.id, b.id), (t, 0))
+                if a.detection is None or b.detection is None:
+                    for counts, kept in ((self._together, together), (self._side_by_side, side_by_side)):
+                        if pair in counts:
+                            kept[pair] = counts[pair]
+                    continue
+                if self._looks_apart(a, b):
+                    continue
+                if two_people(a.payload, b.payload):
+                    if min(a.payload.h, b.payload.h) >= APART_HEIGHT * max(a.payload.h, b.payload.h):
+                        since, frames = self._side_by_side.get(pair, (t, 0))
+                        if t - since >= s.merge_s and frames + 1 >= MERGE_FRAMES:
+                            self._apart.add(pair)
+                        else:
+                            side_by_side[pair] = (since, frames + 1)
+                    continue
+                since, frames = self._together.get(pair, (t, 0))
                 if t - since >= s.merge_s and frames + 1 >= MERGE_FRAMES:
                     self._absorb(b, a)
                 else:
-                    together[(a.id, b.id)] = (since, frames + 1)
+                    together[pair] = (since, frames + 1)
         self._together = together
+        self._side_by_side = side_by_side
         self._pending = {b for _, b in together}
         self._apart = {(a, b) for a, b in self._apart if a in self._live and b in self._live}
+
+    def _looks_apart(self, a: Track, b: Track) -> bool:
+        """Whether two tracks' running colours, each of :data:`LOOK_HITS` looks or more and of
+        one length, are farther apart than ``[tracker] associate_look``."""
+        if a.look is None or b.look is None or len(a.look) != len(b.look) or min(a.looks, b.looks) < LOOK_HITS:
+            return False
+        return bool(hellinger(a.look, b.look) > self.cfg.tracker.associate_look)
 
     def _absorb(self, younger: Track, older: Track) -> None:
         self._absorbed[younger.id] = older.id
@@ -278,9 +310,9 @@ class PerceiverCore:
         if track.id in self._decided:
             return
         s = self.cfg.tracker
-        if self._wider_than_one(track):
-            return  # perhaps two people in one box: decided once it is one
         self._decided.add(track.id)
+        if self._wider_than_one(track):
+            return  # perhaps two people in one box: it keeps its own id (already requested under it)
         coasting = [(other, self._number.get(other.id, other.id)) for other in self.tracker.tracks
                     if other is not track and other.id not in self._retired and other.id not in self._absorbed
                     and self.target_id(other) in self.salient_ids]

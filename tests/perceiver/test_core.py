@@ -211,6 +211,62 @@ def test_a_person_split_into_two_tracks_is_one_target_and_two_people_side_by_sid
     assert len(ids_of(run(core, couple, 5.0))) == 2 and core.merged == 0
 
 
+def test_a_coasting_track_does_not_absorb_the_someone_else_the_look_gate_refused_to_it():
+    """A walker in red tracked 2 s is hidden; 0.4 s later a walker in blue steps out 0.2 m from
+    where he would be. The tracker's look gate refuses blue to the red track, which coasts on
+    beside blue's new track for max_coast_s: were the coasting track counted in the merge, blue's
+    track would be absorbed into red's target id — blue requested as red."""
+    red = Hidden((-4.0, 5.0), (1.2, 0.0), (2.0, 99.0), look=RED)
+    blue = Hidden((-4.0 + 2.4 * 1.2 + 0.2 - 0.48, 5.05), (1.2, 0.0), (0.0, 0.0), t_in=2.4, look=BLUE)
+    core = PerceiverCore(config(), GroundHomography(CAMERA.homography))
+    sent = run(core, [red, blue], 6.0)
+    assert core.tracker.started == 2 and core.merged == 0
+    early = {tim.target_id for _, rel, tims in sent if rel < 2.1 for tim in tims}
+    late = {tim.target_id for _, rel, tims in sent if rel > 3.5 for tim in tims}
+    assert len(early) == 1 and len(late) == 1 and early != late
+    blind = PerceiverCore(config(tracker={"associate_look": 1.0}), GroundHomography(CAMERA.homography))
+    assert len(ids_of(run(blind, [red, blue], 6.0))) == 1  # no gate: the red track takes blue over
+
+
+@pytest.mark.parametrize("colours, merged", [((RED, RED), 1), ((RED, BLUE), 0), ((RED, ()), 1)])
+def test_two_tracks_moving_together_in_colours_the_tracker_keeps_apart_are_not_merged(colours, merged):
+    """A walker and a box 0.5 m ahead moving with him are merged into one target id — unless
+    their running colours are farther apart than associate_look (0.8): the tracker would not give
+    one the other's detection, so neither are they one person here."""
+    person = Hidden((-4.0, 5.0), (1.2, 0.0), (0.0, 0.0), t_in=0.3, look=colours[0])
+    fragment = Fragment((-3.5, 5.0), (1.2, 0.0), t_in=0.3)
+    fragment.look = colours[1]
+    core = PerceiverCore(config(), GroundHomography(CAMERA.homography))
+    assert len(ids_of(run(core, [person, fragment], 5.0))) == 2 - merged and core.merged == merged
+
+
+class Flickering(Fragment):
+    """A fragment boxed at a full person's height (person-shaped, beside him) in the frames
+    ``tall`` = (from, to) s."""
+
+    def __init__(self, *args, tall, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.tall = tall
+
+    def present(self, t):
+        self.height_share = 1.0 if self.tall[0] <= t < self.tall[1] else 0.4
+        return super().present(t)
+
+
+@pytest.mark.parametrize("tall_s, merged", [((0.8, 0.9), 1), ((0.8, 1.0), 1), ((0.8, 2.0), 0)])
+def test_one_frame_of_two_people_side_by_side_puts_a_merge_off_and_only_merge_s_of_them_forbids_it(
+        tall_s, merged):
+    """A walker and a piece of him boxed on its own 0.5 m ahead, boxed at his full height in one
+    frame (or two) before they merge: that only puts the merge off; boxed so for 1.2 s (≥ merge_s
+    and MERGE_FRAMES) they are two people, never merged."""
+    person = Walker((-4.0, 5.0), (1.2, 0.0), t_in=0.3)
+    piece = Flickering((-3.5, 5.0), (1.2, 0.0), t_in=0.3, tall=tall_s)
+    core = PerceiverCore(config(), GroundHomography(CAMERA.homography))
+    sent = run(core, [person, piece], 6.0)
+    assert core.merged == merged and len(ids_of(sent)) == 2 - merged
+    assert len(core._apart) == 1 - merged
+
+
 def test_when_the_older_of_merged_tracks_ends_the_younger_speaks_for_the_target():
     """The fragment is seen first (its track is the older) and leaves after 3 s while the
     walker goes on: his requests carry on under the one target id to the end."""
@@ -250,6 +306,11 @@ def test_two_people_once_seen_side_by_side_are_never_merged_when_they_walk_close
     sent = run(core, [left, right], 7.0)
     assert core.merged == 0 and len({tim.target_id for _, rel, tims in sent if rel > 5.5 for tim in tims}) == 2
     assert len(core._apart) == 1
+    rng = np.random.default_rng(2)
+    for k in range(70, 95):  # the left one leaves: once his track ends, the pair is forgotten
+        core.on_frame(1000.0 + k / FPS, detections([right], k / FPS, rng))
+        assert len(core._apart) == (1 if len(core.tracker.tracks) == 2 else 0)
+    assert len(core.tracker.tracks) == 1 and core._apart == set()
     forgetful = PerceiverCore(config(tracker={"merge_s": 0.3}), GroundHomography(CAMERA.homography))
     rng = np.random.default_rng(1)
     for k in range(70):  # the rule before: a frame of two people side by side only put off the merge
@@ -272,3 +333,19 @@ def test_a_track_last_seen_as_two_people_in_one_box_hands_its_id_to_no_one():
         assert core.reassociated == int(handed_over)
         off = PerceiverCore(config(), GroundHomography(CAMERA.homography))  # the default: no width rule
         assert len(ids_of(run(off, [lost, found], 8.0))) == 1
+
+
+def test_a_track_boxed_wide_when_first_requested_keeps_its_own_id_when_it_narrows():
+    """With one_person_m, a new track boxed twice a person's width when first salient is requested
+    under its own id; when its box narrows later it does not take a lost track's id then — a
+    target renamed mid-track is two targets to the cameras."""
+    lost = Hidden((-4.0, 5.0), (1.0, 0.0), (2.0, 99.0), look=RED)
+    found = Hidden((0.0, 5.0), (1.0, 0.0), (0.0, 0.0), t_in=4.0, look=RED)
+    core = PerceiverCore(config(tracker={"one_person_m": 0.95}), GroundHomography(CAMERA.homography))
+    rng = np.random.default_rng(1)
+    ids = []
+    for k in range(90):
+        found.width_share = 2.5 if k / FPS < 6.0 else 1.0
+        core.on_frame(1000.0 + k / FPS, detections([lost, found], k / FPS, rng))
+        ids += [tim.target_id for tim in core.requests() if k / FPS > 4.5]
+    assert len(ids) >= 6 and len(set(ids)) == 1 and core.reassociated == 0
