@@ -94,8 +94,8 @@ from acn_mw.config.perceiver import TRACK_ID_BITS, PerceiverConfig
 from acn_mw.layer0_sensing.people import Detection
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, timestamp_ms, to_mm
 from acn_mw.layer2_positioning.homography import GroundHomography
-from acn_mw.layer2_positioning.tracker import (LOOK_HITS, MultiTargetTracker, Track, TrackerSettings, hellinger,
-                                               mahalanobis2, predict_many)
+from acn_mw.layer2_positioning.tracker import (MultiTargetTracker, Track, TrackerSettings, hellinger, mahalanobis2,
+                                               predict_many)
 
 TRACK_MASK = (1 << TRACK_ID_BITS) - 1
 OVERLAP_S = 0.5
@@ -236,12 +236,11 @@ class PerceiverCore:
 
         A frame in which one of the two coasts neither counts nor breaks the count: a coasting
         track is where its person would be, not where he is seen — beside it may be someone the
-        tracker's look gate refused to it. Two tracks whose colours are farther apart than
-        ``associate_look`` are not merged in that frame either (as the tracker would not give one
-        the other's detection). Two adults seen side by side for the same ``merge_s`` and
-        :data:`MERGE_FRAMES` (boxes of heights within :data:`APART_HEIGHT`) are never merged
-        afterwards; a single such frame (a piece of a silhouette boxed at full height once) only
-        puts the merge off."""
+        tracker's look gate refused to it. (Colours do not forbid a merge: a trolley, a bag or a
+        split-off half of a silhouette rarely has its person's colours.) Two adults seen side by
+        side for the same ``merge_s`` and :data:`MERGE_FRAMES` (boxes of heights within
+        :data:`APART_HEIGHT`) are never merged afterwards; a single such frame (a piece of a
+        silhouette boxed at full height once) only puts the merge off."""
         s = self.cfg.tracker
         if s.merge_m <= 0:
             return
@@ -265,8 +264,6 @@ class PerceiverCore:
                         if pair in counts:
                             kept[pair] = counts[pair]
                     continue
-                if self._looks_apart(a, b):
-                    continue
                 if two_people(a.payload, b.payload):
                     if min(a.payload.h, b.payload.h) >= APART_HEIGHT * max(a.payload.h, b.payload.h):
                         since, frames = self._side_by_side.get(pair, (t, 0))
@@ -284,13 +281,6 @@ class PerceiverCore:
         self._side_by_side = side_by_side
         self._pending = {b for _, b in together}
         self._apart = {(a, b) for a, b in self._apart if a in self._live and b in self._live}
-
-    def _looks_apart(self, a: Track, b: Track) -> bool:
-        """Whether two tracks' running colours, each of :data:`LOOK_HITS` looks or more and of
-        one length, are farther apart than ``[tracker] associate_look``."""
-        if a.look is None or b.look is None or len(a.look) != len(b.look) or min(a.looks, b.looks) < LOOK_HITS:
-            return False
-        return bool(hellinger(a.look, b.look) > self.cfg.tracker.associate_look)
 
     def _absorb(self, younger: Track, older: Track) -> None:
         self._absorbed[younger.id] = older.id

@@ -228,18 +228,6 @@ def test_a_coasting_track_does_not_absorb_the_someone_else_the_look_gate_refused
     assert len(ids_of(run(blind, [red, blue], 6.0))) == 1  # no gate: the red track takes blue over
 
 
-@pytest.mark.parametrize("colours, merged", [((RED, RED), 1), ((RED, BLUE), 0), ((RED, ()), 1)])
-def test_two_tracks_moving_together_in_colours_the_tracker_keeps_apart_are_not_merged(colours, merged):
-    """A walker and a box 0.5 m ahead moving with him are merged into one target id — unless
-    their running colours are farther apart than associate_look (0.8): the tracker would not give
-    one the other's detection, so neither are they one person here."""
-    person = Hidden((-4.0, 5.0), (1.2, 0.0), (0.0, 0.0), t_in=0.3, look=colours[0])
-    fragment = Fragment((-3.5, 5.0), (1.2, 0.0), t_in=0.3)
-    fragment.look = colours[1]
-    core = PerceiverCore(config(), GroundHomography(CAMERA.homography))
-    assert len(ids_of(run(core, [person, fragment], 5.0))) == 2 - merged and core.merged == merged
-
-
 class Flickering(Fragment):
     """A fragment boxed at a full person's height (person-shaped, beside him) in the frames
     ``tall`` = (from, to) s."""
