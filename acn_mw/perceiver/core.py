@@ -50,10 +50,12 @@ into the older's target id. It lives here rather than in the layer-2 tracker bec
 the detections' boxes (is this two people side by side, or one in pieces?), which the tracker
 carries only as opaque payloads. Measured (``benchmarks/bench_reid.py --carts 8``: the three
 crowds with every other walker pushing a trolley): walkers requested under more than one id
-21 → 6 of 48. Two tracks once seen as two adults side by side (:func:`two_people`, heights
-within :data:`APART_HEIGHT`) are never merged afterwards: vtest's couple (the man in the
-red-and-navy jacket and the blonde woman in a black coat) walks on as one box most of the way,
-and each merge of their tracks put one's target id on the other.
+21 → 6 of 48. Two tracks seen as two adults side by side (:func:`two_people`, heights within
+:data:`APART_HEIGHT`) for ``merge_s`` and :data:`MERGE_FRAMES` frames are never merged
+afterwards: vtest's couple (the man in the red-and-navy jacket and the blonde woman in a black
+coat) walks on as one box most of the way, and each merge of their tracks put one's target id
+on the other. A coasting track is not merged: beside it may walk the person the tracker's look
+gate refused to it, whose new track would otherwise be absorbed into its target id.
 
 **Wrong hand-overs** (stop 25; ``benchmarks/bench_reid.py`` counts them per mechanism against
 ground truth, five crowds of 16 walkers, with and without trolleys): a target id that moves to
@@ -68,7 +70,8 @@ re-identifications 1 → 1 (4 → 2), wrong merges 0 → 0 (6 → 4), ids about 
 3 → 4 (10 → 14). On vtest, the hand-overs looked at one by one (every frame / every third, as
 a loaded perceiver): wrong ones 6 → 1 and 2 → 0, most of them the couple's merges.
 ``[tracker] one_person_m`` (off by default) also refuses re-identification to or from a track
-whose box is wider on the ground than one person (two people boxed as one). At 0.95 m it
+whose box is wider on the ground than one person (two people boxed as one); a new track boxed
+so when first requested keeps its own id for good (it is not renamed when its box narrows). At 0.95 m it
 removed a wrong vtest hand-over at every third frame (a box of two men handing the red-and-navy
 man's id to the other) which the look gate, measured after, removes as well; on the crowds it
 costs walkers under two ids, 4 → 5 (14 → 17 with trolleys: a person and his trolley make a wide
@@ -94,8 +97,8 @@ from acn_mw.config.perceiver import TRACK_ID_BITS, PerceiverConfig
 from acn_mw.layer0_sensing.people import Detection
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, timestamp_ms, to_mm
 from acn_mw.layer2_positioning.homography import GroundHomography
-from acn_mw.layer2_positioning.tracker import (MultiTargetTracker, Track, TrackerSettings, hellinger, mahalanobis2,
-                                               predict_many)
+from acn_mw.layer2_positioning.tracker import (LOOK_HITS, MultiTargetTracker, Track, TrackerSettings, as_look,
+                                               hellinger, mahalanobis2, predict_many)
 
 TRACK_MASK = (1 << TRACK_ID_BITS) - 1
 OVERLAP_S = 0.5
@@ -226,21 +229,21 @@ class PerceiverCore:
     def _merge(self, t: float) -> None:
         """One person, one track (beyond the thesis): two confirmed tracks that stay within
         ``[tracker] merge_m`` of each other, with velocities within ``merge_speed_m_s``, for
-        ``merge_s`` and :data:`MERGE_FRAMES` frames in which both are detected, and are never
-        detected in one frame as two people side by side (:func:`two_people`), are one person — a
-        silhouette that background subtraction split, or one blob two tracks take turns at. The
-        younger is absorbed: it carries the older's target id and is not requested while the
-        older lives; should the older end first, it speaks for the target under that id. While a
-        pair is undecided the younger is not requested either, so it is never a target of its own
-        first.
+        ``merge_s`` and :data:`MERGE_FRAMES` frames, and are never detected in one frame as two
+        people side by side (:func:`two_people`), are one person — a silhouette that background
+        subtraction split, or one blob two tracks take turns at. The younger is absorbed: it
+        carries the older's target id and is not requested while the older lives; should the
+        older end first, it speaks for the target under that id. While a pair is undecided the
+        younger is not requested either, so it is never a target of its own first.
 
-        A frame in which one of the two coasts neither counts nor breaks the count: a coasting
-        track is where its person would be, not where he is seen — beside it may be someone the
-        tracker's look gate refused to it. (Colours do not forbid a merge: a trolley, a bag or a
-        split-off half of a silhouette rarely has its person's colours.) Two adults seen side by
-        side for the same ``merge_s`` and :data:`MERGE_FRAMES` (boxes of heights within
-        :data:`APART_HEIGHT`) are never merged afterwards; a single such frame (a piece of a
-        silhouette boxed at full height once) only puts the merge off."""
+        Nor are a coasting track and one whose detection the tracker's look gate refused to it
+        (:meth:`_refused`): the coasting track is where its person would be, and the one beside
+        it is someone else. (A coasting track beside a detection it would accept is one blob two
+        tracks take turns at, merged as before; the colours of two detected tracks forbid
+        nothing — a trolley, a bag or a split-off half of a silhouette rarely has its person's
+        colours.) Two adults seen side by side for the same ``merge_s`` and :data:`MERGE_FRAMES`
+        (boxes of heights within :data:`APART_HEIGHT`) are never merged afterwards; a single such
+        frame (a piece of a silhouette boxed at full height once) only puts the merge off."""
         s = self.cfg.tracker
         if s.merge_m <= 0:
             return
@@ -259,10 +262,7 @@ class PerceiverCore:
                     continue
                 if pair in self._apart:
                     continue
-                if a.detection is None or b.detection is None:
-                    for counts, kept in ((self._together, together), (self._side_by_side, side_by_side)):
-                        if pair in counts:
-                            kept[pair] = counts[pair]
+                if self._refused(a, b) or self._refused(b, a):
                     continue
                 if two_people(a.payload, b.payload):
                     if min(a.payload.h, b.payload.h) >= APART_HEIGHT * max(a.payload.h, b.payload.h):
@@ -281,6 +281,18 @@ class PerceiverCore:
         self._side_by_side = side_by_side
         self._pending = {b for _, b in together}
         self._apart = {(a, b) for a, b in self._apart if a in self._live and b in self._live}
+
+    def _refused(self, coasting: Track, seen: Track) -> bool:
+        """Whether ``coasting`` is not detected this frame and the tracker's look gate refuses it
+        ``seen``'s detection (its colours farther than ``[tracker] associate_look`` from the
+        coasting track's, of :data:`LOOK_HITS` looks or more): two people, one hidden."""
+        look = as_look(seen.payload.look) if seen.detection is not None and isinstance(seen.payload, Detection) \
+            else None
+        if coasting.detection is not None or look is None or coasting.look is None:
+            return False
+        if coasting.looks < LOOK_HITS or len(coasting.look) != len(look):
+            return False
+        return bool(hellinger(coasting.look, look) > self.cfg.tracker.associate_look)
 
     def _absorb(self, younger: Track, older: Track) -> None:
         self._absorbed[younger.id] = older.id
