@@ -54,8 +54,9 @@ crowds with every other walker pushing a trolley): walkers requested under more 
 :data:`APART_HEIGHT`) for ``merge_s`` and :data:`MERGE_FRAMES` frames are never merged
 afterwards: vtest's couple (the man in the red-and-navy jacket and the blonde woman in a black
 coat) walks on as one box most of the way, and each merge of their tracks put one's target id
-on the other. A coasting track is not merged: beside it may walk the person the tracker's look
-gate refused to it, whose new track would otherwise be absorbed into its target id.
+on the other. Nor is a coasting track merged with one whose detection the tracker's look gate
+refuses to it: that is the person the gate kept apart, whose new track would otherwise be
+absorbed into the coasting track's target id.
 
 **Wrong hand-overs** (stop 25; ``benchmarks/bench_reid.py`` counts them per mechanism against
 ground truth, five crowds of 16 walkers, with and without trolleys): a target id that moves to

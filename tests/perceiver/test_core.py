@@ -228,6 +228,28 @@ def test_a_coasting_track_does_not_absorb_the_someone_else_the_look_gate_refused
     assert len(ids_of(run(blind, [red, blue], 6.0))) == 1  # no gate: the red track takes blue over
 
 
+class Blinking(Fragment):
+    """A fragment detected in every other frame only (its track coasts in the others)."""
+
+    def present(self, t):
+        return super().present(t) and round(t * FPS) % 2 == 0
+
+
+@pytest.mark.parametrize("fragment_look, blinks, merged", [(RED, True, 1), (BLUE, True, 0), (BLUE, False, 1)])
+def test_a_coasting_track_is_merged_unless_the_look_gate_refuses_it_the_detection_beside_it(
+        fragment_look, blinks, merged):
+    """A walker in red and a piece of him 0.5 m ahead, detected in every other frame: in the
+    others its track coasts beside a detection it would accept (one blob, two tracks taking
+    turns) — merged. A blue piece's coasting track would be refused the red detection: two
+    people, one hidden — not merged. Detected in every frame, the blue piece is merged (the
+    colours of two detected tracks forbid nothing: a trolley is rarely its pusher's colour)."""
+    person = Hidden((-4.0, 5.0), (1.2, 0.0), (0.0, 0.0), t_in=0.3, look=RED)
+    piece = (Blinking if blinks else Fragment)((-3.5, 5.0), (1.2, 0.0), t_in=0.3)
+    piece.look = fragment_look
+    core = PerceiverCore(config(), GroundHomography(CAMERA.homography))
+    assert len(ids_of(run(core, [person, piece], 5.0))) == 2 - merged and core.merged == merged
+
+
 class Flickering(Fragment):
     """A fragment boxed at a full person's height (person-shaped, beside him) in the frames
     ``tall`` = (from, to) s."""
