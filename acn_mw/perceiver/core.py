@@ -72,11 +72,18 @@ re-identifications 1 → 1 (4 → 2), wrong merges 0 → 0 (6 → 4), ids about 
 a loaded perceiver): wrong ones 6 → 1 and 2 → 0, most of them the couple's merges.
 ``[tracker] one_person_m`` (off by default) also refuses re-identification to or from a track
 whose box is wider on the ground than one person (two people boxed as one); a new track boxed
-so when first requested keeps its own id for good (it is not renamed when its box narrows). At 0.95 m it
-removed a wrong vtest hand-over at every third frame (a box of two men handing the red-and-navy
-man's id to the other) which the look gate, measured after, removes as well; on the crowds it
-costs walkers under two ids, 4 → 5 (14 → 17 with trolleys: a person and his trolley make a wide
-box).
+so when first requested keeps its own id for good (it is not renamed when its box narrows).
+At 0.95 m it removed a wrong vtest hand-over at every third frame (a box of two men handing the
+red-and-navy man's id to the other) which the look gate, measured after, removes as well; on
+the crowds it costs walkers under two ids, 4 → 5 (14 → 17 with trolleys: a person and his
+trolley make a wide box).
+
+Stop 25b (a review's fixes: a coasting track refused the detection beside it by the look gate is
+not merged with it, two adults must be side by side for ``merge_s`` to be kept apart for good,
+the gate counts hits with colours), main → after, same sitting: the five crowds unchanged
+(walkers under more than one id 4, ids about more than one walker 14); with trolleys 14 → 15
+and 17 → 18, merges 45 → 47; through the seen-before gate (look 0.35, 60 s) stored twice 2 → 2;
+vtest ids 24 → 23 (every frame), merges 11 → 10.
 
 Why here first: the perceiver alone saw both tracks, their motion and their colours in one
 view at one scale. What it misses (a lost track it did not recover) the cameras' seen-before
