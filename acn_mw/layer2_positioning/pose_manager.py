@@ -60,6 +60,10 @@ DEG = 180.0 / math.pi
 _NODES = np.array([-2.8569700138728056, -1.355626179974266, 0.0, 1.355626179974266, 2.8569700138728056])
 _WEIGHTS = np.array([0.011257411327720677, 0.22207592200561257, 0.5333333333333335, 0.22207592200561257,
                      0.011257411327720677])
+_GAUSS_HERMITE = tuple(zip(_NODES.tolist(), _WEIGHTS.tolist()))
+_SMALL = 16
+"""Up to this many poses :meth:`PoseManager.success_probability` computes in Python floats:
+below it numpy's per-call cost (some 70 calls) is most of the work."""
 
 
 _ERFC = math.erfc
@@ -84,6 +88,8 @@ def corridor_half_width(c1: float, c2: float, q_min: float) -> float:
     return float(np.max(d * np.sin(np.radians(np.minimum(beta, 90.0))))) * 1.001 + 1e-6
 
 
+_ONLY_FIRST = np.zeros(1, dtype=np.int64)
+"""``keep`` for a call of one target (read only)."""
 _SLACK = 1e-9
 """m: what the row-by-row search of :func:`corridor_points` adds to every bound, against rounding."""
 _FULL_TEST_PAIRS = 12_000
@@ -183,6 +189,8 @@ class PoseManager:
     def success_probability(self, d2, beta_deg, speed, tau, cov) -> np.ndarray:
         """P(capture succeeds) for targets whose predicted (d², β) at the capture instant, τ s after
         ``cov``'s time, are given; ``cov``: (p00, p01, p11) per target (see the module's doc)."""
+        if d2.size <= _SMALL and self.zoom is None:
+            return self._success_probability_small(d2, beta_deg, speed, tau, cov)
         pp, pv, vv = covariance_at(cov[0], cov[1], cov[2], tau, self.q)
         d = np.sqrt(np.maximum(d2, 1e-6))
         v = np.maximum(speed, 1e-3)
@@ -203,6 +211,34 @@ class PoseManager:
         p_quality = terms[0] + terms[1] + terms[2] + terms[3] + terms[4]
         p_view = 2.0 * phi[10 * n:] - 1.0
         return p_quality * p_view
+
+    def _success_probability_small(self, d2, beta_deg, speed, tau, cov) -> np.ndarray:
+        """:meth:`success_probability` (no zoom) for a few poses, element by element in Python
+        floats: the same IEEE operations in the same order, so the same bits (``tau**3`` stays
+        numpy's power, the one operation whose result differs from Python's), at a tenth of
+        the numpy calls — a replan asks it for batches of four poses (issue 17)."""
+        q, erfc, s = self.q, _ERFC, _MINUS_SQRT1_2
+        a_lim, d_lim2, half_span = self.angle_limit, self.distance_limit**2, self.half_span_rad
+        out = []
+        for d2_i, b, sp, t, t3, p00, p01, p11 in zip(d2.tolist(), beta_deg.tolist(), speed.tolist(), tau.tolist(),
+                                                     (tau**3).tolist(), cov[0].tolist(), cov[1].tolist(),
+                                                     cov[2].tolist()):
+            pp = p00 + t * (2.0 * p01 + t * p11) + q * t3 / 3.0  # covariance_at, term by term
+            pv = p01 + t * p11 + q * t * t / 2.0
+            vv = p11 + q * t
+            d = math.sqrt(max(d2_i, 1e-6))
+            v = max(sp, 1e-3)
+            cos_b = math.cos(math.radians(b))
+            sigma_b = math.sqrt(max(pp / (d * d) + vv / (v * v) + 2.0 * cos_b * pv / (d * v), 1e-18)) * DEG
+            sigma_p = math.sqrt(max(pp, 1e-18))
+            p_quality = 0.0
+            for k, (node, weight) in enumerate(_GAUSS_HERMITE):
+                dk = max(d + node * sigma_p, 0.0)
+                limit = a_lim * math.sqrt(max(1.0 - dk * dk / d_lim2, 0.0))
+                term = weight * (0.5 * erfc((limit - b) / sigma_b * s) - 0.5 * erfc((-limit - b) / sigma_b * s))
+                p_quality = term if k == 0 else p_quality + term
+            out.append(p_quality * (2.0 * (0.5 * erfc(half_span * d / sigma_p * s)) - 1.0))
+        return np.array(out)
 
     def _earliest_likely(self, ti: np.ndarray, t_cap: np.ndarray, d2: np.ndarray, beta_deg: np.ndarray,
                          speed: np.ndarray, cov: tuple[np.ndarray, np.ndarray, np.ndarray],
@@ -282,16 +318,28 @@ class PoseManager:
         """
         (cx, cy), radius = mapping.center, mapping.actuation_radius
         speed = np.hypot(tvx, tvy)
-        moving = speed > 0
-        safe_speed = np.where(moving, speed, 1.0)
-        ux = np.where(moving, tvx / safe_speed, 0.0)
-        uy = np.where(moving, tvy / safe_speed, 0.0)
-        # A target whose path misses A_r, or has left it behind, has no pose: skip it early.
-        to_cx, to_cy = cx - tx, cy - ty
-        passes = moving & (np.abs(ux * to_cy - uy * to_cx) <= radius) & (ux * to_cx + uy * to_cy >= -radius)
-        keep = np.flatnonzero(passes)
-        if keep.size == 0:
-            return []
+        if tx.size == 1:
+            # One target (a replan, or one in reach): the same arithmetic in Python floats, and
+            # its values broadcast as scalars below — element by element the same operations.
+            x0, y0, vx, vy, v = tx.item(), ty.item(), tvx.item(), tvy.item(), speed.item()
+            moving = v > 0
+            u_x, u_y = (vx / v, vy / v) if moving else (0.0, 0.0)
+            to_cx, to_cy = cx - x0, cy - y0
+            if not (moving and abs(u_x * to_cy - u_y * to_cx) <= radius and u_x * to_cx + u_y * to_cy >= -radius):
+                return []
+            keep = _ONLY_FIRST
+            ux, uy = np.array([u_x]), np.array([u_y])
+        else:
+            moving = speed > 0
+            safe_speed = np.where(moving, speed, 1.0)
+            ux = np.where(moving, tvx / safe_speed, 0.0)
+            uy = np.where(moving, tvy / safe_speed, 0.0)
+            # A target whose path misses A_r, or has left it behind, has no pose: skip it early.
+            to_cx, to_cy = cx - tx, cy - ty
+            passes = moving & (np.abs(ux * to_cy - uy * to_cx) <= radius) & (ux * to_cx + uy * to_cy >= -radius)
+            keep = np.flatnonzero(passes)
+            if keep.size == 0:
+                return []
         px, py = mapping.px, mapping.py
         ti, pj = corridor_points(mapping, tx, ty, ux, uy, keep, self.corridor)
         if ti.size == 0:
@@ -300,8 +348,9 @@ class PoseManager:
         orientation_deg = camera[4]
         cam_x, cam_y = px[pj], py[pj]
         t_cap = drive
-        vx, vy = tvx[ti], tvy[ti]
-        x0, y0 = tx[ti], ty[ti]
+        if tx.size != 1:
+            vx, vy = tvx[ti], tvy[ti]
+            x0, y0 = tx[ti], ty[ti]
         # The head must also have turned to face the target (one refinement: the turn is short).
         for _ in range(2):
             fx, fy = x0 + vx * t_cap, y0 + vy * t_cap
@@ -318,7 +367,7 @@ class PoseManager:
         ti, q, cam_x, cam_y, t_cap, d2 = ti[ok], q[ok], cam_x[ok], cam_y[ok], t_cap[ok], d2[ok]
         if cov is not None and self.value == "throughput":
             threshold = self.p_min if p_min is None else p_min
-            picks = self._earliest_likely(ti, t_cap, d2, beta[ok], np.hypot(vx[ok], vy[ok]), cov, threshold)
+            picks = self._earliest_likely(ti, t_cap, d2, beta[ok], speed[ti], cov, threshold)
             if not picks:
                 return []
             k = np.array([k for k, _ in picks])  # the picked poses' facing and zoom only
@@ -332,7 +381,7 @@ class PoseManager:
         if cov is None:
             prob = np.ones(q.size)
         else:
-            prob = self.success_probability(d2, beta[ok], np.hypot(vx[ok], vy[ok]),
+            prob = self.success_probability(d2, beta[ok], speed[ti],
                                             np.minimum(t_cap, self.horizon_s), tuple(c[ti] for c in cov))
             likely = prob >= (self.p_min if p_min is None else p_min)
             if not likely.any():

@@ -1,6 +1,7 @@
 """The pose manager's plan for an uncertain prediction, against Monte Carlo draws of the target."""
 
 import json
+from dataclasses import replace
 import math
 import subprocess
 import sys
@@ -181,3 +182,57 @@ def test_corridor_points_are_the_full_test_of_every_point(seed):
         ti, pj = np.nonzero((lateral <= corridor) & (along >= 0.0))
         got_ti, got_pj = corridor_points(mapping, tx, ty, ux, uy, keep, corridor)
         assert got_ti.tolist() == keep[ti].tolist() and got_pj.tolist() == pj.tolist()
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_success_probability_of_a_few_poses_is_the_numpy_pass_bit_for_bit(seed):
+    """A few poses are computed in Python floats (issue 17: numpy's per-call cost); every bit
+    is the numpy pass's over the same poses — far and near, head-on and sideways, vague and
+    sure covariances, τ beyond the horizon."""
+    from acn_mw.layer2_positioning import pose_manager
+
+    rng = np.random.default_rng(seed)
+    pm = PoseManager(C1, C2, Q_MIN, 90.0, float(rng.uniform(20.0, 90.0)), value="throughput",
+                     process_noise=float(rng.choice([0.0, 0.02, 0.5])))
+    n = 4 * pose_manager._SMALL + 3  # above _SMALL: numpy's pass
+    d2 = rng.uniform(0.0, 80.0, n) ** rng.choice([1.0, 2.0])
+    beta, speed = rng.uniform(0.0, 180.0, n), rng.uniform(0.0, 3.0, n)
+    tau = np.minimum(rng.uniform(0.0, 8.0, n), 2.0)
+    cov = tuple(rng.uniform(0.0, 0.5, n) * s for s in (1.0, 0.2, 0.6))
+    whole = pm.success_probability(d2, beta, speed, tau, cov)
+    for size in (1, 4, pose_manager._SMALL):
+        parts = [pm.success_probability(d2[i:i + size], beta[i:i + size], speed[i:i + size], tau[i:i + size],
+                                        tuple(c[i:i + size] for c in cov)) for i in range(0, n, size)]
+        assert np.concatenate(parts).tobytes() == whole.tobytes()
+
+
+@pytest.mark.parametrize("value", ["quality", "throughput"])
+@pytest.mark.parametrize("seed", range(15))
+def test_one_target_alone_gets_the_pose_it_gets_among_others(seed, value):
+    """A call for one target (its arithmetic in Python floats, broadcast as scalars) gives, bit
+    for bit, the pose the same target gets in a call for several — moving and resting cameras,
+    with and without a covariance."""
+    rng = np.random.default_rng(seed)
+    center = (float(rng.uniform(0.0, 250.0)), float(rng.uniform(0.0, 250.0)))
+    mapping = MappingEngine(center, 12.5, 0.5, 5.0, 2.5, mobile=True)
+    pm = PoseManager(C1, C2, Q_MIN, 90.0, 48.0, value=value, success_probability=0.5, process_noise=0.02,
+                     horizon_s=2.0)
+    n = 6
+    angle = rng.uniform(-math.pi, math.pi, n)
+    tx, ty = center[0] - 15.0 * np.cos(angle) + rng.normal(0, 3, n), center[1] - 15.0 * np.sin(angle) + rng.normal(0, 3, n)
+    heading = angle + rng.normal(0.0, 0.3, n)
+    tvx, tvy = 1.5 * np.cos(heading), 1.5 * np.sin(heading)
+    tvx[0] = tvy[0] = 0.0  # one standing target: no pose
+    moving = rng.random() < 0.5
+    camera = (center[0] + rng.normal(0, 2), center[1] + rng.normal(0, 2), *(rng.normal(0, 1, 2) if moving else (0.0, 0.0)),
+              float(rng.uniform(-180, 180)))
+    cov = tuple(rng.uniform(0.0002, 0.004, n) * s for s in (1.0, 0.1, 0.5)) if rng.random() < 0.7 else None
+    together = {c.target_index: c for c in pm.best_poses(3.0, camera, mapping, tx, ty, tvx, tvy, cov)}
+    found = 0
+    for i in range(n):
+        alone = pm.best_poses(3.0, camera, mapping, tx[i:i + 1], ty[i:i + 1], tvx[i:i + 1], tvy[i:i + 1],
+                              None if cov is None else tuple(c[i:i + 1] for c in cov))
+        expected = together.get(i)
+        assert alone == ([] if expected is None else [replace(expected, target_index=0)])
+        found += expected is not None
+    assert 1 <= found <= n - 1
