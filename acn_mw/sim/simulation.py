@@ -19,9 +19,11 @@ reports what it counted so far, marked ``partial``.
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from functools import partial
 
 from acn_mw.camera import CameraCore, CenterMoved, NeighbourFound, NeighbourLost
@@ -280,7 +282,8 @@ class Simulation:
         started = time.perf_counter()
         interrupted = False
         try:
-            self.loop.run(self.scenario.duration_s, on_progress)
+            with _quiet_collector():
+                self.loop.run(self.scenario.duration_s, on_progress)
         except KeyboardInterrupt:
             interrupted = True
             self.metrics.t1 = max(self.metrics.t0, min(self.loop.now, self.metrics.t1))
@@ -305,6 +308,30 @@ class Simulation:
                 "error_end_rms_ms": 1000 * math.sqrt(sum(e * e for e in end) / len(end)),
                 "spread_start_ms": 1000 * (max(start) - min(start)), "spread_end_ms": 1000 * (max(end) - min(end)),
                 **self._clock_actions}
+
+
+YOUNG_THRESHOLD = 20_000
+"""Allocations between two collections of the youngest generation during a run (CPython's
+default: 700). Most of a run's objects — decoded messages, tuples of the event heap — die
+young; collected less often, fewer of them survive into the older generations, whose
+collections traverse the whole heap (issue 17: the collector's share grew with the heap,
+1.4 → 6.5 % over a 16×16 run)."""
+
+
+@contextmanager
+def _quiet_collector():
+    """The garbage collector during a run: what the set-up made (configs, cores, the
+    population's arrays) frozen — it lives as long as the run, so no collection need traverse
+    it — and the young generation collected every ``YOUNG_THRESHOLD`` allocations; both
+    undone after the run. Collection decides nothing in the cores, so a run computes the same."""
+    threshold = gc.get_threshold()
+    gc.freeze()
+    gc.set_threshold(YOUNG_THRESHOLD, *threshold[1:])
+    try:
+        yield
+    finally:
+        gc.set_threshold(*threshold)
+        gc.unfreeze()
 
 
 def with_views(cfg: NodeConfig, fps: float) -> NodeConfig:

@@ -89,3 +89,29 @@ def test_given_clock_offsets_are_the_cameras_local_time():
     assert sim.clocks[3].now() == pytest.approx(20.0 * (1 + 100e-6) + 0.25)
     assert sim.cores[3].clock_task is None  # no views: the offset stays
     assert report["clocks"]["error_end_max_ms"] == pytest.approx(252.0)
+
+
+def test_a_run_quiets_the_collector_and_gives_it_back_as_it_found_it():
+    """During a run the set-up is frozen and the young generation collected less often (issue
+    17); after it — interrupted or not — the process's collector is as before, and the report is
+    the one of a run with the collector untouched."""
+    import gc
+
+    from acn_mw.sim import simulation
+
+    scenario = ScenarioConfig(grid=3, area_m=75.0, rate=1.0, duration_s=40.0, warmup_s=10.0, seed=3)
+    before = gc.get_threshold()
+    seen = []
+    sim = Simulation(scenario)
+    quiet = sim.run(on_progress=lambda now: seen.append((gc.get_threshold()[0], gc.get_freeze_count())))
+    assert gc.get_threshold() == before and gc.get_freeze_count() == 0
+    assert seen and all(t == simulation.YOUNG_THRESHOLD and frozen > 0 for t, frozen in seen)
+    plain = Simulation(scenario)
+    plain.loop.run(scenario.duration_s)  # the event loop alone: no collector settings
+    assert without_wall(quiet) == without_wall(plain.metrics.report(0.0))
+
+    def interrupt(now):
+        raise KeyboardInterrupt
+
+    assert Simulation(scenario).run(on_progress=interrupt)["partial"] is True
+    assert gc.get_threshold() == before and gc.get_freeze_count() == 0
