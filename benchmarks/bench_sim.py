@@ -8,9 +8,9 @@ Every run is its own process; it prints simulated seconds per wall second and pe
 that process (on a shared machine the CPU figure is the one to compare), its peak resident
 memory, the events processed, the CPU time per event (flat if the work grows linearly with
 the events: the events themselves grow with cameras × targets in reach, not with their
-product), the speed over the run's last quarter alone (the steady state once the area has
-filled: a run shorter than a crossing measures a network with fewer targets than the thesis's
-density gives) and the targets in the area at the end; the load average before
+product), the CPU time the cyclic garbage collector took (``gc.callbacks``), the speed over
+the run's last quarter alone (the steady state once the area has filled: a run shorter than a
+crossing measures a network with fewer targets than the thesis's density gives) and the targets in the area at the end; the load average before
 and after says what the machine was doing. ``--against DIR`` runs the same scenarios with the
 code of another checkout (``DIR/acn_mw``, e.g. ``git archive main acn_mw | tar -x -C DIR``),
 alternating with this one, and prints the ratios. ``--png FILE`` plots the table. The TAR counts targets that crossed the whole area
@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import gc
 import json
 import os
 import pstats
@@ -59,6 +60,15 @@ def child(scenario_json: str) -> None:
     from acn_mw.sim.simulation import Simulation
 
     scenario = ScenarioConfig.model_validate_json(scenario_json)
+    collector = [0.0, 0.0]  # CPU s in the cyclic garbage collector, the start of the current collection
+
+    def collecting(phase: str, info: dict) -> None:
+        if phase == "start":
+            collector[1] = time.process_time()
+        else:
+            collector[0] += time.process_time() - collector[1]
+
+    gc.callbacks.append(collecting)
     wall0, cpu0 = time.perf_counter(), time.process_time()
     sim = Simulation(scenario)
     ticks: list[tuple[float, float, int]] = []  # (simulated s, CPU s, targets in the area) once a simulated second
@@ -67,7 +77,8 @@ def child(scenario_json: str) -> None:
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     last = [tick for tick in ticks if tick[0] >= 0.75 * scenario.duration_s]  # the run's last quarter
     last_speed = (last[-1][0] - last[0][0]) / (last[-1][1] - last[0][1]) if len(last) > 1 else float("nan")
-    print(json.dumps({"wall": wall, "cpu": cpu, "sim_per_cpu_last": last_speed, "curve": curve(ticks, scenario.duration_s),
+    gc.callbacks.remove(collecting)
+    print(json.dumps({"wall": wall, "cpu": cpu, "gc_cpu": collector[0], "sim_per_cpu_last": last_speed, "curve": curve(ticks, scenario.duration_s),
                       "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                       "events": sim.loop.processed, "in_area": int(sim.targets.active(scenario.duration_s).size),
                       "generated": len(sim.targets),
@@ -103,6 +114,7 @@ def row(label: str, grid: int, r: dict) -> str:
     return (f"| {label} | {grid}x{grid} | {r['cameras']} | {r['in_area']:,} | {r['events']:,} | {r['wall']:.0f} | "
             f"{r['cpu']:.0f} | {1e6 * r['cpu'] / r['events']:.0f} | {r['sim_per_wall']:.2f} | {r['sim_per_cpu']:.2f} | "
             f"{r.get('sim_per_cpu_last', float('nan')):.2f} | "
+            f"{r.get('gc_cpu', float('nan')):.1f} ({100 * r.get('gc_cpu', float('nan')) / r['cpu']:.1f} %) | "
             f"{r['rss_mb']:.0f} | "
             f"{tar} | {r['duplicate_captures']} | {r['load_before']:.1f}–{r['load_after']:.1f} |")
 
@@ -177,8 +189,9 @@ def main() -> None:
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; {args.duration:g} s simulated "
           f"({args.warmup:g} s warm-up), seed {args.seed}" + "".join(f", --set {item}" for item in args.settings))
     print("| code | grid | cameras | targets in area | events | wall s | CPU s | CPU µs / event | sim s / wall s | "
-          "sim s / CPU s | the last quarter's sim s / CPU s | peak RSS MB | TAR | duplicates | load |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "sim s / CPU s | the last quarter's sim s / CPU s | garbage collector CPU s | peak RSS MB | TAR | duplicates | "
+          "load |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     results: dict[str, list[dict]] = {label: [] for label in codes}
     for grid in args.grids:
         scenario = scenario_of(grid, args.duration, args.warmup, args.seed, args.settings)
