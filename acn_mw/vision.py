@@ -146,6 +146,10 @@ class Vision:
         self._said: Seen | None = None  # the close-up whose sighting was said, until its observation ends
         self._observation = 0  # the observations begun …
         self._ended = 0  # … and the last one the core has left (its capture done, or the target given up)
+        self._begun_at = 0.0  # when the last one began (local clock)
+        self.observing_s = 0.0
+        """The core's time in OBSERVATION (Alg. 6), summed over the observations ended: what a
+        capture costs the camera, ``[timers] observation_s`` or less when it ends at the verdict."""
         self.seen_before = SeenBefore(cfg.seen_before)
         self._gate_lock = threading.Lock()  # the gate hears from Zenoh's threads, decides on the loop
         self.following = Following(cfg.id, cfg.perceivers, cfg.network_reach.cell_size_m, cfg.timers.ttl_s)
@@ -351,6 +355,7 @@ class Vision:
         """The core asked for a capture (``Capture``, Alg. 6 l. 2): the number of this
         observation, for :meth:`observe`. Called at once, before anything else the node handles."""
         self._observation += 1
+        self._begun_at = self.clock.now()
         return self._observation
 
     def end(self, captured: bool) -> None:
@@ -362,6 +367,9 @@ class Vision:
         other cameras' gates forget it — left, it was a ghost: a close-up of the same person
         under another id, exposed later, yielded to it and was stored by no one. Called at once,
         before the node handles its next input."""
+        if self._observation > self._ended:
+            self.observing_s += self.clock.now() - self._begun_at
+            self.counts["observations_ended"] += 1
         said, self._said = self._said, None
         if said is not None and said.observation == self._observation > self._ended and not captured:
             self._pending.pop(said.target_id, None)
@@ -622,6 +630,8 @@ class Vision:
         if self.counts["observations_timed"]:  # where an observation's time goes: aim, image, detection (wall)
             out.update({f"{stage}_ms_mean": round(1000 * total / self.counts["observations_timed"], 1)
                         for stage, total in self.stage_s.items()})
+        if self.counts["observations_ended"]:
+            out["observing_ms_mean"] = round(1000 * self.observing_s / self.counts["observations_ended"], 1)
         if self.store is not None:
             out["store"] = vars(self.store.stats)
         if self.subscriber is not None:

@@ -11,6 +11,7 @@ import asyncio
 import pytest
 import zenoh
 
+from acn_mw.config.node import TimersSection
 from acn_mw.config.scenario import ScenarioConfig
 from acn_mw.layer0_sensing.actuator_client import ActuatorEvent
 from acn_mw.layer0_sensing.clock import LocalClock
@@ -19,7 +20,7 @@ from acn_mw.layer1_comm import keys
 from acn_mw.layer1_comm.channels import Transmit
 from acn_mw.layer1_comm.wire import TIM, Heartbeat
 from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, zenoh_config
-from acn_mw.layer3_coordination.actions import Capture, MoveTo
+from acn_mw.layer3_coordination.actions import Capture, CaptureDone, MoveTo
 from acn_mw.node import Node
 from acn_mw.sim.engine import DELIVERY
 from acn_mw.sim.simulation import Simulation
@@ -42,6 +43,7 @@ class Recorder:
 
     def __init__(self, core):
         self._core, self.calls, self.actions = core, [], []
+        self.drained_at: list[float] = []  # the ``now`` each action was drained at
 
     def __getattr__(self, name):
         attr = getattr(self._core, name)
@@ -54,6 +56,7 @@ class Recorder:
             def drain(now):
                 out = attr(now)
                 self.actions += out
+                self.drained_at += [now] * len(out)
                 return out
             return drain
         return attr
@@ -83,8 +86,8 @@ class ScriptedPlant:
         return s.x, s.y, s.vx, s.vy, s.orientation_deg
 
 
-def simulated(script):
-    scenario = ScenarioConfig(grid=2, area_m=50.0, rate=0.0, duration_s=END, warmup_s=0.0)
+def simulated(script, timers=TimersSection()):
+    scenario = ScenarioConfig(grid=2, area_m=50.0, rate=0.0, duration_s=END, warmup_s=0.0, timers=timers)
     sim = Simulation(scenario)
     sim.loop._heap = [e for e in sim.loop._heap if e[3] == sim._start and e[4] == (0,)]  # camera 0 alone
     sim.cores[0] = core = Recorder(sim.cores[0])
@@ -105,10 +108,10 @@ def simulated(script):
     return core, sim
 
 
-async def daemon(script, started, timer_times, arrivals):
+async def daemon(script, started, timer_times, arrivals, timers=TimersSection()):
     """The same inputs through the daemon's input table, its timer step and its action table."""
     t = [0.0]
-    node = Node(config(0), clock=LocalClock(monotonic=lambda: t[0], wall=lambda: 0.0))
+    node = Node(config(0, timers=timers), clock=LocalClock(monotonic=lambda: t[0], wall=lambda: 0.0))
     node.core = core = Recorder(node.core)
     node._inputs = {k: getattr(core, v) if isinstance(v, str) else v for k, v in {
         "rx": "receive", "left": "neighbour_left", "drive": node._drive_event, "judged": "capture_result"}.items()}
@@ -129,8 +132,10 @@ async def daemon(script, started, timer_times, arrivals):
             return 0.0
 
     node.link, node.actuator = Link(), Drive()
-    # The plant's judgement (the world's, over Zenoh, for a sim drive): the simulator's, in step.
-    node._actions[Capture] = lambda action: core.capture_result(node.clock.now(), action.target_id, False)
+    # The plant's judgement (the world's, over Zenoh, for a sim drive): the simulator's, at the
+    # same instant — the daemon's next input, as its inbox hands it over.
+    judged = []
+    node._actions[Capture] = lambda action: judged.append(("judged", action.target_id, False))
     t[0] = started
     core.start(node.clock.now())
     node._execute(core.drain_actions(node.clock.now()))
@@ -146,12 +151,18 @@ async def daemon(script, started, timer_times, arrivals):
         else:
             node._inputs[item[0]](node.clock.now(), *item[1:])
         node._execute(core.drain_actions(node.clock.now()))
+        while judged:
+            item = judged.pop(0)
+            node._inputs[item[0]](node.clock.now(), *item[1:])
+            node._execute(core.drain_actions(node.clock.now()))
         await asyncio.sleep(0)
     return core, sent
 
 
-def test_the_same_inputs_through_both_drivers_give_the_same_calls_and_actions():
-    sim_core, sim = simulated(HEARD)
+@pytest.mark.parametrize("ends_at_verdict", [False, True])
+def test_the_same_inputs_through_both_drivers_give_the_same_calls_and_actions(ends_at_verdict):
+    timers = TimersSection(observation_ends_at_verdict=ends_at_verdict)
+    sim_core, sim = simulated(HEARD, timers)
     moves = [a for a in sim_core.actions if isinstance(a, MoveTo)]
     assert moves, "the scripted target is never scheduled: the test would compare nothing"
     timer_times = [call[1] for call in sim_core.calls if call[0] == "handle_timer"]
@@ -159,11 +170,17 @@ def test_the_same_inputs_through_both_drivers_give_the_same_calls_and_actions():
     for call in sim_core.calls:
         if call[0] == "arrived":
             arrivals.append((call[1], call[2]))
-    node_core, sent = asyncio.run(daemon(HEARD, sim_core.calls[0][1], timer_times, arrivals))
+    node_core, sent = asyncio.run(daemon(HEARD, sim_core.calls[0][1], timer_times, arrivals, timers))
     sim_calls = [c for c in sim_core.calls if c[0] != "drive_state"]  # the daemon queries the pose itself
     node_calls = [c for c in node_core.calls if c[0] != "drive_state"]
     assert node_calls == sim_calls
     assert node_core.actions == sim_core.actions
+    # The observation ends at the verdict (the plant's, at the capture) only when configured.
+    judged_at = [c[1] for c in sim_calls if c[0] == "capture_result"]
+    done_at = [at for at, a in zip(sim_core.drained_at, sim_core.actions) if isinstance(a, CaptureDone)]
+    assert judged_at and len(done_at) == len(judged_at)
+    assert done_at == (judged_at if ends_at_verdict else [at + timers.observation_s for at in judged_at])
+    assert node_core.drained_at == sim_core.drained_at
     # Late arrivals of replaced motions reached the core (which ignores them), not filtered by a driver.
     late = [c for c in sim_calls if c[0] == "arrived" and c[2] < moves[-1].move_id]
     assert late and len(of_type(sim_core.actions, Capture)) < len([c for c in sim_calls if c[0] == "arrived"])

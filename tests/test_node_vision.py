@@ -448,6 +448,34 @@ def test_the_scene_s_observation_waits_for_a_loaded_vision_s_verdict(network, fr
     assert vision["stored"] >= 1
 
 
+@pytest.mark.parametrize("ends_at_verdict", [True, False])
+def test_the_scene_s_observation_ends_at_the_verdict_with_observation_s_its_bound(network, frame150, tmp_path,
+                                                                                 ends_at_verdict):
+    """``[timers] observation_ends_at_verdict`` (on in the scene's node config): the core leaves
+    OBSERVATION as soon as the vision's verdict is in — the camera's time per capture is the
+    vision's own (aim, image, detection), not the scene's 3 s bound; off, it is the 3 s."""
+    endpoint, session = network
+    reports, sub = reports_of(session, 0)
+
+    async def main():
+        drive = EptzDrive(overview())
+        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                          str(tmp_path / "store"), ends_at_verdict=ends_at_verdict)
+        assert cfg.timers.observation_s == 3.0
+        async with eptz_serving(session, drive, frame150, tmp_path):
+            return await run_node(cfg, session, ground_of(MAN), 15.0, until=lambda: any(r.success for r in reports))
+
+    stats = asyncio.run(main())
+    time.sleep(0.3)
+    sub.undeclare()
+    vision = stats["vision"]
+    assert any(r.success for r in reports) and vision.get("late", 0) == 0 and vision["stored"] >= 1, vision
+    if ends_at_verdict:
+        assert vision["observing_ms_mean"] <= vision["observe_ms_mean"] + 300, vision
+    else:
+        assert vision["observing_ms_mean"] >= 2900, vision
+
+
 def test_a_close_up_of_a_target_the_core_gave_up_mid_observation_is_neither_said_nor_kept(network, frame150,
                                                                                           tmp_path):
     """§5.2.5 case 2(b): while camera 0 observes the man, camera 9 says it has observed him;

@@ -80,6 +80,7 @@ def test_the_scene_s_observation_leaves_a_loaded_vision_time_to_judge():
     """At 1.5 s a fifth of the live verdicts came after the observation had ended (0.9-2.4 s
     after the image): the scene's cameras observe 3 s, or what --scene-observation says."""
     assert node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None).timers.observation_s == 3.0
+    assert node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None).timers.observation_ends_at_verdict
     assert node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None,
                        observation_s=2.0).timers.observation_s == 2.0
     assert node_config(0, ZenohSection(), "acn", "/tmp/eptz.sock", None).seen_before.enabled

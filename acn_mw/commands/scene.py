@@ -41,9 +41,11 @@ full-body close-up, not a face — the heads cannot move, and a 15° limit would
 people walking straight at the overview. The e-PTZ's zoom is digital: beyond the overview's
 own pixels it magnifies, it adds no detail, so the zoom model's 20 px faces at 32 m are 5 px
 of the overview blown up (the confirmation is the HOG person detector, which needs the body,
-not the face). The observation takes :data:`OBSERVATION_S` (3 s, ``--scene-observation``)
-rather than the thesis's 1 s: the head tilts and zooms onto the target before the image, and
-the image is judged on the node's own CPU, which the whole scene shares (see the constant).
+not the face). The observation ends when the vision's verdict comes (``[timers]
+observation_ends_at_verdict``), :data:`OBSERVATION_S` (3 s, ``--scene-observation``) only its
+bound, rather than the thesis's fixed 1 s: the head tilts and zooms onto the target before the
+image, and the image is judged on the node's own CPU, which the whole scene shares (see the
+constant); a camera waiting out the whole time after its verdict was a camera lost to the others.
 """
 
 from __future__ import annotations
@@ -125,14 +127,14 @@ def scene_quality(kind: str) -> QualitySection:
 
 def node_config(camera_id: int, zenoh: ZenohSection, network: str, actuator: str, captures: str | None,
                 quality: str = "scene", aim_zoom: str = "fill", seen_before: bool = True,
-                observation_s: float = OBSERVATION_S) -> NodeConfig:
+                observation_s: float = OBSERVATION_S, ends_at_verdict: bool = True) -> NodeConfig:
     o = overview()
     return NodeConfig(
         id=camera_id, network=network, zenoh=zenoh,
         actuation=ActuationSection(kind="ptz", center=(o.position[0], o.position[1]), actuation_radius_m=45.0,
                                    pan_rate_deg_s=90.0),
         quality=scene_quality(quality),
-        timers=TimersSection(observation_s=observation_s),
+        timers=TimersSection(observation_s=observation_s, observation_ends_at_verdict=ends_at_verdict),
         network_reach=NetworkSection(transmission_range_m=10.0, cell_size_m=10.0),
         actuator=ActuatorSection(driver="eptz", address=actuator),
         vision=VisionSection(hfov_deg=o.hfov_deg, aim_zoom=aim_zoom),
@@ -216,7 +218,7 @@ def scene_report(listener: Listener, perceiver_stats: dict, node_stats: list[dic
         gap = (r.timestamp_ms - listener.first_request[r.target_id]) % MS_PER_DAY
         detection.append(gap / 1000.0)
     reasons: Counter[str] = Counter()
-    detect_ms = []
+    detect_ms, observing = [], []
     for stats in node_stats:
         vision = stats.get("vision") or {}
         for key, value in vision.items():
@@ -224,6 +226,8 @@ def scene_report(listener: Listener, perceiver_stats: dict, node_stats: list[dic
                 reasons[key] += value
         if vision.get("detect_ms_mean") is not None:
             detect_ms.append((vision["detect_ms_mean"], vision.get("detections_run", 0)))
+        if vision.get("observing_ms_mean") is not None:
+            observing.append((vision["observing_ms_mean"], vision["observations_ended"]))
     try:
         stored = list_captures(store)
     except OSError:
@@ -246,6 +250,8 @@ def scene_report(listener: Listener, perceiver_stats: dict, node_stats: list[dic
         "detection_time_std_s": round(statistics.pstdev(detection), 3) if len(detection) > 1 else None,
         "detector_ms_per_confirmation": round(sum(m * n for m, n in detect_ms) / runs, 2) if runs else None,
         "observation": dict(sorted(reasons.items())),
+        "observing_s_mean": round(sum(m * n for m, n in observing) / 1000 / ended, 3)
+        if (ended := sum(n for _, n in observing)) else None,
         "capture_store": str(store),
         "close_ups_stored": len(stored),
         "perceiver": perceiver_stats,

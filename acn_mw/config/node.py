@@ -122,6 +122,12 @@ class TimersSection(Strict):
     ttl_s: float = Field(10.0, ge=0.1, le=36000, description="neighbour time to live (Alg. 1)")
     scheduler_s: float = Field(0.5, ge=0.01, le=60, description="scheduling timer (Alg. 2 l. 3); at most 100 a second")
     observation_s: float = Field(1.0, ge=0.01, le=60, description="capture plus image processing (§6.2.2)")
+    observation_ends_at_verdict: bool = Field(
+        False,
+        description="the observation (Alg. 6) ends when image processing's verdict comes, observation_s only "
+                    "bounding it; off, it always lasts observation_s. For vision; the simulator's plant judges "
+                    "at the capture, so on there an observation would take no time",
+    )
     bag_flush_s: float = Field(
         0.0, ge=0, le=1, description="message bag flush period; 0 flushes after every step of the cores"
     )

@@ -76,6 +76,7 @@ class DRofACN:
         self.c1, self.c2, self.q_min = cfg.quality.c1, cfg.quality.c2, cfg.quality.q_min
         self.scheduler_s = cfg.timers.scheduler_s
         self.observation_s = cfg.timers.observation_s
+        self.ends_at_verdict = cfg.timers.observation_ends_at_verdict
         self.settings = cfg.drofacn.settings()
         self.replan = self.settings.replan
         self.neighbours = neighbours
@@ -204,9 +205,15 @@ class DRofACN:
             self._actions.append(Capture(self.current, self.q_cur, rec.x, rec.y, rec.vx, rec.vy, rec.t))
 
     def handle_capture_result(self, now: float, target_id: int, success: bool) -> None:
-        """What image processing will find: the plant's ground-truth judgement."""
+        """What image processing finds (Alg. 6 l. 3): the plant's ground-truth judgement, or
+        vision's verdict. With ``[timers] observation_ends_at_verdict`` the observation ends
+        with it (Alg. 6 l. 4–9 at once, ``observation_s`` only its bound): a confirmed target
+        is observed now, a failed one released now — the camera is free for the next target
+        instead of waiting out the time, and a neighbour may try the released one at once."""
         if self.state is State.OBSERVATION and target_id == self.current:
             self._capture_ok = success
+            if self.ends_at_verdict:
+                self._finish_observation(now)
 
     def set_center(self, center: tuple[float, float]) -> None:
         """ENRA moved the center of movement."""

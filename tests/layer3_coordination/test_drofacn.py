@@ -4,6 +4,7 @@ import math
 
 import pytest
 
+from acn_mw.config.node import TimersSection
 from acn_mw.layer1_comm.wire import TIM
 from acn_mw.layer3_coordination.actions import Capture, CaptureDone, MoveTo, Send, Stop
 from acn_mw.layer3_coordination.drofacn import DRofACN
@@ -82,6 +83,59 @@ def test_failed_capture_releases_the_target():
     assert (tim.scheduled, tim.observed) == (0, 0)
     assert not [a for a in actions if isinstance(a, CaptureDone)][0].success
     assert 1 in core.cache  # released, and free to be scheduled again
+
+
+def observing(ends_at_verdict, observation_s=3.0):
+    """Camera 0 in OBSERVATION of target 1 since t = 2 s, its Capture drained."""
+    timers = TimersSection(observation_s=observation_s, observation_ends_at_verdict=ends_at_verdict)
+    core = DRofACN(config(0, drofacn=THESIS, timers=timers))
+    core.start(0.0)
+    feed(core, 1, 0.0)
+    feed(core, 1, 1.0)
+    core.handle_timer(1.0)
+    (move,) = [a for a in core.drain_actions() if isinstance(a, MoveTo)]
+    core.handle_arrived(2.0, move.move_id)
+    assert core.state is State.OBSERVATION and core.get_timer() <= 5.0
+    core.drain_actions()
+    return core
+
+
+@pytest.mark.parametrize("success", [True, False])
+def test_the_observation_ends_at_the_verdict_when_configured(success):
+    """[timers] observation_ends_at_verdict: Alg. 6 l. 4-9 run on the verdict, 0.4 s into a 3 s
+    observation — confirmed: observed at once; failed: released at once, not 2.6 s later."""
+    core = observing(True)
+    core.handle_capture_result(2.4, 1, success)
+    actions = core.drain_actions()
+    assert core.state is State.IDLE and core.current is None
+    (tim,) = sent(actions)
+    assert (tim.observed, tim.scheduled) == ((1, 1) if success else (0, 0))
+    (done,) = [a for a in actions if isinstance(a, CaptureDone)]
+    assert done.success is success and done.report.target_id == 1
+    assert (1 in core.cache) is not success  # a failed target is free to be taken again
+    # The observation's end is no longer due: nothing happens at 5 s but the scheduler's runs.
+    assert not [a for a in advance(core, 5.0) if isinstance(a, CaptureDone)]
+    state = core.state  # a failed target, still walking in, is scheduled again meanwhile
+    core.handle_capture_result(5.0, 1, True)  # a second verdict on the ended observation
+    assert core.state is state and not core.drain_actions()
+
+
+def test_without_the_flag_a_verdict_waits_for_the_observation_time():
+    core = observing(False)
+    core.handle_capture_result(2.4, 1, False)
+    assert core.state is State.OBSERVATION and not core.drain_actions()
+    assert sent(advance(core, 5.0 - 1e-6)) == []
+    assert [a.success for a in advance(core, 5.0) if isinstance(a, CaptureDone)] == [False]
+
+
+def test_observation_s_bounds_an_observation_whose_verdict_never_comes():
+    core = observing(True)
+    core.handle_capture_result(2.4, 7, True)  # another target's: not this observation's verdict
+    assert core.state is State.OBSERVATION
+    assert sent(advance(core, 5.0 - 1e-6)) == []
+    actions = advance(core, 5.0)
+    assert [a.success for a in actions if isinstance(a, CaptureDone)] == [False]
+    assert [(t.scheduled, t.observed) for t in sent(actions)][0] == (0, 0)  # released (then scheduled again)
 
 
 def test_target_scheduled_by_a_neighbour_is_not_scheduled():
