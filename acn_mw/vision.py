@@ -554,6 +554,13 @@ class Vision:
         if not success or pending is None:
             return replace(report, success=success)
         seen, verdict = pending
+        # The gate judges no sooner than observation_s after the exposure: a close-up exposed
+        # before this one, by a camera whose verdict came in time, has been said by then. When
+        # the core ends the observation at the verdict (live, 0.5 s), judged at once, camera 0
+        # stored the man 30 ms before camera 2's sighting of him, 0.1 s earlier, came: both stored.
+        hold = seen.exposure + self.cfg.timers.observation_s - self.clock.now()
+        if hold > 0:
+            await asyncio.sleep(hold)
         d, (gx, gy) = verdict.detection, verdict.ground
         where = {"target_x_mm": round(gx * 1000), "target_y_mm": round(gy * 1000),
                  "look": pack_look(d.look) if d.look else None}

@@ -476,6 +476,58 @@ def test_the_scene_s_observation_ends_at_the_verdict_with_observation_s_its_boun
         assert vision["observing_ms_mean"] >= 2900, vision
 
 
+def test_a_close_up_ended_at_its_verdict_still_yields_to_an_earlier_one_said_after_it(network, frame150, tmp_path):
+    """Live (s25 v1): the observation ended at the verdict, camera 0's gate judged the man at
+    once and stored him, and camera 2's sighting of him, exposed 0.1 s earlier, came 30 ms
+    later: both stored. The gate judges observation_s after the exposure: camera 9's sighting,
+    exposed 0.1 s before camera 0's and said after camera 0's verdict, makes camera 0 yield."""
+    endpoint, session = network
+    said = []
+    sightings = session.declare_subscriber(keys.sighting_key("acn", 0),
+                                           lambda s: said.append(CaptureReport.decode(s.payload.to_bytes())))
+    reports, sub = reports_of(session, 0)
+
+    async def camera_9(node):
+        beats = session.declare_publisher(keys.camera_key("acn", HEARTBEAT, keys.cell_of(15.0, 0.0, 10.0), 9))
+        seen = session.declare_publisher(keys.sighting_key("acn", 9))
+        try:
+            for k in itertools.count():
+                beats.put(heartbeat(9, 15.0, k, node.clock))
+                if said and said[0].success:
+                    seen.put(replace(said[0], camera_id=9, target_id=0x100006,
+                                     timestamp_ms=said[0].timestamp_ms - 100).encode())
+                await asyncio.sleep(0.1)
+        finally:
+            beats.undeclare()
+            seen.undeclare()
+
+    tasks = []
+
+    def prepare(node):
+        tasks.append(asyncio.get_running_loop().create_task(camera_9(node)))
+
+    async def main():
+        drive = EptzDrive(overview())
+        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                          str(tmp_path / "store"))
+        assert cfg.timers.observation_ends_at_verdict
+        async with eptz_serving(session, drive, frame150, tmp_path):
+            stats = await run_node(cfg, session, ground_of(MAN), 20.0, prepare=prepare,
+                                   until=lambda: any(r.success for r in reports))
+        tasks[0].cancel()
+        return stats
+
+    stats = asyncio.run(main())
+    time.sleep(0.3)
+    sightings.undeclare()
+    sub.undeclare()
+    vision = stats["vision"]
+    done = [r for r in reports if r.success]
+    assert done and done[0].seen_before == 0x100006, (done, vision)
+    assert vision["observing_ms_mean"] < 2000 and "stored" not in vision, vision  # the head was free at once
+    assert list_captures(tmp_path / "store") == []
+
+
 def test_a_close_up_of_a_target_the_core_gave_up_mid_observation_is_neither_said_nor_kept(network, frame150,
                                                                                           tmp_path):
     """§5.2.5 case 2(b): while camera 0 observes the man, camera 9 says it has observed him;
