@@ -586,7 +586,8 @@ def test_a_close_up_said_before_the_core_gave_the_target_up_is_withdrawn(network
     """Camera 0 confirms the man and says its sighting at once; then camera 9 says it has
     observed him, and the core yields (no CaptureDone). The sighting is withdrawn — said again
     as a failed capture — so no other gate keeps a ghost for a person camera 0 never stored;
-    no capture report, no close-up kept."""
+    no capture report, no close-up kept. (An observation that ends at its verdict, as the
+    scene's, leaves no such window: here it waits out its time.)"""
     endpoint, session = network
     said = []
     sightings = session.declare_subscriber(keys.sighting_key("acn", 0),
@@ -615,7 +616,8 @@ def test_a_close_up_said_before_the_core_gave_the_target_up_is_withdrawn(network
         drive = EptzDrive(overview())
         cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
                           str(tmp_path / "store"))
-        cfg = cfg.model_copy(update={"timers": cfg.timers.model_copy(update={"observation_s": 30.0})})
+        timers = cfg.timers.model_copy(update={"observation_s": 30.0, "observation_ends_at_verdict": False})
+        cfg = cfg.model_copy(update={"timers": timers})
         async with eptz_serving(session, drive, frame150, tmp_path):
             stats = await run_node(cfg, session, ground_of(MAN), 20.0, prepare=prepare,
                                    until=lambda: given_up and len(said) >= 2)

@@ -85,8 +85,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="--scene: on arrival the node's vision zooms so the person fills [vision] aim_fill of "
                              "the image, or to the zoom the heads planned (with --scene-quality zoom) (default fill)")
     parser.add_argument("--scene-observation", type=float, metavar="S",
-                        help="--scene: the cameras' observation time ([timers] observation_s: aim, image and "
-                             "its verdict; a later verdict is lost) (default 3)")
+                        help="--scene: the bound of the cameras' observation ([timers] observation_s: aim, image "
+                             "and its verdict; it ends at the verdict, a later one is lost) (default 3)")
     parser.add_argument("--scene-seen-before", choices=("on", "off"), default="on",
                         help="--scene: the cameras' seen-before gate ([seen_before] enabled) (default on)")
 
