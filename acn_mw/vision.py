@@ -611,9 +611,9 @@ class Vision:
             **where).encode())
 
     def _seen_before(self, seen: Seen, d, gx: float, gy: float) -> Match | None:
-        """The gate, at the end of the observation — a neighbour that captured the same person
-        a moment before has announced it by then (its report goes out when its own observation
-        ends) — and the sighting kept for the next close-ups."""
+        """The gate, ``observation_s`` after the exposure (see :meth:`deliver`) — a neighbour that
+        captured the same person a moment before has said its sighting by then — and the
+        sighting kept for the next close-ups."""
         if not d.look:
             return None
         now = self.clock.now()

@@ -49,9 +49,10 @@ camera marks the target observed (so nobody tries it again) and announces it wit
 ``seen_before`` the earlier person's id; C's requests then speak for that person.
 
 Two cameras may take one person (under two ids) at the same moment, each before the other's
-capture report, which goes out only when the observation ends. So a camera also says each
+capture report, which goes out only once its gate has judged. So a camera also says each
 confirmed close-up at once, as a *sighting* (``acn/<net>/capture/<id>/seen``, the same
-message, its time the exposure's); the gate judges at the end of the observation, and of two
+message, its time the exposure's); the gate judges ``observation_s`` after the exposure (by
+then any earlier-exposed close-up whose verdict counted has been said), and of two
 close-ups of one person the later-exposed one yields (the same instant: the higher camera id),
 unless its gate has judged it already (its capture report came): then the other yields; a
 sighting whose target the core then gave up (no capture) is withdrawn (:meth:`withdrawn`). A
