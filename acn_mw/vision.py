@@ -27,7 +27,8 @@ hears, where the link listens (:meth:`Vision.place`), the capture reports and si
 (``acn/<net>/capture/<id>``, ``acn/<net>/capture/<id>/seen``) of the cameras whose heartbeats
 come from the 3×3 cells around its center, and the requests (``acn/<net>/tr/<P>``) of its
 perceiver and of those cameras' perceivers, and says its own confirmed close-ups at once on
-``capture/<id>/seen``. At the end of the observation, a close-up that repeats another id's
+``capture/<id>/seen`` (withdrawn there, as a failed capture, if the core then gives the
+target up). At the end of the observation, a close-up that repeats another id's
 recent capture of the same person (where his walk would have taken him, alike in colour,
 and not tracked elsewhere meanwhile) still counts for the
 core — the target is observed, nobody tries it again — but is not stored among the close-ups
@@ -142,8 +143,13 @@ class Vision:
         self.repeats: CaptureStore | None = None  # the seen-before close-ups, kept apart
         self._size = (cfg.camera.image_width_px, round(cfg.camera.image_width_px * 3 / 4))
         self._pending: dict[int, tuple[Seen, Verdict]] = {}
+        self._said: Seen | None = None  # the close-up whose sighting was said, until its observation ends
         self._observation = 0  # the observations begun …
         self._ended = 0  # … and the last one the core has left (its capture done, or the target given up)
+        self._begun_at = 0.0  # when the last one began (local clock)
+        self.observing_s = 0.0
+        """The core's time in OBSERVATION (Alg. 6), summed over the observations ended: what a
+        capture costs the camera, ``[timers] observation_s`` or less when it ends at the verdict."""
         self.seen_before = SeenBefore(cfg.seen_before)
         self._gate_lock = threading.Lock()  # the gate hears from Zenoh's threads, decides on the loop
         self.following = Following(cfg.id, cfg.perceivers, cfg.network_reach.cell_size_m, cfg.timers.ttl_s)
@@ -211,10 +217,11 @@ class Vision:
         if cell != self.following.cell:
             for sub in self._heartbeat_subs:
                 sub.undeclare()
-            # The heartbeats' callback takes no lock and only hands over to the loop: on Zenoh's own
-            # thread (issue 17: 9 Python threads fewer). The requests' and the announcements' take the
-            # gate's lock, which the loop holds through a match, so they keep a thread each rather
-            # than stall Zenoh's receiving.
+            # Every callback of the gate runs on Zenoh's own thread (issue 17: a Python thread per
+            # subscription otherwise): the heartbeats' only hand over to the loop; the requests' and
+            # the announcements' take the gate's lock, which the loop holds through a match for
+            # milliseconds (benchmarks/bench_gate_crowd.py), not the seconds that made them keep a
+            # thread each.
             self._heartbeat_subs = [self._subscribe(key, on_zenoh_thread(self._heartbeat))
                                     for key in keys.camera_subscriptions(self.cfg.network, HEARTBEAT, cell)]
         self.following.place(cell, perceiver)
@@ -230,14 +237,14 @@ class Vision:
             for sub in self._camera_subs.pop(camera):
                 sub.undeclare()
         for camera in sorted(cameras - set(self._camera_subs)):
-            self._camera_subs[camera] = [self._subscribe(key, self._announced)
+            self._camera_subs[camera] = [self._subscribe(key, on_zenoh_thread(self._announced))
                                          for key in (keys.capture_key(net, camera), keys.sighting_key(net, camera))]
             self.counts["cameras_followed"] += 1
         for perceiver in set(self._perceiver_subs) - perceivers:
             self._perceiver_subs.pop(perceiver).undeclare()
         for perceiver in sorted(perceivers - set(self._perceiver_subs)):
             self._perceiver_subs[perceiver] = self._subscribe(keys.perceiver_key(net, perceiver),
-                                                              self._requests_of(perceiver))
+                                                              on_zenoh_thread(self._requests_of(perceiver)))
 
     def _heartbeat(self, sample) -> None:
         """Zenoh's thread: a camera heard near by — its captures, sightings and perceiver are followed."""
@@ -292,6 +299,10 @@ class Vision:
             self._bad("capture_reports", exc)
             return
         with self._gate_lock:
+            if key.endswith("/seen") and not report.success:
+                self.counts["withdrawals_heard"] += self.seen_before.withdrawn(report.target_id,
+                                                                                        report.camera_id)
+                return
             self.counts["captures_heard"] += self.seen_before.heard_report(self.clock.now(), report,
                                                                            judged=not key.endswith("/seen"))
 
@@ -345,13 +356,27 @@ class Vision:
         """The core asked for a capture (``Capture``, Alg. 6 l. 2): the number of this
         observation, for :meth:`observe`. Called at once, before anything else the node handles."""
         self._observation += 1
+        self._begun_at = self.clock.now()
         return self._observation
 
-    def end(self) -> None:
-        """The core is no longer in OBSERVATION: its capture is done (``CaptureDone``), or it
-        gave the target up mid-observation (another camera observed it, or won the conflict:
-        §5.2.5 case 2(b), no ``CaptureDone``). A verdict on the observation still in flight is
-        late: not said, not kept. Called at once, before the node handles its next input."""
+    def end(self, captured: bool) -> None:
+        """The core is no longer in OBSERVATION: its capture is done (``captured``: a successful
+        ``CaptureDone``), or it gave the target up mid-observation (another camera observed it,
+        or won the conflict: §5.2.5 case 2(b), no ``CaptureDone``). A verdict on the
+        observation still in flight is late: not said, not kept. A close-up said already of a
+        target given up is withdrawn: its sighting said again as a failed capture, so the
+        other cameras' gates forget it — left, it was a ghost: a close-up of the same person
+        under another id, exposed later, yielded to it and was stored by no one. Called at once,
+        before the node handles its next input."""
+        if self._observation > self._ended:
+            self.observing_s += self.clock.now() - self._begun_at
+            self.counts["observations_ended"] += 1
+        said, self._said = self._said, None
+        if said is not None and said.observation == self._observation > self._ended and not captured:
+            self._pending.pop(said.target_id, None)
+            self.counts["sightings_withdrawn"] += 1
+            log.info("target %d given up after its close-up was said: the sighting is withdrawn", said.target_id)
+            self._say_sighting(said, None)
         self._ended = self._observation
 
     def _live(self, observation: int) -> bool:
@@ -530,6 +555,13 @@ class Vision:
         if not success or pending is None:
             return replace(report, success=success)
         seen, verdict = pending
+        # The gate judges no sooner than observation_s after the exposure: a close-up exposed
+        # before this one, by a camera whose verdict came in time, has been said by then. When
+        # the core ends the observation at the verdict (live, 0.5 s), judged at once, camera 0
+        # stored the man 30 ms before camera 2's sighting of him, 0.1 s earlier, came: both stored.
+        hold = seen.exposure + self.cfg.timers.observation_s - self.clock.now()
+        if hold > 0:
+            await asyncio.sleep(hold)
         d, (gx, gy) = verdict.detection, verdict.ground
         where = {"target_x_mm": round(gx * 1000), "target_y_mm": round(gy * 1000),
                  "look": pack_look(d.look) if d.look else None}
@@ -557,24 +589,31 @@ class Vision:
             len(jpeg) <= self.cfg.captures.max_image_bytes else None
         return replace(report, success=True, score=float(d.score), image=image, jpeg=announce, **where)
 
-    def _say_sighting(self, seen: Seen, verdict: Verdict) -> None:
+    def _say_sighting(self, seen: Seen, verdict: Verdict | None) -> None:
         """The confirmed close-up said at once to the other cameras' gates (its capture report
-        follows when the observation ends)."""
-        d, (gx, gy) = verdict.detection, verdict.ground
-        if self._sighting_pub is None or not d.look:
+        follows when the observation ends); with no ``verdict``, withdrawn: the same capture
+        said failed (an older gate ignores a failed capture, as before)."""
+        if self._sighting_pub is None:
             return
-        p = seen.pose
+        p, where = seen.pose, {}
+        if verdict is not None:
+            d, (gx, gy) = verdict.detection, verdict.ground
+            if not d.look:
+                return
+            where = {"score": float(d.score), "target_x_mm": round(gx * 1000), "target_y_mm": round(gy * 1000),
+                     "look": pack_look(d.look)}
+            self._said = seen
         self._sighting_pub.put(CaptureReport(
             camera_id=self.cfg.id, target_id=seen.target_id, timestamp_ms=timestamp_ms(seen.exposure),
             x_mm=round(p.x * 1000), y_mm=round(p.y * 1000),
             orientation_cdeg=to_cdeg(p.orientation_deg),
-            expected_quality=min(max(seen.expected_quality, 0.0), 1.0), success=True, score=float(d.score),
-            target_x_mm=round(gx * 1000), target_y_mm=round(gy * 1000), look=pack_look(d.look)).encode())
+            expected_quality=min(max(seen.expected_quality, 0.0), 1.0), success=verdict is not None,
+            **where).encode())
 
     def _seen_before(self, seen: Seen, d, gx: float, gy: float) -> Match | None:
-        """The gate, at the end of the observation — a neighbour that captured the same person
-        a moment before has announced it by then (its report goes out when its own observation
-        ends) — and the sighting kept for the next close-ups."""
+        """The gate, ``observation_s`` after the exposure (see :meth:`deliver`) — a neighbour that
+        captured the same person a moment before has said its sighting by then — and the
+        sighting kept for the next close-ups."""
         if not d.look:
             return None
         now = self.clock.now()
@@ -599,6 +638,8 @@ class Vision:
         if self.counts["observations_timed"]:  # where an observation's time goes: aim, image, detection (wall)
             out.update({f"{stage}_ms_mean": round(1000 * total / self.counts["observations_timed"], 1)
                         for stage, total in self.stage_s.items()})
+        if self.counts["observations_ended"]:
+            out["observing_ms_mean"] = round(1000 * self.observing_s / self.counts["observations_ended"], 1)
         if self.store is not None:
             out["store"] = vars(self.store.stats)
         if self.subscriber is not None:

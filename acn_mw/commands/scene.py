@@ -41,8 +41,11 @@ full-body close-up, not a face — the heads cannot move, and a 15° limit would
 people walking straight at the overview. The e-PTZ's zoom is digital: beyond the overview's
 own pixels it magnifies, it adds no detail, so the zoom model's 20 px faces at 32 m are 5 px
 of the overview blown up (the confirmation is the HOG person detector, which needs the body,
-not the face). The observation takes 1.5 s rather than the thesis's 1 s: the head tilts and
-zooms onto the target before the image.
+not the face). The observation ends when the vision's verdict comes (``[timers]
+observation_ends_at_verdict``), :data:`OBSERVATION_S` (3 s, ``--scene-observation``) only its
+bound, rather than the thesis's fixed 1 s: the head tilts and zooms onto the target before the
+image, and the image is judged on the node's own CPU, which the whole scene shares (see the
+constant); a camera waiting out the whole time after its verdict was a camera lost to the others.
 """
 
 from __future__ import annotations
@@ -89,6 +92,12 @@ EPTZ_ZOOM_MAX = 8.0
 """The e-PTZ heads' zoom range (``acn actuator --driver eptz``'s default zoom_max 800 steps)."""
 FACE_RESOLUTION_M = 0.01
 """Eq. 4.1's l_res: 1 cm of face per pixel, a 20 × 20 cm face on 20 × 20 px (thesis §4.2.4)."""
+OBSERVATION_S = 3.0
+"""The cameras' ``[timers] observation_s`` (Alg. 6: capture plus image processing). A verdict
+that comes after it is late: the capture fails and the person may be taken again. At 1.5 s,
+live on this machine at load 6-12, 8 of 40 observations were late (0.9-2.4 s after the image);
+in the 12 recordings of stops 23-24, 58 of 142 confirmed close-ups came after their
+observation had ended, 46 of them by less than 1.5 s (README "Seen before")."""
 SALIENT_REGION = [(-20.0, 5.0), (20.0, 5.0), (20.0, 30.0), (-20.0, 30.0)]
 """The walkways (ground m): not the building's doors and the parked cars at the top edge."""
 
@@ -117,14 +126,15 @@ def scene_quality(kind: str) -> QualitySection:
 
 
 def node_config(camera_id: int, zenoh: ZenohSection, network: str, actuator: str, captures: str | None,
-                quality: str = "scene", aim_zoom: str = "fill", seen_before: bool = True) -> NodeConfig:
+                quality: str = "scene", aim_zoom: str = "fill", seen_before: bool = True,
+                observation_s: float = OBSERVATION_S, ends_at_verdict: bool = True) -> NodeConfig:
     o = overview()
     return NodeConfig(
         id=camera_id, network=network, zenoh=zenoh,
         actuation=ActuationSection(kind="ptz", center=(o.position[0], o.position[1]), actuation_radius_m=45.0,
                                    pan_rate_deg_s=90.0),
         quality=scene_quality(quality),
-        timers=TimersSection(observation_s=1.5),
+        timers=TimersSection(observation_s=observation_s, observation_ends_at_verdict=ends_at_verdict),
         network_reach=NetworkSection(transmission_range_m=10.0, cell_size_m=10.0),
         actuator=ActuatorSection(driver="eptz", address=actuator),
         vision=VisionSection(hfov_deg=o.hfov_deg, aim_zoom=aim_zoom),
@@ -208,7 +218,7 @@ def scene_report(listener: Listener, perceiver_stats: dict, node_stats: list[dic
         gap = (r.timestamp_ms - listener.first_request[r.target_id]) % MS_PER_DAY
         detection.append(gap / 1000.0)
     reasons: Counter[str] = Counter()
-    detect_ms = []
+    detect_ms, observing = [], []
     for stats in node_stats:
         vision = stats.get("vision") or {}
         for key, value in vision.items():
@@ -216,6 +226,8 @@ def scene_report(listener: Listener, perceiver_stats: dict, node_stats: list[dic
                 reasons[key] += value
         if vision.get("detect_ms_mean") is not None:
             detect_ms.append((vision["detect_ms_mean"], vision.get("detections_run", 0)))
+        if vision.get("observing_ms_mean") is not None:
+            observing.append((vision["observing_ms_mean"], vision["observations_ended"]))
     try:
         stored = list_captures(store)
     except OSError:
@@ -238,6 +250,8 @@ def scene_report(listener: Listener, perceiver_stats: dict, node_stats: list[dic
         "detection_time_std_s": round(statistics.pstdev(detection), 3) if len(detection) > 1 else None,
         "detector_ms_per_confirmation": round(sum(m * n for m, n in detect_ms) / runs, 2) if runs else None,
         "observation": dict(sorted(reasons.items())),
+        "observing_s_mean": round(sum(m * n for m, n in observing) / 1000 / ended, 3)
+        if (ended := sum(n for _, n in observing)) else None,
         "capture_store": str(store),
         "close_ups_stored": len(stored),
         "perceiver": perceiver_stats,
@@ -284,6 +298,10 @@ def run_scene(args: argparse.Namespace, cameras: int = CAMERAS) -> int:
         print(f"acn up: --duration {duration:g}: the vtest scene runs 5 … {VIDEO_S:g} s (the video's length)",
               file=sys.stderr)
         return 2
+    observation_s = OBSERVATION_S if args.scene_observation is None else args.scene_observation
+    if not 0.5 <= observation_s <= 10.0:
+        print(f"acn up: --scene-observation {observation_s:g}: from 0.5 to 10 s", file=sys.stderr)
+        return 2
     try:
         video = str(vtest_path())
     except SampleUnavailable as exc:
@@ -313,7 +331,7 @@ def run_scene(args: argparse.Namespace, cameras: int = CAMERAS) -> int:
         sockets = [f"127.0.0.1:{free_tcp_port()}" for _ in range(cameras)]
     for k in range(cameras):
         cfg = node_config(k, zenoh, args.network, sockets[k], str(store), args.scene_quality,
-                          args.scene_zoom, args.scene_seen_before == "on")
+                          args.scene_zoom, args.scene_seen_before == "on", observation_s)
         (workdir / f"cam{k}.toml").write_text(to_toml(cfg.model_dump(mode="json"), f"vtest scene: camera {k}"),
                                               encoding="utf-8")
     pcfg = perceiver_config(video, zenoh, args.network, start_at % 86400.0)
@@ -376,7 +394,7 @@ def run_scene(args: argparse.Namespace, cameras: int = CAMERAS) -> int:
             time.sleep(0.2)
         up_after_s = None if ready else round(late, 1)
         codes = _stop([perceiver])
-        time.sleep(2.0)  # the observations under way finish and are reported
+        time.sleep(observation_s + 0.5)  # the observations under way finish and are reported
         codes.update(_stop(nodes))
         codes.update(_stop(maps))
         codes.update(_stop(heads))
@@ -397,6 +415,7 @@ def run_scene(args: argparse.Namespace, cameras: int = CAMERAS) -> int:
     report["processes_up_after_s"] = up_after_s
     report["aim_zoom"] = args.scene_zoom
     report["seen_before_gate"] = args.scene_seen_before
+    report["observation_s"] = observation_s
     text = json.dumps(report, indent=2)
     if args.report:
         Path(args.report).write_text(text + "\n", encoding="utf-8")
