@@ -146,6 +146,10 @@ class Vision:
         self._said: Seen | None = None  # the close-up whose sighting was said, until its observation ends
         self._observation = 0  # the observations begun …
         self._ended = 0  # … and the last one the core has left (its capture done, or the target given up)
+        self._begun_at = 0.0  # when the last one began (local clock)
+        self.observing_s = 0.0
+        """The core's time in OBSERVATION (Alg. 6), summed over the observations ended: what a
+        capture costs the camera, ``[timers] observation_s`` or less when it ends at the verdict."""
         self.seen_before = SeenBefore(cfg.seen_before)
         self._gate_lock = threading.Lock()  # the gate hears from Zenoh's threads, decides on the loop
         self.following = Following(cfg.id, cfg.perceivers, cfg.network_reach.cell_size_m, cfg.timers.ttl_s)
@@ -352,6 +356,7 @@ class Vision:
         """The core asked for a capture (``Capture``, Alg. 6 l. 2): the number of this
         observation, for :meth:`observe`. Called at once, before anything else the node handles."""
         self._observation += 1
+        self._begun_at = self.clock.now()
         return self._observation
 
     def end(self, captured: bool) -> None:
@@ -363,6 +368,9 @@ class Vision:
         other cameras' gates forget it — left, it was a ghost: a close-up of the same person
         under another id, exposed later, yielded to it and was stored by no one. Called at once,
         before the node handles its next input."""
+        if self._observation > self._ended:
+            self.observing_s += self.clock.now() - self._begun_at
+            self.counts["observations_ended"] += 1
         said, self._said = self._said, None
         if said is not None and said.observation == self._observation > self._ended and not captured:
             self._pending.pop(said.target_id, None)
@@ -547,6 +555,13 @@ class Vision:
         if not success or pending is None:
             return replace(report, success=success)
         seen, verdict = pending
+        # The gate judges no sooner than observation_s after the exposure: a close-up exposed
+        # before this one, by a camera whose verdict came in time, has been said by then. When
+        # the core ends the observation at the verdict (live, 0.5 s), judged at once, camera 0
+        # stored the man 30 ms before camera 2's sighting of him, 0.1 s earlier, came: both stored.
+        hold = seen.exposure + self.cfg.timers.observation_s - self.clock.now()
+        if hold > 0:
+            await asyncio.sleep(hold)
         d, (gx, gy) = verdict.detection, verdict.ground
         where = {"target_x_mm": round(gx * 1000), "target_y_mm": round(gy * 1000),
                  "look": pack_look(d.look) if d.look else None}
@@ -596,9 +611,9 @@ class Vision:
             **where).encode())
 
     def _seen_before(self, seen: Seen, d, gx: float, gy: float) -> Match | None:
-        """The gate, at the end of the observation — a neighbour that captured the same person
-        a moment before has announced it by then (its report goes out when its own observation
-        ends) — and the sighting kept for the next close-ups."""
+        """The gate, ``observation_s`` after the exposure (see :meth:`deliver`) — a neighbour that
+        captured the same person a moment before has said its sighting by then — and the
+        sighting kept for the next close-ups."""
         if not d.look:
             return None
         now = self.clock.now()
@@ -623,6 +638,8 @@ class Vision:
         if self.counts["observations_timed"]:  # where an observation's time goes: aim, image, detection (wall)
             out.update({f"{stage}_ms_mean": round(1000 * total / self.counts["observations_timed"], 1)
                         for stage, total in self.stage_s.items()})
+        if self.counts["observations_ended"]:
+            out["observing_ms_mean"] = round(1000 * self.observing_s / self.counts["observations_ended"], 1)
         if self.store is not None:
             out["store"] = vars(self.store.stats)
         if self.subscriber is not None:
