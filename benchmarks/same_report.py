@@ -79,11 +79,13 @@ def report(code: Path, args: list[str], out: Path, actions: bool = False) -> dic
 
 
 def differences(a, b, path: str = "") -> list[str]:
-    """Where two reports differ (``wall_seconds`` left out), as ``key: a != b`` lines."""
+    """Where two reports differ (``wall_seconds`` left out), as ``key: a != b`` lines. A setting
+    the echoed ``scenario`` has on one side only (added since the other checkout) is input,
+    not a result: left out too."""
     if isinstance(a, dict) and isinstance(b, dict):
         out = []
         for key in sorted(set(a) | set(b)):
-            if key == "wall_seconds":
+            if key == "wall_seconds" or (path.split(".")[0] == "scenario" and (key not in a or key not in b)):
                 continue
             out += differences(a.get(key), b.get(key), f"{path}.{key}" if path else key)
         return out
