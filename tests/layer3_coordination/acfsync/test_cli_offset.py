@@ -1,4 +1,5 @@
-"""``acn sync offset A B`` as a user runs it: real processes, real video files."""
+"""``acn sync offset A B`` as a user runs it: real video files; the bad-input and ``--help`` tests
+start the real process, the measuring ones run the same command in process (``acn_in_process``)."""
 
 import json
 import subprocess
@@ -9,6 +10,7 @@ import pytest
 
 from acn_mw.sim.sample_video import SampleUnavailable, lagged_pair, make_pair, write_video
 from acn_mw.sim.scenes import CameraMotion, View, circle_camera, watch_scene
+from tests.in_process import acn_in_process
 
 
 def acn(*args):
@@ -43,7 +45,7 @@ def test_two_rendered_views_b_leading(tmp_path):
     a = write_video(tmp_path / "a.mp4", list(View(scene, circle_camera(0.0), noise_sigma=2, seed=1).frames(150)), 25)
     b = write_video(tmp_path / "b.mp4",
                     list(View(scene, circle_camera(20.0), lag_frames=-5, noise_sigma=2, seed=2).frames(150)), 25)
-    result = acn("sync", "offset", str(a), str(b))
+    result = acn_in_process("sync", "offset", str(a), str(b))
     assert result.returncode == 0, result.stderr
     assert "offset: -5 frames (B leads A" in result.stdout
     assert "A: 100%" in result.stderr  # progress on stderr
@@ -59,7 +61,7 @@ def vtest_pair(tmp_path_factory):
 
 def test_real_video_with_a_known_offset(vtest_pair):
     a, b = vtest_pair
-    result = acn("sync", "offset", str(a), str(b), "--json")
+    result = acn_in_process("sync", "offset", str(a), str(b), "--json")
     assert result.returncode == 0, result.stderr
     out = json.loads(result.stdout)
     assert set(out) >= {"offset_frames", "offset_subframe", "certainty", "events"}
@@ -91,7 +93,7 @@ def moving_qcif(tmp_path_factory):
 @pytest.mark.parametrize("lag", [7, pytest.param(12, marks=pytest.mark.slow)])
 def test_short_clip_from_a_moving_camera(moving_qcif, lag):
     a, b = moving_qcif[lag]
-    result = acn("sync", "offset", str(a), str(b), "--json", "--quiet")
+    result = acn_in_process("sync", "offset", str(a), str(b), "--json", "--quiet")
     assert result.returncode == 0, result.stderr
     out = json.loads(result.stdout)
     assert out["offset_frames"] == lag and len(out["events"]) >= 1
@@ -100,16 +102,16 @@ def test_short_clip_from_a_moving_camera(moving_qcif, lag):
 
 def test_no_offset_says_why_in_one_line(moving_qcif, tmp_path):
     a, b = moving_qcif[7]
-    slewing = acn("sync", "offset", str(a), str(b), "--slew-px", "0.5", "--quiet")
+    slewing = acn_in_process("sync", "offset", str(a), str(b), "--slew-px", "0.5", "--quiet")
     assert slewing.returncode == 1 and slewing.stdout == ""
     assert slewing.stderr.count("\n") == 1 and "camera A was moving throughout" in slewing.stderr
-    short = acn("sync", "offset", str(a), str(b), "--horizon", "200", "--quiet", "--json")
+    short = acn_in_process("sync", "offset", str(a), str(b), "--horizon", "200", "--quiet", "--json")
     assert short.returncode == 1 and "fewer than the horizon d = 200" in json.loads(short.stdout)["reason"]
     still = np.full((144, 176, 3), 128, np.uint8)
     rng = np.random.default_rng(0)
     blank = write_video(tmp_path / "still.mp4",
-                        [np.clip(still + rng.normal(0, 2, still.shape), 0, 255).astype(np.uint8) for _ in range(80)], 25)
-    flat = acn("sync", "offset", str(blank), str(blank), "--quiet")
+                        [np.clip(still + rng.normal(0, 2, still.shape), 0, 255).astype(np.uint8) for _ in range(40)], 25)
+    flat = acn_in_process("sync", "offset", str(blank), str(blank), "--quiet")
     assert flat.returncode == 1 and flat.stderr.startswith("acn sync offset: no offset: ")
     assert "Traceback" not in flat.stderr and flat.stderr.count("\n") == 1
 
@@ -135,6 +137,6 @@ def test_real_footage_from_a_moving_camera(megamind, lag):
     """OpenCV's Megamind.avi: a film scene whose camera moves and cuts (24 fps, 11 s). The raw
     flow finds 37 and 42 here; the flow less the camera's motion the right offsets."""
     a, b = megamind(lag)
-    result = acn("sync", "offset", str(a), str(b), "--json", "--quiet")
+    result = acn_in_process("sync", "offset", str(a), str(b), "--json", "--quiet")
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)["offset_frames"] == lag
