@@ -15,6 +15,7 @@ import zenoh
 
 from acn_mw.config.tls import TlsSection
 from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, wait_for_tcp, zenoh_config
+from tests.in_process import acn_in_process
 
 # A 2×2 network on 40 m (a_r = 10 m), busy enough that the cameras hold targets.
 SCENARIO = ["--grid", "2x2", "--area", "40", "--rate", "2", "--warmup", "0", "--seed", "3", "--quiet"]
@@ -169,23 +170,24 @@ def test_acn_up_secure_runs_the_network_with_mutual_tls_and_keeps_strangers_out(
 
 
 def test_bad_fault_schedules_and_outputs_are_refused_before_anything_starts(tmp_path):
+    """The first refusal from the real process (exit code, one line, no traceback); the others
+    from the same command run in process."""
     bad = tmp_path / "bad.toml"
     bad.write_text('[[fault]]\nat_s = 5\nkind = "kill"\nnodes = [7]\n')
-    argv = [sys.executable, "-m", "acn_mw", "up", "--grid", "2x2", "--duration", "20", "--warmup", "0", "--quiet"]
-    run = subprocess.run([*argv, "--faults", str(bad)], capture_output=True, text=True, timeout=60)
+    words = ["up", "--grid", "2x2", "--duration", "20", "--warmup", "0", "--quiet"]
+    run = subprocess.run([sys.executable, "-m", "acn_mw", *words, "--faults", str(bad)], capture_output=True,
+                         text=True, timeout=60)
     assert run.returncode == 2 and "camera 7 is not in this network of 4 cameras" in run.stderr
     assert "Traceback" not in run.stderr
     bad.write_text('[[fault]]\nat_s = 5\nkind = "melt"\nnodes = [1]\n')
-    run = subprocess.run([*argv, "--faults", str(bad)], capture_output=True, text=True, timeout=60)
+    run = acn_in_process(*words, "--faults", str(bad))
     assert run.returncode == 2 and "fault.0.kind" in run.stderr and "Traceback" not in run.stderr
-    run = subprocess.run([*argv, "--report", str(tmp_path / "missing" / "r.json")], capture_output=True, text=True,
-                         timeout=60)
+    run = acn_in_process(*words, "--report", str(tmp_path / "missing" / "r.json"))
     assert run.returncode == 2 and "does not exist" in run.stderr and "Traceback" not in run.stderr
-    run = subprocess.run([*argv, "--secure", "--router", "tcp/127.0.0.1:7447"], capture_output=True, text=True,
-                         timeout=60)
+    run = acn_in_process(*words, "--secure", "--router", "tcp/127.0.0.1:7447")
     assert run.returncode == 2 and "--secure needs a tls/ endpoint" in run.stderr
     for lease, says in (("0.5", "greater than or equal to 1"), ("1.2", "must exceed 8/3 of timers.scheduler_s")):
-        run = subprocess.run([*argv, "--lease", lease], capture_output=True, text=True, timeout=60)
+        run = acn_in_process(*words, "--lease", lease)
         assert run.returncode == 2 and f"--lease {lease}: " in run.stderr and says in run.stderr, run.stderr
         assert "Traceback" not in run.stderr
 
