@@ -1,4 +1,5 @@
-"""``acn actuator`` and ``acn ptz`` as real processes against the fake Axis camera and the sim drive."""
+"""``acn actuator`` and ``acn ptz`` against the fake Axis and ONVIF cameras and the sim drive: the
+actuator as a real process; ``acn ptz`` as one in the Axis test, in this process elsewhere."""
 
 import json
 import os
@@ -119,7 +120,9 @@ def test_usage_errors_name_the_bad_value(args, text, capsys):
 
 
 @pytest.mark.multiprocess
-def test_ptz_goto_and_presets_on_an_onvif_camera(onvif_camera, tmp_path):
+def test_ptz_goto_and_presets_on_an_onvif_camera(onvif_camera, tmp_path, capsys):
+    """The actuator is a real process; ``acn ptz`` runs in this one (the Axis test above starts it
+    as a process)."""
     camera = onvif_camera("admin", "s3cret", speed=2.0)
     password = tmp_path / "password"
     password.write_text("s3cret\n")
@@ -127,21 +130,21 @@ def test_ptz_goto_and_presets_on_an_onvif_camera(onvif_camera, tmp_path):
     server = start_actuator("--driver", "onvif", "--url", camera.url, "--user", "admin", "--password-file",
                             str(password), "--listen", address, "--pan-zero-heading", "90", "--poll-interval", "0.05")
     try:
-        goto = acn("ptz", "--connect", address, "goto", "--pan", "10", "--tilt", "-5", "--zoom", "100", "--wait",
-                   "--json")
+        goto = acn_here(capsys, "ptz", "--connect", address, "goto", "--pan", "10", "--tilt", "-5", "--zoom", "100",
+                        "--wait", "--json")
         assert goto.returncode == 0, goto.stderr
         state = json.loads(goto.stdout)
         assert (state["pan_deg"], state["tilt_deg"], state["zoom"], state["driver"]) == (10.0, -5.0, 100, "onvif")
         assert state["orientation_deg"] == 80.0
-        stored = acn("ptz", "--connect", address, "preset", "set", "gate")
+        stored = acn_here(capsys, "ptz", "--connect", address, "preset", "set", "gate")
         assert stored.returncode == 0 and stored.stdout.strip() == "1", stored.stderr
-        assert acn("ptz", "--connect", address, "goto", "--pan", "-30", "--wait").returncode == 0
-        listed = acn("ptz", "--connect", address, "preset", "list", "--json")
+        assert acn_here(capsys, "ptz", "--connect", address, "goto", "--pan", "-30", "--wait").returncode == 0
+        listed = acn_here(capsys, "ptz", "--connect", address, "preset", "list", "--json")
         assert json.loads(listed.stdout) == [{"token": "1", "name": "gate", "pan_deg": 10.0, "tilt_deg": -5.0,
                                               "zoom": 100}]
-        back = acn("ptz", "--connect", address, "preset", "goto", "1", "--wait")
+        back = acn_here(capsys, "ptz", "--connect", address, "preset", "goto", "1", "--wait")
         assert back.returncode == 0 and back.stdout.startswith("arrived") and "pan 10.00°" in back.stdout
-        unknown = acn("ptz", "--connect", address, "preset", "goto", "9")
+        unknown = acn_here(capsys, "ptz", "--connect", address, "preset", "goto", "9")
         assert unknown.returncode == 1 and unknown.stderr.strip() == (
             f"acn ptz preset goto: out_of_range: camera at {camera.url} has no preset '9' (its presets: 1 (gate))")
         assert "GotoPreset" in camera.operations("ptz")
