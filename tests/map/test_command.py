@@ -14,6 +14,7 @@ import zenoh
 
 from acn_mw.layer1_comm.wire import Heartbeat
 from acn_mw.layer1_comm.zenoh_io.session import free_tcp_port, zenoh_config
+from tests.in_process import acn_in_process
 
 
 def acn_map(*args: str) -> subprocess.Popen:
@@ -47,7 +48,9 @@ def test_help():
     (["--router", "tcp/127.0.0.1:7447", "--captures", "/no/such/dir"], "--captures '/no/such/dir'"),
 ])
 def test_bad_flags_are_one_line_naming_them(args, named):
-    code, out, err = finished(*args)
+    """In process: ``--help`` and the unreachable router start the real one."""
+    result = acn_in_process("map", *args)
+    code, out, err = result.returncode, result.stdout, result.stderr
     assert code == 1 and out == ""
     assert err.count("\n") == 1 and err.startswith(f"acn map: {named}"), err
 
