@@ -6,6 +6,8 @@ import sys
 
 import pytest
 
+from tests.in_process import acn_in_process
+
 
 def test_quick_sweep_writes_csv_png_and_markdown(tmp_path):
     """One profile at a time (``--profile``): the second run keeps the first one's rows. The
@@ -75,8 +77,7 @@ def test_from_csv_redraws_an_older_sweep_as_the_thesis_profile(tmp_path):
         "grid,cameras,rate,targets,observed,tar,detection_time_mean_s,captures_per_target,load,"
         "imaging_quality_mean,duplicate_captures,wall_seconds\n"
         "2,4,0.5,273,133,0.487,40.0,1.0,0.970,0.974,0,2.8\n4,16,0.5,273,241,0.883,13.5,1.0,0.259,0.954,0,4.4\n")
-    result = subprocess.run([sys.executable, "-m", "acn_mw", "sweep", "scalability", "--out", str(tmp_path),
-                             "--from-csv"], capture_output=True, text=True, timeout=120)
+    result = acn_in_process("sweep", "scalability", "--out", str(tmp_path), "--from-csv")  # the real process below
     assert result.returncode == 0, result.stderr
     for metric in ("tar", "detection_time_mean_s", "load", "imaging_quality_mean"):  # Figs. 6.3-6.6
         assert (tmp_path / f"scalability-{metric}.png").stat().st_size > 1000
@@ -91,9 +92,10 @@ def test_an_unwritable_out_is_refused_before_any_run(tmp_path):
     """The runs may take hours: a --out the files cannot go to is named at once, not after them."""
     blocker = tmp_path / "a-file"
     blocker.write_text("")
-    for out in (blocker, blocker / "sub"):
-        result = subprocess.run([sys.executable, "-m", "acn_mw", "sweep", "scalability", "--out", str(out)],
-                                capture_output=True, text=True, timeout=60)
+    real = subprocess.run([sys.executable, "-m", "acn_mw", "sweep", "scalability", "--out", str(blocker)],
+                          capture_output=True, text=True, timeout=60)
+    here = acn_in_process("sweep", "scalability", "--out", str(blocker / "sub"))  # the same command in this process
+    for out, result in ((blocker, real), (blocker / "sub", here)):
         assert result.returncode == 2 and f"cannot write to --out {out}" in result.stderr
         assert "Traceback" not in result.stderr and "runs" not in result.stderr
 

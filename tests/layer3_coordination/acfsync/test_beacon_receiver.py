@@ -23,14 +23,32 @@ from acn_mw.sim.beacon_video import BeaconRenderer, BeaconScene, transmitted_fra
 NOON = 43_200
 
 
+_last_video: dict = {}
+
+
+def rendered(scene: BeaconScene, seconds: float, seed: int, start: float):
+    """The renderer and its frames (read-only). The last video is kept: the dynamic- and the
+    fixed-mask test of a scene, run one after the other, decode the same frames, and rendering
+    is ~85 % of a run's CPU."""
+    key = (scene.model_dump_json(), seconds, seed, start)
+    if key not in _last_video:
+        _last_video.clear()
+        renderer = BeaconRenderer(scene, start, int(seconds * scene.fps), np.random.default_rng(seed))
+        frames = [renderer.frame(j) for j in range(renderer.frames)]
+        for frame in frames:
+            frame.flags.writeable = False
+        _last_video[key] = renderer, frames
+    return _last_video[key]
+
+
 def run_video(scene: BeaconScene, seconds: float, mask: str = "dynamic", seed: int = 3, start: float = NOON,
               delay: float = 0.0):
-    renderer = BeaconRenderer(scene, start, int(seconds * scene.fps), np.random.default_rng(seed))
+    renderer, frames = rendered(scene, seconds, seed, start)
     config = BeaconReceiverConfig(mask=mask, roi=renderer.led_roi if mask == "fixed" else None,
                                   reception_delay_s=delay)
     receiver = BeaconReceiver(config)
-    for j in range(renderer.frames):
-        receiver.feed(j / scene.fps + delay, renderer.frame(j))
+    for j, frame in enumerate(frames):
+        receiver.feed(j / scene.fps + delay, frame)
     return renderer, receiver
 
 
