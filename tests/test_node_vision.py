@@ -448,6 +448,86 @@ def test_the_scene_s_observation_waits_for_a_loaded_vision_s_verdict(network, fr
     assert vision["stored"] >= 1
 
 
+@pytest.mark.parametrize("ends_at_verdict", [True, False])
+def test_the_scene_s_observation_ends_at_the_verdict_with_observation_s_its_bound(network, frame150, tmp_path,
+                                                                                 ends_at_verdict):
+    """``[timers] observation_ends_at_verdict`` (on in the scene's node config): the core leaves
+    OBSERVATION as soon as the vision's verdict is in — the camera's time per capture is the
+    vision's own (aim, image, detection), not the scene's 3 s bound; off, it is the 3 s."""
+    endpoint, session = network
+    reports, sub = reports_of(session, 0)
+
+    async def main():
+        drive = EptzDrive(overview())
+        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                          str(tmp_path / "store"), ends_at_verdict=ends_at_verdict)
+        assert cfg.timers.observation_s == 3.0
+        async with eptz_serving(session, drive, frame150, tmp_path):
+            return await run_node(cfg, session, ground_of(MAN), 15.0, until=lambda: any(r.success for r in reports))
+
+    stats = asyncio.run(main())
+    time.sleep(0.3)
+    sub.undeclare()
+    vision = stats["vision"]
+    assert any(r.success for r in reports) and vision.get("late", 0) == 0 and vision["stored"] >= 1, vision
+    if ends_at_verdict:
+        assert vision["observing_ms_mean"] <= vision["observe_ms_mean"] + 300, vision
+    else:
+        assert vision["observing_ms_mean"] >= 2900, vision
+
+
+def test_a_close_up_ended_at_its_verdict_still_yields_to_an_earlier_one_said_after_it(network, frame150, tmp_path):
+    """Live (s25 v1): the observation ended at the verdict, camera 0's gate judged the man at
+    once and stored him, and camera 2's sighting of him, exposed 0.1 s earlier, came 30 ms
+    later: both stored. The gate judges observation_s after the exposure: camera 9's sighting,
+    exposed 0.1 s before camera 0's and said after camera 0's verdict, makes camera 0 yield."""
+    endpoint, session = network
+    said = []
+    sightings = session.declare_subscriber(keys.sighting_key("acn", 0),
+                                           lambda s: said.append(CaptureReport.decode(s.payload.to_bytes())))
+    reports, sub = reports_of(session, 0)
+
+    async def camera_9(node):
+        beats = session.declare_publisher(keys.camera_key("acn", HEARTBEAT, keys.cell_of(15.0, 0.0, 10.0), 9))
+        seen = session.declare_publisher(keys.sighting_key("acn", 9))
+        try:
+            for k in itertools.count():
+                beats.put(heartbeat(9, 15.0, k, node.clock))
+                if said and said[0].success:
+                    seen.put(replace(said[0], camera_id=9, target_id=0x100006,
+                                     timestamp_ms=said[0].timestamp_ms - 100).encode())
+                await asyncio.sleep(0.1)
+        finally:
+            beats.undeclare()
+            seen.undeclare()
+
+    tasks = []
+
+    def prepare(node):
+        tasks.append(asyncio.get_running_loop().create_task(camera_9(node)))
+
+    async def main():
+        drive = EptzDrive(overview())
+        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                          str(tmp_path / "store"))
+        assert cfg.timers.observation_ends_at_verdict
+        async with eptz_serving(session, drive, frame150, tmp_path):
+            stats = await run_node(cfg, session, ground_of(MAN), 20.0, prepare=prepare,
+                                   until=lambda: any(r.success for r in reports))
+        tasks[0].cancel()
+        return stats
+
+    stats = asyncio.run(main())
+    time.sleep(0.3)
+    sightings.undeclare()
+    sub.undeclare()
+    vision = stats["vision"]
+    done = [r for r in reports if r.success]
+    assert done and done[0].seen_before == 0x100006, (done, vision)
+    assert vision["observing_ms_mean"] < 2000 and "stored" not in vision, vision  # the head was free at once
+    assert list_captures(tmp_path / "store") == []
+
+
 def test_a_close_up_of_a_target_the_core_gave_up_mid_observation_is_neither_said_nor_kept(network, frame150,
                                                                                           tmp_path):
     """§5.2.5 case 2(b): while camera 0 observes the man, camera 9 says it has observed him;
@@ -506,7 +586,8 @@ def test_a_close_up_said_before_the_core_gave_the_target_up_is_withdrawn(network
     """Camera 0 confirms the man and says its sighting at once; then camera 9 says it has
     observed him, and the core yields (no CaptureDone). The sighting is withdrawn — said again
     as a failed capture — so no other gate keeps a ghost for a person camera 0 never stored;
-    no capture report, no close-up kept."""
+    no capture report, no close-up kept. (An observation that ends at its verdict, as the
+    scene's, leaves no such window: here it waits out its time.)"""
     endpoint, session = network
     said = []
     sightings = session.declare_subscriber(keys.sighting_key("acn", 0),
@@ -535,7 +616,8 @@ def test_a_close_up_said_before_the_core_gave_the_target_up_is_withdrawn(network
         drive = EptzDrive(overview())
         cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
                           str(tmp_path / "store"))
-        cfg = cfg.model_copy(update={"timers": cfg.timers.model_copy(update={"observation_s": 30.0})})
+        timers = cfg.timers.model_copy(update={"observation_s": 30.0, "observation_ends_at_verdict": False})
+        cfg = cfg.model_copy(update={"timers": timers})
         async with eptz_serving(session, drive, frame150, tmp_path):
             stats = await run_node(cfg, session, ground_of(MAN), 20.0, prepare=prepare,
                                    until=lambda: given_up and len(said) >= 2)
