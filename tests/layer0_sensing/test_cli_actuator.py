@@ -35,7 +35,7 @@ def acn_here(capsys, *args):
 
 def start_actuator(*args):
     process = subprocess.Popen([*ACN, "actuator", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 20
+    deadline = time.monotonic() + 60  # a start-up under load (20 s was missed at load 12)
     while time.monotonic() < deadline:
         line = process.stdout.readline()
         if "serving the" in line:
