@@ -156,10 +156,10 @@ REPEAT_CLAIM_S = 1.0
 PROFILES: dict[str, dict[str, object]] = {
     "thesis": dict(prediction="two_requests", replan=False, value="quality", enra_separation=0.0,
                    idle_pose="stay", pickup_released=False, last_chance_s=0.0, enra_min_gain=0.0,
-                   repeat_observed=0, repeat_claim=False, enra_gain_z=0.0, enra_gain_on="events"),
+                   repeat_observed=0, repeat_claim=False, enra_gain_z=0.0, enra_gain_on="events", pose_slack_s=0.0),
     "robust": dict(prediction="kalman", replan=True, value="throughput", enra_separation=1.0,
                    idle_pose="stay", pickup_released=False, last_chance_s=3.0, enra_min_gain=0.05,
-                   repeat_observed=2, repeat_claim=True, enra_gain_z=3.0, enra_gain_on="targets"),
+                   repeat_observed=2, repeat_claim=True, enra_gain_z=3.0, enra_gain_on="targets", pose_slack_s=4.0),
 }
 """What each ``drofacn.profile`` sets where a key is not given: ``thesis`` is Alg. 2–6 as the thesis
 writes them (the figures of docs/results.md's "thesis" columns), ``robust`` the options built for
@@ -189,6 +189,7 @@ class DrofacnSettings:
     repeat_claim_s: float
     enra_gain_z: float
     enra_gain_on: str
+    pose_slack_s: float
 
 
 class DrofacnSection(Strict):
@@ -265,6 +266,12 @@ class DrofacnSection(Strict):
     repeat_claim_s: float = Field(
         REPEAT_CLAIM_S, ge=0, le=60,
         description="repeat_claim: the least time between two sayings of a claim, s (0: on every scheduling run)")
+
+    pose_slack_s: float | None = Field(
+        None, ge=0, le=60,
+        description="throughput: the pose of a target faster than the camera's top speed is its best imaging quality "
+                    "among its likely poses captured at most this many seconds after its earliest likely one (0: the "
+                    "earliest, as for slower targets)")
 
     def settings(self) -> DrofacnSettings:
         """The options in force: the keys given, the profile's for the others."""

@@ -37,6 +37,11 @@ magnification.
 Which pose is a target's (``value``): ``quality`` — the highest predicted Q (Alg. 3 l. 15–17,
 ties: the earliest capture); ``throughput`` — the earliest capture that is likely enough (ties:
 the likelier), since any capture above q_min counts and a shorter drive frees the camera sooner.
+Beyond that, for a target faster than the camera (``FAST_SPEED_RATIO``) ``slack_s`` > 0 takes
+its highest-Q likely pose captured at most ``slack_s`` after its earliest one (issue 12): on the
+target-speed sweep (2×2, 15 m/s) the earliest poses (Q ≈ 0.78) had a camera capture half as many
+targets as the thesis's rule — a camera that cannot catch up with such targets gains little from
+a capture a second sooner, and the later, head-on pose leaves it further along the target's way.
 """
 
 from __future__ import annotations
@@ -83,6 +88,11 @@ def corridor_half_width(c1: float, c2: float, q_min: float) -> float:
     beta = np.sqrt(np.maximum((log_q - c1 * d * d) / c2, 0.0))
     return float(np.max(d * np.sin(np.radians(np.minimum(beta, 90.0))))) * 1.001 + 1e-6
 
+
+FAST_SPEED_RATIO = 1.2
+"""A target is *fast* when it moves faster than this many times the camera's top speed: the camera
+cannot catch up with it, so where it ends a capture matters more than a capture a few seconds sooner
+(``slack_s``; issue 12, measured in docs/experiments/drofacn/target-speed.md)."""
 
 _SLACK = 1e-9
 """m: what the row-by-row search of :func:`corridor_points` adds to every bound, against rounding."""
@@ -169,9 +179,10 @@ class PoseChoice:
 class PoseManager:
     def __init__(self, c1: float, c2: float, q_min: float, pan_rate: float, span_deg: float = 48.0,
                  value: str = "quality", success_probability: float = 0.9, process_noise: float = 0.0,
-                 horizon_s: float = math.inf, zoom: tuple[float, float] | None = None):
+                 horizon_s: float = math.inf, zoom: tuple[float, float] | None = None, slack_s: float = 0.0):
         self.c1, self.c2, self.q_min, self.pan_rate = c1, c2, q_min, pan_rate
         self.horizon_s = horizon_s
+        self.slack_s = slack_s
         self.half_span_rad = math.radians(span_deg) / 2
         self.value, self.p_min, self.q = value, success_probability, process_noise
         self.zoom = zoom
@@ -269,6 +280,30 @@ class PoseManager:
             done, size = done + size, size * 4
         return [picks[b] for b in sorted(picks)]
 
+    def _best_within_slack(self, picks: list[tuple[int, float]], fast: np.ndarray, ti: np.ndarray, q: np.ndarray,
+                           t_cap: np.ndarray, d2: np.ndarray, beta_deg: np.ndarray, speed: np.ndarray,
+                           cov: tuple[np.ndarray, np.ndarray, np.ndarray], threshold: float) -> list[tuple[int, float]]:
+        """``throughput`` with ``slack_s``: the pose of each picked target that is ``fast`` (by target
+        index) becomes its highest-quality pose at least ``threshold`` likely whose capture is at most
+        ``slack_s`` after its earliest likely one (ties: the earliest, then the likelier); the others
+        keep their pick. ``picks``: (pose, probability) ascending by target."""
+        first = np.array([j for j, _ in picks])
+        redo = first[fast[ti[first]]]
+        if redo.size == 0:
+            return picks
+        earliest = np.full(int(ti.max()) + 1, -np.inf)
+        earliest[ti[redo]] = t_cap[redo]
+        k = np.flatnonzero(t_cap <= earliest[ti] + self.slack_s)  # the fast targets' windows only
+        p = self.success_probability(d2[k], beta_deg[k], speed[k], np.minimum(t_cap[k], self.horizon_s),
+                                     tuple(c[ti[k]] for c in cov))
+        likely = p >= threshold  # their earliest likely pose is among them
+        k, p = k[likely], p[likely]
+        order = np.lexsort((-p, t_cap[k], -q[k], ti[k]))
+        ranked = ti[k][order]
+        best = order[np.concatenate(([True], ranked[1:] != ranked[:-1]))]
+        better = dict(zip(ti[k[best]].tolist(), zip(k[best].tolist(), p[best].tolist())))
+        return [better.get(int(ti[j]), (j, pj)) for j, pj in picks]
+
     def best_poses(self, now: float, camera: tuple[float, float, float, float, float], mapping: MappingEngine,
                    tx: np.ndarray, ty: np.ndarray, tvx: np.ndarray, tvy: np.ndarray,
                    cov: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
@@ -321,6 +356,10 @@ class PoseManager:
             picks = self._earliest_likely(ti, t_cap, d2, beta[ok], np.hypot(vx[ok], vy[ok]), cov, threshold)
             if not picks:
                 return []
+            if self.slack_s > 0:
+                fast = speed > FAST_SPEED_RATIO * mapping.v_max
+                picks = self._best_within_slack(picks, fast, ti, q, t_cap, d2, beta[ok], np.hypot(vx[ok], vy[ok]),
+                                                cov, threshold)
             k = np.array([k for k, _ in picks])  # the picked poses' facing and zoom only
             facing, zoom = bearing_deg(cam_x[k], cam_y[k], fx[ok][k], fy[ok][k]), planned_zoom(np.sqrt(d2[k]), self.zoom)
             return [
@@ -340,7 +379,15 @@ class PoseManager:
             ti, q, cam_x, cam_y, t_cap, facing, prob, d2 = (a[likely] for a in (ti, q, cam_x, cam_y, t_cap, facing,
                                                                                 prob, d2))
         zoom = planned_zoom(np.sqrt(d2), self.zoom)
-        if self.value == "throughput":
+        fast = speed[ti] > FAST_SPEED_RATIO * mapping.v_max if self.slack_s > 0 else None
+        if self.value == "throughput" and fast is not None and fast.any():
+            # a fast target: the best quality at most slack_s after its earliest capture (ties: the
+            # earliest, the likelier); the others as below
+            earliest = np.full(int(ti.max()) + 1, np.inf)
+            np.minimum.at(earliest, ti, t_cap)
+            key = np.where(fast, np.where(t_cap <= earliest[ti] + self.slack_s, -q, np.inf), 0.0)
+            order = np.lexsort((-prob, t_cap, key, ti))
+        elif self.value == "throughput":
             order = np.lexsort((-prob, t_cap, ti))  # the earliest likely capture (ties: the likelier)
         else:
             order = np.lexsort((t_cap, -q, ti))  # the highest quality (ties: the earliest capture)

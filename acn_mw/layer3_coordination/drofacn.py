@@ -22,7 +22,10 @@ target a neighbour released at once (both measured without gain; off in both pro
 ``drofacn.repeat_observed`` sends an observed TIM again on the next scheduling runs and
 ``drofacn.repeat_claim`` says a held target's claim again every ``repeat_claim_s`` — against
 camera-to-camera loss, which otherwise makes a second camera capture a target whose one
-"observed" or "scheduled" TIM it missed (issue 12; measured in docs/results.md).
+"observed" or "scheduled" TIM it missed (issue 12; measured in docs/results.md);
+``drofacn.pose_slack_s`` (throughput) plans a target faster than the camera for its best quality
+within that many seconds of its earliest capture, and its Kalman track starts from its first
+two requests (issue 12: fast targets, docs/experiments/drofacn/target-speed.md).
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ from acn_mw.layer1_comm.messages import CaptureReport
 from acn_mw.layer1_comm.neighborhood import NeighborhoodCache
 from acn_mw.layer1_comm.wire import NO_CAMERA, TIM, timestamp_ms, to_cdeg
 from acn_mw.layer2_positioning.mapping_engine import MappingEngine
-from acn_mw.layer2_positioning.pose_manager import PoseChoice, PoseManager, entry_pose
+from acn_mw.layer2_positioning.pose_manager import FAST_SPEED_RATIO, PoseChoice, PoseManager, entry_pose
 from acn_mw.layer2_positioning.quality import zoomed_reach2
 from acn_mw.layer3_coordination.actions import Action, Capture, CaptureDone, MoveTo, Send, Stop
 from acn_mw.layer3_coordination.states import Event, State, next_state
@@ -90,12 +93,14 @@ class DRofACN:
         self.cache = TargetCache(cfg.timers.target_timeout_s, sensing, cfg.timers.target_max_silence_s,
                                  cfg.timers.observed_memory_s, disc=(tuple(act.center), act.actuation_radius_m),
                                  fit_requests=settings.velocity_requests, kalman=self.kalman,
-                                 process_noise=settings.process_noise_m2_s3, measurement_std=h / 2)
+                                 process_noise=settings.process_noise_m2_s3, measurement_std=h / 2,
+                                 fast_speed=FAST_SPEED_RATIO * act.v_max_m_s if settings.pose_slack_s > 0 else math.inf)
         self.mapping = MappingEngine(act.center, act.actuation_radius_m, cfg.mapping.grid_step_m,
                                      act.v_max_m_s, act.acceleration_m_s2, mobile=act.kind == "mobile")
         self.poses = PoseManager(self.c1, self.c2, self.q_min, act.pan_rate_deg_s, cfg.camera.span_angle_deg,
                                  settings.value, settings.success_probability, settings.process_noise_m2_s3,
-                                 settings.replan_horizon_s if settings.replan else math.inf, zoom=cfg.quality.zoom())
+                                 settings.replan_horizon_s if settings.replan else math.inf, zoom=cfg.quality.zoom(),
+                                 slack_s=settings.pose_slack_s if settings.value == "throughput" else 0.0)
         self.state = State.IDLE
         self.current: int | None = None  # tr_cur
         self.q_cur = 0.0

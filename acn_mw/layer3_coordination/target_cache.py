@@ -130,13 +130,18 @@ class TargetCache:
     silence means lost requests — in which case it is kept up to ``max_silence_s``. That a
     target was observed is remembered longer, ``observed_memory_s``, while it is predicted to
     approach the center or to be within ``keep_radius``: the chain of forwarded TIMs that
-    keeps "exactly once" true across the network must not break on lost requests."""
+    keeps "exactly once" true across the network must not break on lost requests.
+
+    ``fast_speed`` (Kalman): a target whose first two requests say it moves faster than this (m/s)
+    starts from their two-point velocity instead of the walkers' prior (issue 12)."""
 
     def __init__(self, timeout_s: float, keep_radius: float = 0.0, max_silence_s: float | None = None,
                  observed_memory_s: float | None = None,
                  disc: tuple[tuple[float, float], float] = ((0.0, 0.0), 0.0), fit_requests: int = 2,
-                 kalman: bool = False, process_noise: float = 0.0, measurement_std: float = MIN_MEASUREMENT_STD):
+                 kalman: bool = False, process_noise: float = 0.0, measurement_std: float = MIN_MEASUREMENT_STD,
+                 fast_speed: float = math.inf):
         self.timeout_s = timeout_s
+        self.fast_speed = fast_speed
         self.fit_requests = fit_requests
         self.kalman = kalman
         self.q = process_noise
@@ -196,6 +201,17 @@ class TargetCache:
             return rec  # the same sample from another perceiver, or an old one
         if self.kalman:
             dt = t - rec.t
+            if not rec.has_velocity and math.hypot(x - rec.x, y - rec.y) > self.fast_speed * dt:
+                # Two-point differencing (Bar-Shalom et al. 2001 §5.5.3) for a target faster than
+                # ``fast_speed``: the walkers' prior (UNKNOWN_SPEED_STD) would shrink its first
+                # velocity toward 0 (by 0.9 % at 0.5 s between requests: 1.4 m off after 8 s at 20 m/s).
+                r = rec.p00
+                rec.vx, rec.vy = (x - rec.x) / dt, (y - rec.y) / dt
+                rec.x, rec.y, rec.p00, rec.p01, rec.p11 = x, y, self.r, self.r / dt, (r + self.r) / (dt * dt)
+                rec.t, rec.t_occ_ms = t, t_occ_ms
+                rec.has_velocity = True
+                self._moved(rec)
+                return rec
             p00, p01, p11 = kalman_predict(rec.p00, rec.p01, rec.p11, dt, self.q)
             rec.x, rec.y, rec.vx, rec.vy, rec.p00, rec.p01, rec.p11 = kalman_update(
                 rec.x + rec.vx * dt, rec.y + rec.vy * dt, rec.vx, rec.vy, p00, p01, p11, x, y, self.r)

@@ -181,3 +181,23 @@ def test_corridor_points_are_the_full_test_of_every_point(seed):
         ti, pj = np.nonzero((lateral <= corridor) & (along >= 0.0))
         got_ti, got_pj = corridor_points(mapping, tx, ty, ux, uy, keep, corridor)
         assert got_ti.tolist() == keep[ti].tolist() and got_pj.tolist() == pj.tolist()
+
+
+@pytest.mark.parametrize("uncertain", [False, True])
+def test_throughput_takes_a_fast_targets_best_pose_within_the_slack_and_a_walkers_earliest(uncertain):
+    """Issue 12: for a target faster than the camera (15 m/s against 5) the earliest likely pose
+    (q ≈ 0.78 in the sweep) lost the robust profile half the thesis's captures; with ``slack_s``
+    it takes the best quality captured at most that much later. A walker keeps the earliest pose."""
+    mapping = MappingEngine((0.0, 0.0), 62.5, 0.5, 5.0, 2.5, mobile=True)
+    camera = (0.0, 0.0, 0.0, 0.0, 0.0)
+    cov = (np.array([0.0025]), np.array([0.001]), np.array([0.001])) if uncertain else None
+    plan = {}
+    for speed, start in ((15.0, -100.0), (1.5, -12.0)):
+        target = [np.array([v]) for v in (start, 6.0, speed, 0.0)]
+        for slack in (0.0, 4.0):
+            pm = PoseManager(C1, C2, Q_MIN, 90.0, 48.0, value="throughput", process_noise=0.001, slack_s=slack)
+            plan[speed, slack] = pm.best_poses(0.0, camera, mapping, *target, cov=cov)[0]
+    earliest, slacked = plan[15.0, 0.0], plan[15.0, 4.0]
+    assert slacked.quality > earliest.quality + 0.1
+    assert earliest.capture_time < slacked.capture_time <= earliest.capture_time + 4.0
+    assert plan[1.5, 4.0] == plan[1.5, 0.0]

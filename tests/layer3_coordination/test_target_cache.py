@@ -154,3 +154,23 @@ def test_the_kalman_cache_averages_out_localization_error_and_knows_its_uncertai
     assert sigmas[-1] < sigmas[0] and rms < 3 * sigmas[-1] * math.sqrt(2)
     p00, p01, p11 = kalman.covariances([rec], 41.0)
     assert p00[0] > rec.p00 and p11[0] >= rec.p11  # carried forward, the uncertainty grows
+
+
+def test_a_target_faster_than_the_camera_starts_from_its_two_requests_not_the_walkers_prior():
+    """Kalman, issue 12: a 20 m/s target's first velocity (two requests 0.5 s apart) shrunk toward
+    the prior's 0 put it 1.4 m off after 8 s; with ``fast_speed`` the two-point velocity is exact,
+    and a walker still starts from the prior (the filter as before)."""
+    fast = TargetCache(timeout_s=5.0, kalman=True, process_noise=0.001, fast_speed=6.0)
+    prior = TargetCache(timeout_s=5.0, kalman=True, process_noise=0.001)
+    for cache in (fast, prior):
+        cache.on_request(0.0, request(1, 0.0, 10.0, 0.0))
+        cache.on_request(0.5, request(1, 10.0, 10.0, 0.5))
+        cache.on_request(0.0, request(2, 0.0, 20.0, 0.0))
+        cache.on_request(0.5, request(2, 0.75, 20.0, 0.5))
+    rec = fast.get(1)
+    assert (rec.vx, rec.vy) == pytest.approx((20.0, 0.0), abs=1e-6)
+    assert rec.position_at(8.5)[0] == pytest.approx(170.0, abs=1e-3)
+    assert rec.p00 == pytest.approx(fast.r) and rec.p11 == pytest.approx(2 * fast.r / 0.25)
+    assert prior.get(1).vx < 19.85  # the prior's shrink: what the fast start removes
+    walker, same = fast.get(2), prior.get(2)
+    assert (walker.vx, walker.p00, walker.p01, walker.p11) == (same.vx, same.p00, same.p01, same.p11)
