@@ -297,8 +297,11 @@ def test_the_gate_hears_the_perceivers_of_the_cameras_it_follows_and_moves_with_
 
     async def main():
         async with placed_gate(cfg, clock, endpoint) as vision:
-            beats.put(heartbeat(9, 15.0, 0, clock))
-            assert await until(lambda: vision.following.cameras() == {9}), vision.following.followed
+            deadline = time.monotonic() + 10.0
+            while vision.following.cameras() != {9} and time.monotonic() < deadline:
+                beats.put(heartbeat(9, 15.0, 0, clock))  # until the new subscription reaches the router
+                await asyncio.sleep(0.1)
+            assert vision.following.cameras() == {9}, vision.following.followed
             # The new subscriptions reach the router (a while on a loaded host): perceiver 2 is heard.
             deadline = time.monotonic() + 10.0
             while 0x200001 not in vision.seen_before.requests and time.monotonic() < deadline:
@@ -336,7 +339,9 @@ def test_the_gate_hears_the_perceivers_of_the_cameras_it_follows_and_moves_with_
         for pub in (*pubs.values(), beats, captures):
             pub.undeclare()
     assert heard == {0x200001: 2, 0x100005: 1}  # perceiver 3's requests are not heard
-    assert match is None and any("tracked elsewhere" in why for why in passed), passed
+    # passed over: his requests put him 11 m off 0.8 s before (the cheap test of reach, asked
+    # before "tracked elsewhere", which holds too); without them his capture 6 s old is in reach
+    assert match is None and passed and passed[0].startswith(f"{0x200001}: 11.0 m from where he was"), passed
     assert moved == (set(), {3}, {3})
     assert after == (0, False)
 
@@ -410,6 +415,119 @@ def test_a_close_up_judged_after_the_observation_ended_is_neither_said_nor_store
     assert list_captures(tmp_path / "store") == []
 
 
+def test_the_scene_s_observation_waits_for_a_loaded_vision_s_verdict(network, frame150, tmp_path):
+    """Live at load 6-12, verdicts came up to 2.4 s after the image (0.9-2.4 s for the 8 of 40
+    lost at the scene's former 1.5 s): a vision that takes 1.8 s more is still in time with the
+    scene's node config — confirmed, stored, nothing late."""
+    endpoint, session = network
+    reports, sub = reports_of(session, 0)
+
+    def prepare(node):
+        observe = node.vision.observe
+
+        async def loaded(*args):
+            seen = await observe(*args)
+            await asyncio.sleep(1.8)  # the executor's detection waiting for a loaded CPU
+            return seen
+
+        node.vision.observe = loaded
+
+    async def main():
+        drive = EptzDrive(overview())
+        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                          str(tmp_path / "store"))
+        async with eptz_serving(session, drive, frame150, tmp_path):
+            return await run_node(cfg, session, ground_of(MAN), 15.0, prepare=prepare,
+                                  until=lambda: any(r.success for r in reports))
+
+    stats = asyncio.run(main())
+    time.sleep(0.3)
+    sub.undeclare()
+    vision = stats["vision"]
+    assert any(r.success for r in reports) and vision.get("late", 0) == 0, vision
+    assert vision["stored"] >= 1
+
+
+@pytest.mark.parametrize("ends_at_verdict", [True, False])
+def test_the_scene_s_observation_ends_at_the_verdict_with_observation_s_its_bound(network, frame150, tmp_path,
+                                                                                 ends_at_verdict):
+    """``[timers] observation_ends_at_verdict`` (on in the scene's node config): the core leaves
+    OBSERVATION as soon as the vision's verdict is in — the camera's time per capture is the
+    vision's own (aim, image, detection), not the scene's 3 s bound; off, it is the 3 s."""
+    endpoint, session = network
+    reports, sub = reports_of(session, 0)
+
+    async def main():
+        drive = EptzDrive(overview())
+        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                          str(tmp_path / "store"), ends_at_verdict=ends_at_verdict)
+        assert cfg.timers.observation_s == 3.0
+        async with eptz_serving(session, drive, frame150, tmp_path):
+            return await run_node(cfg, session, ground_of(MAN), 15.0, until=lambda: any(r.success for r in reports))
+
+    stats = asyncio.run(main())
+    time.sleep(0.3)
+    sub.undeclare()
+    vision = stats["vision"]
+    assert any(r.success for r in reports) and vision.get("late", 0) == 0 and vision["stored"] >= 1, vision
+    if ends_at_verdict:
+        assert vision["observing_ms_mean"] <= vision["observe_ms_mean"] + 300, vision
+    else:
+        assert vision["observing_ms_mean"] >= 2900, vision
+
+
+def test_a_close_up_ended_at_its_verdict_still_yields_to_an_earlier_one_said_after_it(network, frame150, tmp_path):
+    """Live (s25 v1): the observation ended at the verdict, camera 0's gate judged the man at
+    once and stored him, and camera 2's sighting of him, exposed 0.1 s earlier, came 30 ms
+    later: both stored. The gate judges observation_s after the exposure: camera 9's sighting,
+    exposed 0.1 s before camera 0's and said after camera 0's verdict, makes camera 0 yield."""
+    endpoint, session = network
+    said = []
+    sightings = session.declare_subscriber(keys.sighting_key("acn", 0),
+                                           lambda s: said.append(CaptureReport.decode(s.payload.to_bytes())))
+    reports, sub = reports_of(session, 0)
+
+    async def camera_9(node):
+        beats = session.declare_publisher(keys.camera_key("acn", HEARTBEAT, keys.cell_of(15.0, 0.0, 10.0), 9))
+        seen = session.declare_publisher(keys.sighting_key("acn", 9))
+        try:
+            for k in itertools.count():
+                beats.put(heartbeat(9, 15.0, k, node.clock))
+                if said and said[0].success:
+                    seen.put(replace(said[0], camera_id=9, target_id=0x100006,
+                                     timestamp_ms=said[0].timestamp_ms - 100).encode())
+                await asyncio.sleep(0.1)
+        finally:
+            beats.undeclare()
+            seen.undeclare()
+
+    tasks = []
+
+    def prepare(node):
+        tasks.append(asyncio.get_running_loop().create_task(camera_9(node)))
+
+    async def main():
+        drive = EptzDrive(overview())
+        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                          str(tmp_path / "store"))
+        assert cfg.timers.observation_ends_at_verdict
+        async with eptz_serving(session, drive, frame150, tmp_path):
+            stats = await run_node(cfg, session, ground_of(MAN), 20.0, prepare=prepare,
+                                   until=lambda: any(r.success for r in reports))
+        tasks[0].cancel()
+        return stats
+
+    stats = asyncio.run(main())
+    time.sleep(0.3)
+    sightings.undeclare()
+    sub.undeclare()
+    vision = stats["vision"]
+    done = [r for r in reports if r.success]
+    assert done and done[0].seen_before == 0x100006, (done, vision)
+    assert vision["observing_ms_mean"] < 2000 and "stored" not in vision, vision  # the head was free at once
+    assert list_captures(tmp_path / "store") == []
+
+
 def test_a_close_up_of_a_target_the_core_gave_up_mid_observation_is_neither_said_nor_kept(network, frame150,
                                                                                           tmp_path):
     """§5.2.5 case 2(b): while camera 0 observes the man, camera 9 says it has observed him;
@@ -462,6 +580,60 @@ def test_a_close_up_of_a_target_the_core_gave_up_mid_observation_is_neither_said
     assert not said and not reports, (said, reports, vision)  # no CaptureDone: no capture report either
     assert vision["late"] >= 1 and "confirmed" not in vision and not nodes[0].vision._pending, vision
     assert list_captures(tmp_path / "store") == []
+
+
+def test_a_close_up_said_before_the_core_gave_the_target_up_is_withdrawn(network, frame150, tmp_path):
+    """Camera 0 confirms the man and says its sighting at once; then camera 9 says it has
+    observed him, and the core yields (no CaptureDone). The sighting is withdrawn — said again
+    as a failed capture — so no other gate keeps a ghost for a person camera 0 never stored;
+    no capture report, no close-up kept. (An observation that ends at its verdict, as the
+    scene's, leaves no such window: here it waits out its time.)"""
+    endpoint, session = network
+    said = []
+    sightings = session.declare_subscriber(keys.sighting_key("acn", 0),
+                                           lambda s: said.append(CaptureReport.decode(s.payload.to_bytes())))
+    reports, sub = reports_of(session, 0)
+    given_up, nodes = [], []
+
+    async def yield_once_confirmed(node):
+        cell = keys.cell_of(*node.core.center, node.cfg.network_reach.cell_size_m)
+        tims = session.declare_publisher(keys.camera_key("acn", "tim", cell, 9))
+        await until(lambda: node.vision.counts["confirmed"] >= 1, 15.0)
+        x, y = ground_of(MAN)
+        for _ in range(50):  # camera 9 observed him: said until the core has heard it
+            tims.put(TIM(0x100005, 9, round(x * 1000), round(y * 1000), 0, 0, timestamp_ms(node.clock.now()),
+                         1, 1).encode())
+            if await until(lambda: node.core.state is not State.OBSERVATION, 0.2):
+                given_up.append(node.vision.counts["confirmed"])
+                break
+        tims.undeclare()
+
+    def prepare(node):
+        nodes.append(node)
+        nodes.append(asyncio.get_running_loop().create_task(yield_once_confirmed(node)))
+
+    async def main():
+        drive = EptzDrive(overview())
+        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                          str(tmp_path / "store"))
+        timers = cfg.timers.model_copy(update={"observation_s": 30.0, "observation_ends_at_verdict": False})
+        cfg = cfg.model_copy(update={"timers": timers})
+        async with eptz_serving(session, drive, frame150, tmp_path):
+            stats = await run_node(cfg, session, ground_of(MAN), 20.0, prepare=prepare,
+                                   until=lambda: given_up and len(said) >= 2)
+            await nodes[1]
+            return stats
+
+    stats = asyncio.run(main())
+    time.sleep(0.3)
+    sightings.undeclare()
+    sub.undeclare()
+    vision = stats["vision"]
+    assert given_up == [1], (given_up, vision)
+    assert [(r.target_id, r.success, r.look is not None) for r in said] == [(0x100005, True, True),
+                                                                           (0x100005, False, False)], said
+    assert said[0].timestamp_ms == said[1].timestamp_ms and vision["sightings_withdrawn"] == 1, vision
+    assert not reports and list_captures(tmp_path / "store") == []
 
 
 def test_the_end_of_an_observation_is_told_to_the_vision_before_the_next_input(tmp_path):
@@ -707,3 +879,73 @@ def test_a_heartbeat_or_request_still_on_its_way_after_close_is_dropped_quietly(
         tr.undeclare()
         gate_session.close()
     assert vision.counts["requests_heard"] == 1
+
+
+def test_the_gate_s_subscriptions_start_no_thread_each_and_still_hear(network, tmp_path):
+    """Issue 13/17: the gate follows six cameras of the next cell (two subscriptions each: 12)
+    and two perceivers, besides its 9 heartbeat cells — each on Zenoh's own thread, not a
+    Python thread per callback (that was 12 + 2 more); their captures and requests are heard,
+    and a sighting withdrawn is forgotten."""
+    endpoint, session = network
+    perceivers = [PerceiverRef(id=p, position=(10.0 * p, 0.0), sensing_radius_m=40.0) for p in (1, 2, 3)]
+    cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                      None).model_copy(update={"perceivers": perceivers})
+    clock = LocalClock(0.0, 0.0)
+    cameras = range(9, 15)
+    beats = {c: session.declare_publisher(keys.camera_key("acn", HEARTBEAT, (1, 0), c)) for c in cameras}
+    captures = {c: session.declare_publisher(keys.capture_key("acn", c)) for c in cameras}
+    tr = {p: session.declare_publisher(keys.perceiver_key("acn", p)) for p in (1, 2, 3)}
+
+    def threads():
+        return len(list(pathlib.Path("/proc/self/task").iterdir()))
+
+    async def main():
+        gate_session = zenoh.open(zenoh_config("client", connect=[endpoint]))
+        vision = Vision(cfg, clock)
+        vision.attach(gate_session)
+        await asyncio.sleep(0.3)
+        before = threads()
+        vision.place((0.0, 0.0), 1)
+        try:
+            deadline = time.monotonic() + 10.0
+            while vision.following.cameras() != set(cameras) and time.monotonic() < deadline:
+                for c, pub in beats.items():  # cameras 9-14 at 11-16 m: perceivers 1 and 2 are theirs
+                    pub.put(heartbeat(c, 2.0 + c, 0, clock))
+                await asyncio.sleep(0.1)
+            added = threads() - before
+            followed = (vision.following.cameras(), set(vision._perceiver_subs))
+            deadline = time.monotonic() + 10.0
+            while time.monotonic() < deadline and (vision.counts["captures_heard"] < len(cameras)
+                                                   or vision.counts["requests_heard"] < 2):
+                for c, pub in captures.items():
+                    pub.put(CaptureReport(c, 0x200000 + c, timestamp_ms(clock.now()), 15000, 0, 0, 0.9, success=True,
+                                          target_x_mm=14000, target_y_mm=0, look=STRANGER).encode())
+                for p in (1, 2):
+                    tr[p].put(TIM(0x100000 + p, NO_CAMERA, 3000, 0, 0, 0, timestamp_ms(clock.now()), 0, 0).encode())
+                await asyncio.sleep(0.2)
+            with vision._gate_lock:
+                heard = (set(vision.seen_before.latest), {t for t in vision.seen_before.requests})
+            # camera 9 says a close-up, then withdraws it (its core gave the target up)
+            sighting = CaptureReport(9, 0x300009, timestamp_ms(clock.now()), 15000, 0, 0, 0.9, success=True,
+                                     target_x_mm=14000, target_y_mm=0, look=STRANGER)
+            sightings.put(sighting.encode())
+            await until(lambda: 0x300009 in vision.seen_before.latest)
+            said = 0x300009 in vision.seen_before.latest
+            sightings.put(replace(sighting, success=False, target_x_mm=None, target_y_mm=None, look=None).encode())
+            await until(lambda: vision.counts["withdrawals_heard"] >= 1)
+            withdrawn = (said, 0x300009 in vision.seen_before.latest, vision.counts["withdrawals_heard"])
+        finally:
+            await vision.close()
+            gate_session.close()
+        return added, followed, heard, withdrawn
+
+    sightings = session.declare_publisher(keys.sighting_key("acn", 9))
+    try:
+        added, followed, heard, withdrawn = asyncio.run(main())
+    finally:
+        for pub in (*beats.values(), *captures.values(), *tr.values(), sightings):
+            pub.undeclare()
+    assert followed == (set(cameras), {1, 2})
+    assert added <= 2, added  # a thread per callback: 9 heartbeats (already Zenoh's) + 12 + 2 = 14 more
+    assert heard == ({0x200000 + c for c in cameras}, {0x100001, 0x100002})
+    assert withdrawn == (True, False, 1)
