@@ -69,13 +69,7 @@ def test_schedule_move_observe_done():
 
 
 def test_failed_capture_releases_the_target():
-    core = DRofACN(config(0, drofacn=THESIS))
-    core.start(0.0)
-    feed(core, 1, 0.0)
-    feed(core, 1, 1.0)
-    core.handle_timer(1.0)
-    (move,) = [a for a in core.drain_actions() if isinstance(a, MoveTo)]
-    core.handle_arrived(2.0, move.move_id)
+    core = observing(False, observation_s=1.0)
     core.handle_capture_result(2.0, 1, False)
     core.drain_actions()
     actions = advance(core, 3.0)
