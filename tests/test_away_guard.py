@@ -75,6 +75,9 @@ def test_a_stalled_loop_keeps_its_link_and_its_task(stall):
 
     try:
         takeover = asyncio.run(main())
+        deadline = time.monotonic() + 10.0  # the token's withdrawal at stop reaches the watcher
+        while zenoh.SampleKind.DELETE not in [kind for _, kind in seen] and time.monotonic() < deadline:
+            time.sleep(0.05)
     finally:
         sub.undeclare()
         client.close()
