@@ -156,6 +156,14 @@ async def run_node(cfg, session, where, seconds=6.0, until=None, target=0x100005
     return stats
 
 
+def scene_node(endpoint: str, tmp_path, ends_at_verdict: bool = True, **timers):
+    """Camera 0 of the scene's node config on the e-PTZ socket in ``tmp_path``, its store
+    ``tmp_path/store``; ``timers``: [timers] settings changed from the scene's."""
+    cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
+                      str(tmp_path / "store"), ends_at_verdict=ends_at_verdict)
+    return cfg.model_copy(update={"timers": cfg.timers.model_copy(update=timers)}) if timers else cfg
+
+
 @contextlib.asynccontextmanager
 async def eptz_serving(session, drive, frame, tmp_path):
     """``drive`` served on ``tmp_path/eptz.sock``, its view of the still ``frame`` on camera 0's
@@ -397,9 +405,7 @@ def test_a_close_up_judged_after_the_observation_ended_is_neither_said_nor_store
 
     async def main():
         drive = EptzDrive(overview())
-        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
-                          str(tmp_path / "store"))
-        cfg = cfg.model_copy(update={"timers": cfg.timers.model_copy(update={"observation_s": 0.05})})
+        cfg = scene_node(endpoint, tmp_path, observation_s=0.05)
         async with eptz_serving(session, drive, frame150, tmp_path):
             return await run_node(cfg, session, ground_of(MAN), 6.0)
 
@@ -434,8 +440,7 @@ def test_the_scene_s_observation_waits_for_a_loaded_vision_s_verdict(network, fr
 
     async def main():
         drive = EptzDrive(overview())
-        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
-                          str(tmp_path / "store"))
+        cfg = scene_node(endpoint, tmp_path)
         async with eptz_serving(session, drive, frame150, tmp_path):
             return await run_node(cfg, session, ground_of(MAN), 15.0, prepare=prepare,
                                   until=lambda: any(r.success for r in reports))
@@ -459,8 +464,7 @@ def test_the_scene_s_observation_ends_at_the_verdict_with_observation_s_its_boun
 
     async def main():
         drive = EptzDrive(overview())
-        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
-                          str(tmp_path / "store"), ends_at_verdict=ends_at_verdict)
+        cfg = scene_node(endpoint, tmp_path, ends_at_verdict=ends_at_verdict)
         assert cfg.timers.observation_s == 3.0
         async with eptz_serving(session, drive, frame150, tmp_path):
             return await run_node(cfg, session, ground_of(MAN), 15.0, until=lambda: any(r.success for r in reports))
@@ -508,8 +512,7 @@ def test_a_close_up_ended_at_its_verdict_still_yields_to_an_earlier_one_said_aft
 
     async def main():
         drive = EptzDrive(overview())
-        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
-                          str(tmp_path / "store"))
+        cfg = scene_node(endpoint, tmp_path)
         assert cfg.timers.observation_ends_at_verdict
         async with eptz_serving(session, drive, frame150, tmp_path):
             stats = await run_node(cfg, session, ground_of(MAN), 20.0, prepare=prepare,
@@ -561,9 +564,7 @@ def test_a_close_up_of_a_target_the_core_gave_up_mid_observation_is_neither_said
 
     async def main():
         drive = EptzDrive(overview())
-        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
-                          str(tmp_path / "store"))
-        cfg = cfg.model_copy(update={"timers": cfg.timers.model_copy(update={"observation_s": 30.0})})
+        cfg = scene_node(endpoint, tmp_path, observation_s=30.0)
         async with eptz_serving(session, drive, frame150, tmp_path):
             return await run_node(cfg, session, ground_of(MAN), 20.0, prepare=prepare,
                                   until=lambda: given_up and judged(nodes[0].vision.counts))
@@ -614,10 +615,7 @@ def test_a_close_up_said_before_the_core_gave_the_target_up_is_withdrawn(network
 
     async def main():
         drive = EptzDrive(overview())
-        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
-                          str(tmp_path / "store"))
-        timers = cfg.timers.model_copy(update={"observation_s": 30.0, "observation_ends_at_verdict": False})
-        cfg = cfg.model_copy(update={"timers": timers})
+        cfg = scene_node(endpoint, tmp_path, observation_s=30.0, observation_ends_at_verdict=False)
         async with eptz_serving(session, drive, frame150, tmp_path):
             stats = await run_node(cfg, session, ground_of(MAN), 20.0, prepare=prepare,
                                    until=lambda: given_up and len(said) >= 2)
@@ -666,8 +664,7 @@ def test_empty_ground_is_not_confirmed_and_the_target_released(network, frame150
 
     async def main():
         drive = EptzDrive(overview())
-        cfg = node_config(0, ZenohSection(connect=[endpoint]), "acn", str(tmp_path / "eptz.sock"),
-                          str(tmp_path / "store"))
+        cfg = scene_node(endpoint, tmp_path)
         async with eptz_serving(session, drive, frame150, tmp_path):
             return await run_node(cfg, session, ground_of(GRASS), 8.0, until=lambda: bool(reports))
 
