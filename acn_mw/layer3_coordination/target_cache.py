@@ -70,6 +70,8 @@ class TargetRecord:
     crossing: tuple[float, float] | None = None  # (t_in, t_out) of the predicted path through A_r
     track: deque | None = None  # the last requests (t, x, y) when the velocity is fitted to more than two
     version: int = 0  # set from the cache's sequence whenever the prediction changes
+    exit_seq: int = -1  # the sequence number of its live entry in the cache's exit heap, -1 for none
+    exit_at: float = math.inf  # that entry's time, never later than crossing[1]
     p00: float = 0.0  # Kalman: position variance per axis at t, m²
     p01: float = 0.0  # position–velocity covariance, m²/s
     p11: float = 0.0  # velocity variance, m²/s²
@@ -114,6 +116,10 @@ def _approaching(rec: TargetRecord, now: float, center: tuple[float, float]) -> 
     return rec.has_velocity and (center[0] - x) * rec.vx + (center[1] - y) * rec.vy > 0
 
 
+def _exit_order(rec: TargetRecord) -> tuple[float, int]:
+    return rec.crossing[1], rec.version
+
+
 def _mm(metres: float) -> int:
     return max(-(2**31), min(2**31 - 1, round(metres * 1000.0)))
 
@@ -131,6 +137,12 @@ class TargetCache:
     target was observed is remembered longer, ``observed_memory_s``, while it is predicted to
     approach the center or to be within ``keep_radius``: the chain of forwarded TIMs that
     keeps "exactly once" true across the network must not break on lost requests.
+
+    The heap holds at most one live entry per record, at a time never later than its predicted
+    exit: a new prediction is pushed only when it leaves earlier than the live entry says, and an
+    entry due whose record now leaves later is pushed again at that later time (issue 17: every
+    request of an observed target pushed its exit, and the stale entries piled up until due).
+    :meth:`leaving` answers what a heap of every prediction, its stale ones skipped, would.
 
     ``fast_speed`` (Kalman): a target whose first two requests say it moves faster than this (m/s)
     starts from their two-point velocity instead of the walkers' prior (issue 12)."""
@@ -153,7 +165,7 @@ class TargetCache:
         self._tombstones: dict[int, TargetRecord] = {}
         self._stamp = (-1, 0.0, 0.0)  # the last wire stamp converted: (t_occ_ms, local seconds, at now)
         self.disc = disc
-        self._exits: list[tuple[float, int, int, int]] = []  # (t_out, seq, target id, version)
+        self._exits: list[tuple[float, int, TargetRecord]] = []  # (exit at, seq, record)
         self._seq = itertools.count()
 
     def __len__(self) -> int:
@@ -297,19 +309,35 @@ class TargetCache:
         # not match the old record's entries in the exit heap.
         rec.version = next(self._seq)
         if rec.observed:
-            rec.crossing = disc_crossing(rec, *self.disc)
-            if rec.crossing is not None:
-                heapq.heappush(self._exits, (rec.crossing[1], next(self._seq), rec.target_id, rec.version))
+            rec.crossing = crossing = disc_crossing(rec, *self.disc)
+            if crossing is not None and (rec.exit_seq < 0 or crossing[1] < rec.exit_at):
+                self._push_exit(rec, crossing[1])
+
+    def _push_exit(self, rec: TargetRecord, t_out: float) -> None:
+        seq = next(self._seq)
+        rec.exit_seq, rec.exit_at = seq, t_out
+        heapq.heappush(self._exits, (t_out, seq, rec))
 
     def leaving(self, now: float, next_run: float) -> list[TargetRecord]:
-        """Observed targets inside the actuation range now and outside it at ``next_run``."""
+        """Observed targets inside the actuation range now and outside it at ``next_run``: those
+        whose latest prediction, not yet answered, leaves before ``next_run`` — in the order of
+        that exit, then of the prediction."""
         out = []
         exits = self._exits
         while exits and exits[0][0] < next_run:
-            t_out, _, tid, version = heapq.heappop(exits)
-            rec = self.records.get(tid)
-            if rec is not None and rec.version == version and rec.crossing[0] <= now <= t_out:
+            _, seq, rec = heapq.heappop(exits)
+            if seq != rec.exit_seq:
+                continue  # superseded by an earlier exit pushed since
+            rec.exit_seq = -1
+            crossing = rec.crossing
+            if crossing is None or self.records.get(rec.target_id) is not rec:
+                continue  # its path misses the range now, or it was forgotten
+            if crossing[1] >= next_run:
+                self._push_exit(rec, crossing[1])  # predicted to leave later since
+            elif crossing[0] <= now <= crossing[1]:
                 out.append(rec)
+        if len(out) > 1:
+            out.sort(key=_exit_order)
         return out
 
     def delete(self, now: float, target_id: int) -> None:

@@ -1,9 +1,10 @@
+import heapq
 import math
 
 import numpy as np
 import pytest
 
-from acn_mw.layer3_coordination.target_cache import TargetCache
+from acn_mw.layer3_coordination.target_cache import TargetCache, disc_crossing
 
 from ..harness import request
 
@@ -174,3 +175,77 @@ def test_a_target_faster_than_the_camera_starts_from_its_two_requests_not_the_wa
     assert prior.get(1).vx < 19.85  # the prior's shrink: what the fast start removes
     walker, same = fast.get(2), prior.get(2)
     assert (walker.vx, walker.p00, walker.p01, walker.p11) == (same.vx, same.p00, same.p01, same.p11)
+
+
+class EveryExitPushed(TargetCache):
+    """The exit heap as it was before issue 17's lazy heap: every prediction of an observed target
+    pushed, under its record's version, and stale entries skipped when due — the oracle."""
+
+    def _moved(self, rec):
+        rec.version = next(self._seq)
+        if rec.observed:
+            rec.crossing = disc_crossing(rec, *self.disc)
+            if rec.crossing is not None:
+                heapq.heappush(self._exits, (rec.crossing[1], next(self._seq), rec.target_id, rec.version))
+
+    def leaving(self, now, next_run):
+        out = []
+        while self._exits and self._exits[0][0] < next_run:
+            t_out, _, tid, version = heapq.heappop(self._exits)
+            rec = self.records.get(tid)
+            if rec is not None and rec.version == version and rec.crossing[0] <= now <= t_out:
+                out.append(rec)
+        return out
+
+
+@pytest.mark.parametrize("kalman", [False, True])
+@pytest.mark.parametrize("seed", range(6))
+def test_the_lazy_exit_heap_answers_leaving_as_a_heap_of_every_prediction(kalman, seed):
+    """Noisy requests (exits that move earlier and later), neighbours' observed TIMs, ties in the
+    exit time, deletions, expiry, targets heard again and a moved disc: the lazy exit heap
+    (one live entry per record) gives every :meth:`leaving` the same records, in the same order,
+    as the heap of every prediction; and it holds fewer entries."""
+    rng = np.random.default_rng(seed)
+    kw = dict(timeout_s=3.0, disc=((0.0, 0.0), 12.0), kalman=kalman, process_noise=0.05)
+    lazy, every = TargetCache(**kw), EveryExitPushed(**kw)
+    start = {tid: (rng.uniform(-20, 20), rng.uniform(-20, 20), rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5))
+             for tid in range(30)}
+    answered, most = 0, (0, 0)
+    for step in range(400):
+        t = 0.5 * step
+        for cache in (lazy, every):
+            cache._stamp = (-1, 0.0, 0.0)  # both convert the same stamp afresh
+        for tid, (x0, y0, vx, vy) in start.items():
+            if rng.random() < 0.3:
+                continue  # a lost request
+            noise = rng.normal(0.0, 0.3, 2)
+            x, y = x0 + vx * t + noise[0], y0 + vy * t + noise[1]
+            if tid % 7 == 0:
+                x, y = x0 + vx * 10 * round(t / 10), y0  # moves in jumps: the same exit again and again
+            tim = request(tid, x, y, t)
+            observed = rng.random() < 0.2
+            for cache in (lazy, every):
+                cache.on_request(t, tim)
+                if observed:
+                    cache.on_camera_tim(t, request(tid, x, y, t, observed=1, scheduled=1, camera_id=3))
+        if step % 50 == 17:
+            center = (float(rng.uniform(-3, 3)), 0.0)
+            for cache in (lazy, every):
+                cache.set_disc(center, 12.0)
+        if step % 9 == 4 and lazy.records:
+            victim = sorted(lazy.records)[int(rng.integers(len(lazy.records)))]
+            for cache in (lazy, every):
+                cache.delete(t, victim)
+        if step % 13 == 0:
+            assert lazy.expire(t, (0.0, 0.0)) == every.expire(t, (0.0, 0.0))
+        if step % 40 == 39:
+            start.update({tid + 100 * step: (rng.uniform(-20, 20), 0.0, 1.0, 0.0) for tid in range(5)})
+        next_run = t + 0.5 * int(rng.integers(1, 4))
+        got = [rec.target_id for rec in lazy.leaving(t, next_run)]
+        assert got == [rec.target_id for rec in every.leaving(t, next_run)], t
+        answered += len(got)
+        live = [rec for _, seq, rec in lazy._exits if seq == rec.exit_seq]
+        assert len(live) == len({id(rec) for rec in live})  # one live entry per record
+        most = (max(most[0], len(lazy._exits)), max(most[1], len(every._exits)))
+    assert answered >= 10
+    assert most[0] < most[1], most
