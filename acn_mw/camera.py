@@ -65,10 +65,10 @@ from acn_mw.layer1_comm.channels import (
     SYNC,
     TARGET_REQUEST,
     TIM_CAMERA,
+    SHARED_MEMO,
     DecodeMemo,
     Transmit,
     channel_of,
-    decode,
 )
 from acn_mw.layer1_comm.freshness import Freshness, later
 from acn_mw.layer1_comm.messages import CenterOfMovementUpdate
@@ -124,7 +124,10 @@ class CameraCore:
         """``memo``: where decoded messages are remembered — the process's own by default; the
         simulator's cameras share one of its size (:class:`~acn_mw.layer1_comm.channels.DecodeMemo`)."""
         self.cfg = cfg
-        self._decode = decode if memo is None else memo.decode
+        memo = SHARED_MEMO if memo is None else memo
+        self._decode = memo.decode
+        self._remembered = {channel: memo.remembered(channel) for channel in DECODERS}
+        """Each channel's table of the memo, or None (issue 17: a remembered message costs no call)."""
         self.node_id = cfg.id
         self.log = log or camera_log("acn.camera", cfg.id)
         self.transmission_range = cfg.network_reach.transmission_range_m
@@ -261,19 +264,25 @@ class CameraCore:
     def receive(self, now: float, channel: str, sender: int | None, data: bytes) -> None:
         """Bytes heard on ``channel`` (hb, tim, com, tr, sync) from ``sender`` (the id in the key:
         a camera, or the perceiver for ``tr``)."""
-        if channel not in DECODERS:
-            raise ValueError(f"channel {channel!r} is not one of {', '.join(DECODERS)}")
-        self._catch_up(now)
-        self.received[channel] += 1
         try:
-            message = self._decode(channel, data)
-        except DecodeError as exc:
-            self.decode_errors[channel] += 1
-            if (channel, sender) not in self._logged_bad:
-                self._logged_bad.add((channel, sender))
-                self.log.warning("dropping a bad %s message from %s: %s (further ones from it are counted only)",
-                                 channel, sender, exc)
-            return
+            table = self._remembered[channel]
+        except (KeyError, TypeError):
+            raise ValueError(f"channel {channel!r} is not one of {', '.join(DECODERS)}") from None
+        last = self._last_now
+        if last is not None and now > last:  # _catch_up's own test, inline: a batch of requests shares its now
+            self._catch_up(now)
+        self.received[channel] += 1
+        message = table.get(data) if table is not None and type(data) is bytes else None
+        if message is None:
+            try:
+                message = self._decode(channel, data)
+            except DecodeError as exc:
+                self.decode_errors[channel] += 1
+                if (channel, sender) not in self._logged_bad:
+                    self._logged_bad.add((channel, sender))
+                    self.log.warning("dropping a bad %s message from %s: %s (further ones from it are counted only)",
+                                     channel, sender, exc)
+                return
         if channel == TARGET_REQUEST:
             self.layer3.target_information(now, message, from_perceiver=True)
         elif sender == self.node_id:

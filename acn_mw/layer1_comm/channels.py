@@ -59,6 +59,12 @@ class DecodeMemo:
     def __len__(self) -> int:
         return self._count
 
+    def remembered(self, channel: str) -> dict[bytes, Message] | None:
+        """What the memo holds for ``channel`` (bytes → message; None for a channel it does not
+        remember): a receiver may look its bytes up here before calling :meth:`decode` (issue 17: a
+        hit then costs no call). The table is the memo's own, emptied in place when full."""
+        return self._tables.get(channel)
+
     def decode(self, channel: str, data: bytes) -> Message:
         """``DECODERS[channel](data)``, remembered (``bytes`` only: a mutable buffer could change)."""
         table = self._tables.get(channel)
@@ -76,12 +82,13 @@ class DecodeMemo:
         return message
 
 
-_SHARED = DecodeMemo()
+SHARED_MEMO = DecodeMemo()
+"""The process's own memo, which :func:`decode` uses."""
 
 
 def decode(channel: str, data: bytes) -> Message:
     """``DECODERS[channel](data)``, through the process's :class:`DecodeMemo` of :data:`MEMO_SIZE`."""
-    return _SHARED.decode(channel, data)
+    return SHARED_MEMO.decode(channel, data)
 
 
 def channel_of(message: Heartbeat | TIM | CenterOfMovementUpdate) -> str:

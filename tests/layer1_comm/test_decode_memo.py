@@ -28,7 +28,7 @@ def test_bad_bytes_raise_every_time_and_other_buffers_are_not_kept():
     for _ in range(2):
         with pytest.raises(DecodeError, match="length 29"):
             decode(TIM_CAMERA, bad)
-    assert bad not in channels._SHARED._tables[TIM_CAMERA]
+    assert bad not in channels.SHARED_MEMO._tables[TIM_CAMERA]
     buffer = bytearray(tim(2).encode())
     assert decode(TIM_CAMERA, buffer) == tim(2)
     buffer[0] ^= 0xFF  # a mutable buffer could change under a remembered key
@@ -38,7 +38,7 @@ def test_bad_bytes_raise_every_time_and_other_buffers_are_not_kept():
 def test_the_memo_stays_bounded():
     for k in range(3 * channels.MEMO_SIZE):
         assert decode(TIM_CAMERA, tim(k).encode()).target_id == k
-    assert len(channels._SHARED) <= channels.MEMO_SIZE
+    assert len(channels.SHARED_MEMO) <= channels.MEMO_SIZE
 
 
 def test_a_memo_of_its_own_size_remembers_across_channels_of_one_decoder_and_forgets_when_full():
