@@ -27,6 +27,16 @@ class EventLoop:
             raise ValueError(f"cannot schedule at {t:.6f} s, before now ({self.now:.6f} s)")
         heapq.heappush(self._heap, (t, priority, next(self._sequence), callback, args))
 
+    def schedule_after(self, delays: list[tuple[int, float]], priority: int, callback: Callable[..., Any],
+                       *args: Any) -> None:
+        """``schedule(now + delay, priority, callback, j, *args)`` for each ``(j, delay)``, in order
+        (one call for a broadcast's receivers, issue 17); a delay must not be negative."""
+        heap, now, sequence, push = self._heap, self.now, self._sequence, heapq.heappush
+        for j, delay in delays:
+            if delay < 0:
+                raise ValueError(f"cannot schedule {delay:.6f} s before now ({now:.6f} s)")
+            push(heap, (now + delay, priority, next(sequence), callback, (j, *args)))
+
     def run(self, until: float, on_progress: Callable[[float], None] | None = None, every: float = 1.0) -> None:
         """Process events with time ≤ ``until``; ``on_progress(now)`` every ``every`` seconds."""
         next_report = self.now + every if on_progress is not None else float("inf")

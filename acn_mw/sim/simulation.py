@@ -188,8 +188,8 @@ class Simulation:
         t = self.loop.now
         if self.faults is not None:
             self.faults.transmitted(t, k, action)
-        for j, latency in self.network.broadcast(k, action.channel, t):
-            self.loop.schedule(t + latency, DELIVERY, self._deliver, j, k, action.channel, action.data)
+        self.loop.schedule_after(self.network.broadcast(k, action.channel, t), DELIVERY, self._deliver, k,
+                                 action.channel, action.data)
         if self.perceivers.relay and action.channel == TIM_CAMERA:
             self._relay_to_perceivers(k, action.data)
 
@@ -272,8 +272,9 @@ class Simulation:
         if self._absent(k):
             return
         core, now = self.cores[k], self.clocks[k].now()
+        receive = core.receive
         for data in batch:
-            core.receive(now, TARGET_REQUEST, perceiver, data)
+            receive(now, TARGET_REQUEST, perceiver, data)
         self._service(k)
 
     # --- running --------------------------------------------------------------------------
