@@ -92,6 +92,8 @@ class Simulation:
                                      scenario.loc_error_m, rng.perceivers, relay=relay)
         self.metrics = Metrics(scenario, self.targets, n)
         self._timer_at: list[float | None] = [None] * n
+        self._deadline: list[float | None] = [None] * n
+        """The core's local deadline that ``_timer_at`` was last found for; None after its clock changed."""
         self._pending: list[Judgement | None] = [None] * n
         self._listeners: dict[int, list[int]] | None = None
         """Perceiver → the cameras listening to it; found again after a center of movement moved."""
@@ -134,7 +136,10 @@ class Simulation:
             for action in actions:
                 execute[type(action)](k, action)
         deadline = core.get_timer()
-        if deadline is not None:
+        if deadline is not None and (deadline != self._deadline[k] or self._timer_at[k] is None):
+            # The same local deadline, on the same clock, with its timer pending, would give the same
+            # instant: most inputs leave the core's timer where it was (issue 17).
+            self._deadline[k] = deadline
             at = max(clock.monotonic_at(deadline), self.loop.now)
             if at != self._timer_at[k]:
                 self._timer_at[k] = at
@@ -241,10 +246,12 @@ class Simulation:
 
     def _adjust_clock(self, k: int, action: AdjustClock) -> None:
         self.clocks[k].adjust(action.delta_s)
+        self._deadline[k] = None
         self._clock_actions["steps"] += 1
 
     def _set_clock_rate(self, k: int, action: SetClockRate) -> None:
         self.clocks[k].set_rate(self.clocks[k].rate * action.factor)
+        self._deadline[k] = None
         self._clock_actions["rate_corrections"] += 1
 
     # --- perceivers ---------------------------------------------------------------------

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from acn_mw.config.scenario import ScenarioConfig
+from acn_mw.layer3_coordination.actions import AdjustClock
 from acn_mw.sim.metrics import REPORT_KEYS
 from acn_mw.sim.simulation import Simulation, simulate
 
@@ -115,3 +116,48 @@ def test_a_run_quiets_the_collector_and_gives_it_back_as_it_found_it():
 
     assert Simulation(scenario).run(on_progress=interrupt)["partial"] is True
     assert gc.get_threshold() == before and gc.get_freeze_count() == 0
+
+
+
+class EveryDeadlineConverted(Simulation):
+    """The driver as before issue 17's cut: the core's deadline converted to simulated time after
+    every input, whether or not it moved."""
+
+    def _service(self, k: int) -> None:
+        self._deadline[k] = None
+        super()._service(k)
+
+
+def armed_timers(sim: Simulation) -> list:
+    """Every timer the driver arms, as (when, at, args), recorded while ``sim`` runs."""
+    armed, schedule = [], sim.loop.schedule
+
+    def recording(t, priority, callback, *args):
+        if callback == sim._on_timer:
+            armed.append((sim.loop.now, t, args))
+        schedule(t, priority, callback, *args)
+
+    sim.loop.schedule = recording
+    return armed
+
+
+def test_the_driver_skips_a_deadline_that_did_not_move_and_arms_every_timer_as_before():
+    """After an input the simulator converts the core's deadline to simulated time only when it
+    moved or the camera's clock changed (issue 17): on clocks off and drifting, with targets
+    coming, every timer is armed at the same instant in the same order, and the report is the
+    same, as converting after every input; after a clock step the timer is armed anew."""
+    scenario = ScenarioConfig(grid=3, area_m=60.0, rate=3.0, duration_s=60.0, warmup_s=5.0, seed=3,
+                              clocks={"offset_max_s": 0.3, "drift_max_ppm": 40.0})
+    runs = []
+    for cls in (Simulation, EveryDeadlineConverted):
+        sim = cls(scenario)
+        armed = armed_timers(sim)
+        runs.append((sim.run(), armed, sim))
+    (fast, fast_armed, sim), (every, every_armed, _) = runs
+    assert fast_armed == every_armed and len(fast_armed) > 500
+    fast.pop("wall_seconds"), every.pop("wall_seconds")
+    assert fast == every and fast["targets"] > 10
+    before = sim._timer_at[4]
+    sim._adjust_clock(4, AdjustClock(-0.25, "beacon", -0.25))  # the clock task's step: the same deadline, 0.25 s later
+    sim._service(4)
+    assert sim._timer_at[4] == pytest.approx(before + 0.25 / sim.clocks[4].rate)
