@@ -165,7 +165,7 @@ class TargetCache:
         self._tombstones: dict[int, TargetRecord] = {}
         self._stamp = (-1, 0.0, 0.0)  # the last wire stamp converted: (t_occ_ms, local seconds, at now)
         self.disc = disc
-        self._exits: list[tuple[float, int, TargetRecord]] = []  # (exit at, seq, record)
+        self._exits: list[tuple[float, int, int]] = []  # (exit at, seq, target id): no record is kept alive
         self._seq = itertools.count()
 
     def __len__(self) -> int:
@@ -316,7 +316,7 @@ class TargetCache:
     def _push_exit(self, rec: TargetRecord, t_out: float) -> None:
         seq = next(self._seq)
         rec.exit_seq, rec.exit_at = seq, t_out
-        heapq.heappush(self._exits, (t_out, seq, rec))
+        heapq.heappush(self._exits, (t_out, seq, rec.target_id))
 
     def leaving(self, now: float, next_run: float) -> list[TargetRecord]:
         """Observed targets inside the actuation range now and outside it at ``next_run``: those
@@ -325,13 +325,14 @@ class TargetCache:
         out = []
         exits = self._exits
         while exits and exits[0][0] < next_run:
-            _, seq, rec = heapq.heappop(exits)
-            if seq != rec.exit_seq:
-                continue  # superseded by an earlier exit pushed since
+            _, seq, target_id = heapq.heappop(exits)
+            rec = self.records.get(target_id)
+            if rec is None or seq != rec.exit_seq:
+                continue  # forgotten, or superseded by an earlier exit pushed since
             rec.exit_seq = -1
             crossing = rec.crossing
-            if crossing is None or self.records.get(rec.target_id) is not rec:
-                continue  # its path misses the range now, or it was forgotten
+            if crossing is None:
+                continue  # its path misses the range now
             if crossing[1] >= next_run:
                 self._push_exit(rec, crossing[1])  # predicted to leave later since
             elif crossing[0] <= now <= crossing[1]:

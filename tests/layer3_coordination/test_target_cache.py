@@ -107,6 +107,21 @@ def test_a_target_forgotten_and_heard_again_is_not_taken_for_its_old_record():
     assert cache.leaving(114.8, 115.3) == []  # the old exit is stale, whatever the versions
 
 
+def test_a_target_forgotten_for_good_and_heard_anew_without_a_velocity_leaves_no_stale_exit():
+    """Found by the review of the one-entry exit heap: the old heap crashed here, its record's
+    first prediction and the new record both counting version 0; the heap now names the target
+    by id and its live entry by a cache-wide sequence, so the old entry is dropped."""
+    cache = TargetCache(timeout_s=1.0, disc=((0.0, 0.0), 10.0))
+    cache.on_camera_tim(0.0, request(7, 0.0, 0.0, 0.0, vx=1.0, observed=1, scheduled=1, camera_id=3))
+    assert cache.get(7).crossing is not None
+    cache.delete(0.0, 7)
+    assert cache.expire(30.0, (0.0, 0.0)) == [] and cache.observed_record(7) is None  # tombstone gone
+    cache.on_camera_tim(30.5, request(7, 0.0, 0.0, 30.5, camera_id=3))  # heard anew, no velocity yet
+    assert cache.get(7).crossing is None
+    assert cache.leaving(30.5, 50.0) == []
+    assert cache._exits == []
+
+
 def test_velocity_fitted_to_more_requests_averages_out_localization_error():
     """``fit_requests`` > 2 (beyond Alg. 3 l. 12): a least-squares line through the last requests.
     A target walking +x at 1.5 m/s, each request off by up to 20 cm (a uniform disc)."""
@@ -244,8 +259,8 @@ def test_the_lazy_exit_heap_answers_leaving_as_a_heap_of_every_prediction(kalman
         got = [rec.target_id for rec in lazy.leaving(t, next_run)]
         assert got == [rec.target_id for rec in every.leaving(t, next_run)], t
         answered += len(got)
-        live = [rec for _, seq, rec in lazy._exits if seq == rec.exit_seq]
-        assert len(live) == len({id(rec) for rec in live})  # one live entry per record
+        live = [tid for _, seq, tid in lazy._exits if tid in lazy.records and seq == lazy.records[tid].exit_seq]
+        assert len(live) == len(set(live))  # one live entry per record
         most = (max(most[0], len(lazy._exits)), max(most[1], len(every._exits)))
     assert answered >= 10
     assert most[0] < most[1], most
