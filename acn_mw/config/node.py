@@ -164,7 +164,7 @@ PROFILES: dict[str, dict[str, object]] = {
                    idle_pose="stay", pickup_released=False, last_chance_s=0.0, enra_min_gain=0.0,
                    repeat_observed=0, repeat_claim=False, enra_gain_z=0.0, enra_gain_on="events", pose_slack_s=0.0),
     "robust": dict(prediction="kalman", replan=True, value="throughput", enra_separation=1.0,
-                   idle_pose="stay", pickup_released=False, last_chance_s=3.0, enra_min_gain=0.05,
+                   idle_pose="lane", pickup_released=False, last_chance_s=3.0, enra_min_gain=0.05,
                    repeat_observed=2, repeat_claim=True, enra_gain_z=3.0, enra_gain_on="targets", pose_slack_s=4.0),
 }
 """What each ``drofacn.profile`` sets where a key is not given: ``thesis`` is Alg. 2–6 as the thesis
@@ -239,10 +239,11 @@ class DrofacnSection(Strict):
         0.5, gt=0, lt=1,
         description="kalman: a pose is taken only if the capture succeeds with at least this probability "
                     "over the prediction's uncertainty")
-    idle_pose: Literal["stay", "center", "entry"] | None = Field(
+    idle_pose: Literal["stay", "center", "entry", "lane"] | None = Field(
         None, description="where a camera with nothing to schedule waits: stay where it is (the thesis), at its "
-                          "center of movement, or on the path of the next target to enter its actuation range, "
-                          "facing it (else at the center)")
+                          "center of movement, on the path of the next target to enter its actuation range, "
+                          "facing it (else at the center), or (lane) where it stays unless fast targets it could "
+                          "not reach keep crossing its range on one lane: then on that lane")
     pickup_released: bool | None = Field(
         None, description="a neighbour's release of a target (a TIM scheduled = 0) runs the scheduling process of "
                           "an idle camera at once instead of at its next period")

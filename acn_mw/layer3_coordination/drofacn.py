@@ -25,7 +25,10 @@ camera-to-camera loss, which otherwise makes a second camera capture a target wh
 "observed" or "scheduled" TIM it missed (issue 12; measured in docs/results.md);
 ``drofacn.pose_slack_s`` (throughput) plans a target faster than the camera for its best quality
 within that many seconds of its earliest capture, and its Kalman track starts from its first
-two requests (issue 12: fast targets, docs/experiments/drofacn/target-speed.md).
+two requests (issue 12: fast targets, docs/experiments/drofacn/target-speed.md);
+``drofacn.idle_pose = "lane"`` has an idle camera that could not reach fast targets crossing its
+actuation range wait on the lane they keep taking (:meth:`DRofACN._note_missed_lanes`; issue 12:
+the narrow-entry-band cliff, docs/results.md).
 """
 
 from __future__ import annotations
@@ -56,6 +59,14 @@ MISS_MARGIN_M = 1e-6
 the pose manager's own test (numpy's unit heading) may differ from it in the last bits."""
 KEEP_PROBABILITY = 0.5
 """kalman: the current target is kept while its re-planned pose still succeeds with this probability."""
+LANE_MEMORY_S = 120.0
+"""idle_pose = "lane": a missed fast target counts toward its lane for this long, s."""
+LANE_MISSES = 2
+"""idle_pose = "lane": an idle camera goes to a lane once this many missed fast targets took it."""
+LANE_WIDTH_M = 2.0
+"""idle_pose = "lane": two missed paths are one lane when their closest points to the center are this
+close, m, and they run parallel (either way) within ``LANE_ANGLE_SIN``."""
+LANE_ANGLE_SIN = math.sin(math.radians(15.0))
 
 
 def _entry_s(to_cx: float, to_cy: float, vx: float, vy: float, r2: float) -> float:
@@ -114,6 +125,9 @@ class DRofACN:
         self._capture_ok: bool | None = None
         self._move_id = 0  # of the last MoveTo
         self._waiting_at: tuple[float, float, float] | None = None  # an idle camera's pose (idle_pose)
+        self._fast_speed = FAST_SPEED_RATIO * act.v_max_m_s
+        self._missed: dict[int, tuple[float, float, float, float, float]] = {}
+        """idle_pose = "lane": target → (when, closest point of its path to the center x, y, heading ux, uy)."""
         self._actions: list[Action] = []
         self.expire_every_s = cfg.timers.target_timeout_s / 2
         self._expire_due = 0.0
@@ -426,6 +440,8 @@ class DRofACN:
             self._claim_offered(now)
             return False
         choices = self._evaluate(now, candidates)
+        if self.settings.idle_pose == "lane" and self.state is State.IDLE and len(choices) < len(candidates):
+            self._note_missed_lanes(now, candidates, choices)
         if not choices:
             self._claim_offered(now)
             return False
@@ -466,13 +482,63 @@ class DRofACN:
         ahead = (miss2 <= r2) & (along + np.sqrt(np.maximum(r2 - miss2, 0.0)) > 0)
         return [0.0 if hit else bonus for hit in ahead.any(axis=1)]
 
+    def _note_missed_lanes(self, now: float, candidates: list[TargetRecord], choices: list[PoseChoice]) -> None:
+        """``idle_pose = "lane"``: remember the paths of the fast targets (faster than
+        ``FAST_SPEED_RATIO`` times the camera's top speed) that cross the actuation range but have
+        no pose from where the idle camera stands. Such a target cannot be chased: in narrow entry
+        bands (4×4, 2.5 m, 12 m/s) every path runs along the border of two actuation ranges, and
+        from its center a camera needs 8.0 s to reach it while the target leaves A_r at most 4.1 s
+        after its velocity is known (measured, issue 12) — so it waits where they keep passing."""
+        chosen = {c.target_index for c in choices}
+        (cx, cy), radius = self.mapping.center, self.mapping.actuation_radius
+        for i, rec in enumerate(candidates):
+            speed = math.hypot(rec.vx, rec.vy)
+            if i in chosen or speed <= self._fast_speed:
+                continue
+            ux, uy = rec.vx / speed, rec.vy / speed
+            x, y = rec.position_at(now)
+            along = (cx - x) * ux + (cy - y) * uy
+            px, py = x + ux * along, y + uy * along
+            if math.hypot(px - cx, py - cy) < radius:
+                self._missed[rec.target_id] = (now, px, py, ux, uy)
+
+    def _lane_pose(self, now: float) -> tuple[float, float, float] | None:
+        """The waiting pose on the lane the most missed fast targets took in the last
+        ``LANE_MEMORY_S`` (ties: the one missed last), if at least ``LANE_MISSES`` did: the mean of
+        their paths' closest points to the center (inside A_r by half a grid step), facing the way
+        the last one came in."""
+        self._missed = {t: m for t, m in self._missed.items() if now - m[0] <= LANE_MEMORY_S}
+        best, lane = None, []
+        misses = list(self._missed.values())
+        for m in misses:
+            same = [o for o in misses if math.hypot(o[1] - m[1], o[2] - m[2]) <= LANE_WIDTH_M
+                    and abs(o[3] * m[4] - o[4] * m[3]) <= LANE_ANGLE_SIN]
+            if (len(same), m[0]) > (len(lane), best[0] if best else -math.inf):
+                best, lane = m, same
+        if best is None or len(lane) < LANE_MISSES:
+            return None
+        px, py = sum(o[1] for o in lane) / len(lane), sum(o[2] for o in lane) / len(lane)
+        ux, uy = best[3], best[4]
+        (cx, cy), radius = self.mapping.center, self.mapping.actuation_radius
+        off = math.hypot(px - cx, py - cy)
+        inside = radius - self.mapping.step / 2
+        if off >= radius:
+            return None  # the center moved (ENRA): the lane no longer crosses A_r
+        if off > inside:
+            px, py = cx + (px - cx) * inside / off, cy + (py - cy) * inside / off
+        return px, py, math.degrees(math.atan2(-uy, -ux))
+
     def _wait(self, now: float) -> None:
         """Beyond the thesis (``drofacn.idle_pose``): an idle camera waits where it will catch
         the next target soonest — on the path of the target that enters its actuation range
         first (``entry``), facing it, or at its center of movement (``center``, and ``entry``
         when no target is coming)."""
         pose = None
-        if self.settings.idle_pose == "entry":
+        if self.settings.idle_pose == "lane":
+            pose = self._lane_pose(now)
+            if pose is None:
+                return  # no lane yet: stay, as the thesis
+        elif self.settings.idle_pose == "entry":
             soonest = math.inf
             for rec in self.cache.records.values():
                 if rec.observed or rec.scheduled or not rec.has_velocity:

@@ -464,3 +464,43 @@ def test_the_scheduler_leaves_out_only_targets_that_cannot_be_chosen(seed, busy)
         choices = evaluate(1.0, [rec])
         assert choices == [] or (busy and choices[0].capture_time - core.settings.last_chance_s
                                  >= goal.capture_time - credit - RESCHEDULE_GAIN_S)
+
+
+def fast_pass(core, tid, t0, y, until=None):
+    """A target at 12 m/s (2.4× the camera's top speed) running +x along ``y``, at x = −12 m at
+    ``t0``: one perceiver request a second, the scheduling process every 0.5 s, until ``until``
+    (else until it has left camera 0's disc x ∈ [0, 25]); the actions drained on the way."""
+    out, t = [], t0
+    end = t0 + 3.5 if until is None else until
+    while t <= end + 1e-9:
+        if abs((t - t0) - round(t - t0)) < 1e-9:
+            core.handle_tim(t, request(tid, -12.0 + 12.0 * (t - t0), y, t), from_perceiver=True)
+        core.handle_timer(t)
+        out += core.drain_actions()
+        t += 0.5
+    return out
+
+
+def test_an_idle_camera_waits_on_the_lane_of_fast_targets_it_could_not_reach():
+    """Issue 12's cliff: fast targets keep passing along the edge of A_r (y = 24, 11.5 m from the
+    center; in A_r for 0.8 s), known 1 s before they enter. From its center the camera needs 4.3 s
+    to get there, so none has a pose: with ``idle_pose = "stay"`` (the thesis) it never moves and
+    never captures one. With ``"lane"`` (robust) the second miss sends the idle camera to the
+    lane's closest point to its center, facing the way they come, and the third is scheduled."""
+    stays = DRofACN(config(0, drofacn={"idle_pose": "stay"}))
+    lane = DRofACN(config(0))
+    assert lane.settings.idle_pose == "lane"
+    for core in (stays, lane):
+        core.start(0.0)
+    assert [a for a in fast_pass(stays, 1, 0.0, 24.0) + fast_pass(stays, 2, 5.0, 24.2) if isinstance(a, MoveTo)] == []
+    assert fast_pass(lane, 1, 0.0, 24.0) == [] and lane.state is State.IDLE  # one miss: not a lane yet
+    actions = fast_pass(lane, 2, 5.0, 24.2)
+    assert lane.state is State.IDLE and sent(actions) == []
+    (move,) = [a for a in actions if isinstance(a, MoveTo)]
+    assert (move.x, move.y) == pytest.approx((12.5, 24.1), abs=0.01) and abs(move.orientation_deg) == 180.0
+    lane.handle_pose(10.0, move.x, move.y, 0.0, 0.0, move.orientation_deg)
+    stays.handle_pose(10.0, 12.5, 12.5, 0.0, 0.0, 0.0)
+    fast_pass(lane, 3, 10.0, 23.9, until=11.0)
+    fast_pass(stays, 3, 10.0, 23.9, until=11.0)
+    assert (lane.state, lane.current) == (State.MOVING, 3) and lane.goal.quality > 0.75
+    assert stays.state is State.IDLE and stays.current is None
