@@ -61,8 +61,12 @@ KEEP_PROBABILITY = 0.5
 """kalman: the current target is kept while its re-planned pose still succeeds with this probability."""
 LANE_MEMORY_S = 120.0
 """idle_pose = "lane": a missed fast target counts toward its lane for this long, s."""
-LANE_MISSES = 2
+LANE_MISSES = 3
 """idle_pose = "lane": an idle camera goes to a lane once this many missed fast targets took it."""
+LANE_SHARE = 0.5
+"""idle_pose = "lane": … and at least this share of the fast targets it missed in ``LANE_MEMORY_S``:
+traffic that keeps to a lane, not paths spread over the whole side (there, 2×2 at 20 m/s, a lane of
+two chance misses had the cameras drive to it and lose 0.104 → 0.086 of TAR, measured)."""
 LANE_WIDTH_M = 2.0
 """idle_pose = "lane": two missed paths are one lane when their closest points to the center are this
 close, m, and they run parallel (either way) within ``LANE_ANGLE_SIN``."""
@@ -504,7 +508,8 @@ class DRofACN:
 
     def _lane_pose(self, now: float) -> tuple[float, float, float] | None:
         """The waiting pose on the lane the most missed fast targets took in the last
-        ``LANE_MEMORY_S`` (ties: the one missed last), if at least ``LANE_MISSES`` did: the mean of
+        ``LANE_MEMORY_S`` (ties: the one missed last), if at least ``LANE_MISSES`` and ``LANE_SHARE`` of
+        them did: the mean of
         their paths' closest points to the center (inside A_r by half a grid step), facing the way
         the last one came in."""
         self._missed = {t: m for t, m in self._missed.items() if now - m[0] <= LANE_MEMORY_S}
@@ -515,7 +520,7 @@ class DRofACN:
                     and abs(o[3] * m[4] - o[4] * m[3]) <= LANE_ANGLE_SIN]
             if (len(same), m[0]) > (len(lane), best[0] if best else -math.inf):
                 best, lane = m, same
-        if best is None or len(lane) < LANE_MISSES:
+        if best is None or len(lane) < LANE_MISSES or len(lane) < LANE_SHARE * len(misses):
             return None
         px, py = sum(o[1] for o in lane) / len(lane), sum(o[2] for o in lane) / len(lane)
         ux, uy = best[3], best[4]

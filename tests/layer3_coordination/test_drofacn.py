@@ -482,25 +482,38 @@ def fast_pass(core, tid, t0, y, until=None):
 
 
 def test_an_idle_camera_waits_on_the_lane_of_fast_targets_it_could_not_reach():
-    """Issue 12's cliff: fast targets keep passing along the edge of A_r (y = 24, 11.5 m from the
+    """Issue 12's cliff: fast targets keep passing along the edge of A_r (y ≈ 24, 11.5 m from the
     center; in A_r for 0.8 s), known 1 s before they enter. From its center the camera needs 4.3 s
     to get there, so none has a pose: with ``idle_pose = "stay"`` (the thesis) it never moves and
-    never captures one. With ``"lane"`` (robust) the second miss sends the idle camera to the
-    lane's closest point to its center, facing the way they come, and the third is scheduled."""
+    never captures one. With ``"lane"`` (robust) the third miss on the lane sends the idle camera
+    to the lane's closest point to its center, facing the way they come, and the next is scheduled."""
     stays = DRofACN(config(0, drofacn={"idle_pose": "stay"}))
     lane = DRofACN(config(0))
     assert lane.settings.idle_pose == "lane"
     for core in (stays, lane):
         core.start(0.0)
-    assert [a for a in fast_pass(stays, 1, 0.0, 24.0) + fast_pass(stays, 2, 5.0, 24.2) if isinstance(a, MoveTo)] == []
-    assert fast_pass(lane, 1, 0.0, 24.0) == [] and lane.state is State.IDLE  # one miss: not a lane yet
-    actions = fast_pass(lane, 2, 5.0, 24.2)
+    passes = [(1, 0.0, 24.0), (2, 5.0, 24.2), (3, 10.0, 23.8)]
+    assert [a for tid, t0, y in passes for a in fast_pass(stays, tid, t0, y) if isinstance(a, MoveTo)] == []
+    for tid, t0, y in passes[:2]:
+        assert fast_pass(lane, tid, t0, y) == [] and lane.state is State.IDLE  # not a lane yet
+    actions = fast_pass(lane, *passes[2])
     assert lane.state is State.IDLE and sent(actions) == []
     (move,) = [a for a in actions if isinstance(a, MoveTo)]
-    assert (move.x, move.y) == pytest.approx((12.5, 24.1), abs=0.01) and abs(move.orientation_deg) == 180.0
-    lane.handle_pose(10.0, move.x, move.y, 0.0, 0.0, move.orientation_deg)
-    stays.handle_pose(10.0, 12.5, 12.5, 0.0, 0.0, 0.0)
-    fast_pass(lane, 3, 10.0, 23.9, until=11.0)
-    fast_pass(stays, 3, 10.0, 23.9, until=11.0)
-    assert (lane.state, lane.current) == (State.MOVING, 3) and lane.goal.quality > 0.75
+    assert (move.x, move.y) == pytest.approx((12.5, 24.0), abs=0.01) and abs(move.orientation_deg) == 180.0
+    lane.handle_pose(15.0, move.x, move.y, 0.0, 0.0, move.orientation_deg)
+    stays.handle_pose(15.0, 12.5, 12.5, 0.0, 0.0, 0.0)
+    fast_pass(lane, 4, 15.0, 23.9, until=16.0)
+    fast_pass(stays, 4, 15.0, 23.9, until=16.0)
+    assert (lane.state, lane.current) == (State.MOVING, 4) and lane.goal.quality > 0.75
     assert stays.state is State.IDLE and stays.current is None
+
+
+def test_fast_targets_missed_on_paths_spread_over_the_range_make_no_lane():
+    """Three misses on one lane but four elsewhere (less than half of the misses): the idle camera
+    stays — paths spread over the whole side are no lane to wait on (2×2 at 20 m/s lost TAR so)."""
+    core = DRofACN(config(0))
+    core.start(0.0)
+    passes = [(1, 0.0, 1.0), (2, 5.0, 4.0), (3, 10.0, 21.0), (4, 15.0, 18.0), (5, 20.0, 24.0), (6, 25.0, 24.2),
+              (7, 30.0, 23.8)]
+    actions = [a for tid, t0, y in passes for a in fast_pass(core, tid, t0, y)]
+    assert len(core._missed) == 7 and actions == [] and core.state is State.IDLE
