@@ -489,7 +489,10 @@ class DRofACN:
     def _note_missed_lanes(self, now: float, candidates: list[TargetRecord], choices: list[PoseChoice]) -> None:
         """``idle_pose = "lane"``: remember the paths of the fast targets (faster than
         ``FAST_SPEED_RATIO`` times the camera's top speed) that cross the actuation range but have
-        no pose from where the idle camera stands. Such a target cannot be chased: in narrow entry
+        no pose from where the idle camera stands, on paths further than the distance limit D from
+        the center (a path near the center is near where the camera comes back to; on odd grids,
+        where the bands run through the centers, waiting on it lost TAR: 5×5 at 12 m/s 0.740 → 0.702,
+        measured). Such a target cannot be chased: in narrow entry
         bands (4×4, 2.5 m, 12 m/s) every path runs along the border of two actuation ranges, and
         from its center a camera needs 8.0 s to reach it while the target leaves A_r at most 4.1 s
         after its velocity is known (measured, issue 12) — so it waits where they keep passing."""
@@ -503,15 +506,15 @@ class DRofACN:
             x, y = rec.position_at(now)
             along = (cx - x) * ux + (cy - y) * uy
             px, py = x + ux * along, y + uy * along
-            if math.hypot(px - cx, py - cy) < radius:
+            if self.poses.distance_limit < math.hypot(px - cx, py - cy) < radius:
                 self._missed[rec.target_id] = (now, px, py, ux, uy)
 
     def _lane_pose(self, now: float) -> tuple[float, float, float] | None:
         """The waiting pose on the lane the most missed fast targets took in the last
         ``LANE_MEMORY_S`` (ties: the one missed last), if at least ``LANE_MISSES`` and ``LANE_SHARE`` of
-        them did: the mean of
-        their paths' closest points to the center (inside A_r by half a grid step), facing the way
-        the last one came in."""
+        them did and the camera is not within the distance limit D of it already: the mean of their
+        paths' closest points to the center (inside A_r by half a grid step), facing the way the last
+        one came in."""
         self._missed = {t: m for t, m in self._missed.items() if now - m[0] <= LANE_MEMORY_S}
         best, lane = None, []
         misses = list(self._missed.values())
@@ -524,6 +527,8 @@ class DRofACN:
             return None
         px, py = sum(o[1] for o in lane) / len(lane), sum(o[2] for o in lane) / len(lane)
         ux, uy = best[3], best[4]
+        if abs((self.x - px) * uy - (self.y - py) * ux) <= self.poses.distance_limit:
+            return None  # within reach of the lane already: stay
         (cx, cy), radius = self.mapping.center, self.mapping.actuation_radius
         off = math.hypot(px - cx, py - cy)
         inside = radius - self.mapping.step / 2

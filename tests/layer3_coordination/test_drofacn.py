@@ -513,7 +513,21 @@ def test_fast_targets_missed_on_paths_spread_over_the_range_make_no_lane():
     stays — paths spread over the whole side are no lane to wait on (2×2 at 20 m/s lost TAR so)."""
     core = DRofACN(config(0))
     core.start(0.0)
-    passes = [(1, 0.0, 1.0), (2, 5.0, 4.0), (3, 10.0, 21.0), (4, 15.0, 18.0), (5, 20.0, 24.0), (6, 25.0, 24.2),
+    passes = [(1, 0.0, 1.0), (2, 5.0, 3.5), (3, 10.0, 21.0), (4, 15.0, 4.4), (5, 20.0, 24.0), (6, 25.0, 24.2),
               (7, 30.0, 23.8)]
     actions = [a for tid, t0, y in passes for a in fast_pass(core, tid, t0, y)]
     assert len(core._missed) == 7 and actions == [] and core.state is State.IDLE
+
+
+def test_fast_targets_missed_near_the_center_or_near_the_camera_make_no_move():
+    """A lane within the distance limit D (7.9 m) of the center is none (odd grids' bands run through
+    the centers, where the camera comes back to anyway); a camera within D of a lane stays."""
+    core = DRofACN(config(0))
+    core.start(0.0)
+    actions = [a for tid, t0, y in [(1, 0.0, 17.0), (2, 5.0, 17.2), (3, 10.0, 16.8)] for a in fast_pass(core, tid, t0, y)]
+    assert core._missed == {} and actions == []
+    near = DRofACN(config(0))
+    near.start(0.0)
+    near.handle_pose(0.0, 12.5, 18.0, 0.0, 0.0, 0.0)  # 6 m from the lane at y = 24
+    actions = [a for tid, t0, y in [(1, 0.0, 24.0), (2, 5.0, 24.2), (3, 10.0, 23.8)] for a in fast_pass(near, tid, t0, y)]
+    assert len(near._missed) == 3 and [a for a in actions if isinstance(a, MoveTo)] == []
