@@ -492,8 +492,8 @@ class DRofACN:
         no pose from where the idle camera stands, on paths further than the distance limit D from
         the center (a path near the center is near where the camera comes back to; on odd grids,
         where the bands run through the centers, waiting on it lost TAR: 5×5 at 12 m/s 0.740 → 0.702,
-        measured). Such a target cannot be chased: in narrow entry
-        bands (4×4, 2.5 m, 12 m/s) every path runs along the border of two actuation ranges, and
+        measured). Such a target cannot be chased: in narrow entry bands (4×4, 2.5 m, 12 m/s)
+        every path runs along the border of two actuation ranges, and
         from its center a camera needs 8.0 s to reach it while the target leaves A_r at most 4.1 s
         after its velocity is known (measured, issue 12) — so it waits where they keep passing."""
         chosen = {c.target_index for c in choices}
@@ -542,7 +542,8 @@ class DRofACN:
         """Beyond the thesis (``drofacn.idle_pose``): an idle camera waits where it will catch
         the next target soonest — on the path of the target that enters its actuation range
         first (``entry``), facing it, or at its center of movement (``center``, and ``entry``
-        when no target is coming)."""
+        when no target is coming); or, ``lane``, where it is until fast targets it cannot reach
+        keep to one lane, then on that lane (:meth:`_lane_pose`)."""
         pose = None
         if self.settings.idle_pose == "lane":
             pose = self._lane_pose(now)
