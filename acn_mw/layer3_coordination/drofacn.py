@@ -71,6 +71,11 @@ LANE_WIDTH_M = 2.0
 """idle_pose = "lane": two missed paths are one lane when their closest points to the center are this
 close, m, and they run parallel (either way) within ``LANE_ANGLE_SIN``."""
 LANE_ANGLE_SIN = math.sin(math.radians(15.0))
+LANE_SWITCH_RATIO = 1.5
+"""idle_pose = "lane": a camera keeps the lane it waits on while ``LANE_MISSES`` fast targets took it,
+and moves to another only once that one has this many times its count (and ``LANE_MISSES`` more):
+two lanes of like traffic otherwise had it drive from one to the other (31 idle drives in 300 s,
+issue 12 review)."""
 
 
 def _entry_s(to_cx: float, to_cy: float, vx: float, vy: float, r2: float) -> float:
@@ -131,7 +136,11 @@ class DRofACN:
         self._waiting_at: tuple[float, float, float] | None = None  # an idle camera's pose (idle_pose)
         self._fast_speed = FAST_SPEED_RATIO * act.v_max_m_s
         self._missed: dict[int, tuple[float, float, float, float, float]] = {}
-        """idle_pose = "lane": target → (when, closest point of its path to the center x, y, heading ux, uy)."""
+        """idle_pose = "lane": target → (first noted, a point of its path x, y, heading ux, uy), oldest first."""
+        self._missed_changed = True
+        self._lane: tuple[float, float, float, float] | None = None
+        """idle_pose = "lane": the lane waited on — a point of it x, y and the heading ux, uy it is faced from."""
+        self._lane_center: tuple[float, float] | None = None  # the center the lane was chosen for
         self._actions: list[Action] = []
         self.expire_every_s = cfg.timers.target_timeout_s / 2
         self._expire_due = 0.0
@@ -444,7 +453,8 @@ class DRofACN:
             self._claim_offered(now)
             return False
         choices = self._evaluate(now, candidates)
-        if self.settings.idle_pose == "lane" and self.state is State.IDLE and len(choices) < len(candidates):
+        if self.settings.idle_pose == "lane" and self.state is State.IDLE and self.mapping.mobile and (
+                len(choices) < len(candidates) or self._lane is not None):
             self._note_missed_lanes(now, candidates, choices)
         if not choices:
             self._claim_offered(now)
@@ -489,47 +499,106 @@ class DRofACN:
     def _note_missed_lanes(self, now: float, candidates: list[TargetRecord], choices: list[PoseChoice]) -> None:
         """``idle_pose = "lane"``: remember the paths of the fast targets (faster than
         ``FAST_SPEED_RATIO`` times the camera's top speed) that cross the actuation range but have
-        no pose from where the idle camera stands, on paths further than the distance limit D from
-        the center (a path near the center is near where the camera comes back to; on odd grids,
+        no pose from where the idle camera stands — and those on the lane it waits on, which it can
+        reach there: they are that lane's traffic still — on paths further than the distance limit D
+        from the center (a path near the center is near where the camera comes back to; on odd grids,
         where the bands run through the centers, waiting on it lost TAR: 5×5 at 12 m/s 0.740 → 0.702,
         measured). Such a target cannot be chased: in narrow entry bands (4×4, 2.5 m, 12 m/s)
         every path runs along the border of two actuation ranges, and
         from its center a camera needs 8.0 s to reach it while the target leaves A_r at most 4.1 s
-        after its velocity is known (measured, issue 12) — so it waits where they keep passing."""
+        after its velocity is known (measured, issue 12) — so it waits where they keep passing.
+        A target is stamped on its first note only."""
+        self._prune_misses(now)
         chosen = {c.target_index for c in choices}
         (cx, cy), radius = self.mapping.center, self.mapping.actuation_radius
         for i, rec in enumerate(candidates):
             speed = math.hypot(rec.vx, rec.vy)
-            if i in chosen or speed <= self._fast_speed:
+            if speed <= self._fast_speed or rec.target_id in self._missed:
                 continue
             ux, uy = rec.vx / speed, rec.vy / speed
             x, y = rec.position_at(now)
+            if i in chosen and (self._lane is None or not self._on_lane(self._lane, x, y, ux, uy)):
+                continue
             along = (cx - x) * ux + (cy - y) * uy
             px, py = x + ux * along, y + uy * along
             if self.poses.distance_limit < math.hypot(px - cx, py - cy) < radius:
                 self._missed[rec.target_id] = (now, px, py, ux, uy)
+                self._missed_changed = True
+
+    def _prune_misses(self, now: float) -> None:
+        """Forget the misses older than ``LANE_MEMORY_S`` and those of targets a neighbour has
+        observed or scheduled since (they are not lost)."""
+        missed = self._missed
+        while missed:
+            tid, m = next(iter(missed.items()))
+            if now - m[0] <= LANE_MEMORY_S:
+                break
+            del missed[tid]
+            self._missed_changed = True
+        for tid in list(missed):
+            rec = self.cache.observed_record(tid) or self.cache.get(tid)
+            if rec is not None and (rec.observed or rec.scheduled) and rec.camera_id != self.camera_id:
+                del missed[tid]
+                self._missed_changed = True
+
+    def _on_lane(self, lane: tuple[float, float, float, float], x: float, y: float, ux: float, uy: float) -> bool:
+        """Whether the path through (x, y) heading (ux, uy) is on ``lane``: its closest point to the
+        lane's closest point to the center within ``LANE_WIDTH_M``, parallel within ``LANE_ANGLE_SIN``."""
+        if abs(lane[2] * uy - lane[3] * ux) > LANE_ANGLE_SIN:
+            return False
+        (cx, cy) = self.mapping.center
+        along = (cx - lane[0]) * lane[2] + (cy - lane[1]) * lane[3]
+        qx, qy = lane[0] + lane[2] * along, lane[1] + lane[3] * along
+        along = (qx - x) * ux + (qy - y) * uy
+        return math.hypot(x + ux * along - qx, y + uy * along - qy) <= LANE_WIDTH_M
+
+    def _choose_lane(self) -> tuple[float, float, float, float] | None:
+        """The lane to wait on: the one the most remembered fast targets took (ties: the one first
+        noted last), if at least ``LANE_MISSES`` and ``LANE_SHARE`` of them did — but the lane already
+        waited on while ``LANE_MISSES`` took it, unless the other has ``LANE_SWITCH_RATIO`` times as
+        many. Paths are compared by their closest points to the current center (ENRA moves it)."""
+        misses = np.array(list(self._missed.values())).reshape(-1, 5)
+        n = len(misses)
+        if n < LANE_MISSES:
+            return None
+        (cx, cy) = self.mapping.center
+        when, x, y, ux, uy = misses.T
+        along = (cx - x) * ux + (cy - y) * uy
+        px, py = x + ux * along, y + uy * along
+        same = (np.hypot(px[:, None] - px[None, :], py[:, None] - py[None, :]) <= LANE_WIDTH_M) & (
+            np.abs(ux[:, None] * uy[None, :] - uy[:, None] * ux[None, :]) <= LANE_ANGLE_SIN)
+        counts = same.sum(axis=1)
+        best = int(np.lexsort((when, counts))[-1])
+        if self._lane is not None:
+            held = sum(self._on_lane(self._lane, *m[1:]) for m in misses)
+            if held >= LANE_MISSES and (
+                    counts[best] < max(LANE_SWITCH_RATIO * held, held + LANE_MISSES)
+                    or self._on_lane(self._lane, *misses[best, 1:])):
+                return self._lane
+        if counts[best] < LANE_MISSES or counts[best] < LANE_SHARE * n:
+            return None
+        lane = same[best]
+        return float(px[lane].mean()), float(py[lane].mean()), float(ux[best]), float(uy[best])
 
     def _lane_pose(self, now: float) -> tuple[float, float, float] | None:
-        """The waiting pose on the lane the most missed fast targets took in the last
-        ``LANE_MEMORY_S`` (ties: the one missed last), if at least ``LANE_MISSES`` and ``LANE_SHARE`` of
-        them did and the camera is not within the distance limit D of it already: the mean of their
-        paths' closest points to the center (inside A_r by half a grid step), facing the way the last
-        one came in."""
-        self._missed = {t: m for t, m in self._missed.items() if now - m[0] <= LANE_MEMORY_S}
-        best, lane = None, []
-        misses = list(self._missed.values())
-        for m in misses:
-            same = [o for o in misses if math.hypot(o[1] - m[1], o[2] - m[2]) <= LANE_WIDTH_M
-                    and abs(o[3] * m[4] - o[4] * m[3]) <= LANE_ANGLE_SIN]
-            if (len(same), m[0]) > (len(lane), best[0] if best else -math.inf):
-                best, lane = m, same
-        if best is None or len(lane) < LANE_MISSES or len(lane) < LANE_SHARE * len(misses):
+        """The waiting pose on the lane (:meth:`_choose_lane`, chosen anew only when the misses or
+        the center changed), if the camera is mobile and not within the distance limit D of it
+        already: the lane's closest point to the center (inside A_r by half a grid step), facing the
+        way the targets come in (kept while the lane is: a lane taken both ways does not turn it)."""
+        if not self.mapping.mobile:
             return None
-        px, py = sum(o[1] for o in lane) / len(lane), sum(o[2] for o in lane) / len(lane)
-        ux, uy = best[3], best[4]
+        self._prune_misses(now)
+        if self._missed_changed or self._lane_center != self.mapping.center:
+            self._lane = self._choose_lane()
+            self._missed_changed, self._lane_center = False, self.mapping.center
+        if self._lane is None:
+            return None
+        lx, ly, ux, uy = self._lane
+        (cx, cy), radius = self.mapping.center, self.mapping.actuation_radius
+        along = (cx - lx) * ux + (cy - ly) * uy
+        px, py = lx + ux * along, ly + uy * along
         if abs((self.x - px) * uy - (self.y - py) * ux) <= self.poses.distance_limit:
             return None  # within reach of the lane already: stay
-        (cx, cy), radius = self.mapping.center, self.mapping.actuation_radius
         off = math.hypot(px - cx, py - cy)
         inside = radius - self.mapping.step / 2
         if off >= radius:
@@ -561,12 +630,12 @@ class DRofACN:
                     soonest, pose = wait[3], wait[:3]
         if pose is None:
             pose = (*self.mapping.center, self.orientation_deg)
+        if not self.mapping.mobile:
+            pose = (*self.mapping.center, pose[2])
         here = self._waiting_at or (self.x, self.y, self.orientation_deg)
         if math.hypot(pose[0] - here[0], pose[1] - here[1]) <= self.mapping.step / 2 and abs(
                 (pose[2] - here[2] + 180.0) % 360.0 - 180.0) < 10.0:
             return  # there, or on the way
-        if not self.mapping.mobile:
-            pose = (*self.mapping.center, pose[2])
         self._waiting_at = pose
         self._move_id = (self._move_id + 1) & 0xFFFFFFFF
         self._actions.append(MoveTo(self._move_id, *pose))

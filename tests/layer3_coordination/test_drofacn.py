@@ -466,15 +466,17 @@ def test_the_scheduler_leaves_out_only_targets_that_cannot_be_chosen(seed, busy)
                                  >= goal.capture_time - credit - RESCHEDULE_GAIN_S)
 
 
-def fast_pass(core, tid, t0, y, until=None):
+def fast_pass(core, tid, t0, y, until=None, back=False):
     """A target at 12 m/s (2.4× the camera's top speed) running +x along ``y``, at x = −12 m at
-    ``t0``: one perceiver request a second, the scheduling process every 0.5 s, until ``until``
-    (else until it has left camera 0's disc x ∈ [0, 25]); the actions drained on the way."""
+    ``t0`` (``back``: −x from x = 37 m): one perceiver request a second, the scheduling process
+    every 0.5 s, until ``until`` (else until it has left camera 0's disc x ∈ [0, 25]); the actions
+    drained on the way."""
     out, t = [], t0
     end = t0 + 3.5 if until is None else until
     while t <= end + 1e-9:
         if abs((t - t0) - round(t - t0)) < 1e-9:
-            core.handle_tim(t, request(tid, -12.0 + 12.0 * (t - t0), y, t), from_perceiver=True)
+            x = 37.0 - 12.0 * (t - t0) if back else -12.0 + 12.0 * (t - t0)
+            core.handle_tim(t, request(tid, x, y, t), from_perceiver=True)
         core.handle_timer(t)
         out += core.drain_actions()
         t += 0.5
@@ -531,3 +533,83 @@ def test_fast_targets_missed_near_the_center_or_near_the_camera_make_no_move():
     near.handle_pose(0.0, 12.5, 18.0, 0.0, 0.0, 0.0)  # 6 m from the lane at y = 24
     actions = [a for tid, t0, y in [(1, 0.0, 24.0), (2, 5.0, 24.2), (3, 10.0, 23.8)] for a in fast_pass(near, tid, t0, y)]
     assert len(near._missed) == 3 and [a for a in actions if isinstance(a, MoveTo)] == []
+
+
+def moves(actions):
+    return [a for a in actions if isinstance(a, MoveTo)]
+
+
+def test_a_ptz_head_never_drives_to_a_lane_nor_sends_a_move_on_every_run():
+    """A ptz head cannot stand on a lane: the misses make no pose, and no MoveTo is sent again and
+    again (it was, on every idle run: its position is always its center, never within D of the lane)."""
+    core = DRofACN(config(0, policy="ptz"))
+    assert core.settings.idle_pose == "lane"
+    core.start(0.0)
+    actions = [a for tid, t0 in [(1, 0.0), (2, 5.0), (3, 10.0), (4, 15.0), (5, 20.0)]
+               for a in fast_pass(core, tid, t0, 24.0)]
+    assert moves(actions) == [] and core.state is State.IDLE
+
+
+def test_a_camera_between_two_lanes_keeps_to_the_one_it_chose():
+    """Fast targets take two lanes in turn (y = 24 and y = 1, both 11.5 m from the center): the
+    idle camera drives to one and stays on it — it used to drive back and forth on every pass."""
+    core = DRofACN(config(0))
+    core.start(0.0)
+    actions = [a for k in range(10) for a in fast_pass(core, k + 1, 5.0 * k, 24.0 if k % 2 == 0 else 1.0)]
+    (move,) = moves(actions)
+    assert len(core._missed) == 10 and move.y in (pytest.approx(24.0, abs=0.01), pytest.approx(1.0, abs=0.01))
+
+
+def test_a_camera_leaves_its_lane_for_one_with_clearly_more_traffic():
+    """Past the margin (``LANE_SWITCH_RATIO`` times the held lane's misses, and three more) the
+    camera does go to the busier lane."""
+    core = DRofACN(config(0))
+    core.start(0.0)
+    passes = [24.0] * 3 + [1.0] * 7
+    actions = [a for k, y in enumerate(passes) for a in fast_pass(core, k + 1, 5.0 * k, y)]
+    first, second = moves(actions)
+    assert first.y == pytest.approx(24.0, abs=0.01) and second.y == pytest.approx(1.0, abs=0.01)
+
+
+def test_a_lane_taken_both_ways_does_not_turn_the_camera_on_its_way():
+    """Targets run the lane y = 24 both ways: one MoveTo, its facing kept (it flipped 180° with
+    the direction of the last one missed)."""
+    core = DRofACN(config(0))
+    core.start(0.0)
+    actions = [a for k in range(8) for a in fast_pass(core, k + 1, 5.0 * k, 24.0, back=k % 2 == 1)]
+    (move,) = moves(actions)
+    assert move.y == pytest.approx(24.0, abs=0.01)
+
+
+def test_misses_are_forgotten_when_noted_and_when_a_neighbour_takes_the_target():
+    """Misses older than ``LANE_MEMORY_S`` go at the next note (a camera that schedules on every
+    idle run never asks for a lane pose); a miss whose target a neighbour then observed goes too,
+    so two misses and a neighbour's capture are no lane."""
+    from acn_mw.layer3_coordination.drofacn import LANE_MEMORY_S
+    core = DRofACN(config(0))
+    core.start(0.0)
+    for tid, t0 in [(1, 0.0), (2, 5.0)]:
+        fast_pass(core, tid, t0, 24.0)
+    core._note_missed_lanes(LANE_MEMORY_S + 4.0, [], [])  # 1 first noted at 1–3 s, 2 at 6–8 s
+    assert list(core._missed) == [2]
+    fresh = DRofACN(config(0))
+    fresh.start(0.0)
+    fast_pass(fresh, 1, 0.0, 24.0)
+    fast_pass(fresh, 2, 5.0, 24.0)
+    fresh.handle_tim(9.0, request(1, 40.0, 24.0, 9.0, observed=1, camera_id=1, vx=12.0), from_perceiver=False)
+    actions = fast_pass(fresh, 3, 10.0, 24.0)
+    assert sorted(fresh._missed) == [2, 3] and moves(actions) == []
+
+
+def test_after_an_enra_move_the_lane_pose_is_taken_from_the_new_center():
+    """The lane y = 24, noted while the camera stood within D of it; ENRA then moves the center to
+    x = 16.5: the camera waits at the lane's closest point to the new center, (16.5, 24)."""
+    core = DRofACN(config(0))
+    core.start(0.0)
+    core.handle_pose(0.0, 12.5, 18.0, 0.0, 0.0, 0.0)
+    assert moves([a for tid, t0 in [(1, 0.0), (2, 5.0), (3, 10.0)] for a in fast_pass(core, tid, t0, 24.0)]) == []
+    core.set_center((16.5, 12.5))
+    core.handle_pose(14.0, 16.5, 12.5, 0.0, 0.0, 0.0)
+    core.handle_timer(14.0)
+    (move,) = moves(core.drain_actions())
+    assert (move.x, move.y) == pytest.approx((16.5, 24.0), abs=0.01)
