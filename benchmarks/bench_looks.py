@@ -1,79 +1,111 @@
-"""How far apart are the colours of one person's close-ups, and of different people's? (issue 13)
+"""How well does a close-up look tell one person's close-ups from different people's? (issue 13)
 
-    python benchmarks/bench_looks.py STORE … [--same A:B …] [--region L,R,T,B …] [--look box|body]
+    python benchmarks/bench_looks.py [--labels FILE] [--look stripes body box …] [--limits H …]
+                                     [--window-frames N] [--apart-frames N] [--worst K]
 
-Reads capture stores (``acn up --scene vtest --captures STORE``), takes each close-up's
-detection box from its sidecar (``box``, in the camera image; the crop is that box widened by
-``[vision] margin`` of its height), and computes the colour histogram the seen-before gate
-compares (:func:`acn_mw.layer0_sensing.people.box_look`) over each ``--region`` of the box
-(shares of its width and height; default: the current :data:`~acn_mw.layer0_sensing.people.BOX_LOOK`),
-or with ``--look body`` the person's own pixels in it (:func:`~acn_mw.layer0_sensing.people.body_look`,
-GrabCut; the region is then the part below the head it keeps). Also prints the CPU time of one look.
-``--same A:B`` names two close-ups of one person as you judged them on the contact sheet,
-``K/TARGET`` each (K: the store's place on the command line, from 0). Prints, per region, the
-Hellinger distances of those pairs and, of every other pair of close-ups within one store (not
-all of them different people), how many lie within each threshold.
+Reads a labelled set of real close-ups (default ``benchmarks/data/looks/labels.json``: 85 crops
+of live ``acn up --scene vtest`` runs, 10 persons judged by eye, each entry the crop, the
+detection box in it, the person, the vtest frame), computes each look the seen-before gate can
+compare (``[seen_before] appearance``: :func:`~acn_mw.layer0_sensing.people.stripes_look`,
+:func:`~acn_mw.layer0_sensing.people.body_look`, :func:`~acn_mw.layer0_sensing.people.box_look`)
+and the Hellinger distances of the pairs the gate could judge: both within ``--window-frames``
+(600 frames: the gate's 60 s window at vtest's 10 fps); one person's pairs only when at least
+``--apart-frames`` apart (10: a second later, not the same instant seen by two runs). Prints
+per look the ROC AUC (the chance that one person's pair lies closer than a different persons'
+pair), the share of one person's pairs within each ``--limits`` (a second close-up the gate
+would suppress) and the number of different persons' pairs within it (lookalikes the gate then
+relies on time and position to tell apart), the limit at 1 % and 5 % of different persons'
+pairs with the share of one person's pairs under it, and the CPU time of one look.
+``--worst K``: the K farthest pairs of one person and the K closest of different people.
 """
 
 from __future__ import annotations
 
 import argparse
 import itertools
-import math
+import json
+import sys
 import time
+from collections import Counter
+from pathlib import Path
 
 import cv2
 import numpy as np
 
-from acn_mw.capture_store import list_captures
 from acn_mw.layer0_sensing import people
 from acn_mw.layer2_positioning.tracker import hellinger
 
-MARGIN = 0.3
-"""``[vision] margin`` of the scene's nodes: the crop around the detection box."""
+LABELS = Path(__file__).parent / "data" / "looks" / "labels.json"
 
 
-def close_ups(stores: list[str]) -> dict[tuple[int, int], tuple[np.ndarray, tuple[float, float, float, float]]]:
-    out = {}
-    for k, store in enumerate(stores):
-        for capture in list_captures(store):
-            image = cv2.imread(str(capture.image))
-            x, y, w, h = capture.sidecar["box"]
-            x0, y0 = max(0, math.floor(x - MARGIN * h)), max(0, math.floor(y - MARGIN * h))
-            out[(k, capture.target_id)] = (image, (x - x0, y - y0, w, h))
-    return out
+def load(labels: Path) -> list[dict]:
+    """The labelled close-ups, each with its ``crop`` image read."""
+    entries = json.loads(labels.read_text())
+    for entry in entries:
+        entry["crop"] = cv2.imread(str(labels.parent / entry["image"]))
+        if entry["crop"] is None:
+            raise FileNotFoundError(f"{labels.parent / entry['image']}: not an image")
+    return entries
 
 
-def main() -> None:
+def pairs(entries: list[dict], looks: list, window_frames: int = 600,
+          apart_frames: int = 10) -> tuple[list[tuple[float, int, int]], list[tuple[float, int, int]]]:
+    """(distance, i, j) of one person's pairs and of different persons' pairs the gate could judge."""
+    same, different = [], []
+    for i, j in itertools.combinations(range(len(entries)), 2):
+        apart = abs(entries[i]["frame"] - entries[j]["frame"])
+        if apart > window_frames or len(looks[i]) != len(looks[j]) or not len(looks[i]):
+            continue
+        d = float(hellinger(looks[i], looks[j]))
+        if entries[i]["person"] != entries[j]["person"]:
+            different.append((d, i, j))
+        elif apart >= apart_frames:
+            same.append((d, i, j))
+    return same, different
+
+
+def separation(same: list[float], different: list[float]) -> float:
+    """ROC AUC: the chance that one person's pair lies closer than a different persons' (ties ½)."""
+    s, d = np.asarray(same)[:, None], np.asarray(different)[None, :]
+    return float(np.mean((s < d) + 0.5 * (s == d)))
+
+
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("stores", nargs="+", help="capture stores")
-    parser.add_argument("--same", nargs="*", default=[], metavar="K/T:K/T", help="two close-ups of one person")
-    parser.add_argument("--region", nargs="*", default=[",".join(map(str, people.BOX_LOOK))], metavar="L,R,T,B")
-    parser.add_argument("--thresholds", type=float, nargs="*", default=[0.3, 0.35, 0.4])
-    parser.add_argument("--look", choices=["box", "body"], default="body", help="the box's colours or the person's own")
-    args = parser.parse_args()
-    shots = close_ups(args.stores)
-    same = []
-    for text in args.same:
-        a, b = (tuple(int(v) for v in side.split("/")) for side in text.split(":"))
-        for key in (a, b):
-            if key not in shots:
-                parser.error(f"--same {text}: no close-up {key[0]}/{key[1]}")
-        same.append((a, b))
-    alike = {frozenset(p) for p in same}
-    for region in args.region:
-        people.BOX_LOOK = tuple(float(v) for v in region.split(","))
-        look_of = getattr(people, f"{args.look}_look")
+    parser.add_argument("--labels", type=Path, default=LABELS, help="labelled close-ups (JSON, default: %(default)s)")
+    parser.add_argument("--look", nargs="+", choices=sorted(people.LOOKS), default=["stripes", "body", "box"])
+    parser.add_argument("--limits", type=float, nargs="+", default=[0.35, 0.45, 0.5])
+    parser.add_argument("--window-frames", type=int, default=600)
+    parser.add_argument("--apart-frames", type=int, default=10)
+    parser.add_argument("--worst", type=int, default=0, metavar="K")
+    args = parser.parse_args(argv)
+    try:
+        entries = load(args.labels)
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"bench_looks: {args.labels}: {exc}", file=sys.stderr)
+        return 2
+    print(f"{len(entries)} close-ups of {len(Counter(e['person'] for e in entries))} persons ({args.labels})")
+    for name in args.look:
+        look_of = people.LOOKS[name]
         start = time.thread_time()
-        looks = {key: np.asarray(look_of(image, box)) for key, (image, box) in shots.items()}
-        cost_ms = 1000 * (time.thread_time() - start) / max(1, len(shots))
-        pairs = [round(float(hellinger(looks[a], looks[b])), 2) for a, b in same]
-        others = sorted(float(hellinger(looks[a], looks[b])) for a, b in itertools.combinations(looks, 2)
-                        if a[0] == b[0] and frozenset((a, b)) not in alike)
-        within = ", ".join(f"≤ {t:g}: {sum(o <= t for o in others)}" for t in args.thresholds)
-        print(f"{args.look} colours, region {region}: one person's pairs {pairs}; other pairs within a store "
-              f"{len(others)} ({within}); {cost_ms:.1f} ms CPU a look")
+        looks = [np.asarray(look_of(e["crop"], tuple(e["box"]))) for e in entries]
+        cost_ms = 1000 * (time.thread_time() - start) / len(entries)
+        same, different = pairs(entries, looks, args.window_frames, args.apart_frames)
+        s, d = np.array([p[0] for p in same]), np.sort([p[0] for p in different])
+        within = "; ".join(f"≤ {t:g}: one person's {np.mean(s <= t):.2f}, different {int(np.sum(d <= t))}"
+                           for t in args.limits)
+        at = "; ".join(f"{int(100 * q)} % different ≤ {d[int(q * len(d))]:.2f}: one person's "
+                       f"{np.mean(s <= d[int(q * len(d))]):.2f}" for q in (0.01, 0.05))
+        print(f"{name}: AUC {separation(s, d):.3f} ({len(s)} one person's pairs, {len(d)} different); "
+              f"{within}; {at}; {cost_ms:.1f} ms CPU a look")
+        if args.worst:
+            def tell(p):
+                i, j = entries[p[1]], entries[p[2]]
+                return f"{p[0]:.2f} {i['person']}@{i['frame']}–{j['person']}@{j['frame']}"
+            print("  farthest one person's:", ", ".join(tell(p) for p in sorted(same, reverse=True)[:args.worst]))
+            print("  closest different:", ", ".join(tell(p) for p in sorted(different)[:args.worst]))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
