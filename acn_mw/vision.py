@@ -19,8 +19,8 @@ sans-IO decision (:func:`~acn_mw.layer2_positioning.confirmation.judge`) and kee
 close-up until the core's ``CaptureDone`` says the capture counted; :meth:`Vision.deliver`
 then writes it to the capture store (:mod:`acn_mw.capture_store`, off the loop) and completes
 the capture report the node announces on ``acn/<net>/capture/<id>``: with where the person
-stood and the colour histogram of his body, told from the ground around him
-(:func:`~acn_mw.layer0_sensing.people.body_look`).
+stood and his look, ``[seen_before] appearance``: by default the colour histograms of his upper
+and of his lower body (:func:`~acn_mw.layer0_sensing.people.stripes_look`).
 
 "Seen before" (``[seen_before]``, :mod:`~acn_mw.layer2_positioning.seen_before`): the vision
 hears, where the link listens (:meth:`Vision.place`), the capture reports and sightings
@@ -61,7 +61,7 @@ from acn_mw.config.node import NodeConfig
 from acn_mw.layer0_sensing.clock import LocalClock
 from acn_mw.layer0_sensing.drive import DriveState
 from acn_mw.layer0_sensing.live import HostClock
-from acn_mw.layer0_sensing.people import DetectorError, HogDetector, body_look
+from acn_mw.layer0_sensing.people import LOOKS, DetectorError, HogDetector
 from acn_mw.layer0_sensing.pinhole import PinholeCamera
 from acn_mw.layer0_sensing.snapshot import AxisSnapshots, SnapshotError, Snapshots, decode_jpeg, read_password
 from acn_mw.layer1_comm import keys
@@ -486,7 +486,8 @@ class Vision:
     def _detect(self, image: np.ndarray, expected: Expectation) -> tuple[list, float]:
         start = time.thread_time()
         found = self.detector.detect_region(image, expected.region, expected.box[3])
-        found = [replace(d, look=body_look(image, d.box)) for d in found]
+        look_of = LOOKS[self.cfg.seen_before.appearance]
+        found = [replace(d, look=look_of(image, d.box)) for d in found]
         return found, time.thread_time() - start
 
     # --- the decision and the close-up -------------------------------------------------------

@@ -1,7 +1,7 @@
 """The seen-before gate replayed on a recorded live scene, against persons judged by eye (issue 13).
 
     python benchmarks/bench_gate_live.py record ENDPOINT OUT.jsonl [--seconds 115]
-    python benchmarks/bench_gate_live.py replay OUT.jsonl STORE LABELS.json [--look live|body|box] [--set KEY=VALUE …]
+    python benchmarks/bench_gate_live.py replay OUT.jsonl STORE LABELS.json [--look live|stripes|body|box] [--set KEY=VALUE …]
 
 ``record``: beside ``acn up --scene vtest --router ENDPOINT --captures STORE`` (started at the
 same time), keeps every perceiver request (``acn/<net>/tr/*``) and every sighting and capture
@@ -15,8 +15,9 @@ and on ``STORE/seen_before``; ids left out — a crop showing two people, or no 
 are skipped): the close-ups stored, ``twice`` (a person stored more than once, with why the
 gate passed over his earlier capture), ``wrong`` (suppressed as someone he is not) and ``never
 stored`` (every close-up of a person suppressed: two cameras that each yielded to the other). The
-colours: ``live`` those the cameras sent; ``body`` / ``box`` recomputed from the stored crops
-(:func:`~acn_mw.layer0_sensing.people.body_look`, :func:`~acn_mw.layer0_sensing.people.box_look`).
+colours: ``live`` those the cameras sent; ``stripes`` / ``body`` / ``box`` recomputed from the
+stored crops (:func:`~acn_mw.layer0_sensing.people.stripes_look`,
+:func:`~acn_mw.layer0_sensing.people.body_look`, :func:`~acn_mw.layer0_sensing.people.box_look`).
 As live, every sighting is heard when it came, not yet judged (a close-up exposed later
 yields to it), and each close-up is judged when its camera's capture report came (the live
 gate judges at the end of the observation, just before the report goes out), which marks it
@@ -82,7 +83,7 @@ def crop_looks(store: Path, kind: str) -> dict[int, np.ndarray]:
 
     from acn_mw.layer0_sensing import people
 
-    look_of = getattr(people, f"{kind}_look")
+    look_of = people.LOOKS[kind]
     out = {}
     for where in (store, store / "seen_before"):
         for capture in list_captures(where):
@@ -164,7 +165,7 @@ def main() -> None:
     rep.add_argument("recording", type=Path)
     rep.add_argument("store", type=Path)
     rep.add_argument("labels", type=Path)
-    rep.add_argument("--look", choices=["live", "body", "box"], default="live")
+    rep.add_argument("--look", choices=["live", "stripes", "body", "box"], default="live")
     rep.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="[seen_before] settings")
     args = parser.parse_args()
     if args.what == "record":

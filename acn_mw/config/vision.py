@@ -129,8 +129,13 @@ class SeenBeforeSection(Strict):
                                                        "border of the ground the perceiver sees (learnt from its "
                                                        "requests), heading in, came into the view: it is not a "
                                                        "person whose track was lost inside the view; 0: no such rule")
-    look: float = Field(0.35, gt=0, le=1, description="the two close-ups' colour histograms within this "
-                                                     "Hellinger distance (0 the same, 1 nothing in common)")
+    appearance: Literal["stripes", "body", "box"] = Field(
+        "stripes", description="a close-up's look: the colours of the upper and of the lower body apart "
+                               "(stripes), of the person's pixels told from the ground by GrabCut (body), or of "
+                               "the box's middle (box); a look of another kind is never compared with it")
+    look: float = Field(0.45, gt=0, le=1, description="the two close-ups' looks within this Hellinger distance (0 "
+                                                     "the same, 1 nothing in common; 0.45 for stripes, 0.35 was "
+                                                     "body's)")
     keep: bool = Field(True, description="keep such close-ups apart, in [captures] dir's seen_before/ (a store "
                                          "of its own, its sidecars naming the earlier person), to check the "
                                          "gate by eye")

@@ -162,6 +162,46 @@ def body_look(image: np.ndarray, box: tuple[float, float, float, float]) -> tupl
     return colour_histogram(cv2.cvtColor(crop, cv2.COLOR_BGR2HSV), person)
 
 
+STRIPES_COLUMNS = (0.3, 0.7)
+"""The middle of a person's box (shares of its width) whose colours :func:`stripes_look` takes:
+the body, and little of the ground on either side."""
+STRIPES = ((0.15, 0.5), (0.5, 1.0))
+"""The upper and lower body (shares of the box's height, below the head) that :func:`stripes_look`
+describes apart."""
+
+
+def stripes_look(image: np.ndarray, box: tuple[float, float, float, float]) -> tuple[float, ...]:
+    """A person's look as two :func:`colour_histogram` s side by side, each weighing ½: of the
+    upper body and of the lower body (:data:`STRIPES`) in the middle of ``box``
+    (:data:`STRIPES_COLUMNS`; x, y, w, h in the BGR ``image``). Re-identification's classic
+    horizontal split (Gray & Tao, ECCV 2008, compare stripes of the body; Farenzena et al.,
+    CVPR 2010, split the torso from the legs): a man in a red-and-navy jacket over navy trousers
+    is red and navy above and navy below, not a mix, and the blonde woman's black coat over
+    jeans is no longer the man's black coat over black trousers. The Hellinger distance of two
+    such looks is that of the stripes' Bhattacharyya coefficients averaged. On the labelled
+    vtest close-ups (``benchmarks/data/looks``, 85 close-ups of 10 persons,
+    ``benchmarks/bench_looks.py``) one person's pairs and different persons' pairs are told
+    apart with ROC AUC 0.92, against 0.86 for :func:`body_look` (whose GrabCut drops too much
+    of a dark coat on dark ground), at ~1 ms CPU a look instead of ~40. () when a stripe holds
+    no pixel of the image."""
+    x, y, w, h = box
+    left, right = STRIPES_COLUMNS
+    ih, iw = image.shape[:2]
+    x0, x1 = max(0, int(round(x + left * w))), min(iw, int(round(x + right * w)))
+    parts = []
+    for top, bottom in STRIPES:
+        y0, y1 = max(0, int(round(y + top * h))), min(ih, int(round(y + bottom * h)))
+        if x1 <= x0 or y1 <= y0:
+            return ()
+        hist = colour_histogram(cv2.cvtColor(np.ascontiguousarray(image[y0:y1, x0:x1]), cv2.COLOR_BGR2HSV))
+        parts.extend(v / len(STRIPES) for v in hist)
+    return tuple(parts)
+
+
+LOOKS = {"stripes": stripes_look, "body": body_look, "box": box_look}
+"""The close-up looks by name (``[seen_before] appearance``)."""
+
+
 def _scale_for(width: int, work_width: int) -> float:
     return min(1.0, work_width / width)
 

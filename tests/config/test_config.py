@@ -112,3 +112,15 @@ def test_a_node_may_name_every_drive_acn_actuator_serves():
         assert ActuatorSection(driver=driver).driver == driver
     with pytest.raises(ValueError, match="driver"):
         ActuatorSection(driver="visca")
+
+
+def test_the_close_up_look_is_one_of_the_known_kinds(tmp_path):
+    path = tmp_path / "cam.toml"
+    text = to_toml(node_config(ScenarioConfig(grid=2), 0).model_dump(mode="json"))
+    assert 'appearance = "stripes"' in text
+    path.write_text(text.replace('appearance = "stripes"', 'appearance = "body"'))
+    assert load_toml(NodeConfig, path).seen_before.appearance == "body"
+    path.write_text(text.replace('appearance = "stripes"', 'appearance = "colour"'))
+    with pytest.raises(ConfigError) as err:
+        load_toml(NodeConfig, path)
+    assert 'seen_before.appearance = "colour"' in err.value.render()

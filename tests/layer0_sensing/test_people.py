@@ -182,3 +182,89 @@ def test_a_person_s_close_up_colours_are_his_not_the_ground_s():
     assert body_look(image, (0.0, 0.0, image.shape[1], image.shape[0])) == box_look(image, (0.0, 0.0, image.shape[1],
                                                                                          image.shape[0]))
     assert body_look(image, (5000.0, 0.0, 50.0, 100.0)) == ()
+
+
+LOOKS_SET = Path(__file__).parents[2] / "benchmarks" / "data" / "looks"
+"""85 real close-ups of live vtest runs, labelled by eye with the person they show (10 persons)."""
+
+
+def labelled(name: str) -> dict[tuple[str, int], np.ndarray]:
+    """Each labelled close-up's look, by (person, vtest frame); several runs' close-ups of one
+    person at one moment keep the first."""
+    from acn_mw.layer0_sensing.people import LOOKS
+
+    out = {}
+    for e in json.loads((LOOKS_SET / "labels.json").read_text()):
+        out.setdefault((e["person"], e["frame"]),
+                       np.asarray(LOOKS[name](cv2.imread(str(LOOKS_SET / e["image"])), tuple(e["box"]))))
+    return out
+
+
+def distances(name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Hellinger distances of the pairs the seen-before gate could judge (within its 60 s, vtest's
+    600 frames): one person's close-ups at least a second apart, and different persons'."""
+    from itertools import combinations
+
+    from acn_mw.layer2_positioning.tracker import hellinger
+
+    same, different = [], []
+    for ((p, f), a), ((q, g), b) in combinations(labelled(name).items(), 2):
+        if abs(f - g) <= 600 and (p != q or abs(f - g) >= 10):
+            (same if p == q else different).append(float(hellinger(a, b)))
+    return np.array(same), np.sort(different)
+
+
+def test_the_upper_and_lower_body_apart_tell_one_person_from_another_better_than_the_body_s_colours():
+    """On the labelled live close-ups, the stripes look (the gate's default) keeps more of one
+    person's pairs within the limit at the same share of different persons' pairs within it
+    (5 %: 0.72 against the GrabCut body look's 0.59), and at the gate's limits (0.45 against the
+    body look's 0.35) as many of one person's pairs with a quarter of the lookalikes (26 / 94)."""
+    from acn_mw.config.vision import SeenBeforeSection
+
+    settings = SeenBeforeSection()
+    assert settings.appearance == "stripes" and settings.look == 0.45
+    s_new, d_new = distances("stripes")
+    s_old, d_old = distances("body")
+    assert len(s_new) == len(s_old) > 400 and len(d_new) == len(d_old) > 2500
+
+    def within_at(same: np.ndarray, different: np.ndarray, share: float) -> float:
+        return float(np.mean(same <= different[int(share * len(different))]))
+
+    assert within_at(s_new, d_new, 0.05) >= within_at(s_old, d_old, 0.05) + 0.1
+    assert within_at(s_new, d_new, 0.01) >= within_at(s_old, d_old, 0.01) + 0.1
+    assert np.mean(s_new <= settings.look) >= np.mean(s_old <= 0.35) - 0.05
+    assert np.sum(d_new <= settings.look) * 3 < np.sum(d_old <= 0.35)
+
+
+def test_the_bald_man_on_two_grounds_is_one_and_the_young_man_is_not_him():
+    """Real close-ups the body look got wrong: the bald man in the olive jacket at frames 192 and
+    320 (pavement; a sign beside him, then the lawn's edge) 0.96 apart by his body's colours,
+    0.35 by his upper and lower body; the young man at frame 417 and the bald man at 320, both
+    in dark jackets over jeans, 0.18 by the body's colours (within its 0.35) and 0.65 apart by the
+    stripes: the young man's black jumper under the open jacket is not the olive jacket."""
+    from acn_mw.config.vision import SeenBeforeSection
+    from acn_mw.layer2_positioning.tracker import hellinger
+
+    limit = SeenBeforeSection().look
+    new, old = labelled("stripes"), labelled("body")
+    assert hellinger(new["bald", 192], new["bald", 320]) < limit < 0.9 < hellinger(old["bald", 192], old["bald", 320])
+    assert hellinger(old["young", 417], old["bald", 320]) < 0.35 < 0.6 < hellinger(new["young", 417], new["bald", 320])
+    assert hellinger(new["young", 417], new["bald", 320]) > limit
+
+
+def test_the_stripes_look_is_two_halves_of_the_box_s_middle():
+    from acn_mw.layer0_sensing.people import LOOK_BINS, colour_histogram, stripes_look
+
+    image, box = closeup("red_jacket_lawn")
+    look = stripes_look(image, box)
+    bins = int(np.prod(LOOK_BINS))
+    assert len(look) == 2 * bins and sum(look) == pytest.approx(1.0) and sum(look[:bins]) == pytest.approx(0.5)
+    assert look == stripes_look(image, box)
+    x, y, w, h = box
+    upper = image[round(y + 0.15 * h):round(y + 0.5 * h), round(x + 0.3 * w):round(x + 0.7 * w)]
+    assert np.allclose(np.asarray(look[:bins]) * 2, colour_histogram(cv2.cvtColor(upper, cv2.COLOR_BGR2HSV)))
+    # the red jacket is above, the navy trousers below: the upper half holds most of the red hues
+    red = [k for k in range(bins) if k // (LOOK_BINS[1] * LOOK_BINS[2]) in (0, LOOK_BINS[0] - 1)]
+    assert sum(look[k] for k in red) > 3 * sum(look[bins + k] for k in red)
+    assert stripes_look(image, (5000.0, 0.0, 50.0, 100.0)) == ()
+    assert stripes_look(image, (10.0, 10.0, 0.0, 100.0)) == ()

@@ -513,3 +513,24 @@ def test_the_view_grows_only_with_requests_beyond_it_as_its_depth_says():
         view.add(x, y)
     for x, y in [*rng.uniform(-14, 14, (2000, 2)), *view.corners]:
         assert view.contains(x, y) == (view.depth(x, y) >= 0)
+
+
+def test_looks_of_another_kind_are_never_compared():
+    """A node of an older version (the 72-bin body look) and one of this (the 144-bin stripes look,
+    both halves of one colour histogram each): their close-ups are never taken for each other, in
+    either order, and the longer look crosses the wire whole."""
+    stripes = np.r_[RED, RED] / 2
+    g = gate()  # heard a 72-bin sighting of person 1
+    assert g.match(T + 1, 2, 2.0, 3.0, T + 1, stripes) is None
+    g.heard(T + 1, Sighting(2, 8, 2.0, 3.0, T + 1, stripes))
+    assert g.match(T + 2, 3, 2.0, 3.0, T + 2, stripes).person == 2
+    assert g.match(T + 2, 3, 2.0, 3.0, T + 2, RED).person == 1
+    now = 40_000.0
+    report = CaptureReport(camera_id=7, target_id=9, timestamp_ms=timestamp_ms(now - 2), x_mm=0, y_mm=0,
+                           orientation_cdeg=0, expected_quality=0.9, success=True, target_x_mm=2000,
+                           target_y_mm=3000, look=pack_look(stripes))
+    heard = SeenBefore(SeenBeforeSection())
+    assert heard.heard_report(now, CaptureReport.decode(report.encode()))
+    m = heard.match(now, 10, 2.0, 3.0, now, stripes)
+    assert m is not None and m.person == 9 and m.look_distance < 0.01
+    assert heard.match(now, 10, 2.0, 3.0, now, RED) is None
