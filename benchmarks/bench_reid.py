@@ -43,7 +43,8 @@ frames more often fails to), against ground truth. Every target id the perceiver
 captured once, ``--delay`` s after its first request (its last request if it ends sooner):
 the walker it is about then (nearest to the request, within 1.5 m) is cut out of the rendered
 frame (his box through the overview camera), his colour histogram taken as a camera's vision
-takes it (``--look body``: :func:`~acn_mw.layer0_sensing.people.body_look`, the default;
+takes it (``--look stripes``: :func:`~acn_mw.layer0_sensing.people.stripes_look`, the default, the
+upper and the lower body apart; ``body``: :func:`~acn_mw.layer0_sensing.people.body_look`;
 ``box``: :func:`~acn_mw.layer0_sensing.people.box_look`, the box's colours), and his position is the request's
 extrapolated to that instant (the perceiver's localisation error included). In time order,
 each capture goes through the gate. Printed, for no gate and for each ``--looks`` ×
@@ -205,8 +206,8 @@ WRONG_KEYS = ("swapped", "wrong_reassociation", "wrong_merge")
 def captures(sent: list, scene, fps: float, delay: float, seed: int,
              look_of=None) -> list[tuple[float, int, int, tuple, tuple]]:
     """One capture per target id, ``delay`` s after its first request: (time s, id, walker,
-    (x, y) the request extrapolated, look: ``look_of(image, box)``, default body_look)."""
-    from acn_mw.layer0_sensing.people import body_look
+    (x, y) the request extrapolated, look: ``look_of(image, box)``, default stripes_look)."""
+    from acn_mw.layer0_sensing.people import stripes_look
     from acn_mw.sim.people_video import PERSON_HEIGHT_M, PERSON_WIDTH_M
 
     by_id: dict[int, list] = {}
@@ -233,7 +234,7 @@ def captures(sent: list, scene, fps: float, delay: float, seed: int,
         w = h * PERSON_WIDTH_M / PERSON_HEIGHT_M
         # a detector's box stands upright around the body, centred on the chest (the view's
         # perspective leans the drawn walker: his head is not above his feet)
-        look = (look_of or body_look)(scene.render(t, rng), (chest[0] - w / 2, head[1], w, h))
+        look = (look_of or stripes_look)(scene.render(t, rng), (chest[0] - w / 2, head[1], w, h))
         out.append((t, tid, k, (x, y), look))
     return sorted(out)
 
@@ -288,7 +289,7 @@ def gate(args: argparse.Namespace) -> None:
                                               "tracker": {**args.tracker, **MODES[args.mode]}})
         _, sent = run(found, cfg, args.fps)
         from acn_mw.layer0_sensing import people
-        caught = captures(sent, scene, args.fps, args.delay, seed, getattr(people, f"{args.look}_look"))
+        caught = captures(sent, scene, args.fps, args.delay, seed, people.LOOKS[args.look])
         for name, setting in settings.items():
             c = gated(caught, sent, setting)
             totals[name].update(c)
@@ -334,8 +335,9 @@ def main() -> None:
     parser.add_argument("--gate", action="store_true", help="the crowds through the seen-before gate instead")
     parser.add_argument("--mode", choices=list(MODES), default="merge",
                         help="--gate: the perceiver's re-identification mode (default merge: the default)")
-    parser.add_argument("--look", choices=["body", "box"], default="body",
-                        help="--gate: the close-ups' colours: the person told from the ground (body) or the box's")
+    parser.add_argument("--look", choices=["stripes", "body", "box"], default="stripes",
+                        help="--gate: the close-ups' look: the upper and lower body apart (stripes), the person "
+                             "told from the ground (body) or the box's")
     parser.add_argument("--delay", type=float, default=2.0, help="--gate: capture this long after the first request")
     parser.add_argument("--looks", type=float, nargs="+", default=[0.2, 0.3, 0.4], metavar="H",
                         help="--gate: Hellinger thresholds to try")
