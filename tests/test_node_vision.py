@@ -202,8 +202,10 @@ def eptz_capture(network, frame150, tmp_path, store, target=0x100005, heard=None
     return reports, stats
 
 
-STRANGER = pack_look([0.0] * 71 + [1.0])
-"""A colour histogram no one in vtest.avi has: every pixel in the last bin (bright, saturated, red-magenta hue)."""
+STRANGER = pack_look([0.0] * 143 + [1.0])
+"""A look (``[seen_before] appearance = "stripes"``: the upper body's 72 bins, then the lower
+body's) no one in vtest.avi has: every pixel in the lower body's last bin (bright, saturated,
+red-magenta hue)."""
 
 
 def test_an_eptz_close_up_of_the_man_is_confirmed_stored_and_announced(network, frame150, tmp_path):
@@ -216,7 +218,7 @@ def test_an_eptz_close_up_of_the_man_is_confirmed_stored_and_announced(network, 
     report = confirmed[0]
     assert report.target_id == 0x100005 and report.image.startswith("0/1048581-") and report.score > 0
     assert report.jpeg is None  # announce_image is off by default
-    assert report.seen_before is None and len(report.look) == 72  # the stranger is not the man
+    assert report.seen_before is None and len(report.look) == len(STRANGER)  # the stranger is not the man
     assert math.hypot(report.target_x_mm / 1000 - x, report.target_y_mm / 1000 - y) < 1.0
     assert stats["vision"]["captures_heard"] >= 1 and "suppressed_seen_before" not in stats["vision"]
     assert stats["vision"]["cameras_followed"] == 1  # camera 9, from its heartbeats in the next cell
@@ -390,7 +392,7 @@ def test_a_head_that_plans_its_zoom_is_told_it_with_the_move_and_says_its_sighti
     kinds = [kind for kind, r in heard if r.success]
     assert kinds[:2] == ["seen", "report"], heard
     seen = next(r for kind, r in heard if kind == "seen")
-    assert seen.target_id == 0x100005 and len(seen.look) == 72 and seen.target_x_mm is not None
+    assert seen.target_id == 0x100005 and len(seen.look) == len(STRANGER) and seen.target_x_mm is not None
 
 
 def test_a_close_up_judged_after_the_observation_ended_is_neither_said_nor_stored(network, frame150, tmp_path):
