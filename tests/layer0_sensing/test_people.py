@@ -268,3 +268,21 @@ def test_the_stripes_look_is_two_halves_of_the_box_s_middle():
     assert sum(look[k] for k in red) > 3 * sum(look[bins + k] for k in red)
     assert stripes_look(image, (5000.0, 0.0, 50.0, 100.0)) == ()
     assert stripes_look(image, (10.0, 10.0, 0.0, 100.0)) == ()
+
+
+def test_bench_looks_prints_the_figures_and_names_a_bad_labels_file(tmp_path):
+    import subprocess
+    import sys
+
+    bench = Path(__file__).parents[2] / "benchmarks" / "bench_looks.py"
+    out = subprocess.run([sys.executable, str(bench), "--look", "stripes", "box", "--limits", "0.45", "--worst", "1"],
+                         capture_output=True, text=True, timeout=120, check=True).stdout.splitlines()
+    assert out[0].startswith("85 close-ups of 10 persons")
+    stripes, box = (next(line for line in out if line.startswith(f"{name}: AUC")) for name in ("stripes", "box"))
+    assert "AUC 0.918 (517 one person's pairs, 2963 different)" in stripes
+    assert "≤ 0.45: one person's 0.50, different 26" in stripes
+    assert "AUC 0.920" in box and any(line.startswith("  farthest one person's: ") for line in out)
+    bad = tmp_path / "labels.json"
+    bad.write_text('[{"image": "absent.jpg", "person": "x", "frame": 1, "box": [0, 0, 1, 1]}]')
+    run = subprocess.run([sys.executable, str(bench), "--labels", str(bad)], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2 and "absent.jpg" in run.stderr.strip() and "Traceback" not in run.stderr
