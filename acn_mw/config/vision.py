@@ -106,6 +106,13 @@ class CapturesSection(Strict):
         return os.path.expanduser(value) if value and value.startswith("~") else value
 
 
+LOOK_LIMITS = {"stripes": 0.45, "body": 0.35, "box": 0.35}
+"""``[seen_before] look`` by ``appearance`` when not given: on the 85 labelled live vtest
+close-ups (``benchmarks/bench_looks.py``) the stripes at 0.45 keep half of one person's pairs
+within it with 26 of 2,963 different persons' pairs, as the body look did at 0.35 with 94; body
+0.35 is stop 25's limit, box the same as before GrabCut."""
+
+
 class SeenBeforeSection(Strict):
     """The camera-side "seen before" gate (issue 13): a confirmed close-up of a person whom a
     camera of the network (this one or a neighbour, heard on ``acn/<net>/capture/*``) captured
@@ -133,9 +140,17 @@ class SeenBeforeSection(Strict):
         "stripes", description="a close-up's look: the colours of the upper and of the lower body apart "
                                "(stripes), of the person's pixels told from the ground by GrabCut (body), or of "
                                "the box's middle (box); a look of another kind is never compared with it")
-    look: float = Field(0.45, gt=0, le=1, description="the two close-ups' looks within this Hellinger distance (0 "
-                                                     "the same, 1 nothing in common; 0.45 for stripes, 0.35 was "
-                                                     "body's)")
+    look: float | None = Field(None, gt=0, le=1, description="the two close-ups' looks within this Hellinger "
+                                                            "distance (0 the same, 1 nothing in common); None: "
+                                                            "the appearance's own, tuned on labelled live "
+                                                            "close-ups (LOOK_LIMITS: stripes 0.45, body and box "
+                                                            "0.35)")
     keep: bool = Field(True, description="keep such close-ups apart, in [captures] dir's seen_before/ (a store "
                                          "of its own, its sidecars naming the earlier person), to check the "
                                          "gate by eye")
+
+    @model_validator(mode="after")
+    def _look_of_the_appearance(self) -> "SeenBeforeSection":
+        if self.look is None:
+            self.look = LOOK_LIMITS[self.appearance]
+        return self

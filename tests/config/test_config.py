@@ -8,6 +8,7 @@ from acn_mw.layer2_positioning.geometry import max_distance
 from acn_mw.config import ConfigError, NodeConfig, ScenarioConfig, WorldConfig, load_toml, parse_grid
 from acn_mw.config.base import to_toml
 from acn_mw.config.grid import grid_centers, node_config, write_grid
+from acn_mw.config.vision import SeenBeforeSection
 
 
 def test_defaults_are_the_thesis_defaults():
@@ -119,7 +120,10 @@ def test_the_close_up_look_is_one_of_the_known_kinds(tmp_path):
     text = to_toml(node_config(ScenarioConfig(grid=2), 0).model_dump(mode="json"))
     assert 'appearance = "stripes"' in text
     path.write_text(text.replace('appearance = "stripes"', 'appearance = "body"'))
-    assert load_toml(NodeConfig, path).seen_before.appearance == "body"
+    body = load_toml(NodeConfig, path).seen_before
+    assert body.appearance == "body" and body.look == 0.45  # a written limit stands
+    assert SeenBeforeSection(appearance="body").look == 0.35 and SeenBeforeSection().look == 0.45
+    assert SeenBeforeSection(appearance="body", look=0.4).look == 0.4
     path.write_text(text.replace('appearance = "stripes"', 'appearance = "colour"'))
     with pytest.raises(ConfigError) as err:
         load_toml(NodeConfig, path)
