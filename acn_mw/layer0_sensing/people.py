@@ -181,9 +181,9 @@ def stripes_look(image: np.ndarray, box: tuple[float, float, float, float]) -> t
     such looks is that of the stripes' Bhattacharyya coefficients averaged. On the labelled
     vtest close-ups (``benchmarks/data/looks``, 85 close-ups of 10 persons,
     ``benchmarks/bench_looks.py``) one person's pairs and different persons' pairs are told
-    apart with ROC AUC 0.92, against 0.86 for :func:`body_look` (whose GrabCut drops too much
-    of a dark coat on dark ground), at ~1 ms CPU a look instead of ~40. () when a stripe holds
-    no pixel of the image."""
+    apart with ROC AUC 0.92, against 0.89 for :func:`body_look`; at 5 % of different persons'
+    pairs within the limit, 0.72 of one person's pairs are within it, against 0.59; 0.2 ms of
+    CPU a look instead of 38. () when a stripe holds no pixel of the image."""
     x, y, w, h = box
     left, right = STRIPES_COLUMNS
     ih, iw = image.shape[:2]
