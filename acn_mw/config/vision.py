@@ -149,8 +149,8 @@ class SeenBeforeSection(Strict):
                                          "of its own, its sidecars naming the earlier person), to check the "
                                          "gate by eye")
 
-    @model_validator(mode="after")
-    def _look_of_the_appearance(self) -> "SeenBeforeSection":
-        if self.look is None:
-            self.look = LOOK_LIMITS[self.appearance]
-        return self
+    @property
+    def limit(self) -> float:
+        """The Hellinger distance the gate allows: ``look`` when given, else the appearance's own
+        (:data:`LOOK_LIMITS`); ``look`` itself stays None, so a written config says only what was set."""
+        return self.look if self.look is not None else LOOK_LIMITS[self.appearance]

@@ -456,7 +456,7 @@ class SeenBefore:
                 self.passed.append(f"{person}: {walked:.1f} m from where he was {abs(elapsed):.1f} s before, "
                                    f"{on:.1f} m off his walk (look {h:.2f})")
                 continue
-            if h > self.s.look:
+            if h > self.s.limit:
                 self.passed.append(f"{person}: look {h:.2f} ({distance:.1f} m off)")
                 continue
             moment = abs(t - seen.t)
@@ -475,7 +475,7 @@ class SeenBefore:
                                    f"off, {r.t - mine_first:.1f} s after this one began)")
                 continue  # tracked elsewhere while this target was: someone else
             # the likeliest of several: alike, near where he would be, and lately known
-            score = h / self.s.look + distance / reach + abs(elapsed) / self.s.window_s
+            score = h / self.s.limit + distance / reach + abs(elapsed) / self.s.window_s
             if best is None or score < best_score:
                 best, best_score = Match(person, seen, distance, h), score
         return best

@@ -118,12 +118,13 @@ def test_a_node_may_name_every_drive_acn_actuator_serves():
 def test_the_close_up_look_is_one_of_the_known_kinds(tmp_path):
     path = tmp_path / "cam.toml"
     text = to_toml(node_config(ScenarioConfig(grid=2), 0).model_dump(mode="json"))
-    assert 'appearance = "stripes"' in text
+    assert 'appearance = "stripes"' in text and "look =" not in text.split("[seen_before]")[1].split("\n[")[0]
     path.write_text(text.replace('appearance = "stripes"', 'appearance = "body"'))
     body = load_toml(NodeConfig, path).seen_before
-    assert body.appearance == "body" and body.look == 0.45  # a written limit stands
-    assert SeenBeforeSection(appearance="body").look == 0.35 and SeenBeforeSection().look == 0.45
-    assert SeenBeforeSection(appearance="body", look=0.4).look == 0.4
+    assert body.appearance == "body" and body.look is None and body.limit == 0.35  # the body look's own
+    assert SeenBeforeSection(appearance="body").limit == 0.35 and SeenBeforeSection().limit == 0.45
+    written = SeenBeforeSection(appearance="body", look=0.4)
+    assert written.limit == 0.4 and SeenBeforeSection.model_validate(written.model_dump()).limit == 0.4
     path.write_text(text.replace('appearance = "stripes"', 'appearance = "colour"'))
     with pytest.raises(ConfigError) as err:
         load_toml(NodeConfig, path)

@@ -222,7 +222,7 @@ def test_the_upper_and_lower_body_apart_tell_one_person_from_another_better_than
     from acn_mw.config.vision import SeenBeforeSection
 
     settings = SeenBeforeSection()
-    assert settings.appearance == "stripes" and settings.look == 0.45
+    assert settings.appearance == "stripes" and settings.look is None and settings.limit == 0.45
     s_new, d_new = distances("stripes")
     s_old, d_old = distances("body")
     assert len(s_new) == len(s_old) > 400 and len(d_new) == len(d_old) > 2500
@@ -232,8 +232,8 @@ def test_the_upper_and_lower_body_apart_tell_one_person_from_another_better_than
 
     assert within_at(s_new, d_new, 0.05) >= within_at(s_old, d_old, 0.05) + 0.1
     assert within_at(s_new, d_new, 0.01) >= within_at(s_old, d_old, 0.01) + 0.1
-    assert np.mean(s_new <= settings.look) >= np.mean(s_old <= 0.35) - 0.05
-    assert np.sum(d_new <= settings.look) * 3 < np.sum(d_old <= 0.35)
+    assert np.mean(s_new <= settings.limit) >= np.mean(s_old <= 0.35) - 0.05
+    assert np.sum(d_new <= settings.limit) * 3 < np.sum(d_old <= 0.35)
 
 
 def test_the_bald_man_on_two_grounds_is_one_and_the_young_man_is_not_him():
@@ -245,7 +245,7 @@ def test_the_bald_man_on_two_grounds_is_one_and_the_young_man_is_not_him():
     from acn_mw.config.vision import SeenBeforeSection
     from acn_mw.layer2_positioning.tracker import hellinger
 
-    limit = SeenBeforeSection().look
+    limit = SeenBeforeSection().limit
     new, old = labelled("stripes"), labelled("body")
     assert hellinger(new["bald", 192], new["bald", 320]) < limit < 0.9 < hellinger(old["bald", 192], old["bald", 320])
     assert hellinger(old["young", 417], old["bald", 320]) < 0.35 < 0.6 < hellinger(new["young", 417], new["bald", 320])

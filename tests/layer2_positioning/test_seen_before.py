@@ -434,7 +434,7 @@ def reference_match(g: SeenBefore, now, target_id, x, y, t, look, camera_id):
             distance = walked
         else:
             continue
-        if h <= g.s.look and (score := h / g.s.look + distance / reach + abs(elapsed) / g.s.window_s) < best_score:
+        if h <= g.s.limit and (score := h / g.s.limit + distance / reach + abs(elapsed) / g.s.window_s) < best_score:
             best, best_score = (person, seen.target_id, distance, h), score
     return best
 
