@@ -1,7 +1,7 @@
 """How well does a close-up look tell one person's close-ups from different people's? (issue 13)
 
     python benchmarks/bench_looks.py [--labels FILE] [--look stripes body box …] [--limits H …]
-                                     [--window-frames N] [--apart-frames N] [--worst K]
+                                     [--window-frames N] [--apart-frames N] [--worst K] [--originals]
 
 Reads a labelled set of real close-ups (default ``benchmarks/data/looks/labels.json``: 85 crops
 of live ``acn up --scene vtest`` runs, 10 persons judged by eye, each entry the crop, the
@@ -17,6 +17,9 @@ would suppress) and the number of different persons' pairs within it (lookalikes
 relies on time and position to tell apart), the limit at 1 % and 5 % of different persons'
 pairs with the share of one person's pairs under it, and the CPU time of one look.
 ``--worst K``: the K farthest pairs of one person and the K closest of different people.
+``--originals``: each close-up as the node had it, full resolution (the capture store's JPEG
+and its sidecar's box, at each entry's ``source``: only on the machine that kept the stores),
+instead of the set's crops shrunk to 32 px: a look the node computes should come out the same.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import math
 import sys
 import time
 from collections import Counter
@@ -38,13 +42,22 @@ from acn_mw.layer2_positioning.tracker import hellinger
 LABELS = Path(__file__).parent / "data" / "looks" / "labels.json"
 
 
-def load(labels: Path) -> list[dict]:
-    """The labelled close-ups, each with its ``crop`` image read."""
+MARGIN = 0.3
+"""``[vision] margin`` of the runs the set comes from: the stored crop around the detection box."""
+
+
+def load(labels: Path, originals: bool = False) -> list[dict]:
+    """The labelled close-ups, each with its ``crop`` image read (``originals``: the store's
+    full-resolution crop, its ``box`` the sidecar's, in the crop)."""
     entries = json.loads(labels.read_text())
     for entry in entries:
-        entry["crop"] = cv2.imread(str(labels.parent / entry["image"]))
+        path = Path(entry["source"] + ".jpg") if originals else labels.parent / entry["image"]
+        entry["crop"] = cv2.imread(str(path))
         if entry["crop"] is None:
-            raise FileNotFoundError(f"{labels.parent / entry['image']}: not an image")
+            raise FileNotFoundError(f"{path}: not an image")
+        if originals:
+            x, y, w, h = json.loads(Path(entry["source"] + ".json").read_text())["box"]
+            entry["box"] = [x - max(0, math.floor(x - MARGIN * h)), y - max(0, math.floor(y - MARGIN * h)), w, h]
     return entries
 
 
@@ -78,9 +91,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--window-frames", type=int, default=600)
     parser.add_argument("--apart-frames", type=int, default=10)
     parser.add_argument("--worst", type=int, default=0, metavar="K")
+    parser.add_argument("--originals", action="store_true", help="the stores' full-resolution crops instead")
     args = parser.parse_args(argv)
     try:
-        entries = load(args.labels)
+        entries = load(args.labels, args.originals)
     except (OSError, ValueError, KeyError) as exc:
         print(f"bench_looks: {args.labels}: {exc}", file=sys.stderr)
         return 2

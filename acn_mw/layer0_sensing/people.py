@@ -173,29 +173,49 @@ describes apart."""
 def stripes_look(image: np.ndarray, box: tuple[float, float, float, float]) -> tuple[float, ...]:
     """A person's look as two :func:`colour_histogram` s side by side, each weighing ½: of the
     upper body and of the lower body (:data:`STRIPES`) in the middle of ``box``
-    (:data:`STRIPES_COLUMNS`; x, y, w, h in the BGR ``image``). Re-identification's classic
-    horizontal split (Gray & Tao, ECCV 2008, compare stripes of the body; Farenzena et al.,
-    CVPR 2010, split the torso from the legs): a man in a red-and-navy jacket over navy trousers
-    is red and navy above and navy below, not a mix, and the blonde woman's black coat over
-    jeans is no longer the man's black coat over black trousers. The Hellinger distance of two
-    such looks is that of the stripes' Bhattacharyya coefficients averaged. On the labelled
-    vtest close-ups (``benchmarks/data/looks``, 85 close-ups of 10 persons,
-    ``benchmarks/bench_looks.py``) one person's pairs and different persons' pairs are told
-    apart with ROC AUC 0.92, against 0.89 for :func:`body_look`; at 5 % of different persons'
-    pairs within the limit, 0.72 of one person's pairs are within it, against 0.59; 0.2 ms of
-    CPU a look instead of 38. () when a stripe holds no pixel of the image."""
+    (:data:`STRIPES_COLUMNS`; x, y, w, h in the BGR ``image``), shrunk as :func:`body_look`'s
+    box to :data:`BODY_WIDTH_PX` (INTER_AREA), the scale of the labelled set's crops.
+    Re-identification's classic horizontal split (Gray & Tao, ECCV 2008, compare stripes of the
+    body; Farenzena et al., CVPR 2010, split the torso from the legs): a man in a red-and-navy
+    jacket over navy trousers is red and navy above and navy below, not a mix, and the blonde
+    woman's black coat over jeans is no longer the man's black coat over black trousers. The
+    Hellinger distance of two such looks is that of the stripes' Bhattacharyya coefficients
+    averaged. On the labelled vtest close-ups (``benchmarks/data/looks``, 85 close-ups of 10
+    persons, ``benchmarks/bench_looks.py``) one person's pairs and different persons' pairs are
+    told apart with ROC AUC 0.92, against 0.89 for :func:`body_look`; at 5 % of different
+    persons' pairs within the limit, 0.74 of one person's pairs are within it, against 0.59;
+    0.3 ms of CPU a look instead of 37–55 (and on the stores' full-resolution originals,
+    ``--originals``, as the node computes it: AUC 0.92, 0.76).
+
+    A stripe less than half of whose rows lie in the image (a person cut by the image's edge)
+    is not described: the other weighs 1 in its own half and the missing half is 0, so such a
+    look lies at least 0.54 from any whole one (beyond every limit: a half-seen person is taken
+    only for another close-up of the same half); () when neither stripe, or no column of the
+    box's middle, is in the image."""
     x, y, w, h = box
-    left, right = STRIPES_COLUMNS
     ih, iw = image.shape[:2]
-    x0, x1 = max(0, int(round(x + left * w))), min(iw, int(round(x + right * w)))
-    parts = []
-    for top, bottom in STRIPES:
-        y0, y1 = max(0, int(round(y + top * h))), min(ih, int(round(y + bottom * h)))
-        if x1 <= x0 or y1 <= y0:
-            return ()
-        hist = colour_histogram(cv2.cvtColor(np.ascontiguousarray(image[y0:y1, x0:x1]), cv2.COLOR_BGR2HSV))
-        parts.extend(v / len(STRIPES) for v in hist)
-    return tuple(parts)
+    if w <= 0 or h <= 0:
+        return ()
+    left, right = STRIPES_COLUMNS
+    x0, x1 = max(0, math.floor(x + left * w)), min(iw, math.ceil(x + right * w))
+    rows = [(y + top * h, y + bottom * h) for top, bottom in STRIPES]
+    y0, y1 = max(0, math.floor(rows[0][0])), min(ih, math.ceil(rows[-1][1]))
+    if x1 <= x0 or y1 <= y0:
+        return ()
+    scale = min(1.0, BODY_WIDTH_PX / w)
+    size = (max(1, round((x1 - x0) * scale)), max(1, round((y1 - y0) * scale)))
+    hsv = cv2.cvtColor(cv2.resize(np.ascontiguousarray(image[y0:y1, x0:x1]), size, interpolation=cv2.INTER_AREA),
+                       cv2.COLOR_BGR2HSV)
+    per_row = size[1] / (y1 - y0)
+    hists = []
+    for top, bottom in rows:
+        a, b = max(0, round((top - y0) * per_row)), min(size[1], round((bottom - y0) * per_row))
+        hists.append(colour_histogram(hsv[a:b]) if 2 * (b - a) >= (bottom - top) * per_row else None)
+    seen = [hist for hist in hists if hist is not None]
+    if not seen:
+        return ()
+    bins = len(seen[0])
+    return tuple(v / len(seen) for hist in hists for v in (hist if hist is not None else (0.0,) * bins))
 
 
 LOOKS = {"stripes": stripes_look, "body": body_look, "box": box_look}

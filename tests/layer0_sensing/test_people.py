@@ -1,6 +1,8 @@
 """The people detectors on rendered walkers and on OpenCV's vtest.avi (read through the layer's video reader)."""
 
 import json
+import math
+import re
 from pathlib import Path
 
 import cv2
@@ -253,7 +255,7 @@ def test_the_bald_man_on_two_grounds_is_one_and_the_young_man_is_not_him():
 
 
 def test_the_stripes_look_is_two_halves_of_the_box_s_middle():
-    from acn_mw.layer0_sensing.people import LOOK_BINS, colour_histogram, stripes_look
+    from acn_mw.layer0_sensing.people import BODY_WIDTH_PX, LOOK_BINS, colour_histogram, stripes_look
 
     image, box = closeup("red_jacket_lawn")
     look = stripes_look(image, box)
@@ -261,8 +263,15 @@ def test_the_stripes_look_is_two_halves_of_the_box_s_middle():
     assert len(look) == 2 * bins and sum(look) == pytest.approx(1.0) and sum(look[:bins]) == pytest.approx(0.5)
     assert look == stripes_look(image, box)
     x, y, w, h = box
-    upper = image[round(y + 0.15 * h):round(y + 0.5 * h), round(x + 0.3 * w):round(x + 0.7 * w)]
+    assert w > 2 * BODY_WIDTH_PX  # the live box is shrunk: the look is that of the same box at the set's scale
+    middle = image[math.floor(y + 0.15 * h):math.ceil(y + h), math.floor(x + 0.3 * w):math.ceil(x + 0.7 * w)]
+    scale = BODY_WIDTH_PX / w
+    small = cv2.resize(middle, (round(middle.shape[1] * scale), round(middle.shape[0] * scale)),
+                       interpolation=cv2.INTER_AREA)
+    upper = small[:round(0.35 * h * small.shape[0] / middle.shape[0])]
     assert np.allclose(np.asarray(look[:bins]) * 2, colour_histogram(cv2.cvtColor(upper, cv2.COLOR_BGR2HSV)))
+    full = image[round(y + 0.15 * h):round(y + 0.5 * h), round(x + 0.3 * w):round(x + 0.7 * w)]
+    assert not np.allclose(np.asarray(look[:bins]) * 2, colour_histogram(cv2.cvtColor(full, cv2.COLOR_BGR2HSV)))
     # the red jacket is above, the navy trousers below: the upper half holds most of the red hues
     red = [k for k in range(bins) if k // (LOOK_BINS[1] * LOOK_BINS[2]) in (0, LOOK_BINS[0] - 1)]
     assert sum(look[k] for k in red) > 3 * sum(look[bins + k] for k in red)
@@ -270,18 +279,55 @@ def test_the_stripes_look_is_two_halves_of_the_box_s_middle():
     assert stripes_look(image, (10.0, 10.0, 0.0, 100.0)) == ()
 
 
+def test_a_person_cut_by_the_image_s_edge_keeps_the_stripe_that_is_seen():
+    """The lower body below the image (or a stripe only a row of which is in it): the upper body
+    alone weighs 1, the lower half is 0 — such a look is the same person's half-seen look again,
+    and lies beyond every limit from a whole look; the upper body cut off likewise."""
+    from acn_mw.config.vision import SeenBeforeSection
+    from acn_mw.layer0_sensing.people import LOOK_BINS, colour_histogram, stripes_look
+    from acn_mw.layer2_positioning.tracker import hellinger
+
+    bins = int(np.prod(LOOK_BINS))
+    image = np.zeros((100, 100, 3), np.uint8)
+    image[:, :] = (0, 0, 200)  # red everywhere
+    image[50:] = (200, 0, 0)  # blue from row 50 down
+    whole = stripes_look(image, (20.0, 0.0, 60.0, 100.0))
+    assert sum(whole[:bins]) == pytest.approx(0.5) and sum(whole[bins:]) == pytest.approx(0.5)
+    red = colour_histogram(cv2.cvtColor(image[:1, :1], cv2.COLOR_BGR2HSV))
+    blue = colour_histogram(cv2.cvtColor(image[99:, :1], cv2.COLOR_BGR2HSV))
+    for box in [(0.0, 60.0, 60.0, 100.0), (0.0, 49.0, 60.0, 100.0)]:  # the lower stripe: none, then 1 of its 50 rows
+        cut = stripes_look(image, box)
+        assert len(cut) == 2 * bins and np.allclose(cut[:bins], blue) and not any(cut[bins:])
+        assert hellinger(cut, stripes_look(image, (0.0, 55.0, 60.0, 100.0))) < 0.01  # the same half again
+    upper_cut = stripes_look(image, (0.0, -50.0, 60.0, 100.0))  # rows -35 … 0: the upper stripe out of the image
+    assert not any(upper_cut[:bins]) and np.allclose(upper_cut[bins:], red)
+    all_blue = np.full_like(image, (200, 0, 0))
+    assert hellinger(cut, stripes_look(all_blue, (20.0, 0.0, 60.0, 100.0))) == pytest.approx(math.sqrt(1 - 0.5 ** 0.5))
+    assert math.sqrt(1 - 0.5 ** 0.5) > SeenBeforeSection().limit  # never taken for a whole look
+    assert stripes_look(image, (0.0, 200.0, 60.0, 100.0)) == ()  # below the image
+
+
 def test_bench_looks_prints_the_figures_and_names_a_bad_labels_file(tmp_path):
     import subprocess
     import sys
 
     bench = Path(__file__).parents[2] / "benchmarks" / "bench_looks.py"
-    out = subprocess.run([sys.executable, str(bench), "--look", "stripes", "box", "--limits", "0.45", "--worst", "1"],
+    out = subprocess.run([sys.executable, str(bench), "--look", "stripes", "body", "--limits", "0.45", "--worst", "1"],
                          capture_output=True, text=True, timeout=120, check=True).stdout.splitlines()
     assert out[0].startswith("85 close-ups of 10 persons")
-    stripes, box = (next(line for line in out if line.startswith(f"{name}: AUC")) for name in ("stripes", "box"))
-    assert "AUC 0.918 (517 one person's pairs, 2963 different)" in stripes
-    assert "≤ 0.45: one person's 0.50, different 26" in stripes
-    assert "AUC 0.920" in box and any(line.startswith("  farthest one person's: ") for line in out)
+    figures = {}
+    for name in ("stripes", "body"):
+        line = next(line for line in out if line.startswith(f"{name}: AUC"))
+        assert "(517 one person's pairs, 2963 different)" in line, line
+        auc, = re.findall(r"AUC (\d\.\d+)", line)
+        same, different = re.search(r"≤ 0\.45: one person's (\d\.\d+), different (\d+)", line).groups()
+        at_1 = re.search(r"1 % different ≤ \d\.\d+: one person's (\d\.\d+)", line).group(1)
+        figures[name] = float(auc), float(same), int(different), float(at_1)
+    # bounds, not this build's digits (libjpeg and OpenCV round differently): 0.92 / 0.89, 0.52 / 0.35 at 1 %
+    assert figures["stripes"][0] > figures["body"][0] + 0.015
+    assert figures["stripes"][3] > figures["body"][3] + 0.1
+    assert figures["stripes"][1] >= 0.45 and figures["stripes"][2] * 5 < figures["body"][2]  # 29 / 360 lookalikes
+    assert any(line.startswith("  farthest one person's: ") for line in out)
     bad = tmp_path / "labels.json"
     bad.write_text('[{"image": "absent.jpg", "person": "x", "frame": 1, "box": [0, 0, 1, 1]}]')
     run = subprocess.run([sys.executable, str(bench), "--labels", str(bad)], capture_output=True, text=True, timeout=60)
