@@ -178,6 +178,8 @@ def main() -> None:
     if any("=" not in item for item in args.set):
         parser.error(f"--set takes KEY=VALUE, not {next(i for i in args.set if '=' not in i)!r}")
     changes = dict(item.split("=", 1) for item in args.set)
+    if args.look != "live":  # the recomputed look's own limit, unless --set says another
+        changes = {"appearance": args.look, **changes}
     try:
         settings = SeenBeforeSection.model_validate(changes)
     except ValidationError as e:

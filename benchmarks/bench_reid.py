@@ -1,7 +1,7 @@
 """One person, one target id? The perceiver's re-identification, counted against ground truth (issue 13).
 
     python benchmarks/bench_reid.py [--seconds 60] [--people 16] [--seeds 1 2 3] [--fps 10] [--carts N]
-                                    [--tracker KEY=VALUE …] [--vtest [--every K …]] [--gate [--look body|box] [--delay S] [--looks H …] [--windows S …] [--set KEY=VALUE …]]
+                                    [--tracker KEY=VALUE …] [--vtest [--every K …]] [--gate [--look stripes|body|box] [--delay S] [--looks H …] [--windows S …] [--set KEY=VALUE …]]
 
 A track that breaks (a person hidden behind a panel or another person for longer than the
 tracker's ``max_coast_s``) comes back as a new track. Unless the perceiver hands the lost
@@ -280,7 +280,7 @@ def gate(args: argparse.Namespace) -> None:
 
     changes = dict(item.split("=", 1) for item in args.set)
     settings = {"none": None} | {f"look {h:g} window {w:g} s": SeenBeforeSection.model_validate(
-        {**changes, "look": h, "window_s": w}) for w in args.windows for h in args.looks}
+        {"appearance": args.look, **changes, "look": h, "window_s": w}) for w in args.windows for h in args.looks}
     totals = {name: Counter() for name in settings}
     for seed in args.seeds:
         found, scene = detect_crowd(args.seconds, args.people, seed, args.fps, args.carts)
