@@ -109,7 +109,7 @@ class CapturesSection(Strict):
 LOOK_LIMITS = {"stripes": 0.45, "body": 0.35, "box": 0.35}
 """``[seen_before] look`` by ``appearance`` when not given: on the 85 labelled live vtest
 close-ups (``benchmarks/bench_looks.py``) the stripes at 0.45 keep half of one person's pairs
-within it with 26 of 2,963 different persons' pairs, as the body look did at 0.35 with 94; body
+within it with 29 of 2,963 different persons' pairs, as the body look did at 0.35 with 94; body
 0.35 is stop 25's limit, box the same as before GrabCut."""
 
 
@@ -139,7 +139,9 @@ class SeenBeforeSection(Strict):
     appearance: Literal["stripes", "body", "box"] = Field(
         "stripes", description="a close-up's look: the colours of the upper and of the lower body apart "
                                "(stripes), of the person's pixels told from the ground by GrabCut (body), or of "
-                               "the box's middle (box); a look of another kind is never compared with it")
+                               "the box's middle (box); a look's length is its only kind on the wire: the stripes' "
+                               "144 bins never meet a body or box look (72 each), but those two are compared with "
+                               "each other, at the receiver's limit — give a network's nodes one appearance")
     look: float | None = Field(None, gt=0, le=1, description="the two close-ups' looks within this Hellinger "
                                                             "distance (0 the same, 1 nothing in common); None: "
                                                             "the appearance's own, tuned on labelled live "

@@ -36,18 +36,20 @@ target C is the same person as an earlier capture of another id when all hold:
   per perceiver), and a first request beyond it so far says nothing; the rule holds only
   when both tracks are one perceiver's (one who walks from the ground of the next perceiver
   comes in at this one's border, as he should);
-- **appearance**: the two close-ups' looks lie within Hellinger distance ``look``
-  (:func:`~acn_mw.layer2_positioning.tracker.hellinger`; the colour-histogram
-  re-identification of Gray & Tao, ECCV 2008); looks of different lengths (another
-  ``appearance``, a node of another version) are never compared.
+- **appearance**: the two close-ups' looks lie within Hellinger distance ``limit`` (``look``,
+  or the appearance's own) (:func:`~acn_mw.layer2_positioning.tracker.hellinger`; the colour-histogram
+  re-identification of Gray & Tao, ECCV 2008); looks of different lengths (the stripes'
+  144 bins against a body or box look's 72, a node of another version) are never compared —
+  the length is the only kind a look carries, so a body look and a box look (72 bins each)
+  are compared, at this gate's limit.
 
 The window is long (60 s: live on vtest, people walked out and came back 40–50 s later), so
 after a long absence a walk takes a person anywhere and the colours alone decide: by default
 those of his upper and of his lower body apart (:func:`~acn_mw.layer0_sensing.people.stripes_look`;
 on 85 labelled live close-ups of 10 persons, ``benchmarks/bench_looks.py``, the limit 0.45 keeps
-half of one person's pairs within it, as the GrabCut body look did at 0.35, with 26 lookalike
+half of one person's pairs within it, as the GrabCut body look did at 0.35, with 29 lookalike
 pairs of different persons within it instead of 94). Of several, the likeliest wins: the least
-``h / look + distance / reach + elapsed / window_s``. Such a close-up is not stored as a new person: the
+``h / limit + distance / reach + elapsed / window_s``. Such a close-up is not stored as a new person: the
 camera marks the target observed (so nobody tries it again) and announces it with
 ``seen_before`` the earlier person's id; C's requests then speak for that person.
 
