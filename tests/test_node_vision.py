@@ -399,7 +399,8 @@ def test_a_close_up_judged_after_the_observation_ended_is_neither_said_nor_store
     """Loaded live runs (z3, z4: load average 10-15) judged a third of their close-ups after
     the core's observation time had run out, so the captures failed — but their sightings had
     been said, and two cameras each took the other's ghost for the man both had just taken:
-    neither stored him. Here every verdict comes late (``observation_s`` 0.05 s)."""
+    neither stored him. Here every verdict comes late (``observation_s`` 0.01 s, the least: at
+    0.05 s a run judged one of six close-ups in time, and failed)."""
     endpoint, session = network
     said = []
     sightings = session.declare_subscriber(keys.sighting_key("acn", 0), lambda s: said.append(s))
@@ -407,7 +408,7 @@ def test_a_close_up_judged_after_the_observation_ended_is_neither_said_nor_store
 
     async def main():
         drive = EptzDrive(overview())
-        cfg = scene_node(endpoint, tmp_path, observation_s=0.05)
+        cfg = scene_node(endpoint, tmp_path, observation_s=0.01)
         async with eptz_serving(session, drive, frame150, tmp_path):
             return await run_node(cfg, session, ground_of(MAN), 6.0)
 
