@@ -106,6 +106,13 @@ class CapturesSection(Strict):
         return os.path.expanduser(value) if value and value.startswith("~") else value
 
 
+LOOK_LIMITS = {"stripes": 0.45, "body": 0.35, "box": 0.35}
+"""``[seen_before] look`` by ``appearance`` when not given: on the 85 labelled live vtest
+close-ups (``benchmarks/bench_looks.py``) the stripes at 0.45 keep half of one person's pairs
+within it with 29 of 2,963 different persons' pairs, as the body look did at 0.35 with 94; body
+0.35 is stop 25's limit, box the same as before GrabCut."""
+
+
 class SeenBeforeSection(Strict):
     """The camera-side "seen before" gate (issue 13): a confirmed close-up of a person whom a
     camera of the network (this one or a neighbour, heard on ``acn/<net>/capture/*``) captured
@@ -129,8 +136,23 @@ class SeenBeforeSection(Strict):
                                                        "border of the ground the perceiver sees (learnt from its "
                                                        "requests), heading in, came into the view: it is not a "
                                                        "person whose track was lost inside the view; 0: no such rule")
-    look: float = Field(0.35, gt=0, le=1, description="the two close-ups' colour histograms within this "
-                                                     "Hellinger distance (0 the same, 1 nothing in common)")
+    appearance: Literal["stripes", "body", "box"] = Field(
+        "stripes", description="a close-up's look: the colours of the upper and of the lower body apart "
+                               "(stripes), of the person's pixels told from the ground by GrabCut (body), or of "
+                               "the box's middle (box); a look's length is its only kind on the wire: the stripes' "
+                               "144 bins never meet a body or box look (72 each), but those two are compared with "
+                               "each other, at the receiver's limit — give a network's nodes one appearance")
+    look: float | None = Field(None, gt=0, le=1, description="the two close-ups' looks within this Hellinger "
+                                                            "distance (0 the same, 1 nothing in common); None: "
+                                                            "the appearance's own, tuned on labelled live "
+                                                            "close-ups (LOOK_LIMITS: stripes 0.45, body and box "
+                                                            "0.35)")
     keep: bool = Field(True, description="keep such close-ups apart, in [captures] dir's seen_before/ (a store "
                                          "of its own, its sidecars naming the earlier person), to check the "
                                          "gate by eye")
+
+    @property
+    def limit(self) -> float:
+        """The Hellinger distance the gate allows: ``look`` when given, else the appearance's own
+        (:data:`LOOK_LIMITS`); ``look`` itself stays None, so a written config says only what was set."""
+        return self.look if self.look is not None else LOOK_LIMITS[self.appearance]

@@ -36,15 +36,20 @@ target C is the same person as an earlier capture of another id when all hold:
   per perceiver), and a first request beyond it so far says nothing; the rule holds only
   when both tracks are one perceiver's (one who walks from the ground of the next perceiver
   comes in at this one's border, as he should);
-- **appearance**: the two close-ups' colour histograms lie within Hellinger distance ``look``
-  (:func:`~acn_mw.layer2_positioning.tracker.hellinger`; the colour-histogram
-  re-identification of Gray & Tao, ECCV 2008).
+- **appearance**: the two close-ups' looks lie within Hellinger distance ``limit`` (``look``,
+  or the appearance's own) (:func:`~acn_mw.layer2_positioning.tracker.hellinger`; the colour-histogram
+  re-identification of Gray & Tao, ECCV 2008); looks of different lengths (the stripes'
+  144 bins against a body or box look's 72, a node of another version) are never compared —
+  the length is the only kind a look carries, so a body look and a box look (72 bins each)
+  are compared, at this gate's limit.
 
 The window is long (60 s: live on vtest, people walked out and came back 40–50 s later), so
-after a long absence a walk takes a person anywhere and the colours alone decide; they are
-the person's own pixels, told from the ground around him
-(:func:`~acn_mw.layer0_sensing.people.body_look`). Of several, the likeliest wins: the least
-``h / look + distance / reach + elapsed / window_s``. Such a close-up is not stored as a new person: the
+after a long absence a walk takes a person anywhere and the colours alone decide: by default
+those of his upper and of his lower body apart (:func:`~acn_mw.layer0_sensing.people.stripes_look`;
+on 85 labelled live close-ups of 10 persons, ``benchmarks/bench_looks.py``, the limit 0.45 keeps
+half of one person's pairs within it, as the GrabCut body look did at 0.35, with 29 lookalike
+pairs of different persons within it instead of 94). Of several, the likeliest wins: the least
+``h / limit + distance / reach + elapsed / window_s``. Such a close-up is not stored as a new person: the
 camera marks the target observed (so nobody tries it again) and announces it with
 ``seen_before`` the earlier person's id; C's requests then speak for that person.
 
@@ -453,7 +458,7 @@ class SeenBefore:
                 self.passed.append(f"{person}: {walked:.1f} m from where he was {abs(elapsed):.1f} s before, "
                                    f"{on:.1f} m off his walk (look {h:.2f})")
                 continue
-            if h > self.s.look:
+            if h > self.s.limit:
                 self.passed.append(f"{person}: look {h:.2f} ({distance:.1f} m off)")
                 continue
             moment = abs(t - seen.t)
@@ -472,7 +477,7 @@ class SeenBefore:
                                    f"off, {r.t - mine_first:.1f} s after this one began)")
                 continue  # tracked elsewhere while this target was: someone else
             # the likeliest of several: alike, near where he would be, and lately known
-            score = h / self.s.look + distance / reach + abs(elapsed) / self.s.window_s
+            score = h / self.s.limit + distance / reach + abs(elapsed) / self.s.window_s
             if best is None or score < best_score:
                 best, best_score = Match(person, seen, distance, h), score
         return best
