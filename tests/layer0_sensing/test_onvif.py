@@ -141,8 +141,10 @@ def test_absolute_move_in_the_generic_space_arrives(onvif_camera):
     moves = sent(camera, "AbsoluteMove")
     assert moves[0]["Position"]["PanTilt"] == {"x": pytest.approx(30 / 180), "y": 0.0, "space": PT_POSITION_GENERIC}
     assert moves[0]["Position"]["Zoom"] is None
+    # Arrived is judged settled within a tenth of the tolerance (0.05°): on a loaded host the poll
+    # that says so can see the head 0.03° short of the goal it then reaches.
     assert event2 == "arrived" and (state2.pan_deg, state2.tilt_deg, state2.zoom) == (
-        pytest.approx(30.0), pytest.approx(-45.0), 5000)
+        pytest.approx(30.0), pytest.approx(-45.0, abs=0.05), 5000)
     assert camera.head.position() == pytest.approx([30 / 180, -0.5, 4999 / 9998])
 
 
