@@ -202,8 +202,10 @@ def eptz_capture(network, frame150, tmp_path, store, target=0x100005, heard=None
     return reports, stats
 
 
-STRANGER = pack_look([0.0] * 71 + [1.0])
-"""A colour histogram no one in vtest.avi has: every pixel in the last bin (bright, saturated, red-magenta hue)."""
+STRANGER = pack_look([0.0] * 143 + [1.0])
+"""A look (``[seen_before] appearance = "stripes"``: the upper body's 72 bins, then the lower
+body's) no one in vtest.avi has: every pixel in the lower body's last bin (bright, saturated,
+red-magenta hue)."""
 
 
 def test_an_eptz_close_up_of_the_man_is_confirmed_stored_and_announced(network, frame150, tmp_path):
@@ -216,7 +218,7 @@ def test_an_eptz_close_up_of_the_man_is_confirmed_stored_and_announced(network, 
     report = confirmed[0]
     assert report.target_id == 0x100005 and report.image.startswith("0/1048581-") and report.score > 0
     assert report.jpeg is None  # announce_image is off by default
-    assert report.seen_before is None and len(report.look) == 72  # the stranger is not the man
+    assert report.seen_before is None and len(report.look) == len(STRANGER)  # the stranger is not the man
     assert math.hypot(report.target_x_mm / 1000 - x, report.target_y_mm / 1000 - y) < 1.0
     assert stats["vision"]["captures_heard"] >= 1 and "suppressed_seen_before" not in stats["vision"]
     assert stats["vision"]["cameras_followed"] == 1  # camera 9, from its heartbeats in the next cell
@@ -390,14 +392,15 @@ def test_a_head_that_plans_its_zoom_is_told_it_with_the_move_and_says_its_sighti
     kinds = [kind for kind, r in heard if r.success]
     assert kinds[:2] == ["seen", "report"], heard
     seen = next(r for kind, r in heard if kind == "seen")
-    assert seen.target_id == 0x100005 and len(seen.look) == 72 and seen.target_x_mm is not None
+    assert seen.target_id == 0x100005 and len(seen.look) == len(STRANGER) and seen.target_x_mm is not None
 
 
 def test_a_close_up_judged_after_the_observation_ended_is_neither_said_nor_stored(network, frame150, tmp_path):
     """Loaded live runs (z3, z4: load average 10-15) judged a third of their close-ups after
     the core's observation time had run out, so the captures failed — but their sightings had
     been said, and two cameras each took the other's ghost for the man both had just taken:
-    neither stored him. Here every verdict comes late (``observation_s`` 0.05 s)."""
+    neither stored him. Here every verdict comes late (``observation_s`` 0.01 s, the least: at
+    0.05 s a run judged one of six close-ups in time, and failed)."""
     endpoint, session = network
     said = []
     sightings = session.declare_subscriber(keys.sighting_key("acn", 0), lambda s: said.append(s))
@@ -405,7 +408,7 @@ def test_a_close_up_judged_after_the_observation_ended_is_neither_said_nor_store
 
     async def main():
         drive = EptzDrive(overview())
-        cfg = scene_node(endpoint, tmp_path, observation_s=0.05)
+        cfg = scene_node(endpoint, tmp_path, observation_s=0.01)
         async with eptz_serving(session, drive, frame150, tmp_path):
             return await run_node(cfg, session, ground_of(MAN), 6.0)
 
