@@ -17,6 +17,7 @@ import stat
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -300,12 +301,17 @@ def test_camera_3_cannot_put_on_camera_4s_keys_but_can_on_its_own(pki, router, c
     own = {c: publisher(cam3, keys.camera_key(NET, c, CELL, 3)) for c in keys.CAMERA_CHANNELS}
     # Every channel's subscription has reached cam-3, not only the TIMs' (a put before would be lost).
     assert all(wait_matching(own[c]) for c in keys.CAMERA_CHANNELS)
-    for channel in keys.CAMERA_CHANNELS:
-        forged[channel].put(b"forged")
-    for channel in keys.CAMERA_CHANNELS:
-        own[channel].put(b"own")
-    for channel in keys.CAMERA_CHANNELS:
-        assert inbox.wait_for(keys.camera_key(NET, channel, CELL, 3))
+    # Puts are express and may be dropped on a loaded host (Zenoh's put drops under congestion),
+    # so both rounds repeat until every own key arrived: each forged put gets as many chances.
+    deadline = time.monotonic() + WAIT_S
+    wanted = {keys.camera_key(NET, c, CELL, 3) for c in keys.CAMERA_CHANNELS}
+    while not wanted <= inbox.keys() and time.monotonic() < deadline:
+        for channel in keys.CAMERA_CHANNELS:
+            forged[channel].put(b"forged")
+        for channel in keys.CAMERA_CHANNELS:
+            own[channel].put(b"own")
+        inbox.wait_for(min(wanted - inbox.keys(), default=""), timeout=0.5)
+    assert wanted <= inbox.keys(), wanted - inbox.keys()
     assert {k for k, _ in inbox.samples} == {keys.camera_key(NET, c, CELL, 3) for c in keys.CAMERA_CHANNELS}
     assert all(payload == b"own" for _, payload in inbox.samples)
     for s in subs:
