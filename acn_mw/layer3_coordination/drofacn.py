@@ -92,6 +92,12 @@ def _entry_s(to_cx: float, to_cy: float, vx: float, vy: float, r2: float) -> flo
     return (-b - math.sqrt(disc)) / (2.0 * a)
 
 
+def _closest_point(cx: float, cy: float, x: float, y: float, ux: float, uy: float) -> tuple[float, float]:
+    """The point of the path through (x, y) heading (ux, uy) (a unit vector) closest to (cx, cy)."""
+    along = (cx - x) * ux + (cy - y) * uy
+    return x + ux * along, y + uy * along
+
+
 class DRofACN:
     def __init__(self, cfg: NodeConfig, neighbours: NeighborhoodCache | None = None):
         self.camera_id = cfg.id
@@ -519,8 +525,7 @@ class DRofACN:
             x, y = rec.position_at(now)
             if i in chosen and (self._lane is None or not self._on_lane(self._lane, x, y, ux, uy)):
                 continue
-            along = (cx - x) * ux + (cy - y) * uy
-            px, py = x + ux * along, y + uy * along
+            px, py = _closest_point(cx, cy, x, y, ux, uy)
             if self.poses.distance_limit < math.hypot(px - cx, py - cy) < radius:
                 self._missed[rec.target_id] = (now, px, py, ux, uy)
                 self._missed_changed = True
@@ -546,11 +551,9 @@ class DRofACN:
         lane's closest point to the center within ``LANE_WIDTH_M``, parallel within ``LANE_ANGLE_SIN``."""
         if abs(lane[2] * uy - lane[3] * ux) > LANE_ANGLE_SIN:
             return False
-        (cx, cy) = self.mapping.center
-        along = (cx - lane[0]) * lane[2] + (cy - lane[1]) * lane[3]
-        qx, qy = lane[0] + lane[2] * along, lane[1] + lane[3] * along
-        along = (qx - x) * ux + (qy - y) * uy
-        return math.hypot(x + ux * along - qx, y + uy * along - qy) <= LANE_WIDTH_M
+        qx, qy = _closest_point(*self.mapping.center, *lane)
+        px, py = _closest_point(qx, qy, x, y, ux, uy)
+        return math.hypot(px - qx, py - qy) <= LANE_WIDTH_M
 
     def _choose_lane(self) -> tuple[float, float, float, float] | None:
         """The lane to wait on: the one the most remembered fast targets took (ties: the one first
@@ -595,8 +598,7 @@ class DRofACN:
             return None
         lx, ly, ux, uy = self._lane
         (cx, cy), radius = self.mapping.center, self.mapping.actuation_radius
-        along = (cx - lx) * ux + (cy - ly) * uy
-        px, py = lx + ux * along, ly + uy * along
+        px, py = _closest_point(cx, cy, lx, ly, ux, uy)
         if abs((self.x - px) * uy - (self.y - py) * ux) <= self.poses.distance_limit:
             return None  # within reach of the lane already: stay
         off = math.hypot(px - cx, py - cy)
